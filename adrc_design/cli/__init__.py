@@ -1,0 +1,87 @@
+"""The ``adrc-design`` command line: one verb per module, dispatched here.
+
+Each verb module defines ``HELP`` (one line), ``add_arguments(parser)`` and
+``run(args) -> int``. Verb modules keep heavy imports (casadi, matplotlib,
+numba kernels) inside ``run`` so that ``adrc-design --help`` stays fast.
+
+Errors in user input are ``ValueError``/``TypeError`` raised anywhere below
+``run``; they are printed as one line naming the parameter and the command
+exits with status 2 (the argparse convention for usage errors).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+__all__ = ["main", "build_parser", "UsageError"]
+
+# verb -> module implementing it (imported lazily, in this order in --help)
+_COMMANDS: dict[str, str] = {
+    "gains": "adrc_design.cli.gains",
+}
+
+#: exit status for invalid input, as argparse uses
+EXIT_USAGE = 2
+#: exit status after Ctrl-C (128 + SIGINT)
+EXIT_INTERRUPTED = 130
+
+
+class UsageError(ValueError):
+    """Invalid command-line input; printed as one line, exit status 2."""
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line (no usage dump) and exit 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the top-level parser with one sub-parser per verb."""
+    parser = _OneLineParser(
+        prog="adrc-design",
+        description="Design, analyse and tune Linear ADRC (paper scenario by default).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_OneLineParser)
+    sub.required = True
+    for name, modname in _COMMANDS.items():
+        mod = importlib.import_module(modname)
+        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``adrc-design`` console script.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments without the program name; ``sys.argv[1:]`` when omitted.
+
+    Returns
+    -------
+    int
+        Exit status: 0 on success, 2 on invalid input, 130 when interrupted.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except (ValueError, TypeError) as exc:
+        # one line, naming the parameter (the library's messages do)
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"adrc-design {args.command}: error: {msg}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"adrc-design {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,3 @@
+"""Frequency-domain analysis of LADRC loops on python-control LTI objects (loops, margins, noise gains, figures)."""
+
+__all__: list[str] = []

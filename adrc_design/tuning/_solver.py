@@ -1,0 +1,673 @@
+"""The casadi/IPOPT tuner, the grid check and the Pareto sweep.
+
+The simulated cost is a black box to casadi: it enters the NLP as a ``casadi.Callback``
+whose Jacobian is a central finite-difference stencil evaluated as *one* vectorized
+batch simulation (2 n_vars + 1 designs). The robustness constraints (margins, noise
+gain, ω_o h) enter as a second callback with a finite-difference Jacobian; they come
+from cheap frequency-domain analysis, not from simulation.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from adrc_design.tuning._problem import ConstraintValue, TuningProblem
+
+__all__ = [
+    "GridResult",
+    "StartResult",
+    "TuningResult",
+    "ParetoFront",
+    "grid_search",
+    "tune",
+    "pareto_front",
+]
+
+Progress = Callable[[str], None]
+
+
+def _silent(_msg: str) -> None:
+    pass
+
+
+class _Counter:
+    """Counts simulated designs and batches; records the evaluated path; cooperates with Ctrl-C."""
+
+    def __init__(self, problem: TuningProblem, progress: Progress):
+        self.problem = problem
+        self.progress = progress
+        self.designs = 0
+        self.batches = 0
+        self.path: list[np.ndarray] = []
+        self.interrupted = False
+        self._cache: dict[bytes, float] = {}
+
+    def costs(self, theta_rows: np.ndarray) -> np.ndarray:
+        """Cost of each row of θ, one batch simulation for the rows not cached."""
+        rows = np.atleast_2d(theta_rows)
+        keys = [r.tobytes() for r in rows]
+        todo = [i for i, k in enumerate(keys) if k not in self._cache]
+        if todo:
+            wo, wc, b0 = self.problem.designs(rows[todo])
+            terms = self.problem.terms(wo, wc, b0)
+            cost = self.problem.combine(terms)
+            self.designs += len(todo)
+            self.batches += 1
+            for i, c in zip(todo, cost):
+                self._cache[keys[i]] = float(c)
+        return np.array([self._cache[k] for k in keys])
+
+
+def _casadi_functions(problem: TuningProblem, counter: _Counter, fd_step: float):
+    """Build the cost and constraint callbacks (kept alive by the returned tuple)."""
+    import casadi as ca
+
+    d = problem.n_vars
+    m = len(problem.constraints)
+
+    def guarded(fn):
+        # casadi turns a Python exception into a failed evaluation; remember Ctrl-C so
+        # that the tuner re-raises it after IPOPT has unwound.
+        def wrapper(*args):
+            try:
+                return fn(*args)
+            except KeyboardInterrupt:
+                counter.interrupted = True
+                raise
+        return wrapper
+
+    def stencil(theta):
+        rows = [theta]
+        for i in range(d):
+            for sgn in (1.0, -1.0):
+                t = theta.copy()
+                t[i] += sgn * fd_step
+                rows.append(t)
+        return np.array(rows)
+
+    class CostJacobian(ca.Callback):
+        def __init__(self, name, opts):
+            ca.Callback.__init__(self)
+            self.construct(name, opts)
+
+        def get_n_in(self):
+            return 2
+
+        def get_n_out(self):
+            return 1
+
+        def get_sparsity_in(self, i):
+            return ca.Sparsity.dense(d, 1) if i == 0 else ca.Sparsity.dense(1, 1)
+
+        def get_sparsity_out(self, i):
+            return ca.Sparsity.dense(1, d)
+
+        @guarded
+        def eval(self, arg):
+            theta = np.asarray(arg[0], dtype=float).ravel()
+            c = counter.costs(stencil(theta))
+            grad = [(c[1 + 2 * i] - c[2 + 2 * i]) / (2.0 * fd_step) for i in range(d)]
+            return [ca.DM(np.array(grad).reshape(1, d))]
+
+    class Cost(ca.Callback):
+        def __init__(self):
+            ca.Callback.__init__(self)
+            self.construct("scenario_cost", {})
+
+        def get_n_in(self):
+            return 1
+
+        def get_n_out(self):
+            return 1
+
+        def get_name_in(self, i):
+            return "theta"
+
+        def get_name_out(self, i):
+            return "cost"
+
+        def get_sparsity_in(self, i):
+            return ca.Sparsity.dense(d, 1)
+
+        def get_sparsity_out(self, i):
+            return ca.Sparsity.dense(1, 1)
+
+        @guarded
+        def eval(self, arg):
+            theta = np.asarray(arg[0], dtype=float).ravel()
+            counter.path.append(theta.copy())
+            return [float(counter.costs(theta)[0])]
+
+        def has_jacobian(self):
+            return True
+
+        def get_jacobian(self, name, inames, onames, opts):
+            self._jac = CostJacobian(name, opts)
+            return self._jac
+
+    def slack_of(theta):
+        wo, wc, b0 = problem.designs(theta)
+        return problem.slacks(wo[0], wc[0], b0[0])
+
+    class SlackJacobian(ca.Callback):
+        def __init__(self, name, opts):
+            ca.Callback.__init__(self)
+            self.construct(name, opts)
+
+        def get_n_in(self):
+            return 2
+
+        def get_n_out(self):
+            return 1
+
+        def get_sparsity_in(self, i):
+            return ca.Sparsity.dense(d, 1) if i == 0 else ca.Sparsity.dense(m, 1)
+
+        def get_sparsity_out(self, i):
+            return ca.Sparsity.dense(m, d)
+
+        @guarded
+        def eval(self, arg):
+            theta = np.asarray(arg[0], dtype=float).ravel()
+            jac = np.empty((m, d))
+            for i in range(d):
+                tp, tm = theta.copy(), theta.copy()
+                tp[i] += fd_step
+                tm[i] -= fd_step
+                jac[:, i] = (slack_of(tp) - slack_of(tm)) / (2.0 * fd_step)
+            return [ca.DM(jac)]
+
+    class Slack(ca.Callback):
+        def __init__(self):
+            ca.Callback.__init__(self)
+            self.construct("robustness_slack", {})
+
+        def get_n_in(self):
+            return 1
+
+        def get_n_out(self):
+            return 1
+
+        def get_name_in(self, i):
+            return "theta"
+
+        def get_name_out(self, i):
+            return "slack"
+
+        def get_sparsity_in(self, i):
+            return ca.Sparsity.dense(d, 1)
+
+        def get_sparsity_out(self, i):
+            return ca.Sparsity.dense(m, 1)
+
+        @guarded
+        def eval(self, arg):
+            return [ca.DM(slack_of(np.asarray(arg[0], dtype=float).ravel()))]
+
+        def has_jacobian(self):
+            return True
+
+        def get_jacobian(self, name, inames, onames, opts):
+            self._jac = SlackJacobian(name, opts)
+            return self._jac
+
+    return Cost(), (Slack() if m else None)
+
+
+@dataclass(frozen=True)
+class GridResult:
+    """Coarse grid check over the tuning box (ω_o × ω_c; b0 at its reference).
+
+    Attributes
+    ----------
+    wo, wc : ndarray
+        Grid axes (rad/s), shapes (n_wo,), (n_wc,).
+    cost : ndarray
+        Cost on the grid, shape (n_wo, n_wc); +inf where the simulation failed.
+    feasible : ndarray of bool
+        Where every constraint is satisfied, same shape.
+    best_wo, best_wc, best_cost : float
+        Best feasible grid point (NaN and +inf when no point is feasible).
+    """
+
+    wo: np.ndarray
+    wc: np.ndarray
+    cost: np.ndarray
+    feasible: np.ndarray
+    best_wo: float
+    best_wc: float
+    best_cost: float
+
+    @property
+    def any_feasible(self) -> bool:
+        """Whether at least one grid point satisfies every constraint."""
+        return bool(np.isfinite(self.best_cost))
+
+    def plot(self, ax=None, reference=None, tuned=None):
+        """Cost landscape (log10 of the cost) with the infeasible region hatched.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+        reference, tuned : (wo, wc), optional
+            Points to mark (the heuristic and the tuned design).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(5.5, 4.5))
+        logc = np.log10(np.where(np.isfinite(self.cost), self.cost, np.nan))
+        mesh = ax.pcolormesh(self.wc, self.wo, logc, shading="nearest", cmap="viridis")
+        ax.figure.colorbar(mesh, ax=ax, label="log10 cost (heuristic = log10 Σw)")
+        if not self.feasible.all():
+            ax.contourf(self.wc, self.wo, (~self.feasible).astype(float), levels=[0.5, 1.5],
+                        colors="none", hatches=["//"])
+        if reference is not None:
+            ax.plot(reference[1], reference[0], "w^", ms=9, label="paper heuristic")
+        if tuned is not None:
+            ax.plot(tuned[1], tuned[0], "r*", ms=12, label="tuned")
+        if self.any_feasible:
+            ax.plot(self.best_wc, self.best_wo, "ws", mfc="none", ms=10, label="best grid point")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("ω_c [rad/s]")
+        ax.set_ylabel("ω_o [rad/s]")
+        ax.legend(loc="best", fontsize="small")
+        return ax
+
+
+@dataclass(frozen=True)
+class StartResult:
+    """One IPOPT run of a multi-start."""
+
+    theta0: np.ndarray
+    theta: np.ndarray
+    cost: float
+    status: str
+    success: bool
+    feasible: bool
+    iterations: int
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """Outcome of :func:`tune`.
+
+    A failed tuning (no start converged to a feasible point) has ``success=False`` and
+    ``wo = wc = b0 = None``: a failed solve is never handed out as a design.
+
+    Attributes
+    ----------
+    success : bool
+    solver_status : str
+        IPOPT's return status of the chosen start (or of the last start when all failed,
+        ``"Infeasible_Problem_Detected"`` when no feasible point was found anywhere).
+    wo, wc, b0 : float or None
+        The tuned design.
+    cost, reference_cost, improvement_ratio : float
+        Cost of the tuned design, of the reference (heuristic) design and their ratio
+        ``reference_cost / cost`` (> 1 means better than the heuristic).
+    terms, reference_terms : dict
+        Unweighted cost terms of both designs.
+    constraints : tuple of ConstraintValue
+        Constraints at the tuned design (at the reference when the tuning failed).
+    reference_constraints : tuple of ConstraintValue
+    grid : GridResult or None
+        The grid check, when it was run.
+    starts : tuple of StartResult
+    path : ndarray
+        θ of every cost evaluation of the chosen start (for plotting the search).
+    evaluations : int
+        Designs simulated (all starts, stencils and the grid).
+    batches : int
+        Batch simulations run.
+    seconds : float
+        Wall time of the whole tuning.
+    """
+
+    success: bool
+    solver_status: str
+    wo: float | None
+    wc: float | None
+    b0: float | None
+    cost: float
+    reference_cost: float
+    improvement_ratio: float
+    terms: dict
+    reference_terms: dict
+    constraints: tuple[ConstraintValue, ...]
+    reference_constraints: tuple[ConstraintValue, ...]
+    grid: GridResult | None
+    starts: tuple[StartResult, ...]
+    path: np.ndarray
+    evaluations: int
+    batches: int
+    seconds: float
+    reference: tuple[float, float, float] = field(default=(math.nan,) * 3)
+
+    @property
+    def beats_grid(self) -> bool | None:
+        """Whether the tuned cost is <= the best feasible grid cost (None without a grid)."""
+        if self.grid is None or not self.grid.any_feasible:
+            return None
+        return bool(self.success and self.cost <= self.grid.best_cost * (1 + 1e-9))
+
+    def to_dict(self) -> dict:
+        """JSON-friendly summary (the fields of ``adrc-design tune --json``)."""
+        def num(x):
+            if x is None:
+                return None
+            x = float(x)
+            return x if math.isfinite(x) else None
+
+        out = {
+            "success": self.success,
+            "solver_status": self.solver_status,
+            "wo": num(self.wo),
+            "wc": num(self.wc),
+            "b0": num(self.b0),
+            "k_ratio": num(self.wo / self.wc) if self.success else None,
+            "cost": num(self.cost),
+            "heuristic_cost": num(self.reference_cost),
+            "improvement_ratio": num(self.improvement_ratio),
+            "heuristic": {"wo": self.reference[0], "wc": self.reference[1], "b0": self.reference[2]},
+            "terms": {k: num(v) for k, v in self.terms.items()},
+            "heuristic_terms": {k: num(v) for k, v in self.reference_terms.items()},
+            "constraints": [c.to_dict() for c in self.constraints],
+            "heuristic_constraints": [c.to_dict() for c in self.reference_constraints],
+            "starts": [{"theta0": s.theta0.tolist(), "cost": num(s.cost), "status": s.status,
+                        "feasible": s.feasible, "iterations": s.iterations} for s in self.starts],
+            "evaluations": self.evaluations,
+            "batches": self.batches,
+            "seconds": self.seconds,
+        }
+        if self.grid is not None:
+            out["grid"] = {"best_wo": num(self.grid.best_wo), "best_wc": num(self.grid.best_wc),
+                           "best_cost": num(self.grid.best_cost), "points": int(self.grid.cost.size),
+                           "optimizer_beats_grid": self.beats_grid}
+        return out
+
+
+def _log_axis(lo: float, hi: float, n: int) -> np.ndarray:
+    return np.exp(np.linspace(math.log(lo), math.log(hi), n))
+
+
+def grid_search(problem: TuningProblem, n: int | tuple[int, int] = 9, *,
+                progress: Progress | None = None, _counter: _Counter | None = None) -> GridResult:
+    """Evaluate the cost on a log-spaced ω_o × ω_c grid as one batch simulation.
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    n : int or (int, int)
+        Points per axis (>= 2).
+    progress : callable, optional
+        Receives one-line progress messages.
+
+    Returns
+    -------
+    GridResult
+    """
+    n_wo, n_wc = (n, n) if isinstance(n, int) else n
+    if min(n_wo, n_wc) < 2:
+        raise ValueError(f"n must be >= 2 points per axis, got {n!r}")
+    progress = progress or _silent
+    counter = _counter or _Counter(problem, progress)
+    wo_ax = _log_axis(*problem.box.wo, n_wo)
+    wc_ax = _log_axis(*problem.box.wc, n_wc)
+    WO, WC = np.meshgrid(wo_ax, wc_ax, indexing="ij")
+    b0 = problem.reference[2]
+    theta = np.column_stack([np.log(WO.ravel() / problem.reference[0]),
+                             np.log(WC.ravel() / problem.reference[1])]
+                            + ([np.zeros(WO.size)] if problem.n_vars == 3 else []))
+    progress(f"grid check: simulating {WO.size} designs in one batch")
+    cost = counter.costs(theta).reshape(WO.shape)
+    feasible = np.ones(WO.shape, dtype=bool)
+    if problem.constraints:
+        for idx in np.ndindex(WO.shape):
+            cv = problem.evaluate_constraints(WO[idx], WC[idx], b0)
+            feasible[idx] = all(c.satisfied for c in cv)
+    feasible &= np.isfinite(cost)
+    if feasible.any():
+        masked = np.where(feasible, cost, np.inf)
+        i, j = np.unravel_index(np.argmin(masked), masked.shape)
+        best = (float(wo_ax[i]), float(wc_ax[j]), float(cost[i, j]))
+    else:
+        best = (math.nan, math.nan, math.inf)
+    progress(f"grid check: {int(feasible.sum())}/{feasible.size} feasible, best cost {best[2]:.4g}")
+    return GridResult(wo_ax, wc_ax, cost, feasible, *best)
+
+
+def _default_starts(problem: TuningProblem, n_spread: int, seed: int) -> list[np.ndarray]:
+    """The reference (θ = 0) plus spread points drawn from a seeded Latin hypercube."""
+    lo, hi = problem.theta_bounds()
+    rng = np.random.default_rng(seed)
+    starts = [np.clip(np.zeros(problem.n_vars), lo, hi)]
+    if n_spread > 0:
+        # one stratum per start and variable, kept away from the box edges
+        u = (np.array([rng.permutation(n_spread) for _ in range(problem.n_vars)]).T
+             + rng.uniform(0.2, 0.8, (n_spread, problem.n_vars))) / n_spread
+        starts.extend(lo + u * (hi - lo))
+    return starts
+
+
+def tune(problem: TuningProblem, *, starts: Sequence[np.ndarray] | None = None, n_spread: int = 3,
+         grid: int | tuple[int, int] | None = 9, seed: int = 0, fd_step: float = 1e-2,
+         max_iter: int = 60, tol: float = 1e-6, progress: Progress | None = None) -> TuningResult:
+    """Tune ω_o, ω_c (and optionally b0) with IPOPT, multi-started, checked on a grid.
+
+    Parameters
+    ----------
+    problem : TuningProblem
+    starts : sequence of array, optional
+        Starting points in θ (log-ratio to the reference). Default: the reference, the
+        best grid point (when a grid is run) and ``n_spread`` seeded spread points.
+    n_spread : int
+        Number of spread starting points when ``starts`` is not given.
+    grid : int or (int, int) or None
+        Grid-check resolution, None to skip the check.
+    seed : int
+        Seed of the spread starting points (the cost itself is seeded by the problem).
+    fd_step : float
+        Finite-difference step in θ (a relative step of the tuned quantities).
+    max_iter, tol : int, float
+        IPOPT iteration limit and tolerance.
+    progress : callable, optional
+        Receives one-line progress messages (the CLI prints them on stderr).
+
+    Returns
+    -------
+    TuningResult
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Re-raised after IPOPT has unwound when the user interrupts.
+    """
+    import casadi as ca
+
+    if not (math.isfinite(fd_step) and 0 < fd_step < 1):
+        raise ValueError(f"fd_step must be in (0, 1), got {fd_step!r}")
+    if int(max_iter) < 1:
+        raise ValueError(f"max_iter must be >= 1, got {max_iter!r}")
+    t0 = time.perf_counter()
+    progress = progress or _silent
+    counter = _Counter(problem, progress)
+    ref_terms = problem.reference_terms()
+    ref_cons = problem.evaluate_constraints(*problem.reference)
+
+    grid_result = grid_search(problem, grid, progress=progress, _counter=counter) if grid else None
+
+    if starts is None:
+        starts = _default_starts(problem, n_spread, seed)
+        if grid_result is not None and grid_result.any_feasible:
+            starts.insert(1, problem.theta_of(grid_result.best_wo, grid_result.best_wc,
+                                              problem.reference[2]))
+    starts = [np.asarray(s, dtype=float).ravel() for s in starts]
+    lo, hi = problem.theta_bounds()
+
+    # -- decision variables and NLP ------------------------------------------------------
+    cost_fn, slack_fn = _casadi_functions(problem, counter, fd_step)
+    theta = ca.MX.sym("theta", problem.n_vars)
+    nlp = {"x": theta, "f": cost_fn(theta)}
+    if slack_fn is not None:
+        nlp["g"] = slack_fn(theta)
+
+    # -- solver ----------------------------------------------------------------------------
+    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+            "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
+            "ipopt.tol": float(tol), "ipopt.acceptable_tol": 1e-4,
+            # the cost is a simulation: do not let IPOPT evaluate outside the box
+            "ipopt.bound_relax_factor": 0.0, "ipopt.honor_original_bounds": "yes"}
+    solver = ca.nlpsol("ladrc_tuner", "ipopt", nlp, opts)
+
+    # -- multi-start -------------------------------------------------------------------------
+    results: list[StartResult] = []
+    paths: list[np.ndarray] = []
+    for i, th0 in enumerate(starts):
+        th0 = np.clip(th0, lo, hi)
+        progress(f"start {i + 1}/{len(starts)} from θ = {np.array2string(th0, precision=3)}")
+        counter.path = []
+        args = {"x0": th0, "lbx": lo, "ubx": hi}
+        if slack_fn is not None:
+            args.update(lbg=0.0, ubg=np.inf)
+        try:
+            sol = solver(**args)
+        except RuntimeError:
+            if counter.interrupted:
+                raise KeyboardInterrupt from None
+            raise
+        if counter.interrupted:
+            raise KeyboardInterrupt
+        stats = solver.stats()
+        th = np.asarray(sol["x"], dtype=float).ravel()
+        c = float(counter.costs(th)[0])
+        wo, wc, b0 = (float(v[0]) for v in problem.designs(th))
+        feas = all(cv.satisfied for cv in problem.evaluate_constraints(wo, wc, b0))
+        status = str(stats.get("return_status", "unknown"))
+        ok = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
+        results.append(StartResult(th0, th, c, status, ok, feas, int(stats.get("iter_count", -1))))
+        paths.append(np.array(counter.path))
+        progress(f"start {i + 1}: {status}, cost {c:.4g} ({'feasible' if feas else 'infeasible'}), "
+                 f"{counter.designs} designs simulated")
+
+    good = [i for i, r in enumerate(results) if r.success and r.feasible and math.isfinite(r.cost)]
+    seconds = time.perf_counter() - t0
+    common = dict(reference_cost=problem.reference_cost, reference_terms=ref_terms,
+                  reference_constraints=ref_cons, grid=grid_result, starts=tuple(results),
+                  evaluations=counter.designs, batches=counter.batches, seconds=seconds,
+                  reference=problem.reference)
+    if not good:
+        status = results[-1].status if results else "no_start"
+        if any(r.status == "Infeasible_Problem_Detected" for r in results) or not any(
+                r.feasible for r in results):
+            status = "Infeasible_Problem_Detected"
+        return TuningResult(success=False, solver_status=status, wo=None, wc=None, b0=None,
+                            cost=math.inf, improvement_ratio=math.nan, terms={},
+                            constraints=ref_cons, path=paths[-1] if paths else np.empty((0, 0)),
+                            **common)
+    best = min(good, key=lambda i: results[i].cost)
+    r = results[best]
+    wo, wc, b0 = (float(v[0]) for v in problem.designs(r.theta))
+    raw = problem.terms(np.array([wo]), np.array([wc]), np.array([b0]))
+    terms = {k: float(np.asarray(v).ravel()[0]) for k, v in raw.items()}
+    return TuningResult(success=True, solver_status=r.status, wo=wo, wc=wc, b0=b0, cost=r.cost,
+                        improvement_ratio=problem.reference_cost / r.cost, terms=terms,
+                        constraints=problem.evaluate_constraints(wo, wc, b0), path=paths[best],
+                        **common)
+
+
+@dataclass(frozen=True)
+class ParetoFront:
+    """Trade-off between two cost terms, swept through the weight of the second.
+
+    Attributes
+    ----------
+    weights : ndarray
+        Weight of ``y_term`` of each point.
+    x, y : ndarray
+        The two (unweighted) terms of each tuned design.
+    wo, wc : ndarray
+        Tuned bandwidths of each point (NaN where that tuning failed).
+    x_term, y_term : str
+    reference_x, reference_y : float
+        The terms of the reference (heuristic) design.
+    """
+
+    weights: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    wo: np.ndarray
+    wc: np.ndarray
+    x_term: str
+    y_term: str
+    reference_x: float
+    reference_y: float
+
+    def plot(self, ax=None):
+        """Plot the front with the heuristic design; returns the Axes."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(5.5, 4))
+        ok = np.isfinite(self.x) & np.isfinite(self.y)
+        ax.plot(self.x[ok], self.y[ok], "o-", label="tuned (weight sweep)")
+        for w, x, y in zip(self.weights[ok], self.x[ok], self.y[ok]):
+            ax.annotate(f"{w:.2g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        ax.plot([self.reference_x], [self.reference_y], "k^", ms=9, label="paper heuristic")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(self.x_term)
+        ax.set_ylabel(self.y_term)
+        ax.legend(loc="best", fontsize="small")
+        return ax
+
+
+def pareto_front(problem: TuningProblem, x_term: str, y_term: str, weights: Sequence[float], *,
+                 progress: Progress | None = None, **tune_kwargs) -> ParetoFront:
+    """Sweep the weight of ``y_term`` and tune at each weight (warm-started, no grid).
+
+    Parameters
+    ----------
+    problem : TuningProblem
+        Its weight of ``x_term`` is kept; the weight of ``y_term`` is swept.
+    x_term, y_term : str
+        Terms computed by ``problem.terms``.
+    weights : sequence of float
+        Weights of ``y_term`` (>= 0).
+    progress : callable, optional
+    **tune_kwargs
+        Passed to :func:`tune` (``grid`` defaults to None here).
+
+    Returns
+    -------
+    ParetoFront
+    """
+    progress = progress or _silent
+    ref = problem.reference_terms()
+    for t in (x_term, y_term):
+        if t not in ref:
+            raise ValueError(f"unknown cost term {t!r}; the cost computes {', '.join(ref)}")
+    tune_kwargs.setdefault("grid", None)
+    tune_kwargs.setdefault("n_spread", 0)
+    ws = np.asarray(list(weights), dtype=float)
+    xs, ys, wos, wcs = (np.full(ws.size, np.nan) for _ in range(4))
+    start = np.zeros(problem.n_vars)
+    for i, w in enumerate(ws):
+        progress(f"pareto point {i + 1}/{ws.size}: weight of {y_term} = {w:g}")
+        p = replace(problem, weights={**problem.weights, y_term: float(w)})
+        res = tune(p, starts=[start, np.zeros(problem.n_vars)], progress=None, **tune_kwargs)
+        if res.success:
+            xs[i], ys[i] = res.terms[x_term], res.terms[y_term]
+            wos[i], wcs[i] = res.wo, res.wc
+            start = problem.theta_of(res.wo, res.wc, res.b0)
+    return ParetoFront(ws, xs, ys, wos, wcs, x_term, y_term, ref[x_term], ref[y_term])

@@ -1,0 +1,344 @@
+"""Numerically robust state-space evaluation for loops at extreme frequency scales.
+
+The paper's design (ω_o = 4e7/3 rad/s, b0 = 1.78e10) gives state-space and polynomial
+coefficients that span ~20 decades.  Everything numeric in :mod:`analysis` therefore goes
+through this module, which
+
+* normalizes frequency by a scale ``ws`` (continuous time: ``s = ws σ``, so the realization
+  becomes ``(A/ws, B/ws, C, D)``; discrete time: ``z = exp(jθ)`` with ``θ = ω h`` is already
+  normalized),
+* balances the realization with a diagonal similarity (LAPACK ``gebal`` through
+  :func:`scipy.linalg.matrix_balance`, powers of two, so it is exact in floating point),
+* evaluates frequency responses by batched linear solves (never via polynomial coefficients),
+* converts user transfer functions to state space after substituting ``s = ws σ``.
+
+Nothing here knows about LADRC; it works on plain matrices.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+__all__ = [
+    "ss_arrays",
+    "balance",
+    "NormalizedSISO",
+    "tf_to_ss_scaled",
+    "zoh",
+    "pole_scale",
+    "natural_frequencies",
+]
+
+
+def ss_arrays(sys):
+    """Return ``(A, B, C, D, dt)`` of a python-control LTI system as float arrays.
+
+    Parameters
+    ----------
+    sys : control.StateSpace or control.TransferFunction
+        The system.  Transfer functions are converted with :func:`tf_to_ss_scaled`
+        (frequency-scaled realization), not with python-control's companion form.
+
+    Returns
+    -------
+    tuple
+        ``A (n, n)``, ``B (n, m)``, ``C (p, n)``, ``D (p, m)`` and ``dt`` (0.0 for continuous).
+    """
+    import control
+
+    if isinstance(sys, control.TransferFunction):
+        if sys.ninputs != 1 or sys.noutputs != 1:
+            raise ValueError(
+                f"transfer function must be SISO, got {sys.noutputs} outputs x {sys.ninputs} inputs"
+            )
+        num = np.atleast_1d(np.asarray(sys.num[0][0], dtype=float))
+        den = np.atleast_1d(np.asarray(sys.den[0][0], dtype=float))
+        return tf_to_ss_scaled(num, den, _dt_of(sys))
+    if not isinstance(sys, control.StateSpace):
+        raise TypeError(
+            f"expected a python-control StateSpace or TransferFunction, got {type(sys).__name__}"
+        )
+    A = np.asarray(sys.A, dtype=float).reshape(sys.nstates, sys.nstates)
+    B = np.asarray(sys.B, dtype=float).reshape(sys.nstates, sys.ninputs)
+    C = np.asarray(sys.C, dtype=float).reshape(sys.noutputs, sys.nstates)
+    D = np.asarray(sys.D, dtype=float).reshape(sys.noutputs, sys.ninputs)
+    return A, B, C, D, _dt_of(sys)
+
+
+def _dt_of(sys) -> float:
+    dt = sys.dt
+    if dt is None or dt is False or dt == 0:
+        return 0.0
+    if dt is True:
+        raise ValueError("discrete system has an unspecified sample time (dt=True); give dt > 0")
+    dt = float(dt)
+    if not np.isfinite(dt) or dt <= 0:
+        raise ValueError(f"sample time dt must be finite and > 0, got {dt}")
+    return dt
+
+
+def balance(A, B, C, D):
+    """Balance a realization by a diagonal similarity, inputs/outputs included.
+
+    The augmented matrix ``[[A, B], [C, D]]`` (square-padded) is balanced with
+    :func:`scipy.linalg.matrix_balance` without permutation; the state part of the scaling
+    is applied as a similarity, the input/output part is folded into ``B`` and ``C`` so the
+    transfer function is unchanged (scalings are powers of two: no rounding).
+
+    Returns
+    -------
+    tuple
+        Balanced ``(A, B, C, D)`` and the state scaling vector ``t`` (``x = diag(t) x_bal``).
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    C = np.asarray(C, dtype=float)
+    D = np.asarray(D, dtype=float)
+    n = A.shape[0]
+    if n == 0:
+        return A, B, C, D, np.ones(0)
+    m, p = B.shape[1], C.shape[0]
+    k = n + max(m, p)
+    M = np.zeros((k, k))
+    M[:n, :n] = A
+    M[:n, n : n + m] = B
+    M[n : n + p, :n] = C
+    if not np.all(np.isfinite(M)):
+        raise ValueError("state-space matrices contain non-finite entries")
+    _, (scale, _perm) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+    t = scale[:n]
+    # one common input/output factor keeps every channel's gain exact
+    tio = float(np.exp(np.mean(np.log(scale[n:])))) if k > n else 1.0
+    tio = 2.0 ** np.round(np.log2(tio))
+    Ab = A * (1.0 / t)[:, None] * t[None, :]
+    Bb = B * (1.0 / t)[:, None] * tio
+    Cb = C * t[None, :] / tio
+    return Ab, Bb, Cb, D.copy(), t
+
+
+def natural_frequencies(eigs, dt: float):
+    """Natural frequencies and damping of poles/zeros in normalized units.
+
+    Parameters
+    ----------
+    eigs : array_like of complex
+        Continuous: normalized s-plane roots.  Discrete: z-plane roots.
+    dt : float
+        0 for continuous, else discrete (roots mapped by the principal ``log z``, i.e. in
+        units of θ = ω h).
+
+    Returns
+    -------
+    wn, zeta : ndarray
+        Magnitudes and damping ratios of the roots that are neither at the origin
+        (continuous) / at z = 1 or z = 0 (discrete), nor non-finite.
+    """
+    e = np.asarray(eigs, dtype=complex).ravel()
+    e = e[np.isfinite(e)]
+    if dt > 0:
+        e = e[np.abs(e) > 1e-300]
+        e = np.log(e)
+    mag = np.abs(e)
+    keep = mag > 1e-12
+    mag = mag[keep]
+    zeta = np.where(mag > 0, -e[keep].real / np.where(mag > 0, mag, 1.0), 1.0)
+    return mag, zeta
+
+
+def pole_scale(eigs) -> float:
+    """Geometric mean magnitude of the non-zero, finite roots (1.0 if there are none)."""
+    e = np.asarray(eigs, dtype=complex).ravel()
+    e = e[np.isfinite(e)]
+    mag = np.abs(e)
+    if mag.size == 0:
+        return 1.0
+    big = mag.max()
+    mag = mag[mag > 1e-9 * big] if big > 0 else mag[:0]
+    if mag.size == 0:
+        return 1.0
+    return float(np.exp(np.mean(np.log(mag))))
+
+
+class NormalizedSISO:
+    """A SISO realization normalized in frequency and balanced, for evaluation.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        Physical realization (SISO: ``B (n, 1)``, ``C (1, n)``, ``D (1, 1)``).
+    dt : float
+        0 for continuous time, else the sample time (s).
+    scale : float
+        Frequency scale ``ws`` (rad/s) for continuous time; ignored for discrete time where
+        the normalized frequency is ``θ = ω dt``.
+
+    Notes
+    -----
+    ``x`` always denotes normalized frequency: ``x = ω / ws`` (continuous) or ``x = ω dt``
+    (discrete).  :meth:`to_rad_s` and :meth:`to_x` convert.
+    """
+
+    def __init__(self, A, B, C, D, dt: float, scale: float):
+        A = np.asarray(A, dtype=float)
+        B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)
+        C = np.asarray(C, dtype=float).reshape(-1, A.shape[0])
+        D = np.asarray(D, dtype=float).reshape(C.shape[0], B.shape[1])
+        if B.shape[1] != 1 or C.shape[0] != 1:
+            raise ValueError("NormalizedSISO needs a single-input single-output realization")
+        self.dt = float(dt)
+        self.scale = float(scale) if self.dt == 0 else 1.0 / self.dt
+        if self.dt == 0:
+            A = A / self.scale
+            B = B / self.scale
+        self.A, self.B, self.C, self.D, _ = balance(A, B, C, D)
+        self.n = self.A.shape[0]
+        self.d = float(self.D[0, 0])
+
+    # --- unit conversion -------------------------------------------------------------
+    def to_rad_s(self, x):
+        """Normalized frequency -> rad/s."""
+        return np.asarray(x, dtype=float) * self.scale
+
+    def to_x(self, w):
+        """rad/s -> normalized frequency."""
+        return np.asarray(w, dtype=float) / self.scale
+
+    # --- evaluation ------------------------------------------------------------------
+    def point(self, x):
+        """Complex variable (``jx`` or ``exp(jx)``) at normalized frequency ``x``."""
+        x = np.asarray(x, dtype=float)
+        return np.exp(1j * x) if self.dt > 0 else 1j * x
+
+    def eval_x(self, x):
+        """Response at normalized frequencies ``x`` (array), complex."""
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        return self.eval_point(self.point(x))
+
+    def eval_point(self, s):
+        """Response at complex points ``s`` of the normalized variable (array)."""
+        s = np.atleast_1d(np.asarray(s, dtype=complex))
+        if self.n == 0:
+            return np.full(s.shape, self.d, dtype=complex)
+        eye = np.eye(self.n)
+        M = s[:, None, None] * eye[None] - self.A[None]
+        rhs = np.broadcast_to(self.B.astype(complex), (s.size, self.n, 1))
+        X = np.linalg.solve(M, rhs)
+        return (self.C[None] @ X)[:, 0, 0] + self.d
+
+    def __call__(self, w):
+        """Response at physical frequencies ``w`` (rad/s)."""
+        return self.eval_x(self.to_x(w))
+
+    def poles(self):
+        """Poles in normalized units (continuous: ``λ / ws``; discrete: z)."""
+        if self.n == 0:
+            return np.zeros(0, dtype=complex)
+        return np.linalg.eigvals(self.A)
+
+    def zeros(self):
+        """Finite transmission zeros in normalized units (generalized eigenvalues)."""
+        n = self.n
+        if n == 0:
+            return np.zeros(0, dtype=complex)
+        P = np.block([[self.A, self.B], [self.C, self.D]])
+        Q = np.zeros_like(P)
+        Q[:n, :n] = np.eye(n)
+        alpha, beta = scipy.linalg.eig(P, Q, right=False, homogeneous_eigvals=True)
+        alpha = np.asarray(alpha).ravel()
+        beta = np.asarray(beta).ravel()
+        finite = np.abs(beta) > 1e-9 * np.maximum(np.abs(alpha), 1e-300)
+        z = alpha[finite] / beta[finite]
+        # generalized eigenvalues far out are numerically infinite zeros
+        return z[np.abs(z) < 1e8]
+
+    def dc(self):
+        """Value at ω = 0 if finite (no pole at s = 0 / z = 1), else None."""
+        at = 1.0 if self.dt > 0 else 0.0
+        p = self.poles()
+        if p.size and np.min(np.abs(p - at)) < 1e-10:
+            return None
+        return complex(self.eval_point(np.array([at]))[0])
+
+
+def tf_to_ss_scaled(num, den, dt: float = 0.0, scale: float | None = None):
+    """Realize a SISO transfer function without forming badly scaled companion matrices.
+
+    For continuous time the polynomial variable is first normalized, ``s = ws σ``, with ``ws``
+    the geometric mean magnitude of the non-zero roots of numerator and denominator (or
+    ``scale``); the observable canonical form is built in σ and mapped back
+    (``A = ws A_σ``, ``B = ws B_σ``), then balanced.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Coefficients, highest power first.
+    dt : float, optional
+        0 (continuous) or the sample time.
+    scale : float, optional
+        Frequency scale for the normalization (continuous only).
+
+    Returns
+    -------
+    tuple
+        ``(A, B, C, D, dt)``.
+    """
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    if den.size == 0:
+        raise ValueError("transfer function denominator is zero")
+    if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
+        raise ValueError("transfer function coefficients must be finite")
+    if num.size == 0:
+        num = np.zeros(1)
+    if num.size > den.size:
+        raise ValueError(
+            f"transfer function must be proper: numerator degree {num.size - 1} > "
+            f"denominator degree {den.size - 1}"
+        )
+    n = den.size - 1
+    ws = 1.0
+    if dt == 0 and n > 0:
+        if scale is None:
+            roots = np.concatenate([np.roots(den), np.roots(num) if num.size > 1 else []])
+            ws = pole_scale(roots)
+        else:
+            ws = float(scale)
+    # coefficient of s^i times ws^i (so the polynomial is in σ), then monic denominator
+    pw_den = ws ** np.arange(n, -1, -1, dtype=float)
+    d = den * pw_den
+    nm = np.zeros(n + 1)
+    nm[n + 1 - num.size :] = num
+    nm = nm * pw_den
+    lead = d[0]
+    d = d / lead
+    nm = nm / lead
+    D = np.array([[nm[0]]])
+    if n == 0:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), D, float(dt)
+    r = nm[1:] - nm[0] * d[1:]  # strictly proper remainder
+    # observable canonical form: x' = A x + B u, y = x_1
+    A = np.zeros((n, n))
+    A[:, 0] = -d[1:]
+    A[: n - 1, 1:] = np.eye(n - 1)
+    B = r.reshape(n, 1)
+    C = np.zeros((1, n))
+    C[0, 0] = 1.0
+    A = A * ws
+    B = B * ws
+    A, B, C, D, _ = balance(A, B, C, D)
+    return A, B, C, D, float(dt)
+
+
+def zoh(A, B, C, D, h: float):
+    """Zero-order-hold discretization at sample time ``h`` (exact, via a matrix exponential).
+
+    The realization is balanced first; ``expm([[A h, B h], [0, 0]])`` gives ``Φ`` and ``Γ``.
+    """
+    A, B, C, D, _ = balance(A, B, C, D)
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A * h
+    M[:n, n:] = B * h
+    E = scipy.linalg.expm(M)
+    return E[:n, :n], E[:n, n:], C.copy(), D.copy()

@@ -1,3 +1,39 @@
-"""Time-domain simulation: Preisach hysteresis, the piezo actuator, the paper scenario and closed-loop kernels."""
+"""Time-domain simulation: Preisach hysteresis, the piezo actuator, the paper scenario and closed-loop kernels.
 
-__all__: list[str] = []
+Public names are loaded lazily (PEP 562), so ``import sim`` imports neither numba nor matplotlib
+and compiles nothing; the first use of e.g. ``sim.PreisachModel`` imports :mod:`sim.preisach`.
+"""
+
+from importlib import import_module
+
+# public name -> submodule that defines it
+_LAZY = {
+    "PreisachModel": "sim.preisach",
+    "PreisachState": "sim.preisach",
+    "PreisachKernelArrays": "sim.preisach",
+    "HysteresisRecord": "sim.preisach",
+    "LoopCharacteristics": "sim.preisach",
+    "ForcData": "sim.preisach",
+    "PrandtlIshlinskii": "sim.preisach",
+    "play": "sim.preisach",
+    "everett_table": "sim.preisach",
+    "forc_inputs": "sim.preisach",
+    "measure_forc": "sim.preisach",
+    "loop_characteristics": "sim.preisach",
+    "demagnetizing_history": "sim.preisach",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name):
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'sim' has no attribute {name!r}")
+    value = getattr(import_module(mod), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -77,7 +77,8 @@ Per-sample functions for other ``@njit`` code
 ``q = locate_level(thresholds, u, guess)``
     ``#{m : t[m] <= u}`` (exact comparisons against the stored thresholds).
 
-Batch kernels (``prange`` over trajectories) serve the array API of :mod:`sim.preisach`.
+Batch kernels (``*_batch``: ``prange`` over trajectories; ``*_serial``: the same without threads,
+for small workloads) serve the array API of :mod:`sim.preisach`.
 """
 
 from __future__ import annotations
@@ -96,6 +97,9 @@ __all__ = [
     "inverse_preisach_update",
     "level_input",
     "apply_batch",
+    "apply_serial",
+    "inverse_identity_plus_serial",
+    "inverse_preisach_serial",
     "inverse_identity_plus_batch",
     "inverse_preisach_batch",
     "play_batch",
@@ -337,6 +341,31 @@ def inverse_preisach_batch(istate, fstate, thresholds, everett, y, u):
         fst = fstate[b]
         for t in range(nt):
             u[b, t] = inverse_preisach_update(ist, fst, thresholds, everett, y[b, t])
+
+
+@njit(cache=True)
+def apply_serial(istate, fstate, thresholds, everett, u, y):
+    """:func:`apply_batch` without threads (small workloads: no thread-pool start-up)."""
+    for b in range(u.shape[0]):
+        for t in range(u.shape[1]):
+            y[b, t] = preisach_update(istate[b], fstate[b], thresholds, everett, u[b, t])
+
+
+@njit(cache=True)
+def inverse_identity_plus_serial(istate, fstate, thresholds, everett, x, v):
+    """:func:`inverse_identity_plus_batch` without threads."""
+    for b in range(x.shape[0]):
+        for t in range(x.shape[1]):
+            v[b, t] = inverse_identity_plus_preisach(istate[b], fstate[b], thresholds, everett,
+                                                     x[b, t])
+
+
+@njit(cache=True)
+def inverse_preisach_serial(istate, fstate, thresholds, everett, y, u):
+    """:func:`inverse_preisach_batch` without threads."""
+    for b in range(y.shape[0]):
+        for t in range(y.shape[1]):
+            u[b, t] = inverse_preisach_update(istate[b], fstate[b], thresholds, everett, y[b, t])
 
 
 @njit(cache=True, nogil=True)

@@ -70,6 +70,7 @@ DEFAULT_GAUSSIAN = {
 # samples per compiled call in `apply` (lets Ctrl-C through between chunks, drives progress)
 _CHUNK_SAMPLES = 1 << 21
 _PROGRESS_SAMPLES = 50_000_000
+_PARALLEL_SAMPLES = 20_000
 
 
 def _kernels():
@@ -187,19 +188,32 @@ def weights_from_everett(everett):
 
 @dataclass(frozen=True)
 class PreisachKernelArrays:
-    """Read-only parameter arrays of a model for the ``@njit`` kernels of
+    """Arrays of a model (and an initial state) for the ``@njit`` kernels of
     :mod:`sim._preisach_kernels` (layout documented there).
+
+    Iterating yields ``(thresholds, everett, istate0, fstate0)``, so
+    ``thr, ev, ist0, fst0 = model.kernel_arrays()`` works.
 
     Attributes
     ----------
     thresholds : numpy.ndarray, float64, shape (N,)
-        Strictly increasing relay thresholds.
+        Strictly increasing relay thresholds (read-only).
     everett : numpy.ndarray, float64, shape (N + 1, N + 1)
-        ``everett[M, m]`` Everett table on the levels (``everett[N, 0]`` = total weight).
+        ``everett[M, m]`` Everett table on the levels (``everett[N, 0]`` = total weight;
+        read-only).
+    istate0 : numpy.ndarray, int64, shape (N + 2,)
+        One trajectory's initial memory (a fresh copy; default negative saturation).
+    fstate0 : numpy.ndarray, float64, shape (N + 1,)
+        Its output stack (a fresh copy).
     """
 
     thresholds: np.ndarray
     everett: np.ndarray
+    istate0: np.ndarray
+    fstate0: np.ndarray
+
+    def __iter__(self):
+        return iter((self.thresholds, self.everett, self.istate0, self.fstate0))
 
     @property
     def n(self) -> int:
@@ -550,22 +564,40 @@ class PreisachModel:
         """``W = sum w``: the output range is ``[-W, W]``."""
         return float(self.everett[self.n, 0])
 
-    def kernel_arrays(self) -> PreisachKernelArrays:
-        """Parameter arrays for the ``@njit`` per-sample kernels (:mod:`sim._preisach_kernels`).
+    def kernel_arrays(self, state=None, index=0) -> PreisachKernelArrays:
+        """Arrays for the ``@njit`` per-sample kernels (:mod:`sim._preisach_kernels`).
+
+        Parameters
+        ----------
+        state : PreisachState, optional
+            Initial memory to hand out (trajectory ``index`` of it); default negative saturation.
+        index : int
+            Trajectory of ``state`` to copy.
 
         Returns
         -------
         PreisachKernelArrays
-            ``thresholds`` (N,) and ``everett`` (N+1, N+1), float64, C-contiguous, read-only.
+            ``thresholds`` (N,), ``everett`` (N+1, N+1) (float64, C-contiguous, read-only) and
+            copies ``istate0`` (N+2,) int64, ``fstate0`` (N+1,) float64 of the initial state.
 
         Examples
         --------
         >>> from sim import _preisach_kernels as K
-        >>> ka = model.kernel_arrays(); st = model.new_state(batch=8)    # doctest: +SKIP
-        >>> # inside @njit code, for trajectory b:
-        >>> # y = K.preisach_update(st.istate[b], st.fstate[b], ka.thresholds, ka.everett, u)
+        >>> thr, ev, ist, fst = model.kernel_arrays()                     # doctest: +SKIP
+        >>> # inside @njit code, per sample of one trajectory:
+        >>> # y = K.preisach_update(ist, fst, thr, ev, u)
+        >>> # v = K.inverse_identity_plus_preisach(ist, fst, thr, ev, x)
         """
-        return PreisachKernelArrays(self.thresholds, self.everett)
+        if state is None:
+            state = self.new_state()
+        else:
+            self._check_state(state)
+        nb = state.istate.shape[0]
+        if not (0 <= int(index) < nb):
+            raise ValueError(f"index must be in [0, {nb}), got {index!r}")
+        return PreisachKernelArrays(self.thresholds, self.everett,
+                                    state.istate[int(index)].copy(),
+                                    state.fstate[int(index)].copy())
 
     # -- state ---------------------------------------------------------------------------------
 
@@ -656,9 +688,12 @@ class PreisachModel:
             a2 = a
         return np.ascontiguousarray(a2), state, a.ndim
 
-    def _run(self, kernel, a2, state, label):
+    def _run(self, name, a2, state, label):
         out = np.empty_like(a2)
         nb, nt = a2.shape
+        # threads only pay off for several trajectories and enough samples
+        kernel = getattr(_kernels(), name + ("_batch" if nb >= 2 and nb * nt >= _PARALLEL_SAMPLES
+                                             else "_serial"))
         step = max(1, _CHUNK_SAMPLES // nb)
         total = nb * nt
         show = total >= _PROGRESS_SAMPLES
@@ -695,7 +730,7 @@ class PreisachModel:
             Same shape as ``u``.
         """
         a2, state, ndim = self._prepare(u, state, "u", initial)
-        y = self._run(_kernels().apply_batch, a2, state, "Preisach")
+        y = self._run("apply", a2, state, "Preisach")
         return y[0] if ndim == 1 else y
 
     def step(self, state, u):
@@ -754,7 +789,7 @@ class PreisachModel:
             b, k = (int(i) for i in np.argwhere(bad)[0])
             raise ValueError(f"y must lie within the output range [-{w}, {w}]; sample {k} "
                              f"(trajectory {b}) is {a2[b, k]!r}")
-        u = self._run(_kernels().inverse_preisach_batch, a2, state, "inverse Preisach")
+        u = self._run("inverse_preisach", a2, state, "inverse Preisach")
         return u[0] if ndim == 1 else u
 
     def inverse_identity_plus(self, x, state=None, initial="negative"):
@@ -782,7 +817,7 @@ class PreisachModel:
             ``v``, same shape as ``x``.
         """
         a2, state, ndim = self._prepare(x, state, "x", initial)
-        v = self._run(_kernels().inverse_identity_plus_batch, a2, state, "(I + P)^-1")
+        v = self._run("inverse_identity_plus", a2, state, "(I + P)^-1")
         return v[0] if ndim == 1 else v
 
     def record(self, u, state=None, initial="negative"):

@@ -89,3 +89,21 @@ def test_inverse_identity_plus_preisach_round_trip_and_residual():
             lo = vk + K.preisach_trial_output(before[0], before[1], e, m)
             hi = vk + K.preisach_trial_output(before[0], before[1], e, m + 1)
             assert lo - 1e-12 <= xk <= hi + 1e-12
+
+
+def test_model_kernel_arrays_drive_the_njit_functions_like_apply():
+    from sim.preisach import PreisachModel
+
+    model = PreisachModel.gaussian(n=30)
+    rng = np.random.default_rng(4)
+    u = np.clip(np.cumsum(rng.normal(0, 0.1, 500)), -1.2, 1.2)
+    state = model.new_state("demagnetized")
+    thr, ev, ist, fst = model.kernel_arrays(state)
+    ka = model.kernel_arrays()
+    assert ka.istate0.shape == (ka.istate_size,) and ka.fstate0.shape == (ka.fstate_size,)
+    assert ka.total_weight == pytest.approx(model.total_weight)
+    assert ka.istate0[0] == 0 and ka.fstate0[0] == pytest.approx(-model.total_weight)
+    got = np.array([K.preisach_update(ist, fst, thr, ev, x) for x in u])
+    np.testing.assert_array_equal(got, model.apply(u, state))
+    # the state arrays of the public object are the same layout (rows of istate/fstate)
+    np.testing.assert_array_equal(ist[: ist[0] + 2], state.istate[0, : ist[0] + 2])

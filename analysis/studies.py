@@ -87,6 +87,9 @@ class MarginStudy:
     def plot(self, ax=None, *, noise_unit: float = 1.0, noise_label: str = "peak |C S|"):
         """Curves of the margins, peaks and noise gain against the parameter.
 
+        Points with an unstable closed loop are left out of the curves (their "margins" are
+        not margins) and shaded.
+
         Parameters
         ----------
         ax : sequence of 3 matplotlib Axes, optional
@@ -113,16 +116,20 @@ class MarginStudy:
         x = self.values
         log = bool(np.all(x > 0) and x.max() / x.min() > 20)
         a0, a1, a2 = axs
-        a0.plot(x, self.phase_margin_deg, color="C0", label="PM (deg)")
-        a0.plot(x, self.gain_margin_increase_db, color="C1", label="GM increase (dB)")
-        a0.plot(x, -self.gain_margin_decrease_db, color="C3",
+
+        def ok(v):  # margins of an unstable loop are not margins: leave those points out
+            return np.where(self.stable, v, np.nan)
+
+        a0.plot(x, ok(self.phase_margin_deg), color="C0", label="PM (deg)")
+        a0.plot(x, ok(self.gain_margin_increase_db), color="C1", label="GM increase (dB)")
+        a0.plot(x, ok(-self.gain_margin_decrease_db), color="C3",
                 label="|GM decrease| (dB)")
         a0.axhline(0.0, color="0.5", lw=0.7)
         a0.set_title("margins", fontsize=10)
-        a1.plot(x, self.ms, color="C0", label="Ms")
-        a1.plot(x, self.mt, color="C1", label="Mt")
+        a1.plot(x, ok(self.ms), color="C0", label="Ms")
+        a1.plot(x, ok(self.mt), color="C1", label="Mt")
         a1.set_title("sensitivity peaks", fontsize=10)
-        a2.plot(x, self.noise_gain_peak / noise_unit, color="C2", label=noise_label)
+        a2.plot(x, ok(self.noise_gain_peak) / noise_unit, color="C2", label=noise_label)
         a2.set_yscale("log")
         a2.set_title("noise to control", fontsize=10)
         for a in axs:
@@ -130,13 +137,15 @@ class MarginStudy:
                 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
                 a.set_xscale("log")
-                a.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+                subs = (1.0, 2.0, 5.0) if x.max() / x.min() <= 1e3 else (1.0,)
+                a.xaxis.set_major_locator(LogLocator(base=10.0, subs=subs))
                 a.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
                 a.xaxis.set_minor_formatter(NullFormatter())
             a.set_xlabel(self.label)
             a.grid(True, which="both", alpha=0.3)
             if not np.all(self.stable):
                 _shade_unstable(a, x, self.stable)
+                a.set_xlim(x.min(), x.max())
             if self.marker is not None:
                 a.axvline(self.marker, color="k", lw=1.0, ls="--", label="design")
             a.legend(fontsize=8, loc="best")

@@ -312,7 +312,8 @@ def margins(lp: Loops, *, points_per_decade: int = 200) -> Margins:
         ur = u[i] if s_in[i] == 0 else brentq(f_sin, u[i], u[i + 1], xtol=1e-14, rtol=1e-15)
         xr = float(np.exp(ur))
         v = ev.eval_x(xr)[0]
-        if v.real < 0:
+        # a sign flip through an undamped pole/zero (phase jumps by π) is not a crossing
+        if v.real < 0 and abs(v.imag) <= 1e-6 * abs(v):
             gms_raw.append((float(to_w(xr)), abs(v)))
     # end points where L is real
     dc = ev.dc()

@@ -272,3 +272,24 @@ def test_bad_input():
     lp = loops(ladrc_continuous(2, 1.0, 3.0, 1.0), ideal_plant(1.0, 2))
     with pytest.raises(ValueError, match="points_per_decade"):
         margins(lp, points_per_decade=5)
+
+
+@pytest.mark.parametrize("zeta", [1e-3, 1e-6])
+def test_lightly_damped_resonance_gives_genuine_crossings(zeta):
+    # plant with the paper's primary resonance 4e5/3 rad/s and an elastic zero/pole pair
+    b, wr = B0_PAPER, 4e5 / 3
+    wz, wp = 2.5e5, 3.5e5
+    P = control.tf([b], [1, 2 * zeta * wr, wr**2]) * control.tf(
+        [1 / wz**2, 2 * 0.01 / wz, 1], [1 / wp**2, 2 * 0.02 / wp, 1])
+    lp = loops(ladrc_continuous(2, B0_PAPER, WO_PAPER, WC_PAPER), P)
+    m = margins(lp)
+    assert m.closed_loop_stable
+    for g in m.gain_margins:  # every reported crossing is on the negative real axis
+        v = lp.frequency_response("L", [g.rad_s])[0]
+        assert v.real < 0 and abs(v.imag) < 1e-6 * abs(v)
+        assert g.factor == pytest.approx(1 / abs(v), rel=1e-9)
+    assert any(abs(g.rad_s / wr - 1) < 1e-2 for g in m.gain_margins)  # at the resonance
+    lo, hi = m.b_ratio_stable
+    for rho in (lo, hi):
+        p = lp.with_plant_gain(rho).closed_loop_poles()
+        assert abs(np.max(p.real)) < 1e-7 * WC_PAPER

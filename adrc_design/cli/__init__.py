@@ -21,6 +21,8 @@ __all__ = ["main", "build_parser", "UsageError"]
 # verb -> module implementing it (imported lazily, in this order in --help)
 _COMMANDS: dict[str, str] = {
     "gains": "adrc_design.cli.gains",
+    "margins": "adrc_design.cli.margins",
+    "report": "adrc_design.cli.report",
 }
 
 #: exit status for invalid input, as argparse uses

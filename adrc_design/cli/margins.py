@@ -1,0 +1,146 @@
+"""``adrc-design margins``: every stability margin and the noise gain of an LADRC design."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+__all__ = ["HELP", "add_arguments", "run", "parse_coefficients"]
+
+HELP = "Stability margins and noise gain of an LADRC design (the paper's tuning by default)."
+
+_PAPER_WO = 4e7 / 3
+_PAPER_B0 = 1.78e10
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the ``margins`` verb."""
+    g = parser.add_argument_group("design (defaults: the paper's tuning, continuous time)")
+    g.add_argument("--order", type=int, default=2, metavar="N", help="plant order n >= 1 (2)")
+    g.add_argument("--b0", type=float, default=_PAPER_B0, help="gain estimate b0 (1.78e10)")
+    g.add_argument("--wo", type=float, default=_PAPER_WO,
+                   help="observer bandwidth, rad/s (4e7/3)")
+    g.add_argument("--wc", type=float, default=None,
+                   help="controller bandwidth, rad/s (default wo/3, the paper's rule)")
+    g.add_argument("--h", type=float, default=None,
+                   help="sample time in s for the discrete design (default: continuous)")
+    g.add_argument("--p-on", choices=("estimate", "measured"), default="estimate",
+                   help="P term on the estimate z1 or on the measured y (estimate)")
+    g.add_argument("--extra-delay", type=int, default=0, metavar="SAMPLES",
+                   help="samples of computation delay (discrete designs; 0)")
+    p = parser.add_argument_group("plant (default: b/s^n with b = b0)")
+    x = p.add_mutually_exclusive_group()
+    x.add_argument("--plant-tf", nargs=2, metavar=("NUM", "DEN"),
+                   help="plant transfer function, comma-separated coefficients, highest power "
+                        "first, e.g. --plant-tf 1.78e10 1,0,0")
+    x.add_argument("--b", type=float, default=None, help="gain b of the ideal plant b/s^n")
+    parser.add_argument("--json", action="store_true",
+                        help='one JSON object (infinity as "inf", absent values as null)')
+
+
+def parse_coefficients(text: str, name: str) -> list[float]:
+    """Comma-separated finite numbers -> list; ValueError naming ``name`` otherwise."""
+    parts = [t.strip() for t in str(text).split(",")]
+    out = []
+    for t in parts:
+        try:
+            v = float(t)
+        except ValueError:
+            raise ValueError(f"{name} must be comma-separated numbers, got {text!r}") from None
+        if not math.isfinite(v):
+            raise ValueError(f"{name} coefficients must be finite, got {text!r}")
+        out.append(v)
+    return out
+
+
+def _plant(args, design):
+    import control
+
+    from analysis import ideal_plant
+
+    if args.plant_tf is not None:
+        num = parse_coefficients(args.plant_tf[0], "--plant-tf NUM")
+        den = parse_coefficients(args.plant_tf[1], "--plant-tf DEN")
+        if den[0] == 0:
+            raise ValueError("--plant-tf DEN: the leading coefficient must be non-zero")
+        if all(c == 0 for c in num):
+            raise ValueError("--plant-tf NUM must not be all zeros")
+        while num and num[0] == 0:
+            num = num[1:]
+        if len(num) > len(den):
+            raise ValueError("--plant-tf: the plant must be proper (len NUM <= len DEN)")
+        return control.tf(num, den), f"tf({num}, {den})"
+    b = design.b0 if args.b is None else args.b
+    if not (math.isfinite(b) and b != 0):
+        raise ValueError(f"--b must be finite and non-zero, got {b}")
+    return ideal_plant(b, design.order), f"{b:.6g}/s^{design.order}"
+
+
+def _text(m, design, plant_desc) -> str:
+    from adrc_design.report._html import fmt
+
+    lines = [
+        f"LADRC n={design.order}  b0={design.b0:.6g}  wo={design.wo:.6g} rad/s  "
+        f"wc={design.wc:.6g} rad/s  k={design.wo / design.wc:.4g}  "
+        + (f"h={design.h:.6g} s" if design.h else "continuous") + f"  p_on={design.p_on}",
+        f"plant: {plant_desc}",
+        "",
+    ]
+    rows = [("closed loop", "stable" if m.closed_loop_stable else "UNSTABLE"),
+            ("phase margin", f"{fmt(m.phase_margin_deg, 5)} deg at {fmt(m.crossover_rad_s, 5)} "
+                             "rad/s" if m.phase_margin_deg is not None else "none (no crossover)")]
+    for c in m.gain_crossovers:
+        if c.rad_s != m.crossover_rad_s:
+            rows.append(("  other crossover", f"PM {fmt(c.phase_margin_deg, 5)} deg at "
+                                              f"{fmt(c.rad_s, 5)} rad/s"))
+    if not m.gain_margins:
+        rows.append(("gain margin", "none (no phase crossover)"))
+    for g in m.gain_margins:
+        rows.append((f"gain margin ({g.kind})", f"{g.db:+.4f} dB (x{g.factor:.5g}) at "
+                                                f"{fmt(g.rad_s, 5)} rad/s"))
+    rows += [
+        ("delay margin", "n/a (unstable)" if m.delay_margin_s is None
+         else f"{fmt(m.delay_margin_s, 5)} s"),
+        ("Ms", f"{fmt(m.ms, 5)} at {fmt(m.ms_rad_s, 5)} rad/s"),
+        ("Mt", f"{fmt(m.mt, 5)} at {fmt(m.mt_rad_s, 5)} rad/s"),
+        ("noise gain peak |CS|", f"{fmt(m.noise_gain_peak, 5)} at "
+                                 f"{fmt(m.noise_gain_peak_rad_s, 5)} rad/s"),
+        ("noise gain high freq.", f"{fmt(m.noise_gain_hf, 5)}" + (
+            " (at pi/h)" if m.dt > 0 else (f" (limit; roll-off {m.noise_gain_rolloff_db_dec:.0f}"
+                                           " dB/dec)" if m.noise_gain_rolloff_db_dec else
+                                           " (limit)"))),
+        ("|PS| peak", f"{fmt(m.ps_peak, 5)} at {fmt(m.ps_peak_rad_s, 5)} rad/s"),
+        ("stable b/b0", "none (unstable)" if m.b_ratio_stable is None else
+         f"{fmt(m.b_ratio_stable[0], 6)} .. {fmt(m.b_ratio_stable[1], 6)}"),
+    ]
+    width = max(len(r[0]) for r in rows)
+    lines += [f"{a:<{width}}  {b}" for a, b in rows]
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    """Compute and print the margins; 0 on success (an unstable design is a result, not an
+    error)."""
+    import json
+
+    from adrc_design import LADRCDesign
+    from adrc_design.report.frequency import design_margins
+
+    wc = args.wo / 3.0 if args.wc is None else args.wc
+    design = LADRCDesign(order=args.order, b0=args.b0, wo=args.wo, wc=wc, h=args.h,
+                         p_on=args.p_on)
+    if args.extra_delay < 0:
+        raise ValueError(f"--extra-delay must be an integer >= 0, got {args.extra_delay}")
+    if args.extra_delay and args.h is None:
+        raise ValueError("--extra-delay needs a discrete design (give --h)")
+    plant, desc = _plant(args, design)
+    m = design_margins(design, plant, extra_delay=args.extra_delay)
+    if args.json:
+        d = m.to_dict()
+        d["design"] = {"order": design.order, "b0": design.b0, "wo": design.wo, "wc": design.wc,
+                       "h": design.h, "p_on": design.p_on, "extra_delay": args.extra_delay}
+        d["plant"] = desc
+        print(json.dumps(d, allow_nan=False))
+    else:
+        print(_text(m, design, desc))
+    return 0

@@ -1,0 +1,30 @@
+"""``adrc-design report``: the self-contained HTML + JSON design report."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["HELP", "add_arguments", "run"]
+
+HELP = "Write the design report (index.html, summary.json, figures/) for the paper's design or a TOML config."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the ``report`` verb."""
+    parser.add_argument("--config", metavar="FILE", default=None,
+                        help="TOML file with [design], [plant], [analysis] tables "
+                             "(default: the paper's design at h = 10 ns)")
+    parser.add_argument("--out", metavar="DIR", default="report",
+                        help="output directory (default: report/)")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def run(args) -> int:
+    """Build the report and print the path of index.html."""
+    from adrc_design.config import default_config, load_config
+    from adrc_design.report import build_report
+
+    config = default_config() if args.config is None else load_config(args.config)
+    res = build_report(config, args.out, quiet=args.quiet)
+    print(res.index_html)
+    return 0

@@ -1,0 +1,204 @@
+"""The ``adrc-design report``: a self-contained HTML report built from sections.
+
+A section is a module with a function ``build(ctx: ReportContext) -> Section``.  Register it
+with **one line** in :data:`SECTIONS` (key -> ``"module:function"``); sections run in that
+order and may share results through ``ctx.cache`` (e.g. the frequency section stores its
+:class:`analysis.Margins` under ``"frequency.margins"``).
+
+The report directory gets
+
+* ``index.html``: one file, figures embedded as base64 PNG, inline CSS, no scripts and no
+  external links (opens offline),
+* ``summary.json``: ``{"config": ..., "<section key>": <section summary>, ...}``, JSON-safe
+  (``"inf"`` for infinity, ``null`` for quantities that do not exist),
+* ``figures/<section>-<name>.png``: every figure as a file.
+
+This package imports matplotlib only while building figures.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "SECTIONS",
+    "Section",
+    "ReportFigure",
+    "ReportContext",
+    "ReportResult",
+    "build_report",
+]
+
+#: section key -> "module:function" building it; the report shows them in this order
+SECTIONS: dict[str, str] = {
+    "frequency": "adrc_design.report.frequency:build",
+}
+
+
+@dataclass(frozen=True)
+class ReportFigure:
+    """One figure of a section.
+
+    Attributes
+    ----------
+    name : str
+        File-name stem (``[a-z0-9_-]``), unique within the section.
+    caption : str
+        Caption shown under the figure.
+    source : str
+        Where the figure comes from (function and inputs), shown in the report.
+    figure : matplotlib.figure.Figure
+        The figure (not shown; rendered to PNG by the framework).
+    """
+
+    name: str
+    caption: str
+    source: str
+    figure: Any = field(repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Section:
+    """A built report section.
+
+    Attributes
+    ----------
+    title : str
+        Heading.
+    html : str
+        Body HTML (escaped by the section; tables, paragraphs); figures are appended after it.
+    figures : tuple of ReportFigure
+    summary : dict
+        JSON-safe results for ``summary.json`` under the section key.
+    """
+
+    title: str
+    html: str
+    figures: tuple = ()
+    summary: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ReportContext:
+    """What sections receive.
+
+    Attributes
+    ----------
+    config : adrc_design.config.Config
+        The validated configuration.
+    design : LADRCDesign
+        ``config.design``.
+    plant : LTI
+        ``config.plant.lti(design)``.
+    out_dir : pathlib.Path
+        Output directory.
+    cache : dict
+        Results shared between sections (``"<section>.<name>"`` keys).
+    progress : callable
+        ``progress(message)`` prints a progress line on stderr.
+    """
+
+    config: Any
+    design: Any
+    plant: Any
+    out_dir: Path
+    cache: dict = field(default_factory=dict, repr=False, compare=False)
+    progress: Callable[[str], None] = field(default=lambda msg: None, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """Paths written by :func:`build_report` and the sections built."""
+
+    out_dir: Path
+    index_html: Path
+    summary_json: Path
+    figure_files: tuple
+    sections: tuple = field(repr=False)
+    summary: dict = field(repr=False, default_factory=dict)
+
+
+def _resolve(target: str):
+    mod, _, fn = target.partition(":")
+    return getattr(importlib.import_module(mod), fn)
+
+
+def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = False,
+                 dpi: int = 110) -> ReportResult:
+    """Build the report into ``out_dir``.
+
+    Parameters
+    ----------
+    config : Config, str or Path, optional
+        A validated :class:`adrc_design.config.Config`, a TOML file, or None for
+        :func:`adrc_design.config.default_config`.
+    out_dir : str or Path, optional
+        Output directory (created), default ``report``.
+    sections : sequence of str, optional
+        Keys of :data:`SECTIONS` to build (default all, in registry order).
+    quiet : bool, optional
+        No progress on stderr.
+    dpi : int, optional
+        Resolution of the PNG figures.
+
+    Returns
+    -------
+    ReportResult
+    """
+    import json
+
+    from adrc_design.config import Config, default_config, load_config
+    from adrc_design.report._html import render_page, save_figures
+
+    if config is None:
+        config = default_config()
+    elif isinstance(config, (str, Path)):
+        config = load_config(config)
+    elif not isinstance(config, Config):
+        raise TypeError(f"config must be a Config, a TOML path or None, got {type(config).__name__}")
+    keys = list(SECTIONS) if sections is None else list(sections)
+    for k in keys:
+        if k not in SECTIONS:
+            raise ValueError(f"unknown report section {k!r} (known: {', '.join(SECTIONS)})")
+    if not isinstance(dpi, int) or dpi < 30:
+        raise ValueError(f"dpi must be an integer >= 30, got {dpi!r}")
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out_dir {str(out)!r} exists and is not a directory")
+
+    def progress(msg: str) -> None:
+        if not quiet:
+            print(f"report: {msg}", file=sys.stderr, flush=True)
+
+    ctx = ReportContext(config=config, design=config.design, plant=config.plant.lti(config.design),
+                        out_dir=out, progress=progress)
+    built = []
+    for k in keys:
+        progress(f"section {k!r} ...")
+        sec = _resolve(SECTIONS[k])(ctx)
+        if not isinstance(sec, Section):
+            raise TypeError(f"section builder {SECTIONS[k]} returned {type(sec).__name__}")
+        built.append((k, sec))
+    out.mkdir(parents=True, exist_ok=True)
+    progress(f"writing {out}/")
+    figure_files, embedded = save_figures(built, out, dpi=dpi)
+    summary = {"config": config.to_dict()}
+    for k, sec in built:
+        summary[k] = sec.summary
+    from analysis import json_safe
+
+    summary = json_safe(summary)
+    summary_path = out / "summary.json"
+    summary_path.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
+                            encoding="utf-8")
+    index = out / "index.html"
+    tmp = out / "index.html.tmp"
+    tmp.write_text(render_page(config, built, embedded), encoding="utf-8")
+    tmp.replace(index)
+    return ReportResult(out_dir=out, index_html=index, summary_json=summary_path,
+                        figure_files=tuple(figure_files), sections=tuple(built), summary=summary)

@@ -1,4 +1,6 @@
-"""Frequency-domain analysis of LADRC loops on python-control LTI objects (loops, margins, noise gains, figures).
+"""Frequency-domain analysis of LADRC loops on python-control LTI objects.
+
+Loops, margins, noise gains and figures.
 
 Works on any controller with inputs ``(r, y)`` and output ``u`` and any SISO plant; it does not
 import :mod:`adrc_design` or :mod:`sim`.

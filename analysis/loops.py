@@ -289,7 +289,8 @@ class Loops:
         extra = []
         for wn, z in zip(mag, zeta):
             if abs(z) < 0.3 and lo < wn < hi:
-                band = wn * (1.0 + max(abs(z), 1e-6) * np.linspace(-8.0, 8.0, 64))  # even count: never on the root
+                # an even count never lands exactly on the root
+                band = wn * (1.0 + max(abs(z), 1e-6) * np.linspace(-8.0, 8.0, 64))
                 extra.append(band[(band > lo) & (band < hi)])
         if extra:
             x = np.unique(np.concatenate([x, *extra]))

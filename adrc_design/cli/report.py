@@ -6,7 +6,8 @@ import argparse
 
 __all__ = ["HELP", "add_arguments", "run"]
 
-HELP = "Write the design report (index.html, summary.json, figures/) for the paper's design or a TOML config."
+HELP = ("Write the design report (index.html, summary.json, figures/) for the paper's design "
+        "or a TOML config.")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

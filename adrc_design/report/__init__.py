@@ -160,7 +160,8 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
     elif isinstance(config, (str, Path)):
         config = load_config(config)
     elif not isinstance(config, Config):
-        raise TypeError(f"config must be a Config, a TOML path or None, got {type(config).__name__}")
+        raise TypeError(
+            f"config must be a Config, a TOML path or None, got {type(config).__name__}")
     keys = list(SECTIONS) if sections is None else list(sections)
     for k in keys:
         if k not in SECTIONS:

@@ -76,8 +76,9 @@ def margins_rows(columns):
         if m.dt > 0:
             return f"{fmt(m.noise_gain_hf)} at π/h"
         if m.noise_gain_rolloff_db_dec:
-            return f"→ 0, {m.noise_gain_rolloff_db_dec:.0f} dB/dec (≈ {fmt(m.noise_gain_hf_coeff)}/ω^" \
-                   f"{int(-m.noise_gain_rolloff_db_dec / 20)})"
+            order = int(-m.noise_gain_rolloff_db_dec / 20)
+            return (f"→ 0, {m.noise_gain_rolloff_db_dec:.0f} dB/dec "
+                    f"(≈ {fmt(m.noise_gain_hf_coeff)}/ω^{order})")
         return f"→ {fmt(m.noise_gain_hf)}"
 
     spec = [
@@ -175,11 +176,13 @@ def build(ctx) -> Section:
 
     header, rows = margins_rows(cols)
     woh_txt = f", ω_o h = {woh:.4g}" if woh else ""
+    timing = ("sample time h = " + esc(fmt(float(d.h), 6)) + " s (current estimator)"
+              if d.h else "continuous time")
     body = [
         f"<p>Design: order n = {d.order}, b0 = {esc(fmt(float(d.b0), 6))}, "
         f"ω_o = {esc(fmt(float(d.wo), 6))} rad/s, ω_c = {esc(fmt(float(d.wc), 6))} rad/s "
         f"(k = ω_o/ω_c = {k:.4g}{woh_txt}), P term on {esc(d.p_on)}; "
-        f"{'sample time h = ' + esc(fmt(float(d.h), 6)) + ' s (current estimator)' if d.h else 'continuous time'}"
+        f"{timing}"
         f"{', plus %d sample(s) of computation delay' % delay if delay else ''}.</p>",
         f"<p>Plant: {esc(plant_desc)}"
         f"{' (zero-order-hold discretized at h)' if d.h else ''}.</p>",

@@ -77,6 +77,11 @@ Per-sample functions for other ``@njit`` code
 ``q = locate_level(thresholds, u, guess)``
     ``#{m : t[m] <= u}`` (exact comparisons against the stored thresholds).
 
+Cost (measured on the 2-core development machine, 100 x 100 grid): a call of
+``preisach_update`` / ``inverse_identity_plus_preisach`` from a compiled loop takes about 20 ns
+when no relay switches (state is read from memory every call) plus ~20 ns per level crossed;
+the whole-record kernels keep the stack top in registers and run at 2-13 ns per sample.
+
 Batch kernels (``*_batch``: ``prange`` over trajectories; ``*_serial``: the same without threads,
 for small workloads) serve the array API of :mod:`sim.preisach`.
 """
@@ -213,10 +218,70 @@ def preisach_update_level(istate, fstate, everett, q):
 
 
 @njit(cache=True, nogil=True)
+def _commit(istate, fstate, j, q, y):
+    # put level q with output y on slot j of the stack (j == 0 only for q == 0: the base)
+    istate[0] = j
+    if j > 0:
+        istate[1 + j] = q
+        fstate[j] = y
+
+
+# The per-sample functions below are written out in one body each (no calls on the common
+# path): numba adds reference counting around calls with array arguments, which cost several
+# times the update itself in measurements here.
+
+
+@njit(cache=True, nogil=True)
 def preisach_update(istate, fstate, thresholds, everett, u):
     """Advance one trajectory by input ``u`` (finite float) and return ``P[u]``."""
-    q = locate_level(thresholds, u, istate[1 + istate[0]])
-    return preisach_update_level(istate, fstate, everett, q)
+    n = thresholds.shape[0]
+    k = istate[0]
+    c = istate[1 + k]
+    q = c
+    if q < n and thresholds[q] <= u:
+        q += 1
+        if q < n and thresholds[q] <= u:
+            lo = q + 1
+            hi = n
+            while lo < hi:
+                mid = (lo + hi) >> 1
+                if u < thresholds[mid]:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            q = lo
+    elif q > 0 and thresholds[q - 1] > u:
+        q -= 1
+        if q > 0 and thresholds[q - 1] > u:
+            lo = 0
+            hi = q - 1
+            while lo < hi:
+                mid = (lo + hi) >> 1
+                if u < thresholds[mid]:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            q = lo
+    else:
+        return fstate[k]  # same level: no relay switches
+    # stack entry e_i lives at istate[1 + i]
+    if q > c:
+        j = k if (k & 1) == 1 else k + 1
+        while j >= 3 and q >= istate[j - 1]:
+            j -= 2
+        y = fstate[j - 1] + 2.0 * everett[q, istate[j]]
+    else:
+        j = k if (k & 1) == 0 else k + 1
+        while j >= 2 and q <= istate[j - 1]:
+            j -= 2
+        if j == 0:
+            istate[0] = 0
+            return fstate[0]
+        y = fstate[j - 1] - 2.0 * everett[istate[j], q]
+    istate[0] = j
+    istate[1 + j] = q
+    fstate[j] = y
+    return y
 
 
 @njit(cache=True, nogil=True)
@@ -224,35 +289,56 @@ def inverse_identity_plus_preisach(istate, fstate, thresholds, everett, x):
     """Solve ``x = v + P[v]`` on the current memory state, advance the state to ``v``, return
     ``v`` (see the module docstring for the jump convention)."""
     n = thresholds.shape[0]
-    c = istate[1 + istate[0]]
-    v = x - fstate[istate[0]]
-    if (c == 0 or thresholds[c - 1] <= v) and (c == n or v < thresholds[c]):
-        return v  # stays on the current level: no relay switches
+    k = istate[0]
+    c = istate[1 + k]
+    v = x - fstate[k]
     if c < n and v >= thresholds[c]:
+        # rising: try levels c+1, c+2, ...; the slot j of the new maximum only moves down
+        j = k if (k & 1) == 1 else k + 1
         q = c
-        while q < n:
+        jp = j
+        yp = fstate[k]
+        while True:
             q += 1
-            vq = x - preisach_trial_output(istate, fstate, everett, q)
+            while j >= 3 and q >= istate[j - 1]:
+                j -= 2
+            yq = fstate[j - 1] + 2.0 * everett[q, istate[j]]
+            vq = x - yq
             if vq < thresholds[q - 1]:
                 # x inside the jump at t[q-1]: stop below it (relays at t[q-1] unswitched)
-                preisach_update_level(istate, fstate, everett, q - 1)
+                if q - 1 > c:
+                    _commit(istate, fstate, jp, q - 1, yp)
                 return thresholds[q - 1]
             if q == n or vq < thresholds[q]:
-                preisach_update_level(istate, fstate, everett, q)
+                _commit(istate, fstate, j, q, yq)
                 return vq
-        return v  # not reached: q == n always returns above
-    q = c
-    while q > 0:
-        q -= 1
-        vq = x - preisach_trial_output(istate, fstate, everett, q)
-        if vq >= thresholds[q]:
-            # x inside the jump at t[q]: v = t[q] is on level q + 1 (relays at t[q] stay up)
-            preisach_update_level(istate, fstate, everett, q + 1)
-            return thresholds[q]
-        if q == 0 or vq >= thresholds[q - 1]:
-            preisach_update_level(istate, fstate, everett, q)
-            return vq
-    return v  # not reached
+            jp = j
+            yp = yq
+    if c > 0 and v < thresholds[c - 1]:
+        j = k if (k & 1) == 0 else k + 1
+        q = c
+        jp = j
+        yp = fstate[k]
+        while True:
+            q -= 1
+            while j >= 2 and q <= istate[j - 1]:
+                j -= 2
+            if j == 0:
+                yq = fstate[0]
+            else:
+                yq = fstate[j - 1] - 2.0 * everett[istate[j], q]
+            vq = x - yq
+            if vq >= thresholds[q]:
+                # x inside the jump at t[q]: v = t[q] is on level q + 1 (relays at t[q] stay up)
+                if q + 1 < c:
+                    _commit(istate, fstate, jp, q + 1, yp)
+                return thresholds[q]
+            if q == 0 or vq >= thresholds[q - 1]:
+                _commit(istate, fstate, j, q, yq)
+                return vq
+            jp = j
+            yp = yq
+    return v  # stays on the current level: no relay switches
 
 
 @njit(cache=True, nogil=True)
@@ -286,37 +372,101 @@ def inverse_preisach_update(istate, fstate, thresholds, everett, y):
     k = istate[0]
     c = istate[1 + k]
     y0 = fstate[k]
-    q = c
-    if y > y0:
-        while q < n:
+    if y > y0 and c < n:
+        j = k if (k & 1) == 1 else k + 1
+        q = c
+        while True:
             q += 1
-            if preisach_trial_output(istate, fstate, everett, q) >= y:
+            while j >= 3 and q >= istate[j - 1]:
+                j -= 2
+            yq = fstate[j - 1] + 2.0 * everett[q, istate[j]]
+            if yq >= y or q == n:
                 break
-    elif y < y0:
-        while q > 0:
+        _commit(istate, fstate, j, q, yq)
+        return level_input(thresholds, q)
+    if y < y0 and c > 0:
+        j = k if (k & 1) == 0 else k + 1
+        q = c
+        while True:
             q -= 1
-            if preisach_trial_output(istate, fstate, everett, q) <= y:
+            while j >= 2 and q <= istate[j - 1]:
+                j -= 2
+            if j == 0:
+                yq = fstate[0]
+            else:
+                yq = fstate[j - 1] - 2.0 * everett[istate[j], q]
+            if yq <= y or q == 0:
                 break
-    if q == c:
-        # no level change: keep an input inside the current level
-        return level_input(thresholds, c)
-    preisach_update_level(istate, fstate, everett, q)
-    return level_input(thresholds, q)
+        _commit(istate, fstate, j, q, yq)
+        return level_input(thresholds, q)
+    return level_input(thresholds, c)  # no level change: an input inside the current level
+
+
+@njit(cache=True, nogil=True)
+def _apply_row(istate, fstate, thresholds, everett, u, y):
+    # preisach_update over a whole record with the stack top kept in registers
+    n = thresholds.shape[0]
+    k = istate[0]
+    c = istate[1 + k]
+    out = fstate[k]
+    for t in range(u.shape[0]):
+        x = u[t]
+        q = c
+        if q < n and thresholds[q] <= x:
+            q += 1
+            if q < n and thresholds[q] <= x:
+                lo = q + 1
+                hi = n
+                while lo < hi:
+                    mid = (lo + hi) >> 1
+                    if x < thresholds[mid]:
+                        hi = mid
+                    else:
+                        lo = mid + 1
+                q = lo
+        elif q > 0 and thresholds[q - 1] > x:
+            q -= 1
+            if q > 0 and thresholds[q - 1] > x:
+                lo = 0
+                hi = q - 1
+                while lo < hi:
+                    mid = (lo + hi) >> 1
+                    if x < thresholds[mid]:
+                        hi = mid
+                    else:
+                        lo = mid + 1
+                q = lo
+        else:
+            y[t] = out
+            continue
+        if q > c:
+            j = k if (k & 1) == 1 else k + 1
+            while j >= 3 and q >= istate[j - 1]:
+                j -= 2
+            out = fstate[j - 1] + 2.0 * everett[q, istate[j]]
+        else:
+            j = k if (k & 1) == 0 else k + 1
+            while j >= 2 and q <= istate[j - 1]:
+                j -= 2
+            if j == 0:
+                out = fstate[0]
+            else:
+                out = fstate[j - 1] - 2.0 * everett[istate[j], q]
+        if j > 0:
+            istate[1 + j] = q
+            fstate[j] = out
+        k = j
+        c = q
+        y[t] = out
+    istate[0] = k
 
 
 @njit(cache=True, parallel=True)
 def apply_batch(istate, fstate, thresholds, everett, u, y):
     """``y[b, t] = P[u[b, :t+1]]`` for every trajectory ``b`` (``prange``), advancing the states
     (``istate`` shape ``(B, N+2)``, ``fstate`` ``(B, N+1)``, ``u``/``y`` ``(B, T)``)."""
-    nb = u.shape[0]
-    nt = u.shape[1]
-    for b in prange(nb):
-        ist = istate[b]
-        fst = fstate[b]
-        yb = y[b]
-        ub = u[b]
-        for t in range(nt):
-            yb[t] = preisach_update(ist, fst, thresholds, everett, ub[t])
+    for b in prange(u.shape[0]):
+        _apply_row(istate[b], fstate[b], thresholds, everett, u[b], y[b])
 
 
 @njit(cache=True, parallel=True)
@@ -347,25 +497,27 @@ def inverse_preisach_batch(istate, fstate, thresholds, everett, y, u):
 def apply_serial(istate, fstate, thresholds, everett, u, y):
     """:func:`apply_batch` without threads (small workloads: no thread-pool start-up)."""
     for b in range(u.shape[0]):
-        for t in range(u.shape[1]):
-            y[b, t] = preisach_update(istate[b], fstate[b], thresholds, everett, u[b, t])
+        _apply_row(istate[b], fstate[b], thresholds, everett, u[b], y[b])
 
 
 @njit(cache=True)
 def inverse_identity_plus_serial(istate, fstate, thresholds, everett, x, v):
     """:func:`inverse_identity_plus_batch` without threads."""
     for b in range(x.shape[0]):
+        ist = istate[b]
+        fst = fstate[b]
         for t in range(x.shape[1]):
-            v[b, t] = inverse_identity_plus_preisach(istate[b], fstate[b], thresholds, everett,
-                                                     x[b, t])
+            v[b, t] = inverse_identity_plus_preisach(ist, fst, thresholds, everett, x[b, t])
 
 
 @njit(cache=True)
 def inverse_preisach_serial(istate, fstate, thresholds, everett, y, u):
     """:func:`inverse_preisach_batch` without threads."""
     for b in range(y.shape[0]):
+        ist = istate[b]
+        fst = fstate[b]
         for t in range(y.shape[1]):
-            u[b, t] = inverse_preisach_update(istate[b], fstate[b], thresholds, everett, y[b, t])
+            u[b, t] = inverse_preisach_update(ist, fst, thresholds, everett, y[b, t])
 
 
 @njit(cache=True, nogil=True)

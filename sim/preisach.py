@@ -68,7 +68,7 @@ DEFAULT_GAUSSIAN = {
 }
 
 # samples per compiled call in `apply` (lets Ctrl-C through between chunks, drives progress)
-_CHUNK_SAMPLES = 1 << 21
+_CHUNK_SAMPLES = 1 << 23
 _PROGRESS_SAMPLES = 50_000_000
 _PARALLEL_SAMPLES = 20_000
 
@@ -92,10 +92,14 @@ def _real_array(x, name):
     if a.dtype == object or not (np.issubdtype(a.dtype, np.integer) or
                                  np.issubdtype(a.dtype, np.floating) or a.dtype == bool):
         raise TypeError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
-    return a.astype(np.float64)
+    return np.asarray(a, dtype=np.float64)  # no copy for float64 input
 
 
 def _check_finite(a, name):
+    # one pass without a temporary: any NaN/inf makes the sum non-finite; only then (or on an
+    # overflowing sum of finite values) locate the offending entry
+    if a.size and np.isfinite(np.add.reduce(a, axis=None)):
+        return
     bad = ~np.isfinite(a)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
@@ -692,19 +696,23 @@ class PreisachModel:
         out = np.empty_like(a2)
         nb, nt = a2.shape
         # threads only pay off for several trajectories and enough samples
-        kernel = getattr(_kernels(), name + ("_batch" if nb >= 2 and nb * nt >= _PARALLEL_SAMPLES
-                                             else "_serial"))
-        step = max(1, _CHUNK_SAMPLES // nb)
-        total = nb * nt
-        show = total >= _PROGRESS_SAMPLES
-        for start in range(0, nt, step):
-            stop = min(nt, start + step)
-            sub = np.ascontiguousarray(a2[:, start:stop])
-            res = np.empty_like(sub)
-            kernel(state.istate, state.fstate, self.thresholds, self.everett, sub, res)
-            out[:, start:stop] = res
+        parallel = nb >= 2 and nb * nt >= _PARALLEL_SAMPLES
+        kernel = getattr(_kernels(), name + ("_batch" if parallel else "_serial"))
+        # compiled calls on contiguous pieces (no copies): time chunks of a single trajectory,
+        # groups of rows of a batch; Ctrl-C is honoured between pieces
+        if nb == 1:
+            step = _CHUNK_SAMPLES
+            pieces = [(slice(None), slice(a, min(nt, a + step))) for a in range(0, nt, step)]
+        else:
+            rows = max(2, _CHUNK_SAMPLES // max(nt, 1))
+            pieces = [(slice(b, min(nb, b + rows)), slice(None)) for b in range(0, nb, rows)]
+        show = nb * nt >= _PROGRESS_SAMPLES
+        for n_done, (rs, ts) in enumerate(pieces, 1):
+            kernel(state.istate[rs], state.fstate[rs], self.thresholds, self.everett,
+                   a2[rs, ts], out[rs, ts])
             if show:
-                print(f"\r{label}: {100.0 * stop / nt:5.1f} %", end="", file=sys.stderr)
+                print(f"\r{label}: {100.0 * n_done / len(pieces):5.1f} %", end="",
+                      file=sys.stderr)
         if show:
             print("", file=sys.stderr)
         return out

@@ -17,7 +17,7 @@ Accuracy: the largest absolute difference between the compiled kernel and the re
 the timed prefix of both signals plus a record whose samples land exactly on thresholds, and
 against the pure-Python memory sequence on the full signals.
 
-Usage: ``python benchmarks/hysteresis.py [--repeats 7] [--json]``
+Usage: ``python benchmarks/hysteresis.py [--repeats 7] [--json] [--figure loops.png]``
 """
 
 from __future__ import annotations
@@ -79,6 +79,8 @@ def main(argv=None):
                         help="samples for the numpy relay-grid baseline (scaled to 100k)")
     parser.add_argument("--batch", type=int, default=64, help="size of the large batch")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--figure", metavar="PNG", default=None,
+                        help="also write the loop figure of the default model to this file")
     args = parser.parse_args(argv)
     if args.repeats < 1 or args.relay_samples < 10 or args.batch < 2:
         parser.error("need --repeats >= 1, --relay-samples >= 10, --batch >= 2")
@@ -145,7 +147,7 @@ def main(argv=None):
         err_py = max(err_py, float(np.max(np.abs(model.apply(sig[name]) - ref))))
     inv_err = float(np.max(np.abs(model.inverse_identity_plus(x) - sig["am_sine"])))
 
-    ms = {k: 1e3 * v * N_SAMPLES / N_SAMPLES for k, v in rows.items()}
+    ms = {k: 1e3 * v for k, v in rows.items()}  # signals are exactly 100k samples
     ms_b1 = statistics.median(ms.values())  # median over the two signals
     ms_b64 = 1e3 * t_batch_per
     relay_ms = statistics.median(1e3 * v for v in relay_times.values())
@@ -174,6 +176,11 @@ def main(argv=None):
             "batch64_faster_per_trajectory": ms_b64 < ms_b1,
         },
     }
+    if args.figure:
+        from sim.hysteresis_plots import save_readme_figure
+
+        result["figure"] = save_readme_figure(args.figure, model)
+        _log(f"figure written to {result['figure']}")
     if args.json:
         print(json.dumps(result, indent=2))
         return 0

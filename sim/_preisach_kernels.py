@@ -46,6 +46,10 @@ Negative saturation is ``istate[0] = 0, istate[1] = 0, fstate[0] = -W``
 (:func:`reset_negative_saturation`). The stack holds distinct levels of ``0..N``, so its
 length never exceeds ``N + 1``.
 
+Get both from a model: ``thresholds, everett, istate0, fstate0 = model.kernel_arrays(state)``
+(:meth:`sim.preisach.PreisachModel.kernel_arrays`; the states are fresh copies), or use the rows
+``state.istate[b]``, ``state.fstate[b]`` of a :class:`sim.preisach.PreisachState` in place.
+
 Parameter arrays (shared by all trajectories, read-only)
 -------------------------------------------------------
 ``thresholds`` : float64, shape ``(N,)``, strictly increasing, finite.
@@ -72,6 +76,10 @@ Per-sample functions for other ``@njit`` code
 ``u = inverse_preisach_update(istate, fstate, thresholds, everett, y)``
     Inverse Preisach: the input that drives the output from the current state to ``y``; see the
     function docstring for the convention on unreachable targets.
+``y = preisach_update_level(istate, fstate, everett, q)``
+    Advance the state to level ``q`` (``0..N``) directly and return the output.
+``reset_negative_saturation(istate, fstate, everett)``
+    Put one trajectory into negative saturation.
 ``y = preisach_trial_output(istate, fstate, everett, q)``
     Output the operator would have if the input moved to level ``q`` now (no change).
 ``q = locate_level(thresholds, u, guess)``

@@ -507,3 +507,21 @@ def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match="u must be a scalar"):
         model.step(model.new_state(), np.zeros(2))
     assert isinstance(model.new_state(), PreisachState)
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), cut=st.integers(0, 120))
+def test_inverses_stream_in_chunks_like_one_pass(seed, cut):
+    model = random_model(seed)
+    rng = np.random.default_rng(seed)
+    x = np.stack([np.cumsum(rng.normal(0, 0.3, 120)) for _ in range(3)])
+    whole = model.inverse_identity_plus(x, model.new_state(batch=3))
+    state = model.new_state(batch=3)
+    parts = [model.inverse_identity_plus(x[:, :cut], state),
+             model.inverse_identity_plus(x[:, cut:], state)]
+    np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)
+    y = model.apply(x)  # reachable targets
+    whole = model.inverse(y)
+    state = model.new_state(batch=3)
+    parts = [model.inverse(y[:, :cut], state), model.inverse(y[:, cut:], state)]
+    np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)

@@ -469,6 +469,29 @@ def _apply_row(istate, fstate, thresholds, everett, u, y):
     istate[0] = k
 
 
+@njit(cache=True, nogil=True)
+def _inverse_identity_plus_row(istate, fstate, thresholds, everett, x, v):
+    # inverse_identity_plus_preisach over a record; the no-switch test runs on registers and
+    # the full solve is called only when the level changes (same conditions, same results)
+    n = thresholds.shape[0]
+    k = istate[0]
+    c = istate[1 + k]
+    out = fstate[k]
+    lo = thresholds[c - 1] if c > 0 else -np.inf
+    hi = thresholds[c] if c < n else np.inf
+    for t in range(x.shape[0]):
+        vt = x[t] - out
+        if vt >= lo and vt < hi:
+            v[t] = vt
+            continue
+        v[t] = inverse_identity_plus_preisach(istate, fstate, thresholds, everett, x[t])
+        k = istate[0]
+        c = istate[1 + k]
+        out = fstate[k]
+        lo = thresholds[c - 1] if c > 0 else -np.inf
+        hi = thresholds[c] if c < n else np.inf
+
+
 @njit(cache=True, parallel=True)
 def apply_batch(istate, fstate, thresholds, everett, u, y):
     """``y[b, t] = P[u[b, :t+1]]`` for every trajectory ``b`` (``prange``), advancing the states
@@ -480,13 +503,8 @@ def apply_batch(istate, fstate, thresholds, everett, u, y):
 @njit(cache=True, parallel=True)
 def inverse_identity_plus_batch(istate, fstate, thresholds, everett, x, v):
     """``v[b, t]`` solving ``x = v + P[v]`` sample by sample, advancing the states."""
-    nb = x.shape[0]
-    nt = x.shape[1]
-    for b in prange(nb):
-        ist = istate[b]
-        fst = fstate[b]
-        for t in range(nt):
-            v[b, t] = inverse_identity_plus_preisach(ist, fst, thresholds, everett, x[b, t])
+    for b in prange(x.shape[0]):
+        _inverse_identity_plus_row(istate[b], fstate[b], thresholds, everett, x[b], v[b])
 
 
 @njit(cache=True, parallel=True)
@@ -512,10 +530,7 @@ def apply_serial(istate, fstate, thresholds, everett, u, y):
 def inverse_identity_plus_serial(istate, fstate, thresholds, everett, x, v):
     """:func:`inverse_identity_plus_batch` without threads."""
     for b in range(x.shape[0]):
-        ist = istate[b]
-        fst = fstate[b]
-        for t in range(x.shape[1]):
-            v[b, t] = inverse_identity_plus_preisach(ist, fst, thresholds, everett, x[b, t])
+        _inverse_identity_plus_row(istate[b], fstate[b], thresholds, everett, x[b], v[b])
 
 
 @njit(cache=True)

@@ -1,0 +1,337 @@
+"""Compiled (numba) closed-loop kernels: actuator + discrete controller, ``prange`` over a batch.
+
+No validation here: :mod:`sim.closed_loop` builds and checks every array. One call runs ``B``
+independent trajectories (``prange``); each trajectory has its own controller row, plant matrices,
+hysteresis scale/shift and noise row, so batch results equal one-by-one results bit for bit.
+
+Plant integration (between controller samples)
+----------------------------------------------
+The linear part ``xi' = A xi + B_u u + B_w w`` (states ``[e1, e2, x, x']``, :mod:`sim.actuator`)
+is stepped with its exact zero-order-hold discretization over a substep ``dt = h / n_sub``:
+``xi <- Ad xi + Bd[:, 0] u_in + Bd[:, 1] w``. ``u_in = sat(u) + d_in`` is constant over the
+sample (ZOH amplifier); the hysteresis input ``w = x - v = s P[v - c]`` (``s`` density scale, ``c``
+input shift) is held over each substep and updated after it from the new position by the exact
+solve ``v = c + (I + s P)^{-1}[x - c]`` on the current Preisach memory state
+(:func:`sim._preisach_kernels.inverse_identity_plus_preisach`; the scale enters through a
+per-trajectory Everett table ``s * everett``, one per distinct scale). The only approximation is holding ``w`` over a
+substep (first order in ``dt``); ``n_sub`` refines it.
+
+Status codes (``status[b]``, with the sample index in ``status_k[b]``)
+----------------------------------------------------------------------
+0 ok; 1 position non-finite or beyond ``x_bound``; 2 control non-finite or beyond ``u_bound``;
+3 controller state non-finite.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ._preisach_kernels import inverse_identity_plus_preisach
+
+__all__ = ["ladrc_batch", "ladrc_serial", "pid_batch", "pid_serial", "STATUS_SIGNALS"]
+
+STATUS_SIGNALS = {1: "position y", 2: "control u", 3: "controller state"}
+
+
+@njit(cache=True, nogil=True)
+def _hyst_solve(ist, fst, thresholds, ev, shift, x):
+    # v solving x = v + s P[v - c]  (ev already scaled by s)
+    return shift + inverse_identity_plus_preisach(ist, fst, thresholds, ev, x - shift)
+
+
+@njit(cache=True, nogil=True)
+def _plant_sample(xi, xn, Ad, Bd, n_sub, u_in, w, hyst, ist, fst, thresholds, ev, shift):
+    """Advance the plant over one controller sample; returns the new ``w`` (state in ``xi``)."""
+    ns = xi.shape[0]
+    for _ in range(n_sub):
+        for a in range(ns):
+            acc = Bd[a, 0] * u_in + Bd[a, 1] * w
+            for c in range(ns):
+                acc += Ad[a, c] * xi[c]
+            xn[a] = acc
+        for a in range(ns):
+            xi[a] = xn[a]
+        x = xi[2]
+        if hyst:
+            v = _hyst_solve(ist, fst, thresholds, ev, shift, x)
+            w = x - v
+        else:
+            w = 0.0
+    return w
+
+
+@njit(cache=True, nogil=True)
+def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
+                Ad, Bd, u_max, n_sub,
+                hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                r, d_in, d_out, n_ref, n_fb, noise_idx,
+                x_bound, u_bound,
+                x_out, u_out, ua_out, v_out, f_out, status, status_k):
+    m = Phi.shape[1]
+    n = m - 1
+    nt = r.shape[0]
+    z = np.zeros(m)
+    q = np.zeros(m)
+    xi = np.zeros(4)
+    xn = np.zeros(4)
+    ist = istate0[b].copy()
+    fst = fstate0[b].copy()
+    ev = everett[ev_idx[b]]
+    sh = shift[b]
+    j = noise_idx[b]
+    um = u_max[b]
+    uprev = 0.0
+    if hyst:
+        v = _hyst_solve(ist, fst, thresholds, ev, sh, 0.0)
+        w = -v
+    else:
+        v = 0.0
+        w = 0.0
+    status[b] = 0
+    status_k[b] = -1
+    for k in range(nt):
+        x = xi[2]
+        x_out[b, k] = x
+        v_out[b, k] = x - w
+        if not (abs(x) <= x_bound):
+            status[b] = 1
+            status_k[b] = k
+            break
+        ym = x + d_out[k] + n_fb[j, k]
+        rk = r[k] + n_ref[j, k]
+        # current estimator: predict with the applied input, correct with y_m(k)
+        for a in range(m):
+            acc = Gamma[b, a] * uprev
+            for c in range(m):
+                acc += Phi[b, a, c] * z[c]
+            q[a] = acc
+        innov = ym
+        for a in range(m):
+            innov -= H[b, a] * q[a]
+        for a in range(m):
+            z[a] = q[a] + Lc[b, a] * innov
+        if p_meas[b]:
+            u0 = K[b, 0] * (rk - ym)
+        else:
+            u0 = K[b, 0] * (rk - z[0])
+        for a in range(1, n):
+            u0 -= K[b, a] * z[a]
+        u = (u0 - z[n]) / b0[b]
+        if not math.isfinite(z[n]) or not math.isfinite(z[0]):
+            status[b] = 3
+            status_k[b] = k
+            break
+        if not (abs(u) <= u_bound):
+            u_out[b, k] = u
+            status[b] = 2
+            status_k[b] = k
+            break
+        ua = u
+        if ua > um:
+            ua = um
+        elif ua < -um:
+            ua = -um
+        uprev = ua
+        u_out[b, k] = u
+        ua_out[b, k] = ua
+        f_out[b, k] = z[n]
+        w = _plant_sample(xi, xn, Ad[b], Bd[b], n_sub, ua + d_in[k], w,
+                          hyst, ist, fst, thresholds, ev, sh)
+
+
+
+
+@njit(cache=True, parallel=True)
+def ladrc_batch(Phi, Gamma, H, Lc, K, b0, p_meas,
+                Ad, Bd, u_max, n_sub,
+                hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                r, d_in, d_out, n_ref, n_fb, noise_idx,
+                x_bound, u_bound,
+                x_out, u_out, ua_out, v_out, f_out, status, status_k):
+    """Discrete LADRC (current estimator) in closed loop with the actuator, for every row ``b``.
+
+    Shapes: ``Phi (B,m,m)``, ``Gamma/H/Lc (B,m)``, ``K (B,n)``, ``b0/p_meas/u_max (B,)``,
+    ``Ad (B,4,4)``, ``Bd (B,4,2)``, ``everett (S,N+1,N+1)`` (scaled tables) with the
+    row index ``ev_idx (B,)``, ``shift (B,)``,
+    ``istate0 (B,N+2)``, ``fstate0 (B,N+1)`` (initial Preisach states, copied), ``r/d_in/d_out
+    (T,)``, ``n_ref/n_fb (S,T)``, ``noise_idx (B,)``; outputs ``(B,T)`` and ``status/status_k (B,)``.
+    ``x_out`` is the position at ``k h`` (before the sample's plant update), ``v_out`` the internal
+    elongation then, ``u_out`` the controller output, ``ua_out`` the applied (saturated) control,
+    ``f_out`` the total-disturbance estimate ``z_{n+1}``.
+    """
+    for b in prange(Phi.shape[0]):
+        _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
+                Ad, Bd, u_max, n_sub,
+                hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                r, d_in, d_out, n_ref, n_fb, noise_idx,
+                x_bound, u_bound,
+                x_out, u_out, ua_out, v_out, f_out, status, status_k)
+
+
+@njit(cache=True)
+def ladrc_serial(Phi, Gamma, H, Lc, K, b0, p_meas,
+                Ad, Bd, u_max, n_sub,
+                hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                r, d_in, d_out, n_ref, n_fb, noise_idx,
+                x_bound, u_bound,
+                x_out, u_out, ua_out, v_out, f_out, status, status_k):
+    """:func:`ladrc_batch` without threads (small batches: no thread start-up cost)."""
+    for b in range(Phi.shape[0]):
+        _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
+                Ad, Bd, u_max, n_sub,
+                hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                r, d_in, d_out, n_ref, n_fb, noise_idx,
+                x_bound, u_bound,
+                x_out, u_out, ua_out, v_out, f_out, status, status_k)
+
+
+@njit(cache=True, nogil=True)
+def _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom, ff_hyst, ff_everett,
+              ff_istate0, ff_fstate0,
+              Ad, Bd, u_max, n_sub,
+              hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+              r, d_in, d_out, n_ref, n_fb, noise_idx,
+              x_bound, u_bound,
+              x_out, u_out, ua_out, v_out, f_out, status, status_k):
+    nt = r.shape[0]
+    xi = np.zeros(4)
+    xn = np.zeros(4)
+    ist = istate0[b].copy()
+    fst = fstate0[b].copy()
+    fist = ff_istate0.copy()
+    ffst = ff_fstate0.copy()
+    ev = everett[ev_idx[b]]
+    sh = shift[b]
+    j = noise_idx[b]
+    um = u_max[b]
+    if hyst:
+        v = _hyst_solve(ist, fst, thresholds, ev, sh, 0.0)
+        w = -v
+    else:
+        w = 0.0
+    integ = 0.0
+    dterm = 0.0
+    dprev = 0.0
+    rprev = 0.0
+    g0 = 0.0
+    g1 = 0.0
+    rd = 0.0
+    rdd = 0.0
+    a_f = tf[b] / (tf[b] + h)
+    status[b] = 0
+    status_k[b] = -1
+    for k in range(nt):
+        x = xi[2]
+        x_out[b, k] = x
+        v_out[b, k] = x - w
+        if not (abs(x) <= x_bound):
+            status[b] = 1
+            status_k[b] = k
+            break
+        ym = x + d_out[k] + n_fb[j, k]
+        rk = r[k] + n_ref[j, k]
+        uff = 0.0
+        if pf_on[b]:
+            # reference model: r_d, r_d' at (k+1)h from r_c(k) held over the sample
+            # driven by the sample's midpoint value, extrapolated from r_c(k-1), r_c(k): the
+            # states then follow the model driven by the interpolated reference (FOH) to O(h^2)
+            rin = 1.5 * rk - 0.5 * rprev
+            rd1 = Af[b, 0, 0] * rd + Af[b, 0, 1] * rdd + Bf[b, 0] * rin
+            rdd1 = Af[b, 1, 0] * rd + Af[b, 1, 1] * rdd + Bf[b, 1] * rin
+            if ff_on[b]:
+                acc_mean = (rdd1 - rdd) / h
+                xmid = 0.5 * (rd + rd1)
+                if ff_hyst:
+                    vd = inverse_identity_plus_preisach(fist, ffst, thresholds, ff_everett, xmid)
+                else:
+                    vd = xmid
+                fff = (acc_mean + wn2_nom[b] * vd) / b_nom[b]
+                # inverse of the nominal elastic harmonic (biproper, stable): u_ff = G_e^-1 F_ff
+                uff = Dg[b] * fff + Cg[b, 0] * g0 + Cg[b, 1] * g1
+                g0n = Ag[b, 0, 0] * g0 + Ag[b, 0, 1] * g1 + Bg[b, 0] * fff
+                g1 = Ag[b, 1, 0] * g0 + Ag[b, 1, 1] * g1 + Bg[b, 1] * fff
+                g0 = g0n
+            e = rd - ym
+            dsig = e  # smooth reference: derivative on the error
+            rd = rd1
+            rdd = rdd1
+        else:
+            e = rk - ym
+            dsig = -ym  # raw reference (steps, gaps): derivative on the measurement only
+        rprev = rk
+        if k > 0:
+            dterm = a_f * dterm + kd[b] * (1.0 - a_f) * (dsig - dprev) / h
+        dprev = dsig
+        u = uff + kp[b] * e + integ + dterm
+        if not (abs(u) <= u_bound):
+            u_out[b, k] = u
+            status[b] = 2
+            status_k[b] = k
+            break
+        ua = u
+        sat = 0
+        if ua > um:
+            ua = um
+            sat = 1
+        elif ua < -um:
+            ua = -um
+            sat = -1
+        # conditional integration: hold the integrator while e pushes deeper into saturation
+        if not ((sat == 1 and e > 0.0) or (sat == -1 and e < 0.0)):
+            integ += ki[b] * h * e
+        u_out[b, k] = u
+        ua_out[b, k] = ua
+        f_out[b, k] = uff
+        w = _plant_sample(xi, xn, Ad[b], Bd[b], n_sub, ua + d_in[k], w,
+                          hyst, ist, fst, thresholds, ev, sh)
+
+
+@njit(cache=True, parallel=True)
+def pid_batch(kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom, ff_hyst, ff_everett,
+              ff_istate0, ff_fstate0,
+              Ad, Bd, u_max, n_sub,
+              hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+              r, d_in, d_out, n_ref, n_fb, noise_idx,
+              x_bound, u_bound,
+              x_out, u_out, ua_out, v_out, f_out, status, status_k):
+    """PID (optionally with nominal-model inversion feedforward) in closed loop, per row ``b``.
+
+    Controller rows: ``kp, ki, kd, tf, pf_on, ff_on (B,)``; reference model (rows with ``pf_on``)
+    ``Af (B,2,2)``, ``Bf (B,2)`` (exact ZOH of ``wf^2/(s+wf)^2``, states ``[r_d, r_d']``); the
+    feedforward (rows with ``ff_on``) uses the nominal model ``b_nom, wn2_nom (B,)`` and the
+    discrete inverse elastic harmonic ``Ag (B,2,2), Bg (B,2), Cg (B,2), Dg (B,)`` (identity rows:
+    ``Dg = 1``, the rest 0);
+    ``ff_hyst`` whether the feedforward inverts the nominal Preisach operator (``ff_everett
+    (N+1,N+1)`` unscaled, states ``ff_istate0/ff_fstate0 (N+2,)/(N+1,)``, thresholds shared with the
+    plant). ``f_out`` records the feedforward ``u_ff``. Other arguments as :func:`ladrc_batch`.
+    """
+    for b in prange(kp.shape[0]):
+        _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom, ff_hyst, ff_everett,
+              ff_istate0, ff_fstate0,
+              Ad, Bd, u_max, n_sub,
+              hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+              r, d_in, d_out, n_ref, n_fb, noise_idx,
+              x_bound, u_bound,
+              x_out, u_out, ua_out, v_out, f_out, status, status_k)
+
+
+@njit(cache=True)
+def pid_serial(kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom, ff_hyst, ff_everett,
+              ff_istate0, ff_fstate0,
+              Ad, Bd, u_max, n_sub,
+              hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+              r, d_in, d_out, n_ref, n_fb, noise_idx,
+              x_bound, u_bound,
+              x_out, u_out, ua_out, v_out, f_out, status, status_k):
+    """:func:`pid_batch` without threads."""
+    for b in range(kp.shape[0]):
+        _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom, ff_hyst, ff_everett,
+              ff_istate0, ff_fstate0,
+              Ad, Bd, u_max, n_sub,
+              hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+              r, d_in, d_out, n_ref, n_fb, noise_idx,
+              x_bound, u_bound,
+              x_out, u_out, ua_out, v_out, f_out, status, status_k)

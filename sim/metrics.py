@@ -1,0 +1,210 @@
+"""Error figures of a closed-loop run, in the paper's form (errors divided by 0.7, in %).
+
+Two error signals, both on the TRUE output ``y = x + d_out`` (not the noisy measurement):
+
+* against the reference: ``e_r = r - y`` with ``r`` the commanded reference (gaps included, no
+  noise). At 20 kHz this is dominated by the designed tracking lag of the loop, about
+  ``2 w / wc`` of the amplitude (0.7 * 2 * 1.26e5 / 4.44e6 = 0.040, i.e. 5.7 %), which no
+  compensator of this bandwidth removes;
+* against the ideal closed loop: ``e_i = y_ideal - y`` with ``y_ideal`` the response of
+  ``wc^n / (s + wc)^n`` (``n`` the LADRC order, 2 in the paper) to the reference samples, from
+  the exact discretization of that continuous system for a first-order (triangle) hold of the
+  samples (``hold='foh'``, default) or a zero-order hold (``hold='zoh'``). This is the
+  COMPENSATION error: how far the hysteretic, resonant plant under control is from the ideal loop
+  the design promises. Why FOH by default: the discrete LADRC (current estimator, direct
+  feedthrough) reproduces the continuous ideal loop driven by the interpolated reference; on its
+  own nominal double-integrator plant it matches the FOH ideal within 1e-4 % in the nominal
+  window, while the ZOH ideal lags it by half a sample, which at 20 kHz and h = 10 ns is
+  ``0.7 w h / 2 = 4.4e-4`` (0.063 %) of pure timing offset (tests/test_metrics.py). The paper's
+  figures (nominal 0.043 %, disturbance 0.029 %, noise 0.003 %) are of this size, not of the size
+  of ``e_r``, so this is the figure to compare with them; the paper's max error (0.11 %, "for only
+  a sample period" at the reference gaps) is an ``e_r`` figure (a one-sample hold of the
+  reference is followed by neither loop).
+
+Each figure is ``100 * max |e| / error_scale`` over a window of :meth:`Scenario.windows`:
+``nominal``, ``disturbance``, ``noise`` and ``max`` (whole run). Control figures: ``u_max`` and
+``u_rms`` of the controller output (before saturation: the paper's "< 4 control units at the
+discontinuities" exceeds the +-1 amplifier limit, so it plots the controller output),
+``saturated_fraction`` and ``saturated_time`` (samples where the amplifier clips).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from .scenario import Scenario
+
+__all__ = ["ErrorFigures", "Metrics", "ideal_closed_loop", "compute_metrics", "compute_metrics_batch",
+           "WINDOW_NAMES"]
+
+WINDOW_NAMES = ("nominal", "disturbance", "max", "noise")
+
+
+@dataclass(frozen=True)
+class ErrorFigures:
+    """Peak errors in % of ``error_scale`` (the paper's /0.7) over the four windows."""
+
+    nominal: float
+    disturbance: float
+    max: float
+    noise: float
+
+    def to_dict(self) -> dict[str, float]:
+        """Plain dict (JSON-ready)."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Error and control figures of one trajectory.
+
+    Attributes
+    ----------
+    errors_vs_reference : ErrorFigures
+        From ``e_r = r - y`` (%).
+    errors_vs_ideal : ErrorFigures
+        From ``e_i = y_ideal - y`` (%), the compensation error.
+    u_max : float
+        ``max |u|`` of the controller output (control units).
+    u_rms : float
+        RMS of the controller output over the run.
+    saturated_fraction : float
+        Fraction of samples in which the amplifier saturates.
+    saturated_time : float
+        Time in saturation (s).
+    wc : float
+        Bandwidth of the ideal closed loop used (rad/s).
+    """
+
+    errors_vs_reference: ErrorFigures
+    errors_vs_ideal: ErrorFigures
+    u_max: float
+    u_rms: float
+    saturated_fraction: float
+    saturated_time: float
+    wc: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict with the CLI's keys (``errors_vs_ideal_pct``, ...)."""
+        return {
+            "errors_vs_ideal_pct": self.errors_vs_ideal.to_dict(),
+            "errors_vs_reference_pct": self.errors_vs_reference.to_dict(),
+            "u_max": self.u_max,
+            "u_rms": self.u_rms,
+            "saturated_fraction": self.saturated_fraction,
+            "saturated_time": self.saturated_time,
+            "wc": self.wc,
+        }
+
+
+def ideal_closed_loop(r: np.ndarray, wc: float, h: float, order: int = 2,
+                      hold: str = "foh") -> np.ndarray:
+    """Response of ``wc^n / (s + wc)^n`` to the samples ``r`` (exact discretization), from rest.
+
+    Parameters
+    ----------
+    r : array_like, shape (T,) or (B, T)
+        Reference samples.
+    wc : float
+        Bandwidth (rad/s), > 0.
+    h : float
+        Sample time (s), > 0.
+    order : int
+        ``n >= 1``.
+    hold : {'foh', 'zoh'}
+        How the continuous system sees the samples: linear interpolation (default; see the module
+        docstring) or held constant over each sample.
+
+    Returns
+    -------
+    ndarray
+        ``y_ideal[k]``, the continuous response at ``k h``.
+    """
+    import scipy.signal
+
+    for name, val in (("wc", wc), ("h", h)):
+        if isinstance(val, bool) or not (isinstance(val, (int, float, np.floating))
+                                         and math.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be finite and > 0, got {val!r}")
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
+        raise ValueError(f"order must be an integer >= 1, got {order!r}")
+    if hold not in ("foh", "zoh"):
+        raise ValueError(f"hold must be 'foh' or 'zoh', got {hold!r}")
+    # chain of n first-order lags wc/(s+wc), discretized exactly (matrix exponential)
+    n = int(order)
+    A = -wc * np.eye(n) + wc * np.eye(n, k=-1)
+    B = np.zeros((n, 1))
+    B[0, 0] = wc
+    C = np.zeros((1, n))
+    C[0, -1] = 1.0
+    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, B, C, np.zeros((1, 1))), h, method=hold)
+    num, den = scipy.signal.ss2tf(Ad, Bd, Cd, Dd)
+    r = np.asarray(r, dtype=float)
+    return scipy.signal.lfilter(num[0], den, r, axis=-1)
+
+
+def _figures(e: np.ndarray, masks: dict[str, np.ndarray], scale: float) -> np.ndarray:
+    # (B, 4) peak |e| per window in %, NaN for an empty window
+    out = np.full((e.shape[0], len(WINDOW_NAMES)), np.nan)
+    for j, name in enumerate(WINDOW_NAMES):
+        m = masks[name]
+        if m.any():
+            out[:, j] = 100.0 * np.max(np.abs(e[:, m]), axis=1) / scale
+    return out
+
+
+def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarray,
+                          order: int = 2, hold: str = "foh") -> tuple[Metrics, ...]:
+    """Metrics of every row of a :class:`sim.closed_loop.BatchResult`.
+
+    Parameters
+    ----------
+    result : BatchResult
+    scenario : Scenario
+        The scenario the batch ran (for the windows and ``error_scale``).
+    wc : float or array of shape (B,)
+        Ideal closed-loop bandwidth per row (the LADRC's ``wc``; use the same value for baselines
+        to compare them against the same ideal).
+    order : int
+        Order of the ideal closed loop (the LADRC order).
+    hold : {'foh', 'zoh'}
+        Discretization of the ideal loop (:func:`ideal_closed_loop`).
+    """
+    y = np.atleast_2d(result.y)
+    B, T = y.shape
+    if T != scenario.n_steps:
+        raise ValueError(f"result has {T} samples but the scenario {scenario.n_steps}")
+    wcs = np.broadcast_to(np.asarray(wc, dtype=float), (B,))
+    masks = scenario.window_masks()
+    scale = scenario.error_scale
+    r = np.asarray(result.r)
+    fig_r = _figures(r[None, :] - y, masks, scale)
+    y_id = np.empty_like(y)
+    for val in np.unique(wcs):
+        y_id[wcs == val] = ideal_closed_loop(r, float(val), scenario.h, order, hold)[None, :]
+    fig_i = _figures(y_id - y, masks, scale)
+    u = np.atleast_2d(result.u)
+    ua = np.atleast_2d(result.u_applied)
+    sat = u != ua
+    out = []
+    for i in range(B):
+        out.append(Metrics(
+            errors_vs_reference=ErrorFigures(*(float(v) for v in fig_r[i])),
+            errors_vs_ideal=ErrorFigures(*(float(v) for v in fig_i[i])),
+            u_max=float(np.max(np.abs(u[i]))),
+            u_rms=float(np.sqrt(np.mean(u[i] ** 2))),
+            saturated_fraction=float(np.mean(sat[i])),
+            saturated_time=float(np.sum(sat[i]) * scenario.h),
+            wc=float(wcs[i])))
+    return tuple(out)
+
+
+def compute_metrics(result: Any, scenario: Scenario, wc: float, order: int = 2,
+                    hold: str = "foh") -> Metrics:
+    """Metrics of one :class:`sim.closed_loop.SimulationResult` (see :func:`compute_metrics_batch`)."""
+    if np.ndim(result.y) != 1:
+        raise ValueError("compute_metrics takes one trajectory; use compute_metrics_batch for a batch")
+    return compute_metrics_batch(result, scenario, wc, order, hold)[0]

@@ -110,7 +110,7 @@ def main(argv=None):
     for b in range(args.batch):
         s = signals(seed=100 + b, phase=rng.uniform(0, 2 * np.pi))
         batch[b] = s[names[b % 2]]
-    t_batch = _median_time(lambda: model.apply(batch), max(3, args.repeats // 2))
+    t_batch = _median_time(lambda: model.apply(batch), args.repeats)
     t_batch_per = t_batch / args.batch
 
     _log("timing (I + P)^-1, batch 1 ...")

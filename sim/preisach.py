@@ -613,8 +613,8 @@ class PreisachModel:
         initial : {"negative", "positive", "demagnetized", "history"}
             ``"negative"``/``"positive"``: all relays down / up. ``"demagnetized"``: the state left
             by AC demagnetization about ``center`` (:func:`demagnetizing_history`: relays with
-            ``(alpha + beta)/2 < center`` up, the others down). ``"history"``: the state after applying
-            ``history`` from negative saturation.
+            ``(alpha + beta)/2 < center`` up, the others down). ``"history"``: the state after
+            applying ``history`` from negative saturation.
         batch : int or None
             Number of trajectories (None: one trajectory, scalar outputs / ``(T,)`` signals).
         history : array_like, shape (T,) or (batch, T)

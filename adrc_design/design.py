@@ -1,0 +1,375 @@
+"""Numeric LADRC designs: gains, matrices and python-control systems from the symbolic core.
+
+Every number handed out here is produced by a function that :mod:`adrc_design.symbolic`
+lambdified from its sympy derivation; this module only validates input, calls those
+functions and wraps the results (arrays are read-only, systems are python-control objects).
+``sympy`` and ``control`` are imported lazily (``control`` imports matplotlib).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ._validation import check_choice, check_int, check_nonzero, check_optional_positive, check_positive
+
+if TYPE_CHECKING:  # pragma: no cover
+    import control
+
+    from .runtime import LADRCController
+
+__all__ = [
+    "PAPER",
+    "P_ON_VARIANTS",
+    "LADRCDesign",
+    "ESOMatrices",
+    "DiscreteESOMatrices",
+    "TwoDOF",
+    "FilteredPID",
+]
+
+#: allowed values of :attr:`LADRCDesign.p_on` (same tuple as ``symbolic.P_ON_VARIANTS``)
+P_ON_VARIANTS = ("estimate", "measured")
+
+#: the paper's tuning: b0 = b = K/m = 1.78e10, wo = 4e7/3 rad/s (100x the primary resonance
+#: 4e5/3 rad/s), wc = wo/3 (paper section IV.A), controller sampled at 100 MHz (design notes §5)
+PAPER: dict[str, Any] = {
+    "order": 2,
+    "b0": 1.78e10,
+    "wo": 4e7 / 3,
+    "wc": 4e7 / 9,
+    "h": 10e-9,
+    "p_on": "estimate",
+}
+
+
+def _sym():
+    # sympy is imported only when a design first needs numbers
+    from . import symbolic
+
+    return symbolic
+
+
+def _ro(a) -> np.ndarray:
+    arr = np.array(a, dtype=float)
+    arr.flags.writeable = False
+    return arr
+
+
+@dataclass(frozen=True)
+class ESOMatrices:
+    """Extended plant ``x' = A x + B u``, ``y = C x`` (paper eqs. 7-8), state ``[y, ..., f]``."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+
+
+@dataclass(frozen=True)
+class DiscreteESOMatrices:
+    """Exact ZOH model ``x(k+1) = Phi x(k) + Gamma u(k)``, ``y = H x`` of the extended plant."""
+
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    H: np.ndarray
+
+
+@dataclass(frozen=True)
+class TwoDOF:
+    """Two-degree-of-freedom form ``u = CF r - C y`` (Tian & Gao 2007).
+
+    Attributes
+    ----------
+    C : control.TransferFunction
+        Feedback controller ``y -> -u`` (continuous or discrete).
+    CF : control.TransferFunction
+        Reference path ``r -> u``; biproper. The prefilter ``F = CF / C`` is improper for
+        ``p_on="estimate"`` and is given only as coefficients by :meth:`prefilter`.
+    """
+
+    C: Any
+    CF: Any
+
+    def prefilter(self) -> tuple[np.ndarray, np.ndarray]:
+        """Numerator and denominator coefficients (highest power first) of ``F = CF / C``."""
+        num = np.asarray(self.CF.num[0][0], dtype=float)
+        den = np.asarray(self.C.num[0][0], dtype=float)
+        return num, den
+
+
+@dataclass(frozen=True)
+class FilteredPID:
+    """PI/PID-with-filter equivalent of a continuous LADRC feedback part (n = 1, 2).
+
+    ``C(s) = (kp + ki/s + kd s + kdd s^2) / (1 + tf1 s + tf2 s^2)`` exactly. n = 1 with
+    ``p_on="estimate"``: PI with first-order filter (``kd = kdd = tf2 = 0``); n = 2: PID with
+    second-order filter (``kdd = 0``). ``p_on="measured"`` adds one derivative order.
+    """
+
+    kp: float
+    ki: float
+    kd: float
+    kdd: float
+    tf1: float
+    tf2: float
+
+    def tf(self):
+        """The feedback controller ``C(s)`` as a python-control ``TransferFunction``."""
+        import control
+
+        num = np.trim_zeros([self.kdd, self.kd, self.kp, self.ki], "f")
+        den = np.trim_zeros([self.tf2, self.tf1, 1.0], "f")
+        return control.tf(num, np.polymul(den, [1.0, 0.0]))
+
+
+@dataclass(frozen=True)
+class LADRCDesign:
+    """A Linear ADRC design of plant order n (continuous, or discrete when ``h`` is set).
+
+    Plant ``y^(n) = f + b u`` with ``b`` estimated by ``b0``; ESO bandwidth ``wo`` (all
+    observer poles at ``-wo``, or at ``exp(-wo h)`` in the z-plane), controller bandwidth
+    ``wc`` (ideal loop ``(s + wc)^n``). Formulas: Gao 2003; the paper, eqs. 7-15; discrete
+    current estimator: Miklosovic, Radke & Gao 2006. All numbers come from
+    :mod:`adrc_design.symbolic`.
+
+    Parameters
+    ----------
+    order : int
+        Plant order n >= 1.
+    b0 : float
+        High-frequency gain estimate, finite and nonzero.
+    wo, wc : float
+        Observer and controller bandwidths in rad/s, finite and > 0.
+    h : float or None
+        Sample time in s (> 0) for the discrete design; ``None`` for continuous.
+    p_on : {"estimate", "measured"}
+        P term on the estimate ``z1`` (default) or on the measured ``y``.
+
+    Raises
+    ------
+    TypeError
+        A field has the wrong type (``order`` must be an int, not a bool).
+    ValueError
+        A field is out of range, NaN or infinite.
+    """
+
+    order: int = 2
+    b0: float = PAPER["b0"]
+    wo: float = PAPER["wo"]
+    wc: float = PAPER["wc"]
+    h: float | None = None
+    p_on: str = "estimate"
+
+    def __post_init__(self) -> None:
+        # normalise numeric types (numpy scalars, ints) to Python floats; validate ranges
+        set_ = object.__setattr__
+        set_(self, "order", check_int("order", self.order, minimum=1))
+        set_(self, "b0", check_nonzero("b0", self.b0))
+        set_(self, "wo", check_positive("wo", self.wo))
+        set_(self, "wc", check_positive("wc", self.wc))
+        set_(self, "h", check_optional_positive("h", self.h))
+        set_(self, "p_on", check_choice("p_on", self.p_on, P_ON_VARIANTS))
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def paper(cls, h: float | None = None) -> "LADRCDesign":
+        """The paper's tuning: n = 2, b0 = 1.78e10, wo = 4e7/3 rad/s, wc = wo/3.
+
+        Parameters
+        ----------
+        h : float, optional
+            Sample time (the paper scenario uses 10 ns); continuous when omitted.
+        """
+        return cls(order=PAPER["order"], b0=PAPER["b0"], wo=PAPER["wo"], wc=PAPER["wc"], h=h)
+
+    def replace(self, **changes) -> "LADRCDesign":
+        """A copy with some fields changed (validated like the constructor)."""
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ scalars / gains
+    @property
+    def k_ratio(self) -> float:
+        """Bandwidth ratio ``wo / wc`` (the paper uses 3)."""
+        return self.wo / self.wc
+
+    @property
+    def is_discrete(self) -> bool:
+        """True when a sample time ``h`` is set."""
+        return self.h is not None
+
+    def _need_h(self, what: str) -> float:
+        if self.h is None:
+            raise ValueError(f"{what} needs a sample time: h must be a finite float > 0, got None")
+        return self.h
+
+    @functools.cached_property
+    def beta(self) -> np.ndarray:
+        """Continuous ESO gains ``beta_i = C(n+1, i) wo^i``, shape (n+1,)."""
+        return _ro(_sym().eso_gains_func(self.order)(self.wo))
+
+    @functools.cached_property
+    def k(self) -> np.ndarray:
+        """Controller gains on ``z1..zn``, shape (n,): ``[Kp, Kd] = [wc^2, 2 wc]`` for n = 2."""
+        return _ro(_sym().controller_gains_func(self.order)(self.wc))
+
+    @property
+    def observer_poles(self) -> np.ndarray:
+        """Designed continuous observer poles: ``-wo`` with multiplicity n+1."""
+        return _ro(np.full(self.order + 1, -self.wo))
+
+    @property
+    def controller_poles(self) -> np.ndarray:
+        """Designed continuous poles of the ideal loop: ``-wc`` with multiplicity n."""
+        return _ro(np.full(self.order, -self.wc))
+
+    def _beta_z(self) -> tuple[float, float]:
+        """``(1 - beta, beta)`` with ``beta = exp(-wo h)``; ``1 - beta`` via expm1 (no cancellation)."""
+        x = self.wo * self._need_h("the discrete observer")
+        return -math.expm1(-x), math.exp(-x)
+
+    @functools.cached_property
+    def beta_current(self) -> np.ndarray:
+        """Current-estimator gains ``L_c``, shape (n+1,), all poles at ``exp(-wo h)``.
+
+        Raises ``ValueError`` for a continuous design (``h`` is None).
+        """
+        dd, bz = self._beta_z()
+        return _ro(_sym().current_gains_func(self.order)(dd, bz, self.h))
+
+    @functools.cached_property
+    def beta_predictive(self) -> np.ndarray:
+        """Predictive-estimator gains ``L_p = Phi L_c``, shape (n+1,) (needs ``h``)."""
+        dd, bz = self._beta_z()
+        return _ro(_sym().predictive_gains_func(self.order)(dd, bz, self.h))
+
+    @property
+    def observer_poles_z(self) -> np.ndarray:
+        """Designed z-plane observer poles: ``exp(-wo h)`` with multiplicity n+1 (needs ``h``)."""
+        _, bz = self._beta_z()
+        return _ro(np.full(self.order + 1, bz))
+
+    @functools.cached_property
+    def controller_poles_z(self) -> np.ndarray:
+        """z-plane poles of the sampled ideal loop with the continuous gains ``k`` (needs ``h``).
+
+        Eigenvalues of ``Phi_p - Gamma_p k / b0`` for the ZOH chain of n integrators: the
+        discrete LADRC keeps the continuous ``k`` (Miklosovic et al. 2006), so these are
+        ``exp(-wc h)`` only up to terms of order ``(wc h)^2``. Computed as roots of the
+        lambdified characteristic polynomial.
+        """
+        coeffs = _sym().ideal_discrete_loop_charpoly_func(self.order)(*self._gain_args(self.beta_current))
+        roots = np.roots(np.asarray(coeffs, dtype=complex))
+        roots = roots[np.argsort(-roots.real)]
+        if np.all(np.abs(roots.imag) <= 1e-12 * np.abs(roots)):
+            roots = roots.real
+        out = np.array(roots)
+        out.flags.writeable = False
+        return out
+
+    # ------------------------------------------------------------------ matrices
+    def eso_matrices(self) -> ESOMatrices:
+        """Extended plant ``(A, B, C)`` with ``B = b0 e_n`` (paper eq. 8 for n = 2)."""
+        A, B, C = _sym().extended_plant_func(self.order)(self.b0)
+        return ESOMatrices(_ro(A), _ro(B), _ro(C))
+
+    def discrete_matrices(self) -> DiscreteESOMatrices:
+        """Exact ZOH model ``(Phi, Gamma, H)`` of the extended plant (needs ``h``)."""
+        h = self._need_h("discrete_matrices()")
+        Phi, Gamma, H = _sym().zoh_func(self.order)(h, self.b0)
+        return DiscreteESOMatrices(_ro(Phi), _ro(Gamma), _ro(H))
+
+    def _observer_gains(self) -> np.ndarray:
+        return self.beta_current if self.is_discrete else self.beta
+
+    def _gain_args(self, lgains) -> list[float]:
+        h = self.h if self.h is not None else 1.0  # ignored by continuous expressions
+        return [self.b0, h, self.wo, *self.k.tolist(), *np.asarray(lgains).tolist()]
+
+    def controller_matrices(self, normalized: bool = False) -> tuple[np.ndarray, ...]:
+        """``(A, B, C, D)`` of the controller ``(r, y) -> u`` as read-only arrays.
+
+        Continuous: state ``z`` (ESO estimate), ``z' = A z + B u + L (y - z1)``. Discrete
+        (CONTRACT.md convention): state ``x(k) = Phi zhat(k-1) + Gamma u(k-1)``, direct
+        feedthrough from ``(r(k), y(k))``. ``normalized=True`` returns the realisation in the
+        diagonally scaled state (``w_i = z_i / wo^(i-1)`` continuous, ``w_i = h^(i-1) x_i``
+        discrete): same transfer functions, far better conditioned at large ``wo``.
+        """
+        f = _sym().controller_ss_func(self.order, self.p_on, self.is_discrete, bool(normalized))
+        return tuple(_ro(M) for M in f(*self._gain_args(self._observer_gains())))
+
+    def controller_ss(self, normalized: bool = False) -> "control.StateSpace":
+        """The controller as a python-control ``StateSpace``: inputs ``['r', 'y']``, output ``['u']``.
+
+        ``dt = h`` for a discrete design, ``0`` for continuous. See
+        :meth:`controller_matrices` for the state and ``normalized``.
+        """
+        import control
+
+        A, B, C, D = self.controller_matrices(normalized)
+        n1 = self.order + 1
+        if normalized:
+            states = [f"w{i + 1}" for i in range(n1)]
+        elif self.is_discrete:
+            states = [f"zpred{i + 1}" for i in range(n1)]
+        else:
+            states = [f"z{i + 1}" for i in range(n1)]
+        return control.ss(
+            np.array(A), np.array(B), np.array(C), np.array(D),
+            dt=self.h if self.is_discrete else 0,
+            inputs=["r", "y"], outputs=["u"], states=states, name=self._sysname("ladrc"),
+        )
+
+    def _sysname(self, base: str) -> str:
+        return f"{base}{self.order}" + ("d" if self.is_discrete else "")
+
+    def _tf_coeffs(self):
+        f = _sym().two_dof_func(self.order, self.p_on, self.is_discrete)
+        num_c, num_cf, den = f(*self._gain_args(self._observer_gains()))
+        return (np.asarray(num_c, dtype=float), np.asarray(num_cf, dtype=float),
+                np.asarray(den, dtype=float))
+
+    def controller_tf(self) -> "control.TransferFunction":
+        """The controller ``[CF, -C]`` as a 1x2 ``TransferFunction`` (inputs r, y; output u)."""
+        import control
+
+        num_c, num_cf, den = self._tf_coeffs()
+        return control.tf(
+            [[num_cf, -num_c]], [[den, den]], dt=self.h if self.is_discrete else 0,
+            inputs=["r", "y"], outputs=["u"], name=self._sysname("ladrc_tf"),
+        )
+
+    def two_dof(self) -> TwoDOF:
+        """``u = CF r - C y`` with ``C``, ``CF`` python-control TFs (discrete if ``h`` is set)."""
+        import control
+
+        num_c, num_cf, den = self._tf_coeffs()
+        dt = self.h if self.is_discrete else 0
+        C = control.tf(num_c, den, dt=dt, inputs=["y"], outputs=["u"], name=self._sysname("C"))
+        CF = control.tf(num_cf, den, dt=dt, inputs=["r"], outputs=["u"], name=self._sysname("CF"))
+        return TwoDOF(C=C, CF=CF)
+
+    def filtered_pid(self) -> FilteredPID:
+        """PI (n = 1) / PID (n = 2) with filter, equal to the continuous ``C(s)``.
+
+        Raises
+        ------
+        ValueError
+            For a discrete design (use ``replace(h=None)``) or an order other than 1, 2.
+        """
+        if self.is_discrete:
+            raise ValueError("filtered_pid() is defined for continuous designs: h must be None")
+        if self.order not in (1, 2):
+            raise ValueError(f"order must be 1 or 2 for the PI/PID equivalent, got {self.order}")
+        vals = _sym().filtered_pid_func(self.order, self.p_on)(*self._gain_args(self.beta))
+        return FilteredPID(*(float(v) for v in vals))
+
+    def runtime(self, u_min: float | None = None, u_max: float | None = None) -> "LADRCController":
+        """A per-sample controller for your own loop (needs ``h``); see :class:`LADRCController`."""
+        from .runtime import LADRCController
+
+        return LADRCController(self, u_min=u_min, u_max=u_max)

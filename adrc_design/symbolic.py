@@ -1,0 +1,644 @@
+"""Symbolic (sympy) derivation of every Linear ADRC formula, for any plant order n >= 1.
+
+This module is the single source of truth for the numbers used in :mod:`adrc_design.design`
+and :mod:`adrc_design.runtime`: each derivation below returns sympy objects, and the
+``*_func`` helpers turn them into plain numeric functions **once** per order (``functools``
+cache). Numeric code never retypes a formula.
+
+Plant of order n (paper eq. 4, generalised): ``y^(n) = f + b0 u``. Extended state
+``x = [y, y', ..., y^(n-1), f]`` (paper eqs. 7-8):
+
+* ESO ``z' = A z + B u + L (y - z1)`` with ``det(sI - (A - L C)) = (s + wo)^(n+1)``
+  (Gao 2003, bandwidth parameterisation; paper eq. 11 for n = 2).
+* Control ``u = (k1 (r - z1) - k2 z2 - ... - kn zn - z_{n+1}) / b0`` with the ideal loop
+  ``s^n + kn s^(n-1) + ... + k1 = (s + wc)^n`` (paper eq. 15 for n = 2). Variant
+  ``p_on="measured"``: the P term uses the measured ``y`` instead of ``z1``.
+* ZOH model ``(Phi, Gamma, H)`` and the current-estimator gains ``L_c`` with
+  ``det(zI - (I - L_c H) Phi) = (z - beta)^(n+1)``, ``beta = exp(-wo h)``; predictive gains
+  ``L_p = Phi L_c`` (Miklosovic, Radke & Gao 2006, "Discrete implementation and generalization
+  of the extended state observer", ACC 2006).
+* The controller as a system from ``(r, y)`` to ``u`` and its two-degree-of-freedom form
+  ``u = C F r - C y`` (Tian & Gao 2007, "Frequency response analysis of active disturbance
+  rejection based control system"), and the PI / PID-with-filter equivalents (n = 1, 2).
+
+Numerical care
+--------------
+The discrete gains are derived in the *scaled* state ``w = S x``, ``S = diag(1, h, ..., h^n)``,
+where ``S Phi S^-1`` has the pure numbers ``1/(j-i)!`` and the scaled gains
+``lambda_i = h^(i-1) L_c,i`` are polynomials in ``beta`` only. Each is factored as
+``(1 - beta)^m_i q_i(beta)``; the numeric function takes ``d = 1 - beta`` computed as
+``-expm1(-wo h)`` so that no ``1 - beta`` cancellation happens when ``wo h`` is tiny (a naive
+``1 - exp(-wo h)`` has relative error ``~eps / (wo h)``, raised to the power ``m_i``).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+
+import sympy as sp
+
+from ._validation import check_choice, check_int
+
+__all__ = [
+    "P_ON_VARIANTS",
+    "s",
+    "z",
+    "b0",
+    "wo",
+    "wc",
+    "h",
+    "beta",
+    "d",
+    "gain_symbols",
+    "extended_plant",
+    "eso_gains",
+    "controller_gains",
+    "zoh_model",
+    "scaled_zoh_model",
+    "current_estimator_gains",
+    "current_estimator_gains_factored",
+    "predictive_estimator_gains",
+    "controller_state_space",
+    "discrete_controller_state_space",
+    "two_dof",
+    "discrete_two_dof",
+    "filtered_pid",
+    "ideal_discrete_loop_charpoly",
+    "eso_gains_func",
+    "controller_gains_func",
+    "current_gains_func",
+    "predictive_gains_func",
+    "zoh_func",
+    "extended_plant_func",
+    "controller_ss_func",
+    "two_dof_func",
+    "filtered_pid_func",
+    "ideal_discrete_loop_charpoly_func",
+]
+
+#: allowed values of the P-term variant
+P_ON_VARIANTS = ("estimate", "measured")
+
+# Laplace / z variables and design parameters (all positive reals except the variables)
+s = sp.Symbol("s")
+z = sp.Symbol("z")
+b0 = sp.Symbol("b0", nonzero=True, real=True)
+wo = sp.Symbol("omega_o", positive=True)
+wc = sp.Symbol("omega_c", positive=True)
+h = sp.Symbol("h", positive=True)
+beta = sp.Symbol("beta", positive=True)
+#: ``d = 1 - beta``, passed separately to the numeric functions (computed with expm1)
+d = sp.Symbol("d", positive=True)
+
+
+def _check_n(n) -> int:
+    return check_int("order", n, minimum=1)
+
+
+def _check_p_on(p_on) -> str:
+    return check_choice("p_on", p_on, P_ON_VARIANTS)
+
+
+@functools.lru_cache(maxsize=None)
+def gain_symbols(n: int) -> tuple[tuple[sp.Symbol, ...], tuple[sp.Symbol, ...]]:
+    """Generic gain symbols ``(k1..kn)`` and observer gains ``(l1..l_{n+1})``.
+
+    Structural results (controller matrices, transfer functions) are derived with these
+    generic symbols; the numeric gain values are substituted afterwards. Keeping the
+    structure generic keeps sympy fast and lets the numeric code evaluate accurate gains.
+    """
+    _check_n(n)
+    k = sp.symbols(f"k1:{n + 1}", real=True)
+    l_ = sp.symbols(f"l1:{n + 2}", real=True)
+    return tuple(k), tuple(l_)
+
+
+# ----------------------------------------------------------------------------- continuous
+@functools.lru_cache(maxsize=None)
+def extended_plant(n: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
+    """Extended plant ``x' = A x + B u + E f'``, ``y = C x`` of order n (paper eqs. 7-8).
+
+    Returns
+    -------
+    A, B, C : sympy.Matrix
+        ``A`` (n+1)x(n+1) shift matrix, ``B = b0 e_n``, ``C = e_1^T``.
+    """
+    _check_n(n)
+    N = n + 1
+    A = sp.Matrix(N, N, lambda i, j: 1 if j == i + 1 else 0)
+    B = sp.zeros(N, 1)
+    B[n - 1, 0] = b0
+    C = sp.zeros(1, N)
+    C[0, 0] = 1
+    return A, B, C
+
+
+def _match_linear(charpoly: sp.Poly, target: sp.Poly, unknowns) -> dict:
+    """Solve ``charpoly == target`` coefficient-wise for unknowns entering linearly."""
+    eqs = [sp.expand(a - b) for a, b in zip(charpoly.all_coeffs()[1:], target.all_coeffs()[1:])]
+    Amat, rhs = sp.linear_eq_to_matrix(eqs, list(unknowns))
+    sol = Amat.LUsolve(rhs)
+    return {u: sp.factor(sp.simplify(v)) for u, v in zip(unknowns, sol)}
+
+
+@functools.lru_cache(maxsize=None)
+def eso_gains(n: int) -> tuple[sp.Expr, ...]:
+    """ESO gains ``beta_1..beta_{n+1}`` in ``omega_o`` from ``det(sI-(A-LC)) = (s+wo)^(n+1)``.
+
+    Solved from the characteristic polynomial (not typed in): the result is
+    ``beta_i = C(n+1, i) wo^i`` (Gao 2003; paper eq. 11 for n = 2).
+    """
+    A, _, C = extended_plant(n)
+    _, l_ = gain_symbols(n)
+    L = sp.Matrix(l_)
+    cp = sp.Poly((A - L * C).charpoly(s).as_expr(), s)
+    target = sp.Poly(sp.expand((s + wo) ** (n + 1)), s)
+    sol = _match_linear(cp, target, l_)
+    return tuple(sol[li] for li in l_)
+
+
+@functools.lru_cache(maxsize=None)
+def controller_gains(n: int) -> tuple[sp.Expr, ...]:
+    """Controller gains ``k1..kn`` in ``omega_c`` from the ideal loop ``(s + wc)^n``.
+
+    With a perfect estimate, ``u0 = k1 (r - y) - k2 y' - ... - kn y^(n-1)`` on the chain of n
+    integrators gives ``s^n + kn s^(n-1) + ... + k1``; matching ``(s + wc)^n`` yields
+    ``k_i = C(n, i-1) wc^(n-i+1)`` (n = 2: ``Kp = wc^2, Kd = 2 wc``, paper eq. 15).
+    """
+    _check_n(n)
+    k, _ = gain_symbols(n)
+    Ap = sp.Matrix(n, n, lambda i, j: 1 if j == i + 1 else 0)
+    Bp = sp.zeros(n, 1)
+    Bp[n - 1, 0] = 1
+    K = sp.Matrix([list(k)])
+    cp = sp.Poly((Ap - Bp * K).charpoly(s).as_expr(), s)
+    target = sp.Poly(sp.expand((s + wc) ** n), s)
+    sol = _match_linear(cp, target, k)
+    return tuple(sol[ki] for ki in k)
+
+
+def _control_law_rows(n: int, p_on: str):
+    """Row vectors of ``b0 u = k1 r - Kz z - ky y`` with generic gains."""
+    k, _ = gain_symbols(n)
+    if p_on == "estimate":
+        Kz = sp.Matrix([list(k) + [1]])
+        ky = sp.Integer(0)
+    else:  # P term on the measured output
+        Kz = sp.Matrix([[0] + list(k[1:]) + [1]])
+        ky = k[0]
+    return Kz, k[0], ky
+
+
+@functools.lru_cache(maxsize=None)
+def controller_state_space(n: int, p_on: str = "estimate", normalized: bool = False):
+    """Continuous controller ``(r, y) -> u`` as state-space matrices with generic gains.
+
+    State: the ESO estimate ``z`` (or ``w_i = z_i / wo^(i-1)`` when ``normalized``, a
+    diagonal similarity that balances the matrices at large ``wo``). Equations:
+    ``z' = A z + B u + L (y - z1)``, ``u = (k1 r - Kz z - ky y) / b0`` where
+    ``Kz = [k1, ..., kn, 1]``, ``ky = 0`` (``p_on="estimate"``) or ``Kz = [0, k2, ..., 1]``,
+    ``ky = k1`` (``"measured"``).
+
+    Returns
+    -------
+    A, B, C, D : sympy.Matrix
+        ``B`` and ``D`` have two columns, for ``r`` and ``y``; gains are the symbols of
+        :func:`gain_symbols` plus ``b0`` (and ``omega_o`` when normalized).
+    """
+    _check_p_on(p_on)
+    A, B, C = extended_plant(n)
+    _, l_ = gain_symbols(n)
+    L = sp.Matrix(l_)
+    Kz, k1, ky = _control_law_rows(n, p_on)
+    Cu = -Kz / b0
+    Du = sp.Matrix([[k1 / b0, -ky / b0]])
+    Ac = A - L * C + B * Cu
+    Bc = sp.Matrix.hstack(B * Du[0, 0], L + B * Du[0, 1])
+    Cc, Dc = Cu, Du
+    if normalized:
+        T = sp.diag(*[wo ** (-i) for i in range(n + 1)])
+        Ti = sp.diag(*[wo**i for i in range(n + 1)])
+        Ac, Bc, Cc = T * Ac * Ti, T * Bc, Cc * Ti
+    return tuple(sp.simplify(M) for M in (Ac, Bc, Cc, Dc))
+
+
+# ----------------------------------------------------------------------------- discrete
+@functools.lru_cache(maxsize=None)
+def zoh_model(n: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
+    """Exact zero-order-hold model of the extended plant with sample time ``h``.
+
+    ``Phi = exp(A h)`` and ``Gamma = int_0^h exp(A t) dt B``; ``A`` is nilpotent
+    (``A^(n+1) = 0``) so both series terminate and are exact. ``H = C``.
+    """
+    A, B, C = extended_plant(n)
+    N = n + 1
+    t = sp.Symbol("t", positive=True)
+    eAt = sp.zeros(N, N)
+    Ak = sp.eye(N)
+    for j in range(N):
+        eAt += Ak * t**j / sp.factorial(j)
+        Ak = Ak * A
+    Phi = eAt.subs(t, h)
+    Gamma = (eAt * B).applyfunc(lambda e: sp.integrate(e, (t, 0, h)))
+    return Phi, Gamma, C
+
+
+@functools.lru_cache(maxsize=None)
+def scaled_zoh_model(n: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
+    """ZOH model in the scaled state ``w = S x``, ``S = diag(h^0, ..., h^n)``.
+
+    Returns ``(S Phi S^-1, S Gamma / (b0 h^n), H S^-1)``: pure numbers, free of ``h`` and
+    ``b0`` (the input is scaled to ``b0 h^n u``).
+    """
+    Phi, Gamma, H = zoh_model(n)
+    S = sp.diag(*[h**i for i in range(n + 1)])
+    Si = sp.diag(*[h ** (-i) for i in range(n + 1)])
+    return (
+        sp.simplify(S * Phi * Si),
+        sp.simplify(S * Gamma / (b0 * h**n)),
+        sp.simplify(H * Si),
+    )
+
+
+@functools.lru_cache(maxsize=None)
+def _scaled_current_gains(n: int) -> tuple[sp.Expr, ...]:
+    """Scaled current-estimator gains ``lambda_i = h^(i-1) L_c,i`` as polynomials in beta.
+
+    ``det(zI - (I - lambda H_w) Phi_w) = (z - beta)^(n+1)`` (similar to the unscaled
+    matrix via S, so the same eigenvalues). The left side is affine in ``lambda``
+    (rank-one update), so matching coefficients is a linear system with a rational matrix.
+    """
+    Phi_w, _, H_w = scaled_zoh_model(n)
+    _, l_ = gain_symbols(n)
+    lam = sp.Matrix(l_)
+    M = (sp.eye(n + 1) - lam * H_w) * Phi_w
+    cp = sp.Poly(M.charpoly(z).as_expr(), z)
+    target = sp.Poly(sp.expand((z - beta) ** (n + 1)), z)
+    sol = _match_linear(cp, target, l_)
+    return tuple(sp.expand(sol[li]) for li in l_)
+
+
+@functools.lru_cache(maxsize=None)
+def current_estimator_gains(n: int) -> tuple[sp.Expr, ...]:
+    """Current-estimator gains ``L_c`` (length n+1) in ``beta`` and ``h``.
+
+    Update: ``zbar(k) = Phi zhat(k-1) + Gamma u(k-1)``,
+    ``zhat(k) = zbar(k) + L_c (y(k) - H zbar(k))``; all n+1 poles at ``beta = exp(-wo h)``.
+    n = 2 gives ``[1 - beta^3, 3 (1-beta)^2 (1+beta) / (2h), (1-beta)^3 / h^2]``
+    (Miklosovic, Radke & Gao 2006).
+    """
+    lam = _scaled_current_gains(n)
+    return tuple(sp.factor(li / h**i) for i, li in enumerate(lam))
+
+
+@functools.lru_cache(maxsize=None)
+def current_estimator_gains_factored(n: int) -> tuple[tuple[int, sp.Poly, int], ...]:
+    """``L_c,i = (1 - beta)^m_i q_i(beta) / h^(i-1)`` as ``(m_i, q_i, i-1)`` per entry.
+
+    ``q_i`` is a sympy ``Poly`` in ``beta`` with no root at ``beta = 1``.
+    """
+    out = []
+    one_minus = sp.Poly(1 - beta, beta)
+    for i, li in enumerate(_scaled_current_gains(n)):
+        p = sp.Poly(li, beta)
+        m = 0
+        while True:
+            qq, rr = sp.div(p, one_minus)
+            if not rr.is_zero:
+                break
+            p, m = qq, m + 1
+        out.append((m, p, i))
+    return tuple(out)
+
+
+def _factored_expr(n: int) -> list[sp.Expr]:
+    """``L_c`` in terms of ``d = 1 - beta``, ``beta`` and ``h`` (q_i in Horner form)."""
+    return [
+        d**m * sp.horner(q.as_expr(), wrt=beta) / h**e
+        for m, q, e in current_estimator_gains_factored(n)
+    ]
+
+
+@functools.lru_cache(maxsize=None)
+def predictive_estimator_gains(n: int) -> tuple[sp.Expr, ...]:
+    """Predictive-estimator gains ``L_p = Phi L_c`` (same poles: ``Phi (I - L_c H)`` is
+    similar to ``(I - L_c H) Phi``)."""
+    Phi, _, _ = zoh_model(n)
+    Lp = Phi * sp.Matrix(current_estimator_gains(n))
+    return tuple(sp.factor(e) for e in Lp)
+
+
+def _discrete_ss_core(n: int, p_on: str, Phi, Gamma, H, bscale):
+    """``x+ = Phi zhat + Gamma u``, ``zhat = (I - L H) x + L y``, ``bscale u = k1 r - Kz zhat - ky y``."""
+    _, l_ = gain_symbols(n)
+    L = sp.Matrix(l_)
+    Kz, k1, ky = _control_law_rows(n, p_on)
+    M = sp.eye(n + 1) - L * H
+    Cu = -Kz * M / bscale
+    Dr = k1 / bscale
+    Dy = -((Kz * L)[0, 0] + ky) / bscale
+    Ad = Phi * M + Gamma * Cu
+    Bd = sp.Matrix.hstack(Gamma * Dr, Phi * L + Gamma * Dy)
+    Dd = sp.Matrix([[Dr, Dy]])
+    return tuple(sp.expand(Mx) for Mx in (Ad, Bd, Cu, Dd))
+
+
+def _dimensionless_subs(n: int) -> dict:
+    """Generic dimensionless gains -> physical: ``kappa_i = k_i h^(n-i+1)``, ``lambda_i = h^(i-1) l_i``."""
+    k, l_ = gain_symbols(n)
+    sub = {ki: ki * h ** (n - i) for i, ki in enumerate(k)}
+    sub.update({li: li * h**i for i, li in enumerate(l_)})
+    return sub
+
+
+@functools.lru_cache(maxsize=None)
+def _dimensionless_discrete_ss(n: int, p_on: str):
+    """The discrete controller in ``w = S x`` with input-output scaling ``u_hat = b0 h^n u``.
+
+    Written with the generic symbols standing for the dimensionless gains ``kappa`` (k
+    symbols) and ``lambda`` (l symbols): the matrices are free of ``h`` and ``b0``.
+    """
+    Phi_w, gamma, H_w = scaled_zoh_model(n)
+    return _discrete_ss_core(n, p_on, Phi_w, gamma, H_w, sp.Integer(1))
+
+
+@functools.lru_cache(maxsize=None)
+def discrete_controller_state_space(n: int, p_on: str = "estimate", normalized: bool = False):
+    """Discrete controller ``(r, y) -> u`` (current estimator, direct feedthrough).
+
+    State ``x(k) = Phi zhat(k-1) + Gamma u(k-1)`` (the prediction; ``w = S x``,
+    ``S = diag(1, h, ..., h^n)``, when ``normalized``). At sample k:
+    ``zhat = (I - L_c H) x + L_c y``, ``u = (k1 r - Kz zhat - ky y) / b0``,
+    ``x(k+1) = Phi zhat + Gamma u`` (convention of CONTRACT.md, Miklosovic et al. 2006).
+    The observer is fed the controller's own ``u``; with output limits the runtime
+    controller feeds the applied one.
+
+    Returns
+    -------
+    A, B, C, D : sympy.Matrix
+        In ``h``, ``b0``, ``k1..kn`` and the *physical* gains ``l1..l_{n+1}`` (= ``L_c``).
+    """
+    _check_p_on(p_on)
+    if not normalized:
+        Phi, Gamma, H = zoh_model(n)
+        return _discrete_ss_core(n, p_on, Phi, Gamma, H, b0)
+    Ad, Bd, Cd, Dd = _dimensionless_discrete_ss(n, p_on)
+    sub = _dimensionless_subs(n)
+    out_scale = 1 / (b0 * h**n)
+    return (
+        Ad.subs(sub, simultaneous=True),
+        Bd.subs(sub, simultaneous=True),
+        (Cd * out_scale).subs(sub, simultaneous=True),
+        (Dd * out_scale).subs(sub, simultaneous=True),
+    )
+
+
+@functools.lru_cache(maxsize=None)
+def ideal_discrete_loop_charpoly(n: int) -> sp.Poly:
+    """Characteristic polynomial (in z) of the sampled ideal loop with the continuous gains.
+
+    A discrete LADRC that uses the continuous ``k`` (Miklosovic et al. 2006) puts the n
+    controller poles at the eigenvalues of ``Phi_p - Gamma_p k / b0`` (ZOH chain of n
+    integrators): close to, but not exactly, ``exp(-wc h)`` (they differ at order
+    ``(wc h)^2``). Returned with generic ``k`` symbols and ``h``.
+    """
+    _check_n(n)
+    Phi, Gamma, _ = zoh_model(n)
+    k, _ = gain_symbols(n)
+    Pp = Phi[:n, :n]
+    Gp = Gamma[:n, :] / b0
+    cl = Pp - Gp * sp.Matrix([list(k)])
+    return sp.Poly(sp.expand(cl.charpoly(z).as_expr()), z)
+
+
+# ----------------------------------------------------------------------------- 2-DOF form
+def _charpoly(M: sp.Matrix, var: sp.Symbol) -> sp.Expr:
+    """``det(var I - M)`` via sympy's polynomial-domain matrices (much faster than Expr)."""
+    from sympy.polys.matrices import DomainMatrix
+
+    dm = DomainMatrix.from_Matrix(M)
+    coeffs = dm.charpoly()
+    N = M.shape[0]
+    return sp.expand(sum(dm.domain.to_sympy(c) * var ** (N - i) for i, c in enumerate(coeffs)))
+
+
+def _tf_from_ss(A, B, C, D, var) -> tuple[sp.Poly, list[sp.Poly]]:
+    """Common denominator and numerators of ``C (var I - A)^-1 B_j + D_j``.
+
+    Uses ``C adj(vI - A) b = det(vI - A + b C) - det(vI - A)`` (rank-one determinant
+    identity), so only characteristic polynomials of sparse matrices are needed.
+    """
+    den = sp.Poly(_charpoly(A, var), var)
+    nums = []
+    for j in range(B.shape[1]):
+        bj = B[:, j]
+        cpj = sp.Poly(_charpoly(A - bj * C, var), var)
+        nums.append(sp.Poly(sp.expand(cpj.as_expr() - den.as_expr() + D[0, j] * den.as_expr()), var))
+    return den, nums
+
+
+@functools.lru_cache(maxsize=None)
+def two_dof(n: int, p_on: str = "estimate") -> dict[str, sp.Poly]:
+    """Continuous 2-DOF form ``u = CF(s) r - C(s) y`` (Tian & Gao 2007), generic gains.
+
+    Returns
+    -------
+    dict
+        ``C_num``, ``CF_num`` and the common ``den`` as sympy ``Poly`` in ``s``. ``C`` is
+        strictly proper for ``"estimate"`` and biproper for ``"measured"``; ``CF`` is
+        biproper. The prefilter ``F = CF / C`` itself is improper for ``"estimate"``.
+    """
+    Ac, Bc, Cc, Dc = controller_state_space(n, p_on)
+    den, (nr, ny) = _tf_from_ss(Ac, Bc, Cc, Dc, s)
+    return {"C_num": sp.Poly(-ny.as_expr(), s), "CF_num": nr, "den": den}
+
+
+@functools.lru_cache(maxsize=None)
+def discrete_two_dof(n: int, p_on: str = "estimate") -> dict[str, sp.Poly]:
+    """Discrete 2-DOF form ``u = CF(z) r - C(z) y`` of the current-estimator controller.
+
+    Derived on the dimensionless realisation, then the physical gains are substituted
+    (output scale ``1/(b0 h^n)``). Instead of the characteristic polynomials of the dense
+    closed-loop matrix with ``B C`` products (slow in sympy beyond n = 3), the estimator
+    is eliminated first. With ``E = (I - L H) Phi`` and ``g = (I - L H) Gamma``,
+    ``(zI - E) zhat = g u + z L y`` and ``u = (k1 r - Kz zhat - ky y)``, so (rank-one
+    determinant identity)
+
+    ``den = det(zI - E + g Kz)``, ``CF_num = k1 det(zI - E)``,
+    ``C_num = z (det(zI - E + L Kz) - det(zI - E)) + ky det(zI - E)``.
+
+    Every matrix here is affine in the gain symbols, which keeps sympy fast. Keys as
+    :func:`two_dof` (polynomials in ``z``; the denominator is monic).
+    """
+    _check_p_on(p_on)
+    Phi_w, gamma, H_w = scaled_zoh_model(n)
+    _, l_ = gain_symbols(n)
+    lam = sp.Matrix(l_)
+    Kz, k1, ky = _control_law_rows(n, p_on)
+    M = sp.eye(n + 1) - lam * H_w
+    E = M * Phi_w
+    g = M * gamma
+    dE = _charpoly(E, z)
+    den = _charpoly(E - g * Kz, z)
+    nL = _charpoly(E - lam * Kz, z) - dE
+    sub = _dimensionless_subs(n)
+    out_scale = 1 / (b0 * h**n)
+
+    def phys(expr, scale):
+        p = sp.Poly(sp.expand(expr), z)
+        return sp.Poly.from_list(
+            [sp.expand(c.subs(sub, simultaneous=True) * scale) for c in p.all_coeffs()], z
+        )
+
+    return {
+        "C_num": phys(z * nL + ky * dE, out_scale),
+        "CF_num": phys(k1 * dE, out_scale),
+        "den": phys(den, 1),
+    }
+
+
+@functools.lru_cache(maxsize=None)
+def filtered_pid(n: int, p_on: str = "estimate") -> dict[str, sp.Expr]:
+    """PI / PID-with-filter equivalent of the continuous feedback part ``C(s)`` (n = 1, 2).
+
+    ``C(s) = (kp + ki/s + kd s + kdd s^2) / (1 + tf1 s + tf2 s^2)`` exactly:
+    n = 1, ``"estimate"``: PI with a first-order filter (``kd = kdd = tf2 = 0``);
+    n = 2, ``"estimate"``: PID with a second-order filter (``kdd = 0``);
+    ``"measured"`` adds one derivative order (the P term on y is a direct feedthrough).
+    The denominator of ``C`` always has the factor ``s`` (the ESO's disturbance state gives
+    integral action).
+
+    Returns
+    -------
+    dict
+        Expressions in the generic gain symbols for ``kp, ki, kd, kdd, tf1, tf2``.
+    """
+    if n not in (1, 2):
+        raise ValueError(f"order must be 1 or 2 for the PI/PID equivalent, got {n}")
+    tfs = two_dof(n, p_on)
+    den = tfs["den"]
+    num = tfs["C_num"]
+    dcoef = den.all_coeffs()  # monic, highest first
+    if dcoef[-1] != 0:
+        raise AssertionError("the LADRC denominator lost its integrator")  # derivation bug
+    # den = s * D1(s); normalise D1(0) = 1
+    D1 = sp.Poly(sp.cancel(den.as_expr() / s), s)
+    d0 = D1.all_coeffs()[-1]
+    filt = [sp.factor(c / d0) for c in reversed(D1.all_coeffs())]  # ascending: 1, tf1, tf2
+    ncoef = [sp.factor(c / d0) for c in reversed(num.all_coeffs())]  # ascending
+    ncoef += [sp.Integer(0)] * (4 - len(ncoef))
+    filt += [sp.Integer(0)] * (3 - len(filt))
+    return {
+        "ki": ncoef[0],
+        "kp": ncoef[1],
+        "kd": ncoef[2],
+        "kdd": ncoef[3],
+        "tf1": filt[1],
+        "tf2": filt[2],
+    }
+
+
+# ----------------------------------------------------------------------------- numerics
+def _lambdify(args, exprs) -> Callable:
+    """Lambdify with the math module (scalar floats in, tuple of floats out)."""
+    return sp.lambdify(args, exprs, modules="math", cse=True)
+
+
+@functools.lru_cache(maxsize=None)
+def eso_gains_func(n: int) -> Callable[[float], tuple[float, ...]]:
+    """Numeric ``wo -> (beta_1, ..., beta_{n+1})`` from :func:`eso_gains`."""
+    return _lambdify([wo], list(eso_gains(n)))
+
+
+@functools.lru_cache(maxsize=None)
+def controller_gains_func(n: int) -> Callable[[float], tuple[float, ...]]:
+    """Numeric ``wc -> (k1, ..., kn)`` from :func:`controller_gains`."""
+    return _lambdify([wc], list(controller_gains(n)))
+
+
+@functools.lru_cache(maxsize=None)
+def current_gains_func(n: int) -> Callable[[float, float, float], list[float]]:
+    """Numeric ``(d, beta, h) -> L_c`` with ``d = 1 - beta`` supplied by the caller.
+
+    Built from :func:`current_estimator_gains_factored`; call with
+    ``d = -math.expm1(-wo h)``, ``beta = math.exp(-wo h)``.
+    """
+    return _lambdify([d, beta, h], _factored_expr(n))
+
+
+@functools.lru_cache(maxsize=None)
+def predictive_gains_func(n: int) -> Callable[[float, float, float], list[float]]:
+    """Numeric ``(d, beta, h) -> L_p = Phi L_c`` (factored, cancellation-free entries)."""
+    Phi, _, _ = zoh_model(n)
+    Lp = Phi * sp.Matrix(_factored_expr(n))
+    return _lambdify([d, beta, h], list(Lp))
+
+
+@functools.lru_cache(maxsize=None)
+def zoh_func(n: int) -> Callable:
+    """Numeric ``(h, b0) -> (Phi, Gamma, H)`` as nested lists."""
+    Phi, Gamma, H = zoh_model(n)
+    return _lambdify([h, b0], [Phi.tolist(), Gamma.tolist(), H.tolist()])
+
+
+@functools.lru_cache(maxsize=None)
+def extended_plant_func(n: int) -> Callable:
+    """Numeric ``b0 -> (A, B, C)`` as nested lists."""
+    A, B, C = extended_plant(n)
+    return _lambdify([b0], [A.tolist(), B.tolist(), C.tolist()])
+
+
+def _gain_args(n: int) -> list:
+    k, l_ = gain_symbols(n)
+    return [b0, h, wo, *k, *l_]
+
+
+@functools.lru_cache(maxsize=None)
+def controller_ss_func(n: int, p_on: str, discrete: bool, normalized: bool = False) -> Callable:
+    """Numeric ``(b0, h, wo, k1..kn, l1..l_{n+1}) -> (A, B, C, D)`` nested lists.
+
+    ``l`` are the continuous ESO gains (``discrete=False``) or ``L_c`` (``discrete=True``).
+    Unused arguments (``h`` for continuous, ``wo`` for discrete) are ignored.
+    """
+    if discrete:
+        mats = discrete_controller_state_space(n, p_on, normalized)
+    else:
+        mats = controller_state_space(n, p_on, normalized)
+    return _lambdify(_gain_args(n), [M.tolist() for M in mats])
+
+
+@functools.lru_cache(maxsize=None)
+def two_dof_func(n: int, p_on: str, discrete: bool) -> Callable:
+    """Numeric ``(b0, h, wo, k..., l...) -> (C_num, CF_num, den)`` coefficient lists.
+
+    Coefficients highest power first (python-control / numpy order). For ``discrete`` the
+    polynomials come from the scaled realisation; the output scaling ``1/(b0 h^n)`` and the
+    gain scaling (``kappa_i = k_i h^(n-i+1)``, ``lambda_i = h^(i-1) l_i``) are substituted
+    symbolically here.
+    """
+    if discrete:
+        tfs = discrete_two_dof(n, p_on)
+        var = z
+    else:
+        tfs = two_dof(n, p_on)
+        var = s
+    exprs = []
+    for key in ("C_num", "CF_num", "den"):
+        poly = sp.Poly(tfs[key].as_expr(), var)
+        coefs = poly.all_coeffs()
+        exprs.append(coefs)
+    return _lambdify(_gain_args(n), exprs)
+
+
+@functools.lru_cache(maxsize=None)
+def filtered_pid_func(n: int, p_on: str) -> Callable:
+    """Numeric ``(b0, h, wo, k..., l...) -> (kp, ki, kd, kdd, tf1, tf2)``."""
+    eq = filtered_pid(n, p_on)
+    return _lambdify(_gain_args(n), [eq[key] for key in ("kp", "ki", "kd", "kdd", "tf1", "tf2")])
+
+
+@functools.lru_cache(maxsize=None)
+def ideal_discrete_loop_charpoly_func(n: int) -> Callable:
+    """Numeric ``(b0, h, wo, k..., l...) -> coefficients`` of :func:`ideal_discrete_loop_charpoly`."""
+    return _lambdify(_gain_args(n), ideal_discrete_loop_charpoly(n).all_coeffs())

@@ -553,7 +553,7 @@ def simulate_batch(controllers, *, scenario: Scenario | None = None,
         if bad.size:
             i = int(bad[0])
             code, k = int(st[i]), int(sk[i])
-            value = out["x"][start + i, k] if code == 1 else out["u"][start + i, k]
+            value = {1: out["x"][start + i, k], 2: out["u"][start + i, k]}.get(code, math.nan)
             bound = x_bound if code == 1 else u_bound
             raise SimulationDivergedError(start + i, k * h, K.STATUS_SIGNALS[code], float(value), bound)
 

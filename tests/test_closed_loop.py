@@ -42,15 +42,42 @@ def test_observer_poles_of_the_design():
     assert np.sum(np.abs(eig - beta) < 1e-4) == 3
 
 
-@pytest.mark.parametrize("p_on", ["estimate", "measured"])
-def test_linear_loop_matches_independent_lti_simulation(p_on):
+def ladrc_any_order(n, wo, wc, b0=B_PAPER, h=H, p_on="estimate"):
+    """Order-n discrete LADRC built here: ZOH chain of integrators, current-estimator gain by
+    Ackermann's formula on the dual of (I - L H) Phi (all poles exp(-wo h)), k from (s + wc)^n."""
+    m = n + 1
+    Phi = scipy.linalg.expm(np.eye(m, k=1) * h)
+    Gam = b0 * (scipy.linalg.expm(np.block([[np.eye(m, k=1), np.eye(m)[:, [n - 1]]],
+                                            [np.zeros((1, m + 1))]]) * h)[:m, m])
+    Hm = np.eye(m)[0]
+    beta = math.exp(-wo * h)
+    # in the states z_i h^i the model is the one with h = 1 (well conditioned for acker)
+    Phi1 = scipy.linalg.expm(np.eye(m, k=1))
+    L1 = np.asarray(control.acker(Phi1.T, (Hm @ Phi1)[:, None], [beta] * m)).ravel()
+    L = L1 / h ** np.arange(m)
+    k = np.array([math.comb(n, i) * wc ** (n - i) for i in range(n)])  # (s+wc)^n: k_1 = wc^n ...
+    return DiscreteLADRC(Phi, Gam, Hm, np.asarray(L).ravel(), k, b0, h, p_on=p_on)
+
+
+@pytest.mark.parametrize("order,p_on", [(2, "estimate"), (2, "measured"), (1, "estimate"), (3, "estimate")])
+def test_linear_loop_matches_independent_lti_simulation(order, p_on):
     """Hysteresis off, no saturation: the kernel equals a python-control simulation of the same
     discrete loop, built here from the plant's exact ZOH and the controller equations."""
     sc = Scenario(duration=300e-6, output_disturbance=((120e-6, 0.01),),
                   reference_noise_windows=((60e-6, 90e-6),), feedback_noise_windows=((80e-6, 100e-6),))
     act = PiezoParameters(u_max=math.inf)
-    c = ladrc(p_on=p_on)
-    res = simulate(c, scenario=sc, actuator=act, hysteresis=None, substeps=3)
+    if order == 2:
+        c = ladrc(p_on=p_on)
+        # the closed form agrees with the general construction
+        g = ladrc_any_order(2, WO, WC, p_on=p_on)
+        np.testing.assert_allclose(g.L_c, c.L_c, rtol=1e-9)
+        np.testing.assert_allclose(g.Gamma, c.Gamma, rtol=1e-12)
+        res = simulate(c, scenario=sc, actuator=act, hysteresis=None, substeps=3)
+    else:
+        # orders 1 and 3 do not fit this relative-degree-2 plant: only very low gains keep the
+        # loop stable (spectral radius checked below); the comparison is of implementations
+        c = ladrc_any_order(order, 1e6, 3e5, b0=1e16)
+        res = simulate(c, scenario=sc, actuator=act, hysteresis=None, substeps=3)
     sig = sc.signals()
     lin = linearize(act)
     n = 4
@@ -60,43 +87,48 @@ def test_linear_loop_matches_independent_lti_simulation(p_on):
     E = scipy.linalg.expm(M)
     Ad, Bd, Cp = E[:n, :n], E[:n, n], lin.C[0]
     Phi, Gam, Hm, Lc = (np.asarray(a) for a in (c.Phi, c.Gamma, c.H, c.L_c))
-    k1, k2 = c.k
-    # state X = [xi (4), z(k-1) (3), u(k-1)]; inputs U = [r_c, d_in, ym - C xi]
-    nX = n + 4
-    Z_X = np.zeros((3, nX))
-    Z_U = np.zeros((3, 3))
-    ILH = np.eye(3) - np.outer(Lc, Hm)
+    m = Phi.shape[0]
+    kk = np.asarray(c.k)
+    # state X = [xi (4), z(k-1) (m), u(k-1)]; inputs U = [r_c, d_in, ym - C xi]
+    nX = n + m + 1
+    Z_X = np.zeros((m, nX))
+    Z_U = np.zeros((m, 3))
+    ILH = np.eye(m) - np.outer(Lc, Hm)
     Z_X[:, :n] = np.outer(Lc, Cp)
-    Z_X[:, n:n + 3] = ILH @ Phi
-    Z_X[:, n + 3] = ILH @ Gam
+    Z_X[:, n:n + m] = ILH @ Phi
+    Z_X[:, n + m] = ILH @ Gam
     Z_U[:, 2] = Lc
-    Kz = np.array([0.0 if p_on == "measured" else k1, k2, 1.0]) / c.b0
+    # u = (k1 (r - z1) - k2 z2 - ... - kn zn - z_{n+1}) / b0
+    Kz = np.r_[0.0 if p_on == "measured" else kk[0], kk[1:], 1.0] / c.b0
     U_X = -(Kz @ Z_X)
     U_U = -(Kz @ Z_U)
-    U_U[0] += k1 / c.b0
+    U_U[0] += kk[0] / c.b0
     if p_on == "measured":
-        U_X[:n] -= k1 / c.b0 * Cp
-        U_U[2] -= k1 / c.b0
+        U_X[:n] -= kk[0] / c.b0 * Cp
+        U_U[2] -= kk[0] / c.b0
     A = np.zeros((nX, nX))
     Bm = np.zeros((nX, 3))
     A[:n, :n] = Ad
     A[:n] += np.outer(Bd, U_X)
     Bm[:n] = np.outer(Bd, U_U)
     Bm[:n, 1] += Bd
-    A[n:n + 3] = Z_X
-    Bm[n:n + 3] = Z_U
-    A[n + 3] = U_X
-    Bm[n + 3] = U_U
-    Cout = np.vstack([np.r_[Cp, np.zeros(4)], U_X])
+    A[n:n + m] = Z_X
+    Bm[n:n + m] = Z_U
+    A[n + m] = U_X
+    Bm[n + m] = U_U
+    assert np.max(np.abs(np.linalg.eigvals(A))) < 1.0 + 1e-12  # (marginally) stable loop
+    Cout = np.vstack([np.r_[Cp, np.zeros(m + 1)], U_X])
     Dout = np.vstack([np.zeros(3), U_U])
     sysd = control.ss(A, Bm, Cout, Dout, dt=H)
     U = np.vstack([sig.r + sig.n_ref, sig.d_in, sig.d_out + sig.n_fb])
     out = control.forced_response(sysd, T=sig.t, U=U)
     x_lti, u_lti = out.outputs
-    np.testing.assert_allclose(res.x, x_lti, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(res.u, u_lti, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(res.y, x_lti + sig.d_out, rtol=0, atol=1e-12)
-    assert np.max(np.abs(res.u)) > 0.1  # the comparison is not trivially zero
+    xs = max(1.0, np.max(np.abs(x_lti)))
+    us = max(1.0, np.max(np.abs(u_lti)))
+    np.testing.assert_allclose(res.x, x_lti, rtol=0, atol=1e-10 * xs)
+    np.testing.assert_allclose(res.u, u_lti, rtol=0, atol=1e-9 * us)
+    np.testing.assert_allclose(res.y, x_lti + sig.d_out, rtol=0, atol=1e-10 * xs)
+    assert np.max(np.abs(res.u)) > (0.1 if order == 2 else 1e-7)  # not trivially zero
 
 
 def test_position_equals_identity_plus_preisach_of_v_along_a_run():

@@ -128,7 +128,8 @@ def test_linear_loop_matches_independent_lti_simulation(order, p_on):
     np.testing.assert_allclose(res.x, x_lti, rtol=0, atol=1e-10 * xs)
     np.testing.assert_allclose(res.u, u_lti, rtol=0, atol=1e-9 * us)
     np.testing.assert_allclose(res.y, x_lti + sig.d_out, rtol=0, atol=1e-10 * xs)
-    assert np.max(np.abs(res.u)) > (0.1 if order == 2 else 1e-7)  # not trivially zero
+    # not trivially zero
+    assert np.max(np.abs(res.x)) > 1e-3 and np.max(np.abs(res.u)) > (0.1 if order == 2 else 0.0)
 
 
 def test_position_equals_identity_plus_preisach_of_v_along_a_run():

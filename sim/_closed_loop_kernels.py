@@ -65,11 +65,9 @@ def _plant_sample(xi, xn, Ad, Bd, n_sub, u_in, w, hyst, ist, fst, thresholds, ev
 
 @njit(cache=True, nogil=True)
 def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
-                Ad, Bd, u_max, n_sub,
-                hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
-                r, d_in, d_out, n_ref, n_fb, noise_idx,
-                x_bound, u_bound,
-                x_out, u_out, ua_out, v_out, f_out, status, status_k):
+               Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+               r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
+               x_out, u_out, ua_out, v_out, f_out, status, status_k):
     m = Phi.shape[1]
     n = m - 1
     nt = r.shape[0]
@@ -142,14 +140,10 @@ def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
                           hyst, ist, fst, thresholds, ev, sh)
 
 
-
-
 @njit(cache=True, parallel=True)
 def ladrc_batch(Phi, Gamma, H, Lc, K, b0, p_meas,
-                Ad, Bd, u_max, n_sub,
-                hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
-                r, d_in, d_out, n_ref, n_fb, noise_idx,
-                x_bound, u_bound,
+                Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
                 x_out, u_out, ua_out, v_out, f_out, status, status_k):
     """Discrete LADRC (current estimator) in closed loop with the actuator, for every row ``b``.
 
@@ -164,38 +158,30 @@ def ladrc_batch(Phi, Gamma, H, Lc, K, b0, p_meas,
     """
     for b in prange(Phi.shape[0]):
         _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
-                Ad, Bd, u_max, n_sub,
-                hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
-                r, d_in, d_out, n_ref, n_fb, noise_idx,
-                x_bound, u_bound,
-                x_out, u_out, ua_out, v_out, f_out, status, status_k)
+                   Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                   r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
+                   x_out, u_out, ua_out, v_out, f_out, status, status_k)
 
 
 @njit(cache=True)
 def ladrc_serial(Phi, Gamma, H, Lc, K, b0, p_meas,
-                Ad, Bd, u_max, n_sub,
-                hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
-                r, d_in, d_out, n_ref, n_fb, noise_idx,
-                x_bound, u_bound,
-                x_out, u_out, ua_out, v_out, f_out, status, status_k):
+                 Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                 r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
+                 x_out, u_out, ua_out, v_out, f_out, status, status_k):
     """:func:`ladrc_batch` without threads (small batches: no thread start-up cost)."""
     for b in range(Phi.shape[0]):
         _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
-                Ad, Bd, u_max, n_sub,
-                hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
-                r, d_in, d_out, n_ref, n_fb, noise_idx,
-                x_bound, u_bound,
-                x_out, u_out, ua_out, v_out, f_out, status, status_k)
+                   Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                   r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
+                   x_out, u_out, ua_out, v_out, f_out, status, status_k)
 
 
 @njit(cache=True, nogil=True)
-def _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom, ff_hyst, ff_everett,
-              ff_istate0, ff_fstate0,
-              Ad, Bd, u_max, n_sub,
-              hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
-              r, d_in, d_out, n_ref, n_fb, noise_idx,
-              x_bound, u_bound,
-              x_out, u_out, ua_out, v_out, f_out, status, status_k):
+def _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom,
+             ff_hyst, ff_everett, ff_istate0, ff_fstate0,
+             Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+             r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
+             x_out, u_out, ua_out, v_out, f_out, status, status_k):
     nt = r.shape[0]
     xi = np.zeros(4)
     xn = np.zeros(4)
@@ -290,12 +276,10 @@ def _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, 
 
 
 @njit(cache=True, parallel=True)
-def pid_batch(kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom, ff_hyst, ff_everett,
-              ff_istate0, ff_fstate0,
-              Ad, Bd, u_max, n_sub,
-              hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
-              r, d_in, d_out, n_ref, n_fb, noise_idx,
-              x_bound, u_bound,
+def pid_batch(kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom,
+              ff_hyst, ff_everett, ff_istate0, ff_fstate0,
+              Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+              r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
               x_out, u_out, ua_out, v_out, f_out, status, status_k):
     """PID (optionally with nominal-model inversion feedforward) in closed loop, per row ``b``.
 
@@ -309,29 +293,23 @@ def pid_batch(kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn
     plant). ``f_out`` records the feedforward ``u_ff``. Other arguments as :func:`ladrc_batch`.
     """
     for b in prange(kp.shape[0]):
-        _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom, ff_hyst, ff_everett,
-              ff_istate0, ff_fstate0,
-              Ad, Bd, u_max, n_sub,
-              hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
-              r, d_in, d_out, n_ref, n_fb, noise_idx,
-              x_bound, u_bound,
-              x_out, u_out, ua_out, v_out, f_out, status, status_k)
+        _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom,
+                 ff_hyst, ff_everett, ff_istate0, ff_fstate0,
+                 Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                 r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
+                 x_out, u_out, ua_out, v_out, f_out, status, status_k)
 
 
 @njit(cache=True)
-def pid_serial(kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom, ff_hyst, ff_everett,
-              ff_istate0, ff_fstate0,
-              Ad, Bd, u_max, n_sub,
-              hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
-              r, d_in, d_out, n_ref, n_fb, noise_idx,
-              x_bound, u_bound,
-              x_out, u_out, ua_out, v_out, f_out, status, status_k):
+def pid_serial(kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom,
+               ff_hyst, ff_everett, ff_istate0, ff_fstate0,
+               Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+               r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
+               x_out, u_out, ua_out, v_out, f_out, status, status_k):
     """:func:`pid_batch` without threads."""
     for b in range(kp.shape[0]):
-        _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom, ff_hyst, ff_everett,
-              ff_istate0, ff_fstate0,
-              Ad, Bd, u_max, n_sub,
-              hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
-              r, d_in, d_out, n_ref, n_fb, noise_idx,
-              x_bound, u_bound,
-              x_out, u_out, ua_out, v_out, f_out, status, status_k)
+        _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, wn2_nom,
+                 ff_hyst, ff_everett, ff_istate0, ff_fstate0,
+                 Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
+                 r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
+                 x_out, u_out, ua_out, v_out, f_out, status, status_k)

@@ -306,6 +306,23 @@ def _inverse_harmonic(harmonic: tuple, h: float):
     return E[:2, :2].copy(), E[:2, 2].copy(), C, gi
 
 
+@functools.lru_cache(maxsize=16)
+def _deterministic_signals(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # reference and disturbances depend on the (frozen, hashable) scenario only: cached, read-only
+    out = (scenario.reference(), scenario.input_disturbance_signal(), scenario.output_disturbance_signal())
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _noise_cached(scenario: Scenario, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    out = scenario.noise(seed)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 def _noise_rows(scenario: Scenario, seeds: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     uniq = sorted(set(seeds))
     pos = {s: i for i, s in enumerate(uniq)}
@@ -313,7 +330,7 @@ def _noise_rows(scenario: Scenario, seeds: list[int]) -> tuple[np.ndarray, np.nd
     n_ref = np.empty((len(uniq), T))
     n_fb = np.empty((len(uniq), T))
     for s, i in pos.items():
-        n_ref[i], n_fb[i] = scenario.noise(s)
+        n_ref[i], n_fb[i] = _noise_cached(scenario, s)
     return n_ref, n_fb, np.array([pos[s] for s in seeds], dtype=np.int64)
 
 
@@ -464,8 +481,7 @@ def simulate_batch(controllers, *, scenario: Scenario | None = None,
         fev, fist0, ffst0 = ev, ist0, fst0
         ff_hyst = False
 
-    sig = scenario.signals(slist[0])
-    r, d_in, d_out = sig.r, sig.d_in, sig.d_out
+    r, d_in, d_out = _deterministic_signals(scenario)
     n_ref, n_fb, noise_idx = _noise_rows(scenario, slist)
     T = scenario.n_steps
 
@@ -559,6 +575,6 @@ def simulate_batch(controllers, *, scenario: Scenario | None = None,
 
     t = scenario.time()
     y = out["x"] + d_out[None, :]
-    return BatchResult(t=t, y=y, u=out["u"], u_applied=out["ua"], r=r, x=out["x"], v=out["v"],
+    return BatchResult(t=t, y=y, u=out["u"], u_applied=out["ua"], r=r.copy(), x=out["x"], v=out["v"],
                        aux=out["aux"], controller=kind, u_max=u_max, seeds=tuple(slist),
                        plants=tuple(plist))

@@ -263,11 +263,12 @@ class LADRCDesign:
         lambdified characteristic polynomial.
         """
         coeffs = _sym().ideal_discrete_loop_charpoly_func(self.order)(*self._gain_args(self.beta_current))
-        roots = np.roots(np.asarray(coeffs, dtype=complex))
-        roots = roots[np.argsort(-roots.real)]
-        if np.all(np.abs(roots.imag) <= 1e-12 * np.abs(roots)):
-            roots = roots.real
-        out = np.array(roots)
+        roots = np.roots(np.asarray(coeffs, dtype=float))
+        roots = roots[np.lexsort((-roots.imag, -roots.real))]
+        # real coefficients: imaginary parts at rounding level belong to real roots
+        tiny = np.abs(roots.imag) <= 1e-12 * np.abs(roots)
+        roots = np.where(tiny, roots.real, roots)
+        out = roots.real.copy() if np.all(tiny) else roots
         out.flags.writeable = False
         return out
 

@@ -146,6 +146,10 @@ class SimulationResult:
     seed: int
     plant: PlantVariation
 
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The traces as a dict of arrays (e.g. for ``numpy.savez``), time first."""
+        return {name: getattr(self, name) for name in ("t", "y", "u", "u_applied", "r", "x", "v", "aux")}
+
     def plot(self, ax=None):
         """Plot ``r`` and ``y`` (top) and ``u`` (bottom); returns the figure.
 
@@ -192,6 +196,10 @@ class BatchResult:
 
     def __len__(self) -> int:
         return int(self.y.shape[0])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The traces as a dict of arrays (e.g. for ``numpy.savez``), time first."""
+        return {name: getattr(self, name) for name in ("t", "y", "u", "u_applied", "r", "x", "v", "aux")}
 
     def trajectory(self, i: int) -> SimulationResult:
         """Row ``i`` as a :class:`SimulationResult`."""

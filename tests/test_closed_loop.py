@@ -233,6 +233,8 @@ def test_broadcasting_and_time_first_results():
     assert res.y.shape == (3, sc.n_steps) and res.t.shape == (sc.n_steps,)
     assert list(res.__dataclass_fields__)[0] == "t"
     assert not np.array_equal(res.y[0], res.y[2])
+    assert list(res.trajectory(1).arrays())[0] == "t"
+    np.testing.assert_array_equal(res.arrays()["y"][2], res.trajectory(2).y)
     with pytest.raises(IndexError):
         res.trajectory(3)
 
@@ -284,3 +286,18 @@ def test_bad_arguments():
         DiscreteLADRC(np.eye(3), [0, 0, 0], [1, 0, 0], [0, 0, 0], [1, 1], 0.0, H)
     with pytest.raises(ValueError, match="Phi"):
         DiscreteLADRC(np.eye(2), [0, 0, 0], [1, 0, 0], [0, 0, 0], [1, 1], 1.0, H)
+
+
+def test_plot_returns_figure_and_uses_given_axes():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    res = simulate(ladrc(), scenario=Scenario(duration=10e-6), hysteresis=None)
+    fig = res.plot()
+    assert isinstance(fig, Figure) and len(fig.axes) == 2
+    fig2 = Figure()
+    axes = fig2.subplots(2, 1)
+    assert res.plot(ax=axes) is fig2
+    assert len(axes[0].lines) == 2 and len(axes[1].lines) == 2

@@ -1,0 +1,74 @@
+"""The report: end to end into a temporary folder, and the section framework."""
+
+import json
+import re
+
+import pytest
+
+from adrc_design import report as rep
+from adrc_design.config import parse_config
+from adrc_design.report import ReportFigure, Section, build_report
+
+
+def _fake_section(ctx):
+    from matplotlib.figure import Figure
+
+    fig = Figure()
+    fig.subplots().plot([0, 1], [1, 0])
+    return Section(title="Fake <section>", html="<p>hello</p>",
+                   figures=(ReportFigure("line", "a line", "test", fig),),
+                   summary={"answer": 42, "big": float("inf"), "missing": float("nan")})
+
+
+def test_section_registry_is_one_line(tmp_path, monkeypatch):
+    monkeypatch.setitem(rep.SECTIONS, "fake", "test_report:_fake_section")
+    res = build_report(parse_config({"design": {"h": "continuous"}}), tmp_path / "out",
+                       sections=["fake"], quiet=True)
+    s = json.loads(res.summary_json.read_text())
+    assert s["fake"] == {"answer": 42, "big": "inf", "missing": None}
+    assert s["config"]["design"]["h"] is None
+    html = res.index_html.read_text()
+    assert "Fake &lt;section&gt;" in html and "<p>hello</p>" in html
+    assert (tmp_path / "out" / "figures" / "fake-line.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert res.figure_files == (tmp_path / "out" / "figures" / "fake-line.png",)
+
+
+def test_bad_arguments(tmp_path):
+    with pytest.raises(ValueError, match="unknown report section 'nope'"):
+        build_report(None, tmp_path, sections=["nope"], quiet=True)
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(ValueError, match="out_dir"):
+        build_report(None, f, sections=[], quiet=True)
+    with pytest.raises(TypeError, match="config"):
+        build_report(42, tmp_path, quiet=True)
+
+
+@pytest.mark.slow
+def test_report_end_to_end(tmp_path):
+    from analysis import ideal_plant, loops, margins
+
+    from adrc_design import LADRCDesign
+
+    res = build_report(None, tmp_path / "report", quiet=True)
+    assert res.index_html.exists() and res.summary_json.exists()
+    s = json.loads(res.summary_json.read_text())
+    m = s["frequency"]["margins"]
+    # the margins in the summary are those of the paper design, computed directly here
+    d = LADRCDesign.paper(h=1e-8)
+    ref = margins(loops(d.controller_ss(), ideal_plant(d.b0, 2)))
+    assert m["closed_loop_stable"] is True
+    assert m["phase_margin_deg"] == pytest.approx(ref.phase_margin_deg, rel=1e-9)
+    assert [g["kind"] for g in m["gain_margins"]] == ["decrease", "increase"]
+    assert [g["db"] for g in m["gain_margins"]] == pytest.approx(
+        [g.db for g in ref.gain_margins], rel=1e-9)
+    assert m["b_ratio_stable"] == pytest.approx(list(ref.b_ratio_stable), rel=1e-9)
+    mc = s["frequency"]["margins_continuous"]
+    assert mc["discrete"] is False and abs(mc["phase_margin_deg"] - m["phase_margin_deg"]) < 1
+    # self-contained: every image embedded, no external references
+    html = res.index_html.read_text()
+    assert not re.search(r"(?:src|href)\s*=\s*\"(?!data:|#)", html)
+    assert "http://" not in html and "https://" not in html and "<script" not in html
+    n_png = len(list((tmp_path / "report" / "figures").glob("*.png")))
+    assert n_png >= 6 and html.count("data:image/png;base64,") == n_png
+    assert "UNSTABLE" not in html

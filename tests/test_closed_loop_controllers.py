@@ -117,8 +117,15 @@ def test_from_real_design_if_available():
     c = DiscreteLADRC.from_design(d)
     be = math.exp(-d.wo * H)
     # closed form (design notes §3) for the current-estimator gains
-    np.testing.assert_allclose(c.L_c, [1 - be**3, 1.5 / H * (1 - be) ** 2 * (1 + be), (1 - be) ** 3 / H**2],
-                               rtol=1e-9)
+    L_closed = [1 - be**3, 1.5 / H * (1 - be) ** 2 * (1 + be), (1 - be) ** 3 / H**2]
+    np.testing.assert_allclose(c.L_c, L_closed, rtol=1e-9)
+    # and it runs the same loop as the closed-form controller
+    ref = DiscreteLADRC([[1, H, H * H / 2], [0, 1, H], [0, 0, 1]], [d.b0 * H * H / 2, d.b0 * H, 0],
+                        [1, 0, 0], L_closed, [d.wc**2, 2 * d.wc], d.b0, H)
+    sc = Scenario(duration=60e-6)
+    a = simulate(c, scenario=sc)
+    b = simulate(ref, scenario=sc)
+    np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("kw,exc,match", [

@@ -508,7 +508,8 @@ def simulate_batch(controllers, *, scenario: Scenario | None = None,
 
     from . import _closed_loop_kernels as K
 
-    out = {name: np.zeros((B, T)) for name in ("x", "u", "ua", "v", "aux")}
+    # every entry is written by the kernel (up to a divergence, which raises)
+    out = {name: np.empty((B, T)) for name in ("x", "u", "ua", "v", "aux")}
     status = np.zeros(B, dtype=np.int64)
     status_k = np.zeros(B, dtype=np.int64)
 

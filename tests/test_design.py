@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from adrc_design import PAPER, LADRCDesign
-from conftest import EPS, binomial_poly
+from conftest import EPS
 
 ORDERS = [1, 2, 3, 4]
 

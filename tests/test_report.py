@@ -72,3 +72,29 @@ def test_report_end_to_end(tmp_path):
     n_png = len(list((tmp_path / "report" / "figures").glob("*.png")))
     assert n_png >= 6 and html.count("data:image/png;base64,") == n_png
     assert "UNSTABLE" not in html
+
+
+@pytest.mark.slow
+def test_report_cli_with_config_file(tmp_path, capsys):
+    import control
+
+    from adrc_design import LADRCDesign
+    from adrc_design.cli import main
+    from adrc_design.report.frequency import design_margins
+
+    cfg = tmp_path / "c.toml"
+    # continuous design on a plant with 20 % more gain than b0 and a lightly damped mode
+    cfg.write_text('[design]\nh = "continuous"\nwo = 1.2e7\n'
+                   '[plant]\nkind = "tf"\nnum = [2.136e10]\nden = [1.0, 2.0e3, 0.0]\n')
+    out = tmp_path / "rep"
+    assert main(["report", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
+    assert capsys.readouterr().out.strip() == str(out / "index.html")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["config"]["source"] == str(cfg) and s["config"]["plant"]["kind"] == "tf"
+    d = LADRCDesign(wo=1.2e7, wc=4e6)
+    ref = design_margins(d, control.tf([2.136e10], [1.0, 2.0e3, 0.0]))
+    m = s["frequency"]["margins"]
+    assert m["discrete"] is False and "margins_continuous" not in s["frequency"]
+    assert m["phase_margin_deg"] == pytest.approx(ref.phase_margin_deg, rel=1e-9)
+    assert m["b_ratio_stable"] == pytest.approx(list(ref.b_ratio_stable), rel=1e-9)
+    assert s["frequency"]["studies"]["wo_h"]["marker"] is None

@@ -63,7 +63,10 @@ def _ro(a) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ESOMatrices:
-    """Extended plant ``x' = A x + B u``, ``y = C x`` (paper eqs. 7-8), state ``[y, ..., f]``."""
+    """Extended plant ``x' = A x + B u``, ``y = C x`` (paper eqs. 7-8), state ``[y, ..., f]``.
+
+    Shapes: ``A`` (n+1, n+1), ``B`` (n+1, 1), ``C`` (1, n+1); read-only arrays.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -72,7 +75,10 @@ class ESOMatrices:
 
 @dataclass(frozen=True)
 class DiscreteESOMatrices:
-    """Exact ZOH model ``x(k+1) = Phi x(k) + Gamma u(k)``, ``y = H x`` of the extended plant."""
+    """Exact ZOH model ``x(k+1) = Phi x(k) + Gamma u(k)``, ``y = H x`` of the extended plant.
+
+    Shapes: ``Phi`` (n+1, n+1), ``Gamma`` (n+1, 1), ``H`` (1, n+1); read-only arrays.
+    """
 
     Phi: np.ndarray
     Gamma: np.ndarray

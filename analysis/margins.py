@@ -120,7 +120,7 @@ class Margins:
     """
 
     closed_loop_stable: bool
-    closed_loop_poles: np.ndarray = field(repr=False)
+    closed_loop_poles: np.ndarray = field(repr=False, compare=False)
     dt: float
     phase_margin_deg: float | None
     crossover_rad_s: float | None

@@ -35,7 +35,7 @@ _FIELDS = (
 )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class MarginStudy:
     """Margins over a parameter grid (NaN where a quantity does not exist).
 

@@ -109,8 +109,11 @@ def bode_margins(m, ax=None):
                     arrowprops=dict(arrowstyle="<->", color="C2", lw=1.5))
         am.plot([c.rad_s], [0.0], "o", color="C2", ms=4)
         lines.append(f"PM {c.phase_margin_deg:.2f}° at {c.rad_s:.4g} rad/s")
+    # arrows for margins within ±60 dB; larger ones (e.g. at lightly damped modes) are listed
+    near = [abs(g.db) for g in m.gain_margins if abs(g.db) <= 60.0]
+    span = max([20.0] + [1.3 * v for v in near])
     for g in m.gain_margins:
-        if not (math.isfinite(g.rad_s) and g.rad_s > 0) or abs(g.db) > 200:
+        if not (math.isfinite(g.rad_s) and g.rad_s > 0) or abs(g.db) > 60.0:
             lines.append(f"GM {g.db:+.2f} dB ({g.kind}) at {g.rad_s:.4g} rad/s")
             continue
         color = "C3" if g.kind == "decrease" else "C1"
@@ -125,7 +128,8 @@ def bode_margins(m, ax=None):
     if dm is not None:
         lines.append(f"delay margin {dm:.4g} s")
     lines.append("closed loop " + ("stable" if m.closed_loop_stable else "UNSTABLE"))
-    am.text(0.99, 0.97, "\n".join(lines), transform=am.transAxes, ha="right", va="top",
+    # lower left: a loop with integrators falls from upper left to lower right
+    am.text(0.01, 0.03, "\n".join(lines), transform=am.transAxes, ha="left", va="bottom",
             fontsize=8, bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9))
     if lp.discrete:
         for a in (am, ap):
@@ -137,7 +141,6 @@ def bode_margins(m, ax=None):
     am.set_ylabel("magnitude (dB)")
     ap.set_ylabel("phase (deg)")
     ap.set_xlabel("frequency (rad/s)")
-    span = max([20.0] + [abs(g.db) * 1.6 for g in m.gain_margins if abs(g.db) < 200])
     am.set_ylim(max(-span, float(np.nanmin(mag_db)) - 5), min(span, float(np.nanmax(mag_db)) + 5))
     for a in (am, ap):
         a.grid(True, which="both", alpha=0.3)
@@ -226,12 +229,17 @@ def nyquist_plot(m, ax=None):
     ax.plot([-1], [0], "x", color="k", ms=8)
     reach = [1.0 / g.factor for g in m.gain_margins if 1.0 / g.factor < 50]
     R = max(2.0, 1.25 * max(reach, default=1.0))
+    labelled = []
     for g in m.gain_margins:
         x = -1.0 / g.factor
         if abs(x) <= R:
             ax.plot([x], [0.0], "o", ms=4, color="C3" if g.kind == "decrease" else "C1")
-            ax.annotate(f"{g.db:+.1f} dB", (x, 0.0), textcoords="offset points",
-                        xytext=(0, 8), fontsize=8, ha="center")
+            # label only points that are apart (several crossings can sit near the origin)
+            if abs(g.db) <= 60 and all(abs(x - xl) > 0.08 * R for xl in labelled):
+                ax.annotate(f"{g.db:+.1f} dB", (x, 0.0), textcoords="offset points",
+                            xytext=(0, 8 if len(labelled) % 2 == 0 else -14), fontsize=8,
+                            ha="center")
+                labelled.append(x)
     ax.set_xlim(-R, 0.6 * R)
     ax.set_ylim(-0.8 * R, 0.8 * R)
     ax.set_aspect("equal", adjustable="box")

@@ -68,6 +68,7 @@ _TABLES: dict[str, str] = {
     "design": "adrc_design.config:parse_design",
     "plant": "adrc_design.config:parse_plant",
     "analysis": "adrc_design.config:parse_analysis",
+    "tune": "adrc_design.tuning._config:parse_tune",
 }
 
 #: plant kind -> "module:parser" returning a PlantConfig

@@ -23,6 +23,7 @@ _COMMANDS: dict[str, str] = {
     "gains": "adrc_design.cli.gains",
     "margins": "adrc_design.cli.margins",
     "report": "adrc_design.cli.report",
+    "tune": "adrc_design.cli.tune",
 }
 
 #: exit status for invalid input, as argparse uses

@@ -1,0 +1,146 @@
+"""The ``[tune]`` table of a configuration file (registered in :mod:`adrc_design.config`).
+
+::
+
+    [tune]
+    robust = false            # average the cost over plant variations (hysteresis drift, b mismatch)
+    aggregate = "mean"        # or "max" (worst case over the robust ensemble)
+    tune_b0 = false           # make b0 a decision variable too
+    seed = 0                  # noise seed of the cost (robust: seed .. seed + 7)
+    grid = 9                  # grid-check points per axis (0: no grid check)
+    starts = 3                # spread starting points besides the heuristic and best grid point
+    max_iter = 60             # IPOPT iterations per start
+
+    [tune.weights]            # cost-term weights (adrc_design.tuning.paper.DEFAULT_WEIGHTS)
+    tracking = 1.0
+    compensation = 1.0
+    noise = 0.2
+    effort = 0.0
+
+    [tune.limits]             # constraint limits (adrc_design.tuning.paper.RobustnessLimits)
+    phase_margin_deg = 30.0
+    gain_margin_db = 6.0
+    ms = 2.0
+    control_noise = 0.05
+    wo_h = 0.25
+
+    [tune.box]                # search box, rad/s (default: a factor 3 around [design])
+    wo = [4.4e6, 4.0e7]
+    wc = [1.5e6, 1.3e7]
+    b0 = [1.2e10, 2.3e10]     # only with tune_b0 = true
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+
+from adrc_design.config import ConfigError, check_keys, get_number, get_number_list, get_str
+
+__all__ = ["TuneConfig", "parse_tune"]
+
+_WEIGHT_KEYS = ("tracking", "compensation", "noise", "effort")
+_LIMIT_KEYS = ("phase_margin_deg", "gain_margin_db", "ms", "control_noise", "wo_h")
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    """Validated ``[tune]`` table (see the module docstring for the keys)."""
+
+    robust: bool = False
+    aggregate: str = "mean"
+    tune_b0: bool = False
+    seed: int = 0
+    grid: int = 9
+    starts: int = 3
+    max_iter: int = 60
+    weights: dict = field(default_factory=dict)
+    limits: dict = field(default_factory=dict)
+    box: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """JSON-safe form."""
+        return asdict(self)
+
+    def problem(self, design, plant=None, scenario=None, *, robust: bool | None = None):
+        """Build the :class:`~adrc_design.tuning.TuningProblem` of this table.
+
+        Parameters
+        ----------
+        design : LADRCDesign
+            The reference design (``[design]``; default the paper heuristic).
+        plant : python-control LTI, optional
+            Plant of the frequency-domain constraints.
+        scenario : sim.scenario.Scenario, optional
+        robust : bool, optional
+            Overrides ``robust`` (the CLI's ``--robust``).
+        """
+        from adrc_design.tuning._problem import Box
+        from adrc_design.tuning.paper import DEFAULT_WEIGHTS, RobustnessLimits, paper_problem
+
+        if design.h is None:
+            raise ConfigError("tune needs a discrete design: design.h must be a sample time (s)")
+        box = None
+        if self.box:
+            f = 3.0
+            box = Box(wo=self.box.get("wo", (design.wo / f, design.wo * f)),
+                      wc=self.box.get("wc", (design.wc / f, design.wc * f)),
+                      b0=self.box.get("b0", (design.b0 * 0.7, design.b0 * 1.3)) if self.tune_b0 else None)
+        return paper_problem(
+            robust=self.robust if robust is None else robust,
+            weights={**DEFAULT_WEIGHTS, **self.weights},
+            limits=RobustnessLimits(**self.limits), box=box, tune_b0=self.tune_b0,
+            scenario=scenario, reference=design, plant=plant, seed=self.seed,
+            aggregate=self.aggregate)
+
+
+def _bool(table: Mapping, key: str, path: str, default: bool) -> bool:
+    v = table.get(key, default)
+    if not isinstance(v, bool):
+        raise ConfigError(f"{path}.{key} must be true or false, got {v!r}")
+    return v
+
+
+def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
+    """``[tune]``: see the module docstring."""
+    check_keys(table, ("robust", "aggregate", "tune_b0", "seed", "grid", "starts", "max_iter",
+                       "weights", "limits", "box"), path)
+    weights_t = table.get("weights", {})
+    check_keys(weights_t, _WEIGHT_KEYS, f"{path}.weights")
+    weights = {k: get_number(weights_t, k, f"{path}.weights", minimum=0.0) for k in weights_t}
+    limits_t = table.get("limits", {})
+    check_keys(limits_t, _LIMIT_KEYS, f"{path}.limits")
+    limits = {k: get_number(limits_t, k, f"{path}.limits", positive=True) for k in limits_t}
+    box_t = table.get("box", {})
+    check_keys(box_t, ("wo", "wc", "b0"), f"{path}.box")
+    box = {}
+    for k in box_t:
+        lo_hi = get_number_list(box_t, k, f"{path}.box", min_len=2)
+        if len(lo_hi) != 2 or not 0 < lo_hi[0] < lo_hi[1]:
+            raise ConfigError(f"{path}.box.{k} must be [low, high] with 0 < low < high, got {list(lo_hi)}")
+        box[k] = lo_hi
+    tune_b0 = _bool(table, "tune_b0", path, False)
+    if "b0" in box and not tune_b0:
+        raise ConfigError(f"{path}.box.b0 needs {path}.tune_b0 = true")
+    grid = get_number(table, "grid", path, 9, integer=True, minimum=0)
+    if grid == 1:
+        raise ConfigError(f"{path}.grid must be 0 (no grid check) or >= 2, got 1")
+    cfg = TuneConfig(
+        robust=_bool(table, "robust", path, False),
+        aggregate=get_str(table, "aggregate", path, "mean", choices=("mean", "max")),
+        tune_b0=tune_b0,
+        seed=get_number(table, "seed", path, 0, integer=True, minimum=0),
+        grid=grid,
+        starts=get_number(table, "starts", path, 3, integer=True, minimum=0),
+        max_iter=get_number(table, "max_iter", path, 60, integer=True, minimum=1),
+        weights=weights, limits=limits, box=box)
+    # validate the limits and weights now, so a bad value is reported with its key path
+    from adrc_design.tuning.paper import RobustnessLimits
+
+    try:
+        RobustnessLimits(**limits)
+    except ValueError as exc:
+        raise ConfigError(f"{path}.limits: {exc}") from None
+    if weights and not any(v > 0 for v in {**{"tracking": 1.0}, **weights}.values()):
+        raise ConfigError(f"{path}.weights: at least one weight must be > 0")
+    return cfg

@@ -1,0 +1,145 @@
+"""The paper-scenario tuning problem: cost terms, constraints, the tuner on simulations, the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+from adrc_design import LADRCDesign
+from adrc_design.cli import main
+from adrc_design.tuning import Box, tune
+from adrc_design.tuning.paper import (
+    RobustnessLimits,
+    ScenarioCost,
+    held_out_check,
+    margin_constraints,
+    paper_problem,
+)
+from sim.scenario import Scenario
+
+PAPER = LADRCDesign.paper(h=1e-8)
+
+
+@pytest.fixture(scope="module")
+def short_scenario():
+    # 100 us: the first transient segments and disturbance events, noise windows moved inside
+    return Scenario.paper(duration=100e-6, reference_noise_windows=((60e-6, 70e-6),),
+                          feedback_noise_windows=((80e-6, 90e-6),))
+
+
+def test_cost_terms_follow_the_closed_form_tracking_lag(short_scenario):
+    # tracking error of the ideal loop wc^2/(s+wc)^2 at 20 kHz is ~ 2 w / wc of the amplitude
+    # (first-order lag expansion), so its mean square scales as 1/wc^2: doubling wc quarters it.
+    cost = ScenarioCost(scenario=short_scenario)
+    t = cost(np.array([PAPER.wo, 2 * PAPER.wo]), np.array([PAPER.wc, 2 * PAPER.wc]),
+             np.array([PAPER.b0, PAPER.b0]))
+    assert t["tracking"][1] / t["tracking"][0] == pytest.approx(0.25, rel=0.1)
+    # compensation error is orders of magnitude below the tracking error (the paper's point)
+    assert np.all(t["compensation"] < 1e-3 * t["tracking"])
+
+
+def test_diverging_designs_get_infinite_cost_instead_of_aborting(short_scenario):
+    # b0 of the wrong sign: b/b0 = -1 lies outside every stable interval. The amplifier
+    # saturation keeps x bounded, but the controller output runs to ~4e3 control units, far
+    # beyond the bound set here (the paper's design stays below 4, paper section IV.B).
+    cost = ScenarioCost(scenario=short_scenario, u_bound=100.0)
+    t = cost(np.array([PAPER.wo, PAPER.wo]), np.array([PAPER.wc, PAPER.wc]),
+             np.array([PAPER.b0, -PAPER.b0]))
+    assert np.isfinite(t["tracking"][0])
+    assert not np.isfinite(t["tracking"][1])
+
+
+def test_constraints_come_from_the_margins_of_the_discrete_design():
+    from analysis import ideal_plant, loops, margins
+
+    plant = ideal_plant(PAPER.b0, 2)
+    vals = margin_constraints(plant, order=2, h=1e-8)(PAPER.wo, PAPER.wc, PAPER.b0)
+    m = margins(loops(PAPER.controller_ss(), plant, frequency_scale=PAPER.wc))
+    assert vals["phase_margin_deg"] == pytest.approx(m.phase_margin_deg, rel=1e-6)
+    assert vals["ms"] == pytest.approx(m.ms, rel=1e-6)
+    assert vals["wo_h"] == pytest.approx(PAPER.wo * 1e-8)
+
+
+def test_linear_plant_tuner_matches_an_independent_grid(short_scenario):
+    """Hysteresis off: the tuner's optimum is at least as good as a fine grid evaluated here."""
+    cost = ScenarioCost(scenario=short_scenario, hysteresis=None)
+    ref = (PAPER.wo, PAPER.wc, PAPER.b0)
+    box = Box(wo=(ref[0] / 2, ref[0] * 2), wc=(ref[1] / 2, ref[1] * 2))
+    from analysis import ideal_plant
+
+    problem = paper_problem(scenario=short_scenario, box=box, plant=ideal_plant(PAPER.b0, 2),
+                            weights={"tracking": 1.0, "compensation": 1.0, "noise": 0.0,
+                                     "effort": 0.0})
+    problem = type(problem)(terms=cost, weights=problem.weights, box=box, reference=ref,
+                            constraints=problem.constraints, constraints_fn=problem.constraints_fn)
+    res = tune(problem, grid=None, n_spread=1)
+    assert res.success, res.solver_status
+    # independent fine grid (11 x 11) of the same cost and constraints
+    wo = np.geomspace(*box.wo, 11)
+    wc = np.geomspace(*box.wc, 11)
+    WO, WC = (a.ravel() for a in np.meshgrid(wo, wc, indexing="ij"))
+    terms = cost(WO, WC, np.full(WO.size, ref[2]))
+    j = problem.combine(terms)
+    feas = np.array([all(c.satisfied for c in problem.evaluate_constraints(a, b, ref[2]))
+                     for a, b in zip(WO, WC)])
+    best = np.argmin(np.where(feas, j, np.inf))
+    assert res.cost <= j[best] * (1 + 1e-6)
+    # and it lies near the grid's best point (within two grid steps in log space)
+    step = np.log(wo[1] / wo[0])
+    assert abs(np.log(res.wo / WO[best])) <= 2 * step
+    assert abs(np.log(res.wc / WC[best])) <= 2 * step
+
+
+def test_infeasible_limits_are_reported_as_failure(short_scenario):
+    problem = paper_problem(scenario=short_scenario, limits=RobustnessLimits(phase_margin_deg=89.0))
+    res = tune(problem, grid=3, n_spread=0, max_iter=10)
+    assert not res.success
+    assert res.wo is None
+    assert res.solver_status == "Infeasible_Problem_Detected"
+
+
+def test_reproducible_for_a_fixed_seed(short_scenario):
+    kw = dict(grid=None, n_spread=0, seed=1)
+    a = tune(paper_problem(scenario=short_scenario, seed=3), **kw)
+    b = tune(paper_problem(scenario=short_scenario, seed=3), **kw)
+    assert a.success and b.success
+    assert (a.wo, a.wc, a.cost) == (b.wo, b.wc, b.cost)
+
+
+def test_held_out_ensemble_must_not_repeat_the_cost_ensemble(short_scenario):
+    problem = paper_problem(scenario=short_scenario, robust=True)
+    res = tune(problem, grid=None, n_spread=0, max_iter=3)
+    plants, seeds = problem.terms.plants[:2], problem.terms.seeds[:2]
+    if res.success:
+        with pytest.raises(ValueError, match="repeats"):
+            held_out_check(problem, res, plants=plants, seeds=seeds)
+
+
+@pytest.mark.slow
+def test_cli_tune_meets_the_issue_targets_on_the_paper_scenario(capsys, tmp_path):
+    """Issue 6 targets: improvement >= 2, every default constraint satisfied, never worse than
+    the grid, and the held-out variations confirm the improvement."""
+    rc = main(["tune", "--json", "--quiet", "--out", str(tmp_path)])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    for key in ("wo", "wc", "b0", "cost", "heuristic_cost", "improvement_ratio", "constraints",
+                "solver_status", "evaluations", "seconds"):
+        assert key in res
+    assert res["solver_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert res["improvement_ratio"] >= 2.0
+    assert res["heuristic_cost"] / res["cost"] == pytest.approx(res["improvement_ratio"])
+    assert all(c["satisfied"] for c in res["constraints"])
+    assert res["grid"]["optimizer_beats_grid"] is True
+    assert res["held_out"]["improvement_ratio"] >= 2.0
+    assert (tmp_path / "result.json").exists() and (tmp_path / "landscape.png").exists()
+
+
+def test_cli_tune_rejects_a_bad_config(tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[tune.limits]\nms = 0.5\n")
+    assert main(["tune", "--config", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert "tune.limits" in err and "ms" in err
+    cfg.write_text("[tune]\nweightz = 1\n")
+    assert main(["tune", "--config", str(cfg)]) == 2
+    assert "tune.weightz" in capsys.readouterr().err

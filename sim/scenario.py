@@ -307,11 +307,13 @@ class Scenario:
         a, n = self.noise_amplitude, self.n_steps
         out = []
         for g, windows in ((g_ref, self.reference_noise_windows), (g_fb, self.feedback_noise_windows)):
+            on = self._mask(windows)
+            x = np.zeros(n)
+            # draw only the samples inside the windows (in time order)
             if self.noise_distribution == "uniform":
-                x = g.uniform(-a, a, n)
+                x[on] = g.uniform(-a, a, int(on.sum()))
             else:
-                x = a * g.standard_normal(n)
-            x[~self._mask(windows)] = 0.0
+                x[on] = a * g.standard_normal(int(on.sum()))
             out.append(x)
         return out[0], out[1]
 

@@ -17,6 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default: the paper's design at h = 10 ns)")
     parser.add_argument("--out", metavar="DIR", default="report",
                         help="output directory (default: report/)")
+    parser.add_argument("--tune", action="store_true",
+                        help="add the automatic-tuning section (runs the tuner, ~1 min)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -26,6 +28,9 @@ def run(args) -> int:
     from adrc_design.report import build_report
 
     config = default_config() if args.config is None else load_config(args.config)
-    res = build_report(config, args.out, quiet=args.quiet)
+    from adrc_design.report import OPTIONAL_SECTIONS, SECTIONS
+
+    sections = [k for k in SECTIONS if k not in OPTIONAL_SECTIONS or (args.tune and k == "tuning")]
+    res = build_report(config, args.out, sections=sections, quiet=args.quiet)
     print(res.index_html)
     return 0

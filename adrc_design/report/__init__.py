@@ -27,6 +27,7 @@ from typing import Any
 
 __all__ = [
     "SECTIONS",
+    "OPTIONAL_SECTIONS",
     "Section",
     "ReportFigure",
     "ReportContext",
@@ -37,7 +38,11 @@ __all__ = [
 #: section key -> "module:function" building it; the report shows them in this order
 SECTIONS: dict[str, str] = {
     "frequency": "adrc_design.report.frequency:build",
+    "tuning": "adrc_design.report.tuning:build",
 }
+
+#: sections built only on request (``sections=[...]``; ``adrc-design report --tune``)
+OPTIONAL_SECTIONS: tuple[str, ...] = ("tuning",)
 
 
 @dataclass(frozen=True)
@@ -140,7 +145,8 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
     out_dir : str or Path, optional
         Output directory (created), default ``report``.
     sections : sequence of str, optional
-        Keys of :data:`SECTIONS` to build (default all, in registry order).
+        Keys of :data:`SECTIONS` to build (default all but :data:`OPTIONAL_SECTIONS`); they
+        are built in registry order.
     quiet : bool, optional
         No progress on stderr.
     dpi : int, optional
@@ -162,10 +168,11 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
     elif not isinstance(config, Config):
         raise TypeError(
             f"config must be a Config, a TOML path or None, got {type(config).__name__}")
-    keys = list(SECTIONS) if sections is None else list(sections)
-    for k in keys:
+    wanted = [k for k in SECTIONS if k not in OPTIONAL_SECTIONS] if sections is None else list(sections)
+    for k in wanted:
         if k not in SECTIONS:
             raise ValueError(f"unknown report section {k!r} (known: {', '.join(SECTIONS)})")
+    keys = [k for k in SECTIONS if k in wanted]
     if not isinstance(dpi, int) or dpi < 30:
         raise ValueError(f"dpi must be an integer >= 30, got {dpi!r}")
     out = Path(out_dir)

@@ -10,6 +10,7 @@
     grid = 9                  # grid-check points per axis (0: no grid check)
     starts = 3                # spread starting points besides the heuristic and best grid point
     max_iter = 60             # IPOPT iterations per start
+    pareto = [0.03, 0.1, 0.3, 1.0, 3.0, 10.0]   # noise weights of the report's Pareto sweep
 
     [tune.weights]            # cost-term weights (adrc_design.tuning.paper.DEFAULT_WEIGHTS)
     tracking = 1.0
@@ -54,6 +55,7 @@ class TuneConfig:
     grid: int = 9
     starts: int = 3
     max_iter: int = 60
+    pareto: tuple = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
     weights: dict = field(default_factory=dict)
     limits: dict = field(default_factory=dict)
     box: dict = field(default_factory=dict)
@@ -104,7 +106,10 @@ def _bool(table: Mapping, key: str, path: str, default: bool) -> bool:
 def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     """``[tune]``: see the module docstring."""
     check_keys(table, ("robust", "aggregate", "tune_b0", "seed", "grid", "starts", "max_iter",
-                       "weights", "limits", "box"), path)
+                       "pareto", "weights", "limits", "box"), path)
+    pareto = get_number_list(table, "pareto", path, TuneConfig.pareto, min_len=2)
+    if any(w <= 0 for w in pareto):
+        raise ConfigError(f"{path}.pareto weights must be > 0, got {list(pareto)}")
     weights_t = table.get("weights", {})
     check_keys(weights_t, _WEIGHT_KEYS, f"{path}.weights")
     weights = {k: get_number(weights_t, k, f"{path}.weights", minimum=0.0) for k in weights_t}
@@ -133,7 +138,7 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
         grid=grid,
         starts=get_number(table, "starts", path, 3, integer=True, minimum=0),
         max_iter=get_number(table, "max_iter", path, 60, integer=True, minimum=1),
-        weights=weights, limits=limits, box=box)
+        pareto=tuple(pareto), weights=weights, limits=limits, box=box)
     # validate the limits and weights now, so a bad value is reported with its key path
     from adrc_design.tuning.paper import RobustnessLimits
 

@@ -261,10 +261,10 @@ class GridResult:
         -------
         matplotlib.axes.Axes
         """
-        import matplotlib.pyplot as plt
-
         if ax is None:
-            _, ax = plt.subplots(figsize=(5.5, 4.5))
+            from matplotlib.figure import Figure
+
+            ax = Figure(figsize=(5.5, 4.5), layout="constrained").subplots()
         logc = np.log10(np.where(np.isfinite(self.cost), self.cost, np.nan))
         mesh = ax.pcolormesh(self.wc, self.wo, logc, shading="nearest", cmap="viridis")
         ax.figure.colorbar(mesh, ax=ax, label="log10 cost (heuristic = log10 Σw)")
@@ -613,12 +613,19 @@ class ParetoFront:
     reference_x: float
     reference_y: float
 
-    def plot(self, ax=None):
-        """Plot the front with the heuristic design; returns the Axes."""
-        import matplotlib.pyplot as plt
+    def plot(self, ax=None, xlabel: str | None = None, ylabel: str | None = None):
+        """Plot the front with the heuristic design; returns the Axes.
 
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+        xlabel, ylabel : str, optional
+            Axis labels (default: the term names).
+        """
         if ax is None:
-            _, ax = plt.subplots(figsize=(5.5, 4))
+            from matplotlib.figure import Figure
+
+            ax = Figure(figsize=(5.5, 4), layout="constrained").subplots()
         ok = np.isfinite(self.x) & np.isfinite(self.y)
         ax.plot(self.x[ok], self.y[ok], "o-", label="tuned (weight sweep)")
         for w, x, y in zip(self.weights[ok], self.x[ok], self.y[ok]):
@@ -626,8 +633,8 @@ class ParetoFront:
         ax.plot([self.reference_x], [self.reference_y], "k^", ms=9, label="paper heuristic")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel(self.x_term)
-        ax.set_ylabel(self.y_term)
+        ax.set_xlabel(xlabel or self.x_term)
+        ax.set_ylabel(ylabel or self.y_term)
         ax.legend(loc="best", fontsize="small")
         return ax
 

@@ -57,6 +57,17 @@ def test_active_constraint_is_respected_and_reported():
     assert res.wo == pytest.approx(2.0 * WO_REF, rel=1e-4)
     (c,) = res.constraints
     assert c.name == "wo" and c.satisfied and c.value <= c.limit * (1 + 1e-6)
+    assert res.active_constraints == ("wo",) and res.at_bounds == ()
+
+
+def test_optimum_on_the_box_edge_is_reported():
+    # unconstrained optimum wo* = 3 WO_REF lies outside a box ending at 2 WO_REF
+    w = {"track": 1.0, "soft": 1.0, "slow": 9.0, "noise": 1.0}
+    box = Box(wo=(1e5, 2.0 * WO_REF), wc=(1e4, 1e7))
+    res = tune(make_problem(w, box=box), grid=None, n_spread=0)
+    assert res.success
+    assert res.wo == pytest.approx(2.0 * WO_REF, rel=1e-6)
+    assert res.at_bounds == ("wo",) and res.to_dict()["at_bounds"] == ["wo"]
 
 
 def test_infeasible_constraints_are_reported_as_failure():
@@ -65,7 +76,8 @@ def test_infeasible_constraints_are_reported_as_failure():
     res = tune(make_problem(w, [Constraint("k_ratio", "min", 1e5)]), grid=4, n_spread=1)
     assert not res.success
     assert res.solver_status == "Infeasible_Problem_Detected"
-    assert res.wo is None and res.wc is None
+    assert res.infeasible
+    assert res.wo is None and res.wc is None and res.constraints == ()
     assert not res.grid.any_feasible
     assert res.to_dict()["wo"] is None
 

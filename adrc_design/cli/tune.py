@@ -49,6 +49,9 @@ def _table(res: dict) -> str:
         vs = f"{v:14.5g}" if isinstance(v, float) else f"{v:>14}"
         lines.append(f"{c['name']:<26}{vs}{c['kind'] + ' ' + format(c['limit'], '.4g'):>14}  "
                      f"{'yes' if c['satisfied'] else 'NO'}")
+    if res["success"]:
+        lines.append(f"\nlimited by: active constraints {', '.join(res['active_constraints']) or 'none'}; "
+                     f"box edges {', '.join(res['at_bounds']) or 'none'}")
     if "held_out" in res:
         lines.append(f"\nheld-out variations: improvement ratio {res['held_out']['improvement_ratio']:.3g}")
     if "grid" in res:

@@ -113,8 +113,6 @@ def build(ctx) -> Section:
                      fmt(getattr(met[1].errors_vs_reference, name))])
     rows += [["|u| max", fmt(met[0].u_max), fmt(met[1].u_max)],
              ["u RMS", fmt(met[0].u_rms), fmt(met[1].u_rms)]]
-    active = [c.name for c in res.constraints
-              if abs(c.value - c.limit) <= 1e-3 * max(abs(c.limit), 1.0)]
     g = res.grid
     body = [
         f"<p>Problem: {esc(problem.description)}. Decision variables log ω_o, log ω_c"
@@ -130,8 +128,9 @@ def build(ctx) -> Section:
         f"{fmt(held.improvement_ratio)}. Solver status {esc(res.solver_status)}; "
         f"{res.evaluations} designs simulated in {res.batches} batches, {res.seconds:.1f} s. "
         f"Grid check: best of {g.cost.size} grid points costs {fmt(g.best_cost)}; the optimizer "
-        f"is {'at least as good' if res.beats_grid else '<b>worse</b>'}. Active constraints: "
-        f"{esc(', '.join(active) or 'none')}.</p>",
+        f"is {'at least as good' if res.beats_grid else '<b>worse</b>'}. What limits the optimum: "
+        f"active constraints {esc(', '.join(res.active_constraints) or 'none')}; decision "
+        f"variables on the edge of the box {esc(', '.join(res.at_bounds) or 'none')}.</p>",
         table(["", "paper heuristic", "tuned"], rows),
     ]
     r = batch.r

@@ -63,104 +63,28 @@ class _Counter:
         return np.array([self._cache[k] for k in keys])
 
 
-def _casadi_functions(problem: TuningProblem, counter: _Counter, fd_step: float):
-    """Build the cost and constraint callbacks (kept alive by the returned tuple)."""
-    import casadi as ca
+def _black_box(ca, name: str, d: int, m: int, value, jacobian, counter: _Counter):
+    """A casadi Function ``theta (d) -> name (m)`` evaluated in Python, with a Jacobian callback.
 
-    d = problem.n_vars
-    m = len(problem.constraints)
+    ``value(theta) -> (m,)`` and ``jacobian(theta) -> (m, d)`` are plain numpy functions.
+    casadi turns a Python exception into a failed evaluation; Ctrl-C is remembered on
+    ``counter`` so that the tuner re-raises it after IPOPT has unwound.
+    """
 
-    def guarded(fn):
-        # casadi turns a Python exception into a failed evaluation; remember Ctrl-C so
-        # that the tuner re-raises it after IPOPT has unwound.
-        def wrapper(*args):
-            try:
-                return fn(*args)
-            except KeyboardInterrupt:
-                counter.interrupted = True
-                raise
-        return wrapper
+    def guarded(fn, theta_arg):
+        try:
+            return fn(np.asarray(theta_arg, dtype=float).ravel())
+        except KeyboardInterrupt:
+            counter.interrupted = True
+            raise
 
-    def stencil(theta):
-        rows = [theta]
-        for i in range(d):
-            for sgn in (1.0, -1.0):
-                t = theta.copy()
-                t[i] += sgn * fd_step
-                rows.append(t)
-        return np.array(rows)
-
-    class CostJacobian(ca.Callback):
-        def __init__(self, name, opts):
+    class Jacobian(ca.Callback):
+        def __init__(self, jname, opts):
             ca.Callback.__init__(self)
-            self.construct(name, opts)
+            self.construct(jname, opts)
 
         def get_n_in(self):
-            return 2
-
-        def get_n_out(self):
-            return 1
-
-        def get_sparsity_in(self, i):
-            return ca.Sparsity.dense(d, 1) if i == 0 else ca.Sparsity.dense(1, 1)
-
-        def get_sparsity_out(self, i):
-            return ca.Sparsity.dense(1, d)
-
-        @guarded
-        def eval(self, arg):
-            theta = np.asarray(arg[0], dtype=float).ravel()
-            c = counter.costs(stencil(theta))
-            grad = [(c[1 + 2 * i] - c[2 + 2 * i]) / (2.0 * fd_step) for i in range(d)]
-            return [ca.DM(np.array(grad).reshape(1, d))]
-
-    class Cost(ca.Callback):
-        def __init__(self):
-            ca.Callback.__init__(self)
-            self.construct("scenario_cost", {})
-
-        def get_n_in(self):
-            return 1
-
-        def get_n_out(self):
-            return 1
-
-        def get_name_in(self, i):
-            return "theta"
-
-        def get_name_out(self, i):
-            return "cost"
-
-        def get_sparsity_in(self, i):
-            return ca.Sparsity.dense(d, 1)
-
-        def get_sparsity_out(self, i):
-            return ca.Sparsity.dense(1, 1)
-
-        @guarded
-        def eval(self, arg):
-            theta = np.asarray(arg[0], dtype=float).ravel()
-            counter.path.append(theta.copy())
-            return [float(counter.costs(theta)[0])]
-
-        def has_jacobian(self):
-            return True
-
-        def get_jacobian(self, name, inames, onames, opts):
-            self._jac = CostJacobian(name, opts)
-            return self._jac
-
-    def slack_of(theta):
-        wo, wc, b0 = problem.designs(theta)
-        return problem.slacks(wo[0], wc[0], b0[0])
-
-    class SlackJacobian(ca.Callback):
-        def __init__(self, name, opts):
-            ca.Callback.__init__(self)
-            self.construct(name, opts)
-
-        def get_n_in(self):
-            return 2
+            return 2  # theta and the (unused) nominal output
 
         def get_n_out(self):
             return 1
@@ -171,21 +95,13 @@ def _casadi_functions(problem: TuningProblem, counter: _Counter, fd_step: float)
         def get_sparsity_out(self, i):
             return ca.Sparsity.dense(m, d)
 
-        @guarded
         def eval(self, arg):
-            theta = np.asarray(arg[0], dtype=float).ravel()
-            jac = np.empty((m, d))
-            for i in range(d):
-                tp, tm = theta.copy(), theta.copy()
-                tp[i] += fd_step
-                tm[i] -= fd_step
-                jac[:, i] = (slack_of(tp) - slack_of(tm)) / (2.0 * fd_step)
-            return [ca.DM(jac)]
+            return [ca.DM(np.reshape(guarded(jacobian, arg[0]), (m, d)))]
 
-    class Slack(ca.Callback):
+    class BlackBox(ca.Callback):
         def __init__(self):
             ca.Callback.__init__(self)
-            self.construct("robustness_slack", {})
+            self.construct(name, {})
 
         def get_n_in(self):
             return 1
@@ -197,7 +113,7 @@ def _casadi_functions(problem: TuningProblem, counter: _Counter, fd_step: float)
             return "theta"
 
         def get_name_out(self, i):
-            return "slack"
+            return name
 
         def get_sparsity_in(self, i):
             return ca.Sparsity.dense(d, 1)
@@ -205,18 +121,51 @@ def _casadi_functions(problem: TuningProblem, counter: _Counter, fd_step: float)
         def get_sparsity_out(self, i):
             return ca.Sparsity.dense(m, 1)
 
-        @guarded
         def eval(self, arg):
-            return [ca.DM(slack_of(np.asarray(arg[0], dtype=float).ravel()))]
+            return [ca.DM(np.reshape(guarded(value, arg[0]), (m, 1)))]
 
         def has_jacobian(self):
             return True
 
-        def get_jacobian(self, name, inames, onames, opts):
-            self._jac = SlackJacobian(name, opts)
+        def get_jacobian(self, jname, inames, onames, opts):
+            self._jac = Jacobian(jname, opts)  # keep a reference: casadi does not own it
             return self._jac
 
-    return Cost(), (Slack() if m else None)
+    return BlackBox()
+
+
+def _casadi_functions(problem: TuningProblem, counter: _Counter, fd_step: float):
+    """The simulated cost and the constraint slacks as casadi Functions of θ.
+
+    The cost's Jacobian is a central-difference stencil of 2 n_vars + 1 designs simulated as
+    one batch; the slacks' Jacobian is a central difference of the (cheap) margin analysis.
+    """
+    import casadi as ca
+
+    d = problem.n_vars
+    m = len(problem.constraints)
+    offsets = [sgn * fd_step * np.eye(d)[i] for i in range(d) for sgn in (1.0, -1.0)]
+
+    def cost(theta):
+        counter.path.append(theta.copy())
+        return counter.costs(theta)[:1]
+
+    def cost_gradient(theta):
+        c = counter.costs(np.array([theta] + [theta + o for o in offsets]))
+        return np.array([(c[1 + 2 * i] - c[2 + 2 * i]) / (2.0 * fd_step) for i in range(d)])
+
+    def slack(theta):
+        wo, wc, b0 = problem.designs(theta)
+        return problem.slacks(wo[0], wc[0], b0[0])
+
+    def slack_jacobian(theta):
+        cols = [(slack(theta + offsets[2 * i]) - slack(theta + offsets[2 * i + 1])) / (2.0 * fd_step)
+                for i in range(d)]
+        return np.column_stack(cols)
+
+    cost_fn = _black_box(ca, "cost", d, 1, cost, cost_gradient, counter)
+    slack_fn = _black_box(ca, "slack", d, m, slack, slack_jacobian, counter) if m else None
+    return cost_fn, slack_fn
 
 
 @dataclass(frozen=True)
@@ -309,8 +258,13 @@ class TuningResult:
     ----------
     success : bool
     solver_status : str
-        IPOPT's return status of the chosen start (or of the last start when all failed,
-        ``"Infeasible_Problem_Detected"`` when no feasible point was found anywhere).
+        IPOPT's return status of the chosen start; when every start failed,
+        ``"Infeasible_Problem_Detected"`` if a start reported it, else the last start's status.
+    infeasible : bool
+        No start and no grid point satisfied the constraints.
+    at_bounds : tuple of str
+        Decision variables of the tuned design on the edge of the search box: the optimum is
+        limited by the box there, not by a constraint (see :attr:`active_constraints`).
     wo, wc, b0 : float or None
         The tuned design.
     cost, reference_cost, improvement_ratio : float
@@ -319,7 +273,7 @@ class TuningResult:
     terms, reference_terms : dict
         Unweighted cost terms of both designs.
     constraints : tuple of ConstraintValue
-        Constraints at the tuned design (at the reference when the tuning failed).
+        Constraints at the tuned design (empty when the tuning failed).
     reference_constraints : tuple of ConstraintValue
     grid : GridResult or None
         The grid check, when it was run.
@@ -353,6 +307,14 @@ class TuningResult:
     batches: int
     seconds: float
     reference: tuple[float, float, float] = field(default=(math.nan,) * 3)
+    at_bounds: tuple[str, ...] = ()
+    infeasible: bool = False
+
+    @property
+    def active_constraints(self) -> tuple[str, ...]:
+        """Constraints of the tuned design within 0.1 % (relative) of their limit."""
+        return tuple(c.name for c in self.constraints
+                     if math.isfinite(c.value) and abs(c.value - c.limit) <= 1e-3 * max(abs(c.limit), 1.0))
 
     @property
     def beats_grid(self) -> bool | None:
@@ -383,6 +345,9 @@ class TuningResult:
             "terms": {k: num(v) for k, v in self.terms.items()},
             "heuristic_terms": {k: num(v) for k, v in self.reference_terms.items()},
             "constraints": [c.to_dict() for c in self.constraints],
+            "active_constraints": list(self.active_constraints),
+            "at_bounds": list(self.at_bounds),
+            "infeasible": self.infeasible,
             "heuristic_constraints": [c.to_dict() for c in self.reference_constraints],
             "starts": [{"theta0": s.theta0.tolist(), "cost": num(s.cost), "status": s.status,
                         "feasible": s.feasible, "iterations": s.iterations} for s in self.starts],
@@ -567,23 +532,27 @@ def tune(problem: TuningProblem, *, starts: Sequence[np.ndarray] | None = None, 
                   evaluations=counter.designs, batches=counter.batches, seconds=seconds,
                   reference=problem.reference)
     if not good:
-        status = results[-1].status if results else "no_start"
-        if any(r.status == "Infeasible_Problem_Detected" for r in results) or not any(
-                r.feasible for r in results):
-            status = "Infeasible_Problem_Detected"
+        statuses = [r.status for r in results]
+        status = ("Infeasible_Problem_Detected" if "Infeasible_Problem_Detected" in statuses
+                  else (statuses[-1] if statuses else "no_start"))
+        infeasible = not any(r.feasible for r in results) and not (
+            grid_result is not None and grid_result.any_feasible)
         return TuningResult(success=False, solver_status=status, wo=None, wc=None, b0=None,
-                            cost=math.inf, improvement_ratio=math.nan, terms={},
-                            constraints=ref_cons, path=paths[-1] if paths else np.empty((0, 0)),
-                            **common)
+                            cost=math.inf, improvement_ratio=math.nan, terms={}, constraints=(),
+                            path=paths[-1] if paths else np.empty((0, 0)),
+                            infeasible=infeasible, **common)
     best = min(good, key=lambda i: results[i].cost)
     r = results[best]
     wo, wc, b0 = (float(v[0]) for v in problem.designs(r.theta))
     raw = problem.terms(np.array([wo]), np.array([wc]), np.array([b0]))
     terms = {k: float(np.asarray(v).ravel()[0]) for k, v in raw.items()}
+    # θ is a log-ratio: 1e-6 is a relative distance of 1e-6 to the edge of the box
+    at_bounds = tuple(name for name, t, a, b in zip(problem.box.names, r.theta, lo, hi)
+                      if min(t - a, b - t) <= 1e-6)
     return TuningResult(success=True, solver_status=r.status, wo=wo, wc=wc, b0=b0, cost=r.cost,
                         improvement_ratio=problem.reference_cost / r.cost, terms=terms,
                         constraints=problem.evaluate_constraints(wo, wc, b0), path=paths[best],
-                        **common)
+                        at_bounds=at_bounds, **common)
 
 
 @dataclass(frozen=True)

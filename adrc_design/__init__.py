@@ -9,6 +9,8 @@ needs numbers and python-control when a system is requested.
 from .design import (
     PAPER,
     P_ON_VARIANTS,
+    ConditioningWarning,
+    ControllerMatrices,
     DiscreteESOMatrices,
     ESOMatrices,
     FilteredPID,
@@ -24,6 +26,8 @@ __all__ = [
     "LADRCController",
     "ESOMatrices",
     "DiscreteESOMatrices",
+    "ControllerMatrices",
+    "ConditioningWarning",
     "TwoDOF",
     "FilteredPID",
 ]

@@ -29,6 +29,9 @@ __all__ = [
     "LADRCDesign",
     "ESOMatrices",
     "DiscreteESOMatrices",
+    "ControllerMatrices",
+    "Polynomials",
+    "ConditioningWarning",
     "TwoDOF",
     "FilteredPID",
 ]
@@ -74,6 +77,38 @@ class ESOMatrices:
 
 
 @dataclass(frozen=True)
+class ControllerMatrices:
+    """State-space matrices of the controller ``(r, y) -> u``; read-only arrays.
+
+    Shapes: ``A`` (n+1, n+1), ``B`` (n+1, 2) (columns r, y), ``C`` (1, n+1), ``D`` (1, 2).
+    Iterating yields ``A, B, C, D`` so that ``A, B, C, D = design.controller_matrices()``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+    def __iter__(self):
+        return iter((self.A, self.B, self.C, self.D))
+
+
+@dataclass(frozen=True)
+class Polynomials:
+    """Numerator and denominator coefficients (highest power first) of a rational function."""
+
+    num: np.ndarray
+    den: np.ndarray
+
+    def __iter__(self):
+        return iter((self.num, self.den))
+
+
+class ConditioningWarning(UserWarning):
+    """A transfer-function form of a design lost accuracy (use the state-space form)."""
+
+
+@dataclass(frozen=True)
 class DiscreteESOMatrices:
     """Exact ZOH model ``x(k+1) = Phi x(k) + Gamma u(k)``, ``y = H x`` of the extended plant.
 
@@ -101,11 +136,11 @@ class TwoDOF:
     C: Any
     CF: Any
 
-    def prefilter(self) -> tuple[np.ndarray, np.ndarray]:
+    def prefilter(self) -> Polynomials:
         """Numerator and denominator coefficients (highest power first) of ``F = CF / C``."""
         num = np.asarray(self.CF.num[0][0], dtype=float)
         den = np.asarray(self.C.num[0][0], dtype=float)
-        return num, den
+        return Polynomials(num, den)
 
 
 @dataclass(frozen=True)
@@ -297,7 +332,7 @@ class LADRCDesign:
         h = self.h if self.h is not None else 1.0  # ignored by continuous expressions
         return [self.b0, h, self.wo, *self.k.tolist(), *np.asarray(lgains).tolist()]
 
-    def controller_matrices(self, normalized: bool = False) -> tuple[np.ndarray, ...]:
+    def controller_matrices(self, normalized: bool = False) -> ControllerMatrices:
         """``(A, B, C, D)`` of the controller ``(r, y) -> u`` as read-only arrays.
 
         Continuous: state ``z`` (ESO estimate), ``z' = A z + B u + L (y - z1)``. Discrete
@@ -307,7 +342,7 @@ class LADRCDesign:
         discrete): same transfer functions, far better conditioned at large ``wo``.
         """
         f = _sym().controller_ss_func(self.order, self.p_on, self.is_discrete, bool(normalized))
-        return tuple(_ro(M) for M in f(*self._gain_args(self._observer_gains())))
+        return ControllerMatrices(*(_ro(M) for M in f(*self._gain_args(self._observer_gains()))))
 
     def controller_ss(self, normalized: bool = False) -> "control.StateSpace":
         """The controller as a python-control ``StateSpace``: inputs ``['r', 'y']``, output ``['u']``.
@@ -336,9 +371,39 @@ class LADRCDesign:
 
     def _tf_coeffs(self):
         f = _sym().two_dof_func(self.order, self.p_on, self.is_discrete)
-        num_c, num_cf, den = f(*self._gain_args(self._observer_gains()))
-        return (np.asarray(num_c, dtype=float), np.asarray(num_cf, dtype=float),
-                np.asarray(den, dtype=float))
+        num_c, num_cf, den = (np.asarray(c, dtype=float)
+                              for c in f(*self._gain_args(self._observer_gains())))
+        if self.is_discrete:
+            self._check_tf_accuracy(num_c, num_cf, den)
+        return num_c, num_cf, den
+
+    #: relative deviation of the z-polynomial form from the state space that triggers a warning
+    TF_TOLERANCE = 1e-6
+
+    def _check_tf_accuracy(self, num_c, num_cf, den) -> None:
+        """Warn when the z-polynomials have lost accuracy against the normalized state space.
+
+        All poles of a discrete LADRC cluster near z = 1 as ω_o h -> 0, so expanded polynomial
+        coefficients cancel when evaluated (reviewed: n = 2 loses ~1e-3 relative at
+        ω_o h = 1.3e-3). The state space stays exact; this check compares both at a few
+        frequencies around ω_c and ω_o and warns instead of handing out silently wrong numbers.
+        """
+        import warnings
+
+        A, B, C, D = (np.array(M) for M in self.controller_matrices(normalized=True))
+        n1 = A.shape[0]
+        worst = 0.0
+        for w in (0.1 * self.wc, self.wc, self.wo, min(10.0 * self.wo, 3.0 / self.h)):
+            z = np.exp(1j * w * self.h)
+            G = C @ np.linalg.solve(z * np.eye(n1) - A, B) + D  # [CF, -C]
+            tf = np.array([np.polyval(num_cf, z), -np.polyval(num_c, z)]) / np.polyval(den, z)
+            worst = max(worst, float(np.max(np.abs(tf - G[0]) / np.maximum(np.abs(G[0]), 1e-300))))
+        if worst > self.TF_TOLERANCE:
+            warnings.warn(
+                f"transfer-function form of the discrete design (order {self.order}, "
+                f"wo*h = {self.wo * self.h:.3g}) deviates from its state space by {worst:.2g} "
+                "relative: its z-plane poles cluster near 1 and the polynomial coefficients "
+                "cancel; use controller_ss() for analysis", ConditioningWarning, stacklevel=3)
 
     def controller_tf(self) -> "control.TransferFunction":
         """The controller ``[CF, -C]`` as a 1x2 ``TransferFunction`` (inputs r, y; output u)."""

@@ -368,3 +368,29 @@ def test_frozen_normalised_and_readonly(paper_discrete):
     assert d.replace(h=None) == LADRCDesign.paper()
     assert PAPER["wc"] == pytest.approx(PAPER["wo"] / 3, rel=1e-15)
     assert re.search(r"wo=13333333\.3", repr(d))
+
+
+@pytest.mark.parametrize("order", [2, 3])
+def test_discrete_tf_form_warns_when_its_polynomials_lose_accuracy(order):
+    """Independent check: at wo*h = 1e-4 the z-polynomials of an n >= 2 design cancel (poles
+    (z - exp(-wo h))^(n+1) expanded), and the TF form must say so instead of being silently
+    wrong; at the paper's wo*h = 0.133 it stays silent (relative deviation ~1e-8)."""
+    import warnings
+
+    from adrc_design import ConditioningWarning
+
+    fine = LADRCDesign(order=order, wo=1e4, wc=1e4 / 3, b0=1.0, h=1e-8)
+    with pytest.warns(ConditioningWarning, match="controller_ss"):
+        fine.controller_tf()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ConditioningWarning)
+        LADRCDesign.paper(h=1e-8).replace(order=order).controller_tf()
+
+
+def test_matrix_results_are_named_dataclasses():
+    from adrc_design import ControllerMatrices
+
+    m = LADRCDesign.paper(h=1e-8).controller_matrices()
+    assert isinstance(m, ControllerMatrices) and m.B.shape == (3, 2) and m.D.shape == (1, 2)
+    A, B, C, D = m
+    assert A is m.A and D is m.D

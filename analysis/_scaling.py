@@ -17,6 +17,8 @@ Nothing here knows about LADRC; it works on plain matrices.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.linalg
 
@@ -106,7 +108,13 @@ def balance(A, B, C, D):
     M[n : n + p, :n] = C
     if not np.all(np.isfinite(M)):
         raise ValueError("state-space matrices contain non-finite entries")
-    _, (scale, _perm) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+    # LAPACK's balancing casts an internal int of rows it leaves alone; scipy warns about
+    # that cast for some (zero-row) matrices although the scaling it returns is valid
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "invalid value encountered in cast", RuntimeWarning)
+        _, (scale, _perm) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+    if not np.all(np.isfinite(scale) & (scale > 0)):
+        raise ValueError("balancing failed: non-finite or non-positive diagonal scaling")
     t = scale[:n]
     # one common input/output factor keeps every channel's gain exact
     tio = float(np.exp(np.mean(np.log(scale[n:])))) if k > n else 1.0

@@ -1,0 +1,592 @@
+"""The linear baselines LADRC is compared with, tuned by documented rules on the piezo plant.
+
+Issue 5 asks for two baselines that see the same noise, saturation and disturbances as the
+LADRC:
+
+(a) ``"pi"``: PI feedback with no hysteresis model, "tuned as well as the linear plant allows";
+(b) ``"inverse-pi"``: the model-based paradigm the paper argues against: inverse-hysteresis
+    feedforward from the NOMINAL Preisach model (:class:`sim.controllers.InverseFeedforwardPID`)
+    plus the same PI.
+
+Tuning rule of the PI (:func:`tune_pi`), on the actuator's small-signal model
+(:func:`sim.actuator.linearize_ss`, the plant of the report) sampled at the controller's ``h``:
+
+1. candidates on a log grid of ``kp`` (plus ``kp = 0``) and ``ki``;
+2. closed-loop stability from the eigenvalues of the exact discrete loop (the kernel's update
+   equations on the zero-order-hold plant);
+3. for every stable candidate, all margins by :func:`analysis.margins`; the rule is **the
+   largest bandwidth (lowest gain-crossover frequency) with phase margin >= 45 deg**, refined
+   on a finer grid around the best candidate;
+4. if no stable PI reaches the phase margin (the case of the paper's actuator, see below), the
+   rule falls back to the most damped stable PI: the gains that maximize the decay rate of the
+   slowest closed-loop pole (grid, then Nelder-Mead in ``(log kp, log ki)``), and the result
+   says so (``feasible = False``, with the best phase margin any stable grid PI reached).
+
+Why a PI cannot reach a useful loop here: the quasilinear actuator has no viscous damping
+(paper eq. 2), so on ``b / (s^2 + wn^2)`` a PI gives the characteristic polynomial
+``s^3 + 0 s^2 + (wn^2 + b kp) s + b ki`` - no ``s^2`` term, never asymptotically stable
+(Routh). Only the elastic harmonic's damping (0.01 at 4e5 / 4.4e5 rad/s) can help; the best PI
+raises the stiffness with ``kp ~ 10`` until the primary resonance ``wn sqrt(1 + kp)`` borrows
+that damping, and still has a phase margin below 1 deg and a slowest pole of ~ -1.7e3 1/s,
+slower than the 500 us run (numbers in :class:`PITuning`; ``tests/test_baselines.py``).
+
+A stronger linear baseline (:func:`pole_placed_pid`): a 2-DOF PID with a derivative filter
+placed at ``(s + wc)^3`` on the nominal plant ``b / (s^2 + wn^2)``
+(``b kd = 3 wc``, ``wn^2 + b kp = 3 wc^2``, ``b ki = wc^3``), derivative filter time constant
+``1 / (10 wc)`` and the reference prefilter ``wc^2 / (s + wc)^2`` (the LADRC's ideal loop): a
+linear controller at the LADRC's bandwidth that knows the plant model. ``"pid"`` and
+``"inverse-pid"`` (the same with the nominal inverse feedforward) are the comparison's
+additional rows; the issue's "two baselines" are ``"pi"`` and ``"inverse-pi"``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from adrc_design._validation import check_positive, check_real
+
+__all__ = [
+    "PITuning",
+    "PIDTuning",
+    "Baselines",
+    "BASELINE_NAMES",
+    "ISSUE_BASELINES",
+    "tune_pi",
+    "pole_placed_pid",
+    "paper_baselines",
+    "pid_controller_ss",
+    "KP_GRID",
+    "KI_GRID",
+]
+
+#: every baseline controller name, in table order
+BASELINE_NAMES = ("pi", "inverse-pi", "pid", "inverse-pid")
+#: the two baselines of issue 5
+ISSUE_BASELINES = ("pi", "inverse-pi")
+
+#: default PI search grid (kp in control units per reference unit, ki in 1/s)
+KP_GRID = np.concatenate([[0.0], np.logspace(-2, 3, 41)])
+KI_GRID = np.logspace(0, 9, 46)
+
+
+# ----------------------------------------------------------------------------- controller ss
+def _zoh2(w: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH of the prefilter ``w^2/(s+w)^2`` (states ``[r_d, r_d']``) over ``h``."""
+    import scipy.linalg
+
+    M = np.zeros((3, 3))
+    M[:2, :2] = np.array([[0.0, 1.0], [-w * w, -2.0 * w]]) * h
+    M[1, 2] = w * w * h
+    E = scipy.linalg.expm(M)
+    return E[:2, :2], E[:2, 2]
+
+
+def pid_controller_ss(kp: float, ki: float, h: float, kd: float = 0.0, tf: float = 0.0,
+                      prefilter_bandwidth: float | None = None):
+    """The discrete PI(D) of :class:`sim.controllers.PIDController` as a python-control system.
+
+    The same update equations as the simulation kernel (no saturation):
+    ``u(k) = kp e(k) + I(k) + D(k)``, ``I(k+1) = I(k) + ki h e(k)``,
+    ``D(k) = a D(k-1) + kd (1 - a) (d(k) - d(k-1)) / h`` with ``a = tf / (tf + h)``;
+    without a prefilter ``e = r - y``, ``d = -y``; with one, ``e = d = r_d - y`` where ``r_d``
+    is the exact-ZOH prefilter driven by ``1.5 r(k) - 0.5 r(k-1)``.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``['r', 'y']``, output ``['u']``, ``dt = h``.
+    """
+    import control
+
+    h = check_positive("h", h)
+    kp, ki, kd, tf = (check_real(n, v) for n, v in (("kp", kp), ("ki", ki), ("kd", kd), ("tf", tf)))
+    a = tf / (tf + h)
+    c = kd * (1.0 - a) / h
+    if prefilter_bandwidth is None:
+        # states [I, D(k-1), d(k-1)] (derivative states dropped for a PI)
+        if kd == 0.0:
+            A = np.array([[1.0]])
+            B = np.array([[ki * h, -ki * h]])
+            C = np.array([[1.0]])
+            D = np.array([[kp, -kp]])
+        else:
+            A = np.array([[1.0, 0.0, 0.0], [0.0, a, -c], [0.0, 0.0, 0.0]])
+            B = np.array([[ki * h, -ki * h], [0.0, -c], [0.0, -1.0]])
+            C = np.array([[1.0, a, -c]])
+            D = np.array([[kp, -kp - c]])
+    else:
+        Af, Bf = _zoh2(check_positive("prefilter_bandwidth", prefilter_bandwidth), h)
+        # states [r_d, r_d', r(k-1), I, D(k-1), d(k-1)];  e = r_d - y
+        A = np.zeros((6, 6))
+        B = np.zeros((6, 2))
+        A[:2, :2] = Af
+        A[:2, 2] = -0.5 * Bf
+        B[:2, 0] = 1.5 * Bf
+        B[2, 0] = 1.0
+        A[3, 0], A[3, 3], B[3, 1] = ki * h, 1.0, -ki * h
+        A[4, 0], A[4, 4], A[4, 5], B[4, 1] = c, a, -c, -c
+        A[5, 0], B[5, 1] = 1.0, -1.0
+        C = np.array([[kp + c, 0.0, 0.0, 1.0, a, -c]])
+        D = np.array([[0.0, -kp - c]])
+    return control.ss(A, B, C, D, h, inputs=["r", "y"], outputs=["u"])
+
+
+# ----------------------------------------------------------------------------- results
+def _margin_fields(m) -> dict:
+    return {
+        "closed_loop_stable": bool(m.closed_loop_stable),
+        "phase_margin_deg": m.phase_margin_deg,
+        "crossover_rad_s": (min(c.rad_s for c in m.gain_crossovers) if m.gain_crossovers
+                            else None),
+        "gain_margin_decrease_db": m.gain_margin_decrease_db,
+        "gain_margin_increase_db": m.gain_margin_increase_db,
+        "ms": m.ms,
+    }
+
+
+@dataclass(frozen=True)
+class PITuning:
+    """The PI baseline and how it was chosen (:func:`tune_pi`).
+
+    Attributes
+    ----------
+    kp, ki : float
+        Gains (control units per reference unit; 1/s).
+    h : float
+        Sample time (s).
+    rule : str
+        ``"bandwidth"`` (largest bandwidth at the phase-margin target) or ``"decay"``
+        (fallback: the most damped stable PI).
+    feasible : bool
+        Whether any stable PI reached the phase-margin target.
+    phase_margin_target_deg : float
+    phase_margin_deg : float or None
+        Smallest phase margin over all gain crossovers of the chosen PI.
+    crossover_rad_s : float or None
+        Lowest gain-crossover frequency (the bandwidth of the rule).
+    gain_margin_decrease_db, gain_margin_increase_db : float or None
+    ms : float
+        Peak of ``|S|``.
+    decay_rate : float
+        ``-ln max|z| / h`` of the discrete closed loop (1/s): the slowest pole's decay rate.
+    best_stable_phase_margin_deg : float or None
+        The largest phase margin of any stable PI on the grid (None: none stable).
+    n_candidates, n_stable : int
+        Grid size and number of stable grid PIs.
+    margins : analysis.Margins
+        Of the chosen PI.
+    """
+
+    kp: float
+    ki: float
+    h: float
+    rule: str
+    feasible: bool
+    phase_margin_target_deg: float
+    phase_margin_deg: float | None
+    crossover_rad_s: float | None
+    gain_margin_decrease_db: float | None
+    gain_margin_increase_db: float | None
+    ms: float
+    decay_rate: float
+    best_stable_phase_margin_deg: float | None
+    n_candidates: int
+    n_stable: int
+    margins: Any = field(repr=False, compare=False, default=None)
+
+    def controller(self):
+        """The :class:`sim.controllers.PIDController` (kd = 0)."""
+        from sim.controllers import PIDController
+
+        return PIDController(kp=self.kp, ki=self.ki, h=self.h)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (no margins object)."""
+        return {k: getattr(self, k) for k in (
+            "kp", "ki", "h", "rule", "feasible", "phase_margin_target_deg", "phase_margin_deg",
+            "crossover_rad_s", "gain_margin_decrease_db", "gain_margin_increase_db", "ms",
+            "decay_rate", "best_stable_phase_margin_deg", "n_candidates", "n_stable")}
+
+    def describe(self) -> str:
+        """One sentence on the rule's outcome."""
+        pm = "—" if self.phase_margin_deg is None else f"{self.phase_margin_deg:.3g}°"
+        if self.feasible:
+            return (f"PI kp = {self.kp:.4g}, ki = {self.ki:.4g} 1/s: the largest bandwidth "
+                    f"({self.crossover_rad_s:.4g} rad/s) with phase margin >= "
+                    f"{self.phase_margin_target_deg:g}° (PM {pm}).")
+        best = ("none is stable" if self.best_stable_phase_margin_deg is None else
+                f"the best stable PI on the grid reaches {self.best_stable_phase_margin_deg:.3g}°")
+        return (f"No PI reaches a phase margin of {self.phase_margin_target_deg:g}° on this plant "
+                f"({self.n_stable} of {self.n_candidates} grid PIs are stable; {best}); "
+                f"fallback: the most damped stable PI, kp = {self.kp:.4g}, ki = {self.ki:.4g} 1/s "
+                f"(slowest pole decays at {self.decay_rate:.3g} 1/s, PM {pm}, Ms = {self.ms:.3g}).")
+
+
+@dataclass(frozen=True)
+class PIDTuning:
+    """The pole-placed 2-DOF PID baseline (:func:`pole_placed_pid`) and its margins.
+
+    Attributes
+    ----------
+    kp, ki, kd, tf : float
+        Gains and derivative-filter time constant.
+    h : float
+    pole : float
+        The triple closed-loop pole ``-pole`` on the nominal plant (rad/s).
+    prefilter_bandwidth : float or None
+    closed_loop_stable : bool
+        On the analysed plant (the actuator's small-signal model by default).
+    phase_margin_deg, crossover_rad_s, gain_margin_decrease_db, gain_margin_increase_db, ms
+        As in :class:`PITuning`.
+    margins : analysis.Margins
+    """
+
+    kp: float
+    ki: float
+    kd: float
+    tf: float
+    h: float
+    pole: float
+    prefilter_bandwidth: float | None
+    closed_loop_stable: bool
+    phase_margin_deg: float | None
+    crossover_rad_s: float | None
+    gain_margin_decrease_db: float | None
+    gain_margin_increase_db: float | None
+    ms: float
+    margins: Any = field(repr=False, compare=False, default=None)
+
+    def controller(self):
+        """The :class:`sim.controllers.PIDController`."""
+        from sim.controllers import PIDController
+
+        return PIDController(kp=self.kp, ki=self.ki, kd=self.kd, tf=self.tf, h=self.h,
+                             prefilter_bandwidth=self.prefilter_bandwidth)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary."""
+        return {k: getattr(self, k) for k in (
+            "kp", "ki", "kd", "tf", "h", "pole", "prefilter_bandwidth", "closed_loop_stable",
+            "phase_margin_deg", "crossover_rad_s", "gain_margin_decrease_db",
+            "gain_margin_increase_db", "ms")}
+
+
+# ----------------------------------------------------------------------------- PI rule
+def _default_plant():
+    from sim.actuator import linearize_ss
+
+    return linearize_ss()
+
+
+def _pi_decay(Ad, Bd, Cd, h, kp, ki):
+    """Decay rates (1/s) of the discrete PI loops for arrays kp, ki (any shape)."""
+    n = Ad.shape[0]
+    kp = np.asarray(kp, dtype=float)
+    ki = np.asarray(ki, dtype=float)
+    shape = np.broadcast(kp, ki).shape
+    kpf = np.broadcast_to(kp, shape).ravel()
+    kif = np.broadcast_to(ki, shape).ravel()
+    A = np.zeros((kpf.size, n + 1, n + 1))
+    # x' = Ad x + Bd (I - kp C x);  I' = I - ki h C x   (r = 0)
+    A[:, :n, :n] = Ad[None] - kpf[:, None, None] * (Bd @ Cd)[None]
+    A[:, :n, n] = Bd[:, 0][None]
+    A[:, n, :n] = -(kif * h)[:, None] * Cd[0][None]
+    A[:, n, n] = 1.0
+    rho = np.max(np.abs(np.linalg.eigvals(A)), axis=1)
+    with np.errstate(divide="ignore"):
+        out = -np.log(rho) / h
+    return out.reshape(shape)
+
+
+def _screen_pm(Pw, zm1, w, h, kp, ki):
+    """Smallest phase margin and lowest crossover of ``(kp + ki h/(z-1)) P`` on a grid."""
+    L = (kp + ki * h / zm1) * Pw
+    lm = np.log(np.abs(L))
+    idx = np.nonzero(np.sign(lm[:-1]) * np.sign(lm[1:]) < 0)[0]
+    if idx.size == 0:
+        return None, None
+    f = lm[idx] / (lm[idx] - lm[idx + 1])
+    ph0 = np.angle(L[idx])
+    dph = np.angle(L[idx + 1] / L[idx])
+    pm = np.angle(np.exp(1j * (ph0 + f * dph + np.pi)))
+    wx = w[idx] + f * (w[idx + 1] - w[idx])
+    return float(np.degrees(pm.min())), float(wx.min())
+
+
+def tune_pi(plant=None, *, h: float = 1e-8, phase_margin_deg: float = 45.0,
+            kp_grid=None, ki_grid=None, refine: bool = True) -> PITuning:
+    """The PI baseline by the rule of the module docstring.
+
+    Parameters
+    ----------
+    plant : python-control LTI, optional
+        Continuous SISO plant ``u -> y`` (default :func:`sim.actuator.linearize_ss`).
+    h : float
+        Controller sample time (s), > 0.
+    phase_margin_deg : float
+        Phase-margin target in (0, 90) degrees.
+    kp_grid, ki_grid : array_like, optional
+        Candidate gains (``kp >= 0``, ``ki > 0``); defaults :data:`KP_GRID`, :data:`KI_GRID`.
+    refine : bool
+        Refine the grid optimum (finer grid, or Nelder-Mead for the decay fallback).
+
+    Returns
+    -------
+    PITuning
+
+    Raises
+    ------
+    ValueError
+        Bad arguments, or no PI on the grid stabilizes the plant.
+    """
+    from analysis import discretize_zoh, loops, margins
+    from analysis._scaling import ss_arrays
+
+    h = check_positive("h", h)
+    pm_target = check_real("phase_margin_deg", phase_margin_deg)
+    if not 0 < pm_target < 90:
+        raise ValueError(f"phase_margin_deg must be in (0, 90), got {pm_target}")
+    kp_grid = KP_GRID if kp_grid is None else np.asarray(kp_grid, dtype=float).ravel()
+    ki_grid = KI_GRID if ki_grid is None else np.asarray(ki_grid, dtype=float).ravel()
+    if kp_grid.size == 0 or not np.all(np.isfinite(kp_grid)) or np.any(kp_grid < 0):
+        raise ValueError("kp_grid must be a non-empty array of finite gains >= 0")
+    if ki_grid.size == 0 or not np.all(np.isfinite(ki_grid)) or np.any(ki_grid <= 0):
+        raise ValueError("ki_grid must be a non-empty array of finite gains > 0")
+    plant = _default_plant() if plant is None else plant
+    Ad, Bd, Cd, Dd, _ = ss_arrays(discretize_zoh(plant, h))
+    if np.any(Dd != 0):
+        raise ValueError("tune_pi needs a strictly proper plant")
+
+    KP, KI = np.meshgrid(kp_grid, ki_grid, indexing="ij")
+    decay = _pi_decay(Ad, Bd, Cd, h, KP, KI)
+    stable = decay > 0
+    n_stable = int(stable.sum())
+    if n_stable == 0:
+        raise ValueError("no PI on the grid stabilizes the plant (closed-loop poles from the "
+                         "discrete loop); widen kp_grid / ki_grid")
+
+    def pm_of(kp, ki):
+        return margins(loops(pid_controller_ss(kp, ki, h), plant))
+
+    # screen every stable candidate on one frequency grid (the plant's, refined around its
+    # lightly damped roots by analysis): L = (kp + ki h / (z - 1)) P(z); the final choice is
+    # re-checked with analysis.margins
+    lp0 = loops(pid_controller_ss(1.0, 0.0, h), plant)
+    w = lp0.frequency_grid()
+    # down to well below the slowest integral gain (low crossovers of small-ki PIs)
+    w = np.concatenate([np.geomspace(min(float(ki_grid.min()), w[0]) * 1e-2, w[0], 400)[:-1], w])
+    Pw = lp0.frequency_response("L", w)
+    zm1 = np.exp(1j * w * h) - 1.0
+    best_pm = -math.inf
+    feasible = []
+    for i, j in zip(*np.nonzero(stable)):
+        pm, wx = _screen_pm(Pw, zm1, w, h, KP[i, j], KI[i, j])
+        if pm is None:
+            continue
+        best_pm = max(best_pm, pm)
+        if pm >= pm_target:
+            feasible.append((wx, KP[i, j], KI[i, j]))
+    # the exact margins of the best candidates (screen -> analysis)
+    feasible.sort(reverse=True)
+    checked = []
+    for wx, kp_, ki_ in feasible[:5]:
+        m = pm_of(kp_, ki_)
+        if m.closed_loop_stable and m.phase_margin_deg is not None \
+                and m.phase_margin_deg >= pm_target:
+            checked.append((_margin_fields(m)["crossover_rad_s"], kp_, ki_))
+    feasible = checked
+
+    if feasible:
+        rule = "bandwidth"
+        wbest, kp, ki = max(feasible)
+        if refine:
+            # a finer grid (factor 1.25 steps) around the optimum
+            f = np.geomspace(0.5, 2.0, 7)
+            kps = kp * f if kp > 0 else np.array([0.0])
+            kis = ki * f
+            for kp_ in kps:
+                for ki_ in kis:
+                    m = pm_of(kp_, ki_)
+                    if not m.closed_loop_stable or m.phase_margin_deg is None:
+                        continue
+                    w_ = _margin_fields(m)["crossover_rad_s"]
+                    if m.phase_margin_deg >= pm_target and w_ is not None and w_ > wbest:
+                        wbest, kp, ki = w_, float(kp_), float(ki_)
+    else:
+        rule = "decay"
+        i, j = np.unravel_index(int(np.argmax(np.where(stable, decay, -np.inf))), decay.shape)
+        kp, ki = float(KP[i, j]), float(KI[i, j])
+        if refine and kp > 0:
+            from scipy.optimize import minimize
+
+            def neg(p):
+                return -float(_pi_decay(Ad, Bd, Cd, h, math.exp(p[0]), math.exp(p[1])))
+
+            res = minimize(neg, [math.log(kp), math.log(ki)], method="Nelder-Mead",
+                           options={"xatol": 1e-4, "fatol": 1e-3, "maxiter": 400})
+            if -res.fun > _pi_decay(Ad, Bd, Cd, h, kp, ki):
+                kp, ki = float(math.exp(res.x[0])), float(math.exp(res.x[1]))
+    m = pm_of(kp, ki)
+    mf = _margin_fields(m)
+    return PITuning(
+        kp=float(kp), ki=float(ki), h=h, rule=rule, feasible=bool(feasible),
+        phase_margin_target_deg=pm_target, phase_margin_deg=mf["phase_margin_deg"],
+        crossover_rad_s=mf["crossover_rad_s"],
+        gain_margin_decrease_db=mf["gain_margin_decrease_db"],
+        gain_margin_increase_db=mf["gain_margin_increase_db"], ms=float(m.ms),
+        decay_rate=float(_pi_decay(Ad, Bd, Cd, h, kp, ki)),
+        best_stable_phase_margin_deg=None if best_pm == -math.inf else float(best_pm),
+        n_candidates=int(KP.size), n_stable=n_stable, margins=m)
+
+
+# ----------------------------------------------------------------------------- PID rule
+def pole_placed_pid(pole: float, *, b: float = 1.78e10, wn: float = 4e5 / 3, h: float = 1e-8,
+                    filter_ratio: float = 10.0, prefilter_bandwidth: float | None = "pole",
+                    plant=None) -> PIDTuning:
+    """A 2-DOF PID placing the nominal closed loop at ``(s + pole)^3`` (module docstring).
+
+    Parameters
+    ----------
+    pole : float
+        Triple pole location (rad/s), > 0; the comparison uses the LADRC's ``wc``.
+    b, wn : float
+        Nominal plant ``b / (s^2 + wn^2)`` (data-sheet gain and primary resonance).
+    h : float
+        Sample time (s).
+    filter_ratio : float
+        Derivative-filter time constant ``tf = 1 / (filter_ratio * pole)``, > 0.
+    prefilter_bandwidth : float, None or "pole"
+        Reference prefilter ``wf^2/(s+wf)^2``: ``"pole"`` (default) uses ``wf = pole``; None:
+        no prefilter (1-DOF, derivative on the measurement).
+    plant : python-control LTI, optional
+        Plant for the margins (default :func:`sim.actuator.linearize_ss`).
+
+    Raises
+    ------
+    ValueError
+        Non-positive numbers, or a pole so slow that ``kp`` would be negative
+        (``3 pole^2 < wn^2``).
+    """
+    from analysis import loops, margins
+
+    pole = check_positive("pole", pole)
+    b = check_positive("b", b)
+    wn = check_positive("wn", wn)
+    h = check_positive("h", h)
+    filter_ratio = check_positive("filter_ratio", filter_ratio)
+    if isinstance(prefilter_bandwidth, str):
+        if prefilter_bandwidth != "pole":
+            raise ValueError(f"prefilter_bandwidth must be a number > 0, None or 'pole', "
+                             f"got {prefilter_bandwidth!r}")
+        prefilter_bandwidth = pole
+    elif prefilter_bandwidth is not None:
+        prefilter_bandwidth = check_positive("prefilter_bandwidth", prefilter_bandwidth)
+    kp = (3.0 * pole**2 - wn**2) / b
+    if kp < 0:
+        raise ValueError(f"pole must be >= wn/sqrt(3) = {wn / math.sqrt(3):.6g} rad/s so that "
+                         f"kp >= 0, got {pole:.6g}")
+    ki = pole**3 / b
+    kd = 3.0 * pole / b
+    tf = 1.0 / (filter_ratio * pole)
+    plant = _default_plant() if plant is None else plant
+    m = margins(loops(pid_controller_ss(kp, ki, h, kd, tf, prefilter_bandwidth), plant))
+    mf = _margin_fields(m)
+    mf["ms"] = float(mf["ms"])
+    return PIDTuning(kp=float(kp), ki=float(ki), kd=float(kd), tf=float(tf), h=h, pole=pole,
+                     prefilter_bandwidth=prefilter_bandwidth, margins=m, **mf)
+
+
+# ----------------------------------------------------------------------------- the set
+@dataclass(frozen=True)
+class Baselines:
+    """The baseline controllers of the comparison, built for one LADRC design.
+
+    Attributes
+    ----------
+    pi : PITuning
+    pid : PIDTuning
+    wc : float
+        The LADRC's controller bandwidth (PID poles, prefilters, ideal loop).
+    hysteresis : sim.preisach.PreisachModel
+        The NOMINAL model the inverse feedforward inverts.
+    b_nom, wn_nom : float
+        The nominal linear model the feedforward inverts.
+    harmonic : tuple or None
+        The nominal elastic harmonic ``(wz, zz, wp, zp)`` the feedforward inverts.
+    """
+
+    pi: PITuning
+    pid: PIDTuning
+    wc: float
+    hysteresis: Any = field(repr=False, compare=False)
+    b_nom: float = 1.78e10
+    wn_nom: float = 4e5 / 3
+    harmonic: tuple | None = (4e5, 0.01, 4.4e5, 0.01)
+
+    def controller(self, name: str):
+        """The simulation controller of baseline ``name`` (one of :data:`BASELINE_NAMES`)."""
+        from sim.controllers import InverseFeedforwardPID
+
+        if name not in BASELINE_NAMES:
+            raise ValueError(f"baseline must be one of {BASELINE_NAMES}, got {name!r}")
+        fb = self.pi.controller() if name.endswith("pi") else self.pid.controller()
+        if not name.startswith("inverse-"):
+            return fb
+        return InverseFeedforwardPID(fb, b_nom=self.b_nom, wn_nom=self.wn_nom,
+                                     prefilter_bandwidth=self.wc, hysteresis=self.hysteresis,
+                                     harmonic=self.harmonic)
+
+    def controllers(self, names=BASELINE_NAMES) -> dict:
+        """``{name: controller}`` for ``names``."""
+        return {n: self.controller(n) for n in names}
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary of both tunings."""
+        return {"pi": self.pi.to_dict(), "pid": self.pid.to_dict(), "wc": self.wc,
+                "issue_baselines": list(ISSUE_BASELINES)}
+
+
+@functools.lru_cache(maxsize=8)
+def _pi_cached(params, h: float) -> PITuning:
+    from sim.actuator import linearize_ss
+
+    return tune_pi(linearize_ss(params), h=h)
+
+
+def paper_baselines(design=None, *, actuator=None, hysteresis=None) -> Baselines:
+    """The baselines for an LADRC design on the piezo actuator (default: the paper's).
+
+    Parameters
+    ----------
+    design : LADRCDesign, optional
+        Discrete design (default ``LADRCDesign.paper(h=1e-8)``); its ``h`` and ``wc`` are used
+        (continuous designs use ``h = 1e-8``).
+    actuator : sim.actuator.PiezoParameters, optional
+        The nominal actuator (the PI is tuned on its small-signal model, the PID placed on its
+        ``b``, ``wn`` and the feedforward inverts it). Default: the paper's.
+    hysteresis : sim.preisach.PreisachModel, optional
+        Nominal hysteresis model for the inverse feedforward (default
+        :func:`sim.actuator.paper_hysteresis`).
+    """
+    from sim.actuator import PiezoParameters, linearize_ss, paper_hysteresis
+
+    from adrc_design.design import LADRCDesign
+
+    design = LADRCDesign.paper(h=1e-8) if design is None else design
+    actuator = PiezoParameters() if actuator is None else actuator
+    if not isinstance(actuator, PiezoParameters):
+        raise TypeError("actuator must be a sim.actuator.PiezoParameters")
+    h = float(design.h) if design.h is not None else 1e-8
+    pi = _pi_cached(actuator, h)
+    pid = pole_placed_pid(float(design.wc), b=actuator.b, wn=actuator.wn, h=h,
+                          plant=linearize_ss(actuator))
+    harmonic = ((actuator.harmonic_zero, actuator.harmonic_zero_damping, actuator.harmonic_pole,
+                 actuator.harmonic_pole_damping) if actuator.elastic_harmonic else None)
+    return Baselines(pi=pi, pid=pid, wc=float(design.wc),
+                     hysteresis=paper_hysteresis() if hysteresis is None else hysteresis,
+                     b_nom=actuator.b, wn_nom=actuator.wn, harmonic=harmonic)

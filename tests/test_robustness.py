@@ -1,0 +1,113 @@
+"""Robustness study and the issue's comparison: LADRC against the baselines of
+adrc_design.baselines on the paper scenario, nominal and drifted (controllers keep their tuning
+and the inverse feedforward its nominal model). Figures: compensation error vs the ideal loop,
+% of 0.7 (sim.metrics)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from adrc_design import LADRCDesign
+from adrc_design.robustness import (
+    CONTROLLER_NAMES,
+    RobustnessStudy,
+    make_controller,
+    robustness_study,
+)
+
+FIGS = ("nominal", "disturbance", "max", "noise")
+
+
+@pytest.fixture(scope="module")
+def study():
+    return robustness_study(controllers=("ladrc", "pi", "inverse-pi", "inverse-pid"),
+                            sweeps={"hysteresis_scale": (1.2,), "b_scale": (0.7, 1.3)})
+
+
+def test_ladrc_beats_both_baselines(study):
+    """The issue's two baselines (PI by the documented rule; nominal inverse + the same PI) are
+    beaten on every figure by more than a factor 10 on the paper scenario."""
+    for name in ("pi", "inverse-pi"):
+        for fig in FIGS:
+            lad = study.run("ladrc", "hysteresis_scale", 1.0).figure(fig)
+            other = study.run(name, "hysteresis_scale", 1.0).figure(fig)
+            assert lad < 0.1 * other, (name, fig, lad, other)
+
+
+def test_drift_degrades_the_model_based_baseline_more(study):
+    """Under +20 % hysteresis drift the inverse-feedforward baseline's nominal error grows by
+    more than LADRC's changes (absolute, % of 0.7). LADRC keeps its tuning and moves < 5 %.
+    With the PI's resonant loop dominating the inverse-PI error (~8 %), its growth is small
+    (~1 %); with the calibrated pole-placed PID the same inversion degrades by > 2x."""
+    lad = study.curve("ladrc", "hysteresis_scale", "nominal")[1]
+    inv = study.curve("inverse-pi", "hysteresis_scale", "nominal")[1]
+    # values are sorted: [1.0, 1.2]
+    assert abs(lad[1] - lad[0]) < 0.05 * lad[0]
+    assert inv[1] - inv[0] > abs(lad[1] - lad[0])
+    assert study.degradation("inverse-pid", "hysteresis_scale", 1.2) > 2.0
+    assert abs(study.degradation("ladrc", "hysteresis_scale", 1.2) - 1) < 0.05
+    # disturbance rejection of LADRC is untouched by the drift
+    assert study.degradation("ladrc", "hysteresis_scale", 1.2, "disturbance") == \
+        pytest.approx(1.0, abs=0.01)
+
+
+def test_b_mismatch(study):
+    """±30 % b mismatch: LADRC stays below the 0.1 % mark in the nominal window (the issue's
+    bound for the paper tuning); its disturbance error scales roughly like 1/b (less control
+    authority per unit of estimate)."""
+    x, y = study.curve("ladrc", "b_scale", "nominal")
+    assert list(x) == [0.7, 1.0, 1.3]
+    assert np.all(y < 0.1)
+    _, yd = study.curve("ladrc", "b_scale", "disturbance")
+    assert yd[0] > yd[1] > yd[2]
+
+
+def test_table_dict_and_plot(study):
+    header, rows = study.table("nominal")
+    assert header == ["parameter", "value", "ladrc", "pi", "inverse-pi", "inverse-pid"]
+    assert len(rows) == 2 + 3  # hysteresis_scale (1.0, 1.2), b_scale (0.7, 1.0, 1.3)
+    assert rows[0][:2] == ["hysteresis_scale", "1"]
+    assert float(rows[0][2]) == pytest.approx(study.run("ladrc", "hysteresis_scale", 1.0)
+                                              .figure("nominal"), rel=1e-3)
+    d = json.loads(json.dumps(study.to_dict(), allow_nan=False))
+    assert d["sweeps"]["b_scale"]["values"] == [0.7, 1.0, 1.3]
+    assert len(d["sweeps"]["b_scale"]["ladrc"]["nominal"]) == 3
+    assert d["baselines"]["pi"]["rule"] == "decay"
+    fig = study.plot(metrics=("nominal", "u_rms"))
+    axes = fig.axes
+    assert len(axes) == 2 * 2
+    assert axes[0].get_yscale() == "log" and axes[1].get_yscale() == "linear"
+    assert len(axes[0].lines) >= 4
+
+
+def test_divergence_is_recorded_not_fatal():
+    """wc = 1e10 rad/s (wc h = 100) diverges on b/b0 = 0.1 but not on the nominal plant: the
+    study records the time and signal of the diverging row and keeps the others."""
+    from sim.scenario import Scenario
+
+    d = LADRCDesign.paper(h=1e-8).replace(wc=1e10)
+    st = robustness_study(d, controllers=("ladrc",), sweeps={"b_scale": (0.1,)},
+                          scenario=Scenario(duration=30e-6))
+    bad = st.run("ladrc", "b_scale", 0.1)
+    good = st.run("ladrc", "b_scale", 1.0)
+    assert bad.metrics is None and "diverged" in bad.diverged and " us" in bad.diverged
+    assert good.metrics is not None and math.isfinite(good.figure("nominal"))
+    assert math.isnan(bad.figure("nominal"))
+    assert st.table()[1][0][2] == "diverged"
+    assert isinstance(st, RobustnessStudy)
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="controllers must be from"):
+        robustness_study(controllers=("lqr",))
+    with pytest.raises(ValueError, match="sweep parameter"):
+        robustness_study(controllers=("ladrc",), sweeps={"temperature": (1.0,)})
+    with pytest.raises(ValueError, match="hysteresis_scale must be > 0"):
+        robustness_study(controllers=("ladrc",), sweeps={"hysteresis_scale": (0.0,)})
+    with pytest.raises(ValueError, match="discrete design"):
+        robustness_study(LADRCDesign.paper(), controllers=("ladrc",))
+    with pytest.raises(ValueError, match="controller must be one of"):
+        make_controller("lqr", LADRCDesign.paper(h=1e-8))
+    assert CONTROLLER_NAMES[0] == "ladrc"

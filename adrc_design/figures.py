@@ -1,0 +1,259 @@
+"""Figures of the paper's demonstration (its Fig. 3, 4 and 5) and of the controller comparison.
+
+Every function takes ``ax=None`` (then it makes a new :class:`matplotlib.figure.Figure`, never
+pyplot state) and returns the figure; nothing calls ``plt.show()``. matplotlib is imported
+inside the functions only.
+
+* :func:`plot_reference` - Fig. 3, the test reference (segments and one-sample gaps marked);
+* :func:`plot_hysteresis_compensation` - Fig. 4: (a) the internal hysteresis loop ``v -> x`` of
+  the actuator along the closed-loop run, (b) the nearly linear closed-loop map ``r -> y``;
+* :func:`plot_error_and_control` - Fig. 5: error and control effort over time with the events
+  marked (input disturbances, noise windows, reference gaps);
+* :func:`plot_error_comparison` - the compensation error of several controllers over time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "plot_reference",
+    "plot_hysteresis_compensation",
+    "plot_error_and_control",
+    "plot_error_comparison",
+    "mark_events",
+]
+
+
+def _new(nrows=1, ncols=1, figsize=(8.0, 3.5), **kw):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
+    return fig, axes
+
+
+def _axes(ax, n: int, **new_kw):
+    """``n`` axes: the given ones (one Axes or a sequence) or a new figure's."""
+    if ax is None:
+        fig, axes = _new(**new_kw)
+        return fig, list(axes.ravel())
+    axes = list(np.ravel(np.asarray(ax, dtype=object)))
+    if len(axes) != n:
+        raise ValueError(f"ax must hold {n} axes, got {len(axes)}")
+    return axes[0].figure, axes
+
+
+def mark_events(ax, scenario, *, label: bool = True) -> None:
+    """Mark a scenario's events on a time axis in µs.
+
+    Input-disturbance steps (red dashed lines), reference-noise windows (blue shading),
+    feedback-noise windows (orange shading; both sources where they overlap) and the segment
+    boundaries with the one-sample reference gaps (grey dotted lines).
+    """
+    us = 1e6
+    first = {"d": True, "gap": True, "nr": True, "nf": True}
+
+    def lab(key, text):
+        if label and first[key]:
+            first[key] = False
+            return text
+        return None
+
+    for t, level in scenario.input_disturbance:
+        ax.axvline(t * us, color="tab:red", ls="--", lw=0.8,
+                   label=lab("d", "input disturbance step"))
+    for t in scenario.segment_times:
+        ax.axvline(t * us, color="0.5", ls=":", lw=0.8,
+                   label=lab("gap", "segment boundary / reference gap" if scenario.reference_gaps
+                             else "segment boundary"))
+    if scenario.noise_amplitude > 0:
+        for a, b in scenario.reference_noise_windows:
+            ax.axvspan(a * us, b * us, color="tab:blue", alpha=0.12, lw=0,
+                       label=lab("nr", "reference noise"))
+        for a, b in scenario.feedback_noise_windows:
+            ax.axvspan(a * us, b * us, color="tab:orange", alpha=0.12, lw=0,
+                       label=lab("nf", "feedback noise"))
+
+
+def plot_reference(scenario=None, ax=None):
+    """Fig. 3: the test reference of the scenario (default the paper's).
+
+    Parameters
+    ----------
+    scenario : sim.scenario.Scenario, optional
+    ax : Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from sim.scenario import Scenario
+
+    sc = Scenario() if scenario is None else scenario
+    fig, (a,) = _axes(ax, 1, figsize=(8.0, 3.2))
+    t = sc.time() * 1e6
+    a.plot(t, sc.reference(), lw=0.9, color="k")
+    for tb in sc.segment_times:
+        a.axvline(tb * 1e6, color="0.5", ls=":", lw=0.8)
+    # A ramp-up, B decaying (nested minor loops), C sin^4 excursion, then quiescent
+    names = ("A", "B", "C", "quiescent")
+    bounds = list(sc.segment_times) + [sc.duration]
+    for name, lo, hi in zip(names, bounds[:-1], bounds[1:]):
+        a.text(0.5 * (lo + hi) * 1e6, 0.95, name, ha="center", va="top", fontsize="small",
+               transform=a.get_xaxis_transform())
+    a.set_ylim(-1.05, 1.05)
+    a.set_xlim(0, sc.duration * 1e6)
+    a.set_xlabel("t [µs]")
+    a.set_ylabel("reference r [ref. units]")
+    a.set_title(f"reference: amplitude {sc.amplitude:g}, {sc.frequency / 1e3:g} kHz; "
+                "dotted: segment boundaries (one-sample gaps)", fontsize="medium")
+    a.grid(True, alpha=0.3)
+    return fig
+
+
+def plot_hysteresis_compensation(result, ax=None, *, until=None):
+    """Fig. 4: (a) the actuator's internal loop ``x`` against ``v``; (b) ``y`` against ``r``.
+
+    Parameters
+    ----------
+    result : sim.closed_loop.SimulationResult
+        A closed-loop run (``v`` and ``x`` recorded by the simulation).
+    ax : pair of Axes, optional
+    until : float, optional
+        Plot only ``t < until`` (s); default the whole run.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, (a, b) = _axes(ax, 2, ncols=2, figsize=(9.0, 4.0))
+    m = slice(None) if until is None else result.t < until
+    v, x, r, y = result.v[m], result.x[m], result.r[m], result.y[m]
+    a.plot(v, x, lw=0.7, color="tab:blue")
+    lim = 1.05 * max(np.max(np.abs(v)), 1e-12)
+    a.plot([-lim, lim], [-lim, lim], ls=":", color="0.5", lw=0.8, label="x = v (no hysteresis)")
+    a.set_xlabel("internal elongation v")
+    a.set_ylabel("position x = (I + P)[v]")
+    a.set_title("(a) hysteresis inside the actuator", fontsize="medium")
+    a.legend(fontsize="small", loc="upper left")
+    a.grid(True, alpha=0.3)
+    b.plot(r, y, lw=0.7, color="tab:green")
+    lim = 1.05 * max(np.max(np.abs(r)), 1e-12)
+    b.plot([-lim, lim], [-lim, lim], ls=":", color="0.5", lw=0.8, label="y = r")
+    b.set_xlabel("reference r")
+    b.set_ylabel("output y")
+    b.set_title(f"(b) closed loop r → y ({result.controller})", fontsize="medium")
+    b.legend(fontsize="small", loc="upper left")
+    b.grid(True, alpha=0.3)
+    for ax_ in (a, b):
+        ax_.set_aspect("equal", adjustable="datalim")
+    return fig
+
+
+def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int = 2,
+                           u_limits=(-1.6, 1.6)):
+    """Fig. 5: errors and control effort over time, events marked.
+
+    Three panels: the compensation error ``y_ideal - y`` and the tracking error ``r - y``
+    (both in % of the scenario's ``error_scale``, the paper's /0.7) and the controller output
+    ``u`` with the applied (saturated) control.
+
+    Parameters
+    ----------
+    result : sim.closed_loop.SimulationResult
+    scenario : sim.scenario.Scenario
+        The scenario of the run (events, windows, error scale).
+    wc : float
+        Bandwidth of the ideal loop ``wc^n/(s+wc)^n``.
+    ax : three Axes, optional
+    order : int
+        Order ``n`` of the ideal loop.
+    u_limits : pair of float or None
+        y-limits of the control panel (None: automatic).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from sim.metrics import ideal_closed_loop
+
+    fig, (a, b, c) = _axes(ax, 3, nrows=3, figsize=(9.0, 7.2), sharex=True)
+    t = result.t * 1e6
+    scale = 100.0 / scenario.error_scale
+    y_id = ideal_closed_loop(result.r, wc, scenario.h, order)
+    a.plot(t, scale * (y_id - result.y), lw=0.5, color="tab:blue")
+    a.set_ylabel("(y_ideal − y) / 0.7 [%]")
+    a.set_title(f"compensation error against the ideal loop ω_c²/(s+ω_c)² r "
+                f"({result.controller})", fontsize="medium")
+    b.plot(t, scale * (result.r - result.y), lw=0.5, color="tab:purple")
+    b.set_ylabel("(r − y) / 0.7 [%]")
+    b.set_title("tracking error against the reference (the designed lag dominates)",
+                fontsize="medium")
+    c.plot(t, result.u, lw=0.5, color="k", label="controller output u")
+    c.plot(t, result.u_applied, lw=0.5, color="tab:green", alpha=0.8, label="applied (±u_max)")
+    c.set_ylabel("control [units]")
+    c.set_xlabel("t [µs]")
+    if u_limits is not None:
+        c.set_ylim(*u_limits)
+    for ax_ in (a, b, c):
+        mark_events(ax_, scenario, label=ax_ is c)
+        ax_.grid(True, alpha=0.3)
+        ax_.set_xlim(t[0], t[-1])
+    if ax is None:
+        fig.legend(*c.get_legend_handles_labels(), loc="outside lower center", ncol=6,
+                   fontsize="x-small")
+    else:
+        c.legend(fontsize="x-small", loc="lower right", ncol=3)
+    return fig
+
+
+def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int = 2,
+                          block: float = 0.5e-6):
+    """Envelope of ``|y_ideal - y|`` (% of 0.7, log scale) over time for several controllers.
+
+    The envelope is the peak over consecutive blocks of ``block`` seconds (the error of the
+    baselines oscillates at the loop's resonance; its peaks are what the figures report).
+
+    Parameters
+    ----------
+    results : dict
+        ``{name: SimulationResult}``.
+    scenario : sim.scenario.Scenario
+    wc : float
+        Ideal-loop bandwidth (the same for every controller).
+    ax : Axes, optional
+    order : int
+    block : float
+        Envelope block length in s (>= one sample).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from sim.metrics import ideal_closed_loop
+
+    nb = max(1, int(round(block / scenario.h)))
+    if not results:
+        raise ValueError("results must not be empty")
+    fig, (a,) = _axes(ax, 1, figsize=(9.0, 3.8))
+    first = next(iter(results.values()))
+    y_id = ideal_closed_loop(first.r, wc, scenario.h, order)
+    scale = 100.0 / scenario.error_scale
+    for name, res in results.items():
+        e = np.abs(scale * (y_id - res.y))
+        n = (e.size // nb) * nb
+        env = e[:n].reshape(-1, nb).max(axis=1)
+        tb = res.t[:n].reshape(-1, nb)[:, 0]
+        a.step(tb * 1e6, np.maximum(env, 1e-8), where="post", lw=0.8, label=name)
+    a.set_yscale("log")
+    a.set_ylim(1e-6, None)
+    mark_events(a, scenario, label=False)
+    a.set_xlabel("t [µs]")
+    a.set_ylabel("|y_ideal − y| / 0.7 [%]")
+    a.set_xlim(0, scenario.duration * 1e6)
+    a.legend(fontsize="small", loc="lower right", ncol=len(results))
+    a.grid(True, which="both", alpha=0.3)
+    a.set_title(f"compensation error of each controller, peak per {block * 1e6:g} µs "
+                "(same scenario, noise and ideal loop)", fontsize="medium")
+    return fig

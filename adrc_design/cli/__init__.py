@@ -24,6 +24,7 @@ _COMMANDS: dict[str, str] = {
     "margins": "adrc_design.cli.margins",
     "report": "adrc_design.cli.report",
     "tune": "adrc_design.cli.tune",
+    "simulate": "adrc_design.cli.simulate",
 }
 
 #: exit status for invalid input, as argparse uses

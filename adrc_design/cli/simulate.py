@@ -1,0 +1,228 @@
+"""``adrc-design simulate``: the paper's demonstration in the time domain, one controller.
+
+Runs the paper scenario (:class:`sim.scenario.Scenario`, h = 10 ns, 500 µs) on the Preisach
+piezo actuator with the LADRC (paper tuning unless ``--wo/--wc/--b0``) or a baseline, on the
+nominal or a drifted plant, and prints the paper's error figures (errors / 0.7 in %) against
+the ideal closed loop ``wc^2/(s + wc)^2 r`` and against ``r``, with the paper's values beside.
+
+Exit status: 0 on success; 2 for invalid input (one line on stderr, via the dispatcher);
+1 when the simulation diverges: the message (one line on stderr) says at what time and which
+signal left its bound (with ``--json`` an object ``{"controller", "diverged": {...}}`` is also
+printed on stdout). A diverging closed loop is a result about the parameters, not a usage
+error, hence its own status.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+__all__ = ["HELP", "add_arguments", "run", "EXIT_DIVERGED"]
+
+HELP = ("Simulate the paper scenario (LADRC or a baseline, nominal or drifted plant) and print "
+        "the paper's error figures.")
+
+#: exit status of a diverging simulation
+EXIT_DIVERGED = 1
+
+_CONTROLLERS = ("ladrc", "pi", "inverse-pi", "pid", "inverse-pid")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the ``simulate`` verb."""
+    parser.add_argument("--controller", choices=_CONTROLLERS, default="ladrc",
+                        help="ladrc (default); pi / inverse-pi: the issue's baselines (PI by "
+                             "the documented rule, with the nominal inverse-hysteresis "
+                             "feedforward); pid / inverse-pid: 2-DOF PID placed at (s+wc)^3")
+    g = parser.add_argument_group("LADRC design (defaults: the paper's tuning, h = 10 ns)")
+    g.add_argument("--wo", type=float, default=None, help="observer bandwidth, rad/s (4e7/3)")
+    g.add_argument("--wc", type=float, default=None,
+                   help="controller bandwidth, rad/s (default wo/3); also the ideal loop of "
+                        "the error figures and the baselines' bandwidth")
+    g.add_argument("--b0", type=float, default=None, help="gain estimate b0 (1.78e10)")
+    p = parser.add_argument_group("plant drift (the controllers keep their tuning and model)")
+    p.add_argument("--hysteresis-scale", type=float, default=1.0, metavar="S",
+                   help="Preisach density scale S > 0 (1: nominal; 1.2: +20 %% drift)")
+    p.add_argument("--hysteresis-shift", type=float, default=0.0, metavar="C",
+                   help="loop shifted by C reference units along the input (0)")
+    p.add_argument("--b-mismatch", type=float, default=0.0, metavar="M",
+                   help="relative error of the actuator gain: b = (1 + M) * 1.78e10, M > -1 "
+                        "(0; ±0.3 is ±30 %%)")
+    parser.add_argument("--seed", type=int, default=0, metavar="N", help="noise seed >= 0 (0)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--out", metavar="DIR", default=None,
+                        help="write figures (PNG), traces.npz and result.json into DIR")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def _design(args):
+    from adrc_design import LADRCDesign
+
+    paper = LADRCDesign.paper(h=1e-8)
+    wo = paper.wo if args.wo is None else args.wo
+    wc = (wo / 3.0 if args.wo is not None else paper.wc) if args.wc is None else args.wc
+    b0 = paper.b0 if args.b0 is None else args.b0
+    for name, v in (("--wo", wo), ("--wc", wc)):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be finite and > 0 (rad/s), got {v}")
+    if not (math.isfinite(b0) and b0 != 0):
+        raise ValueError(f"--b0 must be finite and non-zero, got {b0}")
+    return LADRCDesign(order=2, b0=b0, wo=wo, wc=wc, h=1e-8)
+
+
+def _plant(args):
+    from sim.closed_loop import PlantVariation
+
+    s, c, m = args.hysteresis_scale, args.hysteresis_shift, args.b_mismatch
+    if not (math.isfinite(s) and s > 0):
+        raise ValueError(f"--hysteresis-scale must be finite and > 0, got {s}")
+    if not math.isfinite(c):
+        raise ValueError(f"--hysteresis-shift must be finite, got {c}")
+    if not (math.isfinite(m) and m > -1):
+        raise ValueError(f"--b-mismatch must be finite and > -1 (b = (1 + M) b_nominal), got {m}")
+    return PlantVariation(hysteresis_scale=s, hysteresis_shift=c, b_scale=1.0 + m)
+
+
+def _text(d: dict) -> str:
+    from adrc_design.paper_results import PAPER_VALUES
+
+    pv = PAPER_VALUES["errors_pct"]
+    lines = [
+        f"controller {d['controller']}  (LADRC design wo={d['design']['wo']:.6g} "
+        f"wc={d['design']['wc']:.6g} b0={d['design']['b0']:.6g}, h={d['design']['h']:g} s)",
+        f"plant: hysteresis scale {d['plant']['hysteresis_scale']:g}, shift "
+        f"{d['plant']['hysteresis_shift']:g}, b/b_nominal {d['plant']['b_scale']:g}; "
+        f"seed {d['seed']}",
+        "",
+        f"{'error / 0.7 [%]':<16}{'vs ideal loop':>15}{'vs reference':>15}{'paper':>9}",
+    ]
+    for k in ("nominal", "disturbance", "max", "noise"):
+        lines.append(f"{k:<16}{d['errors_vs_ideal_pct'][k]:>15.4g}"
+                     f"{d['errors_vs_reference_pct'][k]:>15.4g}{pv[k]:>9.3g}")
+    cmp = d["paper_comparison"]
+    lines += [
+        f"{'gap spike':<16}{'':>15}{d['reference_gap_spike_pct']:>15.4g}{pv['max']:>9.3g}",
+        "",
+        "ours / paper: " + ", ".join(f"{k} {cmp[k]['ratio']:.3g}" for k in cmp)
+        + "  (nominal, disturbance, noise: vs ideal loop; max: the gap spike)",
+        "",
+        f"u_max {d['u_max']:.4g}  u_rms {d['u_rms']:.4g}  saturated {100 * d['saturated_fraction']:.3g} % "
+        f"of samples  (paper: |u| < 1 except at discontinuities, < 4)",
+        "The paper's nominal, disturbance and noise figures compare with the 'vs ideal loop' "
+        "column (the compensation error); its max (one sample at the reference gap at 50 us) "
+        "with the one-sample spike of r - y at the gaps ('gap spike').",
+    ]
+    return "\n".join(lines)
+
+
+def _write_out(out_dir, res, scenario, design, summary) -> list:
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from adrc_design.figures import (
+        plot_error_and_control,
+        plot_hysteresis_compensation,
+        plot_reference,
+    )
+    from sim.metrics import ideal_closed_loop
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    arrays = res.arrays()
+    arrays["y_ideal"] = ideal_closed_loop(res.r, float(design.wc), scenario.h, design.order)
+    np.savez_compressed(out / "traces.npz", **arrays)
+    written = [out / "traces.npz"]
+    figs = {
+        "fig3_reference.png": plot_reference(scenario),
+        "fig4_hysteresis.png": plot_hysteresis_compensation(res),
+        "fig5_error_control.png": plot_error_and_control(res, scenario, float(design.wc),
+                                                         order=design.order),
+    }
+    for name, fig in figs.items():
+        fig.savefig(out / name, dpi=110)
+        written.append(out / name)
+    (out / "result.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
+                                     encoding="utf-8")
+    written.append(out / "result.json")
+    return written
+
+
+def run(args) -> int:
+    """Simulate and print the figures (text or ``--json``); see the module docstring."""
+    import json
+
+    from analysis import json_safe
+
+    from adrc_design.paper_results import PAPER_VALUES, gap_spike_pct, paper_comparison
+    from adrc_design.robustness import make_controller
+    from sim.closed_loop import SimulationDivergedError, simulate
+    from sim.metrics import compute_metrics
+    from sim.scenario import Scenario
+
+    if args.seed < 0:
+        raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
+    if args.out is not None:
+        from pathlib import Path
+
+        if Path(args.out).exists() and not Path(args.out).is_dir():
+            raise ValueError(f"--out {args.out!r} exists and is not a directory")
+    design = _design(args)
+    plant = _plant(args)
+    scenario = Scenario(h=design.h, seed=args.seed)
+
+    def say(msg):
+        if not args.quiet:
+            print(f"simulate: {msg}", file=sys.stderr, flush=True)
+
+    baselines = None
+    if args.controller != "ladrc":
+        from adrc_design.baselines import paper_baselines
+
+        say("tuning the baselines on the piezo small-signal model")
+        baselines = paper_baselines(design)
+    controller = make_controller(args.controller, design, baselines)
+    say(f"{args.controller} on the paper scenario ({scenario.n_steps} steps)")
+    base = {
+        "controller": args.controller,
+        "design": {"order": design.order, "b0": design.b0, "wo": design.wo, "wc": design.wc,
+                   "h": design.h, "p_on": design.p_on},
+        "plant": {"hysteresis_scale": plant.hysteresis_scale,
+                  "hysteresis_shift": plant.hysteresis_shift, "b_scale": plant.b_scale},
+        "seed": args.seed,
+    }
+    if baselines is not None:
+        base["baseline"] = (baselines.pi.to_dict() if args.controller.endswith("pi")
+                            else baselines.pid.to_dict())
+    try:
+        res = simulate(controller, scenario=scenario, plant=plant)
+    except SimulationDivergedError as exc:
+        print(f"adrc-design simulate: error: {exc}", file=sys.stderr)
+        if args.json:
+            base["diverged"] = {"time_s": exc.time, "signal": exc.signal, "value": exc.value,
+                                "bound": exc.bound, "message": str(exc)}
+            print(json.dumps(json_safe(base), allow_nan=False))
+        return EXIT_DIVERGED
+    m = compute_metrics(res, scenario, float(design.wc), order=design.order)
+    spike = gap_spike_pct(res, scenario)
+    summary = {**base, **m.to_dict(), "reference_gap_spike_pct": spike}
+    summary["paper_values"] = PAPER_VALUES
+    summary["paper_comparison"] = paper_comparison(m, spike)
+    summary["comparison_note"] = (
+        "nominal, disturbance and noise compare with errors_vs_ideal_pct (the compensation "
+        "error); the paper's max (one sample at the reference gap at 50 us) with "
+        "reference_gap_spike_pct; errors_vs_reference_pct is dominated by the designed "
+        "2 w/wc tracking lag of the ideal loop at 20 kHz")
+    summary = json_safe(summary)
+    if args.out is not None:
+        say(f"writing {args.out}/")
+        summary["files"] = [str(p) for p in _write_out(args.out, res, scenario, design, summary)]
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+    else:
+        print(_text(summary))
+    return 0

@@ -1,0 +1,94 @@
+"""The paper's reported figures and how a simulated run compares with them.
+
+The paper (Section IV.B, Fig. 5) reports, with errors divided by the amplitude 0.7:
+
+=============  ==========================  =========
+figure         paper's text                value [%]
+=============  ==========================  =========
+nominal        ~3e-4 / 0.7                 0.043
+disturbance    < 2e-4 / 0.7                0.029
+max            ~8e-4 / 0.7, one sample at  0.11
+               the reference gaps
+noise          ~2e-5 / 0.7                 0.003
+=============  ==========================  =========
+
+and ``|u| < 1`` except at the discontinuities (``< 4``).
+
+Which of our figures compares with which (see :mod:`sim.metrics`): the nominal, disturbance
+and noise figures are of the size of the COMPENSATION error ``y_ideal - y`` (the error against
+the reference ``r - y`` is dominated by the designed tracking lag ``2 w / wc`` of the ideal
+loop at 20 kHz, ~5.6 %, which no controller of this bandwidth removes), so they are compared with
+``errors_vs_ideal``. The paper's max is "for only a sample period" at the one-sample reference
+gaps: a spike in ``r - y`` that neither the ideal loop nor the plant follows; it is compared
+with :func:`gap_spike_pct`, the height of that one-sample spike above its neighbours.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["PAPER_VALUES", "gap_spike_pct", "paper_comparison", "FIGURE_SOURCES"]
+
+#: the paper's figures (errors in % of 0.7; ``u_max_bound`` in control units)
+PAPER_VALUES = {
+    "errors_pct": {"nominal": 0.043, "disturbance": 0.029, "max": 0.11, "noise": 0.003},
+    "u_max_bound": 4.0,
+    "note": ("nominal ~3e-4/0.7, disturbance < 2e-4/0.7, max ~8e-4/0.7 (one sample at the "
+             "reference discontinuities), noise ~2e-5/0.7; |u| < 1 except at the "
+             "discontinuities (< 4)"),
+}
+
+#: which of our figures each paper figure is compared with
+FIGURE_SOURCES = {
+    "nominal": "errors_vs_ideal_pct.nominal",
+    "disturbance": "errors_vs_ideal_pct.disturbance",
+    "noise": "errors_vs_ideal_pct.noise",
+    "max": "reference_gap_spike_pct",
+}
+
+
+def gap_spike_pct(result, scenario) -> float:
+    """Height of the one-sample spike of ``r - y`` at the reference gaps, in % of 0.7.
+
+    At every segment boundary ``k`` (``k > 0``) with ``reference_gaps`` on, the spike is
+    ``|e(k) - (e(k-1) + e(k+1)) / 2|`` with ``e = r - y``: the one-sample departure from the
+    smooth error. With the paper's reference moving at its peak slope ``a w`` at 50 us it is
+    ``a w h`` (8.8e-4, 0.126 % of 0.7). NaN when the scenario has no gaps inside the run.
+    """
+    if not scenario.reference_gaps:
+        return float("nan")
+    e = np.asarray(result.r) - np.asarray(result.y)
+    best = float("nan")
+    for tb in scenario.segment_times:
+        k = int(round(tb / scenario.h))
+        if 0 < k < e.size - 1:
+            s = abs(e[k] - 0.5 * (e[k - 1] + e[k + 1]))
+            best = s if not best == best else max(best, s)  # NaN-safe max
+    return 100.0 * best / scenario.error_scale
+
+
+def paper_comparison(metrics, spike_pct: float) -> dict:
+    """Our figures beside the paper's, with the ratio ours / paper.
+
+    Parameters
+    ----------
+    metrics : sim.metrics.Metrics
+    spike_pct : float
+        :func:`gap_spike_pct` of the run.
+
+    Returns
+    -------
+    dict
+        ``{figure: {"ours": ..., "paper": ..., "ratio": ..., "source": ...}}``.
+    """
+    ours = {
+        "nominal": metrics.errors_vs_ideal.nominal,
+        "disturbance": metrics.errors_vs_ideal.disturbance,
+        "noise": metrics.errors_vs_ideal.noise,
+        "max": float(spike_pct),
+    }
+    out = {}
+    for k, paper in PAPER_VALUES["errors_pct"].items():
+        v = float(ours[k])
+        out[k] = {"ours": v, "paper": paper, "ratio": v / paper, "source": FIGURE_SOURCES[k]}
+    return out

@@ -1,0 +1,118 @@
+"""``adrc-design simulate`` through the dispatcher: JSON fields, paper comparison, drift, files,
+bad input (exit 2) and a diverging run (exit 1 with time and signal)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from adrc_design.cli import main
+
+KEYS = ("nominal", "disturbance", "max", "noise")
+
+
+def _json(capsys, *argv):
+    code = main(["simulate", "--json", "--quiet", *argv])
+    out = capsys.readouterr()
+    return code, (json.loads(out.out) if out.out.strip() else None), out.err
+
+
+def test_json_default_is_the_paper_run(capsys):
+    """Defaults: paper tuning, paper scenario. The numbers equal a direct library run, and the
+    paper-comparison ratios are ours / paper for the documented figure pairs."""
+    from adrc_design import LADRCDesign
+    from adrc_design.paper_results import PAPER_VALUES
+    from sim.closed_loop import simulate
+    from sim.controllers import DiscreteLADRC
+    from sim.metrics import compute_metrics
+    from sim.scenario import Scenario
+
+    code, d, _ = _json(capsys)
+    assert code == 0
+    assert d["controller"] == "ladrc"
+    for block in ("errors_vs_ideal_pct", "errors_vs_reference_pct"):
+        assert set(d[block]) == set(KEYS)
+    for k in ("u_max", "u_rms", "saturated_fraction", "paper_values", "design"):
+        assert k in d
+    design = LADRCDesign.paper(h=1e-8)
+    assert d["design"]["wo"] == pytest.approx(design.wo) and d["design"]["wc"] == pytest.approx(design.wc)
+    m = compute_metrics(simulate(DiscreteLADRC.from_design(design)), Scenario(), design.wc)
+    assert d["errors_vs_ideal_pct"]["nominal"] == pytest.approx(m.errors_vs_ideal.nominal, rel=1e-12)
+    assert d["u_rms"] == pytest.approx(m.u_rms, rel=1e-12)
+    cmp = d["paper_comparison"]
+    for k in KEYS:
+        assert cmp[k]["ratio"] == pytest.approx(cmp[k]["ours"] / PAPER_VALUES["errors_pct"][k])
+    # the issue's bound for the paper tuning, and the paper's |u| statement
+    assert d["errors_vs_ideal_pct"]["nominal"] < 0.1
+    assert d["u_max"] < PAPER_VALUES["u_max_bound"]
+    # the one-sample gap at 50 us, where r moves at its peak slope a w: spike a w h / 0.7
+    spike = 100 * 0.7 * 2 * np.pi * 20e3 * 1e-8 / 0.7
+    assert d["reference_gap_spike_pct"] == pytest.approx(spike, rel=0.02)
+
+
+def test_baseline_and_drift(capsys):
+    code, nominal, _ = _json(capsys, "--controller", "inverse-pid")
+    assert code == 0 and nominal["controller"] == "inverse-pid"
+    assert nominal["baseline"]["pole"] == pytest.approx(4e7 / 9)
+    code, drifted, _ = _json(capsys, "--controller", "inverse-pid", "--hysteresis-scale", "1.2")
+    assert drifted["plant"]["hysteresis_scale"] == 1.2
+    # the nominal inverse no longer matches the plant: the error grows
+    assert drifted["errors_vs_ideal_pct"]["nominal"] > 2 * nominal["errors_vs_ideal_pct"]["nominal"]
+    code, mism, _ = _json(capsys, "--b-mismatch", "-0.3")
+    assert mism["plant"]["b_scale"] == pytest.approx(0.7)
+
+
+def test_text_and_out(tmp_path, capsys):
+    out = tmp_path / "sim"
+    assert main(["simulate", "--quiet", "--seed", "3", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "vs ideal loop" in text and "gap spike" in text and "ours / paper" in text
+    z = np.load(out / "traces.npz")
+    for k in ("t", "y", "u", "u_applied", "r", "x", "v", "aux", "y_ideal"):
+        assert z[k].shape == (50000,)
+    for f in ("fig3_reference.png", "fig4_hysteresis.png", "fig5_error_control.png"):
+        assert (out / f).read_bytes()[:4] == b"\x89PNG"
+    res = json.loads((out / "result.json").read_text())
+    assert res["seed"] == 3
+    # the saved traces are those of the reported run
+    err = 100 * np.max(np.abs(z["y_ideal"] - z["y"])) / 0.7
+    assert err == pytest.approx(res["errors_vs_ideal_pct"]["max"], rel=1e-9)
+
+
+def test_seed_changes_only_the_noise(capsys):
+    _, a, _ = _json(capsys, "--seed", "1")
+    _, b, _ = _json(capsys, "--seed", "2")
+    _, a2, _ = _json(capsys, "--seed", "1")
+    assert a["errors_vs_ideal_pct"] == a2["errors_vs_ideal_pct"]
+    assert a["errors_vs_ideal_pct"]["noise"] != b["errors_vs_ideal_pct"]["noise"]
+    assert a["errors_vs_ideal_pct"]["disturbance"] == pytest.approx(
+        b["errors_vs_ideal_pct"]["disturbance"], rel=1e-9)
+
+
+def test_diverging_run_exits_1_with_time_and_signal(capsys):
+    """wc = 1e11 rad/s (wc h = 1000) blows the control up within ~15 us."""
+    code, d, err = _json(capsys, "--wc", "1e11")
+    assert code == 1
+    line = err.strip().splitlines()
+    assert len(line) == 1 and "diverged" in line[0] and "control u" in line[0] and " us" in line[0]
+    assert d["diverged"]["signal"] == "control u" and 0 < d["diverged"]["time_s"] < 500e-6
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--hysteresis-scale", "0"], "--hysteresis-scale"),
+    (["--b-mismatch", "-1"], "--b-mismatch"),
+    (["--wo", "-5"], "--wo"),
+    (["--b0", "0"], "--b0"),
+    (["--seed", "-1"], "--seed"),
+])
+def test_bad_input_exits_2(capsys, argv, match):
+    assert main(["simulate", "--quiet", *argv]) == 2
+    err = capsys.readouterr().err
+    assert match in err and len(err.strip().splitlines()) == 1
+
+
+def test_out_is_a_file(tmp_path, capsys):
+    f = tmp_path / "x"
+    f.write_text("")
+    assert main(["simulate", "--quiet", "--out", str(f)]) == 2
+    assert "--out" in capsys.readouterr().err

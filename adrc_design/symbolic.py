@@ -107,6 +107,25 @@ def gain_symbols(n: int) -> tuple[tuple[sp.Symbol, ...], tuple[sp.Symbol, ...]]:
     Structural results (controller matrices, transfer functions) are derived with these
     generic symbols; the numeric gain values are substituted afterwards. Keeping the
     structure generic keeps sympy fast and lets the numeric code evaluate accurate gains.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    k : tuple of sympy.Symbol
+        ``k1, ..., kn`` (real), the controller gains.
+    l : tuple of sympy.Symbol
+        ``l1, ..., l_{n+1}`` (real), the observer gains.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
     """
     _check_n(n)
     k = sp.symbols(f"k1:{n + 1}", real=True)
@@ -119,10 +138,22 @@ def gain_symbols(n: int) -> tuple[tuple[sp.Symbol, ...], tuple[sp.Symbol, ...]]:
 def extended_plant(n: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
     """Extended plant ``x' = A x + B u + E f'``, ``y = C x`` of order n (paper eqs. 7-8).
 
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
     Returns
     -------
     A, B, C : sympy.Matrix
         ``A`` (n+1)x(n+1) shift matrix, ``B = b0 e_n``, ``C = e_1^T``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
     """
     _check_n(n)
     N = n + 1
@@ -148,6 +179,23 @@ def eso_gains(n: int) -> tuple[sp.Expr, ...]:
 
     Solved from the characteristic polynomial (not typed in): the result is
     ``beta_i = C(n+1, i) wo^i`` (Gao 2003; paper eq. 11 for n = 2).
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    tuple of sympy.Expr
+        The n+1 gains ``beta_1, ..., beta_{n+1}`` as expressions in :data:`wo`.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
     """
     A, _, C = extended_plant(n)
     _, l_ = gain_symbols(n)
@@ -164,7 +212,25 @@ def controller_gains(n: int) -> tuple[sp.Expr, ...]:
 
     With a perfect estimate, ``u0 = k1 (r - y) - k2 y' - ... - kn y^(n-1)`` on the chain of n
     integrators gives ``s^n + kn s^(n-1) + ... + k1``; matching ``(s + wc)^n`` yields
-    ``k_i = C(n, i-1) wc^(n-i+1)`` (n = 2: ``Kp = wc^2, Kd = 2 wc``, paper eq. 15).
+    ``k_i = C(n, i-1) wc^(n-i+1)`` (n = 2: ``Kp = wc^2, Kd = 2 wc``, paper eq. 15; the
+    bandwidth parameterisation of Gao 2003).
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    tuple of sympy.Expr
+        The n gains ``k1, ..., kn`` as expressions in :data:`wc`.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
     """
     _check_n(n)
     k, _ = gain_symbols(n)
@@ -200,11 +266,27 @@ def controller_state_space(n: int, p_on: str = "estimate", normalized: bool = Fa
     ``Kz = [k1, ..., kn, 1]``, ``ky = 0`` (``p_on="estimate"``) or ``Kz = [0, k2, ..., 1]``,
     ``ky = k1`` (``"measured"``).
 
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+    p_on : {"estimate", "measured"}
+        P term on the estimate ``z1`` or on the measured ``y``.
+    normalized : bool
+        Use the scaled state ``w`` instead of ``z``.
+
     Returns
     -------
     A, B, C, D : sympy.Matrix
         ``B`` and ``D`` have two columns, for ``r`` and ``y``; gains are the symbols of
         :func:`gain_symbols` plus ``b0`` (and ``omega_o`` when normalized).
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int, or ``p_on`` is not a string.
+    ValueError
+        ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
     """
     _check_p_on(p_on)
     A, B, C = extended_plant(n)
@@ -230,6 +312,25 @@ def zoh_model(n: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
 
     ``Phi = exp(A h)`` and ``Gamma = int_0^h exp(A t) dt B``; ``A`` is nilpotent
     (``A^(n+1) = 0``) so both series terminate and are exact. ``H = C``.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    Phi, Gamma, H : sympy.Matrix
+        ``Phi`` (n+1)x(n+1) and ``Gamma`` (n+1)x1 in ``h`` and ``b0``; ``H`` 1x(n+1)
+        (n = 2: ``Phi = [[1, h, h^2/2], [0, 1, h], [0, 0, 1]]``,
+        ``Gamma = [b0 h^2/2, b0 h, 0]^T``, Miklosovic, Radke & Gao 2006).
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
     """
     A, B, C = extended_plant(n)
     N = n + 1
@@ -248,8 +349,24 @@ def zoh_model(n: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
 def scaled_zoh_model(n: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
     """ZOH model in the scaled state ``w = S x``, ``S = diag(h^0, ..., h^n)``.
 
-    Returns ``(S Phi S^-1, S Gamma / (b0 h^n), H S^-1)``: pure numbers, free of ``h`` and
-    ``b0`` (the input is scaled to ``b0 h^n u``).
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    Phi_w, Gamma_w, H_w : sympy.Matrix
+        ``S Phi S^-1`` (entries ``1/(j-i)!`` for ``j >= i``), ``S Gamma / (b0 h^n)`` and
+        ``H S^-1``: pure numbers, free of ``h`` and ``b0`` (the input is scaled to
+        ``b0 h^n u``).
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
     """
     Phi, Gamma, H = zoh_model(n)
     S = sp.diag(*[h**i for i in range(n + 1)])
@@ -287,6 +404,23 @@ def current_estimator_gains(n: int) -> tuple[sp.Expr, ...]:
     ``zhat(k) = zbar(k) + L_c (y(k) - H zbar(k))``; all n+1 poles at ``beta = exp(-wo h)``.
     n = 2 gives ``[1 - beta^3, 3 (1-beta)^2 (1+beta) / (2h), (1-beta)^3 / h^2]``
     (Miklosovic, Radke & Gao 2006).
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    tuple of sympy.Expr
+        The n+1 entries of ``L_c`` (factored) in :data:`beta` and :data:`h`.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
     """
     lam = _scaled_current_gains(n)
     return tuple(sp.factor(li / h**i) for i, li in enumerate(lam))
@@ -296,7 +430,26 @@ def current_estimator_gains(n: int) -> tuple[sp.Expr, ...]:
 def current_estimator_gains_factored(n: int) -> tuple[tuple[int, sp.Poly, int], ...]:
     """``L_c,i = (1 - beta)^m_i q_i(beta) / h^(i-1)`` as ``(m_i, q_i, i-1)`` per entry.
 
-    ``q_i`` is a sympy ``Poly`` in ``beta`` with no root at ``beta = 1``.
+    ``q_i`` is a sympy ``Poly`` in ``beta`` with no root at ``beta = 1``. The numeric
+    :func:`current_gains_func` evaluates this form with ``d = 1 - beta`` supplied separately.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    tuple of (int, sympy.Poly, int)
+        Per entry (i = 1..n+1): the multiplicity ``m_i`` of the factor ``1 - beta``, the
+        cofactor ``q_i`` and the power ``i-1`` of ``h`` in the denominator.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
     """
     out = []
     one_minus = sp.Poly(1 - beta, beta)
@@ -322,8 +475,28 @@ def _factored_expr(n: int) -> list[sp.Expr]:
 
 @functools.lru_cache(maxsize=None)
 def predictive_estimator_gains(n: int) -> tuple[sp.Expr, ...]:
-    """Predictive-estimator gains ``L_p = Phi L_c`` (same poles: ``Phi (I - L_c H)`` is
-    similar to ``(I - L_c H) Phi``)."""
+    """Predictive-estimator gains ``L_p = Phi L_c`` (Miklosovic, Radke & Gao 2006).
+
+    Same poles as the current estimator: ``Phi (I - L_c H)`` is similar to
+    ``(I - L_c H) Phi``.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    tuple of sympy.Expr
+        The n+1 entries of ``L_p`` (factored) in :data:`beta` and :data:`h`.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+    """
     Phi, _, _ = zoh_model(n)
     Lp = Phi * sp.Matrix(current_estimator_gains(n))
     return tuple(sp.factor(e) for e in Lp)
@@ -374,10 +547,28 @@ def discrete_controller_state_space(n: int, p_on: str = "estimate", normalized: 
     The observer is fed the controller's own ``u``; with output limits the runtime
     controller feeds the applied one.
 
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+    p_on : {"estimate", "measured"}
+        P term on the estimate ``z1`` or on the measured ``y``.
+    normalized : bool
+        Use the scaled state ``w = S x`` (derived on the dimensionless realisation, then the
+        physical gains substituted).
+
     Returns
     -------
     A, B, C, D : sympy.Matrix
-        In ``h``, ``b0``, ``k1..kn`` and the *physical* gains ``l1..l_{n+1}`` (= ``L_c``).
+        In ``h``, ``b0``, ``k1..kn`` and the *physical* gains ``l1..l_{n+1}`` (= ``L_c``);
+        ``B`` and ``D`` have two columns, for ``r`` and ``y``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int, or ``p_on`` is not a string.
+    ValueError
+        ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
     """
     _check_p_on(p_on)
     if not normalized:
@@ -401,7 +592,25 @@ def ideal_discrete_loop_charpoly(n: int) -> sp.Poly:
     A discrete LADRC that uses the continuous ``k`` (Miklosovic et al. 2006) puts the n
     controller poles at the eigenvalues of ``Phi_p - Gamma_p k / b0`` (ZOH chain of n
     integrators): close to, but not exactly, ``exp(-wc h)`` (they differ at order
-    ``(wc h)^2``). Returned with generic ``k`` symbols and ``h``.
+    ``(wc h)^2``).
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    sympy.Poly
+        Monic polynomial of degree n in :data:`z`, with coefficients in the generic ``k``
+        symbols and ``h`` (``b0`` cancels).
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
     """
     _check_n(n)
     Phi, Gamma, _ = zoh_model(n)
@@ -442,12 +651,31 @@ def _tf_from_ss(A, B, C, D, var) -> tuple[sp.Poly, list[sp.Poly]]:
 def two_dof(n: int, p_on: str = "estimate") -> dict[str, sp.Poly]:
     """Continuous 2-DOF form ``u = CF(s) r - C(s) y`` (Tian & Gao 2007), generic gains.
 
+    Obtained from :func:`controller_state_space` with the rank-one determinant identity
+    ``C adj(sI - A) b = det(sI - A + b C) - det(sI - A)``.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+    p_on : {"estimate", "measured"}
+        P term on the estimate ``z1`` or on the measured ``y``.
+
     Returns
     -------
     dict
         ``C_num``, ``CF_num`` and the common ``den`` as sympy ``Poly`` in ``s``. ``C`` is
         strictly proper for ``"estimate"`` and biproper for ``"measured"``; ``CF`` is
         biproper. The prefilter ``F = CF / C`` itself is improper for ``"estimate"``.
+        ``den = det(sI - A)`` of the controller, monic; coefficients in the symbols of
+        :func:`gain_symbols` and ``b0``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int, or ``p_on`` is not a string.
+    ValueError
+        ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
     """
     Ac, Bc, Cc, Dc = controller_state_space(n, p_on)
     den, (nr, ny) = _tf_from_ss(Ac, Bc, Cc, Dc, s)
@@ -468,8 +696,28 @@ def discrete_two_dof(n: int, p_on: str = "estimate") -> dict[str, sp.Poly]:
     ``den = det(zI - E + g Kz)``, ``CF_num = k1 det(zI - E)``,
     ``C_num = z (det(zI - E + L Kz) - det(zI - E)) + ky det(zI - E)``.
 
-    Every matrix here is affine in the gain symbols, which keeps sympy fast. Keys as
-    :func:`two_dof` (polynomials in ``z``; the denominator is monic).
+    Every matrix here is affine in the gain symbols, which keeps sympy fast.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+    p_on : {"estimate", "measured"}
+        P term on the estimate ``z1`` or on the measured ``y``.
+
+    Returns
+    -------
+    dict
+        Keys as :func:`two_dof`: ``C_num``, ``CF_num`` and ``den``, sympy ``Poly`` in ``z``
+        (the denominator is monic), in ``h``, ``b0``, ``k1..kn`` and the physical gains
+        ``l1..l_{n+1}`` (= ``L_c``).
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int, or ``p_on`` is not a string.
+    ValueError
+        ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
     """
     _check_p_on(p_on)
     Phi_w, gamma, H_w = scaled_zoh_model(n)
@@ -507,12 +755,27 @@ def filtered_pid(n: int, p_on: str = "estimate") -> dict[str, sp.Expr]:
     n = 2, ``"estimate"``: PID with a second-order filter (``kdd = 0``);
     ``"measured"`` adds one derivative order (the P term on y is a direct feedthrough).
     The denominator of ``C`` always has the factor ``s`` (the ESO's disturbance state gives
-    integral action).
+    integral action). Derived from :func:`two_dof` (Tian & Gao 2007).
+
+    Parameters
+    ----------
+    n : {1, 2}
+        Plant order.
+    p_on : {"estimate", "measured"}
+        P term on the estimate ``z1`` or on the measured ``y``.
 
     Returns
     -------
     dict
-        Expressions in the generic gain symbols for ``kp, ki, kd, kdd, tf1, tf2``.
+        Expressions in the generic gain symbols (and ``b0``) for
+        ``kp, ki, kd, kdd, tf1, tf2``.
+
+    Raises
+    ------
+    ValueError
+        ``n`` is not 1 or 2, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
+    TypeError
+        ``p_on`` is not a string.
     """
     if n not in (1, 2):
         raise ValueError(f"order must be 1 or 2 for the PI/PID equivalent, got {n}")
@@ -547,13 +810,49 @@ def _lambdify(args, exprs) -> Callable:
 
 @functools.lru_cache(maxsize=None)
 def eso_gains_func(n: int) -> Callable[[float], tuple[float, ...]]:
-    """Numeric ``wo -> (beta_1, ..., beta_{n+1})`` from :func:`eso_gains`."""
+    """Numeric ``wo -> (beta_1, ..., beta_{n+1})`` from :func:`eso_gains` (Gao 2003).
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(wo)`` returning the n+1 ESO gains as a list of floats. Cached per ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+    """
     return _lambdify([wo], list(eso_gains(n)))
 
 
 @functools.lru_cache(maxsize=None)
 def controller_gains_func(n: int) -> Callable[[float], tuple[float, ...]]:
-    """Numeric ``wc -> (k1, ..., kn)`` from :func:`controller_gains`."""
+    """Numeric ``wc -> (k1, ..., kn)`` from :func:`controller_gains` (Gao 2003).
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(wc)`` returning the n controller gains as a list of floats. Cached per ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+    """
     return _lambdify([wc], list(controller_gains(n)))
 
 
@@ -561,15 +860,54 @@ def controller_gains_func(n: int) -> Callable[[float], tuple[float, ...]]:
 def current_gains_func(n: int) -> Callable[[float, float, float], list[float]]:
     """Numeric ``(d, beta, h) -> L_c`` with ``d = 1 - beta`` supplied by the caller.
 
-    Built from :func:`current_estimator_gains_factored`; call with
-    ``d = -math.expm1(-wo h)``, ``beta = math.exp(-wo h)``.
+    Built from :func:`current_estimator_gains_factored` (Miklosovic, Radke & Gao 2006);
+    call with ``d = -math.expm1(-wo h)``, ``beta = math.exp(-wo h)`` (see the module notes on
+    cancellation).
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(d, beta, h)`` returning the n+1 entries of ``L_c`` as a list of floats. Cached
+        per ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
     """
     return _lambdify([d, beta, h], _factored_expr(n))
 
 
 @functools.lru_cache(maxsize=None)
 def predictive_gains_func(n: int) -> Callable[[float, float, float], list[float]]:
-    """Numeric ``(d, beta, h) -> L_p = Phi L_c`` (factored, cancellation-free entries)."""
+    """Numeric ``(d, beta, h) -> L_p = Phi L_c`` (factored, cancellation-free entries).
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(d, beta, h)`` with ``d = 1 - beta`` supplied by the caller (as for
+        :func:`current_gains_func`), returning the n+1 entries of ``L_p`` as a list of
+        floats. Cached per ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+    """
     Phi, _, _ = zoh_model(n)
     Lp = Phi * sp.Matrix(_factored_expr(n))
     return _lambdify([d, beta, h], list(Lp))
@@ -577,14 +915,50 @@ def predictive_gains_func(n: int) -> Callable[[float, float, float], list[float]
 
 @functools.lru_cache(maxsize=None)
 def zoh_func(n: int) -> Callable:
-    """Numeric ``(h, b0) -> (Phi, Gamma, H)`` as nested lists."""
+    """Numeric ``(h, b0) -> (Phi, Gamma, H)`` as nested lists, from :func:`zoh_model`.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(h, b0)`` returning ``[Phi, Gamma, H]``, each a list of rows. Cached per ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+    """
     Phi, Gamma, H = zoh_model(n)
     return _lambdify([h, b0], [Phi.tolist(), Gamma.tolist(), H.tolist()])
 
 
 @functools.lru_cache(maxsize=None)
 def extended_plant_func(n: int) -> Callable:
-    """Numeric ``b0 -> (A, B, C)`` as nested lists."""
+    """Numeric ``b0 -> (A, B, C)`` as nested lists, from :func:`extended_plant`.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(b0)`` returning ``[A, B, C]``, each a list of rows. Cached per ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+    """
     A, B, C = extended_plant(n)
     return _lambdify([b0], [A.tolist(), B.tolist(), C.tolist()])
 
@@ -600,6 +974,31 @@ def controller_ss_func(n: int, p_on: str, discrete: bool, normalized: bool = Fal
 
     ``l`` are the continuous ESO gains (``discrete=False``) or ``L_c`` (``discrete=True``).
     Unused arguments (``h`` for continuous, ``wo`` for discrete) are ignored.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+    p_on : {"estimate", "measured"}
+        P term on the estimate ``z1`` or on the measured ``y``.
+    discrete : bool
+        Lambdify :func:`discrete_controller_state_space` (current estimator) instead of
+        :func:`controller_state_space`.
+    normalized : bool
+        Scaled state (see the two functions above).
+
+    Returns
+    -------
+    callable
+        ``f(b0, h, wo, k1, ..., kn, l1, ..., l_{n+1})`` returning ``[A, B, C, D]``, each a
+        list of rows (``B`` and ``D`` with columns for ``r`` and ``y``). Cached per arguments.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int, or ``p_on`` is not a string.
+    ValueError
+        ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
     """
     if discrete:
         mats = discrete_controller_state_space(n, p_on, normalized)
@@ -615,7 +1014,30 @@ def two_dof_func(n: int, p_on: str, discrete: bool) -> Callable:
     Coefficients highest power first (python-control / numpy order). For ``discrete`` the
     polynomials come from the scaled realisation; the output scaling ``1/(b0 h^n)`` and the
     gain scaling (``kappa_i = k_i h^(n-i+1)``, ``lambda_i = h^(i-1) l_i``) are substituted
-    symbolically here.
+    symbolically (in :func:`discrete_two_dof`).
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+    p_on : {"estimate", "measured"}
+        P term on the estimate ``z1`` or on the measured ``y``.
+    discrete : bool
+        Use :func:`discrete_two_dof` (in ``z``) instead of :func:`two_dof` (in ``s``).
+
+    Returns
+    -------
+    callable
+        ``f(b0, h, wo, k1, ..., kn, l1, ..., l_{n+1})`` returning
+        ``[C_num, CF_num, den]``, each a list of coefficients (numbers). Cached per
+        arguments.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int, or ``p_on`` is not a string.
+    ValueError
+        ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
     """
     if discrete:
         tfs = discrete_two_dof(n, p_on)
@@ -633,12 +1055,54 @@ def two_dof_func(n: int, p_on: str, discrete: bool) -> Callable:
 
 @functools.lru_cache(maxsize=None)
 def filtered_pid_func(n: int, p_on: str) -> Callable:
-    """Numeric ``(b0, h, wo, k..., l...) -> (kp, ki, kd, kdd, tf1, tf2)``."""
+    """Numeric ``(b0, h, wo, k..., l...) -> (kp, ki, kd, kdd, tf1, tf2)`` of :func:`filtered_pid`.
+
+    Parameters
+    ----------
+    n : {1, 2}
+        Plant order.
+    p_on : {"estimate", "measured"}
+        P term on the estimate ``z1`` or on the measured ``y``.
+
+    Returns
+    -------
+    callable
+        ``f(b0, h, wo, k1, ..., kn, l1, ..., l_{n+1})`` returning the list
+        ``[kp, ki, kd, kdd, tf1, tf2]`` of floats (``h`` and ``wo`` are unused). Cached per
+        arguments.
+
+    Raises
+    ------
+    ValueError
+        ``n`` is not 1 or 2, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
+    TypeError
+        ``p_on`` is not a string.
+    """
     eq = filtered_pid(n, p_on)
     return _lambdify(_gain_args(n), [eq[key] for key in ("kp", "ki", "kd", "kdd", "tf1", "tf2")])
 
 
 @functools.lru_cache(maxsize=None)
 def ideal_discrete_loop_charpoly_func(n: int) -> Callable:
-    """Numeric ``(b0, h, wo, k..., l...) -> coefficients`` of :func:`ideal_discrete_loop_charpoly`."""
+    """Numeric ``(b0, h, wo, k..., l...) -> coefficients`` of :func:`ideal_discrete_loop_charpoly`.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(b0, h, wo, k1, ..., kn, l1, ..., l_{n+1})`` returning the n+1 coefficients,
+        highest power of ``z`` first, as a list of floats (only ``h`` and ``k`` matter).
+        Cached per ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+    """
     return _lambdify(_gain_args(n), ideal_discrete_loop_charpoly(n).all_coeffs())

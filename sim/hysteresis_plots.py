@@ -52,11 +52,17 @@ def plot_loop(u, y, ax=None, color_by_time=False, label=None, **kwargs):
     label : str, optional
         Legend label.
     **kwargs
-        Passed to ``ax.plot``.
+        Passed to ``ax.plot`` (with ``color_by_time``, only ``linewidth`` is used).
 
     Returns
     -------
     matplotlib.axes.Axes
+        The axes drawn into.
+
+    Raises
+    ------
+    ValueError
+        ``u`` and ``y`` differ in shape, or are not 1-D or 2-D.
     """
     u, y = _validate_pair(u, y)
     ax = _axes(ax)
@@ -90,10 +96,19 @@ def plot_loop_width(characteristics, ax=None, **kwargs):
     characteristics : sim.preisach.LoopCharacteristics or sim.preisach.PreisachModel
         Computed figures, or a model (then :func:`sim.preisach.loop_characteristics` is run).
     ax : matplotlib.axes.Axes, optional
+        Axes to draw into; a new figure is made if None.
+    **kwargs
+        Passed to ``ax.plot`` for the width curve.
 
     Returns
     -------
     matplotlib.axes.Axes
+        The axes, with the major-loop width as a dashed reference line and a legend.
+
+    Raises
+    ------
+    TypeError
+        ``characteristics`` is neither a ``LoopCharacteristics`` nor a ``PreisachModel``.
     """
     lc = _characteristics(characteristics)
     ax = _axes(ax)
@@ -113,11 +128,21 @@ def plot_asymmetry(characteristics, ax=None, **kwargs):
     Parameters
     ----------
     characteristics : sim.preisach.LoopCharacteristics or sim.preisach.PreisachModel
+        Computed figures, or a model (then :func:`sim.preisach.loop_characteristics` is run).
     ax : matplotlib.axes.Axes, optional
+        Axes to draw into; a new figure is made if None.
+    **kwargs
+        Passed to ``ax.plot``.
 
     Returns
     -------
     matplotlib.axes.Axes
+        The axes drawn into.
+
+    Raises
+    ------
+    TypeError
+        ``characteristics`` is neither a ``LoopCharacteristics`` nor a ``PreisachModel``.
     """
     lc = _characteristics(characteristics)
     ax = _axes(ax)
@@ -129,7 +154,28 @@ def plot_asymmetry(characteristics, ax=None, **kwargs):
 
 
 def plot_loop_characteristics(characteristics, ax=None):
-    """Loop width and asymmetry on one axes (asymmetry dashed); returns the axes."""
+    """Loop width and asymmetry against amplitude on one axes (asymmetry dashed).
+
+    Both in % of each loop's output span; the width curve is :func:`plot_loop_width` (with
+    its major-loop reference line).
+
+    Parameters
+    ----------
+    characteristics : sim.preisach.LoopCharacteristics or sim.preisach.PreisachModel
+        Computed figures, or a model (then :func:`sim.preisach.loop_characteristics` is run).
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; a new figure is made if None.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes drawn into.
+
+    Raises
+    ------
+    TypeError
+        ``characteristics`` is neither a ``LoopCharacteristics`` nor a ``PreisachModel``.
+    """
     lc = _characteristics(characteristics)
     ax = plot_loop_width(lc, ax=ax, label="width")
     ax.plot(lc.amplitudes, 100 * lc.asymmetry, ls="--", marker="s", ms=3, label="asymmetry")
@@ -139,8 +185,29 @@ def plot_loop_characteristics(characteristics, ax=None):
 
 
 def plot_density(model, ax=None):
-    """The relay weights on the Preisach half-plane (``alpha`` against ``beta``); returns the
-    axes."""
+    """The relay weights on the Preisach half-plane (``alpha`` against ``beta``).
+
+    Relay ``(i, j)`` with ``alpha = t[i] >= beta = t[j]`` is drawn as a cell coloured by its
+    weight (the gridded Preisach density, Mayergoyz 1991); the half ``alpha < beta`` is left
+    blank. A colour bar is added to the axes' figure.
+
+    Parameters
+    ----------
+    model : sim.preisach.PreisachModel
+        The model whose ``weights`` are drawn over its ``thresholds``.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; a new figure is made if None.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes drawn into.
+
+    Raises
+    ------
+    TypeError
+        ``model`` is not a ``PreisachModel``.
+    """
     from sim.preisach import PreisachModel
 
     if not isinstance(model, PreisachModel):
@@ -169,11 +236,22 @@ def _characteristics(obj):
 
 def hysteresis_figure(model=None):
     """Three panels for a model: major loop with nested minor loops, loop width and asymmetry
-    against amplitude, and the density. Default: the default Gaussian model.
+    against amplitude, and the density.
+
+    The input is a cosine from negative saturation: one full cycle with an amplitude of 1.02
+    times half the threshold range (the major loop), then decaying (nested minor loops),
+    coloured by time (:func:`plot_loop`); then :func:`plot_loop_characteristics` and
+    :func:`plot_density`.
+
+    Parameters
+    ----------
+    model : sim.preisach.PreisachModel, optional
+        Default: ``PreisachModel.gaussian()``.
 
     Returns
     -------
     matplotlib.figure.Figure
+        A new figure (13 x 4 in, constrained layout); never shown.
     """
     from matplotlib.figure import Figure
 
@@ -198,7 +276,23 @@ def hysteresis_figure(model=None):
 
 
 def save_readme_figure(path="docs/hysteresis_loops.png", model=None, dpi=110):
-    """Write :func:`hysteresis_figure` to ``path`` (PNG) and return the path."""
+    """Write :func:`hysteresis_figure` to ``path`` (PNG) and return the path.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file; missing parent folders are created. Default: the README figure
+        ``docs/hysteresis_loops.png`` (relative to the working directory).
+    model : sim.preisach.PreisachModel, optional
+        Passed to :func:`hysteresis_figure` (default: the Gaussian model).
+    dpi : float
+        Resolution of the image.
+
+    Returns
+    -------
+    str or os.PathLike
+        ``path``, as given.
+    """
     import os
 
     fig = hysteresis_figure(model)

@@ -36,6 +36,11 @@ class RelayGrid:
     batch : int or None
         Number of independent trajectories (None: one, inputs of shape ``(T,)``).
 
+    Raises
+    ------
+    ValueError
+        ``weights`` is not of shape ``(N, N)``.
+
     Notes
     -----
     Starts in negative saturation (all relays ``-1``). No validation beyond shapes: this is a
@@ -57,7 +62,18 @@ class RelayGrid:
         self.relays = -np.ones((nb, self.w.shape[0]))
 
     def step(self, u):
-        """Advance by one input sample (scalar, or shape ``(batch,)``) and return the output."""
+        """Advance by one input sample and return the output ``sum w * R``.
+
+        Parameters
+        ----------
+        u : float or array_like, shape (batch,)
+            Input sample (a scalar is broadcast over the batch).
+
+        Returns
+        -------
+        float or numpy.ndarray, shape (batch,)
+            A float when ``batch`` is None, else one output per trajectory.
+        """
         ub = np.broadcast_to(np.asarray(u, dtype=np.float64), (self.relays.shape[0],))[:, None]
         up = ub >= self.alpha
         down = ub < self.beta
@@ -66,7 +82,18 @@ class RelayGrid:
         return float(y[0]) if self.batch is None else y
 
     def apply(self, u):
-        """Outputs for a whole input record (shape ``(T,)`` or ``(batch, T)``)."""
+        """Outputs for a whole input record, continuing from the current relay states.
+
+        Parameters
+        ----------
+        u : array_like, shape (T,) or (batch, T)
+            Input record (``(T,)`` when ``batch`` is None).
+
+        Returns
+        -------
+        numpy.ndarray, shape (T,) or (batch, T)
+            Output after each sample (calls :meth:`step` per sample).
+        """
         u = np.asarray(u, dtype=np.float64)
         if self.batch is None:
             return np.array([self.step(x) for x in u])
@@ -75,7 +102,28 @@ class RelayGrid:
 
 def everett_direct(thresholds, weights, big, small):
     """Everett value ``E(M, m)``: the summed weight of relays ``(i, j)`` with
-    ``small <= j <= i <= big - 1`` (direct double loop)."""
+    ``small <= j <= i <= big - 1`` (direct double loop).
+
+    With input levels ``#{k: t[k] <= u}``, these are the relays switched up when the input
+    rises from level ``m = small`` to level ``M = big``: the gridded Everett function, i.e. the
+    density integrated over a triangle of the Preisach half-plane (Mayergoyz 1991, ch. 1).
+
+    Parameters
+    ----------
+    thresholds : array_like, shape (N,)
+        Relay thresholds; unused (the levels already encode them), kept so the signature
+        matches the other reference routines.
+    weights : array_like, shape (N, N)
+        ``weights[i][j]`` is the weight of the relay ``alpha = t[i]``, ``beta = t[j]``; only
+        ``i >= j`` is read.
+    big, small : int
+        Levels ``M`` and ``m`` in ``0..N``. No validation (test oracle).
+
+    Returns
+    -------
+    float
+        The sum (0.0 when ``big <= small``).
+    """
     del thresholds  # the levels already encode the thresholds
     total = 0.0
     for i in range(small, big):
@@ -89,7 +137,28 @@ def memory_sequence_python(thresholds, weights, u):
 
     The memory is a list of alternating dominant extrema (as levels ``#{m: t[m] <= u}``); the
     output is ``-W + 2 sum (+-) E(...)`` over consecutive stack entries (Mayergoyz 1991, the
-    Everett-function representation). Everett values are precomputed by direct summation.
+    Everett-function representation; the wiping-out of dominated extrema as in Brokate &
+    Sprekels 1996). Everett values are precomputed by direct summation.
+
+    Parameters
+    ----------
+    thresholds : array_like, shape (N,)
+        Strictly increasing relay thresholds ``t``.
+    weights : array_like, shape (N, N)
+        ``weights[i][j]`` is the weight of the relay ``alpha = t[i]``, ``beta = t[j]``; only
+        ``i >= j`` is read.
+    u : iterable of float
+        Input samples; relay ``(i, j)`` goes up when ``u >= t[i]``, down when ``u < t[j]``
+        (the convention of :class:`RelayGrid`).
+
+    Returns
+    -------
+    list of float
+        The output after each input sample; ``W = sum w`` bounds it to ``[-W, W]``.
+
+    Notes
+    -----
+    No validation (test oracle and benchmark baseline).
     """
     t = [float(x) for x in thresholds]
     n = len(t)

@@ -14,7 +14,17 @@ _PAPER_B0 = 1.78e10
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of the ``margins`` verb."""
+    """Options of the ``margins`` verb.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The verb's sub-parser; the design, plant and ``--json`` options are added to it.
+
+    Returns
+    -------
+    None
+    """
     g = parser.add_argument_group("design (defaults: the paper's tuning, continuous time)")
     g.add_argument("--order", type=int, default=2, metavar="N", help="plant order n >= 1 (2)")
     g.add_argument("--b0", type=float, default=_PAPER_B0, help="gain estimate b0 (1.78e10)")
@@ -39,7 +49,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def parse_coefficients(text: str, name: str) -> list[float]:
-    """Comma-separated finite numbers -> list; ValueError naming ``name`` otherwise."""
+    """Comma-separated finite numbers -> list; ValueError naming ``name`` otherwise.
+
+    Parameters
+    ----------
+    text : str
+        E.g. ``"1,0,0"``; whitespace around each entry is ignored (non-strings are converted
+        with ``str``).
+    name : str
+        Name of the option, used in the error message (e.g. ``"--plant-tf DEN"``).
+
+    Returns
+    -------
+    list of float
+        The numbers in the given order.
+
+    Raises
+    ------
+    ValueError
+        An entry is empty or not a number, or is not finite (inf, nan).
+    """
     parts = [t.strip() for t in str(text).split(",")]
     out = []
     for t in parts:
@@ -120,7 +149,31 @@ def _text(m, design, plant_desc) -> str:
 
 def run(args) -> int:
     """Compute and print the margins; 0 on success (an unstable design is a result, not an
-    error)."""
+    error).
+
+    The design is ``LADRCDesign(order, b0, wo, wc, h, p_on)`` with ``wc = wo / 3`` unless
+    given (the paper's rule); the plant is ``--plant-tf`` or ``b/s^n`` (``b = b0`` unless
+    ``--b``). Margins from :func:`adrc_design.report.frequency.design_margins`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options of :func:`add_arguments`.
+
+    Returns
+    -------
+    int
+        0; the table (or one JSON object with ``--json``) is printed on stdout.
+
+    Raises
+    ------
+    ValueError
+        ``--extra-delay`` negative or given without ``--h``; ``--plant-tf`` coefficients
+        invalid, improper or with a zero leading denominator / all-zero numerator; ``--b``
+        zero or not finite; or design parameters rejected by ``LADRCDesign``.
+    TypeError
+        Design parameters of the wrong type (from ``LADRCDesign``).
+    """
     import json
 
     from adrc_design import LADRCDesign

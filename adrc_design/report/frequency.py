@@ -24,13 +24,29 @@ WOH_GRID = np.geomspace(1e-3, 1.5, 23)
 def design_loops(design, plant, *, extra_delay: int = 0):
     """:class:`analysis.Loops` of an LADRC design on a plant, normalized by ω_c.
 
+    Calls :func:`analysis.loops` on ``design.controller_ss()`` (the controller
+    ``(r, y) -> u``) with ``frequency_scale = design.wc``.
+
     Parameters
     ----------
     design : LADRCDesign
+        Continuous or discrete (``h`` set) design.
     plant : LTI
         Continuous plant (discretized by zero-order hold for a discrete design).
     extra_delay : int, optional
         Samples of computation delay (discrete designs).
+
+    Returns
+    -------
+    analysis.Loops
+
+    Raises
+    ------
+    TypeError
+        ``extra_delay`` is not an integer, or ``plant`` is not a python-control LTI system.
+    ValueError
+        ``extra_delay < 0``, ``extra_delay > 0`` with a continuous design, or ``plant`` is not
+        SISO (raised by :func:`analysis.loops`).
     """
     from analysis import loops
 
@@ -39,14 +55,52 @@ def design_loops(design, plant, *, extra_delay: int = 0):
 
 
 def design_margins(design, plant, *, extra_delay: int = 0):
-    """:class:`analysis.Margins` of an LADRC design on a plant (see :func:`design_loops`)."""
+    """:class:`analysis.Margins` of an LADRC design on a plant (see :func:`design_loops`).
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Continuous or discrete (``h`` set) design.
+    plant : LTI
+        Continuous plant (discretized by zero-order hold for a discrete design).
+    extra_delay : int, optional
+        Samples of computation delay (discrete designs).
+
+    Returns
+    -------
+    analysis.Margins
+        :func:`analysis.margins` of :func:`design_loops` (default frequency grid).
+
+    Raises
+    ------
+    TypeError
+        ``extra_delay`` is not an integer, or ``plant`` is not a python-control LTI system.
+    ValueError
+        ``extra_delay < 0``, ``extra_delay > 0`` with a continuous design, or ``plant`` is not
+        SISO (raised by :func:`analysis.loops`).
+    """
     from analysis import margins
 
     return margins(design_loops(design, plant, extra_delay=extra_delay))
 
 
 def margins_rows(columns):
-    """Rows of the margins table for ``columns = [(heading, Margins), ...]``."""
+    """Rows of the margins table for ``columns = [(heading, Margins), ...]``.
+
+    Parameters
+    ----------
+    columns : sequence of (str, analysis.Margins)
+        One table column per pair: its heading and the margins shown in it.
+
+    Returns
+    -------
+    header : list of str
+        ``["", heading, ...]``.
+    rows : list of list
+        One row per quantity: the label, then one cell per column. Cells are strings, except
+        the closed-loop stability cell, an ``("html", markup)`` pair for
+        :func:`adrc_design.report._html.table`.
+    """
 
     def gm_list(m, kind):
         gs = [g for g in m.gain_margins if g.kind == kind]
@@ -107,7 +161,23 @@ def _with_value(grid, v):
 
 
 def build(ctx) -> Section:
-    """Build the frequency-domain section (see the module docstring)."""
+    """Build the frequency-domain section (see the module docstring).
+
+    Margins of the design (plus its continuous counterpart and, with no configured delay,
+    one extra sample of delay for a discrete design), Bode / sensitivity / Nyquist figures and
+    the studies over ``k = wo/wc`` (:data:`K_GRID`), ``b/b0`` (:data:`B_RATIO_GRID`) and
+    ``wo h`` (:data:`WOH_GRID`). Stores the design's margins in
+    ``ctx.cache["frequency.margins"]``.
+
+    Parameters
+    ----------
+    ctx : adrc_design.report.ReportContext
+        Design, plant, configuration (``analysis.extra_delay``), cache and progress callback.
+
+    Returns
+    -------
+    adrc_design.report.Section
+    """
     from analysis import bode_margins, nyquist_plot, sensitivity_plot
     from analysis.studies import study_b_ratio, study_k, study_sample_time
 

@@ -11,7 +11,10 @@ A configuration file has one table per concern; every table is optional::
     p_on = "estimate"        # or "measured"
 
     [plant]                  # the plant the loop is analysed on
-    kind = "ideal"           # b / s^order: keys b (default b0), order (default design.order)
+    kind = "piezo"           # default: the piezo actuator's small-signal model
+                             # (sim.actuator.linearize_ss); keys b, wn, hysteresis_slope,
+                             # elastic_harmonic, harmonic_zero[_damping], harmonic_pole[_damping]
+    # kind = "ideal"         # b / s^order: keys b (default b0), order (default design.order)
     # kind = "tf"            # keys num, den: coefficients, highest power first
 
     [analysis]
@@ -59,6 +62,7 @@ __all__ = [
     "get_number_list",
     "known_tables",
     "known_plant_kinds",
+    "piezo_parameters",
     "DEFAULT_H",
     "DEFAULT_PLANT_KIND",
 ]
@@ -69,18 +73,20 @@ _TABLES: dict[str, str] = {
     "plant": "adrc_design.config:parse_plant",
     "analysis": "adrc_design.config:parse_analysis",
     "tune": "adrc_design.tuning._config:parse_tune",
+    "scenario": "adrc_design.scenario:parse_scenario",
 }
 
 #: plant kind -> "module:parser" returning a PlantConfig
 _PLANT_KINDS: dict[str, str] = {
     "ideal": "adrc_design.config:parse_plant_ideal",
     "tf": "adrc_design.config:parse_plant_tf",
+    "piezo": "adrc_design.config:parse_plant_piezo",
 }
 
 #: the paper's sample time (100 MHz), default of [design] h
 DEFAULT_H = 1e-8
-#: plant used when [plant] is absent or has no ``kind``
-DEFAULT_PLANT_KIND = "ideal"
+#: plant used when [plant] is absent or has no ``kind``: the paper's actuator, linearized
+DEFAULT_PLANT_KIND = "piezo"
 
 
 class ConfigError(ValueError):
@@ -349,6 +355,63 @@ def parse_plant_tf(table: Mapping, path: str, parsed: dict) -> PlantConfig:
         builder="adrc_design.config:_build_tf",
         description=f"transfer function num = {list(num)}, den = {list(den)}",
     )
+
+
+_PIEZO_NUMBERS = ("b", "wn", "harmonic_zero", "harmonic_zero_damping", "harmonic_pole",
+                  "harmonic_pole_damping")
+
+
+def parse_plant_piezo(table: Mapping, path: str, parsed: dict) -> PlantConfig:
+    """``kind = "piezo"``: the piezo actuator's small-signal model (the default plant).
+
+    :func:`sim.actuator.linearize_ss` of :class:`sim.actuator.PiezoParameters` (defaults: the
+    paper's actuator, ``b = 1.78e10`` independent of ``design.b0``, ``wn = 4e5/3``, the elastic
+    harmonic 4e5 / 4.4e5 rad/s with damping 0.01). Keys: those numbers, ``elastic_harmonic``
+    (bool) and ``hysteresis_slope`` (local slope ``dP/dv > -1`` of the Preisach operator; 0 is
+    the exact infinitesimal-amplitude plant).
+    """
+    from sim.actuator import PiezoParameters
+
+    check_keys(table, ("kind", *_PIEZO_NUMBERS, "elastic_harmonic", "hysteresis_slope"), path)
+    defaults = PiezoParameters()
+    params = {k: get_number(table, k, path, float(getattr(defaults, k)), positive=True)
+              for k in _PIEZO_NUMBERS}
+    for k in ("harmonic_zero_damping", "harmonic_pole_damping"):
+        if params[k] > 1:
+            raise ConfigError(f"{path}.{k} must be in (0, 1], got {params[k]!r}")
+    eh = table.get("elastic_harmonic", True)
+    if not isinstance(eh, bool):
+        raise ConfigError(f"{path}.elastic_harmonic must be true or false, got {eh!r}")
+    params["elastic_harmonic"] = eh
+    slope = get_number(table, "hysteresis_slope", path, 0.0)
+    if slope <= -1:
+        raise ConfigError(f"{path}.hysteresis_slope must be > -1, got {slope!r}")
+    params["hysteresis_slope"] = slope
+    design = parsed["design"]
+    harm = (f"elastic harmonic zero {params['harmonic_zero']:.4g} / pole "
+            f"{params['harmonic_pole']:.4g} rad/s" if eh else "no elastic harmonic")
+    return PlantConfig(
+        kind="piezo",
+        params=params,
+        builder="adrc_design.config:_build_piezo",
+        description=(f"piezo actuator, small-signal model (sim.actuator.linearize_ss): "
+                     f"b = {params['b']:.6g} (b/b0 = {params['b'] / design.b0:.6g}), primary "
+                     f"resonance {params['wn']:.6g} rad/s, {harm}, hysteresis slope {slope:g}"),
+    )
+
+
+def piezo_parameters(params: Mapping):
+    """The :class:`sim.actuator.PiezoParameters` of a ``kind = "piezo"`` plant's params."""
+    from sim.actuator import PiezoParameters
+
+    return PiezoParameters(**{k: params[k] for k in _PIEZO_NUMBERS},
+                           elastic_harmonic=params["elastic_harmonic"])
+
+
+def _build_piezo(params, design):
+    from sim.actuator import linearize_ss
+
+    return linearize_ss(piezo_parameters(params), params["hysteresis_slope"])
 
 
 def _build_ideal(params, design):

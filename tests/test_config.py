@@ -14,7 +14,11 @@ def test_defaults_are_the_paper_design_at_10ns():
     assert isinstance(c.design, LADRCDesign)
     assert (c.design.order, c.design.b0, c.design.wo, c.design.h) == (2, 1.78e10, 4e7 / 3, 1e-8)
     assert c.design.wc == pytest.approx(4e7 / 9)
-    assert c.plant.kind == "ideal" and c.plant.params == {"b": 1.78e10, "order": 2}
+    # the report's default plant: the piezo actuator's small-signal model with the paper's
+    # numbers (b = 1.78e10, wn = 4e5/3; the elastic harmonic chosen in sim.actuator)
+    assert c.plant.kind == "piezo"
+    assert (c.plant.params["b"], c.plant.params["wn"]) == (1.78e10, 4e5 / 3)
+    assert c.plant.params["elastic_harmonic"] is True and c.plant.params["hysteresis_slope"] == 0
     assert c.analysis.extra_delay == 0
     assert set(c.to_dict()) >= {"design", "plant", "analysis", "source"}
 
@@ -40,10 +44,13 @@ def test_wc_defaults_to_wo_over_3():
 
 
 def test_ideal_plant_defaults_follow_design():
-    c = parse_config({"design": {"b0": 5.0, "order": 1, "wo": 3.0}, "plant": {"b": 7.5}})
+    c = parse_config({"design": {"b0": 5.0, "order": 1, "wo": 3.0},
+                      "plant": {"kind": "ideal", "b": 7.5}})
     assert c.plant.params == {"b": 7.5, "order": 1}
     P = c.plant.lti(c.design)
     assert P.nstates == 1
+    c = parse_config({"design": {"b0": 5.0}, "plant": {"kind": "ideal"}})
+    assert c.plant.params == {"b": 5.0, "order": 2}
 
 
 @pytest.mark.parametrize(

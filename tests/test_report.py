@@ -46,7 +46,8 @@ def test_bad_arguments(tmp_path):
 
 @pytest.mark.slow
 def test_report_end_to_end(tmp_path):
-    from analysis import ideal_plant, loops, margins
+    from analysis import loops, margins
+    from sim.actuator import linearize_ss
 
     from adrc_design import LADRCDesign
 
@@ -54,12 +55,16 @@ def test_report_end_to_end(tmp_path):
     assert res.index_html.exists() and res.summary_json.exists()
     s = json.loads(res.summary_json.read_text())
     m = s["frequency"]["margins"]
-    # the margins in the summary are those of the paper design, computed directly here
+    # the margins in the summary are those of the paper design on the default plant (the
+    # piezo actuator's small-signal model), computed directly here
     d = LADRCDesign.paper(h=1e-8)
-    ref = margins(loops(d.controller_ss(), ideal_plant(d.b0, 2)))
+    ref = margins(loops(d.controller_ss(), linearize_ss()))
     assert m["closed_loop_stable"] is True
     assert m["phase_margin_deg"] == pytest.approx(ref.phase_margin_deg, rel=1e-9)
-    assert [g["kind"] for g in m["gain_margins"]] == ["decrease", "increase"]
+    # the lightly damped modes add phase crossovers beyond the ideal plant's two margins
+    kinds = [g["kind"] for g in m["gain_margins"]]
+    assert kinds == [g.kind for g in ref.gain_margins]
+    assert {"decrease", "increase"} <= set(kinds)
     assert [g["db"] for g in m["gain_margins"]] == pytest.approx(
         [g.db for g in ref.gain_margins], rel=1e-9)
     assert m["b_ratio_stable"] == pytest.approx(list(ref.b_ratio_stable), rel=1e-9)
@@ -72,6 +77,9 @@ def test_report_end_to_end(tmp_path):
     n_png = len(list((tmp_path / "report" / "figures").glob("*.png")))
     assert n_png >= 6 and html.count("data:image/png;base64,") == n_png
     assert "UNSTABLE" not in html
+    # the time-domain section follows the frequency section
+    assert list(s)[1:3] == ["frequency", "timedomain"]
+    assert s["timedomain"]["paper_comparison"]["nominal"]["ours"] < 0.1
 
 
 @pytest.mark.slow

@@ -38,6 +38,7 @@ __all__ = [
 #: section key -> "module:function" building it; the report shows them in this order
 SECTIONS: dict[str, str] = {
     "frequency": "adrc_design.report.frequency:build",
+    "timedomain": "adrc_design.report.timedomain:build",
     "tuning": "adrc_design.report.tuning:build",
 }
 

@@ -1,0 +1,307 @@
+"""Report section "Time-domain demonstration": the paper's scenario, baselines and robustness.
+
+What it shows, and where each piece comes from:
+
+* the paper's Fig. 3 (reference, :func:`adrc_design.figures.plot_reference`), Fig. 4 (the
+  actuator's internal loop ``v -> x`` and the closed-loop map ``r -> y`` of the LADRC run,
+  :func:`adrc_design.figures.plot_hysteresis_compensation`) and Fig. 5 (errors and control
+  effort with the events, :func:`adrc_design.figures.plot_error_and_control`), all from
+  :func:`sim.closed_loop.simulate_batch` of the configured design (discretized at the
+  default ``h`` if continuous) on the Preisach piezo actuator (:mod:`sim.actuator`; its linear
+  parameters from ``[plant]`` when ``kind = "piezo"``) and the ``[scenario]``;
+* the paper's reported figures beside ours (:mod:`adrc_design.paper_results`);
+* the comparison table: LADRC, the issue's baselines (PI by the rule of
+  :mod:`adrc_design.baselines`, nominal inverse-hysteresis feedforward + the same PI) and the
+  pole-placed PID variants, on the nominal plant and under +20 % hysteresis drift
+  (:class:`sim.closed_loop.PlantVariation`), with the error envelopes over time
+  (:func:`adrc_design.figures.plot_error_comparison`);
+* the robustness study (:func:`adrc_design.robustness.robustness_study`) on the modest grid of
+  ``[scenario]`` (every controller keeps its tuning and model).
+"""
+
+from __future__ import annotations
+
+import math
+
+from adrc_design.report import ReportFigure, Section
+from adrc_design.report._html import esc, fmt, table
+
+__all__ = ["build", "DRIFT"]
+
+#: the hysteresis drift of the comparison table (the issue's "+20 %")
+DRIFT = 1.2
+
+_FIGS = ("nominal", "disturbance", "max", "noise")
+
+
+def _simulate_all(names, ctrls, plants, scenario, actuator, hysteresis, wc, order):
+    """Per controller: (BatchResult or None, [Metrics], error message or None)."""
+    from sim.closed_loop import SimulationDivergedError, simulate_batch
+    from sim.metrics import compute_metrics_batch
+
+    out = {}
+    for name in names:
+        try:
+            res = simulate_batch([ctrls[name]] * len(plants), scenario=scenario,
+                                 actuator=actuator, hysteresis=hysteresis, plants=plants)
+        except SimulationDivergedError as exc:
+            out[name] = (None, None, str(exc))
+            continue
+        out[name] = (res, compute_metrics_batch(res, scenario, wc, order), None)
+    return out
+
+
+def _differences(cmp: dict) -> str:
+    """Which figures differ from the paper's by more than 30 %, and the likely reasons."""
+    why = {
+        "nominal": "our Preisach density is a smooth 100-level Gaussian, not the paper's "
+                   "measured weights, so the hysteresis the observer must track is gentler",
+        "noise": "our noise is white (±1e-6 per 10 ns sample), most of its power above ω_c; "
+                 "the paper's Simulink noise blocks likely held each value longer",
+        "disturbance": "the peak after a ±0.5 step is set by ω_o and ω_c (the total "
+                       "disturbance estimate lags the step by ~3/ω_o)",
+        "max": "the gap spike is a ω h of the reference, independent of the controller",
+    }
+    parts = []
+    for k, c in cmp.items():
+        r = c["ratio"]
+        if not math.isfinite(r):
+            parts.append(f"{k}: not measured (its window lies outside the run)")
+        elif not (0.77 < r < 1.3):
+            parts.append(f"{k} {'smaller' if r < 1 else 'larger'} by a factor "
+                         f"{(1 / r if r < 1 else r):.2g} ({why[k]})")
+    if not parts:
+        return "Every figure is within 30 % of the paper's."
+    return "Figures more than 30 % from the paper's: " + "; ".join(parts) + "."
+
+
+def _findings(comp: dict) -> str:
+    """Sentences on the comparison, computed from its numbers."""
+    def nom(name, plant="nominal_plant", fig="nominal"):
+        return comp[name][plant]["errors_vs_ideal_pct"][fig]
+
+    ok = [n for n in comp if "diverged" not in comp[n]]
+    if "ladrc" not in ok:
+        return ""
+    out = []
+    issue = [n for n in ("pi", "inverse-pi") if n in ok]
+    if issue:
+        worst = min(nom(n) / nom("ladrc") for n in issue)
+        out.append(f"LADRC's nominal compensation error is {worst:.3g}× smaller than the best of "
+                   f"the issue's baselines ({', '.join(issue)}): a PI cannot damp the "
+                   "undamped primary resonance, with or without the inverse.")
+    lad_drift = nom("ladrc", "drifted_plant") / nom("ladrc")
+    out.append(f"Under +{100 * (DRIFT - 1):.0f} % hysteresis drift LADRC's nominal error changes "
+               f"by a factor {lad_drift:.3g} (no recalibration).")
+    if "inverse-pid" in ok:
+        r0 = nom("inverse-pid") / nom("ladrc")
+        r1 = nom("inverse-pid", "drifted_plant") / nom("inverse-pid")
+        r2 = nom("inverse-pid", "drifted_plant") / nom("ladrc", "drifted_plant")
+        out.append(f"The calibrated model-based controller (inverse-pid) is "
+                   f"{'better' if r0 < 1 else 'worse'} than LADRC on the nominal plant "
+                   f"({r0:.3g}× LADRC's error) and degrades by {r1:.3g}× under the drift "
+                   f"(then {r2:.3g}× LADRC's error): what it gains comes from the model being "
+                   "right, and shrinks as the model drifts away.")
+    if "pid" in ok:
+        rd = nom("pid", fig="disturbance") / nom("ladrc", fig="disturbance")
+        if rd < 1:
+            out.append(f"The pole-placed PID, which knows b and ω_n, rejects the input steps "
+                       f"better than the paper-tuned LADRC ({rd:.3g}× its disturbance figure).")
+    return " ".join(out)
+
+
+def build(ctx) -> Section:
+    """Build the time-domain section (see the module docstring)."""
+    from adrc_design.baselines import paper_baselines
+    from adrc_design.config import DEFAULT_H, piezo_parameters
+    from adrc_design.figures import (
+        plot_error_and_control,
+        plot_error_comparison,
+        plot_hysteresis_compensation,
+        plot_reference,
+    )
+    from adrc_design.paper_results import PAPER_VALUES, gap_spike_pct, paper_comparison
+    from adrc_design.robustness import CONTROLLER_NAMES, make_controller, robustness_study
+    from sim.actuator import PiezoParameters, paper_hysteresis
+    from sim.closed_loop import PlantVariation
+
+    notes = []
+    d = ctx.design
+    if d.h is None:
+        d = d.replace(h=DEFAULT_H)
+        notes.append(f"The configured design is continuous; the simulation runs its discrete "
+                     f"(current-estimator) implementation at h = {DEFAULT_H:g} s.")
+    plant_cfg = ctx.config.plant
+    if plant_cfg.kind == "piezo":
+        actuator = piezo_parameters(plant_cfg.params)
+        if plant_cfg.params.get("hysteresis_slope", 0.0) != 0.0:
+            notes.append("[plant] hysteresis_slope only shapes the linearization; the "
+                         "simulation uses the Preisach operator itself.")
+    else:
+        actuator = PiezoParameters()
+        notes.append(f"The configured plant ({plant_cfg.description}) is used by the "
+                     "frequency-domain section only; the time-domain simulation always runs "
+                     "the Preisach piezo actuator (paper defaults).")
+    scfg = ctx.config.table("scenario")
+    scenario = scfg.scenario() if abs(scfg.h - d.h) <= 1e-12 * d.h else \
+        scfg.scenario().replace(h=d.h)
+    hysteresis = paper_hysteresis()
+    wc, order = float(d.wc), int(d.order)
+
+    ctx.progress("time domain: tuning the baselines on the piezo small-signal model")
+    baselines = paper_baselines(d, actuator=actuator, hysteresis=hysteresis)
+    ctx.cache["timedomain.baselines"] = baselines
+    names = CONTROLLER_NAMES if order == 2 else ("ladrc",)
+    if order != 2:
+        notes.append("The baselines are built for the second-order actuator; with a design of "
+                     f"order {order} only the LADRC is simulated.")
+    ctrls = {n: make_controller(n, d, baselines) for n in names}
+    plants = [PlantVariation(), PlantVariation(hysteresis_scale=DRIFT)]
+    ctx.progress(f"time domain: {len(names)} controllers on the nominal and the +20 % drifted plant")
+    runs = _simulate_all(names, ctrls, plants, scenario, actuator, hysteresis, wc, order)
+    ctx.cache["timedomain.runs"] = runs
+
+    figs = [ReportFigure(
+        "fig3-reference", "Paper Fig. 3: the test reference (amplitude 0.7, 20 kHz; A: ramp-up "
+        "from rest, B: decaying oscillation tracing nested minor loops, C: sin⁴ excursion, then "
+        "quiescent). Dotted: segment boundaries, where the paper's reference has one-sample gaps.",
+        "adrc_design.figures.plot_reference(sim.scenario.Scenario(...))", plot_reference(scenario))]
+    summary = {"scenario": scfg.to_dict(), "design": {"wo": float(d.wo), "wc": wc,
+                                                      "b0": float(d.b0), "h": float(d.h)},
+               "actuator": {k: getattr(actuator, k) for k in (
+                   "b", "wn", "harmonic_zero", "harmonic_zero_damping", "harmonic_pole",
+                   "harmonic_pole_damping", "u_max", "elastic_harmonic")},
+               "baselines": baselines.to_dict(), "notes": notes}
+    body = [f"<p>{esc(n)}</p>" for n in notes]
+    body.append(
+        f"<p>Simulation: the quasilinear Preisach piezo actuator (paper eq. 2, elastic harmonic in "
+        f"series, amplifier saturation ±{actuator.u_max:g}) under the discrete LADRC "
+        f"(ω_o = {esc(fmt(float(d.wo), 5))}, ω_c = {esc(fmt(wc, 5))} rad/s, "
+        f"b0 = {esc(fmt(float(d.b0), 5))}, h = {esc(fmt(float(d.h), 3))} s) and the baselines, on "
+        f"the scenario of {scenario.duration * 1e6:g} µs ({scenario.n_steps} samples; input "
+        f"disturbance steps at {', '.join(f'{t * 1e6:g}' for t, _ in scenario.input_disturbance)} µs, "
+        f"noise ±{scenario.noise_amplitude:g} in the windows shaded in Fig. 5, seed "
+        f"{scenario.seed}). Errors are in % of {scenario.error_scale:g} (the paper's /0.7), "
+        f"against the ideal loop ω_c²/(s+ω_c)² r (the compensation error) and against r.</p>")
+
+    lad_res, lad_m, lad_err = runs["ladrc"]
+    if lad_res is None:
+        body.append(f"<p class='bad'>The LADRC run diverged: {esc(lad_err)}</p>")
+        return Section(title="Time-domain demonstration", html="\n".join(body),
+                       figures=tuple(figs), summary={**summary, "ladrc_diverged": lad_err})
+    lad = lad_res.trajectory(0)
+    spike = gap_spike_pct(lad, scenario)
+    cmp = paper_comparison(lad_m[0], spike)
+    summary["paper_comparison"] = cmp
+    summary["ladrc"] = {**lad_m[0].to_dict(), "reference_gap_spike_pct": spike}
+    rows = []
+    labels = {"nominal": "nominal (undisturbed tracking)", "disturbance": "disturbance (10 µs "
+              "after each step)", "max": "max (one sample at the reference gaps)",
+              "noise": "noise windows"}
+    for k in _FIGS:
+        c = cmp[k]
+        rows.append([labels[k], fmt(c["paper"], 3), fmt(c["ours"], 4), fmt(c["ratio"], 3),
+                     c["source"]])
+    rows.append(["max |u| (controller output)", f"< {PAPER_VALUES['u_max_bound']:g} (< 1 "
+                 "except at discontinuities)", fmt(lad_m[0].u_max, 4), "—", "u_max"])
+    body += [
+        "<h3>The paper's figures and ours (LADRC, paper scenario)</h3>",
+        table(["figure, error / 0.7 [%]", "paper", "ours", "ours / paper", "our figure"], rows),
+        "<p>The paper's nominal, disturbance and noise figures are of the size of the "
+        "compensation error (y_ideal − y); the error against r is dominated by the designed "
+        f"tracking lag 2ω/ω_c of the ideal loop at 20 kHz ({fmt(lad_m[0].errors_vs_reference.nominal, 3)} % "
+        "here), which no controller of this bandwidth removes. The paper's max is the one-sample "
+        "spike of r − y at the reference gap at 50 µs, where r moves at its peak slope "
+        f"(a ω h = {fmt(100 * scenario.amplitude * 2 * math.pi * scenario.frequency * scenario.h / scenario.error_scale, 3)} %). "
+        + esc(_differences(cmp)) + "</p>",
+    ]
+    figs.append(ReportFigure(
+        "fig4-hysteresis", "Paper Fig. 4: (a) the hysteresis inside the actuator, position x "
+        "against the internal elongation v along the LADRC run; (b) the closed-loop map from r "
+        "to y, nearly linear (what remains is the designed phase lag of the ideal loop).",
+        "adrc_design.figures.plot_hysteresis_compensation(simulate(DiscreteLADRC.from_design(design)))",
+        plot_hysteresis_compensation(lad)))
+    figs.append(ReportFigure(
+        "fig5-error-control", "Paper Fig. 5: compensation error (against the ideal loop), "
+        "tracking error (against r) and control effort of the LADRC; red dashed: input "
+        "disturbance steps ±0.5; shaded: reference (blue) and feedback (orange) noise windows; "
+        "dotted: reference gaps.",
+        "adrc_design.figures.plot_error_and_control(result, scenario, wc)",
+        plot_error_and_control(lad, scenario, wc, order=order)))
+
+    # -------------------------------------------------------------- comparison
+    comp_rows, comp = [], {}
+    traj = {}
+    for name in names:
+        res, ms, err = runs[name]
+        if res is None:
+            comp_rows.append([name, ("html", f"<span class='bad'>diverged</span>")] + [""] * 8)
+            comp[name] = {"diverged": err}
+            continue
+        m0, m1 = ms
+        traj[name] = res.trajectory(0)
+        comp[name] = {"nominal_plant": m0.to_dict(), "drifted_plant": m1.to_dict(),
+                      "drift": DRIFT}
+        comp_rows.append([name] + [fmt(getattr(m0.errors_vs_ideal, k), 3) for k in _FIGS]
+                         + [fmt(m1.errors_vs_ideal.nominal, 3),
+                            fmt(m1.errors_vs_ideal.nominal / m0.errors_vs_ideal.nominal, 3),
+                            fmt(m0.u_max, 3), fmt(m0.u_rms, 3),
+                            fmt(100 * m0.saturated_fraction, 2)])
+    summary["comparison"] = comp
+    ctx.cache["timedomain.comparison"] = comp
+    findings = _findings(comp)
+    summary["findings"] = findings
+    pi, pid = baselines.pi, baselines.pid
+    body += [
+        "<h3>LADRC against the baselines</h3>",
+        "<p>Baselines (every one sees the same noise, saturation and disturbances): "
+        "<b>pi</b> and <b>inverse-pi</b> are the issue's two: PI feedback with no hysteresis "
+        "model, tuned on the piezo small-signal model by the rule of adrc_design.baselines "
+        "(largest bandwidth with phase margin ≥ 45°, else the most damped stable PI), and the "
+        "model-based paradigm the paper argues against, inverse-hysteresis feedforward from the "
+        "NOMINAL Preisach model plus the same PI. " + esc(pi.describe()) + " A stronger linear "
+        f"baseline, <b>pid</b>: a 2-DOF PID placed at (s + ω_c)³ on b/(s² + ω_n²) with a "
+        f"1/(10 ω_c) derivative filter and the prefilter ω_c²/(s + ω_c)² (phase margin "
+        f"{fmt(pid.phase_margin_deg, 3)}°, Ms = {fmt(pid.ms, 3)} on the piezo model), and "
+        "<b>inverse-pid</b>, the same with the nominal inverse feedforward.</p>",
+        table(["controller", "nominal", "disturbance", "max", "noise",
+               f"nominal at {DRIFT:g}× density", "drift ratio", "max |u|", "rms u",
+               "saturated [%]"], comp_rows),
+        "<p>Errors against the ideal loop, % of 0.7; 'drift ratio' is the nominal figure under "
+        f"+{100 * (DRIFT - 1):.0f} % hysteresis drift over the nominal one (the controllers keep "
+        "their tuning, the feedforward its nominal model).</p>",
+        f"<p><b>Findings.</b> {esc(findings)}</p>",
+    ]
+    if traj:
+        figs.append(ReportFigure(
+            "comparison-errors", "Compensation error of each controller over time (peak per "
+            "0.5 µs, log scale), nominal plant, same noise.",
+            "adrc_design.figures.plot_error_comparison({name: simulate(controller)}, scenario, wc)",
+            plot_error_comparison(traj, scenario, wc, order=order)))
+
+    # -------------------------------------------------------------- robustness
+    if scfg.robustness:
+        ctx.progress("time domain: robustness study")
+        study = robustness_study(d, controllers=tuple(n for n in names if comp[n].get("diverged") is None),
+                                 sweeps=scfg.sweeps(), scenario=scenario, actuator=actuator,
+                                 hysteresis=hysteresis, baselines=baselines,
+                                 progress=ctx.progress)
+        ctx.cache["timedomain.robustness"] = study
+        summary["robustness"] = study.to_dict()
+        header, rows = study.table("nominal")
+        hd, rd = study.table("disturbance")
+        body += [
+            "<h3>Robustness: hysteresis drift and b mismatch</h3>",
+            "<p>Each controller keeps its tuning (LADRC: b0, ω_o, ω_c; PI/PID: gains; inverse "
+            "feedforward: the nominal Preisach model, b and ω_n) while the plant's Preisach "
+            "density is scaled, its loop shifted along the input, or its gain b changed.</p>",
+            "<p>Nominal-window compensation error [% of 0.7]:</p>", table(header, rows),
+            "<p>Disturbance-window compensation error [% of 0.7]:</p>", table(hd, rd),
+        ]
+        figs.append(ReportFigure(
+            "robustness", "Each error figure against each drift parameter for every controller "
+            "(log scale; dotted: the nominal plant).",
+            "adrc_design.robustness.robustness_study(design, sweeps=[scenario] grid).plot()",
+            study.plot()))
+    return Section(title="Time-domain demonstration", html="\n".join(body),
+                   figures=tuple(figs), summary=summary)

@@ -1,0 +1,117 @@
+"""The ``[scenario]`` configuration table: the time-domain scenario and the report's study grid.
+
+::
+
+    [scenario]                      # defaults: the paper's scenario (sim.scenario.Scenario)
+    duration = 500e-6               # s, a whole number of samples design.h
+    amplitude = 0.7                 # reference amplitude, (0, 1]
+    frequency = 20e3                # Hz
+    reference_gaps = true           # the paper's one-sample gaps at the segment boundaries
+    noise_amplitude = 1e-6          # reference units, >= 0
+    seed = 0                        # noise seed, integer >= 0
+    robustness = true               # run the robustness study in the report
+    hysteresis_scales = [0.8, 1.2]  # the report's (modest) study grid; 1 / 0 / 1 are added
+    hysteresis_shifts = [-0.05, 0.05]
+    b_scales = [0.7, 1.3]
+
+The sample time is the design's ``h`` (``DEFAULT_H`` for a continuous design, which the
+time-domain section then discretizes at that ``h``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from adrc_design.config import DEFAULT_H, ConfigError, check_keys, get_number, get_number_list
+
+__all__ = ["ScenarioConfig", "parse_scenario", "REPORT_SWEEPS"]
+
+#: the report's default robustness grid (the nominal point is added to each sweep)
+REPORT_SWEEPS = {
+    "hysteresis_scale": (0.8, 1.2),
+    "hysteresis_shift": (-0.05, 0.05),
+    "b_scale": (0.7, 1.3),
+}
+
+_KEYS = ("duration", "amplitude", "frequency", "reference_gaps", "noise_amplitude", "seed",
+         "robustness", "hysteresis_scales", "hysteresis_shifts", "b_scales")
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """Validated ``[scenario]`` table (see the module docstring)."""
+
+    duration: float = 500e-6
+    amplitude: float = 0.7
+    frequency: float = 20e3
+    reference_gaps: bool = True
+    noise_amplitude: float = 1e-6
+    seed: int = 0
+    h: float = DEFAULT_H
+    robustness: bool = True
+    hysteresis_scales: tuple = REPORT_SWEEPS["hysteresis_scale"]
+    hysteresis_shifts: tuple = REPORT_SWEEPS["hysteresis_shift"]
+    b_scales: tuple = REPORT_SWEEPS["b_scale"]
+
+    def scenario(self):
+        """The :class:`sim.scenario.Scenario` (paper events and windows, these settings)."""
+        from sim.scenario import Scenario
+
+        return Scenario(h=self.h, duration=self.duration, amplitude=self.amplitude,
+                        frequency=self.frequency, reference_gaps=self.reference_gaps,
+                        noise_amplitude=self.noise_amplitude, seed=self.seed)
+
+    def sweeps(self) -> dict:
+        """The robustness study grid ``{parameter: values}``."""
+        return {"hysteresis_scale": self.hysteresis_scales,
+                "hysteresis_shift": self.hysteresis_shifts, "b_scale": self.b_scales}
+
+    def to_dict(self) -> dict:
+        """JSON-ready."""
+        return {"duration": self.duration, "amplitude": self.amplitude,
+                "frequency": self.frequency, "reference_gaps": self.reference_gaps,
+                "noise_amplitude": self.noise_amplitude, "seed": self.seed, "h": self.h,
+                "robustness": self.robustness,
+                "hysteresis_scales": list(self.hysteresis_scales),
+                "hysteresis_shifts": list(self.hysteresis_shifts),
+                "b_scales": list(self.b_scales)}
+
+
+def _bool(table: Mapping, key: str, path: str, default: bool) -> bool:
+    v = table.get(key, default)
+    if not isinstance(v, bool):
+        raise ConfigError(f"{path}.{key} must be true or false, got {v!r}")
+    return v
+
+
+def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
+    """``[scenario]``: validate (key paths in messages) and build a :class:`ScenarioConfig`."""
+    check_keys(table, _KEYS, path)
+    d = ScenarioConfig()
+    design = parsed["design"]
+    h = float(design.h) if design.h is not None else DEFAULT_H
+    duration = get_number(table, "duration", path, d.duration, positive=True)
+    n = duration / h
+    if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 2:
+        raise ConfigError(f"{path}.duration must be a whole number (>= 2) of samples "
+                          f"h = {h:g} s, got {duration!r}")
+    amplitude = get_number(table, "amplitude", path, d.amplitude, positive=True)
+    if amplitude > 1:
+        raise ConfigError(f"{path}.amplitude must be in (0, 1], got {amplitude!r}")
+    frequency = get_number(table, "frequency", path, d.frequency, positive=True)
+    noise = get_number(table, "noise_amplitude", path, d.noise_amplitude, minimum=0.0)
+    seed = get_number(table, "seed", path, d.seed, integer=True, minimum=0)
+    scales = get_number_list(table, "hysteresis_scales", path, d.hysteresis_scales)
+    if any(v <= 0 for v in scales):
+        raise ConfigError(f"{path}.hysteresis_scales must all be > 0, got {list(scales)}")
+    shifts = get_number_list(table, "hysteresis_shifts", path, d.hysteresis_shifts)
+    bsc = get_number_list(table, "b_scales", path, d.b_scales)
+    if any(v <= 0 for v in bsc):
+        raise ConfigError(f"{path}.b_scales must all be > 0, got {list(bsc)}")
+    return ScenarioConfig(duration=duration, amplitude=amplitude, frequency=frequency,
+                          reference_gaps=_bool(table, "reference_gaps", path, True),
+                          noise_amplitude=noise, seed=seed, h=h,
+                          robustness=_bool(table, "robustness", path, True),
+                          hysteresis_scales=tuple(scales), hysteresis_shifts=tuple(shifts),
+                          b_scales=tuple(bsc))

@@ -35,9 +35,11 @@ def test_json_default_is_the_paper_run(capsys):
     for k in ("u_max", "u_rms", "saturated_fraction", "paper_values", "design"):
         assert k in d
     design = LADRCDesign.paper(h=1e-8)
-    assert d["design"]["wo"] == pytest.approx(design.wo) and d["design"]["wc"] == pytest.approx(design.wc)
+    assert d["design"]["wo"] == pytest.approx(design.wo)
+    assert d["design"]["wc"] == pytest.approx(design.wc)
     m = compute_metrics(simulate(DiscreteLADRC.from_design(design)), Scenario(), design.wc)
-    assert d["errors_vs_ideal_pct"]["nominal"] == pytest.approx(m.errors_vs_ideal.nominal, rel=1e-12)
+    assert d["errors_vs_ideal_pct"]["nominal"] == pytest.approx(m.errors_vs_ideal.nominal,
+                                                                rel=1e-12)
     assert d["u_rms"] == pytest.approx(m.u_rms, rel=1e-12)
     cmp = d["paper_comparison"]
     for k in KEYS:

@@ -107,7 +107,8 @@ def _text(d: dict) -> str:
         "ours / paper: " + ", ".join(f"{k} {cmp[k]['ratio']:.3g}" for k in cmp)
         + "  (nominal, disturbance, noise: vs ideal loop; max: the gap spike)",
         "",
-        f"u_max {d['u_max']:.4g}  u_rms {d['u_rms']:.4g}  saturated {100 * d['saturated_fraction']:.3g} % "
+        f"u_max {d['u_max']:.4g}  u_rms {d['u_rms']:.4g}  saturated "
+        f"{100 * d['saturated_fraction']:.3g} % "
         f"of samples  (paper: |u| < 1 except at discontinuities, < 4)",
         "The paper's nominal, disturbance and noise figures compare with the 'vs ideal loop' "
         "column (the compensation error); its max (one sample at the reference gap at 50 us) "

@@ -148,16 +148,18 @@ def build(ctx) -> Section:
     hysteresis = paper_hysteresis()
     wc, order = float(d.wc), int(d.order)
 
-    ctx.progress("time domain: tuning the baselines on the piezo small-signal model")
-    baselines = paper_baselines(d, actuator=actuator, hysteresis=hysteresis)
-    ctx.cache["timedomain.baselines"] = baselines
     names = CONTROLLER_NAMES if order == 2 else ("ladrc",)
-    if order != 2:
+    baselines = None
+    if order == 2:
+        ctx.progress("time domain: tuning the baselines on the piezo small-signal model")
+        baselines = paper_baselines(d, actuator=actuator, hysteresis=hysteresis)
+        ctx.cache["timedomain.baselines"] = baselines
+    else:
         notes.append("The baselines are built for the second-order actuator; with a design of "
                      f"order {order} only the LADRC is simulated.")
     ctrls = {n: make_controller(n, d, baselines) for n in names}
     plants = [PlantVariation(), PlantVariation(hysteresis_scale=DRIFT)]
-    ctx.progress(f"time domain: {len(names)} controllers on the nominal and the +20 % drifted plant")
+    ctx.progress(f"time domain: {len(names)} controllers, nominal and +20 % drifted plant")
     runs = _simulate_all(names, ctrls, plants, scenario, actuator, hysteresis, wc, order)
     ctx.cache["timedomain.runs"] = runs
 
@@ -171,15 +173,19 @@ def build(ctx) -> Section:
                "actuator": {k: getattr(actuator, k) for k in (
                    "b", "wn", "harmonic_zero", "harmonic_zero_damping", "harmonic_pole",
                    "harmonic_pole_damping", "u_max", "elastic_harmonic")},
-               "baselines": baselines.to_dict(), "notes": notes}
+               "baselines": {} if baselines is None else baselines.to_dict(), "notes": notes}
     body = [f"<p>{esc(n)}</p>" for n in notes]
+    steps = ", ".join(f"{t * 1e6:g}" for t, _ in scenario.input_disturbance)
+    # the one-sample gap error where r moves at its peak slope a w, in % of error_scale
+    awh = 100 * scenario.amplitude * 2 * math.pi * scenario.frequency * scenario.h \
+        / scenario.error_scale
     body.append(
         f"<p>Simulation: the quasilinear Preisach piezo actuator (paper eq. 2, elastic harmonic in "
         f"series, amplifier saturation ±{actuator.u_max:g}) under the discrete LADRC "
         f"(ω_o = {esc(fmt(float(d.wo), 5))}, ω_c = {esc(fmt(wc, 5))} rad/s, "
         f"b0 = {esc(fmt(float(d.b0), 5))}, h = {esc(fmt(float(d.h), 3))} s) and the baselines, on "
         f"the scenario of {scenario.duration * 1e6:g} µs ({scenario.n_steps} samples; input "
-        f"disturbance steps at {', '.join(f'{t * 1e6:g}' for t, _ in scenario.input_disturbance)} µs, "
+        f"disturbance steps at {steps} µs, "
         f"noise ±{scenario.noise_amplitude:g} in the windows shaded in Fig. 5, seed "
         f"{scenario.seed}). Errors are in % of {scenario.error_scale:g} (the paper's /0.7), "
         f"against the ideal loop ω_c²/(s+ω_c)² r (the compensation error) and against r.</p>")
@@ -209,17 +215,19 @@ def build(ctx) -> Section:
         table(["figure, error / 0.7 [%]", "paper", "ours", "ours / paper", "our figure"], rows),
         "<p>The paper's nominal, disturbance and noise figures are of the size of the "
         "compensation error (y_ideal − y); the error against r is dominated by the designed "
-        f"tracking lag 2ω/ω_c of the ideal loop at 20 kHz ({fmt(lad_m[0].errors_vs_reference.nominal, 3)} % "
+        "tracking lag 2ω/ω_c of the ideal loop at 20 kHz "
+        f"({fmt(lad_m[0].errors_vs_reference.nominal, 3)} % "
         "here), which no controller of this bandwidth removes. The paper's max is the one-sample "
         "spike of r − y at the reference gap at 50 µs, where r moves at its peak slope "
-        f"(a ω h = {fmt(100 * scenario.amplitude * 2 * math.pi * scenario.frequency * scenario.h / scenario.error_scale, 3)} %). "
+        f"(a ω h = {fmt(awh, 3)} %). "
         + esc(_differences(cmp)) + "</p>",
     ]
     figs.append(ReportFigure(
         "fig4-hysteresis", "Paper Fig. 4: (a) the hysteresis inside the actuator, position x "
         "against the internal elongation v along the LADRC run; (b) the closed-loop map from r "
         "to y, nearly linear (what remains is the designed phase lag of the ideal loop).",
-        "adrc_design.figures.plot_hysteresis_compensation(simulate(DiscreteLADRC.from_design(design)))",
+        "adrc_design.figures.plot_hysteresis_compensation("
+        "simulate(DiscreteLADRC.from_design(design)))",
         plot_hysteresis_compensation(lad)))
     figs.append(ReportFigure(
         "fig5-error-control", "Paper Fig. 5: compensation error (against the ideal loop), "
@@ -251,19 +259,22 @@ def build(ctx) -> Section:
     ctx.cache["timedomain.comparison"] = comp
     findings = _findings(comp)
     summary["findings"] = findings
-    pi, pid = baselines.pi, baselines.pid
+    body.append("<h3>LADRC against the baselines</h3>")
+    if baselines is not None:
+        pi, pid = baselines.pi, baselines.pid
+        body.append(
+            "<p>Baselines (every one sees the same noise, saturation and disturbances): "
+            "<b>pi</b> and <b>inverse-pi</b> are the issue's two: PI feedback with no hysteresis "
+            "model, tuned on the piezo small-signal model by the rule of adrc_design.baselines "
+            "(largest bandwidth with phase margin ≥ 45°, else the most damped stable PI), and "
+            "the model-based paradigm the paper argues against, inverse-hysteresis feedforward "
+            "from the "
+            "NOMINAL Preisach model plus the same PI. " + esc(pi.describe()) + " A stronger linear "
+            f"baseline, <b>pid</b>: a 2-DOF PID placed at (s + ω_c)³ on b/(s² + ω_n²) with a "
+            f"1/(10 ω_c) derivative filter and the prefilter ω_c²/(s + ω_c)² (phase margin "
+            f"{fmt(pid.phase_margin_deg, 3)}°, Ms = {fmt(pid.ms, 3)} on the piezo model), and "
+            "<b>inverse-pid</b>, the same with the nominal inverse feedforward.</p>")
     body += [
-        "<h3>LADRC against the baselines</h3>",
-        "<p>Baselines (every one sees the same noise, saturation and disturbances): "
-        "<b>pi</b> and <b>inverse-pi</b> are the issue's two: PI feedback with no hysteresis "
-        "model, tuned on the piezo small-signal model by the rule of adrc_design.baselines "
-        "(largest bandwidth with phase margin ≥ 45°, else the most damped stable PI), and the "
-        "model-based paradigm the paper argues against, inverse-hysteresis feedforward from the "
-        "NOMINAL Preisach model plus the same PI. " + esc(pi.describe()) + " A stronger linear "
-        f"baseline, <b>pid</b>: a 2-DOF PID placed at (s + ω_c)³ on b/(s² + ω_n²) with a "
-        f"1/(10 ω_c) derivative filter and the prefilter ω_c²/(s + ω_c)² (phase margin "
-        f"{fmt(pid.phase_margin_deg, 3)}°, Ms = {fmt(pid.ms, 3)} on the piezo model), and "
-        "<b>inverse-pid</b>, the same with the nominal inverse feedforward.</p>",
         table(["controller", "nominal", "disturbance", "max", "noise",
                f"nominal at {DRIFT:g}× density", "drift ratio", "max |u|", "rms u",
                "saturated [%]"], comp_rows),
@@ -282,7 +293,8 @@ def build(ctx) -> Section:
     # -------------------------------------------------------------- robustness
     if scfg.robustness:
         ctx.progress("time domain: robustness study")
-        study = robustness_study(d, controllers=tuple(n for n in names if comp[n].get("diverged") is None),
+        alive = tuple(n for n in names if comp[n].get("diverged") is None)
+        study = robustness_study(d, controllers=alive,
                                  sweeps=scfg.sweeps(), scenario=scenario, actuator=actuator,
                                  hysteresis=hysteresis, baselines=baselines,
                                  progress=ctx.progress)

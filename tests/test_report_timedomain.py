@@ -152,3 +152,13 @@ def test_section_paper_scenario(tmp_path):
     assert c["inverse-pid"]["drifted_plant"]["errors_vs_ideal_pct"]["nominal"] > \
         2 * c["inverse-pid"]["nominal_plant"]["errors_vs_ideal_pct"]["nominal"]
     assert len(s["robustness"]["sweeps"]["hysteresis_scale"]["values"]) == 3
+
+
+def test_section_third_order_design_runs_ladrc_only(tmp_path):
+    cfg = parse_config({"design": {"order": 3, "wo": 4e7, "wc": 4e6},
+                        "scenario": {**SHORT, "robustness": False}})
+    res = build_report(cfg, tmp_path / "r", sections=["timedomain"], quiet=True)
+    s = json.loads(res.summary_json.read_text())["timedomain"]
+    assert list(s["comparison"]) == ["ladrc"] and s["baselines"] == {}
+    assert any("order 3" in n for n in s["notes"])
+    assert s["ladrc"]["wc"] == 4e6

@@ -259,6 +259,13 @@ class RobustnessStudy:
                 rows.append(row)
         return header, rows
 
+    def markdown(self, metric: str = "nominal", against: str = "ideal") -> str:
+        """:meth:`table` as a Markdown table (figures in % of the error scale)."""
+        header, rows = self.table(metric, against)
+        lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        return "\n".join(lines)
+
     def to_dict(self) -> dict:
         """JSON-ready: per controller and sweep the values and every metric."""
         out = {"controllers": list(self.controllers), "wc": self.wc, "seed": self.seed,

@@ -71,6 +71,8 @@ def test_table_dict_and_plot(study):
     assert rows[0][:2] == ["hysteresis_scale", "1"]
     assert float(rows[0][2]) == pytest.approx(study.run("ladrc", "hysteresis_scale", 1.0)
                                               .figure("nominal"), rel=1e-3)
+    md = study.markdown("nominal").splitlines()
+    assert md[0] == "| " + " | ".join(header) + " |" and len(md) == 2 + len(rows)
     d = json.loads(json.dumps(study.to_dict(), allow_nan=False))
     assert d["sweeps"]["b_scale"]["values"] == [0.7, 1.0, 1.3]
     assert len(d["sweeps"]["b_scale"]["ladrc"]["nominal"]) == 3

@@ -94,8 +94,9 @@ def test_infeasible_limits_are_reported_as_failure(short_scenario):
     problem = paper_problem(scenario=short_scenario, limits=RobustnessLimits(phase_margin_deg=89.0))
     res = tune(problem, grid=3, n_spread=0, max_iter=10)
     assert not res.success
-    assert res.wo is None
-    assert res.solver_status == "Infeasible_Problem_Detected"
+    assert res.wo is None and res.constraints == ()
+    # no start and no grid point met the constraints (IPOPT itself may stop at max_iter first)
+    assert res.infeasible and res.to_dict()["infeasible"] is True
 
 
 def test_reproducible_for_a_fixed_seed(short_scenario):

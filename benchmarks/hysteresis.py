@@ -3,7 +3,9 @@
 Model: the default Gaussian density on a 100 x 100 threshold grid (``PreisachModel.gaussian()``).
 Inputs: 100,000 samples of an amplitude-modulated sine and of a bounded (reflected) random walk;
 batch 1 (each signal alone) and batch 64 (64 different trajectories, numba ``prange`` over the
-available cores). Times are medians over repeats, after a warm-up call (JIT compile excluded;
+available cores). The batch target compares the batch with the same 64 trajectories applied one
+call at a time (their random walks differ from the two named signals, so those are not the
+like-for-like baseline). Times are medians over repeats, after a warm-up call (JIT compile excluded;
 the kernels use ``cache=True``), and are reported per 100,000 samples per trajectory.
 
 Baselines (same process):
@@ -112,6 +114,10 @@ def main(argv=None):
         batch[b] = s[names[b % 2]]
     t_batch = _median_time(lambda: model.apply(batch), args.repeats)
     t_batch_per = t_batch / args.batch
+    # the same trajectories one call each: the like-for-like baseline of the batch target
+    # (the two named signals are not the batch's workload: its random walks differ)
+    t_batch_loop = _median_time(lambda: [model.apply(row) for row in batch],
+                                max(1, min(3, args.repeats))) / args.batch
 
     _log("timing (I + P)^-1, batch 1 ...")
     x = sig["am_sine"] + model.apply(sig["am_sine"])
@@ -150,6 +156,7 @@ def main(argv=None):
     ms = {k: 1e3 * v for k, v in rows.items()}  # signals are exactly 100k samples
     ms_b1 = statistics.median(ms.values())  # median over the two signals
     ms_b64 = 1e3 * t_batch_per
+    ms_b64_loop = 1e3 * t_batch_loop
     relay_ms = statistics.median(1e3 * v for v in relay_times.values())
     py_ms = statistics.median(1e3 * v for v in py_times.values())
     result = {
@@ -159,6 +166,7 @@ def main(argv=None):
         "ms_per_100k_batch1": ms_b1,
         "ms_per_100k_batch1_by_signal": {n: ms[(n, "batch1")] for n in names},
         "ms_per_100k_batch64": ms_b64,
+        "ms_per_100k_batch64_rows_one_by_one": ms_b64_loop,
         "batch": args.batch,
         "ms_per_100k_inverse_identity_plus_batch1": 1e3 * t_inv,
         "ms_per_100k_numpy_relay": relay_ms,
@@ -173,7 +181,7 @@ def main(argv=None):
         "targets_met": {
             "ms_per_100k_le_5": ms_b1 <= TARGET_MS and ms_b64 <= TARGET_MS,
             "speedup_ge_200": relay_ms / ms_b1 >= TARGET_SPEEDUP,
-            "batch64_faster_per_trajectory": ms_b64 < ms_b1,
+            "batch64_faster_per_trajectory": ms_b64 < ms_b64_loop,
         },
     }
     if args.figure:
@@ -192,6 +200,8 @@ def main(argv=None):
               f"{relay_ms / ms[(name, 'batch1')]:>11.0f}x")
     print(f"{f'compiled, batch {args.batch} (prange), per trajectory':<44}{ms_b64:>24.2f}"
           f"{relay_ms / ms_b64:>11.0f}x")
+    print(f"{f'compiled, the same {args.batch} rows one by one':<44}{ms_b64_loop:>24.2f}"
+          f"{relay_ms / ms_b64_loop:>11.0f}x")
     print(f"{'(I + P)^-1 compiled, batch 1, am_sine':<44}{1e3 * t_inv:>24.2f}"
           f"{relay_ms / (1e3 * t_inv):>11.0f}x")
     print(f"{'pure-Python memory sequence':<44}{py_ms:>24.1f}{relay_ms / py_ms:>11.1f}x")

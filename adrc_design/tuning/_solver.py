@@ -30,6 +30,9 @@ __all__ = [
 
 Progress = Callable[[str], None]
 
+#: relative slack the NLP demands of each constraint (see the IPOPT options in :func:`tune`)
+_SLACK_MARGIN = 1e-6
+
 
 def _silent(_msg: str) -> None:
     pass
@@ -491,6 +494,9 @@ def tune(problem: TuningProblem, *, starts: Sequence[np.ndarray] | None = None, 
     opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
             "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
             "ipopt.tol": float(tol), "ipopt.acceptable_tol": 1e-4,
+            # the slacks are required >= _SLACK_MARGIN with a violation tolerance below it, so a
+            # converged point satisfies every constraint exactly, not only to IPOPT's tolerance
+            "ipopt.constr_viol_tol": _SLACK_MARGIN / 10, "ipopt.acceptable_constr_viol_tol": _SLACK_MARGIN / 10,
             # the cost is a simulation: do not let IPOPT evaluate outside the box
             "ipopt.bound_relax_factor": 0.0, "ipopt.honor_original_bounds": "yes"}
     solver = ca.nlpsol("ladrc_tuner", "ipopt", nlp, opts)
@@ -504,7 +510,7 @@ def tune(problem: TuningProblem, *, starts: Sequence[np.ndarray] | None = None, 
         counter.path = []
         args = {"x0": th0, "lbx": lo, "ubx": hi}
         if slack_fn is not None:
-            args.update(lbg=0.0, ubg=np.inf)
+            args.update(lbg=_SLACK_MARGIN, ubg=np.inf)
         try:
             sol = solver(**args)
         except RuntimeError:

@@ -112,3 +112,12 @@ def test_installed_console_script():
     bad = subprocess.run([str(exe), "gains", "--wo", "-1"], capture_output=True, text=True, timeout=120,
                          check=False)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "wo" in bad.stderr
+
+
+def test_negative_numbers_in_scientific_notation_are_values(capsys):
+    # argparse alone reads "-1.78e10" as an option flag; the dispatcher's parser takes it
+    assert main(["gains", "--b0", "-1.78e10", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["b0"] == -1.78e10
+    assert main(["gains", "--wo", "-1e7"]) == 2
+    err = capsys.readouterr().err
+    assert "wo" in err and "> 0" in err and len(err.strip().splitlines()) == 1

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from collections.abc import Sequence
 
@@ -38,7 +39,18 @@ class UsageError(ValueError):
 
 
 class _OneLineParser(argparse.ArgumentParser):
-    """ArgumentParser whose errors are one line (no usage dump) and exit 2."""
+    """ArgumentParser whose errors are one line (no usage dump) and exit 2.
+
+    It also takes negative numbers in scientific notation (``--b0 -1.78e10``) as values:
+    argparse's own test only knows ``-5`` and ``-.5``, so ``-1e7`` would read as an option.
+    """
+
+    _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # argparse consults this (private, stable since Python 2.7) attribute
+        self._negative_number_matcher = self._NEGATIVE_NUMBER
 
     def error(self, message: str):  # noqa: D401 - argparse API
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")

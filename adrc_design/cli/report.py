@@ -13,8 +13,9 @@ HELP = ("Write the design report (index.html, summary.json, figures/) for the pa
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``report`` verb."""
     parser.add_argument("--config", metavar="FILE", default=None,
-                        help="TOML file with [design], [plant], [analysis] tables "
-                             "(default: the paper's design at h = 10 ns)")
+                        help="TOML file with [design], [plant], [analysis], [scenario] and "
+                             "[tune] tables (default: the paper's design at h = 10 ns on the "
+                             "piezo plant)")
     parser.add_argument("--out", metavar="DIR", default="report",
                         help="output directory (default: report/)")
     parser.add_argument("--tune", action="store_true",

@@ -90,10 +90,11 @@ def run(args) -> int:
         if result.grid is not None:
             from matplotlib.figure import Figure
 
-            fig = Figure(figsize=(6, 4.8))
+            fig = Figure(figsize=(6, 4.8), layout="constrained")
             ax = fig.subplots()
+            path = problem.designs(result.path)[:2] if result.path.size else None
             result.grid.plot(ax=ax, reference=problem.reference[:2],
-                             tuned=(result.wo, result.wc) if result.success else None)
+                             tuned=(result.wo, result.wc) if result.success else None, path=path)
             fig.savefig(d / "landscape.png", dpi=120, bbox_inches="tight")
         show(f"wrote {d}")
     if args.json:

@@ -22,11 +22,9 @@ def _path_figure(result, problem):
 
     fig = Figure(figsize=(6.2, 4.8), layout="constrained")
     ax = fig.subplots()
-    result.grid.plot(ax=ax, reference=problem.reference[:2], tuned=(result.wo, result.wc))
-    if result.path.size:
-        wo, wc, _ = problem.designs(result.path)
-        ax.plot(wc, wo, "-", color="w", lw=0.8, alpha=0.8, label="optimizer path")
-        ax.legend(loc="best", fontsize="small")
+    path = problem.designs(result.path)[:2] if result.path.size else None
+    result.grid.plot(ax=ax, reference=problem.reference[:2], tuned=(result.wo, result.wc),
+                     path=path)
     ax.set_title("cost landscape (grid check) and the IPOPT path")
     return fig
 

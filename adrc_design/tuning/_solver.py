@@ -30,6 +30,13 @@ __all__ = [
 
 Progress = Callable[[str], None]
 
+
+def _sparse_log_ticks(axis) -> None:
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+    axis.set_minor_formatter(FuncFormatter(lambda v, _pos: f"{v:.0e}"))
+
 #: relative slack the NLP demands of each constraint (see the IPOPT options in :func:`tune`)
 _SLACK_MARGIN = 1e-6
 
@@ -200,7 +207,7 @@ class GridResult:
         """Whether at least one grid point satisfies every constraint."""
         return bool(np.isfinite(self.best_cost))
 
-    def plot(self, ax=None, reference=None, tuned=None):
+    def plot(self, ax=None, reference=None, tuned=None, path=None):
         """Cost landscape (log10 of the cost) with the infeasible region hatched.
 
         Parameters
@@ -208,6 +215,8 @@ class GridResult:
         ax : matplotlib Axes, optional
         reference, tuned : (wo, wc), optional
             Points to mark (the heuristic and the tuned design).
+        path : (wo array, wc array), optional
+            A search path to draw (e.g. the designs the optimizer evaluated).
 
         Returns
         -------
@@ -223,6 +232,13 @@ class GridResult:
         if not self.feasible.all():
             ax.contourf(self.wc, self.wo, (~self.feasible).astype(float), levels=[0.5, 1.5],
                         colors="none", hatches=["//"])
+            from matplotlib.patches import Patch
+
+            ax.add_artist(ax.legend(handles=[Patch(facecolor="none", hatch="//",
+                                                   label="a constraint violated")],
+                                    loc="lower left", fontsize="small"))
+        if path is not None and len(path[0]):
+            ax.plot(path[1], path[0], "w.-", lw=0.8, ms=3, alpha=0.8, label="optimizer path")
         if reference is not None:
             ax.plot(reference[1], reference[0], "w^", ms=9, label="paper heuristic")
         if tuned is not None:
@@ -231,6 +247,11 @@ class GridResult:
             ax.plot(self.best_wc, self.best_wo, "ws", mfc="none", ms=10, label="best grid point")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        # a box narrower than two decades labels every minor tick, and the labels collide:
+        # label 2x and 5x only
+        _sparse_log_ticks(ax.xaxis)
+        _sparse_log_ticks(ax.yaxis)
+        ax.set_title("cost landscape (grid check)")
         ax.set_xlabel("ω_c [rad/s]")
         ax.set_ylabel("ω_o [rad/s]")
         ax.legend(loc="best", fontsize="small")

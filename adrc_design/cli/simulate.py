@@ -88,9 +88,16 @@ def _text(d: dict) -> str:
     from adrc_design.paper_results import PAPER_VALUES
 
     pv = PAPER_VALUES["errors_pct"]
+    des = d["design"]
+    if d["controller"] == "ladrc":
+        head = (f"controller ladrc  (wo={des['wo']:.6g} wc={des['wc']:.6g} b0={des['b0']:.6g}, "
+                f"h={des['h']:g} s)")
+    else:
+        # a baseline: the LADRC design only sets the ideal loop its errors are measured against
+        head = (f"controller {d['controller']}  (baseline; errors vs the ideal loop of "
+                f"wc={des['wc']:.6g}, h={des['h']:g} s)")
     lines = [
-        f"controller {d['controller']}  (LADRC design wo={d['design']['wo']:.6g} "
-        f"wc={d['design']['wc']:.6g} b0={d['design']['b0']:.6g}, h={d['design']['h']:g} s)",
+        head,
         f"plant: hysteresis scale {d['plant']['hysteresis_scale']:g}, shift "
         f"{d['plant']['hysteresis_shift']:g}, b/b_nominal {d['plant']['b_scale']:g}; "
         f"seed {d['seed']}",
@@ -104,8 +111,11 @@ def _text(d: dict) -> str:
     lines += [
         f"{'gap spike':<16}{'':>15}{d['reference_gap_spike_pct']:>15.4g}{pv['max']:>9.3g}",
         "",
-        "ours / paper: " + ", ".join(f"{k} {cmp[k]['ratio']:.3g}" for k in cmp)
-        + "  (nominal, disturbance, noise: vs ideal loop; max: the gap spike)",
+        # the gap spike is a*w*h for any controller: it says nothing about a baseline
+        "ours / paper: " + ", ".join(f"{k} {cmp[k]['ratio']:.3g}" for k in cmp
+                                     if d["controller"] == "ladrc" or k != "max")
+        + ("  (nominal, disturbance, noise: vs ideal loop; max: the gap spike)"
+           if d["controller"] == "ladrc" else "  (vs ideal loop)"),
         "",
         f"u_max {d['u_max']:.4g}  u_rms {d['u_rms']:.4g}  saturated "
         f"{100 * d['saturated_fraction']:.3g} % "

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
+import numpy as np
+
 __all__ = ["HELP", "add_arguments", "run", "parse_coefficients"]
 
 HELP = "Stability margins and noise gain of an LADRC design (the paper's tuning by default)."
@@ -105,7 +107,27 @@ def _plant(args, design):
     return ideal_plant(b, design.order), f"{b:.6g}/s^{design.order}"
 
 
-def _text(m, design, plant_desc) -> str:
+def _notes(m, design, plant) -> list[str]:
+    """Cautions a control engineer should read next to the numbers."""
+    notes = []
+    if not m.closed_loop_stable:
+        notes.append("the closed loop is UNSTABLE: the margins listed are crossings of an "
+                     "unstable loop, not stability margins")
+    if design.h is not None and design.wo * design.h > 1.0:
+        notes.append(f"wo*h = {design.wo * design.h:.3g} > 1: the sampled observer is far from "
+                     "its continuous design (the paper samples two decades faster)")
+    try:
+        num, den = plant.num[0][0], plant.den[0][0]
+        rel = (len(np.trim_zeros(np.atleast_1d(den), "f")) - len(np.trim_zeros(np.atleast_1d(num), "f")))
+    except AttributeError:  # state space: relative degree not read off
+        rel = None
+    if rel is not None and rel != design.order:
+        notes.append(f"the plant's relative degree {rel} differs from the LADRC order "
+                     f"{design.order}")
+    return notes
+
+
+def _text(m, design, plant_desc, notes=()) -> str:
     from adrc_design.report._html import fmt
 
     lines = [
@@ -144,6 +166,7 @@ def _text(m, design, plant_desc) -> str:
     ]
     width = max(len(r[0]) for r in rows)
     lines += [f"{a:<{width}}  {b}" for a, b in rows]
+    lines += [f"note: {n}" for n in notes]
     return "\n".join(lines)
 
 
@@ -188,12 +211,14 @@ def run(args) -> int:
         raise ValueError("--extra-delay needs a discrete design (give --h)")
     plant, desc = _plant(args, design)
     m = design_margins(design, plant, extra_delay=args.extra_delay)
+    notes = _notes(m, design, plant)
     if args.json:
         d = m.to_dict()
+        d["notes"] = notes
         d["design"] = {"order": design.order, "b0": design.b0, "wo": design.wo, "wc": design.wc,
                        "h": design.h, "p_on": design.p_on, "extra_delay": args.extra_delay}
         d["plant"] = desc
         print(json.dumps(d, allow_nan=False))
     else:
-        print(_text(m, design, desc))
+        print(_text(m, design, desc, notes))
     return 0

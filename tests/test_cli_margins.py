@@ -77,17 +77,11 @@ def test_report_verb_bad_config(tmp_path, capsys):
 
 
 def test_notes_warn_about_unstable_loops_fast_sampling_and_order_mismatch(capsys):
-    import json as _json
-
-    from adrc_design.cli import main as _main
-
-    assert _main(["margins", "--json"]) == 0
-    assert _json.loads(capsys.readouterr().out)["notes"] == []
+    assert _json(capsys)["notes"] == []
     # wo*h = 10: the discrete loop is unstable (decided from its poles) and both are noted
-    assert _main(["margins", "--wo", "1e9", "--h", "1e-8", "--json"]) == 0
-    d = _json.loads(capsys.readouterr().out)
+    d = _json(capsys, "--wo", "1e9", "--h", "1e-8")
     assert d["closed_loop_stable"] is False
     assert any("UNSTABLE" in n for n in d["notes"]) and any("wo*h" in n for n in d["notes"])
     # a first-order plant under a second-order LADRC
-    assert _main(["margins", "--plant-tf", "1.78e10", "1,0", "--json"]) == 0
-    assert any("relative degree 1" in n for n in _json.loads(capsys.readouterr().out)["notes"])
+    d = _json(capsys, "--plant-tf", "1.78e10", "1,0")
+    assert any("relative degree 1" in n for n in d["notes"])

@@ -76,6 +76,36 @@ def mark_events(ax, scenario, *, label: bool = True) -> None:
                        label=lab("nf", "feedback noise"))
 
 
+def _noise_overlaps(scenario):
+    """Intervals (s) where reference and feedback noise are both on."""
+    if scenario.noise_amplitude <= 0:
+        return []
+    out = []
+    for a, b in scenario.reference_noise_windows:
+        for c, d in scenario.feedback_noise_windows:
+            lo, hi = max(a, c), min(b, d)
+            if hi > lo:
+                out.append((lo, hi))
+    return out
+
+
+def _event_handles(ax, scenario):
+    """Legend handles/labels of ``ax`` plus one entry for the windows with both noises on.
+
+    The overlap is drawn as the two shadings stacked (no extra artist, so the axes keep one
+    patch per window); its legend key is the same stack of two patches, so it looks the
+    same as in the plot.
+    """
+    from matplotlib.patches import Patch
+
+    handles, labels = ax.get_legend_handles_labels()
+    if _noise_overlaps(scenario):
+        handles.append((Patch(color="tab:blue", alpha=0.12, lw=0),
+                        Patch(color="tab:orange", alpha=0.12, lw=0)))
+        labels.append("reference + feedback noise")
+    return handles, labels
+
+
 def plot_reference(scenario=None, ax=None):
     """Fig. 3: the test reference of the scenario (default the paper's).
 
@@ -131,7 +161,8 @@ def plot_hysteresis_compensation(result, ax=None, *, until=None):
     m = slice(None) if until is None else result.t < until
     v, x, r, y = result.v[m], result.x[m], result.r[m], result.y[m]
     a.plot(v, x, lw=0.7, color="tab:blue")
-    lim = 1.05 * max(np.max(np.abs(v)), 1e-12)
+    # the guide spans the loop in both directions (x exceeds v where the hysteresis adds)
+    lim = 1.05 * max(np.max(np.abs(v)), np.max(np.abs(x)), 1e-12)
     a.plot([-lim, lim], [-lim, lim], ls=":", color="0.5", lw=0.8, label="x = v (no hysteresis)")
     a.set_xlabel("internal elongation v")
     a.set_ylabel("position x = (I + P)[v]")
@@ -200,11 +231,13 @@ def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int =
         mark_events(ax_, scenario, label=ax_ is c)
         ax_.grid(True, alpha=0.3)
         ax_.set_xlim(t[0], t[-1])
+    handles, labels = _event_handles(c, scenario)
     if ax is None:
-        fig.legend(*c.get_legend_handles_labels(), loc="outside lower center", ncol=6,
-                   fontsize="x-small")
+        # four columns fit the 9-inch width (six overflowed both edges); constrained layout
+        # makes room for the rows below the axes
+        fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize="x-small")
     else:
-        c.legend(fontsize="x-small", loc="lower right", ncol=3)
+        c.legend(handles, labels, fontsize="x-small", loc="lower right", ncol=3)
     return fig
 
 
@@ -236,7 +269,7 @@ def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int =
     nb = max(1, int(round(block / scenario.h)))
     if not results:
         raise ValueError("results must not be empty")
-    fig, (a,) = _axes(ax, 1, figsize=(9.0, 3.8))
+    fig, (a,) = _axes(ax, 1, figsize=(9.0, 4.4))
     first = next(iter(results.values()))
     y_id = ideal_closed_loop(first.r, wc, scenario.h, order)
     scale = 100.0 / scenario.error_scale
@@ -248,11 +281,20 @@ def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int =
         a.step(tb * 1e6, np.maximum(env, 1e-8), where="post", lw=0.8, label=name)
     a.set_yscale("log")
     a.set_ylim(1e-6, None)
-    mark_events(a, scenario, label=False)
+    n_ctrl = len(results)
+    mark_events(a, scenario, label=True)
     a.set_xlabel("t [µs]")
     a.set_ylabel("|y_ideal − y| / 0.7 [%]")
     a.set_xlim(0, scenario.duration * 1e6)
-    a.legend(fontsize="small", loc="lower right", ncol=len(results))
+    handles, labels = _event_handles(a, scenario)
+    # below the axes: inside, the key hid the low-error curves; the events are keyed too
+    # (controllers on the first row, events after)
+    ncol = max(n_ctrl, 4)
+    if ax is None:
+        fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize="x-small")
+    else:
+        a.legend(handles, labels, fontsize="x-small", loc="upper center",
+                 bbox_to_anchor=(0.5, -0.2), ncol=ncol)
     a.grid(True, which="both", alpha=0.3)
     a.set_title(f"compensation error of each controller, peak per {block * 1e6:g} µs "
                 "(same scenario, noise and ideal loop)", fontsize="medium")

@@ -305,7 +305,7 @@ class RobustnessStudy:
         if ax is None:
             from matplotlib.figure import Figure
 
-            fig = Figure(figsize=(3.0 * nc + 1.0, 2.5 * nr + 0.8), layout="constrained")
+            fig = Figure(figsize=(3.0 * nc + 1.0, 2.5 * nr + 1.1), layout="constrained")
             axes = np.atleast_2d(fig.subplots(nr, nc, squeeze=False))
         else:
             axes = np.asarray(ax, dtype=object).reshape(nr, nc)
@@ -329,7 +329,16 @@ class RobustnessStudy:
                     a.set_title(metric if metric.startswith("u_") else f"{metric} error [%]",
                                 fontsize="medium")
                 a.set_xlabel(SWEEP_LABELS.get(parameter, parameter), fontsize="small")
-        axes[0, 0].legend(fontsize="small", loc="best")
+        # one key for all panels, outside them (inside the first panel it hid the pi line)
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        if not handles:
+            pass
+        elif ax is None:
+            fig.legend(handles, labels, loc="outside lower center", ncol=len(labels),
+                       fontsize="small")
+        else:
+            axes[0, -1].legend(handles, labels, fontsize="small", loc="upper left",
+                               bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
         fig.suptitle("compensation error / 0.7 (vs ideal loop) against plant drift; "
                      "controllers keep their tuning and model", fontsize="medium")
         return fig

@@ -77,7 +77,8 @@ def bode_margins(m, ax=None):
     """
     m = _as_margins(m)
     lp = m.loops
-    fig, am, ap = _axes_pair(ax)
+    # wider than the other figures: the margin box sits to the right of the axes
+    fig, am, ap = _axes_pair(ax, figsize=(9.5, 5.5))
     w = lp.frequency_grid(points_per_decade=100)
     Lw = lp.frequency_response("L", w)
     mag_db = 20 * np.log10(np.abs(Lw))
@@ -109,12 +110,22 @@ def bode_margins(m, ax=None):
                     arrowprops=dict(arrowstyle="<->", color="C2", lw=1.5))
         am.plot([c.rad_s], [0.0], "o", color="C2", ms=4)
         lines.append(f"PM {c.phase_margin_deg:.2f}° at {c.rad_s:.4g} rad/s")
-    # arrows for margins within ±60 dB; larger ones (e.g. at lightly damped modes) are listed
-    near = [abs(g.db) for g in m.gain_margins if abs(g.db) <= 60.0]
-    span = max([20.0] + [1.3 * v for v in near])
+    # Magnitude limits: the curve itself (inside the band kept above) plus the end of every
+    # margin arrow, capped at ±db_cap.  A fixed ±60 dB window clipped the integrators'
+    # low-frequency branch and hid the large margins of lightly damped modes and of the
+    # Nyquist frequency; beyond ±200 dB (near-poles/zeros on the unit circle) a curve says
+    # nothing more, so those margins are only listed in the box and the curve is clipped.
+    db_cap = 200.0
+    arrowed = [g for g in m.gain_margins
+               if math.isfinite(g.rad_s) and g.rad_s > 0 and abs(g.db) <= db_cap]
+    ends = [0.0] + [-g.db for g in arrowed]  # 0 dB line and every arrow's far end
+    finite = mag_db[np.isfinite(mag_db)]
+    if finite.size:
+        ends += [float(finite.min()), float(finite.max())]
+    lo, hi = min(ends), max(ends)
     for g in m.gain_margins:
-        if not (math.isfinite(g.rad_s) and g.rad_s > 0) or abs(g.db) > 60.0:
-            lines.append(f"GM {g.db:+.2f} dB ({g.kind}) at {g.rad_s:.4g} rad/s")
+        if g not in arrowed:
+            lines.append(f"GM {g.db:+.2f} dB ({g.kind}) at {g.rad_s:.4g} rad/s (not drawn)")
             continue
         color = "C3" if g.kind == "decrease" else "C1"
         am.annotate("", xy=(g.rad_s, 0.0), xytext=(g.rad_s, -g.db),
@@ -128,9 +139,10 @@ def bode_margins(m, ax=None):
     if dm is not None:
         lines.append(f"delay margin {dm:.4g} s")
     lines.append("closed loop " + ("stable" if m.closed_loop_stable else "UNSTABLE"))
-    # lower left: a loop with integrators falls from upper left to lower right
-    am.text(0.01, 0.03, "\n".join(lines), transform=am.transAxes, ha="left", va="bottom",
-            fontsize=8, bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9))
+    # right of the magnitude axes, outside them, so that it hides no data (constrained
+    # layout makes room for it)
+    am.text(1.02, 1.0, "\n".join(lines), transform=am.transAxes, ha="left", va="top",
+            fontsize=8, bbox=dict(boxstyle="round", fc="white", ec="0.7"))
     if lp.discrete:
         for a in (am, ap):
             a.axvline(lp.nyquist_rad_s, color="0.2", lw=0.8)
@@ -141,7 +153,8 @@ def bode_margins(m, ax=None):
     am.set_ylabel("magnitude (dB)")
     ap.set_ylabel("phase (deg)")
     ap.set_xlabel("frequency (rad/s)")
-    am.set_ylim(max(-span, float(np.nanmin(mag_db)) - 5), min(span, float(np.nanmax(mag_db)) + 5))
+    pad = 0.05 * (hi - lo) + 5.0
+    am.set_ylim(max(-db_cap, lo - pad), min(db_cap, hi + pad))
     for a in (am, ap):
         a.grid(True, which="both", alpha=0.3)
     return fig

@@ -106,7 +106,7 @@ class MarginStudy:
         if ax is None:
             from matplotlib.figure import Figure
 
-            fig = Figure(figsize=(11.0, 3.6), layout="constrained")
+            fig = Figure(figsize=(11.0, 4.2), layout="constrained")
             axs = fig.subplots(1, 3)
         else:
             axs = list(ax)
@@ -148,7 +148,9 @@ class MarginStudy:
                 a.set_xlim(x.min(), x.max())
             if self.marker is not None:
                 a.axvline(self.marker, color="k", lw=1.0, ls="--", label="design")
-            a.legend(fontsize=8, loc="best")
+            # below each panel: inside, a key would sit on the curves it explains
+            a.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2,
+                     frameon=False)
         return fig
 
 

@@ -265,7 +265,6 @@ class ScenarioCost:
             return np.vstack([y1, y2]), np.vstack([u1, u2])
 
     def __call__(self, wo, wc, b0) -> dict[str, np.ndarray]:
-        from sim.closed_loop import simulate_batch  # noqa: F401  (fail early if sim is absent)
         from sim.controllers import DiscreteLADRC
         from sim.metrics import ideal_closed_loop
 

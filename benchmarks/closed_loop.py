@@ -187,14 +187,17 @@ def main(argv=None) -> int:
 
     # numpy reference, shortened and scaled; and its agreement with the kernel on those steps
     ns = min(args.numpy_steps, steps)
-    log(f"numpy loop, {ns} steps, batch 1 and 8 ...")
+    ns64 = max(10, ns // 4)  # batch 64 is timed on fewer steps (its cost is linear in them)
+    log(f"numpy loop, batch 1 on {ns} steps and batch 64 on {ns64} steps ...")
     tn1, y_np = time_numpy(ctrl1, sc, model, [1.0], ns)
     short = sc.replace(duration=ns * sc.h)
     y_nb = simulate_batch(ctrl1, scenario=short, hysteresis=model).x
     max_diff = float(np.max(np.abs(y_np - y_nb)))
-    tn8, _ = time_numpy(ctrl64[:8], sc, model, [p.hysteresis_scale for p in plants64[:8]], ns)
+    # the same batch of 64 as the compiled run: numpy's per-trajectory cost falls with the
+    # batch (the Python overhead per step is shared), so a smaller batch would flatter the kernel
+    tn64, _ = time_numpy(ctrl64, sc, model, [p.hysteresis_scale for p in plants64], ns64)
     np_ms1 = 1e3 * tn1 * steps / ns
-    np_ms64 = 1e3 * tn8 / 8 * steps / ns  # per trajectory; the numpy cost is linear in the batch
+    np_ms64 = 1e3 * tn64 / 64 * steps / ns64
     res = {
         "ms_per_trajectory_batch1": ms1,
         "ms_per_trajectory_batch64": ms64,
@@ -204,6 +207,7 @@ def main(argv=None) -> int:
         "speedup_vs_numpy_batch64": np_ms64 / ms64,
         "speedup_vs_numpy": min(np_ms1 / ms1, np_ms64 / ms64),
         "numpy_steps_scaled_from": ns,
+        "numpy_batch64_steps_scaled_from": ns64,
         "max_abs_diff_numpy_vs_kernel": max_diff,
         "steps": steps,
         "levels": model.n,
@@ -216,8 +220,8 @@ def main(argv=None) -> int:
         print(f"  compiled, batch 1 : {ms1:8.2f} ms per trajectory (median of {len(t1)})   target <= 20")
         print(f"  compiled, batch 64: {ms64:8.2f} ms per trajectory (median of {len(t64)})   target <= 10")
         print(f"  numpy,    batch 1 : {np_ms1:8.1f} ms per trajectory (scaled from {ns} steps)")
-        print(f"  numpy,    batch 8 : {np_ms64:8.1f} ms per trajectory (scaled from {ns} steps)")
-        print(f"  speedup vs numpy  : {np_ms1 / ms1:8.0f}x (batch 1), {np_ms64 / ms64:.0f}x (batch 64 vs 8)")
+        print(f"  numpy,    batch 64: {np_ms64:8.1f} ms per trajectory (scaled from {ns64} steps)")
+        print(f"  speedup vs numpy  : {np_ms1 / ms1:8.0f}x (batch 1), {np_ms64 / ms64:.0f}x (batch 64)")
         print(f"  numpy vs kernel   : max |x difference| = {max_diff:.2e} over {ns} steps")
     return 0
 

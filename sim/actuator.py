@@ -35,8 +35,10 @@ Choices where the paper is silent (its coefficients are in a thesis we do not ha
   ``x = +-0.7`` (the paper's amplitude) from the demagnetized state, the ``x``-versus-``v`` loop
   of ``I + P`` then has a maximal vertical width of 17 % of its span (paper: "at times 20 % or
   more"; design notes: 10-20 %), with ``|P| <= 0.26`` and ``|v| <= 0.44``. Initial state:
-  demagnetized (AC demagnetization about 0), the natural state of an actuator at rest at
-  ``x = 0``.
+  demagnetized (AC demagnetization about 0). On the discrete grid the demagnetized output is
+  not exactly zero (``P = -0.0065`` for the default), so at ``x = 0`` the solve gives
+  ``v = 0.0065`` and the run starts with a small force, in effect a 0.0065-unit input step at
+  ``t = 0``; its effect on the nominal figure is ~2e-5 % (measured), so we keep ``x(0) = 0``.
 
 Small-signal linearization: after any input reversal a Preisach operator built from relays of
 positive half-width keeps its output constant for small enough input changes, so the

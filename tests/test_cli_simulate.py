@@ -118,3 +118,12 @@ def test_out_is_a_file(tmp_path, capsys):
     f.write_text("")
     assert main(["simulate", "--quiet", "--out", str(f)]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_notes_flag_a_saturated_run_and_the_gap_spike(capsys):
+    # b0 of the wrong sign: the amplifier sits at its limit nearly all the time
+    assert main(["simulate", "--b0", "-1.78e10", "--json", "--quiet"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["saturated_fraction"] > 0.5
+    assert any("saturates" in n for n in d["notes"])
+    assert any("gap spike" in n for n in d["notes"])

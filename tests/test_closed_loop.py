@@ -242,19 +242,56 @@ def test_broadcasting_and_time_first_results():
 @pytest.mark.slow
 def test_paper_tuning_compensation_error_and_substep_convergence():
     """Paper tuning on the paper scenario: compensation error in the undisturbed tracking window
-    below 0.1 % (issue 5); halving the plant substep changes the figures less and less."""
+    below 0.1 % (issue 5), and the integration converges as the plant substep is halved.
+
+    Holding the hysteresis force over a substep is a first-order splitting, so the error of the
+    trajectory against a fine reference (32 substeps) must be non-zero and roughly halve with the
+    substep (ratio 1.5-3). If substeps had no effect the error would be zero and this would fail.
+    """
     sc = Scenario()
-    figs = []
-    for n_sub in (1, 2, 4):
-        res = simulate(ladrc(), scenario=sc, substeps=n_sub)
+    runs = {n: simulate(ladrc(), scenario=sc, substeps=n) for n in (1, 2, 4, 32)}
+    ref = runs[32].x
+    err = {n: float(np.max(np.abs(runs[n].x - ref))) for n in (1, 2, 4)}
+    assert err[1] > 0.0
+    assert 1.5 <= err[1] / err[2] <= 3.0 and 1.5 <= err[2] / err[4] <= 3.0
+    figs = {}
+    for n, res in runs.items():
         m = compute_metrics(res, sc, WC)
-        figs.append(np.array([m.errors_vs_ideal.nominal, m.errors_vs_ideal.disturbance,
-                              m.errors_vs_ideal.noise, m.u_rms]))
-    assert figs[0][0] < 0.1
-    d1 = np.abs(figs[1] - figs[0])
-    d2 = np.abs(figs[2] - figs[1])
-    assert np.all(d1 <= 0.01 * np.abs(figs[1]))       # already converged to 1 %
-    assert np.all(d2 <= d1 + 1e-15)                    # and converging
+        figs[n] = np.array([m.errors_vs_ideal.nominal, m.errors_vs_ideal.disturbance,
+                            m.errors_vs_ideal.noise, m.u_rms])
+    assert figs[1][0] < 0.1
+    # the paper's figures are already converged at one substep (to 0.1 % of their value)
+    assert np.all(np.abs(figs[1] - figs[32]) <= 1e-3 * np.abs(figs[32]))
+
+
+def test_observer_is_fed_the_applied_saturated_input():
+    """Anti-windup of LADRC: the observer's input is the applied (clipped) u, not the computed one.
+
+    An independent Python implementation of the current-estimator loop, driven by the recorded
+    outputs, reproduces the kernel's controls only when fed the applied input; fed the raw u it
+    does not (the check discriminates). Noise off so the measurement equals y.
+    """
+    sc = Scenario(duration=30e-6, noise_amplitude=0.0)
+    ctl = ladrc()
+    act = PiezoParameters(u_max=0.3)  # saturates during the transient and the +0.5 step
+    res = simulate(ctl, scenario=sc, actuator=act, hysteresis=None)
+    assert np.mean(res.u != res.u_applied) > 0.01
+
+    def replay(feed_applied: bool) -> np.ndarray:
+        Phi, Gam, H, L = (np.asarray(a, dtype=float) for a in (ctl.Phi, ctl.Gamma, ctl.H, ctl.L_c))
+        k = np.asarray(ctl.k, dtype=float)
+        q = np.zeros(Phi.shape[0])
+        out = np.empty(res.y.size)
+        for i, (r_i, y_i) in enumerate(zip(res.r, res.y)):
+            z = q + L * (y_i - H @ q)
+            u = (k[0] * (r_i - z[0]) - k[1:] @ z[1:-1] - z[-1]) / ctl.b0
+            out[i] = u
+            fed = res.u_applied[i] if feed_applied else u
+            q = Phi @ z + Gam * fed
+        return out
+
+    np.testing.assert_allclose(replay(True), res.u, rtol=1e-9, atol=1e-9)
+    assert np.max(np.abs(replay(False) - res.u)) > 1e-3
 
 
 def test_divergence_is_reported_with_time_and_signal():

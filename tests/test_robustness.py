@@ -37,15 +37,19 @@ def test_ladrc_beats_both_baselines(study):
 
 
 def test_drift_degrades_the_model_based_baseline_more(study):
-    """Under +20 % hysteresis drift the inverse-feedforward baseline's nominal error grows by
-    more than LADRC's changes (absolute, % of 0.7). LADRC keeps its tuning and moves < 5 %.
+    """Under +20 % hysteresis drift the inverse-feedforward baseline's nominal error grows while
+    LADRC's does not (relative degradation). LADRC keeps its tuning and moves < 5 %.
     With the PI's resonant loop dominating the inverse-PI error (~8 %), its growth is small
     (~1 %); with the calibrated pole-placed PID the same inversion degrades by > 2x."""
     lad = study.curve("ladrc", "hysteresis_scale", "nominal")[1]
-    inv = study.curve("inverse-pi", "hysteresis_scale", "nominal")[1]
     # values are sorted: [1.0, 1.2]
     assert abs(lad[1] - lad[0]) < 0.05 * lad[0]
-    assert inv[1] - inv[0] > abs(lad[1] - lad[0])
+    # relative degradation (an absolute comparison of errors 3000x apart could not fail): the
+    # model-based baseline gets worse with the drift, LADRC does not. What the model shows: the
+    # inverse-PI's growth is small (~1.4 %, its PI's resonant loop dominates); with a calibrated
+    # pole-placed PID the same inversion degrades by > 2x.
+    assert study.degradation("inverse-pi", "hysteresis_scale", 1.2) > 1.0
+    assert study.degradation("ladrc", "hysteresis_scale", 1.2) <= 1.0
     assert study.degradation("inverse-pid", "hysteresis_scale", 1.2) > 2.0
     assert abs(study.degradation("ladrc", "hysteresis_scale", 1.2) - 1) < 0.05
     # disturbance rejection of LADRC is untouched by the drift

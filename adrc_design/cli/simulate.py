@@ -124,6 +124,7 @@ def _text(d: dict) -> str:
         "column (the compensation error); its max (one sample at the reference gap at 50 us) "
         "with the one-sample spike of r - y at the gaps ('gap spike').",
     ]
+    lines += [f"note: {n}" for n in d.get("notes", ())]
     return "\n".join(lines)
 
 
@@ -228,6 +229,13 @@ def run(args) -> int:
         "error); the paper's max (one sample at the reference gap at 50 us) with "
         "reference_gap_spike_pct; errors_vs_reference_pct is dominated by the designed "
         "2 w/wc tracking lag of the ideal loop at 20 kHz")
+    notes = ["the gap spike is a*w*h of the reference for any controller: it confirms the "
+             "scenario, not the compensation"]
+    if m.saturated_fraction > 0.5:
+        notes.append(f"the amplifier saturates {100 * m.saturated_fraction:.3g} % of the time: "
+                     "the loop is not in its linear regime and the error figures measure "
+                     "saturation, not the design")
+    summary["notes"] = notes
     summary = json_safe(summary)
     if args.out is not None:
         say(f"writing {args.out}/")

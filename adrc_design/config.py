@@ -65,6 +65,7 @@ __all__ = [
     "check_keys",
     "get_number",
     "get_str",
+    "get_bool",
     "get_number_list",
     "known_tables",
     "known_plant_kinds",
@@ -134,6 +135,13 @@ def check_keys(table: Mapping, allowed, path: str) -> None:
 _MISSING = object()
 
 
+def _absent(name: str, default):
+    """The default of an absent key, or the error naming it when it has none."""
+    if default is _MISSING:
+        raise ConfigError(f"missing key {name!r}")
+    return default
+
+
 def get_number(table: Mapping, key: str, path: str, default=_MISSING, *, integer: bool = False,
                positive: bool = False, minimum: float | None = None, nonzero: bool = False):
     """Read a finite number (or integer) with range checks; ``default`` if absent.
@@ -145,9 +153,7 @@ def get_number(table: Mapping, key: str, path: str, default=_MISSING, *, integer
     """
     name = _key(path, key)
     if key not in table:
-        if default is _MISSING:
-            raise ConfigError(f"missing key {name!r}")
-        return default
+        return _absent(name, default)
     v = table[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         kind = "an integer" if integer else "a number"
@@ -169,9 +175,7 @@ def get_str(table: Mapping, key: str, path: str, default=_MISSING, *, choices=No
     """Read a string, optionally one of ``choices``; ``default`` if absent."""
     name = _key(path, key)
     if key not in table:
-        if default is _MISSING:
-            raise ConfigError(f"missing key {name!r}")
-        return default
+        return _absent(name, default)
     v = table[key]
     if not isinstance(v, str):
         raise ConfigError(f"{name} must be a string, got {v!r}")
@@ -180,14 +184,23 @@ def get_str(table: Mapping, key: str, path: str, default=_MISSING, *, choices=No
     return v
 
 
+def get_bool(table: Mapping, key: str, path: str, default=_MISSING) -> bool:
+    """Read a TOML boolean (``true``/``false``); ``default`` if absent."""
+    name = _key(path, key)
+    if key not in table:
+        return _absent(name, default)
+    v = table[key]
+    if not isinstance(v, bool):
+        raise ConfigError(f"{name} must be true or false, got {v!r}")
+    return v
+
+
 def get_number_list(table: Mapping, key: str, path: str, default=_MISSING, *,
                     min_len: int = 1) -> tuple[float, ...]:
     """Read a list of finite numbers (at least ``min_len``)."""
     name = _key(path, key)
     if key not in table:
-        if default is _MISSING:
-            raise ConfigError(f"missing key {name!r}")
-        return default
+        return _absent(name, default)
     v = table[key]
     if not isinstance(v, list) or len(v) < min_len:
         raise ConfigError(f"{name} must be a list of at least {min_len} numbers, got {v!r}")

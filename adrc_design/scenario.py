@@ -23,7 +23,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from adrc_design.config import DEFAULT_H, ConfigError, check_keys, get_number, get_number_list
+from adrc_design.config import (DEFAULT_H, ConfigError, check_keys, get_bool, get_number,
+                                 get_number_list)
 
 __all__ = ["ScenarioConfig", "parse_scenario", "REPORT_SWEEPS"]
 
@@ -78,12 +79,6 @@ class ScenarioConfig:
                 "b_scales": list(self.b_scales)}
 
 
-def _bool(table: Mapping, key: str, path: str, default: bool) -> bool:
-    v = table.get(key, default)
-    if not isinstance(v, bool):
-        raise ConfigError(f"{path}.{key} must be true or false, got {v!r}")
-    return v
-
 
 def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     """``[scenario]``: validate (key paths in messages) and build a :class:`ScenarioConfig`."""
@@ -110,8 +105,8 @@ def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     if any(v <= 0 for v in bsc):
         raise ConfigError(f"{path}.b_scales must all be > 0, got {list(bsc)}")
     return ScenarioConfig(duration=duration, amplitude=amplitude, frequency=frequency,
-                          reference_gaps=_bool(table, "reference_gaps", path, True),
+                          reference_gaps=get_bool(table, "reference_gaps", path, True),
                           noise_amplitude=noise, seed=seed, h=h,
-                          robustness=_bool(table, "robustness", path, True),
+                          robustness=get_bool(table, "robustness", path, True),
                           hysteresis_scales=tuple(scales), hysteresis_shifts=tuple(shifts),
                           b_scales=tuple(bsc))

@@ -36,7 +36,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 
-from adrc_design.config import ConfigError, check_keys, get_number, get_number_list, get_str
+from adrc_design.config import (ConfigError, check_keys, get_bool, get_number, get_number_list,
+                                 get_str)
 
 __all__ = ["TuneConfig", "parse_tune"]
 
@@ -96,12 +97,6 @@ class TuneConfig:
             aggregate=self.aggregate)
 
 
-def _bool(table: Mapping, key: str, path: str, default: bool) -> bool:
-    v = table.get(key, default)
-    if not isinstance(v, bool):
-        raise ConfigError(f"{path}.{key} must be true or false, got {v!r}")
-    return v
-
 
 def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     """``[tune]``: see the module docstring."""
@@ -124,14 +119,14 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
         if len(lo_hi) != 2 or not 0 < lo_hi[0] < lo_hi[1]:
             raise ConfigError(f"{path}.box.{k} must be [low, high] with 0 < low < high, got {list(lo_hi)}")
         box[k] = lo_hi
-    tune_b0 = _bool(table, "tune_b0", path, False)
+    tune_b0 = get_bool(table, "tune_b0", path, False)
     if "b0" in box and not tune_b0:
         raise ConfigError(f"{path}.box.b0 needs {path}.tune_b0 = true")
     grid = get_number(table, "grid", path, 9, integer=True, minimum=0)
     if grid == 1:
         raise ConfigError(f"{path}.grid must be 0 (no grid check) or >= 2, got 1")
     cfg = TuneConfig(
-        robust=_bool(table, "robust", path, False),
+        robust=get_bool(table, "robust", path, False),
         aggregate=get_str(table, "aggregate", path, "mean", choices=("mean", "max")),
         tune_b0=tune_b0,
         seed=get_number(table, "seed", path, 0, integer=True, minimum=0),

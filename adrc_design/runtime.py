@@ -7,7 +7,9 @@ straight-line Python source from the design's numbers (``Phi``, ``Gamma``, ``L_c
 no attribute look-ups inside ``step``. Zero matrix entries are skipped and unit entries are
 not multiplied, so the arithmetic is the matrix-vector product written out.
 
-Update at sample k (current estimator; CONTRACT.md, Miklosovic, Radke & Gao 2006)::
+Update at sample k (current estimator of Miklosovic, Radke & Gao 2006: correct with ``y(k)``,
+control from the corrected estimate, predict with the APPLIED ``u``; the documentation's
+conventions page states the same order for every discrete controller of the toolkit)::
 
     zhat = xpred + L_c (y - H xpred)                  # correct with y(k)
     u    = (k1 (r - zhat1) - k2 zhat2 - ... - zhat_{n+1}) / b0   (zhat1 -> y for p_on="measured")
@@ -106,6 +108,15 @@ class LADRCController:
         Output limits; ``u_min < u_max`` when both are given. The observer is fed the
         applied (limited) ``u``, which is LADRC's anti-windup.
 
+    Raises
+    ------
+    TypeError
+        ``design`` is not an :class:`~adrc_design.design.LADRCDesign`, or a limit is not a
+        real number.
+    ValueError
+        The design is continuous (``h`` is None), a limit is not finite, or
+        ``u_min >= u_max``.
+
     Attributes
     ----------
     step : callable
@@ -117,6 +128,36 @@ class LADRCController:
     The implemented update equals :meth:`LADRCDesign.controller_ss` without limits
     (its state is :attr:`z_pred`); the tests check that the closed loop with an exact ZOH
     plant has the designed eigenvalues.
+
+    Examples
+    --------
+    One sample of the paper's design with the amplifier limits of the paper scenario:
+
+    >>> from adrc_design import LADRCDesign
+    >>> ctl = LADRCDesign.paper(h=10e-9).runtime(u_min=-1.0, u_max=1.0)
+    >>> u = ctl.step(1e-4, 0.0)            # r(k), y(k) -> u(k)
+    >>> ctl.u == u and -1.0 <= u <= 1.0
+    True
+
+    A large error saturates; the observer is fed the limited value:
+
+    >>> ctl.step(1.0, 0.0)
+    1.0
+
+    Without limits the update is the discrete state space of ``controller_matrices()``,
+    whose state is :attr:`z_pred`:
+
+    >>> import numpy as np
+    >>> design = LADRCDesign(order=2, b0=1.0, wo=30.0, wc=10.0, h=1e-3)
+    >>> ctl = design.runtime()
+    >>> A, B, C, D = design.controller_matrices()
+    >>> x = np.zeros(3)
+    >>> for r, y in [(1.0, 0.0), (1.0, 0.01), (1.0, 0.03)]:
+    ...     u = ctl.step(r, y)
+    ...     assert np.isclose(u, (C @ x + D @ [r, y]).item(), rtol=1e-12, atol=0.0)
+    ...     x = A @ x + B @ [r, y]
+    >>> bool(np.allclose(ctl.z_pred, x, rtol=1e-12, atol=0.0))
+    True
     """
 
     def __init__(self, design: "LADRCDesign", u_min: float | None = None, u_max: float | None = None):
@@ -155,6 +196,22 @@ class LADRCController:
         z0 : array_like, shape (n+1,), optional
             Initial state estimate ``[y, y', ..., f]``; the first :meth:`step` corrects it
             with the first measurement.
+
+        Raises
+        ------
+        ValueError
+            ``z0`` has the wrong shape or is not finite.
+        TypeError
+            ``z0`` is not an array of real numbers.
+
+        Examples
+        --------
+        >>> from adrc_design import LADRCDesign
+        >>> ctl = LADRCDesign(order=1, b0=1.0, wo=20.0, wc=5.0, h=1e-3).runtime()
+        >>> _ = ctl.step(1.0, 0.0)
+        >>> ctl.reset([0.5, 0.0])
+        >>> ctl.z.tolist(), ctl.u
+        ([0.5, 0.0], 0.0)
         """
         N = self._design.order + 1
         if z0 is None:

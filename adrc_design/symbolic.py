@@ -29,6 +29,19 @@ where ``S Phi S^-1`` has the pure numbers ``1/(j-i)!`` and the scaled gains
 ``(1 - beta)^m_i q_i(beta)``; the numeric function takes ``d = 1 - beta`` computed as
 ``-expm1(-wo h)`` so that no ``1 - beta`` cancellation happens when ``wo h`` is tiny (a naive
 ``1 - exp(-wo h)`` has relative error ``~eps / (wo h)``, raised to the power ``m_i``).
+
+Examples
+--------
+The derivations are sympy objects in the symbols of this module (:data:`wo`, :data:`wc`,
+:data:`beta`, :data:`h`, :data:`b0`); the ``*_func`` helpers are their numeric twins:
+
+>>> from adrc_design import symbolic as S
+>>> S.eso_gains(2)
+(3*omega_o, 3*omega_o**2, omega_o**3)
+>>> S.controller_gains(2)
+(omega_c**2, 2*omega_c)
+>>> S.eso_gains_func(2)(10.0)
+[30.0, 300.0, 1000.0]
 """
 
 from __future__ import annotations
@@ -126,6 +139,12 @@ def gain_symbols(n: int) -> tuple[tuple[sp.Symbol, ...], tuple[sp.Symbol, ...]]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import gain_symbols
+    >>> gain_symbols(2)
+    ((k1, k2), (l1, l2, l3))
     """
     _check_n(n)
     k = sp.symbols(f"k1:{n + 1}", real=True)
@@ -154,6 +173,15 @@ def extended_plant(n: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import extended_plant
+    >>> A, B, C = extended_plant(1)
+    >>> A, B.T, C
+    (Matrix([
+    [0, 1],
+    [0, 0]]), Matrix([[b0, 0]]), Matrix([[1, 0]]))
     """
     _check_n(n)
     N = n + 1
@@ -196,6 +224,15 @@ def eso_gains(n: int) -> tuple[sp.Expr, ...]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from adrc_design.symbolic import eso_gains, wo
+    >>> eso_gains(3)
+    (4*omega_o, 6*omega_o**2, 4*omega_o**3, omega_o**4)
+    >>> all(g == sp.binomial(4, i) * wo**i for i, g in enumerate(eso_gains(3), start=1))
+    True
     """
     A, _, C = extended_plant(n)
     _, l_ = gain_symbols(n)
@@ -231,6 +268,14 @@ def controller_gains(n: int) -> tuple[sp.Expr, ...]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import controller_gains
+    >>> controller_gains(2)
+    (omega_c**2, 2*omega_c)
+    >>> controller_gains(3)
+    (omega_c**3, 3*omega_c**2, 3*omega_c)
     """
     _check_n(n)
     k, _ = gain_symbols(n)
@@ -287,6 +332,15 @@ def controller_state_space(n: int, p_on: str = "estimate", normalized: bool = Fa
         ``n`` is not an int, or ``p_on`` is not a string.
     ValueError
         ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import controller_state_space
+    >>> A, B, C, D = controller_state_space(2)
+    >>> A.shape, B.shape, C.shape, D.shape
+    ((3, 3), (3, 2), (1, 3), (1, 2))
+    >>> D
+    Matrix([[k1/b0, 0]])
     """
     _check_p_on(p_on)
     A, B, C = extended_plant(n)
@@ -331,6 +385,18 @@ def zoh_model(n: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import zoh_model
+    >>> Phi, Gamma, H = zoh_model(2)
+    >>> Phi
+    Matrix([
+    [1, h, h**2/2],
+    [0, 1,      h],
+    [0, 0,      1]])
+    >>> Gamma.T
+    Matrix([[b0*h**2/2, b0*h, 0]])
     """
     A, B, C = extended_plant(n)
     N = n + 1
@@ -367,6 +433,16 @@ def scaled_zoh_model(n: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import scaled_zoh_model
+    >>> Phi_w, Gamma_w, H_w = scaled_zoh_model(2)
+    >>> Phi_w, Gamma_w.T
+    (Matrix([
+    [1, 1, 1/2],
+    [0, 1,   1],
+    [0, 0,   1]]), Matrix([[1/2, 1, 0]]))
     """
     Phi, Gamma, H = zoh_model(n)
     S = sp.diag(*[h**i for i in range(n + 1)])
@@ -421,6 +497,16 @@ def current_estimator_gains(n: int) -> tuple[sp.Expr, ...]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    The closed form of Miklosovic, Radke & Gao (2006) for n = 2:
+
+    >>> import sympy as sp
+    >>> from adrc_design.symbolic import beta, current_estimator_gains, h
+    >>> closed_form = [1 - beta**3, 3 * (1 - beta)**2 * (1 + beta) / (2 * h), (1 - beta)**3 / h**2]
+    >>> [sp.simplify(g - c) for g, c in zip(current_estimator_gains(2), closed_form)]
+    [0, 0, 0]
     """
     lam = _scaled_current_gains(n)
     return tuple(sp.factor(li / h**i) for i, li in enumerate(lam))
@@ -450,6 +536,12 @@ def current_estimator_gains_factored(n: int) -> tuple[tuple[int, sp.Poly, int], 
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import current_estimator_gains_factored
+    >>> [(m, q.as_expr(), e) for m, q, e in current_estimator_gains_factored(2)]
+    [(1, beta**2 + beta + 1, 0), (2, 3*beta/2 + 3/2, 1), (3, 1, 2)]
     """
     out = []
     one_minus = sp.Poly(1 - beta, beta)
@@ -496,6 +588,15 @@ def predictive_estimator_gains(n: int) -> tuple[sp.Expr, ...]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from adrc_design.symbolic import beta, h, predictive_estimator_gains
+    >>> # n = 1: L_c = [1 - beta^2, (1 - beta)^2 / h], Phi = [[1, h], [0, 1]]
+    >>> [sp.simplify(g - c) for g, c in zip(predictive_estimator_gains(1),
+    ...                                    [2 * (1 - beta), (1 - beta)**2 / h])]
+    [0, 0]
     """
     Phi, _, _ = zoh_model(n)
     Lp = Phi * sp.Matrix(current_estimator_gains(n))
@@ -543,9 +644,11 @@ def discrete_controller_state_space(n: int, p_on: str = "estimate", normalized: 
     State ``x(k) = Phi zhat(k-1) + Gamma u(k-1)`` (the prediction; ``w = S x``,
     ``S = diag(1, h, ..., h^n)``, when ``normalized``). At sample k:
     ``zhat = (I - L_c H) x + L_c y``, ``u = (k1 r - Kz zhat - ky y) / b0``,
-    ``x(k+1) = Phi zhat + Gamma u`` (convention of CONTRACT.md, Miklosovic et al. 2006).
-    The observer is fed the controller's own ``u``; with output limits the runtime
-    controller feeds the applied one.
+    ``x(k+1) = Phi zhat + Gamma u`` (the current-estimator update order of Miklosovic,
+    Radke & Gao 2006: predict with the applied ``u``, correct with ``y(k)``, control from
+    the corrected estimate; see the documentation's conventions page). The observer is fed
+    the controller's own ``u``; with output limits the runtime controller feeds the applied
+    one.
 
     Parameters
     ----------
@@ -569,6 +672,15 @@ def discrete_controller_state_space(n: int, p_on: str = "estimate", normalized: 
         ``n`` is not an int, or ``p_on`` is not a string.
     ValueError
         ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import discrete_controller_state_space
+    >>> A, B, C, D = discrete_controller_state_space(1)
+    >>> A.shape, B.shape, D.shape
+    ((2, 2), (2, 2), (1, 2))
+    >>> D  # direct feedthrough from r(k) and y(k)
+    Matrix([[k1/b0, -k1*l1/b0 - l2/b0]])
     """
     _check_p_on(p_on)
     if not normalized:
@@ -611,6 +723,12 @@ def ideal_discrete_loop_charpoly(n: int) -> sp.Poly:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import ideal_discrete_loop_charpoly
+    >>> ideal_discrete_loop_charpoly(1).as_expr()
+    h*k1 + z - 1
     """
     _check_n(n)
     Phi, Gamma, _ = zoh_model(n)
@@ -676,6 +794,15 @@ def two_dof(n: int, p_on: str = "estimate") -> dict[str, sp.Poly]:
         ``n`` is not an int, or ``p_on`` is not a string.
     ValueError
         ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import two_dof
+    >>> tf = two_dof(2)
+    >>> tf["den"].as_expr()
+    s**3 + s**2*(k2 + l1) + s*(k1 + k2*l1 + l2)
+    >>> tf["C_num"].degree(), tf["CF_num"].degree()
+    (2, 3)
     """
     Ac, Bc, Cc, Dc = controller_state_space(n, p_on)
     den, (nr, ny) = _tf_from_ss(Ac, Bc, Cc, Dc, s)
@@ -718,6 +845,13 @@ def discrete_two_dof(n: int, p_on: str = "estimate") -> dict[str, sp.Poly]:
         ``n`` is not an int, or ``p_on`` is not a string.
     ValueError
         ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import discrete_two_dof
+    >>> tf = discrete_two_dof(1)
+    >>> tf["den"].degree(), tf["C_num"].degree(), tf["CF_num"].degree()
+    (2, 2, 2)
     """
     _check_p_on(p_on)
     Phi_w, gamma, H_w = scaled_zoh_model(n)
@@ -776,6 +910,17 @@ def filtered_pid(n: int, p_on: str = "estimate") -> dict[str, sp.Expr]:
         ``n`` is not 1 or 2, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
     TypeError
         ``p_on`` is not a string.
+
+    Examples
+    --------
+    First order: a PI controller with a first-order filter (``kd = kdd = tf2 = 0``):
+
+    >>> from adrc_design.symbolic import filtered_pid
+    >>> pid = filtered_pid(1)
+    >>> pid["kd"], pid["kdd"], pid["tf2"]
+    (0, 0, 0)
+    >>> pid["ki"]
+    k1*l2/(b0*(k1 + l1))
     """
     if n not in (1, 2):
         raise ValueError(f"order must be 1 or 2 for the PI/PID equivalent, got {n}")
@@ -828,6 +973,12 @@ def eso_gains_func(n: int) -> Callable[[float], tuple[float, ...]]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import eso_gains_func
+    >>> eso_gains_func(2)(10.0)
+    [30.0, 300.0, 1000.0]
     """
     return _lambdify([wo], list(eso_gains(n)))
 
@@ -852,6 +1003,12 @@ def controller_gains_func(n: int) -> Callable[[float], tuple[float, ...]]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import controller_gains_func
+    >>> controller_gains_func(2)(10.0)
+    [100.0, 20.0]
     """
     return _lambdify([wc], list(controller_gains(n)))
 
@@ -881,6 +1038,15 @@ def current_gains_func(n: int) -> Callable[[float, float, float], list[float]]:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> import math
+    >>> from adrc_design.symbolic import current_gains_func
+    >>> x = 0.1                                  # wo * h
+    >>> L_c = current_gains_func(2)(-math.expm1(-x), math.exp(-x), 1.0)
+    >>> round(L_c[0], 12) == round(1 - math.exp(-3 * x), 12)
+    True
     """
     return _lambdify([d, beta, h], _factored_expr(n))
 
@@ -907,6 +1073,15 @@ def predictive_gains_func(n: int) -> Callable[[float, float, float], list[float]
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> import math
+    >>> from adrc_design.symbolic import predictive_gains_func
+    >>> x = 0.1
+    >>> L_p = predictive_gains_func(1)(-math.expm1(-x), math.exp(-x), 1.0)
+    >>> [round(v, 12) for v in L_p] == [round(-2 * math.expm1(-x), 12), round(math.expm1(-x)**2, 12)]
+    True
     """
     Phi, _, _ = zoh_model(n)
     Lp = Phi * sp.Matrix(_factored_expr(n))
@@ -933,6 +1108,13 @@ def zoh_func(n: int) -> Callable:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import zoh_func
+    >>> Phi, Gamma, H = zoh_func(1)(0.5, 2.0)
+    >>> Phi, Gamma, H
+    ([[1, 0.5], [0, 1]], [[1.0], [0]], [[1, 0]])
     """
     Phi, Gamma, H = zoh_model(n)
     return _lambdify([h, b0], [Phi.tolist(), Gamma.tolist(), H.tolist()])
@@ -958,6 +1140,13 @@ def extended_plant_func(n: int) -> Callable:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import extended_plant_func
+    >>> A, B, C = extended_plant_func(1)(2.0)
+    >>> B
+    [[2.0], [0]]
     """
     A, B, C = extended_plant(n)
     return _lambdify([b0], [A.tolist(), B.tolist(), C.tolist()])
@@ -999,6 +1188,14 @@ def controller_ss_func(n: int, p_on: str, discrete: bool, normalized: bool = Fal
         ``n`` is not an int, or ``p_on`` is not a string.
     ValueError
         ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import controller_ss_func
+    >>> f = controller_ss_func(1, "estimate", False)
+    >>> A, B, C, D = f(2.0, 1.0, 10.0, 5.0, 20.0, 100.0)   # b0, h, wo, k1, l1, l2
+    >>> D
+    [[2.5, 0]]
     """
     if discrete:
         mats = discrete_controller_state_space(n, p_on, normalized)
@@ -1038,6 +1235,13 @@ def two_dof_func(n: int, p_on: str, discrete: bool) -> Callable:
         ``n`` is not an int, or ``p_on`` is not a string.
     ValueError
         ``n < 1``, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import two_dof_func
+    >>> C_num, CF_num, den = two_dof_func(1, "estimate", False)(2.0, 1.0, 10.0, 5.0, 20.0, 100.0)
+    >>> den
+    [1, 25.0, 0]
     """
     if discrete:
         tfs = discrete_two_dof(n, p_on)
@@ -1077,6 +1281,13 @@ def filtered_pid_func(n: int, p_on: str) -> Callable:
         ``n`` is not 1 or 2, or ``p_on`` is not one of :data:`P_ON_VARIANTS`.
     TypeError
         ``p_on`` is not a string.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import filtered_pid_func
+    >>> kp, ki, kd, kdd, tf1, tf2 = filtered_pid_func(1, "estimate")(2.0, 1.0, 10.0, 5.0, 20.0, 100.0)
+    >>> kd, kdd, tf2
+    (0, 0, 0)
     """
     eq = filtered_pid(n, p_on)
     return _lambdify(_gain_args(n), [eq[key] for key in ("kp", "ki", "kd", "kdd", "tf1", "tf2")])
@@ -1104,5 +1315,11 @@ def ideal_discrete_loop_charpoly_func(n: int) -> Callable:
         ``n`` is not an int (or is a bool).
     ValueError
         ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import ideal_discrete_loop_charpoly_func
+    >>> ideal_discrete_loop_charpoly_func(1)(2.0, 0.1, 10.0, 5.0, 20.0, 100.0)
+    [1, -0.5]
     """
     return _lambdify(_gain_args(n), ideal_discrete_loop_charpoly(n).all_coeffs())

@@ -1,0 +1,69 @@
+"""The documentation builds with warnings as errors, and its code examples run.
+
+* ``sphinx-build -W --keep-going -b html docs <tmp>`` in a subprocess (a fresh interpreter: the
+  build imports every public module and must not see this test session's state). The notebooks
+  are rendered without execution (``nb_execution_mode = "off"`` in ``docs/conf.py``): the test
+  command already executes them with nbmake.
+* The ``Examples`` sections of the modules listed in :data:`DOCTEST_MODULES` run as doctests
+  with the standard library's :mod:`doctest`, in this process. That is far cheaper than Sphinx's
+  doctest builder, which would parse and resolve the whole site a second time to run the same
+  examples.
+"""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+
+#: modules whose docstring examples are part of the test suite
+DOCTEST_MODULES = ["adrc_design.symbolic", "adrc_design.runtime"]
+
+_HAVE_SPHINX = all(importlib.util.find_spec(m) is not None for m in ("sphinx", "numpydoc", "myst_nb"))
+
+
+@pytest.mark.skipif(not _HAVE_SPHINX, reason="sphinx, numpydoc and myst-nb are not installed "
+                    "(pip install '.[docs]' or '.[test]')")
+def test_sphinx_build_has_no_warnings(tmp_path):
+    env = {**os.environ, "MPLBACKEND": "Agg", "ADRC_DOCS_NB_EXECUTE": "off"}
+    cmd = [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-b", "html",
+           "-d", str(tmp_path / "doctrees"), str(DOCS), str(tmp_path / "html")]
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, (
+        f"sphinx-build failed (exit {proc.returncode}):\n{proc.stderr[-6000:]}")
+    html = tmp_path / "html"
+    # every page the toctree promises exists, and the API reference reached the core
+    for page in ("index.html", "guide.html", "conventions.html", "notebooks.html",
+                 "api/index.html", "api/generated/adrc_design.symbolic.html",
+                 "api/generated/adrc_design.runtime.html"):
+        assert (html / page).is_file(), page
+    notebooks = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
+    assert notebooks, "no notebooks found"
+    for stem in notebooks:
+        assert (html / "notebooks" / f"{stem}.html").is_file(), stem
+    # the numpydoc sections of the runtime controller, examples included, made it into its page
+    runtime_page = (html / "api/generated/adrc_design.runtime.html").read_text(encoding="utf-8")
+    for section in ("Parameters", "Raises", "Examples"):
+        assert f">{section}<" in runtime_page, section
+
+
+@pytest.mark.parametrize("modname", DOCTEST_MODULES)
+def test_docstring_examples(modname):
+    module = importlib.import_module(modname)
+    finder = doctest.DocTestFinder(exclude_empty=True)
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    tests = [t for t in finder.find(module, modname) if t.examples]
+    assert tests, f"{modname} has no docstring examples"
+    for t in tests:
+        runner.run(t)
+    result = runner.summarize(verbose=False)
+    assert result.failed == 0, f"{result.failed} of {result.attempted} examples failed in {modname}"

@@ -1,5 +1,5 @@
-"""Properties of the compiled Preisach operator (sim.preisach), checked against the plain
-relay-grid reference (sim.hysteresis_reference.RelayGrid) and against the hysteresis properties of
+"""Properties of the compiled Preisach operator (sim.hysteresis), checked against the plain
+relay-grid reference (sim.hysteresis.reference.RelayGrid) and against the hysteresis properties of
 Mayergoyz (1991, ch. 1): wiping-out, return-point memory, congruency of minor loops, rate
 independence."""
 
@@ -8,8 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.hysteresis_reference import RelayGrid, memory_sequence_python
-from sim.preisach import (
+from sim.hysteresis import (
     PreisachModel,
     PreisachState,
     demagnetizing_history,
@@ -17,6 +16,7 @@ from sim.preisach import (
     loop_characteristics,
     measure_forc,
 )
+from sim.hysteresis.reference import RelayGrid, memory_sequence_python
 
 SETTINGS = settings(max_examples=40, deadline=None)
 

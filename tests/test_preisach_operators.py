@@ -1,4 +1,4 @@
-"""Play and Prandtl-Ishlinskii operators (sim.preisach), and their relation to the Preisach
+"""Play and Prandtl-Ishlinskii operators (sim.hysteresis), and their relation to the Preisach
 operator (Brokate & Sprekels 1996; Krejci 1996)."""
 
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.preisach import PrandtlIshlinskii, PreisachModel, play
+from sim.hysteresis import PrandtlIshlinskii, PreisachModel, play
 
 SETTINGS = settings(max_examples=30, deadline=None)
 
@@ -38,8 +38,9 @@ def test_play_matches_its_definition(seed, r, p0):
 
 
 def test_preisach_relay_equals_sign_of_play_minus_s():
-    """Design notes section 4: R_{a,b}[u] = sign(p_r[u] - s), r = (a-b)/2, s = (a+b)/2, whenever
-    the play is not exactly at s (where the relay keeps its last switch)."""
+    """The play representation of a relay (Krejci 1996; Brokate & Sprekels 1996):
+    R_{a,b}[u] = sign(p_r[u] - s), r = (a-b)/2, s = (a+b)/2, whenever the play is not exactly
+    at s (where the relay keeps its last switch)."""
     rng = np.random.default_rng(3)
     t = np.array([-0.6, 0.1, 0.5])
     u = np.clip(np.cumsum(rng.normal(0, 0.25, 400)), -1.0, 1.0)

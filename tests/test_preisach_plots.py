@@ -1,4 +1,4 @@
-"""Figures of sim.hysteresis_plots, and the import hygiene of sim (no numba/matplotlib on import)."""
+"""Figures of sim.hysteresis.plots, and the import hygiene of sim (no numba/matplotlib on import)."""
 
 import subprocess
 import sys
@@ -6,11 +6,11 @@ import sys
 import numpy as np
 import pytest
 
-from sim.preisach import PreisachModel, loop_characteristics
+from sim.hysteresis import PreisachModel, loop_characteristics
 
 
 def test_import_sim_is_light():
-    code = ("import sys, sim, sim.preisach; "
+    code = ("import sys, sim, sim.hysteresis, sim.hysteresis.plots, sim.hysteresis.reference; "
             "print('numba' in sys.modules, 'matplotlib' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
@@ -18,7 +18,7 @@ def test_import_sim_is_light():
 
 def test_plot_loop_draws_the_record():
     pytest.importorskip("matplotlib")
-    from sim.hysteresis_plots import plot_loop
+    from sim.hysteresis.plots import plot_loop
 
     model = PreisachModel.gaussian(n=20)
     rec = model.major_loop(points=50)
@@ -37,8 +37,12 @@ def test_plot_loop_draws_the_record():
 
 def test_loop_width_and_asymmetry_figures():
     pytest.importorskip("matplotlib")
-    from sim.hysteresis_plots import (hysteresis_figure, plot_asymmetry, plot_density,
-                                      plot_loop_width)
+    from sim.hysteresis.plots import (
+        hysteresis_figure,
+        plot_asymmetry,
+        plot_density,
+        plot_loop_width,
+    )
 
     model = PreisachModel.gaussian(n=30, s_center=0.1)
     lc = loop_characteristics(model)
@@ -56,7 +60,7 @@ def test_loop_width_and_asymmetry_figures():
 
 def test_save_readme_figure_writes_a_png(tmp_path):
     pytest.importorskip("matplotlib")
-    from sim.hysteresis_plots import save_readme_figure
+    from sim.hysteresis.plots import save_readme_figure
 
     path = save_readme_figure(str(tmp_path / "sub" / "loops.png"), PreisachModel.gaussian(n=20))
     with open(path, "rb") as fh:

@@ -27,6 +27,11 @@ import shutil
 import sys
 from pathlib import Path
 
+from sphinx.util import logging
+
+logger = logging.getLogger("adrc_design.docs")
+_MISSING: set[tuple[str, str]] = set()
+
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
 # document the working tree, not whatever copy happens to be installed
@@ -140,7 +145,15 @@ def _write_if_changed(path: Path, text: str) -> None:
 
 def _exports(modname: str) -> list[tuple[str, object]]:
     mod = importlib.import_module(modname)
-    return [(name, getattr(mod, name)) for name in getattr(mod, "__all__", ())]
+    out = []
+    for name in getattr(mod, "__all__", ()):
+        try:
+            out.append((name, getattr(mod, name)))
+        except AttributeError:  # a warning (an error under -W) that names the stale entry
+            if (modname, name) not in _MISSING:
+                _MISSING.add((modname, name))
+                logger.warning("%s.__all__ lists %r, which the module does not have", modname, name)
+    return out
 
 
 def _owners(modules: list[str]) -> dict[tuple[str, int], str]:
@@ -153,7 +166,8 @@ def _owners(modules: list[str]) -> dict[tuple[str, int], str]:
     exporters: dict[tuple[str, int], list[str]] = {}
     for modname in modules:
         for name, obj in _exports(modname):
-            exporters.setdefault((name, id(obj)), []).append(modname)
+            if not inspect.ismodule(obj):  # a submodule has its own page
+                exporters.setdefault((name, id(obj)), []).append(modname)
     owners = {}
     for key, mods in exporters.items():
         obj_home = None
@@ -200,8 +214,14 @@ def _module_page(modname: str, owners: dict[tuple[str, int], str]) -> str:
     title = f"``{modname}``"
     lines = [title, "=" * len(title), "", f".. automodule:: {modname}", ""]
     exports = _exports(modname)
+    submodules = [o for _, o in exports if inspect.ismodule(o)]
+    exports = [(n, o) for n, o in exports if not inspect.ismodule(o)]
     elsewhere = [(n, o) for n, o in exports if owners[(n, id(o))] != modname]
     here = [(n, o) for n, o in exports if owners[(n, id(o))] == modname]
+    if submodules:
+        lines += [".. rubric:: Submodules exported here", ""]
+        lines += [f"* :py:mod:`{o.__name__}`" for o in submodules]
+        lines.append("")
     if elsewhere:
         # a plain list: autosummary refuses entries under the page's own package
         lines += [".. rubric:: Exported here, documented where they are defined", ""]
@@ -261,3 +281,13 @@ def copy_notebooks() -> None:
 
 write_api_pages()
 copy_notebooks()
+
+
+def _drop_object_base(app, name, obj, options, bases):
+    # "Bases: object" on every plain class says nothing; real base classes are still shown
+    if object in bases:
+        bases.remove(object)
+
+
+def setup(app):
+    app.connect("autodoc-process-bases", _drop_object_base)

@@ -16,6 +16,7 @@ import doctest
 import importlib
 import importlib.util
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -50,6 +51,14 @@ def test_sphinx_build_has_no_warnings(tmp_path):
     assert notebooks, "no notebooks found"
     for stem in notebooks:
         assert (html / "notebooks" / f"{stem}.html").is_file(), stem
+    # the hand-written pages link every API name they cite (Sphinx renders an unresolved
+    # reference as bare code without a link, and does not warn outside nitpicky mode)
+    for page in ("guide.html", "conventions.html"):
+        text = (html / page).read_text(encoding="utf-8")
+        refs = re.findall(r'(<a [^>]*>)?<code class="xref py', text)
+        assert refs, f"{page} cites no API name"
+        unlinked = sum(1 for anchor in refs if not anchor)
+        assert unlinked == 0, f"{page}: {unlinked} of {len(refs)} Python references do not resolve"
     # the numpydoc sections of the runtime controller, examples included, made it into its page
     runtime_page = (html / "api/generated/adrc_design.runtime.html").read_text(encoding="utf-8")
     for section in ("Parameters", "Raises", "Examples"):

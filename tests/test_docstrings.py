@@ -66,10 +66,15 @@ def _is_checked(obj) -> bool:
 def _collect() -> list[tuple[str, object, str]]:
     """``(id, object, kind)`` for every public callable, once each, sorted by id."""
     seen: dict[int, tuple[str, object, str]] = {}
+    missing: list[tuple[str, object, str]] = []
     for modname in _public_modules():
         module = importlib.import_module(modname)
         for name in getattr(module, "__all__", ()):
-            obj = getattr(module, name)
+            try:
+                obj = getattr(module, name)
+            except AttributeError:  # a stale __all__ entry fails under its own name
+                missing.append((f"{modname}.{name}", None, "missing"))
+                continue
             if not _is_checked(obj) or id(obj) in seen:
                 continue
             home = getattr(obj, "__module__", None) or modname
@@ -93,7 +98,7 @@ def _collect() -> list[tuple[str, object, str]]:
                         continue
                     key = f"{where}.{name}.{mname}"
                     seen[id(func)] = (key, func, mkind)
-    return sorted(seen.values(), key=lambda item: item[0])
+    return sorted([*seen.values(), *missing], key=lambda item: item[0])
 
 
 def _signature_names(obj, kind: str) -> list[str]:
@@ -134,6 +139,8 @@ def _parse(obj):
 
 
 def _problems(obj, kind: str) -> list[str]:
+    if kind == "missing":
+        return ["listed in the module's __all__, but the module has no such attribute"]
     target = obj if kind == "class" else _plain(obj)
     if kind == "class":
         own = target.__doc__

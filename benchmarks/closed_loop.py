@@ -29,7 +29,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from sim.actuator import PiezoParameters, discretize, paper_hysteresis  # noqa: E402
 from sim.closed_loop import PlantVariation, simulate_batch  # noqa: E402
 from sim.controllers import DiscreteLADRC  # noqa: E402
-from sim.preisach import demagnetizing_history  # noqa: E402
+from sim.hysteresis import demagnetizing_history  # noqa: E402
 from sim.scenario import Scenario  # noqa: E402
 
 B_PAPER, H = 1.78e10, 1e-8

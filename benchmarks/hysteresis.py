@@ -9,10 +9,10 @@ like-for-like baseline). Times are medians over repeats, after a warm-up call (J
 the kernels use ``cache=True``), and are reported per 100,000 samples per trajectory.
 
 Baselines (same process):
-* the relay-grid reference (:class:`sim.hysteresis_reference.RelayGrid`), numpy over the 5050
+* the relay-grid reference (:class:`sim.hysteresis.reference.RelayGrid`), numpy over the 5050
   relays, stepped by a Python loop over time. It is timed on the first ``--relay-samples``
   samples (default 2,000) and scaled linearly to 100,000 (its cost per sample is constant);
-* the pure-Python memory sequence (:func:`sim.hysteresis_reference.memory_sequence_python`) on
+* the pure-Python memory sequence (:func:`sim.hysteresis.reference.memory_sequence_python`) on
   the full signals.
 
 Accuracy: the largest absolute difference between the compiled kernel and the relay grid on
@@ -32,8 +32,8 @@ import time
 
 import numpy as np
 
-from sim.hysteresis_reference import RelayGrid, memory_sequence_python
-from sim.preisach import PreisachModel
+from sim.hysteresis import PreisachModel
+from sim.hysteresis.reference import RelayGrid, memory_sequence_python
 
 __all__ = ["main", "signals"]
 
@@ -185,7 +185,7 @@ def main(argv=None):
         },
     }
     if args.figure:
-        from sim.hysteresis_plots import save_readme_figure
+        from sim.hysteresis.plots import save_readme_figure
 
         result["figure"] = save_readme_figure(args.figure, model)
         _log(f"figure written to {result['figure']}")

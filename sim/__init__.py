@@ -1,26 +1,29 @@
 """Time-domain simulation: Preisach hysteresis, the piezo actuator, the paper scenario and closed-loop kernels.
 
 Public names are loaded lazily (PEP 562), so ``import sim`` imports neither numba nor matplotlib
-and compiles nothing; the first use of e.g. ``sim.PreisachModel`` imports :mod:`sim.preisach`.
+and compiles nothing; the first use of e.g. ``sim.PreisachModel`` imports :mod:`sim.hysteresis`
+(numpy only: its numba kernels load on the first call that needs them).
 """
 
 from importlib import import_module
 
 # public name -> submodule that defines it
 _LAZY = {
-    "PreisachModel": "sim.preisach",
-    "PreisachState": "sim.preisach",
-    "PreisachKernelArrays": "sim.preisach",
-    "HysteresisRecord": "sim.preisach",
-    "LoopCharacteristics": "sim.preisach",
-    "ForcData": "sim.preisach",
-    "PrandtlIshlinskii": "sim.preisach",
-    "play": "sim.preisach",
-    "everett_table": "sim.preisach",
-    "forc_inputs": "sim.preisach",
-    "measure_forc": "sim.preisach",
-    "loop_characteristics": "sim.preisach",
-    "demagnetizing_history": "sim.preisach",
+    "PreisachModel": "sim.hysteresis",
+    "PreisachState": "sim.hysteresis",
+    "PreisachKernelArrays": "sim.hysteresis",
+    "HysteresisRecord": "sim.hysteresis",
+    "LoopCharacteristics": "sim.hysteresis",
+    "ForcData": "sim.hysteresis",
+    "PrandtlIshlinskii": "sim.hysteresis",
+    "play": "sim.hysteresis",
+    "everett_table": "sim.hysteresis",
+    "weights_from_everett": "sim.hysteresis",
+    "everett_from_forc": "sim.hysteresis",
+    "forc_inputs": "sim.hysteresis",
+    "measure_forc": "sim.hysteresis",
+    "loop_characteristics": "sim.hysteresis",
+    "demagnetizing_history": "sim.hysteresis",
     "PiezoParameters": "sim.actuator",
     "linearize": "sim.actuator",
     "linearize_ss": "sim.actuator",

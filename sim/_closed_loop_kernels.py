@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ._preisach_kernels import inverse_identity_plus_preisach
+from .hysteresis._kernels import inverse_identity_plus_preisach
 
 __all__ = ["ladrc_batch", "ladrc_serial", "pid_batch", "pid_serial", "STATUS_SIGNALS"]
 

@@ -222,7 +222,7 @@ def hysteresis_arrays(hysteresis: Any) -> tuple[np.ndarray, np.ndarray, np.ndarr
         single-trajectory state, or the raw tuple ``(thresholds, everett, istate0, fstate0)`` in
         the layout of :mod:`sim._preisach_kernels`.
     """
-    from .preisach import PreisachModel, PreisachState
+    from .hysteresis import PreisachModel, PreisachState
 
     if isinstance(hysteresis, PreisachModel):
         hysteresis = (hysteresis, hysteresis.new_state("demagnetized"))

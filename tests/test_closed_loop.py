@@ -16,9 +16,9 @@ from sim.actuator import PiezoParameters, linearize, paper_hysteresis
 from sim.closed_loop import (BatchResult, PlantVariation, SimulationDivergedError, SimulationResult,
                              simulate, simulate_batch)
 from sim.controllers import DiscreteLADRC, PIDController
-from sim.hysteresis_reference import RelayGrid
+from sim.hysteresis.reference import RelayGrid
 from sim.metrics import compute_metrics
-from sim.preisach import demagnetizing_history
+from sim.hysteresis import demagnetizing_history
 from sim.scenario import Scenario
 
 B_PAPER = 1.78e10

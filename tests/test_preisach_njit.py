@@ -368,7 +368,7 @@ def test_inverse_identity_plus_kernels_match_the_plain_solver(seed, spread, dyad
 
 @SETTINGS
 @given(seed=st.integers(0, 2**31 - 1))
-def test_inverse_preisach_kernels_match_the_plain_search(seed):
+def test_inverse_preisach_serial_and_batch_match_the_plain_search(seed):
     """inverse_preisach_update inlines _target_slot and preisach_trial_output; its inputs are
     level_input, the twin of forc_inputs."""
     rng, t, e, u, ist, fst = _random_case(seed)

@@ -279,7 +279,7 @@ def paper_hysteresis(**changes: Any):
     ``PreisachModel.gaussian(**PAPER_HYSTERESIS)`` with ``changes`` applied (module docstring for
     the choice). The simulation starts it demagnetized.
     """
-    from .preisach import PreisachModel
+    from .hysteresis import PreisachModel
 
     unknown = set(changes) - set(PAPER_HYSTERESIS)
     if unknown:

@@ -4,8 +4,9 @@
   build imports every public module and must not see this test session's state). The notebooks
   are rendered without execution (``nb_execution_mode = "off"`` in ``docs/conf.py``): the test
   command already executes them with nbmake.
-* The ``Examples`` sections of the modules listed in :data:`DOCTEST_MODULES` run as doctests
-  with the standard library's :mod:`doctest`, in this process. That is far cheaper than Sphinx's
+* The ``Examples`` sections of every public module that has some (:data:`DOCTEST_MODULES`;
+  ``adrc_design.symbolic`` and ``adrc_design.runtime`` must) run as doctests with the standard
+  library's :mod:`doctest`, in this process. That is far cheaper than Sphinx's
   doctest builder, which would parse and resolve the whole site a second time to run the same
   examples.
 """
@@ -16,6 +17,7 @@ import doctest
 import importlib
 import importlib.util
 import os
+import pkgutil
 import re
 import subprocess
 import sys
@@ -26,8 +28,27 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 
-#: modules whose docstring examples are part of the test suite
-DOCTEST_MODULES = ["adrc_design.symbolic", "adrc_design.runtime"]
+#: modules that must have docstring examples (every public module that has some is run)
+REQUIRED_EXAMPLES = ("adrc_design.symbolic", "adrc_design.runtime")
+
+
+def _modules_with_examples() -> list[str]:
+    """Public modules of the three packages whose source contains a doctest prompt."""
+    found = []
+    for package in ("adrc_design", "analysis", "sim"):
+        pkg = importlib.import_module(package)
+        names = [package] + [i.name for i in pkgutil.walk_packages(pkg.__path__, package + ".")]
+        for name in names:
+            if any(part.startswith("_") for part in name.split(".")):
+                continue
+            spec = importlib.util.find_spec(name)
+            if spec and spec.origin and spec.origin.endswith(".py") and \
+                    ">>> " in Path(spec.origin).read_text(encoding="utf-8"):
+                found.append(name)
+    return sorted(set(found) | set(REQUIRED_EXAMPLES))
+
+
+DOCTEST_MODULES = _modules_with_examples()
 
 _HAVE_SPHINX = all(importlib.util.find_spec(m) is not None for m in ("sphinx", "numpydoc", "myst_nb"))
 

@@ -75,7 +75,7 @@ html_title = "adrc-design"
 
 # --- autodoc / numpydoc -------------------------------------------------------------------
 # members are listed explicitly on the generated pages (what the module's __all__ exports)
-autodoc_default_options = {"member-order": "bysource", "show-inheritance": True}
+autodoc_default_options = {"member-order": "bysource"}
 autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types
 # numpydoc's own member tables would duplicate autodoc's :members: (and warn on toctrees)
 numpydoc_show_class_members = False
@@ -198,10 +198,12 @@ def _summary(obj) -> str:
 
 def _directive(modname: str, name: str, obj) -> list[str]:
     target = f"{modname}.{name}"
-    if isinstance(obj, type) and issubclass(obj, BaseException):
-        return [f".. autoexception:: {target}", "   :members:", ""]
     if isinstance(obj, type):
-        return [f".. autoclass:: {target}", "   :members:", ""]
+        directive = "autoexception" if issubclass(obj, BaseException) else "autoclass"
+        lines = [f".. {directive}:: {target}", "   :members:"]
+        if obj.__bases__ != (object,):  # "Bases: object" on every plain class says nothing
+            lines.append("   :show-inheritance:")
+        return lines + [""]
     if inspect.isroutine(inspect.unwrap(obj)):  # functions, cached functions
         return [f".. autofunction:: {target}", ""]
     if name in _attr_docs(modname):
@@ -281,13 +283,3 @@ def copy_notebooks() -> None:
 
 write_api_pages()
 copy_notebooks()
-
-
-def _drop_object_base(app, name, obj, options, bases):
-    # "Bases: object" on every plain class says nothing; real base classes are still shown
-    if object in bases:
-        bases.remove(object)
-
-
-def setup(app):
-    app.connect("autodoc-process-bases", _drop_object_base)

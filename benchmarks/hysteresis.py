@@ -43,7 +43,22 @@ TARGET_SPEEDUP = 200.0
 
 
 def signals(n=N_SAMPLES, seed=0, phase=0.0):
-    """The two benchmark inputs: an AM sine and a bounded random walk (both within +-1.05)."""
+    """The two benchmark inputs: an AM sine and a bounded random walk (both within +-1.05).
+
+    Parameters
+    ----------
+    n : int
+        Samples of each signal.
+    seed : int
+        Seed of the random walk's steps.
+    phase : float
+        Phase of the AM sine's carrier (rad).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``{"am_sine": ..., "random_walk": ...}``, each of shape ``(n,)``.
+    """
     k = np.arange(n)
     am = 1.05 * np.sin(2 * np.pi * k / 2000 + phase) * (0.55 + 0.45 * np.sin(2 * np.pi * k / 37000))
     rng = np.random.default_rng(seed)
@@ -75,6 +90,18 @@ def _log(msg):
 
 
 def main(argv=None):
+    """Run the benchmark and print the table (or one JSON object with ``--json``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status 0.
+    """
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=7, help="timing repeats (median)")
     parser.add_argument("--relay-samples", type=int, default=2000,

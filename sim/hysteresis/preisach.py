@@ -130,10 +130,9 @@ def weights_from_everett(everett):
 
 @dataclass(frozen=True)
 class PreisachKernelArrays:
-    """Arrays of a model (and an initial state) for the ``@njit`` kernels of
-    :mod:`sim.hysteresis._kernels` (layout documented there).
+    """Arrays of a model and an initial state for the ``@njit`` kernels.
 
-    Iterating yields ``(thresholds, everett, istate0, fstate0)``, so
+    The layout is documented in :mod:`sim.hysteresis._kernels`. Iterating yields ``(thresholds, everett, istate0, fstate0)``, so
     ``thr, ev, ist0, fst0 = model.kernel_arrays()`` works.
 
     Parameters

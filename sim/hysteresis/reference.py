@@ -101,10 +101,9 @@ class RelayGrid:
 
 
 def everett_direct(thresholds, weights, big, small):
-    """Everett value ``E(M, m)``: the summed weight of relays ``(i, j)`` with
-    ``small <= j <= i <= big - 1`` (direct double loop).
+    """Everett value ``E(M, m)`` by a direct double loop over the relays.
 
-    With input levels ``#{k: t[k] <= u}``, these are the relays switched up when the input
+    The summed weight of the relays ``(i, j)`` with ``small <= j <= i <= big - 1``. With input levels ``#{k: t[k] <= u}``, these are the relays switched up when the input
     rises from level ``m = small`` to level ``M = big``: the gridded Everett function, i.e. the
     density integrated over a triangle of the Preisach half-plane (Mayergoyz 1991, ch. 1).
 

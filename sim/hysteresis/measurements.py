@@ -3,8 +3,8 @@
 :func:`measure_forc` records the FORCs of a model at the canonical inputs of its grid (the data
 :meth:`sim.hysteresis.PreisachModel.from_forc` identifies a model from);
 :func:`loop_characteristics` measures the width and asymmetry of centred minor loops, the
-"figures" by which a hysteresis is usually described (a piezo actuator has a major loop of
-10-20 % of its range).
+"figures" by which a hysteresis is usually described (the paper's piezo actuator: "at times
+20 % or more" of the range).
 """
 
 from __future__ import annotations

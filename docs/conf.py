@@ -23,8 +23,9 @@ import importlib
 import inspect
 import os
 import pkgutil
-import shutil
 import sys
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 from pathlib import Path
 
 from sphinx.util import logging
@@ -40,12 +41,10 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 project = "adrc-design"
 author = "adrc-design developers"
-copyright = "adrc-design developers"  # noqa: A001 (Sphinx's name)
+copyright = "adrc-design developers"
 try:
-    from importlib.metadata import version as _version
-
     release = _version("adrc-design")
-except Exception:  # pragma: no cover - not installed: the docs still build
+except PackageNotFoundError:  # pragma: no cover - not installed: the docs still build
     release = "0.1.0"
 version = release
 
@@ -91,21 +90,24 @@ nb_execution_timeout = 600
 nb_execution_raise_on_error = True
 myst_enable_extensions = ["colon_fence", "dollarmath"]
 myst_heading_anchors = 3
-suppress_warnings = ["mystnb.unknown_mime_type"]
 
 # ----------------------------------------------------------------------------------------------
 #: (title, intro, package prefixes) of the API reference, in page order; a module belongs to the
-#: first group whose prefix matches
+#: group of its longest matching prefix (``adrc_design.paper.x`` to the paper case)
 API_GROUPS = [
-    ("Core", "Symbolic derivation, numeric designs, the runtime controller and the generic "
-     "tuning machinery. Imports neither ``sim`` nor ``analysis`` at module level.",
+    ("Core", ("Symbolic derivation, numeric designs, the runtime controller and the generic "
+              "tuning machinery. Imports neither ``sim`` nor ``analysis`` at module level."),
      ("adrc_design",)),
-    ("The paper case", "The paper as one case study: its constants, plant, scenario, baselines "
-     "and results.", ("adrc_design.paper",)),
-    ("Frequency-domain analysis", "Loops, margins, sensitivities and figures on python-control "
-     "systems (imports neither ``adrc_design`` nor ``sim``).", ("analysis",)),
-    ("Time-domain simulation", "Hysteresis, the piezo actuator, the scenario signals, "
-     "closed-loop kernels and metrics (imports neither ``adrc_design`` nor ``analysis``).",
+    ("The paper case", ("The paper as one case study: its constants, plant, scenario, "
+                        "baselines and results."),
+     ("adrc_design.paper",)),
+    ("Frequency-domain analysis", ("Loops, margins, sensitivities and figures on "
+                                   "python-control systems (imports neither ``adrc_design`` "
+                                   "nor ``sim``)."),
+     ("analysis",)),
+    ("Time-domain simulation", ("Hysteresis, the piezo actuator, the scenario signals, "
+                                "closed-loop kernels and metrics (imports neither "
+                                "``adrc_design`` nor ``analysis``)."),
      ("sim",)),
 ]
 #: module prefixes left out of the reference: the application layer (documented by
@@ -130,9 +132,9 @@ def _group_of(modname: str) -> int | None:
     best = None
     for i, (_, _, prefixes) in enumerate(API_GROUPS):
         for p in prefixes:
-            if modname == p or modname.startswith(p + "."):
-                if best is None or len(p) > best[1]:
-                    best = (i, len(p))
+            matches = modname == p or modname.startswith(p + ".")
+            if matches and (best is None or len(p) > best[1]):
+                best = (i, len(p))
     return None if best is None else best[0]
 
 
@@ -182,11 +184,12 @@ def _owners(modules: list[str]) -> dict[tuple[str, int], str]:
 
 def _attr_docs(modname: str) -> set[str]:
     """Module-level names with a ``#:`` doc comment (what autodata can document)."""
+    from sphinx.errors import PycodeError
     from sphinx.pycode import ModuleAnalyzer
 
     try:
         docs = ModuleAnalyzer.for_module(modname).find_attr_docs()
-    except Exception:  # no source (compiled module): document nothing extra
+    except PycodeError:  # no source (compiled module): document nothing extra
         return set()
     return {name for scope, name in docs if scope == ""}
 

@@ -59,7 +59,8 @@ def test_sphinx_build_has_no_warnings(tmp_path):
     env = {**os.environ, "MPLBACKEND": "Agg", "ADRC_DOCS_NB_EXECUTE": "off"}
     cmd = [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-b", "html",
            "-d", str(tmp_path / "doctrees"), str(DOCS), str(tmp_path / "html")]
-    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600,
+                          check=False)
     assert proc.returncode == 0, (
         f"sphinx-build failed (exit {proc.returncode}):\n{proc.stderr[-6000:]}")
     html = tmp_path / "html"

@@ -149,7 +149,7 @@ def _problems(obj, kind: str) -> list[str]:
             return ["no docstring"]
     try:
         doc = _parse(target)
-    except Exception as exc:  # numpydoc refuses the docstring
+    except (ValueError, Warning) as exc:  # numpydoc refuses the docstring
         return [f"numpydoc cannot parse the docstring: {exc}"]
     if doc is None:
         return ["no docstring"]

@@ -131,7 +131,7 @@ def main(argv=None):
     _log("timing compiled kernel, batch 1 ...")
     for name in names:
         u = sig[name]
-        rows[(name, "batch1")] = _median_time(lambda: model.apply(u), args.repeats)
+        rows[(name, "batch1")] = _median_time(lambda u=u: model.apply(u), args.repeats)
 
     _log(f"timing compiled kernel, batch {args.batch} ...")
     rng = np.random.default_rng(1)
@@ -154,7 +154,7 @@ def main(argv=None):
     relay_times = {}
     for name in names:
         u = sig[name][:args.relay_samples]
-        t = _median_time(lambda: RelayGrid(model.thresholds, model.weights).apply(u),
+        t = _median_time(lambda u=u: RelayGrid(model.thresholds, model.weights).apply(u),
                          max(1, min(3, args.repeats)))
         relay_times[name] = t * N_SAMPLES / args.relay_samples
 
@@ -162,8 +162,8 @@ def main(argv=None):
     py_times = {}
     for name in names:
         u = sig[name]
-        py_times[name] = _median_time(lambda: memory_sequence_python(model.thresholds,
-                                                                     model.weights, u),
+        py_times[name] = _median_time(lambda u=u: memory_sequence_python(model.thresholds,
+                                                                         model.weights, u),
                                       max(1, min(3, args.repeats)))
 
     _log("accuracy ...")

@@ -289,7 +289,7 @@ def test_preisach_update_matches_relay_grid_on_and_off_thresholds():
 
 
 def test_trial_output_is_the_output_after_the_move():
-    rng, t, e, u, ist, fst = _random_case(7)
+    _, t, e, u, ist, fst = _random_case(7)
     for x in u:
         q = locate_level(t, x, 0)
         trial = preisach_trial_output(ist, fst, e, q)

@@ -32,9 +32,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._common import (check_finite, grid_range, kernels, readonly, real_array, signal,
-                      thresholds_array)
-from .forc import ForcData, everett_from_forc
+from ._common import (
+    check_finite,
+    grid_range,
+    kernels,
+    readonly,
+    real_array,
+    signal,
+    thresholds_array,
+)
+from .forc import everett_from_forc
 
 __all__ = [
     "PreisachModel",
@@ -533,7 +540,7 @@ class PreisachModel:
 
     @classmethod
     def from_forc(cls, forc, tol=1e-12):
-        """Identify a model from first-order reversal curves (:class:`ForcData`).
+        """Identify a model from first-order reversal curves (:class:`~sim.hysteresis.ForcData`).
 
         ``E(M, m) = (f(M, M) - f(M, m)) / 2`` (Mayergoyz 1991: the Everett function from FORCs,
         :func:`sim.hysteresis.everett_from_forc`), then weights by mixed second differences.
@@ -542,7 +549,7 @@ class PreisachModel:
 
         Parameters
         ----------
-        forc : ForcData
+        forc : sim.hysteresis.ForcData
             The curves.
         tol : float
             Relative tolerance for round-off negative weights (see :meth:`from_everett`).
@@ -554,7 +561,7 @@ class PreisachModel:
         Raises
         ------
         TypeError
-            ``forc`` is not a :class:`ForcData`.
+            ``forc`` is not a :class:`~sim.hysteresis.ForcData`.
         ValueError
             The curves are malformed (:func:`sim.hysteresis.everett_from_forc`) or give a
             negative density.
@@ -733,7 +740,7 @@ class PreisachModel:
                 print(f"\r{label}: {100.0 * n_done / len(pieces):5.1f} %", end="",
                       file=sys.stderr)
         if show:
-            print("", file=sys.stderr)
+            print(file=sys.stderr)
         return out
 
     # -- operators -----------------------------------------------------------------------------

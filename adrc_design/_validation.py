@@ -1,4 +1,4 @@
-"""Shared input validators: clear ``TypeError``/``ValueError`` naming the parameter and range.
+"""Shared input validators: clear ``TypeError``/``InvalidParameterError`` naming the parameter and range.
 
 Every public entry point validates with these helpers instead of ``assert`` so that bad input
 fails loudly and consistently (the CLI prints the message as one line). Nothing is clamped.
@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Iterable
+
+from .errors import InvalidParameterError
 
 __all__ = [
     "check_int",
@@ -39,7 +41,7 @@ def check_int(name: str, value, *, minimum: int | None = 1, maximum: int | None 
         raise TypeError(f"{name} must be an int {rng}, got {_type_name(value)} {value!r}")
     value = int(value)
     if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
-        raise ValueError(f"{name} must be an int {rng}, got {value}")
+        raise InvalidParameterError(f"{name} must be an int {rng}, got {value}")
     return value
 
 
@@ -67,7 +69,7 @@ def check_real(name: str, value, *, what: str = "a finite float") -> float:
         raise TypeError(f"{name} must be {what}, got {_type_name(value)} {value!r}")
     value = float(value)
     if not math.isfinite(value):
-        raise ValueError(f"{name} must be {what}, got {value}")
+        raise InvalidParameterError(f"{name} must be {what}, got {value}")
     return value
 
 
@@ -76,7 +78,7 @@ def check_positive(name: str, value) -> float:
     what = "a finite float > 0"
     value = check_real(name, value, what=what)
     if not value > 0.0:
-        raise ValueError(f"{name} must be {what}, got {value}")
+        raise InvalidParameterError(f"{name} must be {what}, got {value}")
     return value
 
 
@@ -85,7 +87,7 @@ def check_nonzero(name: str, value) -> float:
     what = "a finite nonzero float"
     value = check_real(name, value, what=what)
     if value == 0.0:
-        raise ValueError(f"{name} must be {what}, got {value}")
+        raise InvalidParameterError(f"{name} must be {what}, got {value}")
     return value
 
 
@@ -96,7 +98,7 @@ def check_optional_positive(name: str, value) -> float | None:
     what = "None or a finite float > 0"
     value = check_real(name, value, what=what)
     if not value > 0.0:
-        raise ValueError(f"{name} must be {what}, got {value}")
+        raise InvalidParameterError(f"{name} must be {what}, got {value}")
     return value
 
 
@@ -106,5 +108,5 @@ def check_choice(name: str, value, choices: Iterable[str]) -> str:
     if not isinstance(value, str):
         raise TypeError(f"{name} must be one of {choices}, got {_type_name(value)} {value!r}")
     if value not in choices:
-        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+        raise InvalidParameterError(f"{name} must be one of {choices}, got {value!r}")
     return value

@@ -1,15 +1,10 @@
-"""The linear baselines LADRC is compared with, tuned by documented rules on the piezo plant.
+"""Generic linear baseline design rules (PI and pole-placed PID) on any LTI plant.
 
-Issue 5 asks for two baselines that see the same noise, saturation and disturbances as the
-LADRC:
+These are the rules the toolkit uses to tune the linear controllers LADRC is compared with; the
+paper case applies them to its actuator (:mod:`adrc_design.paper.baselines`).
 
-(a) ``"pi"``: PI feedback with no hysteresis model, "tuned as well as the linear plant allows";
-(b) ``"inverse-pi"``: the model-based paradigm the paper argues against: inverse-hysteresis
-    feedforward from the NOMINAL Preisach model (:class:`sim.controllers.InverseFeedforwardPID`)
-    plus the same PI.
-
-Tuning rule of the PI (:func:`tune_pi`), on the actuator's small-signal model
-(:func:`sim.actuator.linearize_ss`, the plant of the report) sampled at the controller's ``h``:
+Tuning rule of the PI (:func:`tune_pi`), on a continuous SISO plant (for the piezo actuator its
+small-signal model :func:`sim.actuator.linearize_ss`) sampled at the controller's ``h``:
 
 1. candidates on a log grid of ``kp`` (plus ``kp = 0``) and ``ki``;
 2. closed-loop stability from the eigenvalues of the exact discrete loop (the kernel's update
@@ -17,31 +12,31 @@ Tuning rule of the PI (:func:`tune_pi`), on the actuator's small-signal model
 3. for every stable candidate, all margins by :func:`analysis.margins`; the rule is **the
    largest bandwidth (lowest gain-crossover frequency) with phase margin >= 45 deg**, refined
    on a finer grid around the best candidate;
-4. if no stable PI reaches the phase margin (the case of the paper's actuator, see below), the
+4. if no stable PI reaches the phase margin (the case of an undamped actuator, see below), the
    rule falls back to the most damped stable PI: the gains that maximize the decay rate of the
    slowest closed-loop pole (grid, then Nelder-Mead in ``(log kp, log ki)``), and the result
    says so (``feasible = False``, with the best phase margin any stable grid PI reached).
 
-Why a PI cannot reach a useful loop here: the quasilinear actuator has no viscous damping
+Why a PI cannot reach a useful loop on the quasilinear piezo actuator: it has no viscous damping
 (paper eq. 2), so on ``b / (s^2 + wn^2)`` a PI gives the characteristic polynomial
 ``s^3 + 0 s^2 + (wn^2 + b kp) s + b ki`` - no ``s^2`` term, never asymptotically stable
-(Routh). Only the elastic harmonic's damping (0.01 at 4e5 / 4.4e5 rad/s) can help; the best PI
+(Routh). Only a lightly damped elastic harmonic can help; on the paper's actuator the best PI
 raises the stiffness with ``kp ~ 10`` until the primary resonance ``wn sqrt(1 + kp)`` borrows
 that damping, and still has a phase margin below 1 deg and a slowest pole of ~ -1.7e3 1/s,
-slower than the 500 us run (numbers in :class:`PITuning`; ``tests/test_baselines.py``).
+slower than the 500 us run (numbers in :class:`PITuning`).
 
 A stronger linear baseline (:func:`pole_placed_pid`): a 2-DOF PID with a derivative filter
 placed at ``(s + wc)^3`` on the nominal plant ``b / (s^2 + wn^2)``
 (``b kd = 3 wc``, ``wn^2 + b kp = 3 wc^2``, ``b ki = wc^3``), derivative filter time constant
 ``1 / (10 wc)`` and the reference prefilter ``wc^2 / (s + wc)^2`` (the LADRC's ideal loop): a
-linear controller at the LADRC's bandwidth that knows the plant model. ``"pid"`` and
-``"inverse-pid"`` (the same with the nominal inverse feedforward) are the comparison's
-additional rows; the issue's "two baselines" are ``"pi"`` and ``"inverse-pi"``.
+linear controller at the LADRC's bandwidth that knows the plant model.
+
+The core imports :mod:`analysis` and :mod:`sim` only inside these functions, so that
+``import adrc_design`` stays light.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -53,21 +48,12 @@ from adrc_design._validation import check_positive, check_real
 __all__ = [
     "PITuning",
     "PIDTuning",
-    "Baselines",
-    "BASELINE_NAMES",
-    "ISSUE_BASELINES",
     "tune_pi",
     "pole_placed_pid",
-    "paper_baselines",
     "pid_controller_ss",
     "KP_GRID",
     "KI_GRID",
 ]
-
-#: every baseline controller name, in table order
-BASELINE_NAMES = ("pi", "inverse-pi", "pid", "inverse-pid")
-#: the two baselines of issue 5
-ISSUE_BASELINES = ("pi", "inverse-pi")
 
 #: default PI search grid (kp in control units per reference unit, ki in 1/s)
 KP_GRID = np.concatenate([[0.0], np.logspace(-2, 3, 41)])
@@ -277,12 +263,6 @@ class PIDTuning:
 
 
 # ----------------------------------------------------------------------------- PI rule
-def _default_plant():
-    from sim.actuator import linearize_ss
-
-    return linearize_ss()
-
-
 def _pi_decay(Ad, Bd, Cd, h, kp, ki):
     """Decay rates (1/s) of the discrete PI loops for arrays kp, ki (any shape)."""
     n = Ad.shape[0]
@@ -318,14 +298,14 @@ def _screen_pm(Pw, zm1, w, h, kp, ki):
     return float(np.degrees(pm.min())), float(wx.min())
 
 
-def tune_pi(plant=None, *, h: float = 1e-8, phase_margin_deg: float = 45.0,
+def tune_pi(plant, *, h: float, phase_margin_deg: float = 45.0,
             kp_grid=None, ki_grid=None, refine: bool = True) -> PITuning:
     """The PI baseline by the rule of the module docstring.
 
     Parameters
     ----------
-    plant : python-control LTI, optional
-        Continuous SISO plant ``u -> y`` (default :func:`sim.actuator.linearize_ss`).
+    plant : python-control LTI
+        Continuous SISO plant ``u -> y``.
     h : float
         Controller sample time (s), > 0.
     phase_margin_deg : float
@@ -357,7 +337,6 @@ def tune_pi(plant=None, *, h: float = 1e-8, phase_margin_deg: float = 45.0,
         raise ValueError("kp_grid must be a non-empty array of finite gains >= 0")
     if ki_grid.size == 0 or not np.all(np.isfinite(ki_grid)) or np.any(ki_grid <= 0):
         raise ValueError("ki_grid must be a non-empty array of finite gains > 0")
-    plant = _default_plant() if plant is None else plant
     Ad, Bd, Cd, Dd, _ = ss_arrays(discretize_zoh(plant, h))
     if np.any(Dd != 0):
         raise ValueError("tune_pi needs a strictly proper plant")
@@ -445,7 +424,7 @@ def tune_pi(plant=None, *, h: float = 1e-8, phase_margin_deg: float = 45.0,
 
 
 # ----------------------------------------------------------------------------- PID rule
-def pole_placed_pid(pole: float, *, b: float = 1.78e10, wn: float = 4e5 / 3, h: float = 1e-8,
+def pole_placed_pid(pole: float, *, b: float, wn: float, h: float,
                     filter_ratio: float = 10.0, prefilter_bandwidth: float | None = "pole",
                     plant=None) -> PIDTuning:
     """A 2-DOF PID placing the nominal closed loop at ``(s + pole)^3`` (module docstring).
@@ -464,7 +443,7 @@ def pole_placed_pid(pole: float, *, b: float = 1.78e10, wn: float = 4e5 / 3, h: 
         Reference prefilter ``wf^2/(s+wf)^2``: ``"pole"`` (default) uses ``wf = pole``; None:
         no prefilter (1-DOF, derivative on the measurement).
     plant : python-control LTI, optional
-        Plant for the margins (default :func:`sim.actuator.linearize_ss`).
+        Plant for the margins (default ``b / (s^2 + wn^2)``).
 
     Raises
     ------
@@ -493,100 +472,12 @@ def pole_placed_pid(pole: float, *, b: float = 1.78e10, wn: float = 4e5 / 3, h: 
     ki = pole**3 / b
     kd = 3.0 * pole / b
     tf = 1.0 / (filter_ratio * pole)
-    plant = _default_plant() if plant is None else plant
+    if plant is None:
+        import control
+
+        plant = control.tf([b], [1.0, 0.0, wn**2])
     m = margins(loops(pid_controller_ss(kp, ki, h, kd, tf, prefilter_bandwidth), plant))
     mf = _margin_fields(m)
     mf["ms"] = float(mf["ms"])
     return PIDTuning(kp=float(kp), ki=float(ki), kd=float(kd), tf=float(tf), h=h, pole=pole,
                      prefilter_bandwidth=prefilter_bandwidth, margins=m, **mf)
-
-
-# ----------------------------------------------------------------------------- the set
-@dataclass(frozen=True)
-class Baselines:
-    """The baseline controllers of the comparison, built for one LADRC design.
-
-    Attributes
-    ----------
-    pi : PITuning
-    pid : PIDTuning
-    wc : float
-        The LADRC's controller bandwidth (PID poles, prefilters, ideal loop).
-    hysteresis : sim.preisach.PreisachModel
-        The NOMINAL model the inverse feedforward inverts.
-    b_nom, wn_nom : float
-        The nominal linear model the feedforward inverts.
-    harmonic : tuple or None
-        The nominal elastic harmonic ``(wz, zz, wp, zp)`` the feedforward inverts.
-    """
-
-    pi: PITuning
-    pid: PIDTuning
-    wc: float
-    hysteresis: Any = field(repr=False, compare=False)
-    b_nom: float = 1.78e10
-    wn_nom: float = 4e5 / 3
-    harmonic: tuple | None = (4e5, 0.01, 4.4e5, 0.01)
-
-    def controller(self, name: str):
-        """The simulation controller of baseline ``name`` (one of :data:`BASELINE_NAMES`)."""
-        from sim.controllers import InverseFeedforwardPID
-
-        if name not in BASELINE_NAMES:
-            raise ValueError(f"baseline must be one of {BASELINE_NAMES}, got {name!r}")
-        fb = self.pi.controller() if name.endswith("pi") else self.pid.controller()
-        if not name.startswith("inverse-"):
-            return fb
-        return InverseFeedforwardPID(fb, b_nom=self.b_nom, wn_nom=self.wn_nom,
-                                     prefilter_bandwidth=self.wc, hysteresis=self.hysteresis,
-                                     harmonic=self.harmonic)
-
-    def controllers(self, names=BASELINE_NAMES) -> dict:
-        """``{name: controller}`` for ``names``."""
-        return {n: self.controller(n) for n in names}
-
-    def to_dict(self) -> dict:
-        """JSON-ready summary of both tunings."""
-        return {"pi": self.pi.to_dict(), "pid": self.pid.to_dict(), "wc": self.wc,
-                "issue_baselines": list(ISSUE_BASELINES)}
-
-
-@functools.lru_cache(maxsize=8)
-def _pi_cached(params, h: float) -> PITuning:
-    from sim.actuator import linearize_ss
-
-    return tune_pi(linearize_ss(params), h=h)
-
-
-def paper_baselines(design=None, *, actuator=None, hysteresis=None) -> Baselines:
-    """The baselines for an LADRC design on the piezo actuator (default: the paper's).
-
-    Parameters
-    ----------
-    design : LADRCDesign, optional
-        Discrete design (default ``LADRCDesign.paper(h=1e-8)``); its ``h`` and ``wc`` are used
-        (continuous designs use ``h = 1e-8``).
-    actuator : sim.actuator.PiezoParameters, optional
-        The nominal actuator (the PI is tuned on its small-signal model, the PID placed on its
-        ``b``, ``wn`` and the feedforward inverts it). Default: the paper's.
-    hysteresis : sim.preisach.PreisachModel, optional
-        Nominal hysteresis model for the inverse feedforward (default
-        :func:`sim.actuator.paper_hysteresis`).
-    """
-    from sim.actuator import PiezoParameters, linearize_ss, paper_hysteresis
-
-    from adrc_design.design import LADRCDesign
-
-    design = LADRCDesign.paper(h=1e-8) if design is None else design
-    actuator = PiezoParameters() if actuator is None else actuator
-    if not isinstance(actuator, PiezoParameters):
-        raise TypeError("actuator must be a sim.actuator.PiezoParameters")
-    h = float(design.h) if design.h is not None else 1e-8
-    pi = _pi_cached(actuator, h)
-    pid = pole_placed_pid(float(design.wc), b=actuator.b, wn=actuator.wn, h=h,
-                          plant=linearize_ss(actuator))
-    harmonic = ((actuator.harmonic_zero, actuator.harmonic_zero_damping, actuator.harmonic_pole,
-                 actuator.harmonic_pole_damping) if actuator.elastic_harmonic else None)
-    return Baselines(pi=pi, pid=pid, wc=float(design.wc),
-                     hysteresis=paper_hysteresis() if hysteresis is None else hysteresis,
-                     b_nom=actuator.b, wn_nom=actuator.wn, harmonic=harmonic)

@@ -12,10 +12,12 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .errors import InvalidParameterError
 from ._validation import check_choice, check_int, check_nonzero, check_optional_positive, check_positive
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -24,8 +26,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .runtime import LADRCController
 
 __all__ = [
-    "PAPER",
     "P_ON_VARIANTS",
+    "WC_RULE_RATIO",
     "LADRCDesign",
     "ESOMatrices",
     "DiscreteESOMatrices",
@@ -39,16 +41,13 @@ __all__ = [
 #: allowed values of :attr:`LADRCDesign.p_on` (same tuple as ``symbolic.P_ON_VARIANTS``)
 P_ON_VARIANTS = ("estimate", "measured")
 
-#: the paper's tuning: b0 = b = K/m = 1.78e10, wo = 4e7/3 rad/s (100x the primary resonance
-#: 4e5/3 rad/s), wc = wo/3 (paper section IV.A), controller sampled at 100 MHz (design notes §5)
-PAPER: dict[str, Any] = {
-    "order": 2,
-    "b0": 1.78e10,
-    "wo": 4e7 / 3,
-    "wc": 4e7 / 9,
-    "h": 10e-9,
-    "p_on": "estimate",
-}
+#: the common bandwidth rule wc = wo / 3 used when ``wc`` is not given (the paper's second
+#: heuristic rule, section IV.A; Gao 2003 recommends an observer 3 to 5 times faster than the
+#: controller)
+WC_RULE_RATIO = 3.0
+
+#: the fields of a design, in the order of :meth:`LADRCDesign.to_dict`
+_FIELDS = ("order", "b0", "wo", "wc", "h", "p_on")
 
 
 def _sym():
@@ -184,8 +183,12 @@ class LADRCDesign:
         Plant order n >= 1.
     b0 : float
         High-frequency gain estimate, finite and nonzero.
-    wo, wc : float
-        Observer and controller bandwidths in rad/s, finite and > 0.
+    wo : float
+        Observer bandwidth in rad/s, finite and > 0.
+    wc : float or None
+        Controller bandwidth in rad/s, finite and > 0; ``None`` (default) applies the rule
+        ``wc = wo / WC_RULE_RATIO`` (``wo / 3``). The rule is applied once, at construction:
+        :meth:`replace` with a new ``wo`` keeps the stored ``wc`` unless ``wc=None`` is passed.
     h : float or None
         Sample time in s (> 0) for the discrete design; ``None`` for continuous.
     p_on : {"estimate", "measured"}
@@ -195,14 +198,25 @@ class LADRCDesign:
     ------
     TypeError
         A field has the wrong type (``order`` must be an int, not a bool).
-    ValueError
-        A field is out of range, NaN or infinite.
+    InvalidParameterError
+        A field is out of range, NaN or infinite (a ``ValueError``).
+
+    Examples
+    --------
+    >>> from adrc_design import LADRCDesign
+    >>> d = LADRCDesign(order=2, b0=1.78e10, wo=4e7 / 3, h=1e-8)
+    >>> round(d.k_ratio, 12)
+    3.0
+    >>> [float(f"{v:.4g}") for v in d.beta]
+    [40000000.0, 533300000000000.0, 2.37e+21]
+    >>> LADRCDesign.from_dict(d.to_dict()) == d
+    True
     """
 
     order: int = 2
-    b0: float = PAPER["b0"]
-    wo: float = PAPER["wo"]
-    wc: float = PAPER["wc"]
+    b0: float = None  # type: ignore[assignment]  # required: checked in __post_init__
+    wo: float = None  # type: ignore[assignment]
+    wc: float | None = None
     h: float | None = None
     p_on: str = "estimate"
 
@@ -210,26 +224,63 @@ class LADRCDesign:
         # normalise numeric types (numpy scalars, ints) to Python floats; validate ranges
         set_ = object.__setattr__
         set_(self, "order", check_int("order", self.order, minimum=1))
+        if self.b0 is None or self.wo is None:
+            raise TypeError("LADRCDesign needs b0 (finite, nonzero) and wo (finite, > 0)")
         set_(self, "b0", check_nonzero("b0", self.b0))
         set_(self, "wo", check_positive("wo", self.wo))
-        set_(self, "wc", check_positive("wc", self.wc))
+        wc = self.wo / WC_RULE_RATIO if self.wc is None else self.wc
+        set_(self, "wc", check_positive("wc", wc))
         set_(self, "h", check_optional_positive("h", self.h))
         set_(self, "p_on", check_choice("p_on", self.p_on, P_ON_VARIANTS))
 
     # ------------------------------------------------------------------ constructors
+    def to_dict(self) -> dict[str, Any]:
+        """The design as a JSON-ready dict (``h`` is ``None`` for a continuous design).
+
+        Returns
+        -------
+        dict
+            Keys ``order, b0, wo, wc, h, p_on``; :meth:`from_dict` inverts it exactly.
+        """
+        return {name: getattr(self, name) for name in _FIELDS}
+
     @classmethod
-    def paper(cls, h: float | None = None) -> "LADRCDesign":
-        """The paper's tuning: n = 2, b0 = 1.78e10, wo = 4e7/3 rad/s, wc = wo/3.
+    def from_dict(cls, data: Mapping[str, Any]) -> "LADRCDesign":
+        """A design from the keys of :meth:`to_dict` (missing keys take their defaults).
 
         Parameters
         ----------
-        h : float, optional
-            Sample time (the paper scenario uses 10 ns); continuous when omitted.
+        data : mapping
+            Keys among ``order, b0, wo, wc, h, p_on``.
+
+        Returns
+        -------
+        LADRCDesign
+
+        Raises
+        ------
+        InvalidParameterError
+            An unknown key (named), or a value out of range.
         """
-        return cls(order=PAPER["order"], b0=PAPER["b0"], wo=PAPER["wo"], wc=PAPER["wc"], h=h)
+        if not isinstance(data, Mapping):
+            raise TypeError(f"design data must be a mapping, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(_FIELDS))
+        if unknown:
+            raise InvalidParameterError(f"unknown design key(s) {unknown}; allowed: {list(_FIELDS)}")
+        return cls(**dict(data))
 
     def replace(self, **changes) -> "LADRCDesign":
-        """A copy with some fields changed (validated like the constructor)."""
+        """A copy with some fields changed (validated like the constructor).
+
+        Parameters
+        ----------
+        **changes
+            New field values; ``wc=None`` re-applies the rule ``wc = wo / 3``.
+
+        Returns
+        -------
+        LADRCDesign
+        """
         return dataclasses.replace(self, **changes)
 
     # ------------------------------------------------------------------ scalars / gains
@@ -299,9 +350,10 @@ class LADRCDesign:
         """z-plane poles of the sampled ideal loop with the continuous gains ``k`` (needs ``h``).
 
         Eigenvalues of ``Phi_p - Gamma_p k / b0`` for the ZOH chain of n integrators: the
-        discrete LADRC keeps the continuous ``k`` (Miklosovic et al. 2006), so these are
-        ``exp(-wc h)`` only up to terms of order ``(wc h)^2``. Computed as roots of the
-        lambdified characteristic polynomial.
+        discrete LADRC keeps the continuous ``k`` (Miklosovic et al. 2006), so these are not
+        exactly ``exp(-wc h)``: their mean is, up to terms of order ``(wc h)^2``, but the
+        repeated pole splits by about ``+-0.71 (wc h)^1.5`` for n = 2 (wider for larger n).
+        Computed as roots of the lambdified characteristic polynomial.
         """
         coeffs = _sym().ideal_discrete_loop_charpoly_func(self.order)(*self._gain_args(self.beta_current))
         roots = np.roots(np.asarray(coeffs, dtype=float))
@@ -336,7 +388,7 @@ class LADRCDesign:
         """``(A, B, C, D)`` of the controller ``(r, y) -> u`` as read-only arrays.
 
         Continuous: state ``z`` (ESO estimate), ``z' = A z + B u + L (y - z1)``. Discrete
-        (CONTRACT.md convention): state ``x(k) = Phi zhat(k-1) + Gamma u(k-1)``, direct
+        (the current-estimator convention of the documentation's conventions page): state ``x(k) = Phi zhat(k-1) + Gamma u(k-1)``, direct
         feedthrough from ``(r(k), y(k))``. ``normalized=True`` returns the realisation in the
         diagonally scaled state (``w_i = z_i / wo^(i-1)`` continuous, ``w_i = h^(i-1) x_i``
         discrete): same transfer functions, far better conditioned at large ``wo``.

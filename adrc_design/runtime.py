@@ -134,7 +134,7 @@ class LADRCController:
     One sample of the paper's design with the amplifier limits of the paper scenario:
 
     >>> from adrc_design import LADRCDesign
-    >>> ctl = LADRCDesign.paper(h=10e-9).runtime(u_min=-1.0, u_max=1.0)
+    >>> ctl = LADRCDesign(order=2, b0=1.78e10, wo=4e7 / 3, h=10e-9).runtime(u_min=-1.0, u_max=1.0)
     >>> u = ctl.step(1e-4, 0.0)            # r(k), y(k) -> u(k)
     >>> ctl.u == u and -1.0 <= u <= 1.0
     True

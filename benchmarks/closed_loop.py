@@ -26,11 +26,15 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from sim.actuator import PiezoParameters, discretize, paper_hysteresis  # noqa: E402
+from adrc_design.paper import (  # noqa: E402
+    paper_actuator,
+    paper_hysteresis,  # noqa: E402
+    paper_scenario,
+)
+from sim.actuator import discretize  # noqa: E402
 from sim.closed_loop import PlantVariation, simulate_batch  # noqa: E402
 from sim.controllers import DiscreteLADRC  # noqa: E402
 from sim.hysteresis import demagnetizing_history  # noqa: E402
-from sim.scenario import Scenario  # noqa: E402
 
 B_PAPER, H = 1.78e10, 1e-8
 
@@ -48,7 +52,7 @@ class NumpyLoop:
     """The same loop in numpy: LADRC, exact-ZOH plant, relay-grid Preisach with (I + sP)^-1.
 
     The solve walks the threshold levels from the current one, adding the weight of the relays
-    that switch at each threshold, with the kernel's jump convention (sim._preisach_kernels).
+    that switch at each threshold, with the kernel's jump convention (sim.hysteresis._kernels).
     """
 
     def __init__(self, ctrls, scenario, model, scales):
@@ -59,7 +63,7 @@ class NumpyLoop:
         self.Lc = np.stack([c.L_c for c in ctrls])
         self.K = np.stack([c.k for c in ctrls])
         self.b0 = np.array([c.b0 for c in ctrls])
-        d = discretize(PiezoParameters(), scenario.h)
+        d = discretize(paper_actuator(), scenario.h)
         self.Ad, self.Bd = d.Ad, d.Bd
         self.t = model.thresholds
         self.n = self.t.size
@@ -120,7 +124,7 @@ class NumpyLoop:
 
     def run(self, steps, noise):
         sc, nb = self.sc, self.nb
-        r = sc.reference()[:steps]
+        r = sc.reference_samples()[:steps]
         d_in = sc.input_disturbance_signal()[:steps]
         n_ref, n_fb = noise
         xi = np.zeros((nb, 4))
@@ -159,7 +163,7 @@ def main(argv=None) -> int:
     if args.repeats < 1 or args.numpy_steps < 10:
         ap.error("--repeats must be >= 1 and --numpy-steps >= 10")
 
-    sc = Scenario()
+    sc = paper_scenario()
     model = paper_hysteresis()
     steps = sc.n_steps
     ctrl1 = [paper_ladrc()]
@@ -169,18 +173,18 @@ def main(argv=None) -> int:
 
     log = (lambda *a: print(*a, file=sys.stderr, flush=True))
     log("compiling / warming up ...")
-    simulate_batch(ctrl1, scenario=sc, hysteresis=model)
-    simulate_batch(ctrl64, scenario=sc, hysteresis=model, plants=plants64)
+    simulate_batch(ctrl1, scenario=sc, actuator=paper_actuator(), hysteresis=model)
+    simulate_batch(ctrl64, scenario=sc, actuator=paper_actuator(), hysteresis=model, plants=plants64)
 
     t1 = []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        simulate_batch(ctrl1, scenario=sc, hysteresis=model)
+        simulate_batch(ctrl1, scenario=sc, actuator=paper_actuator(), hysteresis=model)
         t1.append(time.perf_counter() - t0)
     t64 = []
     for _ in range(max(3, args.repeats // 2)):
         t0 = time.perf_counter()
-        simulate_batch(ctrl64, scenario=sc, hysteresis=model, plants=plants64)
+        simulate_batch(ctrl64, scenario=sc, actuator=paper_actuator(), hysteresis=model, plants=plants64)
         t64.append((time.perf_counter() - t0) / 64)
     ms1 = 1e3 * statistics.median(t1)
     ms64 = 1e3 * statistics.median(t64)
@@ -191,7 +195,7 @@ def main(argv=None) -> int:
     log(f"numpy loop, batch 1 on {ns} steps and batch 64 on {ns64} steps ...")
     tn1, y_np = time_numpy(ctrl1, sc, model, [1.0], ns)
     short = sc.replace(duration=ns * sc.h)
-    y_nb = simulate_batch(ctrl1, scenario=short, hysteresis=model).x
+    y_nb = simulate_batch(ctrl1, scenario=short, actuator=paper_actuator(), hysteresis=model).x
     max_diff = float(np.max(np.abs(y_np - y_nb)))
     # the same batch of 64 as the compiled run: numpy's per-trajectory cost falls with the
     # batch (the Python overhead per step is shared), so a smaller batch would flatter the kernel

@@ -1,4 +1,4 @@
-"""Time-domain simulation: Preisach hysteresis, the piezo actuator, the paper scenario and closed-loop kernels.
+"""Time-domain simulation: Preisach hysteresis, the piezo actuator, scenarios and closed-loop kernels.
 
 Public names are loaded lazily (PEP 562), so ``import sim`` imports neither numba nor matplotlib
 and compiles nothing; the first use of e.g. ``sim.PreisachModel`` imports :mod:`sim.hysteresis`
@@ -27,7 +27,6 @@ _LAZY = {
     "PiezoParameters": "sim.actuator",
     "linearize": "sim.actuator",
     "linearize_ss": "sim.actuator",
-    "paper_hysteresis": "sim.actuator",
     "Scenario": "sim.scenario",
     "DiscreteLADRC": "sim.controllers",
     "PIDController": "sim.controllers",

@@ -12,7 +12,7 @@ is stepped with its exact zero-order-hold discretization over a substep ``dt = h
 sample (ZOH amplifier); the hysteresis input ``w = x - v = s P[v - c]`` (``s`` density scale, ``c``
 input shift) is held over each substep and updated after it from the new position by the exact
 solve ``v = c + (I + s P)^{-1}[x - c]`` on the current Preisach memory state
-(:func:`sim._preisach_kernels.inverse_identity_plus_preisach`; the scale enters through a
+(:func:`sim.hysteresis._kernels.inverse_identity_plus_preisach`; the scale enters through a
 per-trajectory Everett table ``s * everett``, one per distinct scale). The only approximation is holding ``w`` over a
 substep (first order in ``dt``); ``n_sub`` refines it.
 

@@ -1,11 +1,11 @@
-"""The quasilinear piezo actuator of the paper and its small-signal linearization.
+"""The quasilinear piezo actuator (paper eq. 2) and its small-signal linearization.
 
 Model (paper eq. 2, Della Torre's quasilinear form, normalized by the load mass m)::
 
     x'' = b F - wn^2 v,        x = (I + P)[v],        F = G_e(s) (u_applied + d_in)
 
 * ``x`` position (reference units), ``v`` the internal (pre-hysteresis) elongation,
-  ``P`` a Preisach operator (see :mod:`sim.preisach`), ``k/m = wn^2``, ``b = K/m``.
+  ``P`` a Preisach operator (see :mod:`sim.hysteresis`), ``k/m = wn^2``, ``b = K/m``.
 * No viscous damping term: in the quasilinear model dissipation comes from the rate-independent
   hysteresis only (the paper's argument against the semilinear eq. 1).
 * ``G_e(s)`` is the elastic harmonic placed in series (paper Fig. 1)::
@@ -15,30 +15,9 @@ Model (paper eq. 2, Della Torre's quasilinear form, normalized by the load mass 
   with unit DC gain, a lightly damped zero pair (anti-resonance) below a lightly damped pole pair
   (resonance), both above the primary resonance.
 
-Paper values (Section IV.A): ``b = 1.78e10`` and the primary resonance ``sqrt(k/m) = 4e5/3`` rad/s
-(21.2 kHz). Because ``(4e5/3)^2 = 1.78e10 = b`` the static gain from ``u`` to ``v`` is one: a unit
-control signal holds ``v = 1`` (before hysteresis).
-
-Choices where the paper is silent (its coefficients are in a thesis we do not have), and why:
-
-* elastic harmonic: anti-resonance ``wz = 4e5`` rad/s (3 wn, 63.7 kHz) and resonance
-  ``wp = 4.4e5`` rad/s (3.3 wn, 70 kHz), both with damping ratio 0.01 (Q = 50, "high Q factor
-  devices"). Its high-frequency gain ``(wp/wz)^2 = 1.21`` is a 21 % mismatch between the true and
-  the data-sheet ``b`` above 70 kHz, which the LADRC must tolerate (its discrete closed loop with
-  the paper tuning stays stable for ``b/b0`` up to at least 3 with this harmonic).
-* amplifier saturation ``u_max = 1`` control unit (paper value).
-* the hysteresis model (a :class:`sim.preisach.PreisachModel`) is passed separately to the
-  simulation; :func:`paper_hysteresis` builds the default one: the Gaussian Preisach density of
-  :meth:`PreisachModel.gaussian` on a 100-threshold grid over ``v`` in [-1, 1] with
-  ``r_width = 0.3`` (wider relays than the 15 % default of :mod:`sim.preisach`, because here the
-  identity in ``I + P`` dilutes the loop) and total weight ``W = 0.65``. Traced by the position
-  ``x = +-0.7`` (the paper's amplitude) from the demagnetized state, the ``x``-versus-``v`` loop
-  of ``I + P`` then has a maximal vertical width of 17 % of its span (paper: "at times 20 % or
-  more"; design notes: 10-20 %), with ``|P| <= 0.26`` and ``|v| <= 0.44``. Initial state:
-  demagnetized (AC demagnetization about 0). On the discrete grid the demagnetized output is
-  not exactly zero (``P = -0.0065`` for the default), so at ``x = 0`` the solve gives
-  ``v = 0.0065`` and the run starts with a small force, in effect a 0.0065-unit input step at
-  ``t = 0``; its effect on the nominal figure is ~2e-5 % (measured), so we keep ``x(0) = 0``.
+The toolkit's built-in case (:mod:`adrc_design.paper.plant`) sets the paper's values and our
+choices where it is silent; this module has no defaults for them. The hysteresis model (a
+:class:`sim.hysteresis.PreisachModel`) is passed separately to the simulation.
 
 Small-signal linearization: after any input reversal a Preisach operator built from relays of
 positive half-width keeps its output constant for small enough input changes, so the
@@ -64,14 +43,7 @@ __all__ = [
     "linearize_ss",
     "discretize",
     "DiscretePlant",
-    "paper_hysteresis",
-    "PAPER_HYSTERESIS",
 ]
-
-#: Parameters of :func:`paper_hysteresis` (passed to ``PreisachModel.gaussian``).
-PAPER_HYSTERESIS = {"n": 100, "u_min": -1.0, "u_max": 1.0, "r_center": 0.0, "r_width": 0.3,
-                    "s_center": 0.0, "s_width": 0.45, "saturation": 0.65}
-
 
 def _check_positive(name: str, value: float) -> None:
     if not (isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)):
@@ -87,51 +59,59 @@ class PiezoParameters:
     Parameters
     ----------
     b : float
-        High-frequency input gain ``K/m`` in reference units / s^2 per control unit
-        (paper: 1.78e10, "data sheet value"). > 0.
+        High-frequency input gain ``K/m`` in reference units / s^2 per control unit. > 0.
     wn : float
-        Primary resonance ``sqrt(k/m)`` in rad/s (paper: 4e5/3). > 0.
-    harmonic_zero : float
-        Anti-resonance ``wz`` of the elastic harmonic in rad/s (our choice 4e5 = 3 wn). > 0.
-    harmonic_zero_damping : float
-        Damping ratio of the zero pair (our choice 0.01). In (0, 1].
-    harmonic_pole : float
-        Resonance ``wp`` of the elastic harmonic in rad/s (our choice 4.4e5 = 3.3 wn). > 0.
-    harmonic_pole_damping : float
-        Damping ratio of the pole pair (our choice 0.01). In (0, 1].
+        Primary resonance ``sqrt(k/m)`` in rad/s. > 0.
+    harmonic_zero : float or None
+        Anti-resonance ``wz`` of the elastic harmonic in rad/s, > 0 (needed when
+        ``elastic_harmonic``).
+    harmonic_zero_damping : float or None
+        Damping ratio of the zero pair, in (0, 1].
+    harmonic_pole : float or None
+        Resonance ``wp`` of the elastic harmonic in rad/s, > 0.
+    harmonic_pole_damping : float or None
+        Damping ratio of the pole pair, in (0, 1].
     u_max : float
-        Amplifier saturation in control units (paper: 1). > 0; ``math.inf`` disables it.
+        Amplifier saturation in control units, > 0; ``math.inf`` (the default) disables it.
     elastic_harmonic : bool
-        Include ``G_e`` (True, default) or use ``F = u`` (False).
+        Include ``G_e`` (needs the four harmonic parameters) or use ``F = u`` (False, default).
 
     Notes
     -----
-    The paper's statement that the primary resonance is ``sqrt(k/m) = 4e5/3`` rad/s and that
-    ``b = K/m = 1.78e10`` means ``K = k``: unit static gain from control to ``v``.
+    With ``wn**2 == b`` (the paper's actuator: ``K = k``) the static gain from control to ``v``
+    is one.
     """
 
-    b: float = 1.78e10
-    wn: float = 4e5 / 3
-    harmonic_zero: float = 4e5
-    harmonic_zero_damping: float = 0.01
-    harmonic_pole: float = 4.4e5
-    harmonic_pole_damping: float = 0.01
-    u_max: float = 1.0
-    elastic_harmonic: bool = True
+    b: float
+    wn: float
+    harmonic_zero: float | None = None
+    harmonic_zero_damping: float | None = None
+    harmonic_pole: float | None = None
+    harmonic_pole_damping: float | None = None
+    u_max: float = math.inf
+    elastic_harmonic: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("b", "wn", "harmonic_zero", "harmonic_pole", "u_max"):
+        for name in ("b", "wn", "u_max"):
             value = getattr(self, name)
             if name == "u_max" and value == math.inf:
                 continue
             _check_positive(name, value)
+        if not isinstance(self.elastic_harmonic, (bool, np.bool_)):
+            raise TypeError("elastic_harmonic must be a bool")
+        if not self.elastic_harmonic:
+            return
+        for name in ("harmonic_zero", "harmonic_pole"):
+            if getattr(self, name) is None:
+                raise ValueError(f"{name} must be given (finite and > 0) when elastic_harmonic is true")
+            _check_positive(name, getattr(self, name))
         for name in ("harmonic_zero_damping", "harmonic_pole_damping"):
             value = getattr(self, name)
+            if value is None:
+                raise ValueError(f"{name} must be given (in (0, 1]) when elastic_harmonic is true")
             _check_positive(name, value)
             if value > 1:
                 raise ValueError(f"{name} must be in (0, 1], got {value!r}")
-        if not isinstance(self.elastic_harmonic, (bool, np.bool_)):
-            raise TypeError("elastic_harmonic must be a bool")
 
     def replace(self, **changes: Any) -> "PiezoParameters":
         """Return a copy with ``changes`` applied (validated like the constructor)."""
@@ -199,13 +179,13 @@ def _linear_matrices(params: PiezoParameters, stiffness: float) -> LinearPlant:
     return LinearPlant(A=A, B=B, C=C, D=D)
 
 
-def linearize(params: PiezoParameters | None = None, hysteresis_slope: float = 0.0) -> LinearPlant:
+def linearize(params: PiezoParameters, hysteresis_slope: float = 0.0) -> LinearPlant:
     """Small-signal linearization of the actuator, input ``u`` (control units), output ``x``.
 
     Parameters
     ----------
-    params : PiezoParameters, optional
-        Defaults to the paper's actuator.
+    params : PiezoParameters
+        The actuator.
     hysteresis_slope : float, default 0
         Local slope ``sigma`` of the Preisach operator, ``dP/dv``; 0 is the exact
         infinitesimal-amplitude plant (relays of positive half-width do not switch). With
@@ -217,7 +197,6 @@ def linearize(params: PiezoParameters | None = None, hysteresis_slope: float = 0
     LinearPlant
         ``(A, B, C, D)`` with ``B``/``D`` of one column (the control input) only.
     """
-    params = PiezoParameters() if params is None else params
     if not isinstance(params, PiezoParameters):
         raise TypeError("params must be a PiezoParameters")
     if not math.isfinite(hysteresis_slope) or hysteresis_slope <= -1:
@@ -226,10 +205,20 @@ def linearize(params: PiezoParameters | None = None, hysteresis_slope: float = 0
     return LinearPlant(A=full.A, B=full.B[:, :1].copy(), C=full.C, D=full.D[:, :1].copy())
 
 
-def linearize_ss(params: PiezoParameters | None = None, hysteresis_slope: float = 0.0):
+def linearize_ss(params: PiezoParameters, hysteresis_slope: float = 0.0):
     """The small-signal linearization as a python-control ``StateSpace`` (input 'u', output 'y').
 
-    See :func:`linearize` for the parameters. States are named ``e1, e2, x, xdot``.
+    Parameters
+    ----------
+    params : PiezoParameters
+        The actuator.
+    hysteresis_slope : float, default 0
+        Local slope of the Preisach operator (see :func:`linearize`).
+
+    Returns
+    -------
+    control.StateSpace
+        States ``e1, e2, x, xdot``.
     """
     import control
 
@@ -271,17 +260,3 @@ def discretize(params: PiezoParameters, dt: float) -> DiscretePlant:
     M[:n, n:] = lin.B * dt
     E = scipy.linalg.expm(M)
     return DiscretePlant(dt=float(dt), Ad=E[:n, :n].copy(), Bd=E[:n, n:].copy())
-
-
-def paper_hysteresis(**changes: Any):
-    """The default hysteresis of the actuator: a :class:`sim.preisach.PreisachModel`.
-
-    ``PreisachModel.gaussian(**PAPER_HYSTERESIS)`` with ``changes`` applied (module docstring for
-    the choice). The simulation starts it demagnetized.
-    """
-    from .hysteresis import PreisachModel
-
-    unknown = set(changes) - set(PAPER_HYSTERESIS)
-    if unknown:
-        raise TypeError(f"unknown paper_hysteresis parameter(s): {sorted(unknown)}")
-    return PreisachModel.gaussian(**{**PAPER_HYSTERESIS, **changes})

@@ -36,6 +36,7 @@ import scipy.linalg
 
 from .actuator import PiezoParameters, discretize
 from .controllers import DiscreteLADRC, InverseFeedforwardPID, PIDController
+from .hysteresis import PreisachModel, PreisachState
 from .scenario import Scenario
 
 __all__ = [
@@ -49,7 +50,7 @@ __all__ = [
 ]
 
 
-class SimulationDivergedError(ValueError):
+class SimulationDivergedError(RuntimeError):
     """A simulated trajectory diverged (non-finite or beyond the bound).
 
     Attributes
@@ -218,12 +219,10 @@ def hysteresis_arrays(hysteresis: Any) -> tuple[np.ndarray, np.ndarray, np.ndarr
     Parameters
     ----------
     hysteresis : PreisachModel, (PreisachModel, PreisachState) or 4-tuple of arrays
-        A :class:`sim.preisach.PreisachModel` (started demagnetized), a model with an initial
+        A :class:`sim.hysteresis.PreisachModel` (started demagnetized), a model with an initial
         single-trajectory state, or the raw tuple ``(thresholds, everett, istate0, fstate0)`` in
-        the layout of :mod:`sim._preisach_kernels`.
+        the layout of :mod:`sim.hysteresis._kernels`.
     """
-    from .hysteresis import PreisachModel, PreisachState
-
     if isinstance(hysteresis, PreisachModel):
         hysteresis = (hysteresis, hysteresis.new_state("demagnetized"))
     if (isinstance(hysteresis, tuple) and len(hysteresis) == 2
@@ -237,7 +236,7 @@ def hysteresis_arrays(hysteresis: Any) -> tuple[np.ndarray, np.ndarray, np.ndarr
         thr, ev, ist, fst = hysteresis
     else:
         raise TypeError(
-            "hysteresis must be None, 'default', a PreisachModel, (PreisachModel, PreisachState) "
+            "hysteresis must be None, a PreisachModel, (PreisachModel, PreisachState) "
             f"or a tuple (thresholds, everett, istate0, fstate0); got {type(hysteresis).__name__}")
     thr = np.array(thr, dtype=np.float64)
     ev = np.array(ev, dtype=np.float64)
@@ -254,12 +253,6 @@ def hysteresis_arrays(hysteresis: Any) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 # ----------------------------------------------------------------------------- helpers
-def _default_hysteresis():
-    from .actuator import paper_hysteresis
-
-    return paper_hysteresis()
-
-
 def _as_list(name: str, value: Any, kinds: tuple) -> list:
     if isinstance(value, kinds):
         return [value]
@@ -317,7 +310,7 @@ def _inverse_harmonic(harmonic: tuple, h: float):
 @functools.lru_cache(maxsize=16)
 def _deterministic_signals(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # reference and disturbances depend on the (frozen, hashable) scenario only: cached, read-only
-    out = (scenario.reference(), scenario.input_disturbance_signal(), scenario.output_disturbance_signal())
+    out = (scenario.reference_samples(), scenario.input_disturbance_signal(), scenario.output_disturbance_signal())
     for a in out:
         a.setflags(write=False)
     return out
@@ -343,8 +336,8 @@ def _noise_rows(scenario: Scenario, seeds: list[int]) -> tuple[np.ndarray, np.nd
 
 
 # ----------------------------------------------------------------------------- public API
-def simulate(controller, *, scenario: Scenario | None = None, actuator: PiezoParameters | None = None,
-             hysteresis: Any = "default", plant: PlantVariation | None = None, seed: int | None = None,
+def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
+             hysteresis: Any, plant: PlantVariation | None = None, seed: int | None = None,
              substeps: int = 1, x_bound: float = 1e3, u_bound: float = 1e9) -> SimulationResult:
     """Simulate one closed-loop trajectory.
 
@@ -352,13 +345,13 @@ def simulate(controller, *, scenario: Scenario | None = None, actuator: PiezoPar
     ----------
     controller : DiscreteLADRC, PIDController or InverseFeedforwardPID
         Its sample time must equal ``scenario.h``.
-    scenario : Scenario, optional
-        Defaults to the paper's (:meth:`Scenario.paper`).
-    actuator : PiezoParameters, optional
-        Defaults to the paper's actuator.
-    hysteresis : sim.preisach operator, tuple, None or 'default'
-        The true plant's Preisach operator; ``None`` switches the hysteresis off (``x = v``);
-        ``'default'`` is :func:`sim.actuator.paper_hysteresis`.
+    scenario : Scenario
+        Reference, events and noise.
+    actuator : PiezoParameters
+        The true actuator.
+    hysteresis : PreisachModel, (PreisachModel, PreisachState), tuple or None
+        The true plant's Preisach operator (see :func:`hysteresis_arrays`); ``None`` switches
+        the hysteresis off (``x = v``).
     plant : PlantVariation, optional
         Deviation of the true plant (hysteresis drift, b mismatch).
     seed : int, optional
@@ -384,8 +377,7 @@ def simulate(controller, *, scenario: Scenario | None = None, actuator: PiezoPar
     return res.trajectory(0)
 
 
-def simulate_batch(controllers, *, scenario: Scenario | None = None,
-                   actuator: PiezoParameters | None = None, hysteresis: Any = "default",
+def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters, hysteresis: Any,
                    plants: Sequence[PlantVariation] | PlantVariation | None = None,
                    seeds: Sequence[int] | int | None = None, substeps: int = 1,
                    x_bound: float = 1e3, u_bound: float = 1e9, chunk: int | None = None,
@@ -413,8 +405,6 @@ def simulate_batch(controllers, *, scenario: Scenario | None = None,
     -------
     BatchResult
     """
-    scenario = Scenario() if scenario is None else scenario
-    actuator = PiezoParameters() if actuator is None else actuator
     if not isinstance(scenario, Scenario):
         raise TypeError("scenario must be a sim.scenario.Scenario")
     if not isinstance(actuator, PiezoParameters):
@@ -462,10 +452,6 @@ def simulate_batch(controllers, *, scenario: Scenario | None = None,
         kind = kinds.pop() if len(kinds) == 1 else "pid-mixed"
 
     # hysteresis arrays (a dummy 1-level table when off: the kernel never reads it)
-    if isinstance(hysteresis, str):
-        if hysteresis != "default":
-            raise ValueError(f"hysteresis must be None, 'default' or a model, got {hysteresis!r}")
-        hysteresis = _default_hysteresis()
     hyst_on = hysteresis is not None
     if hyst_on:
         thr, ev, ist0, fst0 = hysteresis_arrays(hysteresis)

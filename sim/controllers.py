@@ -250,25 +250,24 @@ class InverseFeedforwardPID:
     ----------
     pid : PIDController
     b_nom : float
-        Nominal input gain ``K/m`` (default the paper's 1.78e10). > 0.
+        Nominal input gain ``K/m``. > 0.
     wn_nom : float
-        Nominal primary resonance (default 4e5/3 rad/s). > 0.
+        Nominal primary resonance in rad/s. > 0.
     prefilter_bandwidth : float
-        ``wf`` in rad/s (default the paper's ``wc = 4e7/9``, so ``r_d`` is the paper's ideal closed
-        loop). > 0.
+        ``wf`` in rad/s (the LADRC's ``wc`` makes ``r_d`` its ideal closed loop). > 0.
     hysteresis : optional
-        The NOMINAL hysteresis model the feedforward inverts (a :class:`sim.preisach` operator, the
+        The NOMINAL hysteresis model the feedforward inverts (a :class:`sim.hysteresis` operator, the
         same kind the simulation takes). ``None`` inverts the linear dynamics only.
     harmonic : tuple (wz, zz, wp, zp) or None
-        Nominal elastic harmonic to invert (default the actuator's defaults); None: not inverted.
+        Nominal elastic harmonic to invert; None (default): not inverted.
     """
 
     pid: PIDController
-    b_nom: float = 1.78e10
-    wn_nom: float = 4e5 / 3
-    prefilter_bandwidth: float = 4e7 / 9
+    b_nom: float
+    wn_nom: float
+    prefilter_bandwidth: float
     hysteresis: Any = None
-    harmonic: tuple | None = (4e5, 0.01, 4.4e5, 0.01)
+    harmonic: tuple | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.pid, PIDController):

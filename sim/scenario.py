@@ -1,59 +1,37 @@
-"""The paper's test scenario: reference (Fig. 3), disturbance and noise events, error windows.
+"""Time-domain scenarios: a reference, disturbance and noise events, and the error windows.
 
 Everything is sampled at the controller sample time ``h``: sample ``k`` is time ``k h``; the
 controller reads the reference and the measurement at ``k h`` and its output (and the input
 disturbance) is held over ``[k h, (k+1) h)``.
 
-Reference (our design reproducing the paper's description of Fig. 3: within +-1, amplitude 0.7,
-20 kHz content, transient segments that trace nested minor loops, then quiescent). With
-``T = 1 / frequency`` (50 us at 20 kHz) and ``a = amplitude``:
+A :class:`Scenario` holds a *reference* object (anything with the :class:`Reference` interface:
+a callable ``r(t)``, its ``amplitude``, the ``boundaries`` where its shape changes and the
+``tracking_end`` where a quiescent period starts) and the events around it. The toolkit's
+built-in case, the paper's demonstration, builds one in :mod:`adrc_design.paper.scenario`;
+this module has no case of its own.
 
-* segment A, ``[0, T)``: ``a E(t / T) sin(w t)``: the oscillation builds up from rest (and from
-  the demagnetized hysteresis state) to the full amplitude. ``E`` is a ramp from 0 to 1 with
-  rounded ends (slope profile ``min(S(x/c), S((1-x)/c))``, ``S`` the quintic smoothstep
-  ``6x^5 - 15x^4 + 10x^3``, ``c = 0.2``), so the reference is C2 at the start: the actuator
-  force it needs is continuous.
-* segment B, ``[T, 2.8 T)``: ``a (1 - S(tau / 1.8 T)) sin(w tau)``: the amplitude decays smoothly
-  to zero; successive extrema +0.69, -0.46, +0.12, -0.0003 (at a = 0.7): concentric nested minor
-  loops closing onto the demagnetized state.
-* segment C, ``[2.8 T, 3.8 T)``: ``a sin^4(w tau / 2)``: a positive excursion 0 -> a -> 0, an
-  asymmetric minor loop (first-order reversal curve from the demagnetized state).
-* quiescent ``r = 0`` from ``3.8 T`` (190 us) to the end (500 us).
+Events:
 
-Why this shape: the plant needs the control ``u_ref = (r'' + wn^2 v) / b``, about
-``(1 - w^2/wn^2) r = 0.11 r`` for a 20 kHz sine (just below the 21.2 kHz resonance) but the full
-``r`` for slow offsets and large values for fast envelope changes; with the paper's +-0.5 input
-disturbance and +-1 saturation, ``|u_ref|`` must stay below ~0.5. The design keeps ``|u_ref|``
-(hysteresis-free) below 0.28 in A, 0.21 in B and 0.49 in C, and is C2 except at the one-sample
-gaps. (A 20 kHz sine switched on at full amplitude from rest would ask ~8 control units of the
-paper-tuned loop.)
+* input disturbance (added to the applied control at the actuator input, control units) and
+  output disturbance (added to the position, reference units), each a piecewise-constant level
+  given as ``(time, level)`` pairs: the level holds from each time on;
+* noise of amplitude ``noise_amplitude``, zero mean, uniform on ``[-a, a]`` (or Gaussian with
+  standard deviation ``a``), on the reference and on the feedback, each inside its own windows.
+  The two sources use separate generators spawned from ``seed`` (``numpy.random.SeedSequence``),
+  and only the samples inside the windows are drawn, in time order.
 
-Segment boundaries are at 0, 50, 140 and 190 us, where the paper reports "single computation
-period gaps in the reference signal simulation" (its Fig. 5 impulses). With
-``reference_gaps=True`` (the default, so that the paper's max error can be reproduced) the sample
-at each boundary repeats the previous sample (a one-sample hold; ``r[-1] = 0``). At 50 us the
-reference moves at its peak slope ``a w``, so that hold is a one-sample error of
-``a w h = 8.8e-4`` (paper: max error ~8e-4); at 0, 140 and 190 us our reference is flat, so those
-holds change nothing. Set ``reference_gaps=False`` for a clean reference.
-
-Events (paper Section IV; times in us):
-
-* input disturbance (added to the applied control at the actuator input, control units): level
-  +0.5 from 20, back to 0 at 40, -0.5 from 250 to the end (steps of +-0.5, "50 % power");
-* output disturbance: none by default (``output_disturbance`` takes the same (time, level) form);
-* noise, amplitude 1e-6 reference units, zero mean, uniform on [-1e-6, 1e-6] by default ("+-1e-6";
-  ``noise_distribution='gaussian'`` uses that as the standard deviation): on the reference during
-  [300, 325) and [400, 425), on the feedback during [350, 375) and [400, 425). The two sources use
-  separate generators spawned from ``seed`` (``numpy.random.SeedSequence``).
+Reference gaps: with ``reference_gaps=True`` the sample at each reference boundary repeats the
+previous sample (a one-sample hold; ``r[-1] = 0``), as a sampled reference generator that skips
+one computation period does.
 
 Error windows (:meth:`Scenario.windows`, all half-open ``[start, end)``):
 
-* ``nominal``: the tracking period [0, 190) minus the disturbance windows and minus a guard of
-  ``boundary_guard`` (2 us, about 9 / wc of the paper tuning) after every segment boundary
-  (including t = 0: the start from rest);
-* ``disturbance``: ``[t_d, t_d + disturbance_window)`` (10 us) after every disturbance event;
+* ``nominal``: the tracking period ``[0, tracking_end)`` minus the disturbance windows and minus
+  a guard of ``boundary_guard`` after every reference boundary (including t = 0: the start from
+  rest);
+* ``disturbance``: ``[t_d, t_d + disturbance_window)`` after every disturbance event;
 * ``noise``: the union of the noise windows;
-* ``quiescent``: [190, end) minus disturbance and noise windows;
+* ``quiescent``: ``[tracking_end, end)`` minus disturbance and noise windows;
 * ``max``: the whole run.
 """
 
@@ -61,11 +39,38 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Scenario", "ScenarioSignals"]
+__all__ = ["Reference", "Scenario", "ScenarioSignals"]
+
+
+@runtime_checkable
+class Reference(Protocol):
+    """What a :class:`Scenario` needs of its reference signal.
+
+    A reference must be hashable (a frozen dataclass is): sampled signals are cached per
+    scenario.
+
+    Attributes
+    ----------
+    amplitude : float
+        Its amplitude in reference units; the default divisor of the error figures.
+    boundaries : tuple of float
+        Times (s) where its shape changes (segment starts): one-sample gaps and the nominal
+        window's guards are placed there.
+    tracking_end : float or None
+        Start of a quiescent period (s), ``None`` when it tracks to the end of the run.
+    """
+
+    amplitude: float
+    boundaries: tuple
+    tracking_end: float | None
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        """The gap-free reference at times ``t`` (s)."""
+        ...  # pragma: no cover - protocol
 
 
 def _check_events(name: str, events: Any) -> tuple[tuple[float, float], ...]:
@@ -122,71 +127,71 @@ class ScenarioSignals:
 
 @dataclass(frozen=True)
 class Scenario:
-    """The paper's demonstration scenario (defaults) or a variant of it.
+    """A sampled test scenario: reference, events, noise and error windows.
 
     Parameters
     ----------
     h : float
-        Controller sample time in s (paper: 10 ns). > 0.
+        Controller sample time in s. > 0.
     duration : float
-        Simulated time in s (paper: 500 us). Must be a whole number of samples.
-    amplitude : float
-        Reference amplitude (paper: 0.7). In (0, 1].
-    frequency : float
-        Reference frequency in Hz (paper: 20 kHz); sets the segment lengths (see module doc).
+        Simulated time in s. Must be a whole number (>= 2) of samples.
+    reference : Reference
+        The reference signal (see :class:`Reference`).
     reference_gaps : bool
-        One-sample hold at every segment boundary, as in the paper's reference (default True).
+        One-sample hold at every reference boundary (default False).
     input_disturbance : sequence of (time, level)
         Input-disturbance level (control units) from each time on.
     output_disturbance : sequence of (time, level)
         Output-disturbance level (reference units) from each time on.
     noise_amplitude : float
-        Noise amplitude (paper: 1e-6 reference units). >= 0.
+        Noise amplitude in reference units. >= 0 (default 0: no noise).
     noise_distribution : {'uniform', 'gaussian'}
         Uniform on ``[-a, a]`` or Gaussian with standard deviation ``a``.
-    reference_noise_windows, feedback_noise_windows : sequence of (start, end)
-        Where each noise source is on.
+    reference_noise_windows : sequence of (start, end)
+        Where the reference noise is on.
+    feedback_noise_windows : sequence of (start, end)
+        Where the feedback noise is on.
     seed : int
         Seed of the noise generators (>= 0).
     disturbance_window : float
-        Length of each disturbance error window (s).
+        Length of each disturbance error window (s). > 0.
     boundary_guard : float
-        Guard after each segment boundary excluded from the nominal window (s).
-    error_scale : float
-        Divisor of the error figures (paper: 0.7, the amplitude).
+        Guard after each reference boundary excluded from the nominal window (s). >= 0.
+    error_scale : float or None
+        Divisor of the error figures; ``None`` uses ``reference.amplitude``.
     """
 
-    h: float = 1e-8
-    duration: float = 500e-6
-    amplitude: float = 0.7
-    frequency: float = 20e3
-    reference_gaps: bool = True
-    input_disturbance: tuple = ((20e-6, 0.5), (40e-6, 0.0), (250e-6, -0.5))
+    h: float
+    duration: float
+    reference: Reference
+    reference_gaps: bool = False
+    input_disturbance: tuple = ()
     output_disturbance: tuple = ()
-    noise_amplitude: float = 1e-6
+    noise_amplitude: float = 0.0
     noise_distribution: str = "uniform"
-    reference_noise_windows: tuple = ((300e-6, 325e-6), (400e-6, 425e-6))
-    feedback_noise_windows: tuple = ((350e-6, 375e-6), (400e-6, 425e-6))
+    reference_noise_windows: tuple = ()
+    feedback_noise_windows: tuple = ()
     seed: int = 0
-    disturbance_window: float = 10e-6
-    boundary_guard: float = 2e-6
-    error_scale: float = 0.7
+    disturbance_window: float = 1e-5
+    boundary_guard: float = 0.0
+    error_scale: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("h", "duration", "frequency", "disturbance_window", "boundary_guard", "error_scale"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise TypeError(f"{name} must be a real number")
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-        if not (math.isfinite(self.amplitude) and 0 < self.amplitude <= 1):
-            raise ValueError(f"amplitude must be in (0, 1], got {self.amplitude!r}")
+        for name in ("h", "duration", "disturbance_window"):
+            _check_positive_real(name, getattr(self, name))
+        if not isinstance(self.reference, Reference):
+            raise TypeError("reference must be callable with attributes amplitude, boundaries and "
+                            f"tracking_end, got {type(self.reference).__name__}")
+        _check_positive_real("reference.amplitude", self.reference.amplitude)
         n = self.duration / self.h
         if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 2:
             raise ValueError(
                 f"duration must be a whole number (>= 2) of samples h; duration/h = {n!r}")
-        if not (math.isfinite(self.noise_amplitude) and self.noise_amplitude >= 0):
-            raise ValueError(f"noise_amplitude must be finite and >= 0, got {self.noise_amplitude!r}")
+        _check_nonneg_real("boundary_guard", self.boundary_guard)
+        _check_nonneg_real("noise_amplitude", self.noise_amplitude)
+        if self.error_scale is None:
+            object.__setattr__(self, "error_scale", float(self.reference.amplitude))
+        _check_positive_real("error_scale", self.error_scale)
         if self.noise_distribution not in ("uniform", "gaussian"):
             raise ValueError("noise_distribution must be 'uniform' or 'gaussian', "
                              f"got {self.noise_distribution!r}")
@@ -202,13 +207,18 @@ class Scenario:
                            _check_windows("feedback_noise_windows", self.feedback_noise_windows))
 
     # ------------------------------------------------------------------ basics
-    @classmethod
-    def paper(cls, **changes: Any) -> "Scenario":
-        """The paper's scenario (the defaults), optionally with ``changes``."""
-        return cls(**changes)
-
     def replace(self, **changes: Any) -> "Scenario":
-        """Copy with ``changes`` (validated)."""
+        """Copy with ``changes`` (validated).
+
+        Parameters
+        ----------
+        **changes
+            New values of :class:`Scenario` fields.
+
+        Returns
+        -------
+        Scenario
+        """
         names = {f.name for f in fields(self)}
         unknown = set(changes) - names
         if unknown:
@@ -221,23 +231,29 @@ class Scenario:
         return int(round(self.duration / self.h))
 
     @property
-    def period(self) -> float:
-        """Reference period ``1 / frequency`` in s."""
-        return 1.0 / self.frequency
+    def amplitude(self) -> float:
+        """The reference's amplitude (reference units)."""
+        return float(self.reference.amplitude)
 
     @property
-    def segment_times(self) -> tuple[float, float, float, float]:
-        """Segment boundaries (A, B, C start; quiescent start) in s: 0, T, 2.8 T, 3.8 T."""
-        T = self.period
-        return (0.0, T, 2.8 * T, 3.8 * T)
+    def boundaries(self) -> tuple:
+        """The reference's boundaries (s): where gaps and nominal-window guards are placed."""
+        return tuple(float(t) for t in self.reference.boundaries)
 
     @property
     def tracking_end(self) -> float:
-        """End of the transient (tracking) period, start of the quiescent one (s)."""
-        return self.segment_times[3]
+        """End of the tracking period, start of the quiescent one (s; the run's end if none)."""
+        te = self.reference.tracking_end
+        return self.duration if te is None else min(float(te), self.duration)
 
     def time(self) -> np.ndarray:
-        """Sample times ``k h``."""
+        """Sample times ``k h``.
+
+        Returns
+        -------
+        ndarray
+            Shape ``(n_steps,)``, in s.
+        """
         return np.arange(self.n_steps) * self.h
 
     def _index(self, t: float) -> int:
@@ -246,26 +262,32 @@ class Scenario:
 
     # -------------------------------------------------------------- signals
     def reference_continuous(self, t: np.ndarray) -> np.ndarray:
-        """The gap-free reference evaluated at arbitrary times ``t`` (s)."""
-        t = np.asarray(t, dtype=float)
-        a, w, T = self.amplitude, 2 * math.pi * self.frequency, self.period
-        t0, t1, t2, t3 = self.segment_times
-        r = np.zeros_like(t)
-        m = (t >= t0) & (t < t1)
-        r[m] = a * _ramp((t[m] - t0) / (t1 - t0)) * np.sin(w * (t[m] - t0))
-        m = (t >= t1) & (t < t2)
-        tau = t[m] - t1
-        r[m] = a * (1.0 - _smoothstep(tau / (t2 - t1))) * np.sin(w * tau)
-        m = (t >= t2) & (t < t3)
-        r[m] = a * np.sin(0.5 * w * (t[m] - t2)) ** 4
-        return r
+        """The gap-free reference evaluated at arbitrary times.
 
-    def reference(self) -> np.ndarray:
-        """The commanded reference at the samples (with the one-sample gaps if enabled)."""
+        Parameters
+        ----------
+        t : array_like
+            Times in s.
+
+        Returns
+        -------
+        ndarray
+            ``reference(t)``, same shape as ``t``.
+        """
+        return np.asarray(self.reference(np.asarray(t, dtype=float)), dtype=float)
+
+    def reference_samples(self) -> np.ndarray:
+        """The commanded reference at the samples (with the one-sample gaps if enabled).
+
+        Returns
+        -------
+        ndarray
+            Shape ``(n_steps,)``.
+        """
         t = self.time()
-        r = self.reference_continuous(t)
+        r = self.reference_continuous(t).copy()
         if self.reference_gaps:
-            for tb in self.segment_times:
+            for tb in self.boundaries:
                 k = self._index(tb)
                 if k < self.n_steps:
                     r[k] = r[k - 1] if k > 0 else 0.0
@@ -278,11 +300,11 @@ class Scenario:
         return d
 
     def input_disturbance_signal(self) -> np.ndarray:
-        """Input disturbance (control units) per sample."""
+        """Input disturbance (control units) per sample, shape ``(n_steps,)``."""
         return self._levels(self.input_disturbance)
 
     def output_disturbance_signal(self) -> np.ndarray:
-        """Output disturbance (reference units) per sample."""
+        """Output disturbance (reference units) per sample, shape ``(n_steps,)``."""
         return self._levels(self.output_disturbance)
 
     def _mask(self, windows: tuple) -> np.ndarray:
@@ -299,6 +321,11 @@ class Scenario:
         seed : int, optional
             Overrides :attr:`seed`. The two sources come from separate generators spawned from
             it, so the same seed always gives the same noise.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(n_ref, n_fb)``, each of shape ``(n_steps,)``.
         """
         seed = self.seed if seed is None else seed
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -318,51 +345,68 @@ class Scenario:
         return out[0], out[1]
 
     def signals(self, seed: int | None = None) -> ScenarioSignals:
-        """All sampled signals of the scenario (see :class:`ScenarioSignals`)."""
+        """All sampled signals of the scenario.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Noise seed (default :attr:`seed`).
+
+        Returns
+        -------
+        ScenarioSignals
+        """
         n_ref, n_fb = self.noise(seed)
         return ScenarioSignals(
-            t=self.time(), r=self.reference(), d_in=self.input_disturbance_signal(),
+            t=self.time(), r=self.reference_samples(), d_in=self.input_disturbance_signal(),
             d_out=self.output_disturbance_signal(), n_ref=n_ref, n_fb=n_fb)
 
     # -------------------------------------------------------------- windows
     def windows(self) -> dict[str, tuple[tuple[float, float], ...]]:
-        """The error-figure windows (s), clipped to the run; see the module docstring."""
+        """The error-figure windows (s), clipped to the run; see the module docstring.
+
+        Returns
+        -------
+        dict
+            ``{"nominal", "disturbance", "noise", "quiescent", "max"}`` -> tuple of
+            ``(start, end)`` pairs.
+        """
         end = self.duration
         events = sorted({t for t, _ in self.input_disturbance + self.output_disturbance})
         dist = tuple((t, min(end, t + self.disturbance_window)) for t in events if t < end)
-        guards = tuple((tb, min(end, tb + self.boundary_guard)) for tb in self.segment_times if tb < end)
+        guards = tuple((tb, min(end, tb + self.boundary_guard)) for tb in self.boundaries
+                       if tb < end and self.boundary_guard > 0)
         noise = tuple(sorted(set(self.reference_noise_windows + self.feedback_noise_windows)))
         noise = tuple((a, min(b, end)) for a, b in noise if a < end)
-        nominal = _subtract(((0.0, min(self.tracking_end, end)),), dist + guards)
-        quiet = _subtract(((self.tracking_end, end),), dist + noise) if self.tracking_end < end else ()
+        te = self.tracking_end
+        nominal = _subtract(((0.0, te),), dist + guards)
+        quiet = _subtract(((te, end),), dist + noise) if te < end else ()
         return {"nominal": nominal, "disturbance": dist, "noise": noise, "quiescent": quiet,
                 "max": ((0.0, end),)}
 
     def window_masks(self) -> dict[str, np.ndarray]:
-        """Boolean sample masks of :meth:`windows`."""
+        """Boolean sample masks of :meth:`windows`.
+
+        Returns
+        -------
+        dict
+            Window name -> boolean array of shape ``(n_steps,)``.
+        """
         return {name: self._mask(w) for name, w in self.windows().items()}
 
 
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    """Quintic smoothstep ``6x^5 - 15x^4 + 10x^3`` on [0, 1] (C2 at both ends)."""
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+def _check_positive_real(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
 
 
-_RAMP_C = 0.2
-
-
-def _ramp(x: np.ndarray) -> np.ndarray:
-    """Ramp 0 -> 1 on [0, 1] whose slope rises and falls as the smoothstep over ``c = 0.2``."""
-    c = _RAMP_C
-    x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
-
-    def integral(y):  # integral of the smoothstep from 0 to y
-        return y**6 - 3.0 * y**5 + 2.5 * y**4
-
-    g = np.where(x < c, c * integral(x / c),
-                 np.where(x > 1.0 - c, (1.0 - c) - c * integral((1.0 - x) / c), 0.5 * c + (x - c)))
-    return g / (1.0 - c)
+def _check_nonneg_real(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
 
 
 def _subtract(base: tuple, holes: tuple) -> tuple[tuple[float, float], ...]:

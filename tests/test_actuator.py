@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from sim.actuator import (PAPER_HYSTERESIS, PiezoParameters, discretize, linearize, linearize_ss,
-                          paper_hysteresis)
+from adrc_design.paper import constants as paper_constants
+from adrc_design.paper import paper_actuator, paper_hysteresis
+from sim.actuator import discretize, linearize, linearize_ss
 
 
 def test_defaults_are_the_paper_values():
-    p = PiezoParameters()
+    p = paper_actuator()
     # paper Section IV.A: b = 1.78e10 and primary resonance 4e5/3 rad/s; amplifier +-1
     assert p.b == 1.78e10
     assert p.wn == pytest.approx(4e5 / 3)
@@ -21,7 +22,7 @@ def test_defaults_are_the_paper_values():
 
 
 def test_linearization_poles_zeros_and_gains_closed_form():
-    p = PiezoParameters()
+    p = paper_actuator()
     sys = linearize_ss(p)
     poles = np.sort_complex(np.asarray(sys.poles()))
     wp, zp = p.harmonic_pole, p.harmonic_pole_damping
@@ -42,7 +43,7 @@ def test_linearization_poles_zeros_and_gains_closed_form():
 
 
 def test_without_harmonic_and_with_hysteresis_slope():
-    p = PiezoParameters(elastic_harmonic=False)
+    p = paper_actuator(elastic_harmonic=False)
     lin = linearize(p, hysteresis_slope=0.25)
     A, B, C = lin.A, lin.B, lin.C
     # x/u(0) = C (-A)^-1 B restricted to the mechanical states (harmonic states unused)
@@ -52,7 +53,7 @@ def test_without_harmonic_and_with_hysteresis_slope():
 
 
 def test_discretization_is_exact_zoh():
-    p = PiezoParameters()
+    p = paper_actuator()
     d1 = discretize(p, 5e-9)
     d2 = discretize(p, 1e-8)
     # exactness: two half steps compose to one full step (semigroup property of the exact ZOH)
@@ -64,7 +65,7 @@ def test_discretization_is_exact_zoh():
     assert d2.Bd.shape == (4, 2)
     # the hysteresis column is the force wn^2 w on the mass: Bd[:, 1] = (ZOH of A) applied to
     # [0, 0, 0, wn^2], checked against the control column of a model with b = wn^2 and no G_e
-    q = PiezoParameters(elastic_harmonic=False, b=p.wn**2)
+    q = paper_actuator(elastic_harmonic=False, b=p.wn**2)
     np.testing.assert_allclose(discretize(q, 1e-8).Bd[2:, 0], d2.Bd[2:, 1], rtol=1e-6)
 
 
@@ -72,28 +73,28 @@ def test_discretization_is_exact_zoh():
                                          ("u_max", float("nan")), ("harmonic_pole", float("inf"))])
 def test_bad_parameters_raise(field, value):
     with pytest.raises(ValueError, match=field):
-        PiezoParameters(**{field: value})
+        paper_actuator(**{field: value})
 
 
 def test_bad_types_raise():
     with pytest.raises(TypeError):
-        PiezoParameters(b="1e10")
+        paper_actuator(b="1e10")
     with pytest.raises(TypeError):
-        PiezoParameters().replace(nonsense=1)
+        paper_actuator().replace(nonsense=1)
     with pytest.raises(ValueError, match="hysteresis_slope"):
-        linearize(PiezoParameters(), hysteresis_slope=-1.0)
+        linearize(paper_actuator(), hysteresis_slope=-1.0)
     with pytest.raises(ValueError, match="dt"):
-        discretize(PiezoParameters(), 0.0)
+        discretize(paper_actuator(), 0.0)
 
 
 def test_unlimited_amplifier_allowed():
-    assert PiezoParameters(u_max=math.inf).u_max == math.inf
+    assert paper_actuator(u_max=math.inf).u_max == math.inf
 
 
 def test_paper_hysteresis_loop_width_is_piezo_like():
     """Traced by x = +-0.7 from the demagnetized state, the x-vs-v loop is 15-20 % wide."""
     model = paper_hysteresis()
-    assert model.n == PAPER_HYSTERESIS["n"] == 100
+    assert model.n == paper_constants.HYSTERESIS["n"] == 100
     st = model.new_state("demagnetized")
     x = np.concatenate([np.linspace(0, 0.7, 2001), np.linspace(0.7, -0.7, 4001),
                         np.linspace(-0.7, 0.7, 4001)])

@@ -6,17 +6,18 @@ import math
 import numpy as np
 import pytest
 
-from adrc_design.baselines import (
-    BASELINE_NAMES,
-    ISSUE_BASELINES,
-    paper_baselines,
-    pid_controller_ss,
-    pole_placed_pid,
-    tune_pi,
-)
+from adrc_design.baselines import pid_controller_ss, pole_placed_pid, tune_pi
+from adrc_design.paper import paper_actuator, paper_scenario
+from adrc_design.paper.baselines import BASELINE_NAMES, PI_BASELINES, paper_baselines
 
 B, WN = 1.78e10, 4e5 / 3
 WC, H = 4e7 / 9, 1e-8
+
+
+def _piezo():
+    from sim.actuator import linearize_ss
+
+    return linearize_ss(paper_actuator())
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +51,7 @@ def test_pi_decay_is_a_local_optimum(paper_pi):
 
     from sim.actuator import linearize
 
-    lin = linearize()
+    lin = linearize(paper_actuator())
     Ad, Bd, Cd, _, _ = scipy.signal.cont2discrete((lin.A, lin.B, lin.C, lin.D), H)
 
     def decay(kp, ki):
@@ -88,20 +89,20 @@ def test_pi_bandwidth_rule_on_a_damped_plant():
 
 def test_pi_rule_bad_input():
     with pytest.raises(ValueError, match="phase_margin_deg"):
-        tune_pi(h=H, phase_margin_deg=95)
+        tune_pi(_piezo(), h=H, phase_margin_deg=95)
     with pytest.raises(ValueError, match="kp_grid"):
-        tune_pi(h=H, kp_grid=[-1.0])
+        tune_pi(_piezo(), h=H, kp_grid=[-1.0])
     with pytest.raises(ValueError, match="h must be"):
-        tune_pi(h=0.0)
+        tune_pi(_piezo(), h=0.0)
     # a grid where no PI stabilizes (pure integrators of tiny gain are unstable here)
     with pytest.raises(ValueError, match="no PI on the grid stabilizes"):
-        tune_pi(h=H, kp_grid=[0.0], ki_grid=[1.0, 10.0])
+        tune_pi(_piezo(), h=H, kp_grid=[0.0], ki_grid=[1.0, 10.0])
 
 
 def test_pole_placed_pid_places_the_nominal_poles():
     """(s + wc)^3 on b/(s^2 + wn^2): b kd = 3 wc, wn^2 + b kp = 3 wc^2, b ki = wc^3; the
     closed loop with a fast derivative filter has its three slow poles near -wc."""
-    p = pole_placed_pid(WC, h=H)
+    p = pole_placed_pid(WC, b=B, wn=WN, h=H, plant=_piezo())
     assert B * p.kd == pytest.approx(3 * WC)
     assert WN**2 + B * p.kp == pytest.approx(3 * WC**2)
     assert B * p.ki == pytest.approx(WC**3)
@@ -121,7 +122,7 @@ def test_pole_placed_pid_places_the_nominal_poles():
     assert np.all(roots(p.tf).real < 0)
     assert p.closed_loop_stable and p.phase_margin_deg > 30
     with pytest.raises(ValueError, match="kp >= 0"):
-        pole_placed_pid(1e4)
+        pole_placed_pid(1e4, b=B, wn=WN, h=H)
 
 
 def test_pid_state_space_matches_the_kernel():
@@ -129,15 +130,13 @@ def test_pid_state_space_matches_the_kernel():
     with and without prefilter, on the linear plant (hysteresis off, no noise, no saturation)."""
     import control
 
-    from sim.actuator import PiezoParameters
     from sim.closed_loop import simulate
     from sim.controllers import PIDController
-    from sim.scenario import Scenario
 
-    sc = Scenario(duration=20e-6, noise_amplitude=0.0, input_disturbance=())
-    act = PiezoParameters(u_max=math.inf)
+    sc = paper_scenario(duration=20e-6, noise_amplitude=0.0, input_disturbance=())
+    act = paper_actuator(u_max=math.inf)
     for pre in (None, WC):
-        p = pole_placed_pid(WC, h=H, prefilter_bandwidth=pre)
+        p = pole_placed_pid(WC, b=B, wn=WN, h=H, prefilter_bandwidth=pre)
         res = simulate(PIDController(kp=p.kp, ki=p.ki, kd=p.kd, tf=p.tf, h=H,
                                      prefilter_bandwidth=pre),
                        scenario=sc, actuator=act, hysteresis=None)
@@ -155,7 +154,7 @@ def test_baseline_set():
     bl = paper_baselines()
     from sim.controllers import InverseFeedforwardPID, PIDController
 
-    assert set(ISSUE_BASELINES) <= set(BASELINE_NAMES)
+    assert set(PI_BASELINES) <= set(BASELINE_NAMES)
     c = bl.controllers()
     assert isinstance(c["pi"], PIDController) and c["pi"].kd == 0
     assert isinstance(c["inverse-pi"], InverseFeedforwardPID)
@@ -164,4 +163,4 @@ def test_baseline_set():
     with pytest.raises(ValueError, match="baseline must be one of"):
         bl.controller("lqr")
     d = bl.to_dict()
-    assert d["pi"]["rule"] == "decay" and d["issue_baselines"] == ["pi", "inverse-pi"]
+    assert d["pi"]["rule"] == "decay" and d["pi_baselines"] == ["pi", "inverse-pi"]

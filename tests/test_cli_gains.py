@@ -12,6 +12,7 @@ import pytest
 
 from adrc_design import LADRCDesign
 from adrc_design.cli import main
+from adrc_design.paper import paper_design
 
 
 def run_json(capsys, *args):
@@ -31,7 +32,7 @@ def test_defaults_are_the_paper_tuning(capsys):
     assert g["beta"] == pytest.approx([3 * wo, 3 * wo**2, wo**3], rel=1e-14)
     assert g["k"] == pytest.approx([wc**2, 2 * wc], rel=1e-14)
     assert "h" not in g and "beta_current" not in g
-    assert LADRCDesign(**{k: g[k] for k in ("order", "b0", "wo", "wc", "p_on")}) == LADRCDesign.paper()
+    assert LADRCDesign(**{k: g[k] for k in ("order", "b0", "wo", "wc", "p_on")}) == paper_design()
 
 
 def test_discrete_keys_with_h(capsys):
@@ -43,7 +44,7 @@ def test_discrete_keys_with_h(capsys):
     ref = [1 - b**3, 1.5 / h * (1 - b) ** 2 * (1 + b), (1 - b) ** 3 / h**2]
     assert g["beta_current"] == pytest.approx(ref, rel=1e-12)
     assert g["observer_poles_z"] == pytest.approx([b] * 3, rel=1e-15)
-    d = LADRCDesign.paper(h=h)
+    d = paper_design(h=h)
     assert g["beta_predictive"] == pytest.approx(d.beta_predictive.tolist(), rel=1e-15)
     assert len(g["controller_poles_z"]) == 2
 
@@ -108,7 +109,7 @@ def test_installed_console_script():
                          timeout=120, check=False)
     assert res.returncode == 0, res.stderr
     g = json.loads(res.stdout)
-    assert g["beta_current"] == pytest.approx(LADRCDesign.paper(h=1e-8).beta_current.tolist(), rel=1e-15)
+    assert g["beta_current"] == pytest.approx(paper_design(h=1e-8).beta_current.tolist(), rel=1e-15)
     bad = subprocess.run([str(exe), "gains", "--wo", "-1"], capture_output=True, text=True, timeout=120,
                          check=False)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "wo" in bad.stderr

@@ -5,6 +5,7 @@ import json
 import pytest
 
 from adrc_design.cli import main
+from adrc_design.paper import paper_design
 
 FIELDS = ("closed_loop_stable", "phase_margin_deg", "crossover_rad_s", "gain_margins",
           "delay_margin_s", "ms", "ms_rad_s", "mt", "noise_gain_peak", "b_ratio_stable")
@@ -18,7 +19,6 @@ def _json(capsys, *argv):
 def test_json_fields_and_paper_values(capsys):
     from analysis import ideal_plant, loops, margins
 
-    from adrc_design import LADRCDesign
 
     d = _json(capsys)
     for k in FIELDS:
@@ -29,7 +29,7 @@ def test_json_fields_and_paper_values(capsys):
     lo, hi = d["b_ratio_stable"]
     assert 0 < lo < 1 < hi
     # the same numbers as the library on the paper design (continuous by default)
-    ref = margins(loops(LADRCDesign.paper().controller_ss(), ideal_plant(1.78e10, 2)))
+    ref = margins(loops(paper_design().controller_ss(), ideal_plant(1.78e10, 2)))
     assert d["phase_margin_deg"] == pytest.approx(ref.phase_margin_deg, rel=1e-9)
     assert d["ms"] == pytest.approx(ref.ms, rel=1e-9)
 

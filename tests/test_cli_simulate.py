@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from adrc_design.cli import main
+from adrc_design.paper import paper_design, paper_scenario
+from adrc_design.paper import paper_actuator, paper_hysteresis
 
 KEYS = ("nominal", "disturbance", "max", "noise")
 
@@ -20,12 +22,10 @@ def _json(capsys, *argv):
 def test_json_default_is_the_paper_run(capsys):
     """Defaults: paper tuning, paper scenario. The numbers equal a direct library run, and the
     paper-comparison ratios are ours / paper for the documented figure pairs."""
-    from adrc_design import LADRCDesign
-    from adrc_design.paper_results import PAPER_VALUES
+    from adrc_design.paper.results import PAPER_VALUES
     from sim.closed_loop import simulate
     from sim.controllers import DiscreteLADRC
     from sim.metrics import compute_metrics
-    from sim.scenario import Scenario
 
     code, d, _ = _json(capsys)
     assert code == 0
@@ -34,10 +34,10 @@ def test_json_default_is_the_paper_run(capsys):
         assert set(d[block]) == set(KEYS)
     for k in ("u_max", "u_rms", "saturated_fraction", "paper_values", "design"):
         assert k in d
-    design = LADRCDesign.paper(h=1e-8)
+    design = paper_design(h=1e-8)
     assert d["design"]["wo"] == pytest.approx(design.wo)
     assert d["design"]["wc"] == pytest.approx(design.wc)
-    m = compute_metrics(simulate(DiscreteLADRC.from_design(design)), Scenario(), design.wc)
+    m = compute_metrics(simulate(DiscreteLADRC.from_design(design), actuator=paper_actuator(), hysteresis=paper_hysteresis(), scenario=paper_scenario()), paper_scenario(), design.wc)
     assert d["errors_vs_ideal_pct"]["nominal"] == pytest.approx(m.errors_vs_ideal.nominal,
                                                                 rel=1e-12)
     assert d["u_rms"] == pytest.approx(m.u_rms, rel=1e-12)

@@ -12,14 +12,20 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from sim.actuator import PiezoParameters, linearize, paper_hysteresis
-from sim.closed_loop import (BatchResult, PlantVariation, SimulationDivergedError, SimulationResult,
-                             simulate, simulate_batch)
+from adrc_design.paper import paper_actuator, paper_hysteresis, paper_scenario
+from sim.actuator import linearize
+from sim.closed_loop import (
+    BatchResult,
+    PlantVariation,
+    SimulationDivergedError,
+    SimulationResult,
+    simulate,
+    simulate_batch,
+)
 from sim.controllers import DiscreteLADRC, PIDController
 from sim.hysteresis.reference import RelayGrid
 from sim.metrics import compute_metrics
 from sim.hysteresis import demagnetizing_history
-from sim.scenario import Scenario
 
 B_PAPER = 1.78e10
 WO, WC, H = 4e7 / 3, 4e7 / 9, 1e-8
@@ -63,9 +69,9 @@ def ladrc_any_order(n, wo, wc, b0=B_PAPER, h=H, p_on="estimate"):
 def test_linear_loop_matches_independent_lti_simulation(order, p_on):
     """Hysteresis off, no saturation: the kernel equals a python-control simulation of the same
     discrete loop, built here from the plant's exact ZOH and the controller equations."""
-    sc = Scenario(duration=300e-6, output_disturbance=((120e-6, 0.01),),
+    sc = paper_scenario(duration=300e-6, output_disturbance=((120e-6, 0.01),),
                   reference_noise_windows=((60e-6, 90e-6),), feedback_noise_windows=((80e-6, 100e-6),))
-    act = PiezoParameters(u_max=math.inf)
+    act = paper_actuator(u_max=math.inf)
     if order == 2:
         c = ladrc(p_on=p_on)
         # the closed form agrees with the general construction
@@ -135,11 +141,11 @@ def test_linear_loop_matches_independent_lti_simulation(order, p_on):
 def test_position_equals_identity_plus_preisach_of_v_along_a_run():
     """x = v + s P[v - c] along a run, P from the relay-grid reference (independent): exactly
     where v is off the thresholds, within the jump where the solve holds v on one."""
-    sc = Scenario(duration=120e-6)
+    sc = paper_scenario(duration=120e-6)
     model = paper_hysteresis()
     scale, shift = 1.2, 0.03
     res = simulate(ladrc(), scenario=sc, hysteresis=model,
-                   plant=PlantVariation(hysteresis_scale=scale, hysteresis_shift=shift))
+                   plant=PlantVariation(hysteresis_scale=scale, hysteresis_shift=shift), actuator=paper_actuator())
     u = res.v - shift
     thr = model.thresholds
     # inputs that sit on a threshold (up to the round-off of the shift) are snapped onto it
@@ -177,20 +183,20 @@ def test_position_equals_identity_plus_preisach_of_v_along_a_run():
 def test_constant_input_disturbance_leaves_no_steady_state_error():
     """A constant input disturbance is part of the total disturbance the ESO estimates (the
     integral action of LADRC): the error decays to zero; without the extended state it stays."""
-    sc = Scenario(duration=400e-6, reference_gaps=False, noise_amplitude=0.0,
+    sc = paper_scenario(duration=400e-6, reference_gaps=False, noise_amplitude=0.0,
                   input_disturbance=((200e-6, 0.4),))
     hm = paper_hysteresis()
     t = sc.time()
     late = t >= 300e-6
     # without the elastic harmonic the error vanishes to round-off
-    res = simulate(ladrc(), scenario=sc, hysteresis=hm, actuator=PiezoParameters(elastic_harmonic=False))
+    res = simulate(ladrc(), scenario=sc, hysteresis=hm, actuator=paper_actuator(elastic_harmonic=False))
     e = res.r - res.y
     peak = np.max(np.abs(e[(t >= 200e-6) & (t < 210e-6)]))
     assert peak > 1e-5
     assert np.max(np.abs(e[late])) < 1e-9 * peak
     # with it, the lightly damped harmonic mode (time constant 1/(0.01 wz) = 250 us) still rings
     # at a few 1e-6 but around zero: no offset
-    res = simulate(ladrc(), scenario=sc, hysteresis=hm)
+    res = simulate(ladrc(), scenario=sc, hysteresis=hm, actuator=paper_actuator())
     e = res.r - res.y
     peak = np.max(np.abs(e[(t >= 200e-6) & (t < 210e-6)]))
     offset = abs(np.mean(e[late]))
@@ -198,38 +204,38 @@ def test_constant_input_disturbance_leaves_no_steady_state_error():
     # the same loop without the f estimate (L_c[2] = 0: a state observer + PD) keeps an offset
     c = ladrc()
     no_eso = DiscreteLADRC(c.Phi, c.Gamma, c.H, np.r_[c.L_c[:2], 0.0], c.k, c.b0, c.h)
-    e2 = (lambda r: r.r - r.y)(simulate(no_eso, scenario=sc, hysteresis=hm))
+    e2 = (lambda r: r.r - r.y)(simulate(no_eso, scenario=sc, hysteresis=hm, actuator=paper_actuator()))
     assert abs(np.mean(e2[late])) > 100 * offset
     assert np.ptp(e2[late]) < 0.2 * abs(np.mean(e2[late]))   # a steady offset, not a transient
 
 
 def test_batch_equals_one_by_one_and_seeds():
-    sc = Scenario(duration=150e-6, reference_noise_windows=((100e-6, 150e-6),))
+    sc = paper_scenario(duration=150e-6, reference_noise_windows=((100e-6, 150e-6),))
     hm = paper_hysteresis()
     ctrls = [ladrc(), ladrc(wo=1.2e7, wc=4e6), ladrc(b0=1.5e10), ladrc(p_on="measured")]
     plants = [PlantVariation(), PlantVariation(hysteresis_scale=0.8), PlantVariation(b_scale=1.2),
               PlantVariation(hysteresis_shift=-0.05)]
     seeds = [0, 1, 2, 0]
-    batch = simulate_batch(ctrls, scenario=sc, hysteresis=hm, plants=plants, seeds=seeds, chunk=3)
+    batch = simulate_batch(ctrls, scenario=sc, hysteresis=hm, plants=plants, seeds=seeds, chunk=3, actuator=paper_actuator())
     assert isinstance(batch, BatchResult) and len(batch) == 4
     for i in range(4):
-        one = simulate(ctrls[i], scenario=sc, hysteresis=hm, plant=plants[i], seed=seeds[i])
+        one = simulate(ctrls[i], scenario=sc, hysteresis=hm, plant=plants[i], seed=seeds[i], actuator=paper_actuator())
         assert isinstance(one, SimulationResult)
         for name in ("y", "u", "u_applied", "x", "v", "aux"):
             assert np.array_equal(getattr(one, name), getattr(batch, name)[i]), name
     # same seed, same result; another seed changes the noisy part only
-    a = simulate(ctrls[0], scenario=sc, hysteresis=hm, seed=5)
-    b = simulate(ctrls[0], scenario=sc, hysteresis=hm, seed=5)
-    c = simulate(ctrls[0], scenario=sc, hysteresis=hm, seed=6)
+    a = simulate(ctrls[0], scenario=sc, hysteresis=hm, seed=5, actuator=paper_actuator())
+    b = simulate(ctrls[0], scenario=sc, hysteresis=hm, seed=5, actuator=paper_actuator())
+    c = simulate(ctrls[0], scenario=sc, hysteresis=hm, seed=6, actuator=paper_actuator())
     assert np.array_equal(a.y, b.y) and np.array_equal(a.u, b.u)
     k0 = sc._index(100e-6)
     assert np.array_equal(a.y[:k0 + 1], c.y[:k0 + 1]) and not np.array_equal(a.y, c.y)
 
 
 def test_broadcasting_and_time_first_results():
-    sc = Scenario(duration=20e-6)
+    sc = paper_scenario(duration=20e-6)
     res = simulate_batch(ladrc(), scenario=sc, hysteresis=None,
-                         plants=[PlantVariation(b_scale=s) for s in (0.9, 1.0, 1.1)])
+                         plants=[PlantVariation(b_scale=s) for s in (0.9, 1.0, 1.1)], actuator=paper_actuator())
     assert res.y.shape == (3, sc.n_steps) and res.t.shape == (sc.n_steps,)
     assert list(res.__dataclass_fields__)[0] == "t"
     assert not np.array_equal(res.y[0], res.y[2])
@@ -248,8 +254,8 @@ def test_paper_tuning_compensation_error_and_substep_convergence():
     trajectory against a fine reference (32 substeps) must be non-zero and roughly halve with the
     substep (ratio 1.5-3). If substeps had no effect the error would be zero and this would fail.
     """
-    sc = Scenario()
-    runs = {n: simulate(ladrc(), scenario=sc, substeps=n) for n in (1, 2, 4, 32)}
+    sc = paper_scenario()
+    runs = {n: simulate(ladrc(), scenario=sc, substeps=n, actuator=paper_actuator(), hysteresis=paper_hysteresis()) for n in (1, 2, 4, 32)}
     ref = runs[32].x
     err = {n: float(np.max(np.abs(runs[n].x - ref))) for n in (1, 2, 4)}
     assert err[1] > 0.0
@@ -271,9 +277,9 @@ def test_observer_is_fed_the_applied_saturated_input():
     outputs, reproduces the kernel's controls only when fed the applied input; fed the raw u it
     does not (the check discriminates). Noise off so the measurement equals y.
     """
-    sc = Scenario(duration=30e-6, noise_amplitude=0.0)
+    sc = paper_scenario(duration=30e-6, noise_amplitude=0.0)
     ctl = ladrc()
-    act = PiezoParameters(u_max=0.3)  # saturates during the transient and the +0.5 step
+    act = paper_actuator(u_max=0.3)  # saturates during the transient and the +0.5 step
     res = simulate(ctl, scenario=sc, actuator=act, hysteresis=None)
     assert np.mean(res.u != res.u_applied) > 0.01
 
@@ -298,25 +304,25 @@ def test_divergence_is_reported_with_time_and_signal():
     # b0 ten times too small: the loop gain is far beyond the LADRC's upper gain margin; without
     # amplifier saturation the loop grows without bound
     with pytest.raises(SimulationDivergedError, match=r"t = .* us") as info:
-        simulate(ladrc(b0=B_PAPER / 10), scenario=Scenario(duration=100e-6), hysteresis=None,
-                 actuator=PiezoParameters(u_max=math.inf))
+        simulate(ladrc(b0=B_PAPER / 10), scenario=paper_scenario(duration=100e-6), hysteresis=None,
+                 actuator=paper_actuator(u_max=math.inf))
     err = info.value
     assert err.signal in ("position y", "control u", "controller state")
     assert 0 < err.time < 100e-6 and err.row == 0
 
 
 def test_bad_arguments():
-    sc = Scenario(duration=10e-6)
+    sc = paper_scenario(duration=10e-6)
     with pytest.raises(ValueError, match="sample time"):
-        simulate(ladrc(h=2e-8), scenario=sc, hysteresis=None)
+        simulate(ladrc(h=2e-8), scenario=sc, hysteresis=None, actuator=paper_actuator())
     with pytest.raises(TypeError, match="only DiscreteLADRC or only PID"):
-        simulate_batch([ladrc(), PIDController(kp=1, ki=1, h=H)], scenario=sc, hysteresis=None)
+        simulate_batch([ladrc(), PIDController(kp=1, ki=1, h=H)], scenario=sc, hysteresis=None, actuator=paper_actuator())
     with pytest.raises(ValueError, match="length 1 or a common length"):
-        simulate_batch([ladrc()] * 2, scenario=sc, hysteresis=None, seeds=[1, 2, 3])
+        simulate_batch([ladrc()] * 2, scenario=sc, hysteresis=None, seeds=[1, 2, 3], actuator=paper_actuator())
     with pytest.raises(ValueError, match="substeps"):
-        simulate(ladrc(), scenario=sc, hysteresis=None, substeps=0)
+        simulate(ladrc(), scenario=sc, hysteresis=None, substeps=0, actuator=paper_actuator())
     with pytest.raises(TypeError, match="hysteresis"):
-        simulate(ladrc(), scenario=sc, hysteresis=42)
+        simulate(ladrc(), scenario=sc, hysteresis=42, actuator=paper_actuator())
     with pytest.raises(ValueError, match="hysteresis_scale"):
         PlantVariation(hysteresis_scale=0.0)
     with pytest.raises(ValueError, match="b0"):
@@ -331,7 +337,7 @@ def test_plot_returns_figure_and_uses_given_axes():
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    res = simulate(ladrc(), scenario=Scenario(duration=10e-6), hysteresis=None)
+    res = simulate(ladrc(), scenario=paper_scenario(duration=10e-6), hysteresis=None, actuator=paper_actuator())
     fig = res.plot()
     assert isinstance(fig, Figure) and len(fig.axes) == 2
     fig2 = Figure()

@@ -21,11 +21,17 @@ import math
 import numpy as np
 import pytest
 
-from sim.actuator import linearize, paper_hysteresis
-from sim.closed_loop import PlantVariation, simulate, simulate_batch
+from adrc_design.paper import paper_hysteresis, paper_scenario
+from sim.actuator import linearize
+from sim.closed_loop import PlantVariation, simulate_batch
 from sim.controllers import DiscreteLADRC, InverseFeedforwardPID, PIDController
-from sim.metrics import compute_metrics, compute_metrics_batch
-from sim.scenario import Scenario
+from sim.metrics import compute_metrics_batch
+from adrc_design.paper import paper_actuator
+
+#: the nominal linear model the inverse feedforward inverts (the paper actuator: b, wn, the
+#: elastic harmonic; prefilter at the paper tuning's wc = 4e7/9)
+PAPER_NOMINAL = {"b_nom": 1.78e10, "wn_nom": 4e5 / 3, "prefilter_bandwidth": 4e7 / 9,
+                 "harmonic": (4e5, 0.01, 4.4e5, 0.01)}
 
 B, WN2 = 1.78e10, (4e5 / 3) ** 2
 WO, WC, H = 4e7 / 3, 4e7 / 9, 1e-8
@@ -42,7 +48,7 @@ def ladrc():
 
 def best_pi():
     """Rule A: PI gains maximizing the slowest decay rate of the linear closed loop."""
-    lin = linearize()
+    lin = linearize(paper_actuator())
     A, Bu, C = lin.A, lin.B, lin.C
 
     def decay(kp, ki):
@@ -65,14 +71,14 @@ def pole_placed_pid(wp, prefilter=None):
 
 @pytest.fixture(scope="module")
 def runs():
-    sc = Scenario()
+    sc = paper_scenario()
     hm = paper_hysteresis()
     nominal, drift = PlantVariation(), PlantVariation(hysteresis_scale=1.2)
-    lad = simulate_batch(ladrc(), scenario=sc, hysteresis=hm, plants=[nominal, drift])
+    lad = simulate_batch(ladrc(), scenario=sc, hysteresis=hm, plants=[nominal, drift], actuator=paper_actuator())
     decay, pi = best_pi()
     pid = pole_placed_pid(WC, prefilter=WC)
-    ctrls = [pi, InverseFeedforwardPID(pi, hysteresis=hm), pid, InverseFeedforwardPID(pid, hysteresis=hm)]
-    base = simulate_batch(ctrls * 2, scenario=sc, hysteresis=hm, plants=[nominal] * 4 + [drift] * 4)
+    ctrls = [pi, InverseFeedforwardPID(pi, **PAPER_NOMINAL, hysteresis=hm), pid, InverseFeedforwardPID(pid, **PAPER_NOMINAL, hysteresis=hm)]
+    base = simulate_batch(ctrls * 2, scenario=sc, hysteresis=hm, plants=[nominal] * 4 + [drift] * 4, actuator=paper_actuator())
     m_lad = compute_metrics_batch(lad, sc, WC)
     m_base = compute_metrics_batch(base, sc, WC)
     names = ["pi", "inverse-pi", "pid", "inverse-pid"]

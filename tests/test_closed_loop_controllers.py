@@ -7,11 +7,17 @@ import control
 import numpy as np
 import pytest
 
-from sim.actuator import PiezoParameters, discretize, paper_hysteresis
+from adrc_design.paper import paper_actuator, paper_hysteresis, paper_scenario
+from sim.actuator import discretize
 from sim.closed_loop import simulate
 from sim.controllers import DiscreteLADRC, InverseFeedforwardPID, PIDController
 from sim.metrics import compute_metrics
-from sim.scenario import Scenario
+from adrc_design.paper import paper_design
+
+#: the nominal linear model the inverse feedforward inverts (the paper actuator: b, wn, the
+#: elastic harmonic; prefilter at the paper tuning's wc = 4e7/9)
+PAPER_NOMINAL = {"b_nom": 1.78e10, "wn_nom": 4e5 / 3, "prefilter_bandwidth": 4e7 / 9,
+                 "harmonic": (4e5, 0.01, 4.4e5, 0.01)}
 
 B, WN2, H, WC = 1.78e10, (4e5 / 3) ** 2, 1e-8, 4e7 / 9
 
@@ -19,10 +25,10 @@ B, WN2, H, WC = 1.78e10, (4e5 / 3) ** 2, 1e-8, 4e7 / 9
 def test_pid_loop_matches_independent_lti_simulation():
     """Plain PID (derivative on the measurement, filtered) without saturation or hysteresis
     equals a python-control simulation of the loop written here."""
-    sc = Scenario(duration=200e-6, reference_gaps=False)
+    sc = paper_scenario(duration=200e-6, reference_gaps=False)
     wp = 1e6
     c = PIDController(kp=(3 * wp**2 - WN2) / B, ki=wp**3 / B, kd=3 * wp / B, tf=1 / (10 * wp), h=H)
-    act = PiezoParameters(u_max=math.inf)
+    act = paper_actuator(u_max=math.inf)
     res = simulate(c, scenario=sc, actuator=act, hysteresis=None)
     sig = sc.signals()
     d = discretize(act, H)
@@ -68,13 +74,13 @@ def test_inverse_feedforward_is_exact_for_an_exact_model():
     holds the undamped resonance from drifting), noise and disturbances off: with the true
     hysteresis as its nominal model the plant follows the ideal loop closely; the same
     feedforward without the hysteresis inverse is far off; one for a wrong density in between."""
-    sc = Scenario(reference_gaps=False, input_disturbance=(), noise_amplitude=0.0, duration=190e-6)
+    sc = paper_scenario(reference_gaps=False, input_disturbance=(), noise_amplitude=0.0, duration=190e-6)
     hm = paper_hysteresis()
     wp = 1e5
     weak = PIDController(kp=(3 * wp**2 - WN2) / B, ki=wp**3 / B, kd=3 * wp / B, tf=1 / (10 * wp), h=H)
     errs = {}
     for name, model in (("exact", hm), ("none", None), ("wrong", paper_hysteresis(saturation=0.5))):
-        res = simulate(InverseFeedforwardPID(weak, hysteresis=model), scenario=sc, hysteresis=hm)
+        res = simulate(InverseFeedforwardPID(weak, **PAPER_NOMINAL, hysteresis=model), scenario=sc, hysteresis=hm, actuator=paper_actuator())
         errs[name] = compute_metrics(res, sc, WC).errors_vs_ideal.nominal
     assert errs["exact"] < 0.05
     assert errs["none"] > 1000 * errs["exact"]
@@ -84,11 +90,11 @@ def test_inverse_feedforward_is_exact_for_an_exact_model():
 def test_pid_prefilter_targets_the_ideal_loop():
     """A strong 2-DOF PID follows the prefiltered trajectory: its error against the ideal loop is
     far below its error against the raw reference (which carries the designed lag)."""
-    sc = Scenario(duration=190e-6, input_disturbance=(), noise_amplitude=0.0)
+    sc = paper_scenario(duration=190e-6, input_disturbance=(), noise_amplitude=0.0)
     wp = WC
     c = PIDController(kp=(3 * wp**2 - WN2) / B, ki=wp**3 / B, kd=3 * wp / B, tf=1 / (10 * wp), h=H,
                       prefilter_bandwidth=WC)
-    m = compute_metrics(simulate(c, scenario=sc, hysteresis=None), sc, WC)
+    m = compute_metrics(simulate(c, scenario=sc, hysteresis=None, actuator=paper_actuator()), sc, WC)
     assert m.errors_vs_ideal.nominal < 0.01 < 1.0 < m.errors_vs_reference.nominal
 
 
@@ -113,7 +119,7 @@ def test_from_real_design_if_available():
     adrc = pytest.importorskip("adrc_design")
     if not hasattr(adrc, "LADRCDesign"):
         pytest.skip("adrc_design.LADRCDesign not available yet")
-    d = adrc.LADRCDesign.paper(h=H)
+    d = paper_design(h=H)
     c = DiscreteLADRC.from_design(d)
     be = math.exp(-d.wo * H)
     # closed form (design notes §3) for the current-estimator gains
@@ -122,9 +128,9 @@ def test_from_real_design_if_available():
     # and it runs the same loop as the closed-form controller
     ref = DiscreteLADRC([[1, H, H * H / 2], [0, 1, H], [0, 0, 1]], [d.b0 * H * H / 2, d.b0 * H, 0],
                         [1, 0, 0], L_closed, [d.wc**2, 2 * d.wc], d.b0, H)
-    sc = Scenario(duration=60e-6)
-    a = simulate(c, scenario=sc)
-    b = simulate(ref, scenario=sc)
+    sc = paper_scenario(duration=60e-6)
+    a = simulate(c, scenario=sc, actuator=paper_actuator(), hysteresis=paper_hysteresis())
+    b = simulate(ref, scenario=sc, actuator=paper_actuator(), hysteresis=paper_hysteresis())
     np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-9)
 
 
@@ -141,15 +147,16 @@ def test_pid_validation(kw, exc, match):
 
 def test_inverse_feedforward_validation():
     pid = PIDController(kp=1.0, ki=1.0, h=H)
+    nominal = {"b_nom": 1.78e10, "wn_nom": 4e5 / 3, "prefilter_bandwidth": 4e7 / 9}
     with pytest.raises(TypeError, match="pid"):
-        InverseFeedforwardPID(pid=1.0)
+        InverseFeedforwardPID(pid=1.0, **nominal)
     with pytest.raises(ValueError, match="b_nom"):
-        InverseFeedforwardPID(pid, b_nom=0.0)
+        InverseFeedforwardPID(pid, **{**nominal, "b_nom": 0.0})
     with pytest.raises(TypeError, match="harmonic"):
-        InverseFeedforwardPID(pid, harmonic=(1.0, 2.0))
+        InverseFeedforwardPID(pid, **nominal, harmonic=(1.0, 2.0))
     with pytest.raises(ValueError, match=r"harmonic\[1\]"):
-        InverseFeedforwardPID(pid, harmonic=(4e5, -0.01, 4.4e5, 0.01))
-    assert InverseFeedforwardPID(pid).h == H
+        InverseFeedforwardPID(pid, **nominal, harmonic=(4e5, -0.01, 4.4e5, 0.01))
+    assert InverseFeedforwardPID(pid, **nominal).h == H
 
 
 def test_ladrc_validation():

@@ -100,19 +100,12 @@ def test_file_errors(tmp_path):
 
 def test_registry_extension(monkeypatch):
     # another module registers a table with one line; unknown tables stay errors
-    import sys
-    import types
-
-    mod = types.ModuleType("fake_ext")
-
     def parse_scenario(table, path, parsed):
         cfg.check_keys(table, ("t_end",), path)
         return {"t_end": cfg.get_number(table, "t_end", path, 5e-4, positive=True),
                 "h": parsed["design"].h}
 
-    mod.parse_scenario = parse_scenario
-    monkeypatch.setitem(sys.modules, "fake_ext", mod)
-    monkeypatch.setitem(cfg._TABLES, "scenario", "fake_ext:parse_scenario")
+    monkeypatch.setitem(cfg.TABLES, "scenario", parse_scenario)
     c = parse_config({"scenario": {"t_end": 1e-3}})
     assert c.table("scenario") == {"t_end": 1e-3, "h": 1e-8}
     assert parse_config({}).table("scenario")["t_end"] == 5e-4  # defaults when absent

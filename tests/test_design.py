@@ -8,11 +8,13 @@ import re
 
 import numpy as np
 import pytest
+from conftest import EPS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from adrc_design import PAPER, LADRCDesign
-from conftest import EPS
+from adrc_design import InvalidParameterError, LADRCDesign
+from adrc_design.paper import constants as paper_constants
+from adrc_design.paper import paper_design
 
 ORDERS = [1, 2, 3, 4]
 
@@ -75,7 +77,7 @@ def _lc_ackermann(n, wo, h):
 def test_current_gains_closed_form(n, x):
     wo = 4e7 / 3
     h = x / wo
-    d = LADRCDesign(order=n, wo=wo, wc=wo / 3, h=h)
+    d = LADRCDesign(order=n, b0=1.78e10, wo=wo, wc=wo / 3, h=h)
     # naive 1 - beta loses ~eps/x relative: tolerance 1e-12 covers x >= 0.01
     np.testing.assert_allclose(d.beta_current, _lc_closed_form(n, wo, h), rtol=1e-12)
 
@@ -85,7 +87,7 @@ def test_current_gains_closed_form(n, x):
 def test_current_gains_vs_ackermann(n, x):
     wo = 3.0e4
     h = x / wo
-    d = LADRCDesign(order=n, wo=wo, wc=wo / 4, h=h)
+    d = LADRCDesign(order=n, b0=1.78e10, wo=wo, wc=wo / 4, h=h)
     # Ackermann in float: O is unit-triangular-like with entries <= N^N/N!, cond(O) < 1e4 for
     # N <= 5, so ~1e-11 relative is what the reference itself guarantees
     np.testing.assert_allclose(d.beta_current, _lc_ackermann(n, wo, h), rtol=1e-10)
@@ -93,7 +95,7 @@ def test_current_gains_vs_ackermann(n, x):
 
 @pytest.mark.parametrize("n", ORDERS)
 def test_predictive_gains_are_phi_times_current(n):
-    d = LADRCDesign(order=n, wo=2e3, wc=5e2, h=1e-4)
+    d = LADRCDesign(order=n, b0=1.78e10, wo=2e3, wc=5e2, h=1e-4)
     Phi = d.discrete_matrices().Phi
     np.testing.assert_allclose(d.beta_predictive, Phi @ d.beta_current, rtol=1e-14)
 
@@ -111,7 +113,7 @@ def test_h_to_zero_limit_of_discrete_gains(n, x):
     """
     wo = 4e7 / 3
     h = x / wo
-    d = LADRCDesign(order=n, wo=wo, wc=wo / 3, h=h)
+    d = LADRCDesign(order=n, b0=1.78e10, wo=wo, wc=wo / 3, h=h)
     ratio = d.beta_current / (h * d.beta)
     resid = ratio - (1 - (n + 1) * x / 2)
     assert np.all(np.abs(resid) <= 6 * x**2 + 16 * (n + 2) * EPS), resid
@@ -321,7 +323,7 @@ BAD = [
     ({"wo": 1j}, TypeError, r"wo must be"),
     ({"wc": 0.0}, ValueError, r"wc must be a finite float > 0"),
     ({"wc": float("-inf")}, ValueError, r"wc must be a finite float > 0"),
-    ({"wc": None}, TypeError, r"wc must be"),
+    ({"wc": "3"}, TypeError, r"wc must be"),
     ({"h": 0.0}, ValueError, r"h must be None or a finite float > 0"),
     ({"h": -1e-8}, ValueError, r"h must be None or a finite float > 0"),
     ({"h": float("nan")}, ValueError, r"h must be None or a finite float > 0"),
@@ -333,10 +335,11 @@ BAD = [
 
 @pytest.mark.parametrize("kw,exc,msg", BAD)
 def test_invalid_fields_raise_clear_errors(kw, exc, msg):
+    base = {"b0": 1.78e10, "wo": 4e7 / 3}
     with pytest.raises(exc, match=msg):
-        LADRCDesign(**kw)
+        LADRCDesign(**{**base, **kw})
     with pytest.raises(exc, match=msg):
-        LADRCDesign().replace(**kw)
+        LADRCDesign(**base).replace(**kw)
 
 
 @pytest.mark.parametrize("attr", ["beta_current", "beta_predictive", "observer_poles_z", "controller_poles_z"])
@@ -364,9 +367,10 @@ def test_frozen_normalised_and_readonly(paper_discrete):
         d.beta[0] = 0.0  # read-only arrays: cached values cannot be corrupted
     d2 = LADRCDesign(order=np.int64(2), b0=np.float32(2.0), wo=10, wc=np.float64(3.0), h=1)
     assert type(d2.order) is int and all(type(v) is float for v in (d2.b0, d2.wo, d2.wc, d2.h))
-    assert d == LADRCDesign.paper(h=1e-8) and hash(d) == hash(LADRCDesign.paper(h=1e-8))
-    assert d.replace(h=None) == LADRCDesign.paper()
-    assert PAPER["wc"] == pytest.approx(PAPER["wo"] / 3, rel=1e-15)
+    assert d == paper_design(h=1e-8) and hash(d) == hash(paper_design(h=1e-8))
+    assert d.replace(h=None) == paper_design()
+    # the paper states wc = 4e7/9 and wo = 4e7/3 (section IV.A): the rule wc = wo/3
+    assert paper_constants.WC == pytest.approx(paper_constants.WO / 3, rel=1e-15)
     assert re.search(r"wo=13333333\.3", repr(d))
 
 
@@ -384,13 +388,47 @@ def test_discrete_tf_form_warns_when_its_polynomials_lose_accuracy(order):
         fine.controller_tf()
     with warnings.catch_warnings():
         warnings.simplefilter("error", ConditioningWarning)
-        LADRCDesign.paper(h=1e-8).replace(order=order).controller_tf()
+        paper_design(h=1e-8).replace(order=order).controller_tf()
 
 
 def test_matrix_results_are_named_dataclasses():
     from adrc_design import ControllerMatrices
 
-    m = LADRCDesign.paper(h=1e-8).controller_matrices()
+    m = paper_design(h=1e-8).controller_matrices()
     assert isinstance(m, ControllerMatrices) and m.B.shape == (3, 2) and m.D.shape == (1, 2)
     A, B, C, D = m
     assert A is m.A and D is m.D
+
+
+@pytest.mark.parametrize("design", [
+    LADRCDesign(order=2, b0=1.78e10, wo=4e7 / 3, wc=4e7 / 9, h=1e-8),
+    LADRCDesign(order=3, b0=-2.5, wo=10.0, h=None, p_on="measured"),
+    LADRCDesign(order=1, b0=np.float32(3.0), wo=np.int64(7)),
+])
+def test_to_dict_round_trip(design):
+    d = design.to_dict()
+    assert set(d) == {"order", "b0", "wo", "wc", "h", "p_on"}
+    assert LADRCDesign.from_dict(d) == design
+    assert LADRCDesign.from_dict(d).to_dict() == d
+    import json
+
+    assert LADRCDesign.from_dict(json.loads(json.dumps(d))) == design
+
+
+def test_from_dict_names_unknown_keys():
+    with pytest.raises(InvalidParameterError, match="unknown design key.*'w0'"):
+        LADRCDesign.from_dict({"order": 2, "b0": 1.0, "w0": 3.0})
+    with pytest.raises(TypeError, match="mapping"):
+        LADRCDesign.from_dict([("b0", 1.0)])
+
+
+def test_wc_defaults_to_the_bandwidth_rule():
+    """Without wc the design applies wc = wo / 3, as every command line verb does."""
+    d = LADRCDesign(order=2, b0=1.78e10, wo=1e7)
+    assert d.wc == 1e7 / 3
+    # replace keeps a stored wc unless wc=None asks for the rule again
+    assert d.replace(wo=2e7).wc == 1e7 / 3 and d.replace(wo=2e7, wc=None).wc == 2e7 / 3
+    with pytest.raises(TypeError, match="needs b0"):
+        LADRCDesign(order=2, wo=1e7)
+    with pytest.raises(ValueError, match="wo must be a finite float > 0"):
+        LADRCDesign(order=2, b0=1.0, wo=float("nan"))

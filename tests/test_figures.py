@@ -3,25 +3,25 @@
 import numpy as np
 import pytest
 
-from adrc_design import LADRCDesign
-from adrc_design.figures import (
+from adrc_design.paper import paper_design, paper_scenario
+from adrc_design.paper.figures import (
     plot_error_and_control,
     plot_error_comparison,
     plot_hysteresis_compensation,
     plot_reference,
 )
-from adrc_design.robustness import make_controller
+from adrc_design.paper.robustness import make_controller
+from adrc_design.paper import paper_actuator, paper_hysteresis
 
-DESIGN = LADRCDesign.paper(h=1e-8)
+DESIGN = paper_design(h=1e-8)
 
 
 @pytest.fixture(scope="module")
 def run():
     from sim.closed_loop import simulate
-    from sim.scenario import Scenario
 
-    sc = Scenario()
-    return sc, simulate(make_controller("ladrc", DESIGN), scenario=sc)
+    sc = paper_scenario()
+    return sc, simulate(make_controller("ladrc", DESIGN), scenario=sc, actuator=paper_actuator(), hysteresis=paper_hysteresis())
 
 
 def _linear_residual(u, y):
@@ -39,11 +39,11 @@ def test_reference_figure(run):
     assert isinstance(fig, Figure)
     ax = fig.axes[0]
     line = ax.lines[0]
-    np.testing.assert_array_equal(line.get_ydata(), sc.reference())
+    np.testing.assert_array_equal(line.get_ydata(), sc.reference_samples())
     # the four segment boundaries (gaps) are marked
     vlines = [ln for ln in ax.lines[1:] if ln.get_linestyle() == ":"]
     assert sorted(float(ln.get_xdata()[0]) for ln in vlines) == pytest.approx(
-        [t * 1e6 for t in sc.segment_times])
+        [t * 1e6 for t in sc.boundaries])
 
 
 def test_fig4_hysteresis_inside_linear_outside(run):

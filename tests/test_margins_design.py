@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from test_analysis_helpers import ladrc_continuous, ladrc_discrete
 
 from adrc_design import LADRCDesign
+from adrc_design.paper import paper_design
 from adrc_design.report.frequency import design_margins
 from analysis import ideal_plant, loops, margins
 
@@ -16,8 +16,8 @@ def _vec(m):
 
 @pytest.mark.parametrize("h", [None, 1e-8])
 @pytest.mark.parametrize("p_on", ["estimate", "measured"])
-def test_design_matches_reference(h, p_on):
-    d = LADRCDesign.paper(h=h).replace(p_on=p_on)
+def test_design_matches_reference(h, p_on, ladrc_continuous, ladrc_discrete):
+    d = paper_design(h=h).replace(p_on=p_on)
     P = ideal_plant(d.b0, 2)
     if h is None:
         K = ladrc_continuous(2, d.b0, d.wo, d.wc, p_on)
@@ -31,7 +31,7 @@ def test_design_matches_reference(h, p_on):
 
 
 @pytest.mark.parametrize("order", [1, 3])
-def test_other_orders_match_reference(order):
+def test_other_orders_match_reference(order, ladrc_continuous):
     d = LADRCDesign(order=order, b0=2.0, wo=30.0, wc=10.0)
     P = ideal_plant(2.0, order)
     ref = margins(loops(ladrc_continuous(order, 2.0, 30.0, 10.0), P))

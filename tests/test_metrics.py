@@ -6,11 +6,15 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from sim.actuator import PiezoParameters
+from adrc_design.paper import paper_actuator, paper_scenario
 from sim.closed_loop import simulate
 from sim.controllers import DiscreteLADRC
-from sim.metrics import WINDOW_NAMES, compute_metrics, compute_metrics_batch, ideal_closed_loop
-from sim.scenario import Scenario
+from sim.metrics import (
+    WINDOW_NAMES,
+    compute_metrics,
+    compute_metrics_batch,
+    ideal_closed_loop,
+)
 
 WC, H = 4e7 / 9, 1e-8
 
@@ -46,8 +50,8 @@ def test_discrete_ladrc_on_its_nominal_plant_follows_the_foh_ideal():
     c = DiscreteLADRC([[1, H, H * H / 2], [0, 1, H], [0, 0, 1]], [b0 * H * H / 2, b0 * H, 0],
                       [1, 0, 0], [1 - be**3, 1.5 / H * (1 - be) ** 2 * (1 + be), (1 - be) ** 3 / H**2],
                       [WC**2, 2 * WC], b0, H)
-    sc = Scenario(reference_gaps=False, input_disturbance=(), noise_amplitude=0.0, duration=190e-6)
-    act = PiezoParameters(elastic_harmonic=False, wn=1e-3, b=b0)
+    sc = paper_scenario(reference_gaps=False, input_disturbance=(), noise_amplitude=0.0, duration=190e-6)
+    act = paper_actuator(elastic_harmonic=False, wn=1e-3, b=b0)
     res = simulate(c, scenario=sc, actuator=act, hysteresis=None)
     foh = compute_metrics(res, sc, WC).errors_vs_ideal.nominal
     zoh = compute_metrics(res, sc, WC, hold="zoh").errors_vs_ideal.nominal
@@ -58,14 +62,14 @@ def test_discrete_ladrc_on_its_nominal_plant_follows_the_foh_ideal():
 
 
 def _fake(sc, y, u=None, ua=None):
-    r = sc.reference()
+    r = sc.reference_samples()
     u = np.zeros_like(r) if u is None else u
     return SimpleNamespace(t=sc.time(), r=r, y=y, u=u, u_applied=u if ua is None else ua)
 
 
 def test_figures_follow_the_windows():
-    sc = Scenario()
-    r = sc.reference()
+    sc = paper_scenario()
+    r = sc.reference_samples()
     t = sc.time()
     masks = sc.window_masks()
     y = r.copy()
@@ -93,15 +97,15 @@ def test_figures_follow_the_windows():
 
 
 def test_batch_metrics_per_row():
-    sc = Scenario(duration=200e-6)
-    r = sc.reference()
+    sc = paper_scenario(duration=200e-6)
+    r = sc.reference_samples()
     y = np.stack([r, r - 0.0007, r + 0.0014])
     res = SimpleNamespace(t=sc.time(), r=r, y=y, u=np.zeros_like(y), u_applied=np.zeros_like(y))
     ms = compute_metrics_batch(res, sc, WC)
     assert [round(m.errors_vs_reference.nominal, 9) for m in ms] == [0.0, 0.1, 0.2]
     assert np.isnan(ms[0].errors_vs_reference.noise)   # no noise window in 200 us
     with pytest.raises(ValueError, match="samples"):
-        compute_metrics_batch(res, Scenario(duration=100e-6), WC)
+        compute_metrics_batch(res, paper_scenario(duration=100e-6), WC)
     with pytest.raises(ValueError, match="one trajectory"):
         compute_metrics(res, sc, WC)
 

@@ -7,7 +7,9 @@ import pytest
 
 from adrc_design import report as rep
 from adrc_design.config import parse_config
+from adrc_design.paper import paper_design
 from adrc_design.report import ReportFigure, Section, build_report
+from adrc_design.paper import paper_actuator
 
 
 def _fake_section(ctx):
@@ -21,7 +23,7 @@ def _fake_section(ctx):
 
 
 def test_section_registry_is_one_line(tmp_path, monkeypatch):
-    monkeypatch.setitem(rep.SECTIONS, "fake", "test_report:_fake_section")
+    monkeypatch.setitem(rep.SECTIONS, "fake", _fake_section)
     res = build_report(parse_config({"design": {"h": "continuous"}}), tmp_path / "out",
                        sections=["fake"], quiet=True)
     s = json.loads(res.summary_json.read_text())
@@ -49,7 +51,6 @@ def test_report_end_to_end(tmp_path):
     from analysis import loops, margins
     from sim.actuator import linearize_ss
 
-    from adrc_design import LADRCDesign
 
     res = build_report(None, tmp_path / "report", quiet=True)
     assert res.index_html.exists() and res.summary_json.exists()
@@ -57,8 +58,8 @@ def test_report_end_to_end(tmp_path):
     m = s["frequency"]["margins"]
     # the margins in the summary are those of the paper design on the default plant (the
     # piezo actuator's small-signal model), computed directly here
-    d = LADRCDesign.paper(h=1e-8)
-    ref = margins(loops(d.controller_ss(), linearize_ss()))
+    d = paper_design(h=1e-8)
+    ref = margins(loops(d.controller_ss(), linearize_ss(paper_actuator())))
     assert m["closed_loop_stable"] is True
     assert m["phase_margin_deg"] == pytest.approx(ref.phase_margin_deg, rel=1e-9)
     # the lightly damped modes add phase crossovers beyond the ideal plant's two margins
@@ -99,7 +100,7 @@ def test_report_cli_with_config_file(tmp_path, capsys):
     assert capsys.readouterr().out.strip() == str(out / "index.html")
     s = json.loads((out / "summary.json").read_text())
     assert s["config"]["source"] == str(cfg) and s["config"]["plant"]["kind"] == "tf"
-    d = LADRCDesign(wo=1.2e7, wc=4e6)
+    d = LADRCDesign(b0=1.78e10, wo=1.2e7, wc=4e6)
     ref = design_margins(d, control.tf([2.136e10], [1.0, 2.0e3, 0.0]))
     m = s["frequency"]["margins"]
     assert m["discrete"] is False and "margins_continuous" not in s["frequency"]

@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 
 from adrc_design.config import ConfigError, default_config, parse_config
+from adrc_design.paper import paper_design
 from adrc_design.report import SECTIONS, build_report
+from adrc_design.paper import paper_actuator
+from adrc_design.paper import paper_hysteresis
 
 SHORT = {"duration": 100e-6, "hysteresis_scales": [1.2], "hysteresis_shifts": [0.05],
          "b_scales": [1.3]}
@@ -18,7 +21,7 @@ def test_piezo_is_the_default_plant():
 
     c = default_config()
     assert c.plant.kind == "piezo"
-    P, ref = c.plant.lti(c.design), linearize_ss()
+    P, ref = c.plant.lti(c.design), linearize_ss(paper_actuator())
     for name in ("A", "B", "C", "D"):
         np.testing.assert_array_equal(getattr(P, name), getattr(ref, name))
     assert "b/b0 = 1" in c.plant.description
@@ -65,7 +68,7 @@ def test_scenario_table():
     sc = default_config().table("scenario")
     assert sc.robustness is True and sc.h == 1e-8
     s = sc.scenario()
-    assert (s.duration, s.amplitude, s.frequency, s.h) == (500e-6, 0.7, 20e3, 1e-8)
+    assert (s.duration, s.amplitude, s.reference.frequency, s.h) == (500e-6, 0.7, 20e3, 1e-8)
     c = parse_config({"design": {"h": 2e-8}, "scenario": {"duration": 1e-4, "seed": 4,
                                                           "reference_gaps": False}})
     s = c.table("scenario").scenario()
@@ -98,7 +101,6 @@ def test_registered_between_frequency_and_tuning():
 def test_section_short_scenario(tmp_path):
     """A short run: the section's LADRC figures are those of a direct simulation; every
     controller is compared; the robustness grid of [scenario] is used."""
-    from adrc_design import LADRCDesign
     from sim.closed_loop import simulate
     from sim.controllers import DiscreteLADRC
     from sim.metrics import compute_metrics
@@ -107,8 +109,8 @@ def test_section_short_scenario(tmp_path):
     res = build_report(cfg, tmp_path / "r", sections=["timedomain"], quiet=True)
     s = json.loads(res.summary_json.read_text())["timedomain"]
     sc = cfg.table("scenario").scenario()
-    d = LADRCDesign.paper(h=1e-8)
-    m = compute_metrics(simulate(DiscreteLADRC.from_design(d), scenario=sc), sc, d.wc)
+    d = paper_design(h=1e-8)
+    m = compute_metrics(simulate(DiscreteLADRC.from_design(d), scenario=sc, actuator=paper_actuator(), hysteresis=paper_hysteresis()), sc, d.wc)
     assert s["ladrc"]["errors_vs_ideal_pct"]["nominal"] == pytest.approx(
         m.errors_vs_ideal.nominal, rel=1e-12)
     # the noise windows (300-425 us) lie outside a 100 us run: reported as not measured

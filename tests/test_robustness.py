@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from adrc_design import LADRCDesign
-from adrc_design.robustness import (
+from adrc_design.paper import paper_design, paper_scenario
+from adrc_design.paper.robustness import (
     CONTROLLER_NAMES,
     RobustnessStudy,
     make_controller,
@@ -91,11 +91,10 @@ def test_table_dict_and_plot(study):
 def test_divergence_is_recorded_not_fatal():
     """wc = 1e10 rad/s (wc h = 100) diverges on b/b0 = 0.1 but not on the nominal plant: the
     study records the time and signal of the diverging row and keeps the others."""
-    from sim.scenario import Scenario
 
-    d = LADRCDesign.paper(h=1e-8).replace(wc=1e10)
+    d = paper_design(h=1e-8).replace(wc=1e10)
     st = robustness_study(d, controllers=("ladrc",), sweeps={"b_scale": (0.1,)},
-                          scenario=Scenario(duration=30e-6))
+                          scenario=paper_scenario(duration=30e-6))
     bad = st.run("ladrc", "b_scale", 0.1)
     good = st.run("ladrc", "b_scale", 1.0)
     assert bad.metrics is None and "diverged" in bad.diverged and " us" in bad.diverged
@@ -113,7 +112,7 @@ def test_bad_input():
     with pytest.raises(ValueError, match="hysteresis_scale must be > 0"):
         robustness_study(controllers=("ladrc",), sweeps={"hysteresis_scale": (0.0,)})
     with pytest.raises(ValueError, match="discrete design"):
-        robustness_study(LADRCDesign.paper(), controllers=("ladrc",))
+        robustness_study(paper_design(), controllers=("ladrc",))
     with pytest.raises(ValueError, match="controller must be one of"):
-        make_controller("lqr", LADRCDesign.paper(h=1e-8))
+        make_controller("lqr", paper_design(h=1e-8))
     assert CONTROLLER_NAMES[0] == "ladrc"

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
+from conftest import binomial_poly
 
 from adrc_design import LADRCController, LADRCDesign
 from adrc_design.runtime import _generate_source
-from conftest import binomial_poly
 
 
 def zoh_chain(n: int, b: float, h: float) -> tuple[np.ndarray, np.ndarray]:

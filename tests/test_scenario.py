@@ -5,24 +5,24 @@ import math
 import numpy as np
 import pytest
 
-from sim.scenario import Scenario
+from adrc_design.paper import paper_scenario
 
 W = 2 * math.pi * 20e3
 
 
 @pytest.fixture(scope="module")
 def sc():
-    return Scenario()
+    return paper_scenario()
 
 
 def test_paper_timing(sc):
     # paper: 500 us at h = 10 ns (100 MHz) -> 50,000 samples; segment gaps at 0, 50, 140, 190 us
     assert sc.n_steps == 50_000
-    np.testing.assert_allclose(sc.segment_times, (0.0, 50e-6, 140e-6, 190e-6), rtol=1e-12)
+    np.testing.assert_allclose(sc.boundaries, (0.0, 50e-6, 140e-6, 190e-6), rtol=1e-12)
 
 
 def test_reference_range_amplitude_and_20khz_content(sc):
-    r = sc.reference()
+    r = sc.reference_samples()
     assert np.max(np.abs(r)) == pytest.approx(0.7, abs=1e-6)   # amplitude 0.7, within +-1
     kq = sc._index(190e-6)
     assert np.all(r[kq + 1:] == 0.0) and abs(r[kq]) < 1e-12      # quiescent (gap sample ~0)
@@ -59,10 +59,10 @@ def test_reference_is_smooth_enough_for_the_actuator(sc):
 
 
 def test_reference_gaps_are_one_sample_holds(sc):
-    r_gap = sc.reference()
-    r_clean = sc.replace(reference_gaps=False).reference()
+    r_gap = sc.reference_samples()
+    r_clean = sc.replace(reference_gaps=False).reference_samples()
     diff = np.nonzero(r_gap != r_clean)[0]
-    boundaries = [sc._index(t) for t in sc.segment_times]
+    boundaries = [sc._index(t) for t in sc.boundaries]
     assert set(diff) <= set(boundaries)
     k = sc._index(50e-6)
     assert r_gap[k] == r_gap[k - 1]
@@ -133,11 +133,11 @@ def test_windows(sc):
 ])
 def test_bad_scenarios_raise(changes, match):
     with pytest.raises(ValueError, match=match):
-        Scenario(**changes)
+        paper_scenario(**changes)
 
 
 def test_bad_types_raise():
     with pytest.raises(TypeError):
-        Scenario(input_disturbance=5)
+        paper_scenario(input_disturbance=5)
     with pytest.raises(TypeError):
-        Scenario().replace(bogus=1)
+        paper_scenario().replace(bogus=1)

@@ -5,25 +5,24 @@ import json
 import numpy as np
 import pytest
 
-from adrc_design import LADRCDesign
 from adrc_design.cli import main
-from adrc_design.tuning import Box, tune
-from adrc_design.tuning.paper import (
+from adrc_design.paper import paper_design, paper_scenario
+from adrc_design.paper.tuning import (
     RobustnessLimits,
     ScenarioCost,
     held_out_check,
     margin_constraints,
     paper_problem,
 )
-from sim.scenario import Scenario
+from adrc_design.tuning import Box, tune
 
-PAPER = LADRCDesign.paper(h=1e-8)
+PAPER = paper_design(h=1e-8)
 
 
 @pytest.fixture(scope="module")
 def short_scenario():
     # 100 us: the first transient segments and disturbance events, noise windows moved inside
-    return Scenario.paper(duration=100e-6, reference_noise_windows=((60e-6, 70e-6),),
+    return paper_scenario(duration=100e-6, reference_noise_windows=((60e-6, 70e-6),),
                           feedback_noise_windows=((80e-6, 90e-6),))
 
 

@@ -9,7 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from adrc_design.tuning import Box, Constraint, TuningProblem, grid_search, pareto_front, tune
+from adrc_design.tuning import (
+    Box,
+    Constraint,
+    TuningProblem,
+    grid_search,
+    pareto_front,
+    tune,
+)
 
 WO_REF, WC_REF, B0 = 1.0e6, 2.0e5, 1.0
 

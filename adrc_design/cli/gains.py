@@ -13,13 +13,14 @@ HELP = "print the observer and controller gains of an LADRC design (paper tuning
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``gains`` verb."""
-    from ..design import PAPER, P_ON_VARIANTS
+    from ..design import P_ON_VARIANTS
+    from ..paper import constants as paper
 
-    parser.add_argument("--order", type=int, default=PAPER["order"], metavar="N",
+    parser.add_argument("--order", type=int, default=paper.ORDER, metavar="N",
                         help="plant order n >= 1 (default: %(default)s)")
-    parser.add_argument("--b0", type=float, default=PAPER["b0"], metavar="B",
+    parser.add_argument("--b0", type=float, default=paper.B, metavar="B",
                         help="high-frequency gain estimate, nonzero (default: %(default)g)")
-    parser.add_argument("--wo", type=float, default=PAPER["wo"], metavar="W",
+    parser.add_argument("--wo", type=float, default=paper.WO, metavar="W",
                         help="observer bandwidth in rad/s, > 0 (default: 4e7/3)")
     parser.add_argument("--wc", type=float, default=None, metavar="W",
                         help="controller bandwidth in rad/s, > 0 (default: wo/3, the paper's rule)")
@@ -110,17 +111,18 @@ def _table(g: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Print the gains; invalid values raise ValueError/TypeError (exit 2, one line)."""
-    from ..design import PAPER, LADRCDesign
+    from ..design import LADRCDesign
+    from ..paper import constants as paper
 
     if args.wc is None and not (math.isfinite(args.wo) and args.wo > 0):
         # name the given option rather than the derived wc
         raise ValueError(f"wo must be a finite float > 0, got {args.wo}")
     if args.wc is not None:
         wc = args.wc
-    elif args.wo == PAPER["wo"]:
-        wc = PAPER["wc"]  # exactly 4e7/9, as LADRCDesign.paper()
+    elif args.wo == paper.WO:
+        wc = paper.WC  # exactly 4e7/9, as paper_design()
     else:
-        wc = args.wo / 3.0  # the paper's rule wc = wo/3
+        wc = None  # the design's rule wc = wo / 3
     design = LADRCDesign(order=args.order, b0=args.b0, wo=args.wo, wc=wc, h=args.h, p_on=args.p_on)
     g = gains_dict(design)
     if args.json:

@@ -11,10 +11,6 @@ __all__ = ["HELP", "add_arguments", "run", "parse_coefficients"]
 
 HELP = "Stability margins and noise gain of an LADRC design (the paper's tuning by default)."
 
-_PAPER_WO = 4e7 / 3
-_PAPER_B0 = 1.78e10
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``margins`` verb.
 
@@ -27,10 +23,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     -------
     None
     """
+    from ..paper import constants as paper
+
     g = parser.add_argument_group("design (defaults: the paper's tuning, continuous time)")
-    g.add_argument("--order", type=int, default=2, metavar="N", help="plant order n >= 1 (2)")
-    g.add_argument("--b0", type=float, default=_PAPER_B0, help="gain estimate b0 (1.78e10)")
-    g.add_argument("--wo", type=float, default=_PAPER_WO,
+    g.add_argument("--order", type=int, default=paper.ORDER, metavar="N",
+                   help="plant order n >= 1 (2)")
+    g.add_argument("--b0", type=float, default=paper.B, help="gain estimate b0 (1.78e10)")
+    g.add_argument("--wo", type=float, default=paper.WO,
                    help="observer bandwidth, rad/s (4e7/3)")
     g.add_argument("--wc", type=float, default=None,
                    help="controller bandwidth, rad/s (default wo/3, the paper's rule)")
@@ -202,8 +201,7 @@ def run(args) -> int:
     from adrc_design import LADRCDesign
     from adrc_design.report.frequency import design_margins
 
-    wc = args.wo / 3.0 if args.wc is None else args.wc
-    design = LADRCDesign(order=args.order, b0=args.b0, wo=args.wo, wc=wc, h=args.h,
+    design = LADRCDesign(order=args.order, b0=args.b0, wo=args.wo, wc=args.wc, h=args.h,
                          p_on=args.p_on)
     if args.extra_delay < 0:
         raise ValueError(f"--extra-delay must be an integer >= 0, got {args.extra_delay}")
@@ -215,8 +213,7 @@ def run(args) -> int:
     if args.json:
         d = m.to_dict()
         d["notes"] = notes
-        d["design"] = {"order": design.order, "b0": design.b0, "wo": design.wo, "wc": design.wc,
-                       "h": design.h, "p_on": design.p_on, "extra_delay": args.extra_delay}
+        d["design"] = {**design.to_dict(), "extra_delay": args.extra_delay}
         d["plant"] = desc
         print(json.dumps(d, allow_nan=False))
     else:

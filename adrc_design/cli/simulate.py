@@ -1,6 +1,6 @@
 """``adrc-design simulate``: the paper's demonstration in the time domain, one controller.
 
-Runs the paper scenario (:class:`sim.scenario.Scenario`, h = 10 ns, 500 µs) on the Preisach
+Runs the paper scenario (:func:`adrc_design.paper.paper_scenario`, h = 10 ns, 500 µs) on the Preisach
 piezo actuator with the LADRC (paper tuning unless ``--wo/--wc/--b0``) or a baseline, on the
 nominal or a drifted plant, and prints the paper's error figures (errors / 0.7 in %) against
 the ideal closed loop ``wc^2/(s + wc)^2 r`` and against ``r``, with the paper's values beside.
@@ -32,7 +32,7 @@ _CONTROLLERS = ("ladrc", "pi", "inverse-pi", "pid", "inverse-pid")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``simulate`` verb."""
     parser.add_argument("--controller", choices=_CONTROLLERS, default="ladrc",
-                        help="ladrc (default); pi / inverse-pi: the issue's baselines (PI by "
+                        help="ladrc (default); pi / inverse-pi: the PI baselines (PI by "
                              "the documented rule, with the nominal inverse-hysteresis "
                              "feedforward); pid / inverse-pid: 2-DOF PID placed at (s+wc)^3")
     g = parser.add_argument_group("LADRC design (defaults: the paper's tuning, h = 10 ns)")
@@ -57,9 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _design(args):
-    from adrc_design import LADRCDesign
+    from adrc_design.paper import constants, paper_design
 
-    paper = LADRCDesign.paper(h=1e-8)
+    paper = paper_design(h=constants.H)
     wo = paper.wo if args.wo is None else args.wo
     wc = (wo / 3.0 if args.wo is not None else paper.wc) if args.wc is None else args.wc
     b0 = paper.b0 if args.b0 is None else args.b0
@@ -68,7 +68,7 @@ def _design(args):
             raise ValueError(f"{name} must be finite and > 0 (rad/s), got {v}")
     if not (math.isfinite(b0) and b0 != 0):
         raise ValueError(f"--b0 must be finite and non-zero, got {b0}")
-    return LADRCDesign(order=2, b0=b0, wo=wo, wc=wc, h=1e-8)
+    return paper.replace(b0=b0, wo=wo, wc=wc)
 
 
 def _plant(args):
@@ -85,7 +85,7 @@ def _plant(args):
 
 
 def _text(d: dict) -> str:
-    from adrc_design.paper_results import PAPER_VALUES
+    from adrc_design.paper.results import PAPER_VALUES
 
     pv = PAPER_VALUES["errors_pct"]
     des = d["design"]
@@ -134,7 +134,7 @@ def _write_out(out_dir, res, scenario, design, summary) -> list:
 
     import numpy as np
 
-    from adrc_design.figures import (
+    from adrc_design.paper.figures import (
         plot_error_and_control,
         plot_hysteresis_compensation,
         plot_reference,
@@ -170,11 +170,11 @@ def run(args) -> int:
 
     from analysis import json_safe
 
-    from adrc_design.paper_results import PAPER_VALUES, gap_spike_pct, paper_comparison
-    from adrc_design.robustness import make_controller
+    from adrc_design.paper.results import PAPER_VALUES, gap_spike_pct, paper_comparison
+    from adrc_design.paper.robustness import make_controller
     from sim.closed_loop import SimulationDivergedError, simulate
     from sim.metrics import compute_metrics
-    from sim.scenario import Scenario
+    from adrc_design.paper import paper_actuator, paper_hysteresis, paper_scenario
 
     if args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
@@ -185,7 +185,7 @@ def run(args) -> int:
             raise ValueError(f"--out {args.out!r} exists and is not a directory")
     design = _design(args)
     plant = _plant(args)
-    scenario = Scenario(h=design.h, seed=args.seed)
+    scenario = paper_scenario(h=design.h, seed=args.seed)
 
     def say(msg):
         if not args.quiet:
@@ -193,7 +193,7 @@ def run(args) -> int:
 
     baselines = None
     if args.controller != "ladrc":
-        from adrc_design.baselines import paper_baselines
+        from adrc_design.paper.baselines import paper_baselines
 
         say("tuning the baselines on the piezo small-signal model")
         baselines = paper_baselines(design)
@@ -201,8 +201,7 @@ def run(args) -> int:
     say(f"{args.controller} on the paper scenario ({scenario.n_steps} steps)")
     base = {
         "controller": args.controller,
-        "design": {"order": design.order, "b0": design.b0, "wo": design.wo, "wc": design.wc,
-                   "h": design.h, "p_on": design.p_on},
+        "design": design.to_dict(),
         "plant": {"hysteresis_scale": plant.hysteresis_scale,
                   "hysteresis_shift": plant.hysteresis_shift, "b_scale": plant.b_scale},
         "seed": args.seed,
@@ -211,7 +210,8 @@ def run(args) -> int:
         base["baseline"] = (baselines.pi.to_dict() if args.controller.endswith("pi")
                             else baselines.pid.to_dict())
     try:
-        res = simulate(controller, scenario=scenario, plant=plant)
+        res = simulate(controller, scenario=scenario, actuator=paper_actuator(),
+                       hysteresis=paper_hysteresis(), plant=plant)
     except SimulationDivergedError as exc:
         print(f"adrc-design simulate: error: {exc}", file=sys.stderr)
         if args.json:

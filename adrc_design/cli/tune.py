@@ -69,7 +69,7 @@ def run(args) -> int:
 
     from adrc_design.config import default_config, load_config
     from adrc_design.tuning import tune
-    from adrc_design.tuning.paper import held_out_check
+    from adrc_design.paper.tuning import held_out_check
 
     cfg = load_config(args.config) if args.config else default_config()
     tcfg = cfg.table("tune")

@@ -1,8 +1,7 @@
 """The ``adrc-design report``: a self-contained HTML report built from sections.
 
 A section is a module with a function ``build(ctx: ReportContext) -> Section``.  Register it
-with **one line** in :data:`SECTIONS` (key -> ``"module:function"``); sections run in that
-order and may share results through ``ctx.cache`` (e.g. the frequency section stores its
+with **one line** in :data:`SECTIONS` (key -> that function); sections run in that order and may share results through ``ctx.cache`` (e.g. the frequency section stores its
 :class:`analysis.Margins` under ``"frequency.margins"``).
 
 The report directory gets
@@ -18,12 +17,19 @@ This package imports matplotlib only while building figures.
 
 from __future__ import annotations
 
-import importlib
+import json
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+
+from analysis import json_safe
+
+from adrc_design.config import Config, default_config, load_config
+
+from . import frequency, timedomain, tuning
+from ._base import ReportContext, ReportFigure, Section
+from ._html import render_page, save_figures
 
 __all__ = [
     "SECTIONS",
@@ -35,86 +41,15 @@ __all__ = [
     "build_report",
 ]
 
-#: section key -> "module:function" building it; the report shows them in this order
-SECTIONS: dict[str, str] = {
-    "frequency": "adrc_design.report.frequency:build",
-    "timedomain": "adrc_design.report.timedomain:build",
-    "tuning": "adrc_design.report.tuning:build",
+#: section key -> the function building it; the report shows them in this order
+SECTIONS: dict[str, Callable[[ReportContext], Section]] = {
+    "frequency": frequency.build,
+    "timedomain": timedomain.build,
+    "tuning": tuning.build,
 }
 
 #: sections built only on request (``sections=[...]``; ``adrc-design report --tune``)
 OPTIONAL_SECTIONS: tuple[str, ...] = ("tuning",)
-
-
-@dataclass(frozen=True)
-class ReportFigure:
-    """One figure of a section.
-
-    Attributes
-    ----------
-    name : str
-        File-name stem (``[a-z0-9_-]``), unique within the section.
-    caption : str
-        Caption shown under the figure.
-    source : str
-        Where the figure comes from (function and inputs), shown in the report.
-    figure : matplotlib.figure.Figure
-        The figure (not shown; rendered to PNG by the framework).
-    """
-
-    name: str
-    caption: str
-    source: str
-    figure: Any = field(repr=False, compare=False)
-
-
-@dataclass(frozen=True)
-class Section:
-    """A built report section.
-
-    Attributes
-    ----------
-    title : str
-        Heading.
-    html : str
-        Body HTML (escaped by the section; tables, paragraphs); figures are appended after it.
-    figures : tuple of ReportFigure
-    summary : dict
-        JSON-safe results for ``summary.json`` under the section key.
-    """
-
-    title: str
-    html: str
-    figures: tuple = ()
-    summary: dict = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class ReportContext:
-    """What sections receive.
-
-    Attributes
-    ----------
-    config : adrc_design.config.Config
-        The validated configuration.
-    design : LADRCDesign
-        ``config.design``.
-    plant : LTI
-        ``config.plant.lti(design)``.
-    out_dir : pathlib.Path
-        Output directory.
-    cache : dict
-        Results shared between sections (``"<section>.<name>"`` keys).
-    progress : callable
-        ``progress(message)`` prints a progress line on stderr.
-    """
-
-    config: Any
-    design: Any
-    plant: Any
-    out_dir: Path
-    cache: dict = field(default_factory=dict, repr=False, compare=False)
-    progress: Callable[[str], None] = field(default=lambda msg: None, repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -127,11 +62,6 @@ class ReportResult:
     figure_files: tuple
     sections: tuple = field(repr=False)
     summary: dict = field(repr=False, default_factory=dict)
-
-
-def _resolve(target: str):
-    mod, _, fn = target.partition(":")
-    return getattr(importlib.import_module(mod), fn)
 
 
 def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = False,
@@ -157,11 +87,6 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
     -------
     ReportResult
     """
-    import json
-
-    from adrc_design.config import Config, default_config, load_config
-    from adrc_design.report._html import render_page, save_figures
-
     if config is None:
         config = default_config()
     elif isinstance(config, (str, Path)):
@@ -189,9 +114,9 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
     built = []
     for k in keys:
         progress(f"section {k!r} ...")
-        sec = _resolve(SECTIONS[k])(ctx)
+        sec = SECTIONS[k](ctx)
         if not isinstance(sec, Section):
-            raise TypeError(f"section builder {SECTIONS[k]} returned {type(sec).__name__}")
+            raise TypeError(f"section builder {k!r} returned {type(sec).__name__}")
         built.append((k, sec))
     out.mkdir(parents=True, exist_ok=True)
     progress(f"writing {out}/")
@@ -199,8 +124,6 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
     summary = {"config": config.to_dict()}
     for k, sec in built:
         summary[k] = sec.summary
-    from analysis import json_safe
-
     summary = json_safe(summary)
     summary_path = out / "summary.json"
     summary_path.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",

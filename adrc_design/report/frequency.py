@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from adrc_design.report import ReportFigure, Section
+from analysis import bode_margins, loops, margins, nyquist_plot, sensitivity_plot
+from analysis.studies import study_b_ratio, study_k, study_sample_time
+
+from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
 
 __all__ = ["build", "design_loops", "design_margins", "margins_rows", "K_GRID", "B_RATIO_GRID",
@@ -48,8 +51,6 @@ def design_loops(design, plant, *, extra_delay: int = 0):
         ``extra_delay < 0``, ``extra_delay > 0`` with a continuous design, or ``plant`` is not
         SISO (raised by :func:`analysis.loops`).
     """
-    from analysis import loops
-
     return loops(design.controller_ss(), plant, extra_delay=extra_delay,
                  frequency_scale=float(design.wc))
 
@@ -79,8 +80,6 @@ def design_margins(design, plant, *, extra_delay: int = 0):
         ``extra_delay < 0``, ``extra_delay > 0`` with a continuous design, or ``plant`` is not
         SISO (raised by :func:`analysis.loops`).
     """
-    from analysis import margins
-
     return margins(design_loops(design, plant, extra_delay=extra_delay))
 
 
@@ -178,9 +177,6 @@ def build(ctx) -> Section:
     -------
     adrc_design.report.Section
     """
-    from analysis import bode_margins, nyquist_plot, sensitivity_plot
-    from analysis.studies import study_b_ratio, study_k, study_sample_time
-
     d, plant = ctx.design, ctx.plant
     delay = ctx.config.analysis.extra_delay
     plant_desc = ctx.config.plant.description

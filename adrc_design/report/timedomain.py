@@ -2,20 +2,20 @@
 
 What it shows, and where each piece comes from:
 
-* the paper's Fig. 3 (reference, :func:`adrc_design.figures.plot_reference`), Fig. 4 (the
+* the paper's Fig. 3 (reference, :func:`adrc_design.paper.figures.plot_reference`), Fig. 4 (the
   actuator's internal loop ``v -> x`` and the closed-loop map ``r -> y`` of the LADRC run,
-  :func:`adrc_design.figures.plot_hysteresis_compensation`) and Fig. 5 (errors and control
-  effort with the events, :func:`adrc_design.figures.plot_error_and_control`), all from
+  :func:`adrc_design.paper.figures.plot_hysteresis_compensation`) and Fig. 5 (errors and control
+  effort with the events, :func:`adrc_design.paper.figures.plot_error_and_control`), all from
   :func:`sim.closed_loop.simulate_batch` of the configured design (discretized at the
   default ``h`` if continuous) on the Preisach piezo actuator (:mod:`sim.actuator`; its linear
   parameters from ``[plant]`` when ``kind = "piezo"``) and the ``[scenario]``;
-* the paper's reported figures beside ours (:mod:`adrc_design.paper_results`);
-* the comparison table: LADRC, the issue's baselines (PI by the rule of
+* the paper's reported figures beside ours (:mod:`adrc_design.paper.results`);
+* the comparison table: LADRC, the PI baselines (PI by the rule of
   :mod:`adrc_design.baselines`, nominal inverse-hysteresis feedforward + the same PI) and the
   pole-placed PID variants, on the nominal plant and under +20 % hysteresis drift
   (:class:`sim.closed_loop.PlantVariation`), with the error envelopes over time
-  (:func:`adrc_design.figures.plot_error_comparison`);
-* the robustness study (:func:`adrc_design.robustness.robustness_study`) on the modest grid of
+  (:func:`adrc_design.paper.figures.plot_error_comparison`);
+* the robustness study (:func:`adrc_design.paper.robustness.robustness_study`) on the modest grid of
   ``[scenario]`` (every controller keeps its tuning and model).
 """
 
@@ -23,12 +23,26 @@ from __future__ import annotations
 
 import math
 
-from adrc_design.report import ReportFigure, Section
+from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate_batch
+from sim.metrics import compute_metrics_batch
+
+from adrc_design.config import DEFAULT_H, piezo_parameters
+from adrc_design.paper import paper_actuator, paper_hysteresis
+from adrc_design.paper.baselines import paper_baselines
+from adrc_design.paper.figures import (
+    plot_error_and_control,
+    plot_error_comparison,
+    plot_hysteresis_compensation,
+    plot_reference,
+)
+from adrc_design.paper.results import PAPER_VALUES, gap_spike_pct, paper_comparison
+from adrc_design.paper.robustness import CONTROLLER_NAMES, make_controller, robustness_study
+from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
 
 __all__ = ["build", "DRIFT"]
 
-#: the hysteresis drift of the comparison table (the issue's "+20 %")
+#: the hysteresis drift of the comparison table (+20 %)
 DRIFT = 1.2
 
 _FIGS = ("nominal", "disturbance", "max", "noise")
@@ -36,9 +50,6 @@ _FIGS = ("nominal", "disturbance", "max", "noise")
 
 def _simulate_all(names, ctrls, plants, scenario, actuator, hysteresis, wc, order):
     """Per controller: (BatchResult or None, [Metrics], error message or None)."""
-    from sim.closed_loop import SimulationDivergedError, simulate_batch
-    from sim.metrics import compute_metrics_batch
-
     out = {}
     for name in names:
         try:
@@ -84,11 +95,11 @@ def _findings(comp: dict) -> str:
     if "ladrc" not in ok:
         return ""
     out = []
-    issue = [n for n in ("pi", "inverse-pi") if n in ok]
-    if issue:
-        worst = min(nom(n) / nom("ladrc") for n in issue)
+    pis = [n for n in ("pi", "inverse-pi") if n in ok]
+    if pis:
+        worst = min(nom(n) / nom("ladrc") for n in pis)
         out.append(f"LADRC's nominal compensation error is {worst:.3g}× smaller than the best of "
-                   f"the issue's baselines ({', '.join(issue)}): a PI cannot damp the "
+                   f"the PI baselines ({', '.join(pis)}): a PI cannot damp the "
                    "undamped primary resonance, with or without the inverse.")
     lad_drift = nom("ladrc", "drifted_plant") / nom("ladrc")
     out.append(f"Under +{100 * (DRIFT - 1):.0f} % hysteresis drift LADRC's nominal error changes "
@@ -112,19 +123,6 @@ def _findings(comp: dict) -> str:
 
 def build(ctx) -> Section:
     """Build the time-domain section (see the module docstring)."""
-    from adrc_design.baselines import paper_baselines
-    from adrc_design.config import DEFAULT_H, piezo_parameters
-    from adrc_design.figures import (
-        plot_error_and_control,
-        plot_error_comparison,
-        plot_hysteresis_compensation,
-        plot_reference,
-    )
-    from adrc_design.paper_results import PAPER_VALUES, gap_spike_pct, paper_comparison
-    from adrc_design.robustness import CONTROLLER_NAMES, make_controller, robustness_study
-    from sim.actuator import PiezoParameters, paper_hysteresis
-    from sim.closed_loop import PlantVariation
-
     notes = []
     d = ctx.design
     if d.h is None:
@@ -138,7 +136,7 @@ def build(ctx) -> Section:
             notes.append("[plant] hysteresis_slope only shapes the linearization; the "
                          "simulation uses the Preisach operator itself.")
     else:
-        actuator = PiezoParameters()
+        actuator = paper_actuator()
         notes.append(f"The configured plant ({plant_cfg.description}) is used by the "
                      "frequency-domain section only; the time-domain simulation always runs "
                      "the Preisach piezo actuator (paper defaults).")
@@ -167,7 +165,7 @@ def build(ctx) -> Section:
         "fig3-reference", "Paper Fig. 3: the test reference (amplitude 0.7, 20 kHz; A: ramp-up "
         "from rest, B: decaying oscillation tracing nested minor loops, C: sin⁴ excursion, then "
         "quiescent). Dotted: segment boundaries, where the paper's reference has one-sample gaps.",
-        "adrc_design.figures.plot_reference(sim.scenario.Scenario(...))", plot_reference(scenario))]
+        "adrc_design.paper.figures.plot_reference(adrc_design.paper.paper_scenario(...))", plot_reference(scenario))]
     summary = {"scenario": scfg.to_dict(), "design": {"wo": float(d.wo), "wc": wc,
                                                       "b0": float(d.b0), "h": float(d.h)},
                "actuator": {k: getattr(actuator, k) for k in (
@@ -177,7 +175,7 @@ def build(ctx) -> Section:
     body = [f"<p>{esc(n)}</p>" for n in notes]
     steps = ", ".join(f"{t * 1e6:g}" for t, _ in scenario.input_disturbance)
     # the one-sample gap error where r moves at its peak slope a w, in % of error_scale
-    awh = 100 * scenario.amplitude * 2 * math.pi * scenario.frequency * scenario.h \
+    awh = 100 * scenario.amplitude * 2 * math.pi * scenario.reference.frequency * scenario.h \
         / scenario.error_scale
     body.append(
         f"<p>Simulation: the quasilinear Preisach piezo actuator (paper eq. 2, elastic harmonic in "
@@ -226,7 +224,7 @@ def build(ctx) -> Section:
         "fig4-hysteresis", "Paper Fig. 4: (a) the hysteresis inside the actuator, position x "
         "against the internal elongation v along the LADRC run; (b) the closed-loop map from r "
         "to y, nearly linear (what remains is the designed phase lag of the ideal loop).",
-        "adrc_design.figures.plot_hysteresis_compensation("
+        "adrc_design.paper.figures.plot_hysteresis_compensation("
         "simulate(DiscreteLADRC.from_design(design)))",
         plot_hysteresis_compensation(lad)))
     figs.append(ReportFigure(
@@ -234,7 +232,7 @@ def build(ctx) -> Section:
         "tracking error (against r) and control effort of the LADRC; red dashed: input "
         "disturbance steps ±0.5; shaded: reference (blue) and feedback (orange) noise windows; "
         "dotted: reference gaps.",
-        "adrc_design.figures.plot_error_and_control(result, scenario, wc)",
+        "adrc_design.paper.figures.plot_error_and_control(result, scenario, wc)",
         plot_error_and_control(lad, scenario, wc, order=order)))
 
     # -------------------------------------------------------------- comparison
@@ -264,7 +262,7 @@ def build(ctx) -> Section:
         pi, pid = baselines.pi, baselines.pid
         body.append(
             "<p>Baselines (every one sees the same noise, saturation and disturbances): "
-            "<b>pi</b> and <b>inverse-pi</b> are the issue's two: PI feedback with no hysteresis "
+            "<b>pi</b> and <b>inverse-pi</b> are the two PI baselines: PI feedback with no hysteresis "
             "model, tuned on the piezo small-signal model by the rule of adrc_design.baselines "
             "(largest bandwidth with phase margin ≥ 45°, else the most damped stable PI), and "
             "the model-based paradigm the paper argues against, inverse-hysteresis feedforward "
@@ -287,7 +285,7 @@ def build(ctx) -> Section:
         figs.append(ReportFigure(
             "comparison-errors", "Compensation error of each controller over time (peak per "
             "0.5 µs, log scale), nominal plant, same noise.",
-            "adrc_design.figures.plot_error_comparison({name: simulate(controller)}, scenario, wc)",
+            "adrc_design.paper.figures.plot_error_comparison({name: simulate(controller)}, scenario, wc)",
             plot_error_comparison(traj, scenario, wc, order=order)))
 
     # -------------------------------------------------------------- robustness
@@ -313,7 +311,7 @@ def build(ctx) -> Section:
         figs.append(ReportFigure(
             "robustness", "Each error figure against each drift parameter for every controller "
             "(log scale; dotted: the nominal plant).",
-            "adrc_design.robustness.robustness_study(design, sweeps=[scenario] grid).plot()",
+            "adrc_design.paper.robustness.robustness_study(design, sweeps=[scenario] grid).plot()",
             study.plot()))
     return Section(title="Time-domain demonstration", html="\n".join(body),
                    figures=tuple(figs), summary=summary)

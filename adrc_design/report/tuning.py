@@ -11,7 +11,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from adrc_design.report import ReportFigure, Section
+from dataclasses import replace
+
+from sim.closed_loop import simulate_batch
+from sim.controllers import DiscreteLADRC
+from sim.metrics import compute_metrics_batch, ideal_closed_loop
+
+from adrc_design.paper.tuning import held_out_check
+from adrc_design.report._base import ReportFigure, Section
+from adrc_design.tuning import pareto_front, tune
 from adrc_design.report._html import esc, fmt, table
 
 __all__ = ["build"]
@@ -49,14 +57,6 @@ def _time_figure(t, e_h, e_t, u_h, u_t):
 
 def build(ctx) -> Section:
     """Build the tuning section (see the module docstring)."""
-    from dataclasses import replace
-
-    from adrc_design.tuning import pareto_front, tune
-    from adrc_design.tuning.paper import held_out_check
-    from sim.closed_loop import simulate_batch
-    from sim.controllers import DiscreteLADRC
-    from sim.metrics import compute_metrics_batch, ideal_closed_loop
-
     tcfg = ctx.config.table("tune")
     problem = tcfg.problem(ctx.design, plant=ctx.plant)
     ctx.progress(f"tuning: {problem.description}")
@@ -87,7 +87,8 @@ def build(ctx) -> Section:
     d_h = ctx.design
     d_t = d_h.replace(wo=res.wo, wc=res.wc, b0=res.b0)
     batch = simulate_batch([DiscreteLADRC.from_design(d_h), DiscreteLADRC.from_design(d_t)],
-                           scenario=scen)
+                           scenario=scen, actuator=problem.terms.actuator,
+                           hysteresis=problem.terms.hysteresis)
     met = compute_metrics_batch(batch, scen, np.array([d_h.wc, d_t.wc]), order=d_h.order)
     summary["metrics"] = {"heuristic": met[0].to_dict(), "tuned": met[1].to_dict()}
 
@@ -134,7 +135,7 @@ def build(ctx) -> Section:
     r = batch.r
     e = ideal_closed_loop(r, d_h.wc, scen.h, d_h.order) - batch.y[0], \
         ideal_closed_loop(r, d_t.wc, scen.h, d_t.order) - batch.y[1]
-    src = "adrc_design.tuning.tune(adrc_design.tuning.paper.paper_problem(...))"
+    src = "adrc_design.tuning.tune(adrc_design.paper.tuning.paper_problem(...))"
     pareto_fig = front.plot(xlabel="compensation error: mean (y_ideal - y)² / 0.7²",
                             ylabel="noise: variance of u in the noise windows").figure
     figs = (

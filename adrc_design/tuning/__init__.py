@@ -2,7 +2,7 @@
 
 The generic machinery (box, cost terms, constraints, multi-start IPOPT, grid check,
 Pareto sweep) lives here and knows nothing about the scenario; the built-in paper
-scenario problem is assembled in :mod:`adrc_design.tuning.paper`.
+scenario problem is assembled in :mod:`adrc_design.paper.tuning`.
 
 casadi is imported only when a tuning actually runs.
 """

@@ -1,4 +1,4 @@
-"""Robustness of LADRC and the baselines to hysteresis drift and ``b`` mismatch (issue 5).
+"""Robustness of LADRC and the baselines to hysteresis drift and ``b`` mismatch (paper case).
 
 The paper's central claim is that LADRC keeps working when the hysteresis changes, with no
 recalibration, while model-based compensation must be recalibrated. The study runs the paper
@@ -35,7 +35,15 @@ from typing import Any, Callable
 
 import numpy as np
 
-from adrc_design.baselines import BASELINE_NAMES, Baselines, paper_baselines
+from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate_batch
+from sim.controllers import DiscreteLADRC
+from sim.metrics import compute_metrics_batch
+
+from . import constants as C
+from .baselines import BASELINE_NAMES, Baselines, paper_baselines
+from .design import paper_design
+from .plant import paper_actuator, paper_hysteresis
+from .scenario import paper_scenario
 
 __all__ = [
     "CONTROLLER_NAMES",
@@ -52,7 +60,7 @@ __all__ = [
 
 #: every controller the time-domain tools know, in table order
 CONTROLLER_NAMES = ("ladrc",) + BASELINE_NAMES
-#: the three controllers of the issue's study
+#: the three controllers of the study: LADRC and the two PI baselines
 STUDY_CONTROLLERS = ("ladrc", "pi", "inverse-pi")
 #: axis labels of the sweep parameters
 SWEEP_LABELS = {
@@ -61,11 +69,7 @@ SWEEP_LABELS = {
     "b_scale": "b / b_nominal",
 }
 #: the full study grid (the report uses a smaller one)
-DEFAULT_SWEEPS = {
-    "hysteresis_scale": (0.8, 0.9, 1.0, 1.1, 1.2),
-    "hysteresis_shift": (-0.1, -0.05, 0.0, 0.05, 0.1),
-    "b_scale": (0.7, 0.85, 1.0, 1.15, 1.3),
-}
+DEFAULT_SWEEPS = C.ROBUSTNESS_SWEEPS
 #: error figures (sim.metrics windows) plus control figures a study records
 METRIC_NAMES = ("nominal", "disturbance", "max", "noise", "u_max", "u_rms")
 _NOMINAL_VALUE = {"hysteresis_scale": 1.0, "hysteresis_shift": 0.0, "b_scale": 1.0}
@@ -81,10 +85,8 @@ def make_controller(name: str, design, baselines: Baselines | None = None):
     design : LADRCDesign
         Discrete design (``h`` set); the baselines use its ``h`` and ``wc``.
     baselines : Baselines, optional
-        Default :func:`adrc_design.baselines.paper_baselines` for the design.
+        Default :func:`adrc_design.paper.baselines.paper_baselines` for the design.
     """
-    from sim.controllers import DiscreteLADRC
-
     if name not in CONTROLLER_NAMES:
         raise ValueError(f"controller must be one of {CONTROLLER_NAMES}, got {name!r}")
     if design.h is None:
@@ -104,7 +106,7 @@ def _progress_fn(progress) -> Callable[[str], None]:
 
 
 def run_controllers(controllers, plants, *, scenario, wc: float, order: int = 2, actuator=None,
-                    hysteresis="default", seed: int | None = None, progress=False):
+                    hysteresis=None, seed: int | None = None, progress=False):
     """Simulate each controller on each plant; per row the Metrics or the divergence.
 
     Parameters
@@ -117,8 +119,10 @@ def run_controllers(controllers, plants, *, scenario, wc: float, order: int = 2,
         Bandwidth of the ideal loop of the error figures.
     order : int
         Order of the ideal loop.
-    actuator, hysteresis
-        As in :func:`sim.closed_loop.simulate_batch`.
+    actuator : sim.actuator.PiezoParameters, optional
+        The true actuator (default the paper's).
+    hysteresis : sim.hysteresis.PreisachModel, optional
+        The true hysteresis (default the paper's).
     seed : int, optional
         Noise seed (all rows the same).
     progress : bool or callable
@@ -128,10 +132,9 @@ def run_controllers(controllers, plants, *, scenario, wc: float, order: int = 2,
     dict
         ``{(name, plant_index): Metrics or SimulationDivergedError}``.
     """
-    from sim.closed_loop import SimulationDivergedError, simulate_batch
-    from sim.metrics import compute_metrics_batch
-
     say = _progress_fn(progress)
+    actuator = paper_actuator() if actuator is None else actuator
+    hysteresis = paper_hysteresis() if hysteresis is None else hysteresis
     plants = list(plants)
     out: dict = {}
     for name, ctrl in controllers.items():
@@ -213,7 +216,7 @@ class RobustnessStudy:
     controllers: tuple
     sweeps: tuple
     runs: tuple = field(repr=False)
-    wc: float = 4e7 / 9
+    wc: float = C.WC
     seed: int = 0
     baselines: dict = field(default_factory=dict, repr=False)
 
@@ -354,7 +357,7 @@ def robustness_study(design=None, *, controllers=STUDY_CONTROLLERS, sweeps=None,
     design : LADRCDesign, optional
         Discrete LADRC design (default the paper's at h = 10 ns).
     controllers : sequence of str
-        From :data:`CONTROLLER_NAMES` (default the issue's three).
+        From :data:`CONTROLLER_NAMES` (default :data:`STUDY_CONTROLLERS`).
     sweeps : dict, optional
         ``{parameter: values}`` with parameters from :data:`SWEEP_LABELS` (default
         :data:`DEFAULT_SWEEPS`).
@@ -362,11 +365,11 @@ def robustness_study(design=None, *, controllers=STUDY_CONTROLLERS, sweeps=None,
         Default the paper scenario at ``design.h``.
     actuator : sim.actuator.PiezoParameters, optional
         The nominal actuator (default the paper's).
-    hysteresis : sim.preisach.PreisachModel, optional
-        The nominal hysteresis (default :func:`sim.actuator.paper_hysteresis`); the plant's
+    hysteresis : sim.hysteresis.PreisachModel, optional
+        The nominal hysteresis (default :func:`adrc_design.paper.plant.paper_hysteresis`); the plant's
         drifts are applied to it, the inverse feedforward keeps it unchanged.
     baselines : Baselines, optional
-        Default :func:`adrc_design.baselines.paper_baselines` for the design and actuator.
+        Default :func:`adrc_design.paper.baselines.paper_baselines` for the design and actuator.
     seed : int, optional
         Noise seed (default the scenario's).
     progress : bool or callable
@@ -376,13 +379,7 @@ def robustness_study(design=None, *, controllers=STUDY_CONTROLLERS, sweeps=None,
     -------
     RobustnessStudy
     """
-    from sim.actuator import paper_hysteresis
-    from sim.closed_loop import PlantVariation
-    from sim.scenario import Scenario
-
-    from adrc_design.design import LADRCDesign
-
-    design = LADRCDesign.paper(h=1e-8) if design is None else design
+    design = paper_design(h=C.H) if design is None else design
     if design.h is None:
         raise ValueError("robustness_study needs a discrete design (design.h > 0)")
     controllers = tuple(controllers)
@@ -407,7 +404,8 @@ def robustness_study(design=None, *, controllers=STUDY_CONTROLLERS, sweeps=None,
         for v in vals:
             PlantVariation(**{parameter: v})  # validates (scale > 0, finite)
         norm_sweeps.append((parameter, vals))
-    scenario = Scenario(h=float(design.h)) if scenario is None else scenario
+    scenario = paper_scenario(h=float(design.h)) if scenario is None else scenario
+    actuator = paper_actuator() if actuator is None else actuator
     if abs(scenario.h - design.h) > 1e-12 * design.h:
         raise ValueError(f"scenario.h = {scenario.h!r} differs from design.h = {design.h!r}")
     hysteresis = paper_hysteresis() if hysteresis is None else hysteresis

@@ -31,8 +31,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from analysis import loops, margins
+from sim.actuator import linearize_ss
+from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate_batch
+from sim.controllers import DiscreteLADRC
+from sim.metrics import ideal_closed_loop
+
 from adrc_design.design import LADRCDesign
-from adrc_design.tuning._problem import Box, Constraint, TuningProblem
+from adrc_design.tuning import Box, Constraint, TuningProblem
+
+from . import constants as C
+from .design import paper_design
+from .plant import paper_actuator, paper_hysteresis
+from .scenario import paper_scenario
 
 __all__ = [
     "RobustnessLimits",
@@ -116,8 +127,6 @@ def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate"):
     Unstable closed loops return -inf phase margin (and NaN elsewhere), which violates
     every constraint. Values are cached per design.
     """
-    from analysis import loops, margins
-
     cache: dict[tuple, dict] = {}
 
     def values(wo: float, wc: float, b0: float) -> dict:
@@ -151,33 +160,55 @@ def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate"):
 
 
 def nominal_ensemble(seed: int = 0):
-    """The nominal plant with one noise seed: ``(plants, seeds)``."""
-    from sim.closed_loop import PlantVariation
+    """The nominal plant with one noise seed.
 
+    Parameters
+    ----------
+    seed : int
+        Noise seed.
+
+    Returns
+    -------
+    tuple
+        ``(plants, seeds)``.
+    """
     return (PlantVariation(),), (int(seed),)
 
 
 def robust_ensemble(seed: int = 0):
-    """Plant variations for the robust cost: hysteresis drift, loop shift, b mismatch, seeds.
+    """Plant variations for the robust cost (:data:`constants.ROBUST_ENSEMBLE`), each with a seed.
 
     Eight members: nominal; density x0.8 and x1.2; loop shifted by ±0.05; b x0.7 and x1.3;
     density x1.2 with b x0.8. Each with its own noise seed (``seed`` .. ``seed + 7``).
-    """
-    from sim.closed_loop import PlantVariation as PV
 
-    plants = (PV(), PV(hysteresis_scale=0.8), PV(hysteresis_scale=1.2),
-              PV(hysteresis_shift=0.05), PV(hysteresis_shift=-0.05),
-              PV(b_scale=0.7), PV(b_scale=1.3), PV(hysteresis_scale=1.2, b_scale=0.8))
+    Parameters
+    ----------
+    seed : int
+        First noise seed.
+
+    Returns
+    -------
+    tuple
+        ``(plants, seeds)``.
+    """
+    plants = tuple(PlantVariation(**v) for v in C.ROBUST_ENSEMBLE)
     return plants, tuple(int(seed) + i for i in range(len(plants)))
 
 
 def held_out_ensemble(seed: int = 1000):
-    """Variations NOT used by :func:`robust_ensemble` (other drifts and seeds) for re-evaluation."""
-    from sim.closed_loop import PlantVariation as PV
+    """Variations NOT used by :func:`robust_ensemble` (other drifts and seeds) for re-evaluation.
 
-    plants = (PV(hysteresis_scale=0.9), PV(hysteresis_scale=1.15, hysteresis_shift=0.03),
-              PV(b_scale=0.85), PV(b_scale=1.2, hysteresis_scale=1.1),
-              PV(hysteresis_shift=-0.02, b_scale=1.1), PV())
+    Parameters
+    ----------
+    seed : int
+        First noise seed.
+
+    Returns
+    -------
+    tuple
+        ``(plants, seeds)``.
+    """
+    plants = tuple(PlantVariation(**v) for v in C.HELD_OUT_ENSEMBLE)
     return plants, tuple(int(seed) + i for i in range(len(plants)))
 
 
@@ -196,8 +227,9 @@ class ScenarioCost:
     aggregate : {"mean", "max"}
         How the ensemble's terms are combined (average or worst case).
     actuator : sim.actuator.PiezoParameters, optional
+        The true actuator (default the paper's).
     hysteresis : optional
-        The true plant's Preisach model ('default' = the paper actuator's).
+        The true plant's Preisach model (default the paper actuator's).
     chunk : int
         Trajectories per simulated batch (bounds memory: 5 signals x 50,000 samples each).
     u_bound : float
@@ -212,7 +244,7 @@ class ScenarioCost:
     seeds: tuple = (0,)
     aggregate: str = "mean"
     actuator: object = None
-    hysteresis: object = "default"
+    hysteresis: object = None
     chunk: int = 64
     u_bound: float = 1e9
     _masks: dict = field(default_factory=dict, init=False, repr=False, compare=False)
@@ -221,8 +253,11 @@ class ScenarioCost:
         if self.aggregate not in ("mean", "max"):
             raise ValueError(f"aggregate must be 'mean' or 'max', got {self.aggregate!r}")
         if not self.plants:
-            from sim.closed_loop import PlantVariation
             object.__setattr__(self, "plants", (PlantVariation(),))
+        if self.actuator is None:
+            object.__setattr__(self, "actuator", paper_actuator())
+        if self.hysteresis is None:
+            object.__setattr__(self, "hysteresis", paper_hysteresis())
         object.__setattr__(self, "plants", tuple(self.plants))
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
         n = max(len(self.plants), len(self.seeds))
@@ -248,8 +283,6 @@ class ScenarioCost:
 
     def _simulate(self, ctrls, plants, seeds):
         """Simulate rows; a diverged row gets NaN outputs instead of aborting the batch."""
-        from sim.closed_loop import SimulationDivergedError, simulate_batch
-
         try:
             res = simulate_batch(ctrls, scenario=self.scenario, actuator=self.actuator,
                                  hysteresis=self.hysteresis, plants=plants, seeds=seeds,
@@ -265,15 +298,12 @@ class ScenarioCost:
             return np.vstack([y1, y2]), np.vstack([u1, u2])
 
     def __call__(self, wo, wc, b0) -> dict[str, np.ndarray]:
-        from sim.controllers import DiscreteLADRC
-        from sim.metrics import ideal_closed_loop
-
         wo, wc, b0 = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (wo, wc, b0))
         m = wo.size
         sc = self.scenario
         plants, seeds = self._members()
         E = len(plants)
-        r = sc.reference()
+        r = sc.reference_samples()
         amp2 = sc.amplitude ** 2
         terms = {name: np.empty((m, E)) for name in TERM_NAMES}
         # rows = designs x ensemble, simulated in chunks so memory stays bounded
@@ -329,7 +359,7 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
     reference : LADRCDesign, optional
         The reference design: normalization point of the cost (it costs ``sum(weights)``),
         centre of the default box, and source of the order, P-term variant and (fixed) b0.
-        Default: the paper heuristic :meth:`LADRCDesign.paper`.
+        Default: the paper heuristic :func:`adrc_design.paper.paper_design`.
     plant : python-control LTI, optional
         Plant of the frequency-domain constraints (default: the actuator's small-signal
         model, :func:`sim.actuator.linearize_ss`).
@@ -344,11 +374,8 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
     -------
     TuningProblem
     """
-    from sim.actuator import linearize_ss
-    from sim.scenario import Scenario
-
-    scenario = Scenario.paper() if scenario is None else scenario
-    ref = LADRCDesign.paper() if reference is None else reference
+    scenario = paper_scenario() if scenario is None else scenario
+    ref = paper_design() if reference is None else reference
     if not isinstance(ref, LADRCDesign):
         raise TypeError(f"reference must be an LADRCDesign, got {type(ref).__name__}")
     order, p_on = ref.order, ref.p_on
@@ -362,7 +389,7 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
     cost = ScenarioCost(scenario=scenario, order=order, p_on=p_on, plants=tuple(plants),
                         seeds=tuple(seeds), aggregate=aggregate)
     limits = RobustnessLimits() if limits is None else limits
-    plant = linearize_ss() if plant is None else plant
+    plant = linearize_ss(paper_actuator()) if plant is None else plant
     mode = f"robust ({cost.ensemble_size} variations, {aggregate})" if cost.ensemble_size > 1 else "nominal"
     return TuningProblem(
         terms=cost,

@@ -1,6 +1,9 @@
-"""TOML configuration shared by ``report``, ``simulate`` and ``tune``: loading and validation.
+"""A *case* from TOML: the design, the plant, the scenario and the tuning problem.
 
-A configuration file has one table per concern; every table is optional::
+A case is what the application (``report``, ``simulate``, ``tune``) works on. The toolkit's
+built-in case is the paper's (:mod:`adrc_design.paper`): :func:`default_config` returns it, and a
+TOML file describes another. The file has one table per concern; every table is optional and
+an absent one takes the built-in case's values::
 
     [design]                 # the LADRC design (defaults: the paper's tuning at h = 10 ns)
     order = 2
@@ -25,20 +28,18 @@ naming the key path, e.g. ``design.wo``.
 
 Extending
 ---------
-Other modules add a table with **one line** in ``_TABLES`` (name -> ``"module:function"``),
-the function being ``parse(table: dict, path: str, parsed: dict) -> object`` (``parsed``
-holds the tables parsed before it, in registry order; absent tables are parsed from ``{}`` so
-the parser supplies defaults), and a plant kind with one line in ``_PLANT_KINDS``
-(kind -> ``"module:function"`` with the same signature, returning a :class:`PlantConfig`).
-The helpers :func:`check_keys`, :func:`get_number`, :func:`get_str` and
-:func:`get_number_list` give uniform messages.
+A table is one entry in ``TABLES`` (name -> parser), the parser being
+``parse(table: dict, path: str, parsed: dict) -> object`` (``parsed`` holds the tables parsed
+before it, in registry order; absent tables are parsed from ``{}`` so the parser supplies
+defaults); a plant kind is one entry in ``PLANT_KINDS`` (kind -> parser with the same signature,
+returning a :class:`PlantConfig`). The readers of :mod:`adrc_design.config._fields`
+(:func:`check_keys`, :func:`get_number`, :func:`get_str`, :func:`get_bool`,
+:func:`get_number_list`) give uniform messages.
 """
 
 from __future__ import annotations
 
-import importlib
-import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,19 @@ try:  # Python >= 3.11
     import tomllib
 except ImportError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
+
+from analysis import ideal_plant
+from sim.actuator import PiezoParameters, linearize_ss
+
+from adrc_design.design import LADRCDesign
+from adrc_design.errors import ConfigError
+from adrc_design.paper import constants as paper_constants
+from adrc_design.paper.design import paper_design
+from adrc_design.paper.plant import paper_actuator
+
+from ._fields import check_keys, get_bool, get_number, get_number_list, get_str
+from .scenario import parse_scenario
+from .tune import parse_tune
 
 __all__ = [
     "ConfigError",
@@ -72,144 +86,34 @@ __all__ = [
     "piezo_parameters",
     "DEFAULT_H",
     "DEFAULT_PLANT_KIND",
+    "TABLES",
+    "PLANT_KINDS",
 ]
 
-#: table name -> "module:parser"; parsed in this order (design first: others default from it)
-_TABLES: dict[str, str] = {
-    "design": "adrc_design.config:parse_design",
-    "plant": "adrc_design.config:parse_plant",
-    "analysis": "adrc_design.config:parse_analysis",
-    "tune": "adrc_design.tuning._config:parse_tune",
-    "scenario": "adrc_design.scenario:parse_scenario",
-}
-
-#: plant kind -> "module:parser" returning a PlantConfig
-_PLANT_KINDS: dict[str, str] = {
-    "ideal": "adrc_design.config:parse_plant_ideal",
-    "tf": "adrc_design.config:parse_plant_tf",
-    "piezo": "adrc_design.config:parse_plant_piezo",
-}
-
-#: the paper's sample time (100 MHz), default of [design] h
-DEFAULT_H = 1e-8
-#: plant used when [plant] is absent or has no ``kind``: the paper's actuator, linearized
+#: the sample time of a case whose [design] gives none (the built-in case's)
+DEFAULT_H = paper_constants.H
+#: plant used when [plant] is absent or has no ``kind``: the built-in actuator, linearized
 DEFAULT_PLANT_KIND = "piezo"
 
 
-class ConfigError(ValueError):
-    """Invalid configuration; the message names the key path and the allowed values."""
-
-
-def _resolve(target: str):
-    mod, _, fn = target.partition(":")
-    return getattr(importlib.import_module(mod), fn)
-
-
 def known_tables() -> tuple[str, ...]:
-    """Names of the registered top-level tables."""
-    return tuple(_TABLES)
+    """Names of the registered top-level tables.
+
+    Returns
+    -------
+    tuple of str
+    """
+    return tuple(TABLES)
 
 
 def known_plant_kinds() -> tuple[str, ...]:
-    """Names of the registered plant kinds."""
-    return tuple(_PLANT_KINDS)
+    """Names of the registered plant kinds.
 
-
-# --- validation helpers -------------------------------------------------------------------
-def _key(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
-
-
-def check_keys(table: Mapping, allowed, path: str) -> None:
-    """Raise ConfigError for any key of ``table`` not in ``allowed``."""
-    if not isinstance(table, Mapping):
-        raise ConfigError(f"{path} must be a table, got {type(table).__name__}")
-    allowed = tuple(allowed)
-    for k in table:
-        if k not in allowed:
-            raise ConfigError(
-                f"unknown key {_key(path, k)!r} (allowed in [{path}]: {', '.join(allowed)})"
-            )
-
-
-_MISSING = object()
-
-
-def _absent(name: str, default):
-    """The default of an absent key, or the error naming it when it has none."""
-    if default is _MISSING:
-        raise ConfigError(f"missing key {name!r}")
-    return default
-
-
-def get_number(table: Mapping, key: str, path: str, default=_MISSING, *, integer: bool = False,
-               positive: bool = False, minimum: float | None = None, nonzero: bool = False):
-    """Read a finite number (or integer) with range checks; ``default`` if absent.
-
-    Raises
-    ------
-    ConfigError
-        Absent without default, wrong type, non-finite or out of range; names the key path.
+    Returns
+    -------
+    tuple of str
     """
-    name = _key(path, key)
-    if key not in table:
-        return _absent(name, default)
-    v = table[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        kind = "an integer" if integer else "a number"
-        raise ConfigError(f"{name} must be {kind}, got {v!r}")
-    if integer and not isinstance(v, int):
-        raise ConfigError(f"{name} must be an integer, got {v!r}")
-    if not math.isfinite(v):
-        raise ConfigError(f"{name} must be finite, got {v!r}")
-    if positive and not v > 0:
-        raise ConfigError(f"{name} must be > 0, got {v!r}")
-    if minimum is not None and v < minimum:
-        raise ConfigError(f"{name} must be >= {minimum}, got {v!r}")
-    if nonzero and v == 0:
-        raise ConfigError(f"{name} must be non-zero, got {v!r}")
-    return int(v) if integer else float(v)
-
-
-def get_str(table: Mapping, key: str, path: str, default=_MISSING, *, choices=None) -> str:
-    """Read a string, optionally one of ``choices``; ``default`` if absent."""
-    name = _key(path, key)
-    if key not in table:
-        return _absent(name, default)
-    v = table[key]
-    if not isinstance(v, str):
-        raise ConfigError(f"{name} must be a string, got {v!r}")
-    if choices is not None and v not in choices:
-        raise ConfigError(f"{name} must be one of {', '.join(map(repr, choices))}, got {v!r}")
-    return v
-
-
-def get_bool(table: Mapping, key: str, path: str, default=_MISSING) -> bool:
-    """Read a TOML boolean (``true``/``false``); ``default`` if absent."""
-    name = _key(path, key)
-    if key not in table:
-        return _absent(name, default)
-    v = table[key]
-    if not isinstance(v, bool):
-        raise ConfigError(f"{name} must be true or false, got {v!r}")
-    return v
-
-
-def get_number_list(table: Mapping, key: str, path: str, default=_MISSING, *,
-                    min_len: int = 1) -> tuple[float, ...]:
-    """Read a list of finite numbers (at least ``min_len``)."""
-    name = _key(path, key)
-    if key not in table:
-        return _absent(name, default)
-    v = table[key]
-    if not isinstance(v, list) or len(v) < min_len:
-        raise ConfigError(f"{name} must be a list of at least {min_len} numbers, got {v!r}")
-    out = []
-    for i, x in enumerate(v):
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise ConfigError(f"{name}[{i}] must be a finite number, got {x!r}")
-        out.append(float(x))
-    return tuple(out)
+    return tuple(PLANT_KINDS)
 
 
 # --- parsed tables ------------------------------------------------------------------------
@@ -223,22 +127,33 @@ class PlantConfig:
         Registered plant kind (``"ideal"``, ``"tf"``, ...).
     params : dict
         Validated parameters (JSON-safe values).
-    builder : str
-        ``"module:function"``, called as ``function(params, design) -> LTI``.
+    builder : callable
+        Called as ``builder(params, design) -> LTI``.
     description : str
         One line for reports.
     """
 
     kind: str
     params: dict = field(hash=False)
-    builder: str
+    builder: Callable = field(repr=False, compare=False)
     description: str
 
     def lti(self, design):
-        """The plant as a python-control LTI system (input ``u``, output ``y``)."""
-        return _resolve(self.builder)(self.params, design)
+        """The plant as a python-control LTI system (input ``u``, output ``y``).
+
+        Parameters
+        ----------
+        design : LADRCDesign
+            The case's design (some kinds default their parameters from it).
+
+        Returns
+        -------
+        control.LTI
+        """
+        return self.builder(self.params, design)
 
     def to_dict(self) -> dict:
+        """JSON-ready: ``kind`` and the parameters."""
         return {"kind": self.kind, **self.params}
 
 
@@ -249,12 +164,13 @@ class AnalysisConfig:
     extra_delay: int = 0
 
     def to_dict(self) -> dict:
+        """JSON-ready."""
         return {"extra_delay": self.extra_delay}
 
 
 @dataclass(frozen=True)
 class Config:
-    """A complete, validated configuration.
+    """A complete, validated case description.
 
     Attributes
     ----------
@@ -284,7 +200,7 @@ class Config:
         out = {"source": self.source}
         for name, obj in self.tables.items():
             if name == "design":
-                out[name] = _design_dict(obj)
+                out[name] = {**obj.to_dict(), "k_ratio": obj.k_ratio}
             elif hasattr(obj, "to_dict"):
                 out[name] = obj.to_dict()
             else:
@@ -292,30 +208,32 @@ class Config:
         return out
 
 
-def _design_dict(d) -> dict:
-    return {
-        "order": int(d.order),
-        "b0": float(d.b0),
-        "wo": float(d.wo),
-        "wc": float(d.wc),
-        "h": None if d.h is None else float(d.h),
-        "p_on": str(d.p_on),
-        "k_ratio": float(d.wo / d.wc),
-    }
-
-
 # --- the built-in tables ------------------------------------------------------------------
-def parse_design(table: Mapping, path: str, parsed: dict):
-    """``[design]``: order, b0, wo, wc, h, p_on (defaults: the paper's tuning, h = 10 ns)."""
-    from adrc_design import LADRCDesign
+def parse_design(table: Mapping, path: str, parsed: dict) -> LADRCDesign:
+    """``[design]``: order, b0, wo, wc, h, p_on (defaults: the built-in case's tuning).
 
+    ``wc`` defaults to ``wo / 3`` (the rule of :class:`LADRCDesign`) when ``wo`` is given, to
+    the built-in case's ``wc`` otherwise; ``h = "continuous"`` makes a continuous design.
+
+    Parameters
+    ----------
+    table : mapping
+        The decoded table.
+    path : str
+        Its key path (``"design"``).
+    parsed : dict
+        Tables parsed before it (unused).
+
+    Returns
+    -------
+    LADRCDesign
+    """
     check_keys(table, ("order", "b0", "wo", "wc", "h", "p_on"), path)
-    paper = LADRCDesign.paper()
+    paper = paper_design()
     order = get_number(table, "order", path, int(paper.order), integer=True, minimum=1)
     b0 = get_number(table, "b0", path, float(paper.b0), nonzero=True)
     wo = get_number(table, "wo", path, float(paper.wo), positive=True)
-    # the paper's second heuristic rule: wc = wo / 3
-    wc = get_number(table, "wc", path, float(paper.wc) if "wo" not in table else wo / 3.0,
+    wc = get_number(table, "wc", path, float(paper.wc) if "wo" not in table else None,
                     positive=True)
     if table.get("h") == "continuous":
         h = None
@@ -335,8 +253,8 @@ def parse_plant(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     """``[plant]``: dispatch on ``kind`` to the registered plant parser."""
     if not isinstance(table, Mapping):
         raise ConfigError(f"{path} must be a table")
-    kind = get_str(table, "kind", path, DEFAULT_PLANT_KIND, choices=tuple(_PLANT_KINDS))
-    return _resolve(_PLANT_KINDS[kind])(table, path, parsed)
+    kind = get_str(table, "kind", path, DEFAULT_PLANT_KIND, choices=tuple(PLANT_KINDS))
+    return PLANT_KINDS[kind](table, path, parsed)
 
 
 def parse_plant_ideal(table: Mapping, path: str, parsed: dict) -> PlantConfig:
@@ -348,7 +266,7 @@ def parse_plant_ideal(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     return PlantConfig(
         kind="ideal",
         params={"b": b, "order": order},
-        builder="adrc_design.config:_build_ideal",
+        builder=_build_ideal,
         description=f"ideal plant b/s^{order}, b = {b:.6g} (b/b0 = {b / design.b0:.6g})",
     )
 
@@ -371,7 +289,7 @@ def parse_plant_tf(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     return PlantConfig(
         kind="tf",
         params={"num": list(num), "den": list(den)},
-        builder="adrc_design.config:_build_tf",
+        builder=_build_tf,
         description=f"transfer function num = {list(num)}, den = {list(den)}",
     )
 
@@ -384,15 +302,13 @@ def parse_plant_piezo(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     """``kind = "piezo"``: the piezo actuator's small-signal model (the default plant).
 
     :func:`sim.actuator.linearize_ss` of :class:`sim.actuator.PiezoParameters` (defaults: the
-    paper's actuator, ``b = 1.78e10`` independent of ``design.b0``, ``wn = 4e5/3``, the elastic
-    harmonic 4e5 / 4.4e5 rad/s with damping 0.01). Keys: those numbers, ``elastic_harmonic``
+    built-in case's actuator, :func:`adrc_design.paper.plant.paper_actuator`, whose ``b`` is
+    independent of ``design.b0``). Keys: those numbers, ``elastic_harmonic``
     (bool) and ``hysteresis_slope`` (local slope ``dP/dv > -1`` of the Preisach operator; 0 is
     the exact infinitesimal-amplitude plant).
     """
-    from sim.actuator import PiezoParameters
-
     check_keys(table, ("kind", *_PIEZO_NUMBERS, "elastic_harmonic", "hysteresis_slope"), path)
-    defaults = PiezoParameters()
+    defaults = paper_actuator()
     params = {k: get_number(table, k, path, float(getattr(defaults, k)), positive=True)
               for k in _PIEZO_NUMBERS}
     for k in ("harmonic_zero_damping", "harmonic_pole_damping"):
@@ -412,30 +328,34 @@ def parse_plant_piezo(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     return PlantConfig(
         kind="piezo",
         params=params,
-        builder="adrc_design.config:_build_piezo",
+        builder=_build_piezo,
         description=(f"piezo actuator, small-signal model (sim.actuator.linearize_ss): "
                      f"b = {params['b']:.6g} (b/b0 = {params['b'] / design.b0:.6g}), primary "
                      f"resonance {params['wn']:.6g} rad/s, {harm}, hysteresis slope {slope:g}"),
     )
 
 
-def piezo_parameters(params: Mapping):
-    """The :class:`sim.actuator.PiezoParameters` of a ``kind = "piezo"`` plant's params."""
-    from sim.actuator import PiezoParameters
+def piezo_parameters(params: Mapping) -> PiezoParameters:
+    """The actuator of a ``kind = "piezo"`` plant's params (amplifier limit of the built-in case).
 
-    return PiezoParameters(**{k: params[k] for k in _PIEZO_NUMBERS},
-                           elastic_harmonic=params["elastic_harmonic"])
+    Parameters
+    ----------
+    params : mapping
+        ``PlantConfig.params`` of a piezo plant.
+
+    Returns
+    -------
+    sim.actuator.PiezoParameters
+    """
+    return paper_actuator(**{k: params[k] for k in _PIEZO_NUMBERS},
+                          elastic_harmonic=params["elastic_harmonic"])
 
 
 def _build_piezo(params, design):
-    from sim.actuator import linearize_ss
-
     return linearize_ss(piezo_parameters(params), params["hysteresis_slope"])
 
 
 def _build_ideal(params, design):
-    from analysis import ideal_plant
-
     return ideal_plant(params["b"], params["order"])
 
 
@@ -474,16 +394,16 @@ def parse_config(data: Mapping, source: str | None = None) -> Config:
     if not isinstance(data, Mapping):
         raise ConfigError(f"configuration must be a table of tables{where}")
     for name, val in data.items():
-        if name not in _TABLES:
+        if name not in TABLES:
             raise ConfigError(
-                f"unknown table [{name}]{where} (known: {', '.join(f'[{t}]' for t in _TABLES)})"
+                f"unknown table [{name}]{where} (known: {', '.join(f'[{t}]' for t in TABLES)})"
             )
         if not isinstance(val, Mapping):
             raise ConfigError(f"{name} must be a table ([{name}]){where}, got {val!r}")
     parsed: dict = {}
-    for name, target in _TABLES.items():
+    for name, parser in TABLES.items():
         try:
-            parsed[name] = _resolve(target)(dict(data.get(name, {})), name, parsed)
+            parsed[name] = parser(dict(data.get(name, {})), name, parsed)
         except ConfigError as exc:
             raise ConfigError(f"{exc}{where}") from None
     return Config(design=parsed["design"], plant=parsed["plant"], analysis=parsed["analysis"],
@@ -511,5 +431,27 @@ def load_config(path) -> Config:
 
 
 def default_config() -> Config:
-    """The configuration used without a file: the paper's design and default plant."""
+    """The built-in case (the paper's), used without a file.
+
+    Returns
+    -------
+    Config
+    """
     return parse_config({})
+
+
+#: table name -> parser; parsed in this order (design first: others default from it)
+TABLES: dict[str, Callable] = {
+    "design": parse_design,
+    "plant": parse_plant,
+    "analysis": parse_analysis,
+    "tune": parse_tune,
+    "scenario": parse_scenario,
+}
+
+#: plant kind -> parser returning a PlantConfig
+PLANT_KINDS: dict[str, Callable] = {
+    "ideal": parse_plant_ideal,
+    "tf": parse_plant_tf,
+    "piezo": parse_plant_piezo,
+}

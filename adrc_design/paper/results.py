@@ -27,16 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["PAPER_VALUES", "gap_spike_pct", "paper_comparison", "FIGURE_SOURCES"]
+from .constants import PAPER_VALUES
 
-#: the paper's figures (errors in % of 0.7; ``u_max_bound`` in control units)
-PAPER_VALUES = {
-    "errors_pct": {"nominal": 0.043, "disturbance": 0.029, "max": 0.11, "noise": 0.003},
-    "u_max_bound": 4.0,
-    "note": ("nominal ~3e-4/0.7, disturbance < 2e-4/0.7, max ~8e-4/0.7 (one sample at the "
-             "reference discontinuities), noise ~2e-5/0.7; |u| < 1 except at the "
-             "discontinuities (< 4)"),
-}
+__all__ = ["PAPER_VALUES", "gap_spike_pct", "paper_comparison", "FIGURE_SOURCES"]
 
 #: which of our figures each paper figure is compared with
 FIGURE_SOURCES = {
@@ -50,6 +43,18 @@ FIGURE_SOURCES = {
 def gap_spike_pct(result, scenario) -> float:
     """Height of the one-sample spike of ``r - y`` at the reference gaps, in % of 0.7.
 
+    Parameters
+    ----------
+    result : sim.closed_loop.SimulationResult
+        The run.
+    scenario : sim.scenario.Scenario
+        Its scenario (boundaries, ``h``, ``error_scale``).
+
+    Returns
+    -------
+    float
+        The spike in % of ``scenario.error_scale``.
+
     At every segment boundary ``k`` (``k > 0``) with ``reference_gaps`` on, the spike is
     ``|e(k) - (e(k-1) + e(k+1)) / 2|`` with ``e = r - y``: the one-sample departure from the
     smooth error. With the paper's reference moving at its peak slope ``a w`` at 50 us it is
@@ -59,7 +64,7 @@ def gap_spike_pct(result, scenario) -> float:
         return float("nan")
     e = np.asarray(result.r) - np.asarray(result.y)
     best = float("nan")
-    for tb in scenario.segment_times:
+    for tb in scenario.boundaries:
         k = int(round(tb / scenario.h))
         if 0 < k < e.size - 1:
             s = abs(e[k] - 0.5 * (e[k - 1] + e[k + 1]))
@@ -73,6 +78,7 @@ def paper_comparison(metrics, spike_pct: float) -> dict:
     Parameters
     ----------
     metrics : sim.metrics.Metrics
+        Figures of the run.
     spike_pct : float
         :func:`gap_spike_pct` of the run.
 

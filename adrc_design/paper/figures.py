@@ -16,6 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim.metrics import ideal_closed_loop
+
+from .scenario import paper_scenario
+
 __all__ = [
     "plot_reference",
     "plot_hysteresis_compensation",
@@ -63,7 +67,7 @@ def mark_events(ax, scenario, *, label: bool = True) -> None:
     for t, level in scenario.input_disturbance:
         ax.axvline(t * us, color="tab:red", ls="--", lw=0.8,
                    label=lab("d", "input disturbance step"))
-    for t in scenario.segment_times:
+    for t in scenario.boundaries:
         ax.axvline(t * us, color="0.5", ls=":", lw=0.8,
                    label=lab("gap", "segment boundary / reference gap" if scenario.reference_gaps
                              else "segment boundary"))
@@ -118,17 +122,15 @@ def plot_reference(scenario=None, ax=None):
     -------
     matplotlib.figure.Figure
     """
-    from sim.scenario import Scenario
-
-    sc = Scenario() if scenario is None else scenario
+    sc = paper_scenario() if scenario is None else scenario
     fig, (a,) = _axes(ax, 1, figsize=(8.0, 3.2))
     t = sc.time() * 1e6
-    a.plot(t, sc.reference(), lw=0.9, color="k")
-    for tb in sc.segment_times:
+    a.plot(t, sc.reference_samples(), lw=0.9, color="k")
+    for tb in sc.boundaries:
         a.axvline(tb * 1e6, color="0.5", ls=":", lw=0.8)
     # A ramp-up, B decaying (nested minor loops), C sin^4 excursion, then quiescent
     names = ("A", "B", "C", "quiescent")
-    bounds = list(sc.segment_times) + [sc.duration]
+    bounds = list(sc.boundaries) + [sc.duration]
     for name, lo, hi in zip(names, bounds[:-1], bounds[1:]):
         a.text(0.5 * (lo + hi) * 1e6, 0.95, name, ha="center", va="top", fontsize="small",
                transform=a.get_xaxis_transform())
@@ -136,7 +138,7 @@ def plot_reference(scenario=None, ax=None):
     a.set_xlim(0, sc.duration * 1e6)
     a.set_xlabel("t [µs]")
     a.set_ylabel("reference r [ref. units]")
-    a.set_title(f"reference: amplitude {sc.amplitude:g}, {sc.frequency / 1e3:g} kHz; "
+    a.set_title(f"reference: amplitude {sc.amplitude:g}, {sc.reference.frequency / 1e3:g} kHz; "
                 "dotted: segment boundaries (one-sample gaps)", fontsize="medium")
     a.grid(True, alpha=0.3)
     return fig
@@ -207,7 +209,6 @@ def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int =
     -------
     matplotlib.figure.Figure
     """
-    from sim.metrics import ideal_closed_loop
 
     fig, (a, b, c) = _axes(ax, 3, nrows=3, figsize=(9.0, 7.2), sharex=True)
     t = result.t * 1e6
@@ -264,7 +265,6 @@ def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int =
     -------
     matplotlib.figure.Figure
     """
-    from sim.metrics import ideal_closed_loop
 
     nb = max(1, int(round(block / scenario.h)))
     if not results:

@@ -2,7 +2,7 @@
 
 ::
 
-    [scenario]                      # defaults: the paper's scenario (sim.scenario.Scenario)
+    [scenario]                      # defaults: the paper's scenario (adrc_design.paper.scenario)
     duration = 500e-6               # s, a whole number of samples design.h
     amplitude = 0.7                 # reference amplitude, (0, 1]
     frequency = 20e3                # Hz
@@ -14,7 +14,7 @@
     hysteresis_shifts = [-0.05, 0.05]
     b_scales = [0.7, 1.3]
 
-The sample time is the design's ``h`` (``DEFAULT_H`` for a continuous design, which the
+The sample time is the design's ``h`` (the built-in case's 10 ns for a continuous design, which the
 time-domain section then discretizes at that ``h``).
 """
 
@@ -23,17 +23,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from adrc_design.config import (DEFAULT_H, ConfigError, check_keys, get_bool, get_number,
-                                 get_number_list)
+from adrc_design.errors import ConfigError
+from adrc_design.paper import constants as C
+from adrc_design.paper.scenario import paper_scenario
+
+from ._fields import check_keys, get_bool, get_number, get_number_list
 
 __all__ = ["ScenarioConfig", "parse_scenario", "REPORT_SWEEPS"]
 
 #: the report's default robustness grid (the nominal point is added to each sweep)
-REPORT_SWEEPS = {
-    "hysteresis_scale": (0.8, 1.2),
-    "hysteresis_shift": (-0.05, 0.05),
-    "b_scale": (0.7, 1.3),
-}
+REPORT_SWEEPS = C.REPORT_SWEEPS
 
 _KEYS = ("duration", "amplitude", "frequency", "reference_gaps", "noise_amplitude", "seed",
          "robustness", "hysteresis_scales", "hysteresis_shifts", "b_scales")
@@ -43,25 +42,28 @@ _KEYS = ("duration", "amplitude", "frequency", "reference_gaps", "noise_amplitud
 class ScenarioConfig:
     """Validated ``[scenario]`` table (see the module docstring)."""
 
-    duration: float = 500e-6
-    amplitude: float = 0.7
-    frequency: float = 20e3
-    reference_gaps: bool = True
-    noise_amplitude: float = 1e-6
+    duration: float = C.DURATION
+    amplitude: float = C.AMPLITUDE
+    frequency: float = C.FREQUENCY
+    reference_gaps: bool = C.REFERENCE_GAPS
+    noise_amplitude: float = C.NOISE_AMPLITUDE
     seed: int = 0
-    h: float = DEFAULT_H
+    h: float = C.H
     robustness: bool = True
     hysteresis_scales: tuple = REPORT_SWEEPS["hysteresis_scale"]
     hysteresis_shifts: tuple = REPORT_SWEEPS["hysteresis_shift"]
     b_scales: tuple = REPORT_SWEEPS["b_scale"]
 
     def scenario(self):
-        """The :class:`sim.scenario.Scenario` (paper events and windows, these settings)."""
-        from sim.scenario import Scenario
+        """The :class:`sim.scenario.Scenario` (paper events and windows, these settings).
 
-        return Scenario(h=self.h, duration=self.duration, amplitude=self.amplitude,
-                        frequency=self.frequency, reference_gaps=self.reference_gaps,
-                        noise_amplitude=self.noise_amplitude, seed=self.seed)
+        Returns
+        -------
+        sim.scenario.Scenario
+        """
+        return paper_scenario(h=self.h, duration=self.duration, amplitude=self.amplitude,
+                              frequency=self.frequency, reference_gaps=self.reference_gaps,
+                              noise_amplitude=self.noise_amplitude, seed=self.seed)
 
     def sweeps(self) -> dict:
         """The robustness study grid ``{parameter: values}``."""
@@ -85,7 +87,7 @@ def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     check_keys(table, _KEYS, path)
     d = ScenarioConfig()
     design = parsed["design"]
-    h = float(design.h) if design.h is not None else DEFAULT_H
+    h = float(design.h) if design.h is not None else C.H
     duration = get_number(table, "duration", path, d.duration, positive=True)
     n = duration / h
     if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 2:
@@ -105,7 +107,7 @@ def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     if any(v <= 0 for v in bsc):
         raise ConfigError(f"{path}.b_scales must all be > 0, got {list(bsc)}")
     return ScenarioConfig(duration=duration, amplitude=amplitude, frequency=frequency,
-                          reference_gaps=get_bool(table, "reference_gaps", path, True),
+                          reference_gaps=get_bool(table, "reference_gaps", path, C.REFERENCE_GAPS),
                           noise_amplitude=noise, seed=seed, h=h,
                           robustness=get_bool(table, "robustness", path, True),
                           hysteresis_scales=tuple(scales), hysteresis_shifts=tuple(shifts),

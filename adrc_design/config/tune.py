@@ -36,8 +36,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 
-from adrc_design.config import (ConfigError, check_keys, get_bool, get_number, get_number_list,
-                                 get_str)
+from adrc_design.errors import ConfigError
+from adrc_design.paper.tuning import DEFAULT_WEIGHTS, RobustnessLimits, paper_problem
+from adrc_design.tuning import Box
+
+from ._fields import check_keys, get_bool, get_number, get_number_list, get_str
 
 __all__ = ["TuneConfig", "parse_tune"]
 
@@ -78,9 +81,6 @@ class TuneConfig:
         robust : bool, optional
             Overrides ``robust`` (the CLI's ``--robust``).
         """
-        from adrc_design.tuning._problem import Box
-        from adrc_design.tuning.paper import DEFAULT_WEIGHTS, RobustnessLimits, paper_problem
-
         if design.h is None:
             raise ConfigError("tune needs a discrete design: design.h must be a sample time (s)")
         box = None
@@ -135,8 +135,6 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
         max_iter=get_number(table, "max_iter", path, 60, integer=True, minimum=1),
         pareto=tuple(pareto), weights=weights, limits=limits, box=box)
     # validate the limits and weights now, so a bad value is reported with its key path
-    from adrc_design.tuning.paper import RobustnessLimits
-
     try:
         RobustnessLimits(**limits)
     except ValueError as exc:

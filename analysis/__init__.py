@@ -5,14 +5,38 @@ Loops, margins, noise gains and figures.
 Works on any controller with inputs ``(r, y)`` and output ``u`` and any SISO plant; it does not
 import :mod:`adrc_design` or :mod:`sim`.
 
+Limits and reliability (:mod:`analysis.reliability`): a loop has at most ``MAX_STATES`` (256)
+states, computation delay included; grids are bounded before they are allocated.  Results
+never carry a guessed verdict: ``Margins.closed_loop_stable`` is None and ``Margins.reliable``
+False ("numerically unreliable") when the closed-loop eigenvalues do not decide stability,
+and :class:`NumericallyUnreliableError` is raised when the loop response itself cannot be
+evaluated.  Measured on LADRC at ``k = ω_o/ω_c = 3`` on ``b0/s^n`` (paper scale): continuous
+verdicts are decided up to ``n = 7``, discrete ones (``h = 10 ns``) up to ``n = 8``; the
+margins are evaluated to better than 1e-6 up to ``n = 11`` (continuous) and ``n = 7``
+(discrete), and not at all from ``n = 20``.
+
 >>> from analysis import loops, margins, ideal_plant          # doctest: +SKIP
 >>> m = margins(loops(design.controller_ss(), ideal_plant(b0, 2), frequency_scale=wc))
 >>> m.phase_margin_deg, [g.kind for g in m.gain_margins], m.b_ratio_stable
 """
 
 from analysis.loops import CHANNELS, Loops, discretize_zoh, ideal_plant, loops
-from analysis.margins import GainCrossover, GainMargin, Margins, Peak, json_safe, margins
+from analysis.margins import (
+    GainCrossover,
+    GainMargin,
+    Margins,
+    NyquistCount,
+    Peak,
+    json_safe,
+    margins,
+)
 from analysis.plots import bode_margins, nyquist_plot, sensitivity_plot
+from analysis.reliability import (
+    MeasuredRangeWarning,
+    NumericallyUnreliableError,
+    NumericallyUnreliableWarning,
+    StabilityVerdict,
+)
 from analysis.studies import MarginStudy, study_b_ratio, study_k, study_sample_time, sweep
 
 __all__ = [
@@ -25,6 +49,7 @@ __all__ = [
     "GainMargin",
     "Margins",
     "Peak",
+    "NyquistCount",
     "margins",
     "json_safe",
     "bode_margins",
@@ -35,4 +60,8 @@ __all__ = [
     "study_k",
     "study_b_ratio",
     "study_sample_time",
+    "StabilityVerdict",
+    "NumericallyUnreliableError",
+    "NumericallyUnreliableWarning",
+    "MeasuredRangeWarning",
 ]

@@ -22,6 +22,8 @@ import warnings
 import numpy as np
 import scipy.linalg
 
+from analysis.reliability import MAX_STATES, SOLVE_CHUNK_BYTES
+
 __all__ = [
     "ss_arrays",
     "balance",
@@ -88,10 +90,20 @@ def balance(A, B, C, D):
     is applied as a similarity, the input/output part is folded into ``B`` and ``C`` so the
     transfer function is unchanged (scalings are powers of two: no rounding).
 
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        The realization, shapes ``(n, n)``, ``(n, m)``, ``(p, n)``, ``(p, m)``.
+
     Returns
     -------
     tuple
         Balanced ``(A, B, C, D)`` and the state scaling vector ``t`` (``x = diag(t) x_bal``).
+
+    Raises
+    ------
+    ValueError
+        Non-finite entries, or a balancing that fails.
     """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
@@ -155,7 +167,17 @@ def natural_frequencies(eigs, dt: float):
 
 
 def pole_scale(eigs) -> float:
-    """Geometric mean magnitude of the non-zero, finite roots (1.0 if there are none)."""
+    """Geometric mean magnitude of the non-zero, finite roots (1.0 if there are none).
+
+    Parameters
+    ----------
+    eigs : array_like of complex
+        Roots; those below ``1e-9`` times the largest magnitude count as zero.
+
+    Returns
+    -------
+    float
+    """
     e = np.asarray(eigs, dtype=complex).ravel()
     e = e[np.isfinite(e)]
     mag = np.abs(e)
@@ -205,47 +227,137 @@ class NormalizedSISO:
 
     # --- unit conversion -------------------------------------------------------------
     def to_rad_s(self, x):
-        """Normalized frequency -> rad/s."""
+        """Normalized frequency -> rad/s.
+
+        Parameters
+        ----------
+        x : array_like
+            Normalized frequencies.
+
+        Returns
+        -------
+        ndarray
+        """
         return np.asarray(x, dtype=float) * self.scale
 
     def to_x(self, w):
-        """rad/s -> normalized frequency."""
+        """rad/s -> normalized frequency.
+
+        Parameters
+        ----------
+        w : array_like
+            Frequencies in rad/s.
+
+        Returns
+        -------
+        ndarray
+        """
         return np.asarray(w, dtype=float) / self.scale
 
     # --- evaluation ------------------------------------------------------------------
     def point(self, x):
-        """Complex variable (``jx`` or ``exp(jx)``) at normalized frequency ``x``."""
+        """Complex variable (``jx`` or ``exp(jx)``) at normalized frequency ``x``.
+
+        Parameters
+        ----------
+        x : array_like
+            Normalized frequencies.
+
+        Returns
+        -------
+        ndarray of complex
+        """
         x = np.asarray(x, dtype=float)
         return np.exp(1j * x) if self.dt > 0 else 1j * x
 
     def eval_x(self, x):
-        """Response at normalized frequencies ``x`` (array), complex."""
+        """Response at normalized frequencies ``x``.
+
+        Parameters
+        ----------
+        x : array_like
+            Normalized frequencies.
+
+        Returns
+        -------
+        ndarray of complex
+        """
         x = np.atleast_1d(np.asarray(x, dtype=float))
         return self.eval_point(self.point(x))
 
     def eval_point(self, s):
-        """Response at complex points ``s`` of the normalized variable (array)."""
-        s = np.atleast_1d(np.asarray(s, dtype=complex))
+        """Response at complex points ``s`` of the normalized variable.
+
+        Parameters
+        ----------
+        s : array_like of complex
+            Points of the normalized variable (``jx`` or ``exp(jx)``).
+
+        Returns
+        -------
+        ndarray of complex
+            The response; ``inf`` where ``sI - A`` is exactly singular in floating point
+            (a pole hit exactly).
+        """
+        s = np.atleast_1d(np.asarray(s, dtype=complex)).ravel()
         if self.n == 0:
             return np.full(s.shape, self.d, dtype=complex)
+        out = np.empty(s.size, dtype=complex)
+        # bounded memory: one chunk of (points, n, n) complex matrices at a time
+        chunk = max(1, int(SOLVE_CHUNK_BYTES // (16 * self.n * self.n)))
         eye = np.eye(self.n)
-        M = s[:, None, None] * eye[None] - self.A[None]
-        rhs = np.broadcast_to(self.B.astype(complex), (s.size, self.n, 1))
-        X = np.linalg.solve(M, rhs)
-        return (self.C[None] @ X)[:, 0, 0] + self.d
+        Bc = self.B.astype(complex)
+        for i in range(0, s.size, chunk):
+            ss = s[i : i + chunk]
+            M = ss[:, None, None] * eye[None] - self.A[None]
+            try:
+                X = np.linalg.solve(M, np.broadcast_to(Bc, (ss.size, self.n, 1)))
+                out[i : i + ss.size] = (self.C[None] @ X)[:, 0, 0] + self.d
+            except np.linalg.LinAlgError:
+                for j, Mj in enumerate(M):  # find the exactly singular points
+                    try:
+                        out[i + j] = (self.C @ np.linalg.solve(Mj, Bc))[0, 0] + self.d
+                    except np.linalg.LinAlgError:
+                        out[i + j] = complex(np.inf, 0.0)
+        return out
+
+    def transposed(self) -> NormalizedSISO:
+        """The dual realization ``(Aᵀ, Cᵀ, Bᵀ, D)``: same response, different rounding.
+
+        Returns
+        -------
+        NormalizedSISO
+            Evaluator in the same normalized units (not re-balanced).
+        """
+        dual = object.__new__(NormalizedSISO)
+        dual.dt, dual.scale, dual.n, dual.d = self.dt, self.scale, self.n, self.d
+        dual.A, dual.B, dual.C, dual.D = self.A.T.copy(), self.C.T.copy(), self.B.T.copy(), \
+            self.D.copy()
+        return dual
 
     def __call__(self, w):
         """Response at physical frequencies ``w`` (rad/s)."""
         return self.eval_x(self.to_x(w))
 
     def poles(self):
-        """Poles in normalized units (continuous: ``λ / ws``; discrete: z)."""
+        """Poles in normalized units (continuous: ``λ / ws``; discrete: z).
+
+        Returns
+        -------
+        ndarray of complex
+        """
         if self.n == 0:
             return np.zeros(0, dtype=complex)
         return np.linalg.eigvals(self.A)
 
     def zeros(self):
-        """Finite transmission zeros in normalized units (generalized eigenvalues)."""
+        """Finite transmission zeros in normalized units (generalized eigenvalues).
+
+        Returns
+        -------
+        ndarray of complex
+            Zeros of magnitude below ``1e8`` (farther ones are numerically infinite).
+        """
         n = self.n
         if n == 0:
             return np.zeros(0, dtype=complex)
@@ -261,7 +373,12 @@ class NormalizedSISO:
         return z[np.abs(z) < 1e8]
 
     def dc(self):
-        """Value at ω = 0 if finite (no pole at s = 0 / z = 1), else None."""
+        """Value at ω = 0 if finite (no pole at s = 0 / z = 1), else None.
+
+        Returns
+        -------
+        complex or None
+        """
         at = 1.0 if self.dt > 0 else 0.0
         p = self.poles()
         if p.size and np.min(np.abs(p - at)) < 1e-10:
@@ -305,6 +422,9 @@ def tf_to_ss_scaled(num, den, dt: float = 0.0, scale: float | None = None):
             f"denominator degree {den.size - 1}"
         )
     n = den.size - 1
+    if n > MAX_STATES:
+        raise ValueError(f"transfer function denominator degree must be in [0, {MAX_STATES}] "
+                         f"(the most states analysis supports), got {n}")
     ws = 1.0
     if dt == 0 and n > 0:
         if scale is None:
@@ -342,6 +462,18 @@ def zoh(A, B, C, D, h: float):
     """Zero-order-hold discretization at sample time ``h`` (exact, via a matrix exponential).
 
     The realization is balanced first; ``expm([[A h, B h], [0, 0]])`` gives ``Φ`` and ``Γ``.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        Continuous realization.
+    h : float
+        Sample time (s).
+
+    Returns
+    -------
+    tuple
+        ``(Φ, Γ, C, D)`` of the discrete realization.
     """
     A, B, C, D, _ = balance(A, B, C, D)
     n, m = B.shape

@@ -36,6 +36,15 @@ from analysis._scaling import (
     ss_arrays,
     zoh,
 )
+from analysis.reliability import (
+    MAX_STATES,
+    NumericallyUnreliableError,
+    StabilityVerdict,
+    check_grid_size,
+    check_points_per_decade,
+    check_states,
+    spectrum_verdict,
+)
 
 __all__ = ["Loops", "loops", "ideal_plant", "discretize_zoh", "CHANNELS"]
 
@@ -51,17 +60,24 @@ def ideal_plant(b: float, order: int):
     b : float
         High-frequency gain, finite and non-zero.
     order : int
-        Number of integrators n >= 1.
+        Number of integrators, ``1 <= order <= MAX_STATES``
+        (:data:`analysis.reliability.MAX_STATES`).
 
     Returns
     -------
     control.StateSpace
         Input ``'u'``, output ``'y'``, states ``y, y', ..., y^(n-1)``, continuous.
+
+    Raises
+    ------
+    ValueError
+        ``order`` is not an integer in ``[1, MAX_STATES]``, or ``b`` is zero or not finite.
     """
     import control
 
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
-        raise ValueError(f"order must be an integer >= 1, got {order!r}")
+    if (isinstance(order, bool) or not isinstance(order, (int, np.integer))
+            or not 1 <= order <= MAX_STATES):
+        raise ValueError(f"order must be an integer in [1, {MAX_STATES}], got {order!r}")
     b = float(b)
     if not np.isfinite(b) or b == 0:
         raise ValueError(f"b must be finite and non-zero, got {b}")
@@ -88,6 +104,14 @@ def discretize_zoh(plant, h: float):
     -------
     control.StateSpace
         Discrete plant with ``dt = h``.
+
+    Raises
+    ------
+    TypeError
+        ``h`` is not a number, or ``plant`` is not a python-control LTI system.
+    ValueError
+        ``h`` is not finite and > 0, the plant is discrete or has more than
+        :data:`analysis.reliability.MAX_STATES` states.
     """
     import control
 
@@ -95,6 +119,7 @@ def discretize_zoh(plant, h: float):
     A, B, C, D, dt = ss_arrays(plant)
     if dt != 0:
         raise ValueError("discretize_zoh needs a continuous plant (dt = 0)")
+    check_states(A.shape[0], what="the plant")
     Phi, Gam, Cd, Dd = zoh(A, B, C, D, h)
     return control.ss(Phi, Gam, Cd, Dd, h, inputs=["u"], outputs=["y"])
 
@@ -203,35 +228,80 @@ class Loops:
         return np.pi / self.dt if self.dt > 0 else np.inf
 
     def closed_loop_poles(self) -> np.ndarray:
-        """Closed-loop poles: s-plane in rad/s (continuous) or z-plane (discrete)."""
+        """Closed-loop poles, computed on the normalized, balanced realization.
+
+        Returns
+        -------
+        ndarray of complex
+            s-plane poles in rad/s (continuous) or z-plane poles (discrete).  How far they
+            can be trusted is :meth:`stability`'s ``uncertainty``.
+        """
         p = self._cl_normalized_poles
         return p * self.frequency_scale if self.dt == 0 else p.copy()
 
     @functools.cached_property
     def _cl_normalized_poles(self) -> np.ndarray:
-        A, B, C, D, _ = ss_arrays(self.closed_loop)
-        if A.shape[0] == 0:
-            return np.zeros(0, dtype=complex)
+        p = self._verdict.poles
+        return p / self.frequency_scale if self.dt == 0 else p
+
+    def stability(self) -> StabilityVerdict:
+        """Closed-loop stability from the closed-loop poles, with its reliability.
+
+        Continuous: stable when every pole has ``Re(λ)/ws < -1e-10``; discrete: when
+        ``|z| < 1 - 1e-13`` (tolerances cover round-off only).  The verdict is trusted only
+        when the poles' abscissa (radius) stays on its side of the boundary under equivalent
+        realizations and one-ulp perturbations (:func:`analysis.reliability.spectrum_verdict`).
+
+        Returns
+        -------
+        StabilityVerdict
+            ``stable`` is None when the eigenvalues do not decide stability.
+        """
+        return self._verdict
+
+    @functools.cached_property
+    def _verdict(self) -> StabilityVerdict:
+        A = np.asarray(self.closed_loop.A, dtype=float).reshape(self.closed_loop.nstates, -1)
         if self.dt == 0:
             A = A / self.frequency_scale
-        Ab, *_ = balance(A, B, C, D)
-        return np.linalg.eigvals(Ab)
+        return spectrum_verdict(A, self.dt, self.frequency_scale)
 
     def is_stable(self) -> bool:
-        """Closed-loop stability from the closed-loop poles.
+        """Closed-loop stability as a bool (see :meth:`stability`).
 
-        Continuous: every pole has ``Re(λ)/ws < -1e-10``; discrete: ``|z| < 1 - 1e-13``
-        (tolerances cover round-off only).
+        Returns
+        -------
+        bool
+            True when the closed loop is asymptotically stable.
+
+        Raises
+        ------
+        NumericallyUnreliableError
+            The closed-loop eigenvalues do not decide stability (the reason is given).
         """
-        p = self._cl_normalized_poles
-        if p.size == 0:
-            return True
-        if self.dt == 0:
-            return bool(np.max(p.real) < -1e-10)
-        return bool(np.max(np.abs(p)) < 1.0 - 1e-13)
+        v = self._verdict
+        if not v.reliable:
+            raise NumericallyUnreliableError(v.reason)
+        return bool(v.stable)
 
     def normalized(self, name: str) -> NormalizedSISO:
-        """The normalized, balanced evaluator of channel ``name`` (cached)."""
+        """The normalized, balanced evaluator of channel ``name`` (cached).
+
+        Parameters
+        ----------
+        name : str
+            One of ``CHANNELS``.
+
+        Returns
+        -------
+        NormalizedSISO
+            Evaluator in normalized frequency (see :mod:`analysis._scaling`).
+
+        Raises
+        ------
+        ValueError
+            ``name`` is not one of ``CHANNELS``.
+        """
         cache = self._evaluators
         if name not in cache:
             if name not in CHANNELS:
@@ -253,6 +323,16 @@ class Loops:
             One of ``CHANNELS``.
         w : array_like
             Frequencies in rad/s (>= 0; at most ``π/dt`` for discrete loops).
+
+        Returns
+        -------
+        ndarray of complex
+            The response at each frequency (``inf`` exactly at a pole).
+
+        Raises
+        ------
+        ValueError
+            ``name`` is not a channel, or ``w`` exceeds ``π/dt`` for a discrete loop.
         """
         w = np.atleast_1d(np.asarray(w, dtype=float))
         if self.dt > 0 and np.any(w > np.pi / self.dt * (1 + 1e-12)):
@@ -267,12 +347,38 @@ class Loops:
         Spans the non-zero pole/zero magnitudes of ``L`` and of the closed loop by three
         decades either side (up to ``π/dt`` for discrete loops) and is refined around lightly
         damped poles/zeros so that resonance peaks are not stepped over.
+
+        Parameters
+        ----------
+        points_per_decade : int, optional
+            Density of the uniform log part, in ``[MIN_POINTS_PER_DECADE,
+            MAX_POINTS_PER_DECADE]`` (:mod:`analysis.reliability`); default 200.
+
+        Returns
+        -------
+        ndarray
+            Increasing frequencies in rad/s, at most ``MAX_GRID_POINTS`` of them.
+
+        Raises
+        ------
+        TypeError
+            ``points_per_decade`` is not an integer.
+        ValueError
+            ``points_per_decade`` is out of range, or the grid would exceed
+            ``MAX_GRID_POINTS`` (the message gives the largest density allowed).
+        NumericallyUnreliableError
+            The poles or zeros of the loop cannot be computed (eigenvalue solver failure).
         """
         return self.normalized("L").to_rad_s(self._grid_x(points_per_decade))
 
     def _grid_x(self, points_per_decade: int = 200) -> np.ndarray:
+        points_per_decade = check_points_per_decade(points_per_decade)
         ev = self.normalized("L")
-        roots = np.concatenate([ev.poles(), ev.zeros(), self._cl_normalized_poles])
+        try:
+            roots = np.concatenate([ev.poles(), ev.zeros(), self._cl_normalized_poles])
+        except np.linalg.LinAlgError as exc:
+            raise NumericallyUnreliableError(
+                f"the poles and zeros of the loop L cannot be computed ({exc})") from exc
         mag, zeta = natural_frequencies(roots, self.dt)
         if mag.size:
             lo, hi = mag.min() / 1e3, mag.max() * 1e3
@@ -285,13 +391,14 @@ class Loops:
         else:
             hi = max(hi, 1e3)
         ndec = np.log10(hi / lo)
-        x = np.geomspace(lo, hi, int(np.ceil(points_per_decade * ndec)) + 1)
+        light = [(wn, z) for wn, z in zip(mag, zeta) if abs(z) < 0.3 and lo < wn < hi]
+        count = check_grid_size(points_per_decade, ndec, extra=64 * len(light))
+        x = np.geomspace(lo, hi, count)
         extra = []
-        for wn, z in zip(mag, zeta):
-            if abs(z) < 0.3 and lo < wn < hi:
-                # an even count never lands exactly on the root
-                band = wn * (1.0 + max(abs(z), 1e-6) * np.linspace(-8.0, 8.0, 64))
-                extra.append(band[(band > lo) & (band < hi)])
+        for wn, z in light:
+            # an even count never lands exactly on the root
+            band = wn * (1.0 + max(abs(z), 1e-6) * np.linspace(-8.0, 8.0, 64))
+            extra.append(band[(band > lo) & (band < hi)])
         if extra:
             x = np.unique(np.concatenate([x, *extra]))
         if self.dt > 0:
@@ -299,7 +406,22 @@ class Loops:
         return x
 
     def with_plant_gain(self, rho: float) -> Loops:
-        """The same loop with the plant multiplied by ``rho`` (``b/b0`` mismatch)."""
+        """The same loop with the plant multiplied by ``rho`` (``b/b0`` mismatch).
+
+        Parameters
+        ----------
+        rho : float
+            Factor relative to the plant originally given (not cumulative), finite and > 0.
+
+        Returns
+        -------
+        Loops
+
+        Raises
+        ------
+        ValueError
+            ``rho`` is not finite and > 0.
+        """
         rho = float(rho)
         if not np.isfinite(rho) or rho <= 0:
             raise ValueError(f"plant gain factor rho must be finite and > 0, got {rho}")
@@ -328,7 +450,9 @@ def loops(controller, plant, *, extra_delay: int = 0, frequency_scale: float | N
         zero-order hold at the controller's ``h``; a discrete plant must have ``dt = h``.
     extra_delay : int, optional
         Samples of computation delay (``z^-extra_delay``) at the controller output;
-        discrete controllers only.  Default 0.
+        discrete controllers only.  Each sample is one state: at most
+        ``MAX_STATES - (plant states + controller states)``
+        (:data:`analysis.reliability.MAX_STATES`).  Default 0.
     frequency_scale : float, optional
         Normalization frequency in rad/s for continuous loops (e.g. ω_c).  Default: the
         geometric mean magnitude of the non-zero closed-loop poles.
@@ -336,13 +460,21 @@ def loops(controller, plant, *, extra_delay: int = 0, frequency_scale: float | N
     Returns
     -------
     Loops
+
+    Raises
+    ------
+    TypeError
+        ``controller`` or ``plant`` is not a python-control LTI system, or ``extra_delay``
+        is not an integer.
+    ValueError
+        Wrong numbers of inputs/outputs, mismatched sample times, ``extra_delay`` out of
+        range (or given with a continuous controller), ``frequency_scale`` not finite and
+        > 0, an improper plant, or a loop with more than ``MAX_STATES`` states.
     """
     import control
 
     if isinstance(extra_delay, bool) or not isinstance(extra_delay, (int, np.integer)):
-        raise TypeError(f"extra_delay must be an integer >= 0, got {extra_delay!r}")
-    if extra_delay < 0:
-        raise ValueError(f"extra_delay must be an integer >= 0, got {extra_delay}")
+        raise TypeError(f"extra_delay must be an int >= 0 (samples), got {extra_delay!r}")
     if not isinstance(plant, (control.StateSpace, control.TransferFunction)):
         raise TypeError(
             f"plant must be a python-control StateSpace or TransferFunction, got "
@@ -352,8 +484,15 @@ def loops(controller, plant, *, extra_delay: int = 0, frequency_scale: float | N
         raise ValueError(
             f"plant must be SISO (u -> y), got {plant.noutputs} outputs x {plant.ninputs} inputs"
         )
-    *_, cdt = _controller_channels(controller)
-    _, _, _, _, pdt = ss_arrays(plant)
+    Ac, *_, cdt = _controller_channels(controller)
+    Ap, _, _, _, pdt = ss_arrays(plant)
+    check_states(Ac.shape[0] + Ap.shape[0], what="the loop (plant + controller)")
+    top = MAX_STATES - Ac.shape[0] - Ap.shape[0]
+    if extra_delay < 0 or (cdt > 0 and extra_delay > top):
+        raise ValueError(
+            f"extra_delay must be an int in [0, {top}] samples for this loop (each sample is "
+            f"one state; plant {Ap.shape[0]} + controller {Ac.shape[0]} states, at most "
+            f"{MAX_STATES} in all), got {extra_delay}")
     plant_cont = None
     if cdt == 0:
         if pdt != 0:
@@ -454,7 +593,13 @@ def _build(controller, plant, *, dt, extra_delay, frequency_scale, plant_gain, b
             frequency_scale = 1.0 / dt
         else:
             Ab, *_ = balance(A, Bw, Ccl, Dcl)
-            frequency_scale = pole_scale(np.linalg.eigvals(Ab)) if A.shape[0] else 1.0
+            try:
+                frequency_scale = pole_scale(np.linalg.eigvals(Ab)) if A.shape[0] else 1.0
+            except np.linalg.LinAlgError as exc:
+                raise NumericallyUnreliableError(
+                    "the closed-loop poles needed for the default frequency_scale cannot be "
+                    f"computed ({exc}); give frequency_scale (rad/s, e.g. the design's ω_c)"
+                ) from exc
     elif dt > 0:
         frequency_scale = 1.0 / dt
     return Loops(

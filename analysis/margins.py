@@ -3,22 +3,34 @@
 Method (all on the normalized, balanced realizations of :mod:`analysis._scaling`):
 
 * **Closed-loop stability** from the closed-loop poles (``Re λ < 0`` continuous,
-  ``|z| < 1`` discrete), never inferred from margins.
+  ``|z| < 1`` discrete), never inferred from margins, and only when the eigenvalues decide
+  it: :func:`analysis.reliability.spectrum_verdict` compares them with those of equivalent
+  and one-ulp perturbed realizations.  Otherwise ``closed_loop_stable`` is None and the
+  result says "numerically unreliable".
 * **Gain crossovers**: sign changes of ``log|L|`` on a dense log grid (200 points/decade,
   refined around lightly damped roots), each refined by Brent's method.  Phase margin at each
-  ``PM_i = ∠L + 180°`` wrapped to ``(-180°, 180°]``; the reported phase margin is the smallest.
+  ``PM_i = ∠L + 180°`` wrapped to ``(-180°, 180°]``.  The headline ``phase_margin_deg`` is the
+  crossover with the smallest ``|PM_i|``, reported with its sign (ties: the lower frequency),
+  as in python-control's ``stability_margins``; every crossover stays in ``gain_crossovers``.
 * **Phase crossovers** (``L`` real negative): sign changes of ``sin ∠L = Im L/|L|`` where
   ``Re L < 0``, refined by Brent's method, plus the end points ω = 0, ω = π/h (discrete) and
   ω → ∞ (continuous) where ``L`` is real.  Each gives a gain margin ``1/|L|``, labelled
   ``"decrease"`` when ``|L| > 1`` there (the loop gain may drop by that factor) and
-  ``"increase"`` otherwise.  An LADRC loop on ``b/s^2`` has one of each (design notes §2).
+  ``"increase"`` otherwise.  An LADRC loop on ``b/s^2`` has one of each: its loop has a
+  triple integrator and is conditionally stable (Tian & Gao 2007).
 * **Delay margin** ``min_i ((∠L_i + π) mod 2π) / ω_i`` over the gain crossovers: the smallest
-  added delay that puts a crossover on -1 (stable loops only).
+  added delay that puts a crossover on -1 (reliably stable loops only).
 * **Peaks** of ``|S|`` (Ms), ``|T|`` (Mt), ``|C S|`` (noise to control) and ``|P S|``: grid
   maximum refined by bounded scalar minimization, end points included.
 * **Plant-gain interval**: the closed loop with plant ``ρ P`` has poles on the stability
   boundary exactly at ``ρ = 1/|L(jω_pc)|`` of the phase crossovers; between consecutive
   candidates stability is constant and is decided from the closed-loop poles.
+* **Numerical reliability**: ``L`` is also evaluated on the dual realization and ``S`` is
+  compared with ``1/(1 + L)``; a relative disagreement above
+  :data:`analysis.reliability.RESPONSE_RTOL` flags the result (``reliable = False``, with a
+  :class:`~analysis.reliability.NumericallyUnreliableWarning`), one above
+  :data:`~analysis.reliability.RESPONSE_FATAL` raises
+  :class:`~analysis.reliability.NumericallyUnreliableError`.
 
 The python-control function ``stability_margins`` works on an unnormalized, coarsely sampled
 response and reports one gain margin; we compare against it only in tests.
@@ -27,207 +39,41 @@ response and reports one gain margin; we compare against it only in tests.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
+from analysis._results import (
+    GainCrossover,
+    GainMargin,
+    Margins,
+    NyquistCount,
+    Peak,
+    delay_margin,
+    gain_margin,
+    headline,
+    json_safe,
+    sign_changes,
+    wrap_pi,
+)
 from analysis.loops import Loops
+from analysis.reliability import (
+    RESPONSE_FATAL,
+    RESPONSE_RTOL,
+    NumericallyUnreliableError,
+    check_points_per_decade,
+    warn_unreliable,
+)
 
-__all__ = ["GainMargin", "GainCrossover", "Peak", "Margins", "margins", "json_safe"]
+__all__ = ["GainMargin", "GainCrossover", "Peak", "NyquistCount", "Margins", "margins",
+           "json_safe"]
 
-
-@dataclass(frozen=True)
-class GainMargin:
-    """One gain margin at a phase crossover (``L`` real and negative).
-
-    Attributes
-    ----------
-    db : float
-        ``-20 log10 |L(jω)|``: positive for an increase margin, negative for a decrease one.
-    factor : float
-        ``1/|L(jω)|``, the loop-gain factor that puts the Nyquist curve on -1.
-    rad_s : float
-        Phase-crossover frequency in rad/s (``0``, ``π/h`` or ``inf`` at end points).
-    kind : str
-        ``"decrease"`` (``|L| > 1``: the gain may drop by ``factor``) or ``"increase"``.
-    """
-
-    db: float
-    factor: float
-    rad_s: float
-    kind: str
-
-
-@dataclass(frozen=True)
-class GainCrossover:
-    """One gain crossover ``|L(jω)| = 1``: frequency (rad/s) and phase margin (deg)."""
-
-    rad_s: float
-    phase_margin_deg: float
-
-
-@dataclass(frozen=True)
-class Peak:
-    """Supremum of a magnitude over frequency: ``value`` at ``rad_s`` (``inf`` if at ω → ∞)."""
-
-    value: float
-    rad_s: float
-
-
-@dataclass(frozen=True)
-class Margins:
-    """All margins of one loop (see the module docstring for definitions).
-
-    Attributes
-    ----------
-    closed_loop_stable : bool
-        From the closed-loop poles.
-    closed_loop_poles : ndarray
-        rad/s (continuous) or z-plane (discrete).
-    dt : float
-        0 (continuous) or the sample time (s).
-    phase_margin_deg, crossover_rad_s : float or None
-        The smallest phase margin and its gain-crossover frequency; None without crossover.
-    gain_crossovers : tuple of GainCrossover
-        All gain crossovers, by frequency.
-    gain_margins : tuple of GainMargin
-        All phase crossovers, by frequency.
-    delay_margin_s : float or None
-        Smallest destabilizing added delay (``inf`` without crossover); None if the closed
-        loop is unstable (not meaningful there).
-    ms, ms_rad_s, mt, mt_rad_s : float
-        Peaks of ``|S|`` and ``|T|`` and their frequencies.
-    noise_gain_peak, noise_gain_peak_rad_s : float
-        Peak of ``|C S|`` (sensor noise to control, control units per output unit).
-    noise_gain_hf : float
-        High-frequency value of ``|C S|``: its limit as ω → ∞ (continuous) or its value at
-        the Nyquist frequency (discrete).
-    noise_gain_rolloff_db_dec : float or None
-        Continuous only: high-frequency slope of ``|C S|`` in dB/decade (``-20`` × relative
-        degree); ``noise_gain_hf_coeff`` ``c`` with ``|C S| ≈ c / ω^m`` there.
-    ps_peak, ps_peak_rad_s : float
-        Peak of ``|P S|`` (input disturbance to output).
-    b_ratio_stable : tuple of float or None
-        ``(low, high)`` interval of plant-gain factors ``b/b0`` containing 1 with a stable
-        closed loop (``0``/``inf`` when unbounded); None if the nominal loop is unstable.
-    b_ratio_stable_intervals : tuple of tuple
-        Every interval of plant-gain factors with a stable closed loop.
-    frequency_scale : float
-        Normalization used (rad/s).
-    loops : Loops
-        The analysed loop (for plotting).
-    """
-
-    closed_loop_stable: bool
-    closed_loop_poles: np.ndarray = field(repr=False, compare=False)
-    dt: float
-    phase_margin_deg: float | None
-    crossover_rad_s: float | None
-    gain_crossovers: tuple
-    gain_margins: tuple
-    delay_margin_s: float | None
-    ms: float
-    ms_rad_s: float
-    mt: float
-    mt_rad_s: float
-    noise_gain_peak: float
-    noise_gain_peak_rad_s: float
-    noise_gain_hf: float
-    noise_gain_rolloff_db_dec: float | None
-    noise_gain_hf_coeff: float | None
-    ps_peak: float
-    ps_peak_rad_s: float
-    b_ratio_stable: tuple | None
-    b_ratio_stable_intervals: tuple
-    frequency_scale: float
-    loops: Loops = field(repr=False, compare=False)
-
-    @property
-    def gain_margin_decrease_db(self) -> float | None:
-        """The decrease margin nearest to 0 dB (the one bounding ``b_ratio_stable`` below)."""
-        dec = [g.db for g in self.gain_margins if g.kind == "decrease"]
-        return max(dec) if dec else None
-
-    @property
-    def gain_margin_increase_db(self) -> float | None:
-        """The increase margin nearest to 0 dB (bounding ``b_ratio_stable`` above)."""
-        inc = [g.db for g in self.gain_margins if g.kind == "increase"]
-        return min(inc) if inc else None
-
-    def to_dict(self) -> dict:
-        """A JSON-safe dict of the margins.
-
-        Conventions: ``+inf`` is written as the string ``"inf"`` (``float("inf")`` reads it
-        back); quantities that do not exist or are not meaningful are ``None`` (JSON null);
-        no NaN is ever written.
-        """
-        d = {
-            "closed_loop_stable": bool(self.closed_loop_stable),
-            "discrete": self.dt > 0,
-            "dt_s": self.dt if self.dt > 0 else None,
-            "phase_margin_deg": self.phase_margin_deg,
-            "crossover_rad_s": self.crossover_rad_s,
-            "gain_crossovers": [
-                {"rad_s": c.rad_s, "phase_margin_deg": c.phase_margin_deg}
-                for c in self.gain_crossovers
-            ],
-            "gain_margins": [
-                {"db": g.db, "factor": g.factor, "rad_s": g.rad_s, "kind": g.kind}
-                for g in self.gain_margins
-            ],
-            "gain_margin_decrease_db": self.gain_margin_decrease_db,
-            "gain_margin_increase_db": self.gain_margin_increase_db,
-            "delay_margin_s": self.delay_margin_s,
-            "ms": self.ms,
-            "ms_rad_s": self.ms_rad_s,
-            "mt": self.mt,
-            "mt_rad_s": self.mt_rad_s,
-            "noise_gain_peak": self.noise_gain_peak,
-            "noise_gain_peak_rad_s": self.noise_gain_peak_rad_s,
-            "noise_gain_hf": self.noise_gain_hf,
-            "noise_gain_rolloff_db_dec": self.noise_gain_rolloff_db_dec,
-            "ps_peak": self.ps_peak,
-            "ps_peak_rad_s": self.ps_peak_rad_s,
-            "b_ratio_stable": list(self.b_ratio_stable) if self.b_ratio_stable else None,
-            "b_ratio_stable_intervals": [list(iv) for iv in self.b_ratio_stable_intervals],
-            "closed_loop_poles": _poles_json(self.closed_loop_poles),
-        }
-        return json_safe(d)
-
-    def plot(self, ax=None):
-        """Bode diagram of ``L`` with the margins marked (:func:`analysis.plots.bode_margins`)."""
-        from analysis.plots import bode_margins
-
-        return bode_margins(self, ax=ax)
-
-
-def _poles_json(p):
-    p = np.asarray(p, dtype=complex)
-    order = np.lexsort((p.imag, p.real))
-    return [[float(v.real), float(v.imag)] for v in p[order]]
-
-
-def json_safe(obj):
-    """Recursively convert to JSON-safe Python: ``inf`` -> ``"inf"``/``"-inf"``, NaN -> None."""
-    if isinstance(obj, dict):
-        return {str(k): json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        if math.isnan(v):
-            return None
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    if isinstance(obj, np.ndarray):
-        return json_safe(obj.tolist())
-    return obj
+#: the response error is relative for 1e-8 <= |L| <= 1e8 (±160 dB, where every margin lies),
+#: absolute below, and not measured above (there S ≈ 1/L is negligible)
+_ERROR_FLOOR = 1e-8
+_ERROR_CEILING = 1e8
+#: S is compared with 1/(1 + L) where |S| >= 1e-3 (the band of every peak)
+_S_FLOOR = 1e-3
 
 
 # --------------------------------------------------------------------------------------
@@ -239,21 +85,54 @@ def margins(lp: Loops, *, points_per_decade: int = 200) -> Margins:
     lp : Loops
         From :func:`analysis.loops.loops`.
     points_per_decade : int, optional
-        Density of the search grid before root refinement (default 200).
+        Density of the search grid before root refinement, an int in
+        ``[MIN_POINTS_PER_DECADE, MAX_POINTS_PER_DECADE]`` (:mod:`analysis.reliability`);
+        default 200.
 
     Returns
     -------
     Margins
+        ``reliable`` is False (and a ``NumericallyUnreliableWarning`` is emitted) when the
+        closed-loop poles do not decide stability or the responses are uncertain beyond
+        ``RESPONSE_RTOL``.
+
+    Raises
+    ------
+    TypeError
+        ``lp`` is not a :class:`Loops`, or ``points_per_decade`` is not an integer.
+    ValueError
+        ``points_per_decade`` out of range, or the grid would exceed ``MAX_GRID_POINTS``.
+    NumericallyUnreliableError
+        The loop response cannot be evaluated to better than ``RESPONSE_FATAL`` (relative),
+        or a linear solve is exactly singular on the grid.
     """
     if not isinstance(lp, Loops):
         raise TypeError(f"margins() needs a Loops object, got {type(lp).__name__}")
-    if points_per_decade < 20:
-        raise ValueError(f"points_per_decade must be >= 20, got {points_per_decade}")
+    points_per_decade = check_points_per_decade(points_per_decade)
+    notes = []
     ev = lp.normalized("L")
     x = lp._grid_x(points_per_decade)
     Lx = ev.eval_x(x)
+    response_error = _response_error(ev, x, Lx)
+    if not math.isfinite(response_error):
+        raise NumericallyUnreliableError(
+            "the loop response L cannot be evaluated reliably in double precision: a linear "
+            "solve is exactly singular or overflows on the frequency grid (a loop of too "
+            f"high order: L has {ev.n} states)")
+    if response_error > RESPONSE_FATAL:
+        raise NumericallyUnreliableError(
+            "the loop response L cannot be evaluated reliably in double precision: two "
+            f"equivalent realizations differ by up to {response_error:.3g} (relative) on the "
+            f"frequency grid (a loop of too high order, L has {ev.n} states, or too wide a "
+            "frequency span)")
+    if response_error > RESPONSE_RTOL:
+        notes.append(f"the loop response L is uncertain by up to {response_error:.2g} "
+                     "(relative) between equivalent realizations")
     to_w = ev.to_rad_s
-    stable = lp.is_stable()
+    verdict = lp.stability()
+    stable = verdict.stable
+    if not verdict.reliable:
+        notes.append(verdict.reason)
 
     # --- gain crossovers ----------------------------------------------------------------
     logmag = np.log(np.abs(Lx))
@@ -263,42 +142,25 @@ def margins(lp: Loops, *, points_per_decade: int = 200) -> Margins:
         return float(np.log(np.abs(ev.eval_x(np.exp(uu))[0])))
 
     crossings = []
-    for i in _sign_changes(logmag):
-        ur = u[i] if logmag[i] == 0 else brentq(f_mag, u[i], u[i + 1], xtol=1e-14, rtol=1e-15)
+    for i in sign_changes(logmag):
+        ur = u[i] if logmag[i] == 0 else _refine(f_mag, u[i], u[i + 1], notes)
+        if ur is None:
+            continue
         xr = float(np.exp(ur))
         phi = float(np.angle(ev.eval_x(xr)[0]))
-        pm = _wrap_pi(phi + np.pi)
+        pm = wrap_pi(phi + np.pi)
         crossings.append(GainCrossover(rad_s=float(to_w(xr)), phase_margin_deg=math.degrees(pm)))
     if lp.dt == 0 and abs(ev.d) == 1.0:  # pragma: no cover - degenerate: |L| -> 1 at infinity
         crossings.append(GainCrossover(rad_s=math.inf, phase_margin_deg=math.degrees(
-            _wrap_pi(np.angle(ev.d) + np.pi))))
-    if crossings:
-        worst = min(crossings, key=lambda c: c.phase_margin_deg)
-        pm_deg, wgc = worst.phase_margin_deg, worst.rad_s
-    else:
-        pm_deg, wgc = None, None
-
-    # --- delay margin -------------------------------------------------------------------
-    if not stable:
-        dm = None
-    elif not crossings:
-        dm = math.inf if abs(ev.d) < 1.0 else 0.0
-    else:
-        cand = []
-        for c in crossings:
-            if not math.isfinite(c.rad_s):
-                cand.append(0.0)
-                continue
-            rot = math.radians(c.phase_margin_deg) % (2 * math.pi)
-            cand.append(rot / c.rad_s)
-        if lp.dt == 0 and abs(ev.d) >= 1.0:
-            cand.append(0.0)  # |L(j∞)| >= 1: any delay destabilizes
-        dm = float(min(cand))
+            wrap_pi(np.angle(ev.d) + np.pi))))
+    top = headline(crossings)
+    pm_deg, wgc = (None, None) if top is None else (top.phase_margin_deg, top.rad_s)
+    dm = delay_margin(crossings, stable, lp.dt == 0 and abs(ev.d) >= 1.0)
 
     # --- phase crossovers -> gain margins ----------------------------------------------
     sinphi = Lx.imag / np.abs(Lx)
     interior = slice(0, len(x) - 1) if lp.dt > 0 else slice(0, len(x))
-    gms_raw = []  # (x, |L|)
+    gms_raw = []  # (w, |L|)
 
     def f_sin(uu):
         v = ev.eval_x(np.exp(uu))[0]
@@ -306,10 +168,12 @@ def margins(lp: Loops, *, points_per_decade: int = 200) -> Margins:
 
     s_in = sinphi[interior]
     re_in = Lx.real[interior]
-    for i in _sign_changes(s_in):
+    for i in sign_changes(s_in):
         if not (re_in[i] < 0 and re_in[i + 1] < 0):
             continue
-        ur = u[i] if s_in[i] == 0 else brentq(f_sin, u[i], u[i + 1], xtol=1e-14, rtol=1e-15)
+        ur = u[i] if s_in[i] == 0 else _refine(f_sin, u[i], u[i + 1], notes)
+        if ur is None:
+            continue
         xr = float(np.exp(ur))
         v = ev.eval_x(xr)[0]
         # a sign flip through an undamped pole/zero (phase jumps by π) is not a crossing
@@ -326,17 +190,14 @@ def margins(lp: Loops, *, points_per_decade: int = 200) -> Margins:
             gms_raw.append((math.pi / lp.dt, abs(v)))
     elif ev.d < 0:
         gms_raw.append((math.inf, abs(ev.d)))
-    gms = tuple(
-        GainMargin(
-            db=float(-20 * np.log10(mag)),
-            factor=float(1.0 / mag),
-            rad_s=float(w),
-            kind="decrease" if mag > 1 else "increase",
-        )
-        for w, mag in sorted(gms_raw)
-    )
+    gms = tuple(gain_margin(w, mag) for w, mag in sorted(gms_raw))
 
     # --- peaks --------------------------------------------------------------------------
+    s_error = _sensitivity_error(lp, x, Lx)
+    if s_error > RESPONSE_RTOL:
+        notes.append(f"the closed-loop responses (S, T, CS, PS) are uncertain by up to "
+                     f"{s_error:.2g} (relative): the closed-loop realization and 1/(1 + L) "
+                     "disagree")
     ms = _peak(lp, "S", x)
     mt = _peak(lp, "T", x)
     cs = _peak(lp, "CS", x)
@@ -344,7 +205,10 @@ def margins(lp: Loops, *, points_per_decade: int = 200) -> Margins:
     cs_hf, roll, coeff = _hf(lp, x)
 
     # --- plant-gain interval ------------------------------------------------------------
-    intervals, nominal = _gain_intervals(lp, [g.factor for g in gms])
+    intervals, nominal, interval_note = _gain_intervals(lp, [g.factor for g in gms])
+    if interval_note:
+        notes.append(interval_note)
+    warn_unreliable(notes)
 
     return Margins(
         closed_loop_stable=stable,
@@ -370,20 +234,58 @@ def margins(lp: Loops, *, points_per_decade: int = 200) -> Margins:
         b_ratio_stable_intervals=intervals,
         frequency_scale=lp.frequency_scale,
         loops=lp,
+        reliable=not notes,
+        reliability_notes=tuple(notes),
+        stability_method="closed-loop poles",
+        stability_uncertainty=verdict.uncertainty,
+        source="model",
+        frequency_range_rad_s=(float(to_w(x[0])), float(to_w(x[-1]))),
+        frequency_points=int(x.size),
+        response_error=float(max(response_error, s_error)),
     )
 
 
-def _wrap_pi(a: float) -> float:
-    """Wrap an angle to (-π, π]."""
-    a = math.remainder(a, 2 * math.pi)
-    return math.pi if a == -math.pi else a
+def _relative_difference(a, b, floor) -> float:
+    """Largest ``|a - b| / max(|a|, floor)``; ``inf`` when either is non-finite."""
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return math.inf
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(a), floor), initial=0.0))
 
 
-def _sign_changes(v) -> np.ndarray:
-    """Indices i with a sign change (or exact zero at i) between v[i] and v[i+1]."""
-    v = np.asarray(v)
-    s = np.sign(v)
-    return np.nonzero((s[:-1] * s[1:] < 0) | ((s[:-1] == 0) & (s[1:] != 0)))[0]
+def _response_error(ev, x, Lx) -> float:
+    """Evaluation error of ``L`` on the grid: the dual realization against the primal."""
+    LT = ev.transposed().eval_x(x)
+    if not (np.all(np.isfinite(Lx)) and np.all(np.isfinite(LT))):
+        return math.inf
+    keep = np.abs(Lx) <= _ERROR_CEILING
+    return _relative_difference(Lx[keep], LT[keep], _ERROR_FLOOR)
+
+
+def _sensitivity_error(lp: Loops, x, Lx) -> float:
+    """Disagreement of ``S`` from the closed-loop realization with ``1/(1 + L)``."""
+    Sx = lp.normalized("S").eval_x(x)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ref = 1.0 / (1.0 + Lx)
+    if not np.all(np.isfinite(Sx)):
+        return math.inf
+    keep = np.abs(ref) >= _S_FLOOR
+    return _relative_difference(ref[keep], Sx[keep], _S_FLOOR)
+
+
+def _refine(f, u0, u1, notes):
+    """Root of ``f`` in ``[u0, u1]`` by Brent's method; None (and a note) when the sign
+    change seen on the grid does not survive re-evaluation (an inaccurate response)."""
+    f0, f1 = f(u0), f(u1)
+    if f0 == 0:
+        return u0
+    if not (np.isfinite(f0) and np.isfinite(f1)) or f0 * f1 > 0:
+        msg = "a crossing seen on the grid vanished when the response was re-evaluated"
+        if msg not in notes:
+            notes.append(msg)
+        return None
+    if f1 == 0:
+        return u1
+    return brentq(f, u0, u1, xtol=1e-14, rtol=1e-15)
 
 
 def _peak(lp: Loops, name: str, x) -> Peak:
@@ -391,7 +293,7 @@ def _peak(lp: Loops, name: str, x) -> Peak:
     mag = np.abs(ev.eval_x(x))
     i = int(np.argmax(mag))
     best_x, best = float(x[i]), float(mag[i])
-    if 0 < i < len(x) - 1:
+    if 0 < i < len(x) - 1 and math.isfinite(best):
         lo, hi = np.log(x[i - 1]), np.log(x[i + 1])
         res = minimize_scalar(
             lambda uu: -abs(ev.eval_x(np.exp(uu))[0]),
@@ -429,7 +331,7 @@ def _hf(lp: Loops, x):
 
 
 def _gain_intervals(lp: Loops, factors):
-    """Stable intervals of the plant-gain factor and the one containing 1 (or None)."""
+    """Stable plant-gain intervals, the one containing 1 (or None), and a note (or "")."""
     cands = sorted({float(f) for f in factors if np.isfinite(f) and f > 0})
     edges = [0.0, *cands, math.inf]
     intervals = []
@@ -442,20 +344,24 @@ def _gain_intervals(lp: Loops, factors):
             probe = lo * 2.0
         else:
             probe = math.sqrt(lo * hi)
-        ok = lp.is_stable() if probe == 1.0 and lp.plant_gain == 1.0 else (
-            lp.with_plant_gain(probe * lp.plant_gain).is_stable()
-        )
-        if ok:
+        trial = lp if probe == 1.0 and lp.plant_gain == 1.0 else lp.with_plant_gain(
+            probe * lp.plant_gain)
+        v = trial.stability()
+        if not v.reliable:
+            return (), None, (f"the stable plant-gain intervals are unknown: at b/b0 = "
+                              f"{probe:.4g} the closed-loop eigenvalues are numerically "
+                              "unreliable")
+        if v.stable:
             if intervals and intervals[-1][1] == lo:
                 intervals[-1] = (intervals[-1][0], hi)  # a touching crossing: merge
             else:
                 intervals.append((lo, hi))
     nominal = None
-    if lp.is_stable():
+    if lp.stability().stable:
         for lo, hi in intervals:
             if lo < 1.0 < hi:
                 nominal = (lo, hi)
         if nominal is None:  # pragma: no cover - 1 on a boundary yet stable: round-off
             nominal = min(intervals, key=lambda iv: min(abs(iv[0] - 1), abs(iv[1] - 1)),
                           default=None)
-    return tuple(intervals), nominal
+    return tuple(intervals), nominal, ""

@@ -50,6 +50,20 @@ def unwrapped_phase_deg(m: Margins, w, values) -> np.ndarray:
     The unwrapped phase is shifted by a multiple of 360° so that at the reported gain
     crossover it equals ``phase_margin_deg - 180`` (so PM reads off the -180° line); without
     a crossover the first point is put in (-360°, 0°].
+
+    Parameters
+    ----------
+    m : Margins
+        The margins whose headline crossover fixes the branch.
+    w : array_like
+        Frequencies (rad/s), increasing.
+    values : array_like of complex
+        ``L`` at ``w``.
+
+    Returns
+    -------
+    ndarray
+        Phase in degrees.
     """
     ph = np.degrees(np.unwrap(np.angle(values)))
     if m.crossover_rad_s is not None and math.isfinite(m.crossover_rad_s):
@@ -138,7 +152,9 @@ def bode_margins(m, ax=None):
     dm = m.delay_margin_s
     if dm is not None:
         lines.append(f"delay margin {dm:.4g} s")
-    lines.append("closed loop " + ("stable" if m.closed_loop_stable else "UNSTABLE"))
+    lines.append("closed loop " + m.stability_text)
+    if not m.reliable:
+        lines.append("numbers flagged unreliable (see reliability_notes)")
     # right of the magnitude axes, outside them, so that it hides no data (constrained
     # layout makes room for it)
     am.text(1.02, 1.0, "\n".join(lines), transform=am.transAxes, ha="left", va="top",

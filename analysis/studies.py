@@ -48,7 +48,8 @@ class MarginStudy:
     values : ndarray
         The grid.
     stable : ndarray of bool
-        Closed-loop stability at each value (from the closed-loop poles).
+        Closed-loop stability at each value (from the closed-loop poles); False where it is
+        numerically unreliable.
     phase_margin_deg, crossover_rad_s, gain_margin_decrease_db, gain_margin_increase_db,
     delay_margin_s, ms, mt, noise_gain_peak, noise_gain_hf, b_ratio_low, b_ratio_high : ndarray
         As in :class:`analysis.margins.Margins` (decrease/increase margins: the ones nearest
@@ -57,6 +58,8 @@ class MarginStudy:
         A value to mark in plots (e.g. the design's choice).
     margins : tuple of Margins
         The full results.
+    reliable : ndarray of bool
+        ``Margins.reliable`` at each value (all True when not given).
     """
 
     parameter: str
@@ -76,11 +79,22 @@ class MarginStudy:
     b_ratio_high: np.ndarray
     marker: float | None = None
     margins: tuple = field(default=(), repr=False, compare=False)
+    reliable: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.reliable is None:
+            object.__setattr__(self, "reliable", np.ones(np.shape(self.values), dtype=bool))
 
     def to_dict(self) -> dict:
-        """JSON-safe dict of the arrays (NaN -> None, inf -> "inf")."""
+        """JSON-safe dict of the arrays (NaN -> None, inf -> "inf").
+
+        Returns
+        -------
+        dict
+        """
         d = {"parameter": self.parameter, "label": self.label,
-             "values": self.values, "stable": self.stable, "marker": self.marker}
+             "values": self.values, "stable": self.stable, "reliable": self.reliable,
+             "marker": self.marker}
         d.update({f: getattr(self, f) for f in _FIELDS})
         return json_safe(d)
 
@@ -88,7 +102,7 @@ class MarginStudy:
         """Curves of the margins, peaks and noise gain against the parameter.
 
         Points with an unstable closed loop are left out of the curves (their "margins" are
-        not margins) and shaded.
+        not margins) and shaded; so are points whose stability is numerically unreliable.
 
         Parameters
         ----------
@@ -118,7 +132,7 @@ class MarginStudy:
         a0, a1, a2 = axs
 
         def ok(v):  # margins of an unstable loop are not margins: leave those points out
-            return np.where(self.stable, v, np.nan)
+            return np.where(self.stable & self.reliable, v, np.nan)
 
         a0.plot(x, ok(self.phase_margin_deg), color="C0", label="PM (deg)")
         a0.plot(x, ok(self.gain_margin_increase_db), color="C1", label="GM increase (dB)")
@@ -146,6 +160,10 @@ class MarginStudy:
             if not np.all(self.stable):
                 _shade_unstable(a, x, self.stable)
                 a.set_xlim(x.min(), x.max())
+            if not np.all(self.reliable):
+                _shade_unstable(a, x, self.reliable, color="0.5",
+                                label="numerically unreliable")
+                a.set_xlim(x.min(), x.max())
             if self.marker is not None:
                 a.axvline(self.marker, color="k", lw=1.0, ls="--", label="design")
             # below each panel: inside, a key would sit on the curves it explains
@@ -154,7 +172,7 @@ class MarginStudy:
         return fig
 
 
-def _shade_unstable(ax, x, stable):
+def _shade_unstable(ax, x, stable, color="C3", label="closed loop unstable"):
     bad = ~np.asarray(stable, dtype=bool)
     i = 0
     first = True
@@ -165,8 +183,7 @@ def _shade_unstable(ax, x, stable):
                 j += 1
             lo = x[i - 1] if i > 0 else x[i]
             hi = x[j + 1] if j + 1 < len(x) else x[j]
-            ax.axvspan(lo, hi, color="C3", alpha=0.12, lw=0,
-                       label="closed loop unstable" if first else None)
+            ax.axvspan(lo, hi, color=color, alpha=0.12, lw=0, label=label if first else None)
             first = False
             i = j + 1
         else:
@@ -237,7 +254,8 @@ def sweep(values, build: Callable[[float], Loops], *, parameter: str, label: str
         parameter=parameter,
         label=label or parameter,
         values=vals,
-        stable=np.array([m.closed_loop_stable for m in ms], dtype=bool),
+        stable=np.array([m.closed_loop_stable is True for m in ms], dtype=bool),
+        reliable=np.array([m.reliable for m in ms], dtype=bool),
         marker=None if marker is None else float(marker),
         margins=tuple(ms),
         **arrays,
@@ -257,8 +275,22 @@ def study_k(make_controller: Callable[[float], object], plant, k_values, *,
         The plant (discretized automatically under a discrete controller).
     k_values : array_like
         Grid of k (> 0).
-    marker, extra_delay, progress
-        See :func:`sweep` and :func:`analysis.loops.loops`.
+    marker : float, optional
+        k to mark in plots.
+    extra_delay : int, optional
+        Samples of computation delay (discrete controllers; :func:`analysis.loops.loops`).
+    progress : bool, optional
+        Print progress to stderr.
+
+    Returns
+    -------
+    MarginStudy
+
+    Raises
+    ------
+    ValueError
+        A value of ``k_values`` is not > 0 (and whatever :func:`analysis.loops.loops`
+        raises for the controllers made).
     """
     k = np.asarray(k_values, dtype=float)
     if np.any(~(k > 0)):
@@ -279,6 +311,19 @@ def study_b_ratio(controller, plant, ratios, *, extra_delay: int = 0,
         The nominal plant (gain ``b0``).
     ratios : array_like
         Grid of b/b0 (> 0).
+    extra_delay : int, optional
+        Samples of computation delay (discrete controllers).
+    progress : bool, optional
+        Print progress to stderr.
+
+    Returns
+    -------
+    MarginStudy
+
+    Raises
+    ------
+    ValueError
+        A ratio is not > 0 (and whatever :func:`analysis.loops.loops` raises).
     """
     r = np.asarray(ratios, dtype=float)
     if np.any(~(r > 0)):
@@ -305,6 +350,19 @@ def study_sample_time(make_controller: Callable[[float], object], plant, h_value
         Observer bandwidth (rad/s) for the axis ω_o h.
     marker : float, optional
         ω_o h to mark.
+    extra_delay : int, optional
+        Samples of computation delay.
+    progress : bool, optional
+        Print progress to stderr.
+
+    Returns
+    -------
+    MarginStudy
+
+    Raises
+    ------
+    ValueError
+        A sample time is not > 0, or ``wo`` is not finite and > 0.
     """
     h = np.asarray(h_values, dtype=float)
     if np.any(~(h > 0)):

@@ -3,7 +3,6 @@
 import control
 import numpy as np
 import pytest
-from test_analysis_helpers import ladrc_continuous, ladrc_discrete
 
 from analysis import CHANNELS, discretize_zoh, ideal_plant, loops
 
@@ -14,7 +13,7 @@ def _eval_tf(num, den, s):
     return np.polyval(num, s) / np.polyval(den, s)
 
 
-def test_channel_identities_against_direct_evaluation():
+def test_channel_identities_against_direct_evaluation(ladrc_continuous):
     # evaluate controller and plant independently (python-control on the twin) and compare
     K = ladrc_continuous(2, 1.0, 3.0, 1.0)
     P = ideal_plant(1.0, 2)
@@ -31,7 +30,7 @@ def test_channel_identities_against_direct_evaluation():
                                    err_msg=name)
 
 
-def test_closed_loop_poles_separate_at_b_equal_b0():
+def test_closed_loop_poles_separate_at_b_equal_b0(ladrc_continuous):
     # ideal plant with b = b0: closed-loop poles are (s + wc)^2 (s + wo)^3 (separation)
     lp = loops(ladrc_continuous(2, B0, WO, WC), ideal_plant(B0, 2))
     p = lp.closed_loop_poles()
@@ -40,7 +39,7 @@ def test_closed_loop_poles_separate_at_b_equal_b0():
     assert lp.is_stable()
 
 
-def test_ideal_plant_and_its_transfer_function_agree_at_paper_scale():
+def test_ideal_plant_and_its_transfer_function_agree_at_paper_scale(ladrc_continuous):
     K = ladrc_continuous(2, B0, WO, WC)
     a = loops(K, ideal_plant(B0, 2))
     b = loops(K, control.tf([B0], [1, 0, 0]))
@@ -60,7 +59,7 @@ def test_zoh_of_double_integrator_closed_form():
     np.testing.assert_allclose(got, B0 * h**2 * (z + 1) / (2 * (z - 1) ** 2), rtol=1e-9)
 
 
-def test_discrete_controller_discretizes_continuous_plant():
+def test_discrete_controller_discretizes_continuous_plant(ladrc_discrete):
     h = 1e-8
     K, _ = ladrc_discrete(2, B0, WO, WC, h)
     lp = loops(K, ideal_plant(B0, 2))
@@ -75,7 +74,7 @@ def test_discrete_controller_discretizes_continuous_plant():
     assert np.sum(np.abs(p - np.exp(-WO * h)) < 1e-4) == 3
 
 
-def test_extra_delay_multiplies_loop_by_inverse_z():
+def test_extra_delay_multiplies_loop_by_inverse_z(ladrc_discrete):
     h = 1e-8
     K, _ = ladrc_discrete(2, B0, WO, WC, h)
     a = loops(K, ideal_plant(B0, 2))
@@ -87,7 +86,7 @@ def test_extra_delay_multiplies_loop_by_inverse_z():
     assert b.closed_loop.nstates == a.closed_loop.nstates + 2
 
 
-def test_with_plant_gain_scales_loop():
+def test_with_plant_gain_scales_loop(ladrc_continuous):
     lp = loops(ladrc_continuous(2, 1.0, 3.0, 1.0), ideal_plant(1.0, 2))
     w = np.geomspace(0.1, 10, 7)
     g = lp.with_plant_gain(2.5)
@@ -98,7 +97,7 @@ def test_with_plant_gain_scales_loop():
                                0.5 * lp.frequency_response("L", w), rtol=1e-12)
 
 
-def test_positional_inputs_when_unlabelled():
+def test_positional_inputs_when_unlabelled(ladrc_continuous):
     K = ladrc_continuous(2, 1.0, 3.0, 1.0)
     K2 = control.ss(K.A, K.B, K.C, K.D)  # default labels u[0], u[1]
     w = np.geomspace(0.1, 10, 5)
@@ -106,7 +105,7 @@ def test_positional_inputs_when_unlabelled():
                                loops(K, ideal_plant(1.0, 2)).frequency_response("L", w))
 
 
-def test_transfer_function_controller_is_accepted():
+def test_transfer_function_controller_is_accepted(ladrc_continuous):
     K = ladrc_continuous(2, B0, WO, WC)
     Ktf = control.ss2tf(K)
     w = np.geomspace(1e5, 1e9, 9)
@@ -115,7 +114,7 @@ def test_transfer_function_controller_is_accepted():
     np.testing.assert_allclose(b, a, rtol=1e-6)
 
 
-def test_bad_input_is_named():
+def test_bad_input_is_named(ladrc_continuous, ladrc_discrete):
     K = ladrc_continuous(2, 1.0, 3.0, 1.0)
     P = ideal_plant(1.0, 2)
     with pytest.raises(ValueError, match="extra_delay"):

@@ -5,7 +5,6 @@ import json
 import matplotlib
 import numpy as np
 import pytest
-from test_analysis_helpers import ladrc_continuous, ladrc_discrete
 
 from analysis import (
     bode_margins,
@@ -22,7 +21,7 @@ from analysis import (
 matplotlib.use("Agg")
 
 
-def test_study_k_matches_pointwise_margins_and_trend():
+def test_study_k_matches_pointwise_margins_and_trend(ladrc_continuous):
     P = ideal_plant(1.0, 2)
     k = np.array([2.0, 3.0, 6.0, 12.0])
     st = study_k(lambda v: ladrc_continuous(2, 1.0, v, 1.0), P, k, marker=3.0)
@@ -37,7 +36,7 @@ def test_study_k_matches_pointwise_margins_and_trend():
     json.dumps(st.to_dict(), allow_nan=False)
 
 
-def test_study_b_ratio_stability_matches_interval():
+def test_study_b_ratio_stability_matches_interval(ladrc_continuous):
     K = ladrc_continuous(2, 1.0, 3.0, 1.0)
     P = ideal_plant(1.0, 2)
     lo, hi = margins(loops(K, P)).b_ratio_stable
@@ -50,7 +49,7 @@ def test_study_b_ratio_stability_matches_interval():
     assert np.all(np.isnan(st.b_ratio_low[~ok]))
 
 
-def test_study_sample_time_converges_and_degrades():
+def test_study_sample_time_converges_and_degrades(ladrc_continuous, ladrc_discrete):
     P = ideal_plant(1.0, 2)
     h = np.array([1e-3, 1e-2, 5e-2, 1e-1])
     st = study_sample_time(lambda hh: ladrc_discrete(2, 1.0, 3.0, 1.0, hh)[0], P, h, wo=3.0)
@@ -60,7 +59,7 @@ def test_study_sample_time_converges_and_degrades():
     assert np.all(np.diff(st.phase_margin_deg) < 0)
 
 
-def test_study_validation():
+def test_study_validation(ladrc_continuous):
     P = ideal_plant(1.0, 2)
     with pytest.raises(ValueError, match="k_values"):
         study_k(lambda v: ladrc_continuous(2, 1.0, v, 1.0), P, [0.0, 2.0])
@@ -74,7 +73,7 @@ def _lines(fig):
     return sum(len(a.get_lines()) for a in fig.axes)
 
 
-def test_figures_are_returned_and_drawn():
+def test_figures_are_returned_and_drawn(ladrc_continuous):
     from matplotlib.figure import Figure
 
     K = ladrc_continuous(2, 1.0, 3.0, 1.0)
@@ -102,7 +101,7 @@ def test_figures_are_returned_and_drawn():
     assert isinstance(fig, Figure)
 
 
-def test_discrete_figures():
+def test_discrete_figures(ladrc_discrete):
     K, _ = ladrc_discrete(2, 1.78e10, 4e7 / 3, 4e7 / 9, 1e-8)
     m = margins(loops(K, ideal_plant(1.78e10, 2)))
     fig = bode_margins(m)

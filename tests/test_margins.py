@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import sympy as sp
 from scipy.optimize import brentq, minimize_scalar
-from test_analysis_helpers import ladrc_continuous, ladrc_discrete
 
 from analysis import ideal_plant, loops, margins
 
@@ -70,7 +69,7 @@ def _independent_margins(num, den):
 
 @pytest.mark.parametrize("k", [2, 3, 5, 10])
 @pytest.mark.parametrize("p_on", ["estimate", "measured"])
-def test_margins_match_independent_computation_at_paper_scale(k, p_on):
+def test_margins_match_independent_computation_at_paper_scale(k, p_on, ladrc_continuous):
     ref = _independent_margins(*_normalized_loop_tf(k, p_on))
     wc = WC_PAPER
     K = ladrc_continuous(2, B0_PAPER, k * wc, wc, p_on)
@@ -79,7 +78,7 @@ def test_margins_match_independent_computation_at_paper_scale(k, p_on):
     assert len(m.gain_crossovers) == len(ref["gc"]) == 1
     np.testing.assert_allclose(m.crossover_rad_s / wc, ref["gc"][0], rtol=1e-7)
     np.testing.assert_allclose(m.phase_margin_deg, ref["pm"][0], rtol=1e-7)
-    # conditionally stable: exactly one decrease and one increase margin (design notes §2)
+    # conditionally stable: exactly one decrease and one increase margin (Tian & Gao 2007)
     assert [g.kind for g in m.gain_margins] == ["decrease", "increase"]
     assert len(ref["pc"]) == 2
     np.testing.assert_allclose([g.rad_s / wc for g in m.gain_margins], ref["pc"], rtol=1e-7)
@@ -87,7 +86,7 @@ def test_margins_match_independent_computation_at_paper_scale(k, p_on):
     np.testing.assert_allclose(m.ms, ref["ms"], rtol=1e-7)
 
 
-def test_p_term_variants_differ():
+def test_p_term_variants_differ(ladrc_continuous):
     a = margins(loops(ladrc_continuous(2, 1.0, 3.0, 1.0, "estimate"), ideal_plant(1.0, 2)))
     b = margins(loops(ladrc_continuous(2, 1.0, 3.0, 1.0, "measured"), ideal_plant(1.0, 2)))
     assert a.closed_loop_stable and b.closed_loop_stable
@@ -109,7 +108,7 @@ def _scale_free(m, wc, b0):
 
 
 @pytest.mark.parametrize("p_on", ["estimate", "measured"])
-def test_paper_scale_equals_normalized_twin(p_on):
+def test_paper_scale_equals_normalized_twin(p_on, ladrc_continuous):
     k = WO_PAPER / WC_PAPER
     paper = margins(loops(ladrc_continuous(2, B0_PAPER, WO_PAPER, WC_PAPER, p_on),
                           ideal_plant(B0_PAPER, 2)))
@@ -119,14 +118,14 @@ def test_paper_scale_equals_normalized_twin(p_on):
 
 
 @pytest.mark.parametrize("wc,b0", [(1e3, 5.0), (7.0, 1e-4), (1e9, 1e15)])
-def test_margins_depend_only_on_k(wc, b0):
+def test_margins_depend_only_on_k(wc, b0, ladrc_continuous):
     k = 4.0
     ref = margins(loops(ladrc_continuous(2, 1.0, k, 1.0), ideal_plant(1.0, 2)))
     m = margins(loops(ladrc_continuous(2, b0, k * wc, wc), ideal_plant(b0, 2)))
     np.testing.assert_allclose(_scale_free(m, wc, b0), _scale_free(ref, 1.0, 1.0), rtol=1e-6)
 
 
-def test_frequency_scale_choice_does_not_change_results():
+def test_frequency_scale_choice_does_not_change_results(ladrc_continuous):
     K = ladrc_continuous(2, B0_PAPER, WO_PAPER, WC_PAPER)
     a = margins(loops(K, ideal_plant(B0_PAPER, 2)))
     b = margins(loops(K, ideal_plant(B0_PAPER, 2), frequency_scale=WC_PAPER))
@@ -136,7 +135,7 @@ def test_frequency_scale_choice_does_not_change_results():
                                    _scale_free(a, WC_PAPER, B0_PAPER), rtol=1e-6)
 
 
-def test_agrees_with_python_control_on_the_twin():
+def test_agrees_with_python_control_on_the_twin(ladrc_continuous):
     lp = loops(ladrc_continuous(2, 1.0, 3.0, 1.0), ideal_plant(1.0, 2))
     m = margins(lp)
     gm, pm, _sm, wpc, wgc, _wms = control.stability_margins(lp.L)
@@ -149,7 +148,7 @@ def test_agrees_with_python_control_on_the_twin():
 
 # --- the plant-gain interval is where closed-loop poles cross the boundary ---------------
 @pytest.mark.parametrize("p_on", ["estimate", "measured"])
-def test_b_ratio_ends_put_poles_on_imaginary_axis(p_on):
+def test_b_ratio_ends_put_poles_on_imaginary_axis(p_on, ladrc_continuous):
     wc = WC_PAPER
     lp = loops(ladrc_continuous(2, B0_PAPER, 3 * wc, wc, p_on), ideal_plant(B0_PAPER, 2))
     lo, hi = margins(lp).b_ratio_stable
@@ -162,7 +161,7 @@ def test_b_ratio_ends_put_poles_on_imaginary_axis(p_on):
 
 
 @pytest.mark.parametrize("h", [1e-8, 5e-8])
-def test_b_ratio_ends_put_poles_on_unit_circle_discrete(h):
+def test_b_ratio_ends_put_poles_on_unit_circle_discrete(h, ladrc_discrete):
     K, _ = ladrc_discrete(2, B0_PAPER, WO_PAPER, WC_PAPER, h)
     lp = loops(K, ideal_plant(B0_PAPER, 2))
     m = margins(lp)
@@ -175,7 +174,7 @@ def test_b_ratio_ends_put_poles_on_unit_circle_discrete(h):
         assert lp.with_plant_gain(rho * (1 + 1e-4)).is_stable() == (rho == lo)
 
 
-def test_unstable_design_is_reported():
+def test_unstable_design_is_reported(ladrc_continuous):
     # b = 10 b0 lies above the increase margin (+12.9 dB, factor 4.44) of k = 3
     K = ladrc_continuous(2, B0_PAPER, WO_PAPER, WC_PAPER)
     m = margins(loops(K, ideal_plant(10 * B0_PAPER, 2)))
@@ -194,7 +193,7 @@ def test_unstable_design_is_reported():
 
 # --- discrete time ----------------------------------------------------------------------
 @pytest.mark.parametrize("p_on", ["estimate", "measured"])
-def test_discrete_converges_to_continuous(p_on):
+def test_discrete_converges_to_continuous(p_on, ladrc_continuous, ladrc_discrete):
     cont = margins(loops(ladrc_continuous(2, 1.0, 3.0, 1.0, p_on), ideal_plant(1.0, 2)))
     errs = []
     for h in (1e-1, 1e-2, 1e-3):
@@ -209,7 +208,7 @@ def test_discrete_converges_to_continuous(p_on):
     assert errs[0] > errs[1] > errs[2]  # first order in h
 
 
-def test_extra_delay_of_one_sample_rotates_phase_by_w_h():
+def test_extra_delay_of_one_sample_rotates_phase_by_w_h(ladrc_discrete):
     h = 1e-8
     K, _ = ladrc_discrete(2, B0_PAPER, WO_PAPER, WC_PAPER, h)
     a = margins(loops(K, ideal_plant(B0_PAPER, 2)))
@@ -221,7 +220,7 @@ def test_extra_delay_of_one_sample_rotates_phase_by_w_h():
     assert b.delay_margin_s == pytest.approx(a.delay_margin_s - h, rel=1e-9)
 
 
-def test_discrete_paper_design_has_no_spurious_nyquist_margin():
+def test_discrete_paper_design_has_no_spurious_nyquist_margin(ladrc_discrete):
     # the ZOH of b/s^2 has a zero at z = -1: L(-1) = 0, which is not a phase crossover
     K, _ = ladrc_discrete(2, B0_PAPER, WO_PAPER, WC_PAPER, 1e-8)
     m = margins(loops(K, ideal_plant(B0_PAPER, 2)))
@@ -230,7 +229,7 @@ def test_discrete_paper_design_has_no_spurious_nyquist_margin():
 
 
 # --- peaks and JSON ----------------------------------------------------------------------
-def test_ms_is_inverse_distance_to_minus_one():
+def test_ms_is_inverse_distance_to_minus_one(ladrc_continuous):
     lp = loops(ladrc_continuous(2, B0_PAPER, 5 * WC_PAPER, WC_PAPER), ideal_plant(B0_PAPER, 2))
     m = margins(lp)
     w = np.geomspace(1e-2, 1e2, 400_001) * WC_PAPER
@@ -240,7 +239,7 @@ def test_ms_is_inverse_distance_to_minus_one():
     assert m.mt == pytest.approx(Tw.max(), rel=1e-8)
 
 
-def test_resonant_plant_peak_not_missed():
+def test_resonant_plant_peak_not_missed(ladrc_continuous):
     # lightly damped plant: PS peaks at the resonance; the grid refinement must catch it
     wn, zeta = 50.0, 1e-4
     P = control.tf([wn**2], [1, 2 * zeta * wn, wn**2]) * control.tf([1], [1, 0, 0])
@@ -252,7 +251,7 @@ def test_resonant_plant_peak_not_missed():
     assert m.noise_gain_peak >= peak * (1 - 1e-9)
 
 
-def test_json_conventions():
+def test_json_conventions(ladrc_continuous):
     lp = loops(ladrc_continuous(1, 1.0, 3.0, 1.0), ideal_plant(1.0, 1))
     m = margins(lp)
     d = m.to_dict()
@@ -266,7 +265,7 @@ def test_json_conventions():
     assert d["b_ratio_stable"][1] == "inf" and float(d["b_ratio_stable"][1]) == math.inf
 
 
-def test_bad_input():
+def test_bad_input(ladrc_continuous):
     with pytest.raises(TypeError, match="Loops"):
         margins("not a loop")
     lp = loops(ladrc_continuous(2, 1.0, 3.0, 1.0), ideal_plant(1.0, 2))
@@ -275,7 +274,7 @@ def test_bad_input():
 
 
 @pytest.mark.parametrize("zeta", [1e-3, 1e-6])
-def test_lightly_damped_resonance_gives_genuine_crossings(zeta):
+def test_lightly_damped_resonance_gives_genuine_crossings(zeta, ladrc_continuous):
     # plant with the paper's primary resonance 4e5/3 rad/s and an elastic zero/pole pair
     b, wr = B0_PAPER, 4e5 / 3
     wz, wp = 2.5e5, 3.5e5
@@ -293,3 +292,40 @@ def test_lightly_damped_resonance_gives_genuine_crossings(zeta):
     for rho in (lo, hi):
         p = lp.with_plant_gain(rho).closed_loop_poles()
         assert abs(np.max(p.real)) < 1e-7 * WC_PAPER
+
+
+# --- several gain crossovers: the headline is the smallest |PM| -------------------------
+def _static_unity_controller():
+    """u = r - y: a controller (r, y) -> u without states, so that L = P."""
+    return control.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), [[1.0, -1.0]],
+                      inputs=["r", "y"], outputs=["u"])
+
+
+def test_headline_phase_margin_is_the_smallest_magnitude():
+    # one of python-control's own margin test systems (a stable loop with three crossovers):
+    # L = 8.75 (4 s^2 + 0.4 s + 1) / ((100 s + 1)(s^2 + 0.22 s + 1)(s^2/100 + 0.008 s + 1))
+    num = 8.75 * np.array([4.0, 0.4, 1.0])
+    den = np.polymul(np.polymul([100.0, 1.0], [1.0, 0.22, 1.0]), [0.01, 0.008, 1.0])
+    P = control.tf(num, den)
+    m = margins(loops(_static_unity_controller(), P))
+    assert m.closed_loop_stable is True and m.reliable
+    _gm, pm_all, _sm, _wpc, wgc_all, _wms = control.stability_margins(P, returnall=True)
+    assert len(m.gain_crossovers) == len(wgc_all) == 3
+    np.testing.assert_allclose([c.rad_s for c in m.gain_crossovers], wgc_all, rtol=1e-8)
+    np.testing.assert_allclose([c.phase_margin_deg for c in m.gain_crossovers], pm_all,
+                               rtol=1e-8)
+    # signed margins 97.59, -157.78, 134.74 deg: the smallest |PM| is 97.59 deg (at 0.085
+    # rad/s), not the most negative one; python-control's headline agrees
+    pms = [c.phase_margin_deg for c in m.gain_crossovers]
+    assert min(pms) < -150 and m.phase_margin_deg > 0
+    assert m.phase_margin_deg == min(pms, key=abs)
+    assert m.crossover_rad_s == m.gain_crossovers[0].rad_s
+    assert m.phase_margin_deg == pytest.approx(control.stability_margins(P)[1], rel=1e-8)
+    # the delay margin is the smallest over every crossover, not the headline's alone
+    dm = min((math.radians(c.phase_margin_deg) % (2 * math.pi)) / c.rad_s
+             for c in m.gain_crossovers)
+    assert m.delay_margin_s == pytest.approx(dm, rel=1e-12)
+    # the only phase crossover bounds the plant-gain factor above (closed loop stable below)
+    (g,) = m.gain_margins
+    assert g.kind == "increase" and g.factor == pytest.approx(_gm[0], rel=1e-8)
+    assert m.b_ratio_stable[0] == 0.0 and m.b_ratio_stable[1] == pytest.approx(g.factor)

@@ -37,6 +37,7 @@ import scipy.linalg
 from .actuator import PiezoParameters, discretize
 from .controllers import DiscreteLADRC, InverseFeedforwardPID, PIDController
 from .hysteresis import PreisachModel, PreisachState
+from .metrics import ideal_closed_loop
 from .scenario import Scenario
 
 __all__ = [
@@ -132,6 +133,12 @@ class SimulationResult:
     seed : int
         Noise seed.
     plant : PlantVariation
+        The deviation of the true plant.
+    y_ideal : ndarray or None
+        The ideal closed loop ``wc^n / (s + wc)^n r`` the run is measured against (when the
+        simulation was given ``ideal_wc``).
+    ideal_wc : float or None
+        Its bandwidth ``wc``.
     """
 
     t: np.ndarray
@@ -146,10 +153,18 @@ class SimulationResult:
     u_max: float
     seed: int
     plant: PlantVariation
+    y_ideal: np.ndarray | None = None
+    ideal_wc: float | None = None
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The traces as a dict of arrays (e.g. for ``numpy.savez``), time first."""
-        return {name: getattr(self, name) for name in ("t", "y", "u", "u_applied", "r", "x", "v", "aux")}
+        """The traces as a dict of arrays (e.g. for ``numpy.savez``), time first.
+
+        Returns
+        -------
+        dict
+            ``t, y, u, u_applied, r, x, v, aux`` and ``y_ideal`` when the run carries it.
+        """
+        return _arrays(self)
 
     def plot(self, ax=None):
         """Plot ``r`` and ``y`` (top) and ``u`` (bottom); returns the figure.
@@ -180,7 +195,7 @@ class SimulationResult:
 @dataclass(frozen=True, eq=False)
 class BatchResult:
     """A batch of trajectories: the fields of :class:`SimulationResult` with shape ``(B, T)``
-    (``t`` and ``r`` shared, shape ``(T,)``; ``seeds`` and ``plants`` per row)."""
+    (``t`` and ``r`` shared, shape ``(T,)``; ``seeds``, ``plants`` and ``ideal_wc`` per row)."""
 
     t: np.ndarray
     y: np.ndarray
@@ -194,13 +209,21 @@ class BatchResult:
     u_max: np.ndarray
     seeds: tuple
     plants: tuple
+    y_ideal: np.ndarray | None = None
+    ideal_wc: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.y.shape[0])
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The traces as a dict of arrays (e.g. for ``numpy.savez``), time first."""
-        return {name: getattr(self, name) for name in ("t", "y", "u", "u_applied", "r", "x", "v", "aux")}
+        """The traces as a dict of arrays (e.g. for ``numpy.savez``), time first.
+
+        Returns
+        -------
+        dict
+            ``t, y, u, u_applied, r, x, v, aux`` and ``y_ideal`` when the batch carries it.
+        """
+        return _arrays(self)
 
     def trajectory(self, i: int) -> SimulationResult:
         """Row ``i`` as a :class:`SimulationResult`."""
@@ -209,7 +232,17 @@ class BatchResult:
         return SimulationResult(
             t=self.t, y=self.y[i], u=self.u[i], u_applied=self.u_applied[i], r=self.r,
             x=self.x[i], v=self.v[i], aux=self.aux[i], controller=self.controller,
-            u_max=float(self.u_max[i]), seed=int(self.seeds[i]), plant=self.plants[i])
+            u_max=float(self.u_max[i]), seed=int(self.seeds[i]), plant=self.plants[i],
+            y_ideal=None if self.y_ideal is None else self.y_ideal[i],
+            ideal_wc=None if self.ideal_wc is None else float(self.ideal_wc[i]))
+
+
+def _arrays(res) -> dict[str, np.ndarray]:
+    names = ("t", "y", "u", "u_applied", "r", "x", "v", "aux")
+    out = {name: getattr(res, name) for name in names}
+    if res.y_ideal is not None:
+        out["y_ideal"] = res.y_ideal
+    return out
 
 
 # ----------------------------------------------------------------------------- hysteresis input
@@ -338,7 +371,8 @@ def _noise_rows(scenario: Scenario, seeds: list[int]) -> tuple[np.ndarray, np.nd
 # ----------------------------------------------------------------------------- public API
 def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
              hysteresis: Any, plant: PlantVariation | None = None, seed: int | None = None,
-             substeps: int = 1, x_bound: float = 1e3, u_bound: float = 1e9) -> SimulationResult:
+             substeps: int = 1, x_bound: float = 1e3, u_bound: float = 1e9,
+             ideal_wc: float | None = None, ideal_order: int = 2) -> SimulationResult:
     """Simulate one closed-loop trajectory.
 
     Parameters
@@ -360,6 +394,11 @@ def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
         Plant substeps per controller sample (``>= 1``).
     x_bound, u_bound : float
         Divergence bounds on ``|x|`` (reference units) and ``|u|`` (control units).
+    ideal_wc : float, optional
+        Bandwidth of the ideal closed loop ``wc^n / (s + wc)^n r`` the result carries as
+        ``y_ideal`` (what the compensation error is measured against).
+    ideal_order : int
+        Its order ``n`` (the LADRC order).
 
     Returns
     -------
@@ -373,7 +412,8 @@ def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
     res = simulate_batch([controller], scenario=scenario, actuator=actuator, hysteresis=hysteresis,
                          plants=None if plant is None else [plant],
                          seeds=None if seed is None else [seed], substeps=substeps,
-                         x_bound=x_bound, u_bound=u_bound)
+                         x_bound=x_bound, u_bound=u_bound, ideal_wc=ideal_wc,
+                         ideal_order=ideal_order)
     return res.trajectory(0)
 
 
@@ -381,7 +421,7 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
                    plants: Sequence[PlantVariation] | PlantVariation | None = None,
                    seeds: Sequence[int] | int | None = None, substeps: int = 1,
                    x_bound: float = 1e3, u_bound: float = 1e9, chunk: int | None = None,
-                   progress: bool = False) -> BatchResult:
+                   progress: bool = False, ideal_wc=None, ideal_order: int = 2) -> BatchResult:
     """Simulate a batch of closed-loop trajectories in parallel.
 
     Parameters
@@ -398,7 +438,9 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
         (KeyboardInterrupt) and ``progress`` reports on stderr.
     progress : bool
         Print progress to stderr.
-    scenario, actuator, hysteresis, substeps, x_bound, u_bound
+    ideal_wc : float or sequence of float, optional
+        Ideal-loop bandwidth per row (length 1 or ``B``); the result carries ``y_ideal``.
+    scenario, actuator, hysteresis, substeps, x_bound, u_bound, ideal_order
         As in :func:`simulate`.
 
     Returns
@@ -570,6 +612,12 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
 
     t = scenario.time()
     y = out["x"] + d_out[None, :]
+    y_ideal = wcs = None
+    if ideal_wc is not None:
+        wcs = np.broadcast_to(np.asarray(ideal_wc, dtype=float).ravel(), (B,)).copy()
+        y_ideal = np.empty_like(y)
+        for val in np.unique(wcs):
+            y_ideal[wcs == val] = ideal_closed_loop(r, float(val), h, ideal_order)[None, :]
     return BatchResult(t=t, y=y, u=out["u"], u_applied=out["ua"], r=r.copy(), x=out["x"], v=out["v"],
                        aux=out["aux"], controller=kind, u_max=u_max, seeds=tuple(slist),
-                       plants=tuple(plist))
+                       plants=tuple(plist), y_ideal=y_ideal, ideal_wc=wcs)

@@ -156,7 +156,7 @@ def _figures(e: np.ndarray, masks: dict[str, np.ndarray], scale: float) -> np.nd
     return out
 
 
-def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarray,
+def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarray | None = None,
                           order: int = 2, hold: str = "foh") -> tuple[Metrics, ...]:
     """Metrics of every row of a :class:`sim.closed_loop.BatchResult`.
 
@@ -165,9 +165,10 @@ def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarra
     result : BatchResult
     scenario : Scenario
         The scenario the batch ran (for the windows and ``error_scale``).
-    wc : float or array of shape (B,)
+    wc : float or array of shape (B,), optional
         Ideal closed-loop bandwidth per row (the LADRC's ``wc``; use the same value for baselines
-        to compare them against the same ideal).
+        to compare them against the same ideal). ``None`` (default) uses the ideal loop the
+        result carries (``y_ideal``, from a simulation given ``ideal_wc``).
     order : int
         Order of the ideal closed loop (the LADRC order).
     hold : {'foh', 'zoh'}
@@ -177,14 +178,21 @@ def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarra
     B, T = y.shape
     if T != scenario.n_steps:
         raise ValueError(f"result has {T} samples but the scenario {scenario.n_steps}")
-    wcs = np.broadcast_to(np.asarray(wc, dtype=float), (B,))
     masks = scenario.window_masks()
     scale = scenario.error_scale
     r = np.asarray(result.r)
     fig_r = _figures(r[None, :] - y, masks, scale)
-    y_id = np.empty_like(y)
-    for val in np.unique(wcs):
-        y_id[wcs == val] = ideal_closed_loop(r, float(val), scenario.h, order, hold)[None, :]
+    carried = getattr(result, "y_ideal", None)
+    if wc is None:
+        if carried is None:
+            raise ValueError("wc is needed: the result carries no ideal loop (simulate with ideal_wc)")
+        wcs = np.broadcast_to(np.asarray(result.ideal_wc, dtype=float), (B,))
+        y_id = np.atleast_2d(carried)
+    else:
+        wcs = np.broadcast_to(np.asarray(wc, dtype=float), (B,))
+        y_id = np.empty_like(y)
+        for val in np.unique(wcs):
+            y_id[wcs == val] = ideal_closed_loop(r, float(val), scenario.h, order, hold)[None, :]
     fig_i = _figures(y_id - y, masks, scale)
     u = np.atleast_2d(result.u)
     ua = np.atleast_2d(result.u_applied)
@@ -202,7 +210,7 @@ def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarra
     return tuple(out)
 
 
-def compute_metrics(result: Any, scenario: Scenario, wc: float, order: int = 2,
+def compute_metrics(result: Any, scenario: Scenario, wc: float | None = None, order: int = 2,
                     hold: str = "foh") -> Metrics:
     """Metrics of one :class:`sim.closed_loop.SimulationResult` (see :func:`compute_metrics_batch`)."""
     if np.ndim(result.y) != 1:

@@ -22,7 +22,7 @@ def paper_continuous() -> LADRCDesign:
 
 @pytest.fixture
 def paper_discrete() -> LADRCDesign:
-    """The paper's tuning sampled at 100 MHz (h = 10 ns, design notes §5)."""
+    """The paper's tuning sampled at 100 MHz (h = 10 ns, the paper scenario)."""
     return paper_design(h=10e-9)
 
 

@@ -44,7 +44,7 @@ def test_json_default_is_the_paper_run(capsys):
     cmp = d["paper_comparison"]
     for k in KEYS:
         assert cmp[k]["ratio"] == pytest.approx(cmp[k]["ours"] / PAPER_VALUES["errors_pct"][k])
-    # the issue's bound for the paper tuning, and the paper's |u| statement
+    # the bound for the paper tuning, and the paper's |u| statement
     assert d["errors_vs_ideal_pct"]["nominal"] < 0.1
     assert d["u_max"] < PAPER_VALUES["u_max_bound"]
     # the one-sample gap at 50 us, where r moves at its peak slope a w: spike a w h / 0.7
@@ -127,3 +127,27 @@ def test_notes_flag_a_saturated_run_and_the_gap_spike(capsys):
     assert d["saturated_fraction"] > 0.5
     assert any("saturates" in n for n in d["notes"])
     assert any("gap spike" in n for n in d["notes"])
+
+
+def test_exit_codes_come_from_one_table(monkeypatch, capsys):
+    """The dispatcher maps error classes to exit codes: invalid input 2, a stated failure
+    (divergence, numerically unreliable) 1, Ctrl-C 130; anything else is a bug and propagates."""
+    import adrc_design.cli as cli
+    from adrc_design.cli import gains
+    from adrc_design.errors import ConfigError, NumericallyUnreliableError
+    from sim.closed_loop import SimulationDivergedError
+
+    cases = [(ConfigError("design.wo must be > 0"), 2), (TypeError("order must be an int"), 2),
+             (NumericallyUnreliableError("poles cannot be trusted"), 1),
+             (SimulationDivergedError(0, 1e-6, "position y", 1e9, 1e3), 1),
+             (KeyboardInterrupt(), 130)]
+    for exc, code in cases:
+        def boom(args, exc=exc):
+            raise exc
+        monkeypatch.setattr(gains, "run", boom)
+        assert cli.main(["gains"]) == code
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("adrc-design gains: ")
+    monkeypatch.setattr(gains, "run", lambda args: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["gains"])

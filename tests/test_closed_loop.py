@@ -1,6 +1,6 @@
 """Tests of sim.closed_loop: the compiled loop against independent references.
 
-The LADRC gains are computed here in closed form (design notes section 3, Miklosovic, Radke &
+The LADRC gains are computed here in closed form (Miklosovic, Radke &
 Gao 2006: ZOH model and current-estimator gains with all observer poles at exp(-wo h)), not
 taken from the code under test.
 """
@@ -32,7 +32,7 @@ WO, WC, H = 4e7 / 3, 4e7 / 9, 1e-8
 
 
 def ladrc(wo=WO, wc=WC, b0=B_PAPER, h=H, p_on="estimate"):
-    """Second-order discrete LADRC, closed-form current-estimator gains (design notes §3)."""
+    """Second-order discrete LADRC, closed-form current-estimator gains (Miklosovic, Radke & Gao 2006)."""
     be = math.exp(-wo * h)
     Lc = [1 - be**3, 1.5 / h * (1 - be) ** 2 * (1 + be), (1 - be) ** 3 / h**2]
     Phi = [[1, h, h * h / 2], [0, 1, h], [0, 0, 1]]
@@ -42,7 +42,7 @@ def ladrc(wo=WO, wc=WC, b0=B_PAPER, h=H, p_on="estimate"):
 
 def test_observer_poles_of_the_design():
     """The implemented update equations on the controller's own model have the observer poles
-    exp(-wo h) (design notes §3: check an implementation against its design)."""
+    exp(-wo h) (check an implementation against its design)."""
     eig = ladrc().closed_loop_on_model_eigenvalues()
     beta = math.exp(-WO * H)
     assert np.sum(np.abs(eig - beta) < 1e-4) == 3
@@ -248,7 +248,7 @@ def test_broadcasting_and_time_first_results():
 @pytest.mark.slow
 def test_paper_tuning_compensation_error_and_substep_convergence():
     """Paper tuning on the paper scenario: compensation error in the undisturbed tracking window
-    below 0.1 % (issue 5), and the integration converges as the plant substep is halved.
+    below 0.1 %, and the integration converges as the plant substep is halved.
 
     Holding the hysteresis force over a substep is a first-order splitting, so the error of the
     trajectory against a fine reference (32 substeps) must be non-zero and roughly halve with the
@@ -344,3 +344,26 @@ def test_plot_returns_figure_and_uses_given_axes():
     axes = fig2.subplots(2, 1)
     assert res.plot(ax=axes) is fig2
     assert len(axes[0].lines) == 2 and len(axes[1].lines) == 2
+
+
+def test_results_carry_the_ideal_loop_they_are_measured_against():
+    """With ideal_wc the result carries y_ideal = wc^n/(s + wc)^n r (sim.metrics.ideal_closed_loop,
+    computed here independently of the simulation), and the metrics use it: the same figures as
+    passing wc, per batch row, and an error when neither is there."""
+    from sim.metrics import compute_metrics_batch, ideal_closed_loop
+
+    sc = paper_scenario(duration=60e-6)
+    wcs = [WC, 0.5 * WC]
+    res = simulate_batch([ladrc(), ladrc()], scenario=sc, actuator=paper_actuator(),
+                         hysteresis=None, ideal_wc=wcs)
+    for i, w in enumerate(wcs):
+        np.testing.assert_array_equal(res.y_ideal[i], ideal_closed_loop(res.r, w, sc.h, 2))
+        assert res.trajectory(i).ideal_wc == w and "y_ideal" in res.trajectory(i).arrays()
+    carried = compute_metrics_batch(res, sc)
+    given = compute_metrics_batch(res, sc, np.array(wcs))
+    assert repr(carried) == repr(given)  # repr: the 60 us run has no noise window (NaN figures)
+    assert carried[0].errors_vs_ideal.nominal != carried[1].errors_vs_ideal.nominal
+    plain = simulate(ladrc(), scenario=sc, actuator=paper_actuator(), hysteresis=None)
+    assert plain.y_ideal is None and "y_ideal" not in plain.arrays()
+    with pytest.raises(ValueError, match="wc is needed"):
+        compute_metrics(plain, sc)

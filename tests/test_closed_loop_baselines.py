@@ -1,8 +1,8 @@
-"""LADRC against the two baselines of issue 5 on the paper scenario, nominal and drifted.
+"""LADRC against the two PI baselines on the paper scenario, nominal and drifted.
 
 Baseline rules (documented here; the adrc_design level tunes the PI with ``analysis`` later):
 
-* rule A, the issue's literal baseline: a PI (no derivative, no hysteresis model) "tuned as well
+* rule A, the literal PI baseline: a PI (no derivative, no hysteresis model) "tuned as well
   as the linear plant allows" = the gains that maximize the decay rate of the slowest pole of
   the small-signal closed loop (grid search below). The quasilinear plant has no viscous
   damping, so the best PI is barely stable (slowest pole about -1.7e3 1/s);

@@ -122,7 +122,7 @@ def test_from_real_design_if_available():
     d = paper_design(h=H)
     c = DiscreteLADRC.from_design(d)
     be = math.exp(-d.wo * H)
-    # closed form (design notes §3) for the current-estimator gains
+    # closed form (Miklosovic, Radke & Gao 2006) for the current-estimator gains
     L_closed = [1 - be**3, 1.5 / H * (1 - be) ** 2 * (1 + be), (1 - be) ** 3 / H**2]
     np.testing.assert_allclose(c.L_c, L_closed, rtol=1e-9)
     # and it runs the same loop as the closed-form controller

@@ -42,7 +42,7 @@ def test_continuous_gains_closed_form(n):
 
 
 def _lc_closed_form(n, wo, h):
-    """Closed forms: n = 2 from the design notes §3 (Miklosovic et al. 2006); n = 1 derived
+    """Closed forms: n = 2 from Miklosovic et al. 2006; n = 1 derived
     by hand: (I - L H) Phi = [[1-l1, h(1-l1)], [-l2, 1-l2 h]] has det 1-l1 and trace
     2-l1-l2 h; matching (z-beta)^2 gives l1 = 1-beta^2, l2 = (1-beta)^2/h."""
     b = math.exp(-wo * h)
@@ -125,7 +125,7 @@ def test_observer_poles_z_and_discrete_matrices(paper_discrete):
     np.testing.assert_allclose(d.observer_poles_z, [b] * 3, rtol=1e-15)
     h, b0 = d.h, d.b0
     m = d.discrete_matrices()
-    # design notes §3, n = 2
+    # Miklosovic et al. 2006, n = 2
     np.testing.assert_allclose(m.Phi, [[1, h, h**2 / 2], [0, 1, h], [0, 0, 1]], rtol=1e-15)
     np.testing.assert_allclose(m.Gamma.ravel(), [b0 * h**2 / 2, b0 * h, 0], rtol=1e-15)
     np.testing.assert_array_equal(m.H, [[1, 0, 0]])
@@ -267,7 +267,7 @@ def test_system_names_and_dt(paper_discrete, paper_continuous):
 
 
 def test_discrete_controller_follows_contract_convention(paper_discrete):
-    """controller_ss state/equations == the CONTRACT.md current-estimator convention."""
+    """controller_ss state/equations == the current-estimator convention of docs/conventions."""
     d = paper_discrete
     A, B, C, D = d.controller_matrices()
     m = d.discrete_matrices()
@@ -301,7 +301,7 @@ def test_filtered_pid_reproduces_feedback_tf(n, p_on):
 
 def test_prefilter_is_improper_for_estimate_variant(paper_continuous):
     num, den = paper_continuous.two_dof().prefilter()
-    # design notes §2: n = 2, F numerator degree 3, denominator degree 2
+    # Tian & Gao 2007: n = 2, F numerator degree 3, denominator degree 2
     assert (len(np.trim_zeros(num, "f")) - 1, len(np.trim_zeros(den, "f")) - 1) == (3, 2)
 
 

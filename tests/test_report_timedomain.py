@@ -145,7 +145,7 @@ def test_section_without_robustness_continuous_design_ideal_plant(tmp_path):
 @pytest.mark.slow
 def test_section_paper_scenario(tmp_path):
     """The default report section on the full paper scenario: the paper comparison and the
-    issue's findings appear in the summary."""
+    findings appear in the summary."""
     res = build_report(None, tmp_path / "r", sections=["timedomain"], quiet=True)
     s = json.loads(res.summary_json.read_text())["timedomain"]
     cmp = s["paper_comparison"]

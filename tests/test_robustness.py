@@ -1,4 +1,4 @@
-"""Robustness study and the issue's comparison: LADRC against the baselines of
+"""Robustness study and the comparison: LADRC against the baselines of
 adrc_design.baselines on the paper scenario, nominal and drifted (controllers keep their tuning
 and the inverse feedforward its nominal model). Figures: compensation error vs the ideal loop,
 % of 0.7 (sim.metrics)."""
@@ -27,7 +27,7 @@ def study():
 
 
 def test_ladrc_beats_both_baselines(study):
-    """The issue's two baselines (PI by the documented rule; nominal inverse + the same PI) are
+    """The two PI baselines (PI by the documented rule; nominal inverse + the same PI) are
     beaten on every figure by more than a factor 10 on the paper scenario."""
     for name in ("pi", "inverse-pi"):
         for fig in FIGS:
@@ -58,7 +58,7 @@ def test_drift_degrades_the_model_based_baseline_more(study):
 
 
 def test_b_mismatch(study):
-    """±30 % b mismatch: LADRC stays below the 0.1 % mark in the nominal window (the issue's
+    """±30 % b mismatch: LADRC stays below the 0.1 % mark in the nominal window (the comparison's
     bound for the paper tuning); its disturbance error scales roughly like 1/b (less control
     authority per unit of estimate)."""
     x, y = study.curve("ladrc", "b_scale", "nominal")

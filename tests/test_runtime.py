@@ -81,7 +81,7 @@ def test_closed_loop_eigenvalues_of_implementation_are_designed(n, wo, kr, x, p_
 
 
 class _EulerGammaController:
-    """The kind of bug design notes §3 warns about: the same generated update, but the
+    """The kind of bug a check against the design catches: the same generated update, but the
     observer's input vector is the Euler ``B h`` instead of the exact ZOH ``Gamma``."""
 
     def __init__(self, d):
@@ -184,7 +184,7 @@ def test_limits_feed_the_applied_input_to_the_observer(paper_discrete):
     for i in range(300):
         r = 0.7 if i % 100 < 50 else -0.7  # steps: saturate at every edge
         y = 1e-4 * rng.normal()
-        # plain reference implementation of CONTRACT.md with the limited u
+        # plain reference implementation of the documented update order with the limited u
         zhat = x + L * (y - x[0])
         u_raw = (k[0] * (r - zhat[0]) - k[1] * zhat[1] - zhat[2]) / b0
         u_ref = min(max(u_raw, -1.0), 1.0)

@@ -37,7 +37,7 @@ def test_paper_equations_11_and_15():
 
 def test_current_gains_closed_forms_n1_n2():
     b, h = S.beta, S.h
-    # n = 1 by hand (see test_design._lc_closed_form); n = 2: design notes §3 / Miklosovic 2006
+    # n = 1 by hand (see test_design._lc_closed_form); n = 2: Miklosovic 2006
     ref = {
         1: [1 - b**2, (1 - b) ** 2 / h],
         2: [1 - b**3, sp.Rational(3, 2) / h * (1 - b) ** 2 * (1 + b), (1 - b) ** 3 / h**2],
@@ -141,7 +141,7 @@ def test_two_dof_n2_closed_form_and_prefilter_degree():
     ref = ((k1 * l1 + k2 * l2 + l3) * s**2 + (k1 * l2 + k2 * l3) * s + k1 * l3) / (
         S.b0 * s * (s**2 + (k2 + l1) * s + (k1 + k2 * l1 + l2)))
     assert sp.cancel(C - ref) == 0
-    # F = CF / C: numerator degree 3 over 2 (design notes §2)
+    # F = CF / C: numerator degree 3 over 2 (Tian & Gao 2007)
     assert tfs["CF_num"].degree() == 3 and tfs["C_num"].degree() == 2
 
 

@@ -116,8 +116,8 @@ def test_held_out_ensemble_must_not_repeat_the_cost_ensemble(short_scenario):
 
 
 @pytest.mark.slow
-def test_cli_tune_meets_the_issue_targets_on_the_paper_scenario(capsys, tmp_path):
-    """Issue 6 targets: improvement >= 2, every default constraint satisfied, never worse than
+def test_cli_tune_meets_its_targets_on_the_paper_scenario(capsys, tmp_path):
+    """Targets: improvement >= 2, every default constraint satisfied, never worse than
     the grid, and the held-out variations confirm the improvement."""
     rc = main(["tune", "--json", "--quiet", "--out", str(tmp_path)])
     assert rc == 0

@@ -4,9 +4,12 @@ Each verb module defines ``HELP`` (one line), ``add_arguments(parser)`` and
 ``run(args) -> int``. Verb modules keep heavy imports (casadi, matplotlib,
 numba kernels) inside ``run`` so that ``adrc-design --help`` stays fast.
 
-Errors in user input are ``ValueError``/``TypeError`` raised anywhere below
-``run``; they are printed as one line naming the parameter and the command
-exits with status 2 (the argparse convention for usage errors).
+Errors are mapped to exit codes in one place, :data:`EXIT_CODES` (first match wins):
+invalid input (``ValueError``/``TypeError``, the toolkit's
+:class:`~adrc_design.errors.InvalidParameterError` and ``ConfigError`` among them) exits 2, the
+argparse convention for usage errors; a stated failure of the computation (a diverging
+simulation, a numerically unreliable result) exits 1; Ctrl-C exits 130. Each is one line on
+stderr naming the parameter or the cause.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import re
 import sys
 from collections.abc import Sequence
 
-__all__ = ["main", "build_parser", "UsageError"]
+__all__ = ["main", "build_parser", "UsageError", "EXIT_USAGE", "EXIT_FAILURE", "EXIT_INTERRUPTED"]
 
 # verb -> module implementing it (imported lazily, in this order in --help)
 _COMMANDS: dict[str, str] = {
@@ -30,8 +33,20 @@ _COMMANDS: dict[str, str] = {
 
 #: exit status for invalid input, as argparse uses
 EXIT_USAGE = 2
+#: exit status of a stated failure (the run diverged, the numbers cannot be trusted)
+EXIT_FAILURE = 1
 #: exit status after Ctrl-C (128 + SIGINT)
 EXIT_INTERRUPTED = 130
+
+
+def _exit_codes():
+    # imported when an error is mapped, so that --help stays light
+    from sim.closed_loop import SimulationDivergedError
+
+    from adrc_design.errors import NumericallyUnreliableError
+
+    return ((SimulationDivergedError, EXIT_FAILURE), (NumericallyUnreliableError, EXIT_FAILURE),
+            (ValueError, EXIT_USAGE), (TypeError, EXIT_USAGE))
 
 
 class UsageError(ValueError):
@@ -89,14 +104,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)
-    except (ValueError, TypeError) as exc:
-        # one line, naming the parameter (the library's messages do)
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"adrc-design {args.command}: error: {msg}", file=sys.stderr)
-        return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"adrc-design {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception as exc:
+        code = next((c for cls, c in _exit_codes() if isinstance(exc, cls)), None)
+        if code is None:
+            raise
+        # one line, naming the parameter (the library's messages do)
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"adrc-design {args.command}: error: {msg}", file=sys.stderr)
+        return code
 
 
 if __name__ == "__main__":  # pragma: no cover

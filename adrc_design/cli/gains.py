@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--b0", type=float, default=paper.B, metavar="B",
                         help="high-frequency gain estimate, nonzero (default: %(default)g)")
     parser.add_argument("--wo", type=float, default=paper.WO, metavar="W",
-                        help="observer bandwidth in rad/s, > 0 (default: 4e7/3)")
+                        help="observer bandwidth in rad/s, > 0 (default: %(default)g)")
     parser.add_argument("--wc", type=float, default=None, metavar="W",
                         help="controller bandwidth in rad/s, > 0 (default: wo/3, the paper's rule)")
     parser.add_argument("--h", type=float, default=None, metavar="H",

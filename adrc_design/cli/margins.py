@@ -28,9 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("design (defaults: the paper's tuning, continuous time)")
     g.add_argument("--order", type=int, default=paper.ORDER, metavar="N",
                    help="plant order n >= 1 (2)")
-    g.add_argument("--b0", type=float, default=paper.B, help="gain estimate b0 (1.78e10)")
+    g.add_argument("--b0", type=float, default=paper.B, help="gain estimate b0 (%(default)g)")
     g.add_argument("--wo", type=float, default=paper.WO,
-                   help="observer bandwidth, rad/s (4e7/3)")
+                   help="observer bandwidth, rad/s (%(default)g)")
     g.add_argument("--wc", type=float, default=None,
                    help="controller bandwidth, rad/s (default wo/3, the paper's rule)")
     g.add_argument("--h", type=float, default=None,

@@ -31,23 +31,25 @@ _CONTROLLERS = ("ladrc", "pi", "inverse-pi", "pid", "inverse-pid")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``simulate`` verb."""
+    from adrc_design.paper import constants as paper
+
     parser.add_argument("--controller", choices=_CONTROLLERS, default="ladrc",
                         help="ladrc (default); pi / inverse-pi: the PI baselines (PI by "
                              "the documented rule, with the nominal inverse-hysteresis "
                              "feedforward); pid / inverse-pid: 2-DOF PID placed at (s+wc)^3")
     g = parser.add_argument_group("LADRC design (defaults: the paper's tuning, h = 10 ns)")
-    g.add_argument("--wo", type=float, default=None, help="observer bandwidth, rad/s (4e7/3)")
+    g.add_argument("--wo", type=float, default=None, help=f"observer bandwidth, rad/s ({paper.WO:g})")
     g.add_argument("--wc", type=float, default=None,
                    help="controller bandwidth, rad/s (default wo/3); also the ideal loop of "
                         "the error figures and the baselines' bandwidth")
-    g.add_argument("--b0", type=float, default=None, help="gain estimate b0 (1.78e10)")
+    g.add_argument("--b0", type=float, default=None, help=f"gain estimate b0 ({paper.B:g})")
     p = parser.add_argument_group("plant drift (the controllers keep their tuning and model)")
     p.add_argument("--hysteresis-scale", type=float, default=1.0, metavar="S",
                    help="Preisach density scale S > 0 (1: nominal; 1.2: +20 %% drift)")
     p.add_argument("--hysteresis-shift", type=float, default=0.0, metavar="C",
                    help="loop shifted by C reference units along the input (0)")
     p.add_argument("--b-mismatch", type=float, default=0.0, metavar="M",
-                   help="relative error of the actuator gain: b = (1 + M) * 1.78e10, M > -1 "
+                   help=f"relative error of the actuator gain: b = (1 + M) * {paper.B:g}, M > -1 "
                         "(0; ±0.3 is ±30 %%)")
     parser.add_argument("--seed", type=int, default=0, metavar="N", help="noise seed >= 0 (0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -139,15 +141,11 @@ def _write_out(out_dir, res, scenario, design, summary) -> list:
         plot_hysteresis_compensation,
         plot_reference,
     )
-    from sim.metrics import ideal_closed_loop
-
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r} exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
-    arrays = res.arrays()
-    arrays["y_ideal"] = ideal_closed_loop(res.r, float(design.wc), scenario.h, design.order)
-    np.savez_compressed(out / "traces.npz", **arrays)
+    np.savez_compressed(out / "traces.npz", **res.arrays())
     written = [out / "traces.npz"]
     figs = {
         "fig3_reference.png": plot_reference(scenario),
@@ -211,7 +209,8 @@ def run(args) -> int:
                             else baselines.pid.to_dict())
     try:
         res = simulate(controller, scenario=scenario, actuator=paper_actuator(),
-                       hysteresis=paper_hysteresis(), plant=plant)
+                       hysteresis=paper_hysteresis(), plant=plant, ideal_wc=float(design.wc),
+                       ideal_order=design.order)
     except SimulationDivergedError as exc:
         print(f"adrc-design simulate: error: {exc}", file=sys.stderr)
         if args.json:
@@ -219,7 +218,7 @@ def run(args) -> int:
                                 "bound": exc.bound, "message": str(exc)}
             print(json.dumps(json_safe(base), allow_nan=False))
         return EXIT_DIVERGED
-    m = compute_metrics(res, scenario, float(design.wc), order=design.order)
+    m = compute_metrics(res, scenario)
     spike = gap_spike_pct(res, scenario)
     summary = {**base, **m.to_dict(), "reference_gap_spike_pct": spike}
     summary["paper_values"] = PAPER_VALUES

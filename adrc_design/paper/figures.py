@@ -213,7 +213,8 @@ def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int =
     fig, (a, b, c) = _axes(ax, 3, nrows=3, figsize=(9.0, 7.2), sharex=True)
     t = result.t * 1e6
     scale = 100.0 / scenario.error_scale
-    y_id = ideal_closed_loop(result.r, wc, scenario.h, order)
+    y_id = (result.y_ideal if getattr(result, "y_ideal", None) is not None
+            else ideal_closed_loop(result.r, wc, scenario.h, order))
     a.plot(t, scale * (y_id - result.y), lw=0.5, color="tab:blue")
     a.set_ylabel("(y_ideal − y) / 0.7 [%]")
     a.set_title(f"compensation error against the ideal loop ω_c²/(s+ω_c)² r "
@@ -271,7 +272,8 @@ def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int =
         raise ValueError("results must not be empty")
     fig, (a,) = _axes(ax, 1, figsize=(9.0, 4.4))
     first = next(iter(results.values()))
-    y_id = ideal_closed_loop(first.r, wc, scenario.h, order)
+    y_id = (first.y_ideal if getattr(first, "y_ideal", None) is not None
+            else ideal_closed_loop(first.r, wc, scenario.h, order))
     scale = 100.0 / scenario.error_scale
     for name, res in results.items():
         e = np.abs(scale * (y_id - res.y))

@@ -145,7 +145,7 @@ def run_controllers(controllers, plants, *, scenario, wc: float, order: int = 2,
                 res = simulate_batch([ctrl] * len(todo), scenario=scenario, actuator=actuator,
                                      hysteresis=hysteresis, plants=[plants[i] for i in todo],
                                      seeds=None if seed is None else [seed] * len(todo),
-                                     chunk=16)
+                                     chunk=16, ideal_wc=wc, ideal_order=order)
             except SimulationDivergedError as exc:
                 # record the diverging row and rerun the others
                 bad = todo.pop(exc.row)
@@ -153,7 +153,7 @@ def run_controllers(controllers, plants, *, scenario, wc: float, order: int = 2,
                 say(f"{name}: plant {plants[bad]} diverged at t = {exc.time * 1e6:.3f} us "
                     f"({exc.signal})")
                 continue
-            for i, m in zip(todo, compute_metrics_batch(res, scenario, wc, order)):
+            for i, m in zip(todo, compute_metrics_batch(res, scenario)):
                 out[(name, i)] = m
             todo = []
     return out

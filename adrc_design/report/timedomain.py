@@ -54,11 +54,12 @@ def _simulate_all(names, ctrls, plants, scenario, actuator, hysteresis, wc, orde
     for name in names:
         try:
             res = simulate_batch([ctrls[name]] * len(plants), scenario=scenario,
-                                 actuator=actuator, hysteresis=hysteresis, plants=plants)
+                                 actuator=actuator, hysteresis=hysteresis, plants=plants,
+                                 ideal_wc=wc, ideal_order=order)
         except SimulationDivergedError as exc:
             out[name] = (None, None, str(exc))
             continue
-        out[name] = (res, compute_metrics_batch(res, scenario, wc, order), None)
+        out[name] = (res, compute_metrics_batch(res, scenario), None)
     return out
 
 

@@ -9,13 +9,12 @@ heuristic with the tuned design in the paper's error figures.
 
 from __future__ import annotations
 
-import numpy as np
 
 from dataclasses import replace
 
 from sim.closed_loop import simulate_batch
 from sim.controllers import DiscreteLADRC
-from sim.metrics import compute_metrics_batch, ideal_closed_loop
+from sim.metrics import compute_metrics_batch
 
 from adrc_design.paper.tuning import held_out_check
 from adrc_design.report._base import ReportFigure, Section
@@ -88,8 +87,9 @@ def build(ctx) -> Section:
     d_t = d_h.replace(wo=res.wo, wc=res.wc, b0=res.b0)
     batch = simulate_batch([DiscreteLADRC.from_design(d_h), DiscreteLADRC.from_design(d_t)],
                            scenario=scen, actuator=problem.terms.actuator,
-                           hysteresis=problem.terms.hysteresis)
-    met = compute_metrics_batch(batch, scen, np.array([d_h.wc, d_t.wc]), order=d_h.order)
+                           hysteresis=problem.terms.hysteresis,
+                           ideal_wc=[d_h.wc, d_t.wc], ideal_order=d_h.order)
+    met = compute_metrics_batch(batch, scen)
     summary["metrics"] = {"heuristic": met[0].to_dict(), "tuned": met[1].to_dict()}
 
     rows = [["ω_o [rad/s]", fmt(d_h.wo), fmt(d_t.wo)], ["ω_c [rad/s]", fmt(d_h.wc), fmt(d_t.wc)],
@@ -132,9 +132,7 @@ def build(ctx) -> Section:
         f"variables on the edge of the box {esc(', '.join(res.at_bounds) or 'none')}.</p>",
         table(["", "paper heuristic", "tuned"], rows),
     ]
-    r = batch.r
-    e = ideal_closed_loop(r, d_h.wc, scen.h, d_h.order) - batch.y[0], \
-        ideal_closed_loop(r, d_t.wc, scen.h, d_t.order) - batch.y[1]
+    e = batch.y_ideal[0] - batch.y[0], batch.y_ideal[1] - batch.y[1]
     src = "adrc_design.tuning.tune(adrc_design.paper.tuning.paper_problem(...))"
     pareto_fig = front.plot(xlabel="compensation error: mean (y_ideal - y)² / 0.7²",
                             ylabel="noise: variance of u in the noise windows").figure
@@ -149,8 +147,7 @@ def build(ctx) -> Section:
                      "'compensation', 'noise', weights)", pareto_fig),
         ReportFigure("time", "Compensation error (y_ideal - y, / 0.7) and control of the paper "
                      "heuristic and the tuned design on the paper scenario.",
-                     "sim.closed_loop.simulate_batch([heuristic, tuned]) with "
-                     "sim.metrics.ideal_closed_loop",
+                     "sim.closed_loop.simulate_batch([heuristic, tuned], ideal_wc=...)",
                      _time_figure(batch.t, e[0], e[1], batch.u[0], batch.u[1])),
     )
     return Section(title="Automatic tuning", html="\n".join(body), figures=figs, summary=summary)

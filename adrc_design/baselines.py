@@ -82,10 +82,36 @@ def pid_controller_ss(kp: float, ki: float, h: float, kd: float = 0.0, tf: float
     without a prefilter ``e = r - y``, ``d = -y``; with one, ``e = d = r_d - y`` where ``r_d``
     is the exact-ZOH prefilter driven by ``1.5 r(k) - 0.5 r(k-1)``.
 
+    Parameters
+    ----------
+    kp : float
+        Proportional gain (control units per reference unit), finite.
+    ki : float
+        Integral gain (control units per reference unit and s), finite.
+    h : float
+        Sample time in s, > 0.
+    kd : float, optional
+        Derivative gain (control units s per reference unit), finite; 0 (default) gives a PI
+        and drops the derivative states when there is no prefilter.
+    tf : float, optional
+        Time constant of the first-order derivative filter in s, finite; 0 (default) is an
+        unfiltered backward difference.
+    prefilter_bandwidth : float or None, optional
+        Bandwidth ``wf`` (rad/s, > 0) of the reference prefilter ``wf^2 / (s + wf)^2``, or
+        ``None`` (default) for none.
+
     Returns
     -------
     control.StateSpace
-        Inputs ``['r', 'y']``, output ``['u']``, ``dt = h``.
+        Inputs ``['r', 'y']``, output ``['u']``, ``dt = h``; 1 state for a PI, 3 with a
+        derivative term, 6 with the prefilter.
+
+    Raises
+    ------
+    TypeError
+        A parameter is not a real number.
+    ValueError
+        ``h`` or ``prefilter_bandwidth`` not finite and > 0, or a gain not finite.
     """
     import control
 

@@ -67,7 +67,18 @@ def _ro(a) -> np.ndarray:
 class ESOMatrices:
     """Extended plant ``x' = A x + B u``, ``y = C x`` (paper eqs. 7-8), state ``[y, ..., f]``.
 
-    Shapes: ``A`` (n+1, n+1), ``B`` (n+1, 1), ``C`` (1, n+1); read-only arrays.
+    The total disturbance ``f`` is the last state, modelled as constant (``f' = 0``).
+
+    Attributes
+    ----------
+    A : numpy.ndarray
+        System matrix, shape (n+1, n+1): the chain of integrators ``y -> y' -> ... -> f``
+        (ones on the superdiagonal); read-only.
+    B : numpy.ndarray
+        Input matrix, shape (n+1, 1): ``b0`` in row n (the equation of ``y^(n-1)``), zeros
+        elsewhere; read-only.
+    C : numpy.ndarray
+        Output matrix, shape (1, n+1): ``[1, 0, ..., 0]`` (the measured ``y``); read-only.
     """
 
     A: np.ndarray
@@ -79,8 +90,18 @@ class ESOMatrices:
 class ControllerMatrices:
     """State-space matrices of the controller ``(r, y) -> u``; read-only arrays.
 
-    Shapes: ``A`` (n+1, n+1), ``B`` (n+1, 2) (columns r, y), ``C`` (1, n+1), ``D`` (1, 2).
     Iterating yields ``A, B, C, D`` so that ``A, B, C, D = design.controller_matrices()``.
+
+    Attributes
+    ----------
+    A : numpy.ndarray
+        State matrix, shape (n+1, n+1).
+    B : numpy.ndarray
+        Input matrix, shape (n+1, 2); column 0 multiplies ``r``, column 1 ``y``.
+    C : numpy.ndarray
+        Output matrix, shape (1, n+1).
+    D : numpy.ndarray
+        Direct feedthrough from ``(r, y)`` to ``u``, shape (1, 2).
     """
 
     A: np.ndarray
@@ -94,7 +115,17 @@ class ControllerMatrices:
 
 @dataclass(frozen=True)
 class Polynomials:
-    """Numerator and denominator coefficients (highest power first) of a rational function."""
+    """Numerator and denominator coefficients (highest power first) of a rational function.
+
+    Iterating yields ``num, den``.
+
+    Attributes
+    ----------
+    num : numpy.ndarray
+        Numerator coefficients, highest power of ``s`` (or ``z``) first, shape (m+1,).
+    den : numpy.ndarray
+        Denominator coefficients, highest power first, shape (p+1,).
+    """
 
     num: np.ndarray
     den: np.ndarray
@@ -111,7 +142,17 @@ class ConditioningWarning(UserWarning):
 class DiscreteESOMatrices:
     """Exact ZOH model ``x(k+1) = Phi x(k) + Gamma u(k)``, ``y = H x`` of the extended plant.
 
-    Shapes: ``Phi`` (n+1, n+1), ``Gamma`` (n+1, 1), ``H`` (1, n+1); read-only arrays.
+    For n = 2: ``Phi = [[1, h, h^2/2], [0, 1, h], [0, 0, 1]]``,
+    ``Gamma = [b0 h^2/2, b0 h, 0]^T``, ``H = [1, 0, 0]`` (Miklosovic, Radke & Gao 2006).
+
+    Attributes
+    ----------
+    Phi : numpy.ndarray
+        State transition matrix ``exp(A h)``, shape (n+1, n+1); read-only.
+    Gamma : numpy.ndarray
+        Input matrix of the zero-order hold, shape (n+1, 1); read-only.
+    H : numpy.ndarray
+        Output matrix ``[1, 0, ..., 0]``, shape (1, n+1); read-only.
     """
 
     Phi: np.ndarray
@@ -149,6 +190,22 @@ class FilteredPID:
     ``C(s) = (kp + ki/s + kd s + kdd s^2) / (1 + tf1 s + tf2 s^2)`` exactly. n = 1 with
     ``p_on="estimate"``: PI with first-order filter (``kd = kdd = tf2 = 0``); n = 2: PID with
     second-order filter (``kdd = 0``). ``p_on="measured"`` adds one derivative order.
+
+    Attributes
+    ----------
+    kp : float
+        Proportional gain, in control units per output unit.
+    ki : float
+        Integral gain, in control units per (output unit s).
+    kd : float
+        Derivative gain, in control units s per output unit (0 when absent).
+    kdd : float
+        Second-derivative gain, in control units s^2 per output unit (0 when absent).
+    tf1 : float
+        First-order coefficient of the filter denominator, in s.
+    tf2 : float
+        Second-order coefficient of the filter denominator, in s^2 (0 for a first-order
+        filter).
     """
 
     kp: float
@@ -388,10 +445,21 @@ class LADRCDesign:
         """``(A, B, C, D)`` of the controller ``(r, y) -> u`` as read-only arrays.
 
         Continuous: state ``z`` (ESO estimate), ``z' = A z + B u + L (y - z1)``. Discrete
-        (the current-estimator convention of the documentation's conventions page): state ``x(k) = Phi zhat(k-1) + Gamma u(k-1)``, direct
-        feedthrough from ``(r(k), y(k))``. ``normalized=True`` returns the realisation in the
-        diagonally scaled state (``w_i = z_i / wo^(i-1)`` continuous, ``w_i = h^(i-1) x_i``
-        discrete): same transfer functions, far better conditioned at large ``wo``.
+        (the current-estimator convention of the documentation's conventions page): state
+        ``x(k) = Phi zhat(k-1) + Gamma u(k-1)``, direct feedthrough from ``(r(k), y(k))``.
+
+        Parameters
+        ----------
+        normalized : bool, optional
+            ``False`` (default): the state is the (predicted) ESO estimate itself. ``True``:
+            the realisation in the diagonally scaled state (``w_i = z_i / wo^(i-1)``
+            continuous, ``w_i = h^(i-1) x_i`` discrete): same transfer functions, far better
+            conditioned at large ``wo``.
+
+        Returns
+        -------
+        ControllerMatrices
+            ``A`` (n+1, n+1), ``B`` (n+1, 2) (columns r, y), ``C`` (1, n+1), ``D`` (1, 2).
         """
         f = _sym().controller_ss_func(self.order, self.p_on, self.is_discrete, bool(normalized))
         return ControllerMatrices(*(_ro(M) for M in f(*self._gain_args(self._observer_gains()))))
@@ -399,8 +467,17 @@ class LADRCDesign:
     def controller_ss(self, normalized: bool = False) -> "control.StateSpace":
         """The controller as a python-control ``StateSpace``: inputs ``['r', 'y']``, output ``['u']``.
 
-        ``dt = h`` for a discrete design, ``0`` for continuous. See
-        :meth:`controller_matrices` for the state and ``normalized``.
+        Parameters
+        ----------
+        normalized : bool, optional
+            Realise the controller in the diagonally scaled state (states ``w1..w(n+1)``)
+            instead of the ESO estimate (``z1..`` continuous, ``zpred1..`` discrete); see
+            :meth:`controller_matrices`. Default ``False``.
+
+        Returns
+        -------
+        control.StateSpace
+            ``dt = h`` for a discrete design, ``0`` for continuous; n+1 states.
         """
         import control
 
@@ -493,7 +570,24 @@ class LADRCDesign:
         return FilteredPID(*(float(v) for v in vals))
 
     def runtime(self, u_min: float | None = None, u_max: float | None = None) -> "LADRCController":
-        """A per-sample controller for your own loop (needs ``h``); see :class:`LADRCController`."""
+        """A per-sample controller for your own loop (needs ``h``); see :class:`LADRCController`.
+
+        Parameters
+        ----------
+        u_min, u_max : float or None, optional
+            Limits of the control signal in control units (``u_min < u_max`` when both are
+            given); ``None`` (default) leaves that side unlimited. The observer is fed the
+            limited value, which is the anti-windup of LADRC.
+
+        Returns
+        -------
+        LADRCController
+
+        Raises
+        ------
+        ValueError
+            For a continuous design (``h`` is None) or ``u_min >= u_max``.
+        """
         from .runtime import LADRCController
 
         return LADRCController(self, u_min=u_min, u_max=u_max)

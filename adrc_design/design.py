@@ -377,7 +377,7 @@ class LADRCDesign:
         return _ro(np.full(self.order, -self.wc))
 
     def _beta_z(self) -> tuple[float, float]:
-        """``(1 - beta, beta)`` with ``beta = exp(-wo h)``; ``1 - beta`` via expm1 (no cancellation)."""
+        """``(1 - beta, beta)`` with ``beta = exp(-wo h)``; ``1 - beta`` via expm1 (exact)."""
         x = self.wo * self._need_h("the discrete observer")
         return -math.expm1(-x), math.exp(-x)
 
@@ -465,7 +465,7 @@ class LADRCDesign:
         return ControllerMatrices(*(_ro(M) for M in f(*self._gain_args(self._observer_gains()))))
 
     def controller_ss(self, normalized: bool = False) -> "control.StateSpace":
-        """The controller as a python-control ``StateSpace``: inputs ``['r', 'y']``, output ``['u']``.
+        """The controller as a python-control ``StateSpace``: inputs ``['r', 'y']``, output ``u``.
 
         Parameters
         ----------

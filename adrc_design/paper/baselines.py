@@ -43,7 +43,9 @@ class Baselines:
     Attributes
     ----------
     pi : PITuning
+        The PI tuned on the actuator's small-signal model (rows ``"pi"``, ``"inverse-pi"``).
     pid : PIDTuning
+        The PID with all poles at ``-wc`` (rows ``"pid"``, ``"inverse-pid"``).
     wc : float
         The LADRC's controller bandwidth (PID poles, prefilters, ideal loop).
     hysteresis : sim.hysteresis.PreisachModel
@@ -63,7 +65,25 @@ class Baselines:
     harmonic: tuple | None
 
     def controller(self, name: str):
-        """The simulation controller of baseline ``name`` (one of :data:`BASELINE_NAMES`)."""
+        """The simulation controller of baseline ``name`` (one of :data:`BASELINE_NAMES`).
+
+        Parameters
+        ----------
+        name : {"pi", "inverse-pi", "pid", "inverse-pid"}
+            The baseline: PI or PID feedback, alone or behind the inverse feedforward from
+            the nominal hysteresis and linear model.
+
+        Returns
+        -------
+        sim.controllers.PIDController or sim.controllers.InverseFeedforwardPID
+            A controller for :func:`sim.closed_loop.simulate`; the inverse-feedforward rows
+            use the prefilter bandwidth ``wc``.
+
+        Raises
+        ------
+        ValueError
+            ``name`` is not one of :data:`BASELINE_NAMES`.
+        """
         if name not in BASELINE_NAMES:
             raise ValueError(f"baseline must be one of {BASELINE_NAMES}, got {name!r}")
         fb = self.pi.controller() if name.endswith("pi") else self.pid.controller()
@@ -74,7 +94,23 @@ class Baselines:
                                      harmonic=self.harmonic)
 
     def controllers(self, names=BASELINE_NAMES) -> dict:
-        """``{name: controller}`` for ``names``."""
+        """``{name: controller}`` for ``names``, each built by :meth:`controller`.
+
+        Parameters
+        ----------
+        names : iterable of str, optional
+            Baseline names among :data:`BASELINE_NAMES` (default: all four, in table order).
+
+        Returns
+        -------
+        dict
+            Controller per name, in the order of ``names``.
+
+        Raises
+        ------
+        ValueError
+            A name is not one of :data:`BASELINE_NAMES`.
+        """
         return {n: self.controller(n) for n in names}
 
     def to_dict(self) -> dict:

@@ -69,7 +69,8 @@ FREQUENCY = 20e3
 DURATION = 500e-6
 #: one-sample holds at the segment boundaries ("single computation period gaps") [paper IV.B]
 REFERENCE_GAPS = True
-#: input-disturbance levels (time s, control units): steps of +-0.5 at 20, 40 and 250 us [paper IV.B]
+#: input-disturbance levels (time s, control units): steps of +-0.5 at 20, 40 and 250 us
+#: [paper IV.B]
 INPUT_DISTURBANCE = ((20e-6, 0.5), (40e-6, 0.0), (250e-6, -0.5))
 #: noise amplitude in reference units ("+-1e-6") [paper IV.B]; uniform on [-a, a] (ours)
 NOISE_AMPLITUDE = 1e-6

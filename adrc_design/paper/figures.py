@@ -54,6 +54,22 @@ def mark_events(ax, scenario, *, label: bool = True) -> None:
     Input-disturbance steps (red dashed lines), reference-noise windows (blue shading),
     feedback-noise windows (orange shading; both sources where they overlap) and the segment
     boundaries with the one-sample reference gaps (grey dotted lines).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes to draw on; its time axis must be in µs.
+    scenario : sim.scenario.Scenario
+        The scenario whose disturbance times, noise windows and segment boundaries (in s)
+        are drawn. Noise windows are drawn only when ``scenario.noise_amplitude > 0``.
+    label : bool, optional
+        Give the first mark of each kind a legend label (default ``True``); ``False`` for
+        further axes of the same figure.
+
+    Returns
+    -------
+    None
+        The marks are added to ``ax`` in place.
     """
     us = 1e6
     first = {"d": True, "gap": True, "nr": True, "nf": True}

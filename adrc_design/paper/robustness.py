@@ -185,7 +185,23 @@ class StudyRun:
     diverged: str | None = None
 
     def figure(self, name: str, against: str = "ideal") -> float:
-        """Metric ``name`` (:data:`METRIC_NAMES`) of this run; NaN if it diverged."""
+        """Metric ``name`` (:data:`METRIC_NAMES`) of this run; NaN if it diverged.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`METRIC_NAMES`: an error window (``"nominal"``, ``"disturbance"``,
+            ``"max"``, ``"noise"``) in % of the error scale 0.7, or ``"u_max"``/``"u_rms"``
+            of the controller output in control units.
+        against : {"ideal", "reference"}, optional
+            Error against the ideal loop (default) or against the reference ``r``; ignored
+            for the control figures.
+
+        Returns
+        -------
+        float
+            The figure, or NaN when the run diverged.
+        """
         if self.metrics is None:
             return math.nan
         if name in ("u_max", "u_rms"):
@@ -221,7 +237,26 @@ class RobustnessStudy:
     baselines: dict = field(default_factory=dict, repr=False)
 
     def run(self, controller: str, parameter: str, value: float) -> StudyRun:
-        """The run of ``controller`` at ``parameter = value``."""
+        """The run of ``controller`` at ``parameter = value``.
+
+        Parameters
+        ----------
+        controller : str
+            Controller name, one of :attr:`controllers`.
+        parameter : {"hysteresis_scale", "hysteresis_shift", "b_scale"}
+            The swept :class:`PlantVariation` field.
+        value : float
+            The sweep point, matched to a relative tolerance of 1e-12.
+
+        Returns
+        -------
+        StudyRun
+
+        Raises
+        ------
+        KeyError
+            The study has no such run.
+        """
         for r in self.runs:
             if r.controller == controller and r.parameter == parameter and \
                     math.isclose(r.value, value, rel_tol=1e-12, abs_tol=1e-15):
@@ -230,7 +265,34 @@ class RobustnessStudy:
 
     def curve(self, controller: str, parameter: str, metric: str = "nominal",
               against: str = "ideal") -> tuple[np.ndarray, np.ndarray]:
-        """``(values, figures)`` of one controller along one sweep (NaN where diverged)."""
+        """``(values, figures)`` of one controller along one sweep (NaN where diverged).
+
+        Parameters
+        ----------
+        controller : str
+            Controller name, one of :attr:`controllers`.
+        parameter : {"hysteresis_scale", "hysteresis_shift", "b_scale"}
+            The swept :class:`PlantVariation` field.
+        metric : str, optional
+            One of :data:`METRIC_NAMES` (default ``"nominal"``): an error window of
+            :mod:`sim.metrics` in % of the error scale 0.7, or ``"u_max"``/``"u_rms"`` in
+            control units.
+        against : {"ideal", "reference"}, optional
+            Error against the ideal loop ``wc^2/(s + wc)^2 r`` (default, the compensation
+            error) or against the reference ``r``; ignored for the control figures.
+
+        Returns
+        -------
+        values, figures : numpy.ndarray
+            The sweep points in increasing order and the figure at each, shape (m,).
+
+        Raises
+        ------
+        ValueError
+            ``metric`` or ``against`` is not an allowed value.
+        KeyError
+            The study has no runs of ``controller`` along ``parameter``.
+        """
         if metric not in METRIC_NAMES:
             raise ValueError(f"metric must be one of {METRIC_NAMES}, got {metric!r}")
         if against not in ("ideal", "reference"):
@@ -244,12 +306,59 @@ class RobustnessStudy:
 
     def degradation(self, controller: str, parameter: str, value: float,
                     metric: str = "nominal") -> float:
-        """Ratio of a figure at ``parameter = value`` to its nominal value."""
+        """Ratio of a figure at ``parameter = value`` to its nominal value.
+
+        The nominal point is ``hysteresis_scale = 1``, ``hysteresis_shift = 0`` or
+        ``b_scale = 1``; the error figures are taken against the ideal loop.
+
+        Parameters
+        ----------
+        controller : str
+            Controller name, one of :attr:`controllers`.
+        parameter : {"hysteresis_scale", "hysteresis_shift", "b_scale"}
+            The swept :class:`PlantVariation` field.
+        value : float
+            The sweep point.
+        metric : str, optional
+            One of :data:`METRIC_NAMES` (default ``"nominal"``): an error window of
+            :mod:`sim.metrics` in % of the error scale 0.7, or ``"u_max"``/``"u_rms"`` in
+            control units.
+
+        Returns
+        -------
+        float
+            Figure at ``value`` divided by the nominal figure (1 means no degradation; NaN
+            when either run diverged).
+
+        Raises
+        ------
+        KeyError
+            The study lacks the run at ``value`` or at the nominal point.
+        """
         nominal = self.run(controller, parameter, _NOMINAL_VALUE[parameter]).figure(metric)
         return self.run(controller, parameter, value).figure(metric) / nominal
 
     def table(self, metric: str = "nominal", against: str = "ideal"):
-        """``(header, rows)``: one row per (sweep, value), one column per controller."""
+        """``(header, rows)``: one row per (sweep, value), one column per controller.
+
+        Parameters
+        ----------
+        metric : str, optional
+            One of :data:`METRIC_NAMES` (default ``"nominal"``): an error window of
+            :mod:`sim.metrics` in % of the error scale 0.7, or ``"u_max"``/``"u_rms"`` in
+            control units.
+        against : {"ideal", "reference"}, optional
+            Error against the ideal loop ``wc^2/(s + wc)^2 r`` (default, the compensation
+            error) or against the reference ``r``; ignored for the control figures.
+
+        Returns
+        -------
+        header : list of str
+            ``["parameter", "value", *controllers]``.
+        rows : list of list of str
+            The figures formatted with 4 significant digits, ``"diverged"`` where a run
+            diverged.
+        """
         header = ["parameter", "value", *self.controllers]
         rows = []
         for parameter, values in self.sweeps:
@@ -263,7 +372,23 @@ class RobustnessStudy:
         return header, rows
 
     def markdown(self, metric: str = "nominal", against: str = "ideal") -> str:
-        """:meth:`table` as a Markdown table (figures in % of the error scale)."""
+        """:meth:`table` as a Markdown table (figures in % of the error scale).
+
+        Parameters
+        ----------
+        metric : str, optional
+            One of :data:`METRIC_NAMES` (default ``"nominal"``): an error window of
+            :mod:`sim.metrics` in % of the error scale 0.7, or ``"u_max"``/``"u_rms"`` in
+            control units.
+        against : {"ideal", "reference"}, optional
+            Error against the ideal loop ``wc^2/(s + wc)^2 r`` (default, the compensation
+            error) or against the reference ``r``; ignored for the control figures.
+
+        Returns
+        -------
+        str
+            A header line, a separator line and one line per sweep point.
+        """
         header, rows = self.table(metric, against)
         lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -366,8 +491,8 @@ def robustness_study(design=None, *, controllers=STUDY_CONTROLLERS, sweeps=None,
     actuator : sim.actuator.PiezoParameters, optional
         The nominal actuator (default the paper's).
     hysteresis : sim.hysteresis.PreisachModel, optional
-        The nominal hysteresis (default :func:`adrc_design.paper.plant.paper_hysteresis`); the plant's
-        drifts are applied to it, the inverse feedforward keeps it unchanged.
+        The nominal hysteresis (default :func:`adrc_design.paper.plant.paper_hysteresis`);
+        the plant's drifts are applied to it, the inverse feedforward keeps it unchanged.
     baselines : Baselines, optional
         Default :func:`adrc_design.paper.baselines.paper_baselines` for the design and actuator.
     seed : int, optional

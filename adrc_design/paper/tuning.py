@@ -108,7 +108,21 @@ class RobustnessLimits:
             raise ValueError("control_noise and wo_h must be > 0")
 
     def constraints(self, noise_amplitude: float) -> tuple[Constraint, ...]:
-        """The constraint set for a scenario with this sensor-noise amplitude."""
+        """The constraint set for a scenario with this sensor-noise amplitude.
+
+        Parameters
+        ----------
+        noise_amplitude : float
+            Sensor-noise amplitude of the scenario in reference units (>= 0). With a
+            positive amplitude the set includes ``noise_gain_peak <= control_noise /
+            noise_amplitude``; with 0 that constraint is left out.
+
+        Returns
+        -------
+        tuple of Constraint
+            Phase margin, both gain margins, sensitivity peak, (noise gain peak) and
+            ``wo_h``, in this order.
+        """
         cons = [
             Constraint("phase_margin_deg", "min", self.phase_margin_deg),
             Constraint("gain_margin_decrease_db", "max", -self.gain_margin_db),
@@ -126,6 +140,25 @@ def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate"):
 
     Unstable closed loops return -inf phase margin (and NaN elsewhere), which violates
     every constraint. Values are cached per design.
+
+    Parameters
+    ----------
+    plant : control.LTI
+        The plant model the margins are computed on (continuous or with the design's ``h``).
+    order : int
+        LADRC order n >= 1 of every design tried.
+    h : float
+        Sample time in s (> 0) of every design tried.
+    p_on : {"estimate", "measured"}, optional
+        Where the P term acts (default ``"estimate"``).
+
+    Returns
+    -------
+    callable
+        ``values(wo, wc, b0) -> dict`` with the keys ``phase_margin_deg``,
+        ``gain_margin_decrease_db``, ``gain_margin_increase_db``, ``ms``,
+        ``noise_gain_peak`` and ``wo_h``; a missing margin is reported as unlimited
+        (``+-inf``).
     """
     cache: dict[tuple, dict] = {}
 

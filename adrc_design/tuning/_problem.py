@@ -76,7 +76,18 @@ class Box:
         return ("wo", "wc") if self.b0 is None else _TUNABLE
 
     def bounds(self, name: str) -> tuple[float, float]:
-        """Bounds of one tuned quantity."""
+        """Bounds of one tuned quantity.
+
+        Parameters
+        ----------
+        name : {"wo", "wc", "b0"}
+            The tuned quantity (one of :attr:`names`).
+
+        Returns
+        -------
+        (float, float)
+            ``(low, high)``, or ``None`` for ``"b0"`` when b0 is not tuned.
+        """
         return getattr(self, name)
 
 
@@ -106,7 +117,21 @@ class Constraint:
         object.__setattr__(self, "limit", float(self.limit))
 
     def slack(self, value: float) -> float:
-        """Signed distance to the limit; >= 0 when satisfied (-inf for a NaN value)."""
+        """Signed distance to the limit; >= 0 when satisfied (-inf for a NaN value).
+
+        Parameters
+        ----------
+        value : float
+            The constrained value of a design, in the unit of :attr:`limit`. ``+inf`` on a
+            ``"min"`` constraint or ``-inf`` on a ``"max"`` constraint (no such margin at
+            all) satisfies it with infinite slack.
+
+        Returns
+        -------
+        float
+            ``value - limit`` for ``"min"``, ``limit - value`` for ``"max"``; ``-inf`` for
+            NaN or an infinite value on the wrong side.
+        """
         if not math.isfinite(value):
             # +inf margin on a "min" constraint is fine (e.g. no gain crossing at all)
             if value == math.inf and self.kind == "min":
@@ -119,7 +144,21 @@ class Constraint:
 
 @dataclass(frozen=True)
 class ConstraintValue:
-    """A constraint evaluated at a design (reported by the tuner)."""
+    """A constraint evaluated at a design (reported by the tuner).
+
+    Attributes
+    ----------
+    name : str
+        Key of the constrained value (as in :class:`Constraint`).
+    kind : {"min", "max"}
+        ``"min"``: value >= limit; ``"max"``: value <= limit.
+    value : float
+        The value at the design, possibly infinite (a margin that does not exist) or NaN.
+    limit : float
+        The limit, in the value's own unit.
+    satisfied : bool
+        Whether :meth:`Constraint.slack` is >= 0.
+    """
 
     name: str
     kind: str
@@ -202,7 +241,23 @@ class TuningProblem:
         return np.array(lo), np.array(hi)
 
     def designs(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Map rows of θ (shape (m, n_vars) or (n_vars,)) to arrays wo, wc, b0 of shape (m,)."""
+        """Map rows of θ (shape (m, n_vars) or (n_vars,)) to arrays wo, wc, b0 of shape (m,).
+
+        Parameters
+        ----------
+        theta : array_like, shape (m, n_vars) or (n_vars,)
+            Rows of ``log(q / q_ref)`` in the order of :attr:`Box.names`.
+
+        Returns
+        -------
+        wo, wc, b0 : numpy.ndarray
+            The designs, shape (m,) each; b0 is the reference value when it is not tuned.
+
+        Raises
+        ------
+        ValueError
+            ``theta`` does not have ``n_vars`` columns.
+        """
         th = np.atleast_2d(np.asarray(theta, dtype=float))
         if th.shape[1] != self.n_vars:
             raise ValueError(f"theta must have {self.n_vars} columns, got shape {th.shape}")
@@ -213,7 +268,23 @@ class TuningProblem:
         return out[0], out[1], out[2]
 
     def theta_of(self, wo: float, wc: float, b0: float) -> np.ndarray:
-        """θ of a design (inverse of :meth:`designs`)."""
+        """θ of a design (inverse of :meth:`designs`).
+
+        Parameters
+        ----------
+        wo : float
+            Observer bandwidth in rad/s, > 0.
+        wc : float
+            Controller bandwidth in rad/s, > 0.
+        b0 : float
+            High-frequency gain estimate, in plant units (> 0 in the tuner's box).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``log(q / q_ref)`` of the tuned quantities, shape (n_vars,); b0 is left out
+            when it is not tuned.
+        """
         vals = dict(zip(_TUNABLE, (wo, wc, b0)))
         ref = dict(zip(_TUNABLE, self.reference))
         return np.array([math.log(vals[n] / ref[n]) for n in self.box.names])
@@ -236,7 +307,29 @@ class TuningProblem:
         return dict(self._reference_terms)
 
     def combine(self, terms: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Weighted, reference-normalized cost of each row; +inf where a term is not finite."""
+        """Weighted, reference-normalized cost of each row; +inf where a term is not finite.
+
+        ``cost = sum_k w_k t_k / t_k(reference)`` over the terms of nonzero weight.
+
+        Parameters
+        ----------
+        terms : mapping of str to array_like
+            Term values of m designs, shape (m,) each, as returned by :attr:`terms`; must
+            contain every term of nonzero weight.
+
+        Returns
+        -------
+        numpy.ndarray
+            The cost of each design, shape (m,); the reference design costs
+            :attr:`reference_cost`.
+
+        Raises
+        ------
+        KeyError
+            A weighted term is missing from ``terms``.
+        ValueError
+            The reference design's weighted terms are not finite and > 0.
+        """
         ref = self.reference_terms()
         cost = None
         for name, w in self.weights.items():
@@ -253,7 +346,28 @@ class TuningProblem:
 
     # -- constraints -----------------------------------------------------------------
     def evaluate_constraints(self, wo: float, wc: float, b0: float) -> tuple[ConstraintValue, ...]:
-        """Evaluate every constraint at one design."""
+        """Evaluate every constraint at one design.
+
+        Parameters
+        ----------
+        wo : float
+            Observer bandwidth in rad/s, > 0.
+        wc : float
+            Controller bandwidth in rad/s, > 0.
+        b0 : float
+            High-frequency gain estimate, in plant units (> 0 in the tuner's box).
+
+        Returns
+        -------
+        tuple of ConstraintValue
+            One per constraint, in the order of :attr:`constraints` (empty without
+            constraints).
+
+        Raises
+        ------
+        ValueError
+            ``constraints_fn`` does not return a constrained value.
+        """
         if not self.constraints:
             return ()
         vals = self.constraints_fn(float(wo), float(wc), float(b0))
@@ -270,6 +384,21 @@ class TuningProblem:
 
         Infinite slack (e.g. a margin that does not exist) is reported as a large finite
         number so that gradient-based solvers see a smooth, satisfied constraint.
+
+        Parameters
+        ----------
+        wo : float
+            Observer bandwidth in rad/s, > 0.
+        wc : float
+            Controller bandwidth in rad/s, > 0.
+        b0 : float
+            High-frequency gain estimate, in plant units (> 0 in the tuner's box).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``slack / |limit|`` (``slack`` itself for a zero limit) of each constraint,
+            clipped to [-1e3, 1e3]; NaN becomes -1e3.
         """
         vals = self.evaluate_constraints(wo, wc, b0)
         # relative to the limit, so that degrees, dB and gains weigh alike in the solver

@@ -260,7 +260,25 @@ class GridResult:
 
 @dataclass(frozen=True)
 class StartResult:
-    """One IPOPT run of a multi-start."""
+    """One IPOPT run of a multi-start.
+
+    Attributes
+    ----------
+    theta0 : numpy.ndarray
+        Starting point θ = log(q / q_ref), shape (n_vars,), clipped into the box.
+    theta : numpy.ndarray
+        Point IPOPT returned, shape (n_vars,).
+    cost : float
+        Reference-normalized cost at ``theta`` (+inf if a term is not finite there).
+    status : str
+        IPOPT's return status (e.g. ``"Solve_Succeeded"``).
+    success : bool
+        IPOPT reported success or ``"Solved_To_Acceptable_Level"``.
+    feasible : bool
+        Every constraint is satisfied at ``theta``.
+    iterations : int
+        IPOPT iterations (-1 when the solver did not report them).
+    """
 
     theta0: np.ndarray
     theta: np.ndarray
@@ -281,16 +299,13 @@ class TuningResult:
     Attributes
     ----------
     success : bool
+        A start converged to a feasible point with a finite cost.
     solver_status : str
         IPOPT's return status of the chosen start; when every start failed,
         ``"Infeasible_Problem_Detected"`` if a start reported it, else the last start's status.
-    infeasible : bool
-        No start and no grid point satisfied the constraints.
-    at_bounds : tuple of str
-        Decision variables of the tuned design on the edge of the search box: the optimum is
-        limited by the box there, not by a constraint (see :attr:`active_constraints`).
     wo, wc, b0 : float or None
-        The tuned design.
+        The tuned design (bandwidths in rad/s, b0 in plant units); ``None`` when the tuning
+        failed.
     cost, reference_cost, improvement_ratio : float
         Cost of the tuned design, of the reference (heuristic) design and their ratio
         ``reference_cost / cost`` (> 1 means better than the heuristic).
@@ -299,9 +314,11 @@ class TuningResult:
     constraints : tuple of ConstraintValue
         Constraints at the tuned design (empty when the tuning failed).
     reference_constraints : tuple of ConstraintValue
+        Constraints at the reference design.
     grid : GridResult or None
         The grid check, when it was run.
     starts : tuple of StartResult
+        Every IPOPT run, in start order.
     path : ndarray
         θ of every cost evaluation of the chosen start (for plotting the search).
     evaluations : int
@@ -310,6 +327,13 @@ class TuningResult:
         Batch simulations run.
     seconds : float
         Wall time of the whole tuning.
+    reference : (float, float, float)
+        The reference design ``(wo, wc, b0)`` the cost is normalized by.
+    at_bounds : tuple of str
+        Decision variables of the tuned design on the edge of the search box: the optimum is
+        limited by the box there, not by a constraint (see :attr:`active_constraints`).
+    infeasible : bool
+        No start and no grid point satisfied the constraints.
     """
 
     success: bool

@@ -1,0 +1,660 @@
+"""Fixed-point implementation of a discrete LADRC: Q formats, the integer update, its bit-exact model.
+
+One :class:`FixedPointPlan` is the single description of the integer arithmetic: the C generator
+(:mod:`adrc_design.export.c`), the pure-Python model (:class:`FixedPointController`, Python
+integers, the reference) and the compiled replay of the word-length study
+(:mod:`adrc_design.export._kernels`, numba) all interpret the same list of operations.
+
+Number format
+-------------
+Every value is a signed ``W``-bit integer ``q`` standing for ``q * 2**-f`` (Q format with ``f``
+fractional bits; ``f`` may be negative or exceed ``W`` for very large or very small values).
+Saturation is symmetric, ``|q| <= 2**(W-1) - 1``, so that negation never overflows.
+
+* **Signals** share a format per group so that sums and differences of signals are exact:
+  ``position`` (``r``, ``y``, the innovation ``e``, the control error ``d`` and ``z1``/``x1``),
+  ``z2`` ... ``z{n+1}`` (each estimate ``z_i`` with its prediction ``x_i``) and ``u`` (the
+  control before and after the limits). A group's integer bits cover its range times
+  ``2**headroom_bits``; the rest of the word are fractional bits.
+* **Coefficients** each get the largest ``f`` at which they fit the word, so the relative
+  quantization error is below ``2**-(W-2)``. Coefficients exactly 1 or 0 in the ZOH model
+  (read off the symbolic ``Phi``) are structural: no multiplication, no term.
+
+Arithmetic (the same in C, the Python model and the compiled replay)
+--------------------------------------------------------------------
+* a product ``c * s`` is exact (``2W`` bits), then shifted to the target's format by
+  ``f_c + f_s - f_target`` bits; right shifts **round half away from zero** (on the magnitude:
+  ``floor(|p| / 2**k + 1/2)``), left shifts are exact; the result saturates to ``W`` bits;
+* a sum is evaluated left to right, each partial sum saturated to ``W`` bits;
+* conversions from ``double`` round half away from zero (C's ``round``) and saturate; NaN
+  converts to 0 (an integer has no NaN);
+* limits: ``if v > u_max: v = u_max; if v < u_min: v = u_min``, as the float controllers.
+
+Update at sample k (the runtime's order: correct with ``y``, control from the corrected
+estimate, clamp, predict with the applied ``u``)::
+
+    e   = y - x1
+    z_i = x_i + L_i * e                         i = 1..n+1
+    d   = r - z1          (r - y for p_on="measured")
+    v   = KV1 * d + KV2 * z2 + ... + KV{n+1} * z{n+1}     KV1 = k1/b0, KVi = -ki/b0, KV{n+1} = -1/b0
+    u   = clamp(v)
+    x_i = z_i + sum_j PHIij * z_j + Gi * u      (structural zeros and ones of Phi skipped)
+
+The control law is multiplied out (``k_i / b0``) instead of dividing by ``b0``: a division has
+no place in a fixed-point datapath.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import TYPE_CHECKING, Any
+
+
+from .._validation import check_int, check_real
+from ..errors import InvalidParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..design import LADRCDesign
+
+__all__ = [
+    "WORD_BITS_MIN",
+    "WORD_BITS_MAX",
+    "ROUNDING",
+    "DEFAULT_HEADROOM_BITS",
+    "QFormat",
+    "Coefficient",
+    "Term",
+    "Assign",
+    "SignalRanges",
+    "FixedPointPlan",
+    "fixed_point_plan",
+    "FixedPointController",
+    "check_word_bits",
+    "word_max",
+    "saturate",
+    "sat_add",
+    "mul_round",
+    "quantize",
+    "to_float",
+]
+
+#: allowed word lengths
+WORD_BITS_MIN = 16
+WORD_BITS_MAX = 64
+#: the rounding of every right shift and conversion
+ROUNDING = "round half away from zero"
+#: default headroom above the recorded signal ranges: 2 bits (x4)
+DEFAULT_HEADROOM_BITS = 2
+
+
+# ----------------------------------------------------------------------------- integer primitives
+def check_word_bits(word_bits, name: str = "word_bits") -> int:
+    """``word_bits`` as an int in ``[16, 64]`` (``TypeError``/``ValueError`` otherwise)."""
+    return check_int(name, word_bits, minimum=WORD_BITS_MIN, maximum=WORD_BITS_MAX)
+
+
+def word_max(word_bits: int) -> int:
+    """Largest magnitude of a ``word_bits`` word under symmetric saturation: ``2**(W-1) - 1``."""
+    return (1 << (word_bits - 1)) - 1
+
+
+def saturate(q: int, word_bits: int) -> int:
+    """``q`` clipped to ``[-(2**(W-1) - 1), 2**(W-1) - 1]``."""
+    m = word_max(word_bits)
+    return m if q > m else (-m if q < -m else q)
+
+
+def sat_add(a: int, b: int, word_bits: int) -> int:
+    """Saturating sum of two words."""
+    return saturate(a + b, word_bits)
+
+
+def mul_round(a: int, b: int, shift: int, word_bits: int) -> int:
+    """``saturate(round(a * b / 2**shift))``, rounding half away from zero; ``shift < 0`` shifts left.
+
+    Examples
+    --------
+    >>> mul_round(3, 1, 1, 16), mul_round(-3, 1, 1, 16), mul_round(5, 1, 2, 16)
+    (2, -2, 1)
+    >>> mul_round(1000, 1000, -10, 16)   # saturates at 2**15 - 1
+    32767
+    """
+    p = a * b
+    m = -p if p < 0 else p
+    if shift > 0:
+        m = ((m >> (shift - 1)) + 1) >> 1
+    elif shift < 0:
+        m <<= -shift
+    mx = word_max(word_bits)
+    if m > mx:
+        m = mx
+    return -m if p < 0 else m
+
+
+def quantize(x: float, frac: int, word_bits: int) -> int:
+    """The word nearest to ``x * 2**frac`` (half away from zero), saturated; NaN gives 0.
+
+    Equal to the generated C's ``round(ldexp(x, frac))`` followed by the saturation test.
+    """
+    x = float(x)
+    if math.isnan(x):
+        return 0
+    if math.isinf(x):
+        return word_max(word_bits) if x > 0 else -word_max(word_bits)
+    num, den = x.as_integer_ratio()  # den is a power of two
+    k = den.bit_length() - 1
+    t = k - frac  # value = num * 2**-t
+    m = abs(num)
+    if t > 0:
+        m = ((m >> (t - 1)) + 1) >> 1
+    elif t < 0:
+        # a huge left shift only needs to know that it saturates
+        m = m << min(-t, word_bits + 1)
+    m = min(m, word_max(word_bits))
+    return -m if num < 0 else m
+
+
+def to_float(q: int, frac: int) -> float:
+    """``q * 2**-frac`` as a double (``ldexp((double)q, -frac)`` in the generated C)."""
+    return math.ldexp(float(q), -frac)
+
+
+# ----------------------------------------------------------------------------- formats
+@dataclass(frozen=True)
+class QFormat:
+    """A signed ``word_bits`` format with ``frac`` fractional bits: ``value = q * 2**-frac``.
+
+    Attributes
+    ----------
+    frac : int
+        Fractional bits (negative: the LSB is ``2**-frac > 1``).
+    word_bits : int
+        Word length W, sign included.
+    """
+
+    frac: int
+    word_bits: int
+
+    @property
+    def int_bits(self) -> int:
+        """Integer bits ``W - 1 - frac`` (sign excluded)."""
+        return self.word_bits - 1 - self.frac
+
+    @property
+    def lsb(self) -> float:
+        """Value of one LSB, ``2**-frac``."""
+        return math.ldexp(1.0, -self.frac)
+
+    @property
+    def max_value(self) -> float:
+        """Largest representable magnitude ``(2**(W-1) - 1) * 2**-frac``."""
+        return to_float(word_max(self.word_bits), self.frac)
+
+    def quantize(self, x: float) -> int:
+        """See :func:`quantize`."""
+        return quantize(x, self.frac, self.word_bits)
+
+    def to_float(self, q: int) -> float:
+        """See :func:`to_float`."""
+        return to_float(q, self.frac)
+
+    def __str__(self) -> str:
+        return f"Q{self.int_bits}.{self.frac}"
+
+
+def _format_for_range(value_range: float, word_bits: int, headroom_bits: int) -> QFormat:
+    """Most fractional bits such that ``value_range * 2**headroom_bits`` fits the word."""
+    span = value_range * 2.0**headroom_bits
+    if not span > 0.0:
+        span = 1.0  # an identically zero signal: any format; keep an integer bit for clarity
+    ib = max(math.frexp(span)[1], -(1 << 20))  # span < 2**ib
+    return QFormat(word_bits - 1 - ib, word_bits)
+
+
+def _coefficient_frac(value: float, word_bits: int) -> int:
+    """Largest ``f`` with ``|round(value * 2**f)| <= 2**(W-1) - 1`` (``value`` != 0)."""
+    e = math.frexp(abs(value))[1]  # 2**(e-1) <= |value| < 2**e, so |value| 2**f < 2**(W-1)
+    f = word_bits - 1 - e
+    # rounding can still reach 2**(W-1) when |value| is within half an LSB of 2**e
+    if abs(Fraction(value)) * Fraction(2) ** f + Fraction(1, 2) >= word_max(word_bits) + 1:
+        f -= 1
+    return f
+
+
+@dataclass(frozen=True)
+class Coefficient:
+    """A coefficient of the integer update: its designed value and its W-bit word.
+
+    Attributes
+    ----------
+    name : str
+        Name in the generated code (``L1``, ``KV2``, ``PHI12``, ``G1``, ``NEGB0``).
+    value : float
+        Designed (double) value.
+    q : int
+        The word; the implemented value is ``q * 2**-frac``.
+    frac : int
+        Its fractional bits.
+    """
+
+    name: str
+    value: float
+    q: int
+    frac: int
+
+    @property
+    def exact(self) -> Fraction:
+        """Implemented value as an exact fraction."""
+        return Fraction(self.q) / Fraction(2) ** self.frac if self.frac >= 0 else \
+            Fraction(self.q * 2 ** (-self.frac))
+
+    @property
+    def quantized(self) -> float:
+        """Implemented value as a double (exact for W <= 54)."""
+        return to_float(self.q, self.frac)
+
+    @property
+    def relative_error(self) -> float:
+        """``|quantized - value| / |value|``."""
+        return float(abs(self.exact - Fraction(self.value)) / abs(Fraction(self.value)))
+
+
+@dataclass(frozen=True)
+class Term:
+    """One term of a sum: ``sign * src`` (plain) or ``coef * src`` rounded by ``shift`` bits."""
+
+    src: str
+    coef: str | None = None
+    sign: int = 1
+    shift: int = 0
+
+
+@dataclass(frozen=True)
+class Assign:
+    """``target = saturating left-to-right sum of terms`` (or a clamp when ``clamp`` is set)."""
+
+    target: str
+    terms: tuple[Term, ...]
+    clamp: tuple[int | None, int | None] | None = None
+
+
+@dataclass(frozen=True)
+class SignalRanges:
+    """Largest magnitudes of the controller's signals, from which the Q formats are chosen.
+
+    Every range must also cover the terms and partial sums of the sums computed into that
+    format (sums saturate term by term): for ``u`` that is the control law's
+    ``k1 d / b0``, ``k2 z2 / b0``, ..., which cancel to a much smaller ``u``.
+
+    Attributes
+    ----------
+    position : float
+        ``r``, ``y``, ``e``, ``d``, ``z1`` (reference units).
+    states : tuple of float
+        ``z2 ... z{n+1}`` (the derivatives and the total disturbance ``f``).
+    u : float
+        The control before the limits.
+    source : str
+        Where the numbers come from (shown in the generated header).
+    """
+
+    position: float
+    states: tuple[float, ...]
+    u: float
+    source: str = "given"
+
+    def __post_init__(self) -> None:
+        vals = [self.position, *self.states, self.u]
+        names = ["position", *(f"z{i + 2}" for i in range(len(self.states))), "u"]
+        for n_, v in zip(names, vals):
+            check_real(f"range of {n_}", v, what="a finite float > 0")
+            if not v > 0:
+                raise InvalidParameterError(f"range of {n_} must be a finite float > 0, got {v}")
+        object.__setattr__(self, "states", tuple(float(v) for v in self.states))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (``position``, ``z2`` ..., ``u``, ``source``)."""
+        out: dict[str, Any] = {"position": self.position}
+        out.update({f"z{i + 2}": v for i, v in enumerate(self.states)})
+        out.update(u=self.u, source=self.source)
+        return out
+
+
+def _signal_group(sig: str) -> str:
+    if sig in ("r", "y", "e", "d", "x1", "z1"):
+        return "position"
+    if sig in ("v", "u"):
+        return "u"
+    return "z" + sig[1:]  # x_i / z_i
+
+
+@dataclass(frozen=True)
+class FixedPointPlan:
+    """Everything the integer implementation of one design needs, for one word length.
+
+    Build it with :func:`fixed_point_plan`. ``step`` lists the update of one sample in order,
+    ``reset`` the bumpless restart (``x1 = y``, ``x_i = 0``, ``x{n+1} = -b0 u``).
+
+    Attributes
+    ----------
+    design : dict
+        ``LADRCDesign.to_dict()`` of the design.
+    word_bits : int
+        W.
+    headroom_bits : int
+        Bits above the recorded ranges.
+    ranges : SignalRanges
+    formats : dict of str to QFormat
+        Per signal group: ``position``, ``z2`` ..., ``u``.
+    coefficients : dict of str to Coefficient
+    step : tuple of Assign
+    u_limits : (int or None, int or None)
+        The limits as words of the ``u`` format.
+    u_limits_float : (float or None, float or None)
+        The limits as given.
+    """
+
+    design: dict
+    word_bits: int
+    headroom_bits: int
+    ranges: SignalRanges
+    formats: dict
+    coefficients: dict
+    step: tuple
+    u_limits: tuple
+    u_limits_float: tuple
+    notes: tuple = field(default=())
+
+    @property
+    def order(self) -> int:
+        """Plant order n."""
+        return int(self.design["order"])
+
+    @property
+    def n_states(self) -> int:
+        """n + 1."""
+        return self.order + 1
+
+    def signal_format(self, sig: str) -> QFormat:
+        """The format of a signal (``r``, ``y``, ``e``, ``d``, ``v``, ``u``, ``x{i}``, ``z{i}``)."""
+        return self.formats[_signal_group(sig)]
+
+    def signals(self) -> list[str]:
+        """Signals of the update in slot order (inputs, states, intermediates)."""
+        N = self.n_states
+        return (["r", "y"] + [f"x{i}" for i in range(1, N + 1)] + [f"z{i}" for i in range(1, N + 1)]
+                + ["e", "d", "v", "u"])
+
+    def reset_shift(self) -> int:
+        """Shift of ``x{n+1} = NEGB0 * u`` in the bumpless reset."""
+        c = self.coefficients["NEGB0"]
+        return c.frac + self.formats["u"].frac - self.signal_format(f"x{self.n_states}").frac
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: formats, coefficients (value, word, frac, relative error)."""
+        return {
+            "word_bits": self.word_bits,
+            "headroom_bits": self.headroom_bits,
+            "rounding": ROUNDING,
+            "saturation": f"symmetric, |q| <= 2^{self.word_bits - 1} - 1",
+            "ranges": self.ranges.to_dict(),
+            "formats": {k: {"q": str(f), "frac": f.frac, "lsb": f.lsb, "max": f.max_value}
+                        for k, f in self.formats.items()},
+            "coefficients": {k: {"value": c.value, "q": c.q, "frac": c.frac,
+                                 "relative_error": c.relative_error}
+                             for k, c in self.coefficients.items()},
+            "u_limits": list(self.u_limits_float),
+        }
+
+
+def _structure(order: int):
+    """Structural zeros/ones of the ZOH model from the symbolic core (``sympy`` Integers)."""
+    import sympy as sp
+
+    from .. import symbolic
+
+    Phi, Gamma, _ = symbolic.zoh_model(order)
+    N = order + 1
+    phi = [[(0 if Phi[i, j] == 0 else (1 if Phi[i, j] == 1 else None)) for j in range(N)]
+           for i in range(N)]
+    gam = [0 if sp.simplify(Gamma[i, 0]) == 0 else None for i in range(N)]
+    return phi, gam
+
+
+def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges, *,
+                     u_min: float | None = None, u_max: float | None = None,
+                     headroom_bits: int = DEFAULT_HEADROOM_BITS) -> FixedPointPlan:
+    """The integer implementation of a discrete design at word length ``word_bits``.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        A discrete design (``h`` set).
+    word_bits : int
+        W in ``[16, 64]``.
+    ranges : SignalRanges
+        Signal magnitudes (e.g. recorded on the paper scenario); the ``u`` range is widened to
+        the limits.
+    u_min, u_max : float, optional
+        Output limits (``u_min < u_max``).
+    headroom_bits : int
+        Extra integer bits above the ranges, in ``[0, 16]``.
+
+    Returns
+    -------
+    FixedPointPlan
+
+    Raises
+    ------
+    TypeError
+        ``design`` is not an ``LADRCDesign``; a number of the wrong type.
+    ValueError
+        The design is continuous; ``word_bits`` or ``headroom_bits`` out of range; the ranges do
+        not match the order; a limit not finite or ``u_min >= u_max``; a coefficient that is not
+        finite.
+    """
+    from ..design import LADRCDesign
+
+    if not isinstance(design, LADRCDesign):
+        raise TypeError(f"design must be an LADRCDesign, got {type(design).__name__}")
+    if design.h is None:
+        raise ValueError("design.h must be a finite float > 0 for a fixed-point controller, got None")
+    W = check_word_bits(word_bits)
+    hb = check_int("headroom_bits", headroom_bits, minimum=0, maximum=16)
+    if not isinstance(ranges, SignalRanges):
+        raise TypeError(f"ranges must be a SignalRanges, got {type(ranges).__name__}")
+    n = design.order
+    N = n + 1
+    if len(ranges.states) != n:
+        raise ValueError(f"ranges.states must have {n} entries (z2..z{N}) for order {n}, "
+                         f"got {len(ranges.states)}")
+    lims = []
+    for name, v in (("u_min", u_min), ("u_max", u_max)):
+        lims.append(None if v is None else check_real(name, v, what="None or a finite float"))
+    if lims[0] is not None and lims[1] is not None and not lims[0] < lims[1]:
+        raise ValueError(f"u_min must be < u_max, got u_min={lims[0]}, u_max={lims[1]}")
+
+    u_range = max([ranges.u] + [abs(v) for v in lims if v is not None])
+    formats = {"position": _format_for_range(ranges.position, W, hb)}
+    for i, rng in enumerate(ranges.states):
+        formats[f"z{i + 2}"] = _format_for_range(rng, W, hb)
+    formats["u"] = _format_for_range(u_range, W, hb)
+
+    try:
+        dm = design.discrete_matrices()
+        L, k = design.beta_current, design.k
+    except (OverflowError, ZeroDivisionError) as exc:
+        raise InvalidParameterError(f"the design's coefficients overflow ({exc}): b0, wo, wc or h "
+                                    "out of a usable range") from None
+    Phi, Gamma = dm.Phi, dm.Gamma[:, 0]
+    b0 = design.b0
+    phi_s, gam_s = _structure(n)
+
+    values: dict[str, float] = {}
+    for i in range(N):
+        values[f"L{i + 1}"] = float(L[i])
+    values["KV1"] = float(k[0]) / b0
+    for i in range(1, n):
+        values[f"KV{i + 1}"] = -float(k[i]) / b0
+    values[f"KV{N}"] = -1.0 / b0
+    for i in range(N):
+        for j in range(N):
+            if phi_s[i][j] is None:
+                values[f"PHI{i + 1}{j + 1}" if N < 10 else f"PHI{i + 1}_{j + 1}"] = float(Phi[i, j])
+        if gam_s[i] is None:
+            values[f"G{i + 1}"] = float(Gamma[i])
+    values["NEGB0"] = -b0
+    coefs = {}
+    for name, v in values.items():
+        if not (math.isfinite(v) and v != 0.0):
+            raise ValueError(f"coefficient {name} = {v!r} of the design (b0, wo, wc, h) is not a "
+                             "finite nonzero number")
+        f = _coefficient_frac(v, W)
+        coefs[name] = Coefficient(name, v, quantize(v, f, W), f)
+
+    def fr(sig):
+        return formats[_signal_group(sig)].frac
+
+    def prod(src, cname, target):
+        c = coefs[cname]
+        return Term(src, cname, 1, c.frac + fr(src) - fr(target))
+
+    step = [Assign("e", (Term("y"), Term("x1", sign=-1)))]
+    for i in range(1, N + 1):
+        step.append(Assign(f"z{i}", (Term(f"x{i}"), prod("e", f"L{i}", f"z{i}"))))
+    step.append(Assign("d", (Term("r"), Term("y" if design.p_on == "measured" else "z1", sign=-1))))
+    step.append(Assign("v", (prod("d", "KV1", "v"),)
+                       + tuple(prod(f"z{i}", f"KV{i}", "v") for i in range(2, N + 1))))
+    fu = formats["u"]
+    qlims = tuple(None if v is None else fu.quantize(v) for v in lims)
+    step.append(Assign("u", (Term("v"),), clamp=qlims))
+    for i in range(N):
+        terms = []
+        for j in range(N):
+            s = phi_s[i][j]
+            if s == 1:
+                terms.append(Term(f"z{j + 1}"))
+            elif s is None:
+                nm = f"PHI{i + 1}{j + 1}" if N < 10 else f"PHI{i + 1}_{j + 1}"
+                terms.append(prod(f"z{j + 1}", nm, f"x{i + 1}"))
+        if gam_s[i] is None:
+            terms.append(prod("u", f"G{i + 1}", f"x{i + 1}"))
+        step.append(Assign(f"x{i + 1}", tuple(terms)))
+    notes = []
+    for a in step:
+        for t in a.terms:
+            if t.coef is not None and t.shift > 2 * W:
+                notes.append(f"{t.coef} * {t.src} -> {a.target} is below the target's LSB for "
+                             f"W = {W} (shift {t.shift}): the term rounds to zero")
+    return FixedPointPlan(design=design.to_dict(), word_bits=W, headroom_bits=hb, ranges=ranges,
+                          formats=formats, coefficients=coefs, step=tuple(step), u_limits=qlims,
+                          u_limits_float=tuple(lims), notes=tuple(notes))
+
+
+# ----------------------------------------------------------------------------- bit-exact model
+class FixedPointController:
+    """Bit-exact model of the generated fixed-point C, in Python integers (the reference).
+
+    Parameters
+    ----------
+    plan : FixedPointPlan
+
+    Notes
+    -----
+    ``step_q`` / ``reset_q`` work on words (the generated ``PREFIX_step_q`` / ``PREFIX_reset_q``);
+    ``step`` / ``reset`` convert doubles as the generated ``PREFIX_step`` / ``PREFIX_reset`` do.
+    Raw inputs are saturated to the word first, as in C.
+
+    Examples
+    --------
+    >>> from adrc_design import LADRCDesign
+    >>> from adrc_design.export.fixed import FixedPointController, SignalRanges, fixed_point_plan
+    >>> d = LADRCDesign(order=1, b0=1.0, wo=20.0, wc=5.0, h=1e-3)
+    >>> plan = fixed_point_plan(d, 24, SignalRanges(1.0, (1.0,), 1.0))
+    >>> ctl = FixedPointController(plan)
+    >>> u = ctl.step(1.0, 0.0)
+    >>> abs(u - d.runtime().step(1.0, 0.0)) < 1e-4
+    True
+    """
+
+    def __init__(self, plan: FixedPointPlan):
+        if not isinstance(plan, FixedPointPlan):
+            raise TypeError(f"plan must be a FixedPointPlan, got {type(plan).__name__}")
+        self._plan = plan
+        self._W = plan.word_bits
+        self._c = {k: c.q for k, c in plan.coefficients.items()}
+        self.init()
+
+    @property
+    def plan(self) -> FixedPointPlan:
+        """The plan this model implements."""
+        return self._plan
+
+    def init(self) -> None:
+        """Zero state (``PREFIX_init``)."""
+        N = self._plan.n_states
+        self.s = {f"x{i}": 0 for i in range(1, N + 1)}
+        self.s.update({f"z{i}": 0 for i in range(1, N + 1)})
+        self.s["u"] = 0
+
+    def _clamp(self, q: int) -> int:
+        lo, hi = self._plan.u_limits
+        if hi is not None and q > hi:
+            q = hi
+        if lo is not None and q < lo:
+            q = lo
+        return q
+
+    def reset_q(self, y_q: int, u_q: int) -> None:
+        """Bumpless restart on words: ``x1 = z1 = y``, derivatives 0, ``x{n+1} = z{n+1} = -b0 u``."""
+        W = self._W
+        N = self._plan.n_states
+        y_q = saturate(int(y_q), W)
+        u_q = self._clamp(saturate(int(u_q), W))
+        f = mul_round(self._c["NEGB0"], u_q, self._plan.reset_shift(), W)
+        vals = [y_q] + [0] * (N - 2) + [f]
+        for i in range(1, N + 1):
+            self.s[f"x{i}"] = vals[i - 1]
+            self.s[f"z{i}"] = vals[i - 1]
+        self.s["u"] = u_q
+
+    def reset(self, y: float, u: float) -> None:
+        """Bumpless restart from doubles (converted as the generated C does)."""
+        self.reset_q(self._plan.signal_format("y").quantize(y), self._plan.formats["u"].quantize(u))
+
+    def step_q(self, r_q: int, y_q: int) -> int:
+        """One sample on words; returns the applied control word."""
+        W = self._W
+        c = self._c
+        s = self.s
+        s["r"] = saturate(int(r_q), W)
+        s["y"] = saturate(int(y_q), W)
+        for a in self._plan.step:
+            if a.clamp is not None:
+                s[a.target] = self._clamp(s[a.terms[0].src])
+                continue
+            acc = None
+            for t in a.terms:
+                if t.coef is None:
+                    val = s[t.src] if t.sign > 0 else -s[t.src]
+                else:
+                    val = mul_round(c[t.coef], s[t.src], t.shift, W)
+                acc = val if acc is None else sat_add(acc, val, W)
+            s[a.target] = acc
+        return s["u"]
+
+    def step(self, r: float, y: float) -> float:
+        """One sample from doubles; returns the applied control as a double."""
+        fp = self._plan.signal_format("r")
+        uq = self.step_q(fp.quantize(r), fp.quantize(y))
+        return self._plan.formats["u"].to_float(uq)
+
+    @property
+    def state(self) -> dict:
+        """Copy of the words ``x1..``, ``z1..``, ``u``."""
+        N = self._plan.n_states
+        keys = [f"x{i}" for i in range(1, N + 1)] + [f"z{i}" for i in range(1, N + 1)] + ["u"]
+        return {k: self.s[k] for k in keys}
+

@@ -29,6 +29,8 @@ _COMMANDS: dict[str, str] = {
     "report": "adrc_design.cli.report",
     "tune": "adrc_design.cli.tune",
     "simulate": "adrc_design.cli.simulate",
+    "export": "adrc_design.cli.export",
+    "wordlength": "adrc_design.cli.wordlength",
 }
 
 #: exit status for invalid input, as argparse uses

@@ -153,7 +153,7 @@ class LinearPlant:
 
 
 def _linear_matrices(params: PiezoParameters, stiffness: float) -> LinearPlant:
-    """Build (A, B, C, D) with ``stiffness`` multiplying ``x`` in ``x'' = b F - stiffness x + ...``."""
+    """Build (A, B, C, D), ``stiffness`` multiplying ``x`` in ``x'' = b F - stiffness x + ...``."""
     A = np.zeros((4, 4))
     B = np.zeros((4, 2))
     b, wn = params.b, params.wn
@@ -234,6 +234,16 @@ class DiscretePlant:
     """Exact zero-order-hold discretization of :class:`LinearPlant` over one substep ``dt``.
 
     ``xi[j+1] = Ad xi[j] + Bd[:, 0] u + Bd[:, 1] w`` with ``u`` and ``w`` held over the substep.
+
+    Attributes
+    ----------
+    dt : float
+        The substep in s, > 0.
+    Ad : numpy.ndarray, shape (4, 4)
+        ``exp(A dt)`` on the states ``[e1, e2, x, x']`` of :class:`LinearPlant`.
+    Bd : numpy.ndarray, shape (4, 2)
+        Held-input matrices: column 0 for the actuator input ``u``, column 1 for the
+        hysteresis input ``w``.
     """
 
     dt: float
@@ -247,8 +257,20 @@ def discretize(params: PiezoParameters, dt: float) -> DiscretePlant:
     Parameters
     ----------
     params : PiezoParameters
+        The actuator; its linear part (stiffness ``wn^2`` on ``x``) is discretized.
     dt : float
         Substep in seconds, > 0.
+
+    Returns
+    -------
+    DiscretePlant
+
+    Raises
+    ------
+    TypeError
+        ``params`` is not a :class:`PiezoParameters`.
+    ValueError
+        ``dt`` is not finite and > 0.
     """
     if not isinstance(params, PiezoParameters):
         raise TypeError("params must be a PiezoParameters")

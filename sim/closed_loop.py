@@ -54,14 +54,20 @@ __all__ = [
 class SimulationDivergedError(RuntimeError):
     """A simulated trajectory diverged (non-finite or beyond the bound).
 
-    Attributes
+    The arguments are kept as attributes of the same names; the message states them all.
+
+    Parameters
     ----------
     row : int
-        Batch row.
+        Batch row (0 for :func:`simulate`).
     time : float
         Time (s) of the first offending sample.
     signal : str
         Which signal ('position y', 'control u' or 'controller state').
+    value : float
+        Its value at that sample (may be infinite or NaN).
+    bound : float
+        The bound it exceeded (``x_bound`` or ``u_bound`` of the run).
     """
 
     def __init__(self, row: int, time: float, signal: str, value: float, bound: float):
@@ -78,8 +84,8 @@ class PlantVariation:
     Parameters
     ----------
     hysteresis_scale : float
-        Multiplies the Preisach density (loop height); 1 nominal, > 0. ``1.2`` is the issue's
-        "+20 % hysteresis drift".
+        Multiplies the Preisach density (loop height); 1 nominal, > 0. ``1.2`` is a
+        hysteresis drift of +20 %.
     hysteresis_shift : float
         Shift ``c`` of the loop along the input: ``P_c[v] = P[v - c]`` (reference units).
     b_scale : float
@@ -169,7 +175,16 @@ class SimulationResult:
     def plot(self, ax=None):
         """Plot ``r`` and ``y`` (top) and ``u`` (bottom); returns the figure.
 
-        ``ax`` may be a pair of axes; if None a new figure is created.
+        Parameters
+        ----------
+        ax : sequence of two matplotlib.axes.Axes, optional
+            Axes for the position (reference units) and the control (control units), both
+            against time in µs; ``None`` (default) creates a new figure with two rows.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure holding the axes.
         """
         if ax is None:
             from matplotlib.figure import Figure
@@ -194,8 +209,42 @@ class SimulationResult:
 
 @dataclass(frozen=True, eq=False)
 class BatchResult:
-    """A batch of trajectories: the fields of :class:`SimulationResult` with shape ``(B, T)``
-    (``t`` and ``r`` shared, shape ``(T,)``; ``seeds``, ``plants`` and ``ideal_wc`` per row)."""
+    """A batch of trajectories: the fields of :class:`SimulationResult` with shape ``(B, T)``.
+
+    ``len(batch)`` is ``B``; :meth:`trajectory` extracts one row.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+        Sample times (s), shared by all rows.
+    y : ndarray, shape (B, T)
+        True output ``x + d_out`` at the samples.
+    u : ndarray, shape (B, T)
+        Controller output (before saturation).
+    u_applied : ndarray, shape (B, T)
+        Applied control (after saturation, without the input disturbance).
+    r : ndarray, shape (T,)
+        Commanded reference (no noise), shared by all rows.
+    x : ndarray, shape (B, T)
+        Actuator position.
+    v : ndarray, shape (B, T)
+        Internal elongation ``v`` with ``x = (I + P)[v]``.
+    aux : ndarray, shape (B, T)
+        LADRC: the total-disturbance estimate ``z_{n+1}``; PID: the feedforward ``u_ff``.
+    controller : str
+        'ladrc', 'pid', 'inverse-pid' or 'pid-mixed' (PID rows with and without
+        feedforward).
+    u_max : ndarray, shape (B,)
+        Amplifier saturation of each row.
+    seeds : tuple of int
+        Noise seed of each row.
+    plants : tuple of PlantVariation
+        Deviation of the true plant of each row.
+    y_ideal : ndarray, shape (B, T), or None
+        The ideal closed loop of each row (when the simulation was given ``ideal_wc``).
+    ideal_wc : ndarray, shape (B,), or None
+        Its bandwidth per row (rad/s).
+    """
 
     t: np.ndarray
     y: np.ndarray
@@ -226,7 +275,23 @@ class BatchResult:
         return _arrays(self)
 
     def trajectory(self, i: int) -> SimulationResult:
-        """Row ``i`` as a :class:`SimulationResult`."""
+        """Row ``i`` as a :class:`SimulationResult`.
+
+        Parameters
+        ----------
+        i : int
+            Row index, ``-B <= i < B`` (negative counts from the end).
+
+        Returns
+        -------
+        SimulationResult
+            Views of the row's arrays (``t`` and ``r`` shared with the batch).
+
+        Raises
+        ------
+        IndexError
+            ``i`` is out of range.
+        """
         if not (-len(self) <= i < len(self)):
             raise IndexError(f"row {i} out of range for a batch of {len(self)}")
         return SimulationResult(
@@ -428,11 +493,23 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
     ----------
     controllers : controller or sequence of controllers
         All :class:`DiscreteLADRC` (of one order) or all PID-type (:class:`PIDController` /
-        :class:`InverseFeedforwardPID`, may be mixed). Length 1 or ``B``.
+        :class:`InverseFeedforwardPID`, may be mixed). Length 1 or ``B``; every sample time
+        must equal ``scenario.h``.
+    scenario : Scenario
+        Reference, events and noise, shared by all rows.
+    actuator : PiezoParameters
+        The true actuator, shared by all rows.
+    hysteresis : PreisachModel, (PreisachModel, PreisachState), tuple or None
+        The true plant's Preisach operator, as in :func:`simulate`; ``None`` switches the
+        hysteresis off.
     plants : PlantVariation or sequence, optional
         Length 1 or ``B`` (default: nominal plant).
     seeds : int or sequence of int, optional
-        Noise seeds, length 1 or ``B`` (default ``scenario.seed``).
+        Noise seeds (>= 0), length 1 or ``B`` (default ``scenario.seed``).
+    substeps : int, default 1
+        Plant substeps per controller sample (``>= 1``).
+    x_bound, u_bound : float
+        Divergence bounds (> 0) on ``|x|`` (reference units) and ``|u|`` (control units).
     chunk : int, optional
         Rows per compiled call (default 64); between chunks the run can be interrupted
         (KeyboardInterrupt) and ``progress`` reports on stderr.
@@ -440,12 +517,24 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
         Print progress to stderr.
     ideal_wc : float or sequence of float, optional
         Ideal-loop bandwidth per row (length 1 or ``B``); the result carries ``y_ideal``.
-    scenario, actuator, hysteresis, substeps, x_bound, u_bound, ideal_order
-        As in :func:`simulate`.
+    ideal_order : int
+        Order ``n`` of the ideal loop ``wc^n / (s + wc)^n`` (the LADRC order).
 
     Returns
     -------
     BatchResult
+
+    Raises
+    ------
+    TypeError
+        Wrong argument types, or LADRC and PID-type controllers in one batch.
+    ValueError
+        Out-of-range arguments, lengths other than 1 or ``B``, a controller sample time
+        other than ``scenario.h``, LADRC rows of different orders, or feedforward rows with
+        different nominal hysteresis models.
+    SimulationDivergedError
+        If a row's position or control becomes non-finite or exceeds the bounds (the error
+        names the row).
     """
     if not isinstance(scenario, Scenario):
         raise TypeError("scenario must be a sim.scenario.Scenario")

@@ -3,8 +3,8 @@
 ``sim`` never imports ``adrc_design``: a design is handed down as numbers. Three controllers:
 
 * :class:`DiscreteLADRC` - the discrete linear ADRC of any order ``n`` in the current-estimator
-  form of Miklosovic, Radke & Gao (2006) (the project's contract, CONTRACT.md): at sample ``k``
-  with the prediction ``q = Phi z(k-1) + Gamma u_a(k-1)``::
+  form of Miklosovic, Radke & Gao (2006) (the discrete update order of the documentation's
+  conventions page): at sample ``k`` with the prediction ``q = Phi z(k-1) + Gamma u_a(k-1)``::
 
       z(k) = q + L_c (y_m(k) - H q)
       u(k) = (k_1 (r(k) - z_1(k)) - k_2 z_2(k) - ... - k_n z_n(k) - z_{n+1}(k)) / b0
@@ -61,7 +61,7 @@ class DiscreteLADRC:
     Parameters
     ----------
     Phi : array_like, shape (n+1, n+1)
-        Discrete extended-plant transition matrix (ZOH; design notes section 3).
+        Discrete extended-plant transition matrix (exact ZOH; Miklosovic, Radke & Gao 2006).
     Gamma : array_like, shape (n+1,)
         Input vector (includes ``b0``).
     H : array_like, shape (n+1,)
@@ -120,8 +120,23 @@ class DiscreteLADRC:
     def from_design(cls, design: Any) -> "DiscreteLADRC":
         """From any object with the ``adrc_design.LADRCDesign`` interface (needs ``design.h``).
 
-        Reads ``discrete_matrices()`` (Phi, Gamma, H), ``beta_current``, ``k``, ``b0``, ``h`` and
-        ``p_on``.
+        Reads ``discrete_matrices()`` (Phi, Gamma, H), ``beta_current``, ``k``, ``b0``, ``h``
+        and ``p_on``.
+
+        Parameters
+        ----------
+        design : adrc_design.LADRCDesign or compatible
+            A discrete design (``design.h`` set); ``p_on`` defaults to ``"estimate"`` when the
+            object has no such attribute.
+
+        Returns
+        -------
+        DiscreteLADRC
+
+        Raises
+        ------
+        ValueError
+            ``design.h`` is missing or None, or the numbers fail the checks of the class.
         """
         if getattr(design, "h", None) is None:
             raise ValueError("design must be discrete (h set) to build a DiscreteLADRC")
@@ -135,7 +150,12 @@ class DiscreteLADRC:
         The loop ``X = [x(k), z(k-1), u(k-1)]`` with the true extended plant equal to
         ``(Phi, Gamma, H)`` and zero total disturbance. A correct implementation gives the
         controller poles ``(z - exp(-wc h))`` (approx., for the ZOH model) and the observer poles
-        ``exp(-wo h)`` (design notes section 3: check an implementation against its design).
+        ``exp(-wo h)``: the check of an implementation against its design.
+
+        Returns
+        -------
+        numpy.ndarray
+            The ``2 (n+1) + 1`` complex eigenvalues of the loop on ``[x(k), z(k-1), u(k-1)]``.
         """
         m = self.Phi.shape[0]
         n = m - 1
@@ -190,12 +210,12 @@ class PIDController:
         Proportional gain (control units per reference unit), >= 0.
     ki : float
         Integral gain (1/s), >= 0.
+    h : float
+        Sample time (s), > 0; must equal the scenario's.
     kd : float, default 0
         Derivative gain (s), >= 0. 0 gives a PI.
     tf : float, default 0
         Derivative-filter time constant (s), >= 0.
-    h : float
-        Sample time (s), > 0; must equal the scenario's.
     prefilter_bandwidth : float or None
         ``wf`` (rad/s, > 0) of the reference prefilter, or None (default).
 
@@ -256,8 +276,9 @@ class InverseFeedforwardPID:
     prefilter_bandwidth : float
         ``wf`` in rad/s (the LADRC's ``wc`` makes ``r_d`` its ideal closed loop). > 0.
     hysteresis : optional
-        The NOMINAL hysteresis model the feedforward inverts (a :class:`sim.hysteresis` operator, the
-        same kind the simulation takes). ``None`` inverts the linear dynamics only.
+        The NOMINAL hysteresis model the feedforward inverts (a :mod:`sim.hysteresis`
+        operator, the same kind the simulation takes). ``None`` inverts the linear dynamics
+        only.
     harmonic : tuple (wz, zz, wp, zp) or None
         Nominal elastic harmonic to invert; None (default): not inverted.
     """

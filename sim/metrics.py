@@ -45,7 +45,22 @@ WINDOW_NAMES = ("nominal", "disturbance", "max", "noise")
 
 @dataclass(frozen=True)
 class ErrorFigures:
-    """Peak errors in % of ``error_scale`` (the paper's /0.7) over the four windows."""
+    """Peak errors in % of ``error_scale`` (the paper's /0.7) over the four windows.
+
+    Each figure is ``100 * max |e| / error_scale`` over a window of :meth:`Scenario.windows`;
+    NaN when the window holds no sample.
+
+    Attributes
+    ----------
+    nominal : float
+        Tracking window, away from the disturbance steps and the segment boundaries.
+    disturbance : float
+        The windows after the disturbance steps.
+    max : float
+        The whole run.
+    noise : float
+        The reference- and feedback-noise windows.
+    """
 
     nominal: float
     disturbance: float
@@ -163,6 +178,8 @@ def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarra
     Parameters
     ----------
     result : BatchResult
+        The simulated batch (``y``, ``r``, ``u``, ``u_applied`` and, when ``wc`` is None,
+        ``y_ideal`` and ``ideal_wc``).
     scenario : Scenario
         The scenario the batch ran (for the windows and ``error_scale``).
     wc : float or array of shape (B,), optional
@@ -173,6 +190,17 @@ def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarra
         Order of the ideal closed loop (the LADRC order).
     hold : {'foh', 'zoh'}
         Discretization of the ideal loop (:func:`ideal_closed_loop`).
+
+    Returns
+    -------
+    tuple of Metrics
+        One per row, in row order.
+
+    Raises
+    ------
+    ValueError
+        The result's length differs from ``scenario.n_steps``, or ``wc`` is None and the
+        result carries no ideal loop.
     """
     y = np.atleast_2d(result.y)
     B, T = y.shape
@@ -212,7 +240,32 @@ def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarra
 
 def compute_metrics(result: Any, scenario: Scenario, wc: float | None = None, order: int = 2,
                     hold: str = "foh") -> Metrics:
-    """Metrics of one :class:`sim.closed_loop.SimulationResult` (see :func:`compute_metrics_batch`)."""
+    """Metrics of one :class:`sim.closed_loop.SimulationResult` (see :func:`compute_metrics_batch`).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        One simulated trajectory (1-D arrays).
+    scenario : Scenario
+        The scenario it ran (for the windows and ``error_scale``).
+    wc : float, optional
+        Bandwidth (rad/s) of the ideal closed loop ``wc^n / (s + wc)^n r``; ``None``
+        (default) uses the ideal loop the result carries (``y_ideal``).
+    order : int
+        Order ``n`` of the ideal closed loop (the LADRC order), default 2.
+    hold : {'foh', 'zoh'}
+        Discretization of the ideal loop (:func:`ideal_closed_loop`).
+
+    Returns
+    -------
+    Metrics
+
+    Raises
+    ------
+    ValueError
+        ``result`` holds a batch, its length differs from the scenario's, or ``wc`` is None
+        and the result carries no ideal loop.
+    """
     if np.ndim(result.y) != 1:
         raise ValueError("compute_metrics takes one trajectory; use compute_metrics_batch for a batch")
     return compute_metrics_batch(result, scenario, wc, order, hold)[0]

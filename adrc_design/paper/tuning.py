@@ -17,7 +17,7 @@ Cost terms (each a mean square, smooth in the bandwidths, computed on the window
 
 Constraints (frequency domain, :mod:`analysis`, on the actuator's small-signal model at
 the design's sample time) with defaults a practitioner accepts: phase margin >= 30°, both
-gain margins beyond ±6 dB, Ms <= 2, the peak of |C S| below the value that turns the
+gain margins beyond ±6 dB, Ms <= 2, the peak of ``|C S|`` below the value that turns the
 scenario's sensor noise into 5 % of the actuator range, and ω_o h <= 0.25 (the discrete
 observer's poles exp(-ω_o h) >= 0.78; Miklosovic, Radke & Gao 2006 keep ω_o h well below 1).
 The paper heuristic (ω_o = 4e7/3, ω_c = ω_o/3) satisfies them all, with Ms close to 2.
@@ -82,7 +82,7 @@ class RobustnessLimits:
         Maximum sensitivity peak.
     control_noise : float
         Allowed peak control noise (control units) caused by sensor noise of the scenario's
-        amplitude: the ceiling of the |C S| peak is ``control_noise / noise_amplitude``.
+        amplitude: the ceiling of the ``|C S|`` peak is ``control_noise / noise_amplitude``.
     wo_h : float
         Ceiling of ω_o h for the discrete observer.
     """

@@ -1,6 +1,8 @@
-"""Frequency-domain analysis of LADRC loops on python-control LTI objects.
+"""Frequency-domain analysis of LADRC loops on python-control LTI and FRD objects.
 
-Loops, margins, noise gains and figures.
+Loops, margins, noise gains and figures, for a plant given as a model (:func:`loops`) or as
+a measured frequency response (:func:`frd_loops`, stability by the Nyquist criterion); both
+give the same :class:`Margins`.
 
 Works on any controller with inputs ``(r, y)`` and output ``u`` and any SISO plant; it does not
 import :mod:`adrc_design` or :mod:`sim`.
@@ -15,11 +17,14 @@ verdicts are decided up to ``n = 7``, discrete ones (``h = 10 ns``) up to ``n = 
 margins are evaluated to better than 1e-6 up to ``n = 11`` (continuous) and ``n = 7``
 (discrete), and not at all from ``n = 20``.
 
->>> from analysis import loops, margins, ideal_plant          # doctest: +SKIP
->>> m = margins(loops(design.controller_ss(), ideal_plant(b0, 2), frequency_scale=wc))
->>> m.phase_margin_deg, [g.kind for g in m.gain_margins], m.b_ratio_stable
+>>> from analysis import frd_loops, ideal_plant, loops, margins  # doctest: +SKIP
+>>> m = margins(loops(design.controller_ss(), ideal_plant(b0, 2)))  # doctest: +SKIP
+>>> m.phase_margin_deg, m.gain_margins, m.b_ratio_stable  # doctest: +SKIP
+>>> f = margins(frd_loops(design.controller_ss(), measured_frd))  # doctest: +SKIP
+>>> f.closed_loop_stable, f.nyquist, f.frequency_range_rad_s  # doctest: +SKIP
 """
 
+from analysis.frd import FRDLoops, frd_loops, frd_margins
 from analysis.loops import CHANNELS, Loops, discretize_zoh, ideal_plant, loops
 from analysis.margins import (
     GainCrossover,
@@ -45,6 +50,9 @@ __all__ = [
     "loops",
     "ideal_plant",
     "discretize_zoh",
+    "FRDLoops",
+    "frd_loops",
+    "frd_margins",
     "GainCrossover",
     "GainMargin",
     "Margins",

@@ -56,6 +56,7 @@ from analysis._results import (
     sign_changes,
     wrap_pi,
 )
+from analysis.frd import FRDLoops, frd_margins
 from analysis.loops import Loops
 from analysis.reliability import (
     RESPONSE_FATAL,
@@ -68,26 +69,27 @@ from analysis.reliability import (
 __all__ = ["GainMargin", "GainCrossover", "Peak", "NyquistCount", "Margins", "margins",
            "json_safe"]
 
-#: the response error is relative for 1e-8 <= |L| <= 1e8 (±160 dB, where every margin lies),
+#: the response error is relative for ``1e-8 <= |L| <= 1e8`` (±160 dB, where every margin lies),
 #: absolute below, and not measured above (there S ≈ 1/L is negligible)
 _ERROR_FLOOR = 1e-8
 _ERROR_CEILING = 1e8
-#: S is compared with 1/(1 + L) where |S| >= 1e-3 (the band of every peak)
+#: S is compared with 1/(1 + L) where ``|S| >= 1e-3`` (the band of every peak)
 _S_FLOOR = 1e-3
 
 
 # --------------------------------------------------------------------------------------
-def margins(lp: Loops, *, points_per_decade: int = 200) -> Margins:
+def margins(lp: Loops | FRDLoops, *, points_per_decade: int = 200) -> Margins:
     """Compute every margin of a loop.
 
     Parameters
     ----------
-    lp : Loops
-        From :func:`analysis.loops.loops`.
+    lp : Loops or FRDLoops
+        From :func:`analysis.loops.loops`, or from :func:`analysis.frd.frd_loops` for a
+        measured plant (then :func:`analysis.frd.frd_margins` computes the margins).
     points_per_decade : int, optional
         Density of the search grid before root refinement, an int in
         ``[MIN_POINTS_PER_DECADE, MAX_POINTS_PER_DECADE]`` (:mod:`analysis.reliability`);
-        default 200.
+        default 200.  Ignored for a measured plant, whose grid is the measured one.
 
     Returns
     -------
@@ -99,15 +101,18 @@ def margins(lp: Loops, *, points_per_decade: int = 200) -> Margins:
     Raises
     ------
     TypeError
-        ``lp`` is not a :class:`Loops`, or ``points_per_decade`` is not an integer.
+        ``lp`` is neither a :class:`Loops` nor an ``FRDLoops``, or ``points_per_decade`` is
+        not an integer.
     ValueError
         ``points_per_decade`` out of range, or the grid would exceed ``MAX_GRID_POINTS``.
     NumericallyUnreliableError
         The loop response cannot be evaluated to better than ``RESPONSE_FATAL`` (relative),
         or a linear solve is exactly singular on the grid.
     """
+    if isinstance(lp, FRDLoops):
+        return frd_margins(lp)
     if not isinstance(lp, Loops):
-        raise TypeError(f"margins() needs a Loops object, got {type(lp).__name__}")
+        raise TypeError(f"margins() needs a Loops or FRDLoops object, got {type(lp).__name__}")
     points_per_decade = check_points_per_decade(points_per_decade)
     notes = []
     ev = lp.normalized("L")

@@ -152,7 +152,14 @@ def bode_margins(m, ax=None):
     dm = m.delay_margin_s
     if dm is not None:
         lines.append(f"delay margin {dm:.4g} s")
-    lines.append("closed loop " + m.stability_text)
+    lines.append("closed loop " + m.stability_text + (
+        f" (Nyquist, Z = {m.nyquist.closed_loop_unstable_poles})" if m.nyquist else ""))
+    if m.source == "measured":
+        lo_w, hi_w = m.frequency_range_rad_s
+        lines.append(f"measured plant: {m.frequency_points} points, {lo_w:.3g} to "
+                     f"{hi_w:.3g} rad/s")
+        if m.range_warnings:
+            lines.append(f"{len(m.range_warnings)} range warning(s), see range_warnings")
     if not m.reliable:
         lines.append("numbers flagged unreliable (see reliability_notes)")
     # right of the magnitude axes, outside them, so that it hides no data (constrained

@@ -381,5 +381,5 @@ def warn_unreliable(notes) -> None:
     None
     """
     if notes:
-        warnings.warn("margins numerically unreliable: " + "; ".join(notes),
+        warnings.warn("margins unreliable: " + "; ".join(notes),
                       NumericallyUnreliableWarning, stacklevel=3)

@@ -62,7 +62,9 @@ class _OneLineParser(argparse.ArgumentParser):
     argparse's own test only knows ``-5`` and ``-.5``, so ``-1e7`` would read as an option.
     """
 
-    _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+    # also -inf / -nan, so that "--wo -inf" reaches the option's own range check
+    _NEGATIVE_NUMBER = re.compile(r"^-((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|inf(inity)?|nan)$",
+                                  re.IGNORECASE)
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -73,12 +75,55 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("adrc-design")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "unknown (not installed)"
+
+
+class _Interrupts:
+    """Counts SIGINTs itself: a Ctrl-C that arrives while a library swallows KeyboardInterrupt
+    (numba does while it loads its cache) still ends the run with status 130."""
+
+    def __init__(self):
+        self.count = 0
+        self._old = None
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        self.count += 1
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """Build the top-level parser with one sub-parser per verb."""
+    """Build the top-level parser with one sub-parser per verb.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
     parser = _OneLineParser(
         prog="adrc-design",
         description="Design, analyse and tune Linear ADRC (paper scenario by default).",
     )
+    parser.add_argument("--version", action="version", version=f"adrc-design {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_OneLineParser)
     sub.required = True
     for name, modname in _COMMANDS.items():
@@ -100,14 +145,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        Exit status: 0 on success, 2 on invalid input, 130 when interrupted.
+        Exit status: 0 on success, 1 on a stated failure, 2 on invalid input, 130 when
+        interrupted.
     """
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    interrupts = _Interrupts()
+    command = "adrc-design"
     try:
-        return int(args._run(args) or 0)
+        with interrupts:
+            # the verbs' imports run inside the handler too: a Ctrl-C there is an interrupt
+            args = build_parser().parse_args(argv)
+            command = f"adrc-design {args.command}"
+            status = int(args._run(args) or 0)
+        if interrupts.count:
+            raise KeyboardInterrupt
+        return status
     except KeyboardInterrupt:
-        print(f"adrc-design {args.command}: interrupted", file=sys.stderr)
+        print(f"{command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:
         code = next((c for cls, c in _exit_codes() if isinstance(exc, cls)), None)
@@ -115,7 +168,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         # one line, naming the parameter (the library's messages do)
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"adrc-design {args.command}: error: {msg}", file=sys.stderr)
+        print(f"{command}: error: {msg}", file=sys.stderr)
         return code
 
 

@@ -26,12 +26,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     """Build the report and print the path of index.html."""
     from adrc_design.config import default_config, load_config
-    from adrc_design.report import build_report
+    from adrc_design.outputs import check_output_dir
+    from adrc_design.report import OPTIONAL_SECTIONS, SECTIONS, build_report
 
+    check_output_dir(args.out, "--out")  # before any work
     config = default_config() if args.config is None else load_config(args.config)
-    from adrc_design.report import OPTIONAL_SECTIONS, SECTIONS
-
     sections = [k for k in SECTIONS if k not in OPTIONAL_SECTIONS or (args.tune and k == "tuning")]
-    res = build_report(config, args.out, sections=sections, quiet=args.quiet)
+    res = build_report(config, args.out, sections=sections, quiet=args.quiet, out_option="--out")
     print(res.index_html)
     return 0

@@ -26,6 +26,7 @@ from pathlib import Path
 from analysis import json_safe
 
 from adrc_design.config import Config, default_config, load_config
+from adrc_design.outputs import atomic_dir, check_output_dir
 
 from . import frequency, timedomain, tuning
 from ._base import ReportContext, ReportFigure, Section
@@ -65,7 +66,7 @@ class ReportResult:
 
 
 def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = False,
-                 dpi: int = 110) -> ReportResult:
+                 dpi: int = 110, out_option: str = "out_dir") -> ReportResult:
     """Build the report into ``out_dir``.
 
     Parameters
@@ -82,6 +83,8 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
         No progress on stderr.
     dpi : int, optional
         Resolution of the PNG figures.
+    out_option : str, optional
+        How the caller names ``out_dir`` in messages (the CLI passes ``"--out"``).
 
     Returns
     -------
@@ -102,8 +105,8 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
     if not isinstance(dpi, int) or dpi < 30:
         raise ValueError(f"dpi must be an integer >= 30, got {dpi!r}")
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"out_dir {str(out)!r} exists and is not a directory")
+    # refuse an unusable folder before any work (the message names the caller's option)
+    check_output_dir(out, out_option)
 
     def progress(msg: str) -> None:
         if not quiet:
@@ -118,19 +121,18 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
         if not isinstance(sec, Section):
             raise TypeError(f"section builder {k!r} returned {type(sec).__name__}")
         built.append((k, sec))
-    out.mkdir(parents=True, exist_ok=True)
     progress(f"writing {out}/")
-    figure_files, embedded = save_figures(built, out, dpi=dpi)
     summary = {"config": config.to_dict()}
     for k, sec in built:
         summary[k] = sec.summary
     summary = json_safe(summary)
-    summary_path = out / "summary.json"
-    summary_path.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
-                            encoding="utf-8")
-    index = out / "index.html"
-    tmp = out / "index.html.tmp"
-    tmp.write_text(render_page(config, built, embedded), encoding="utf-8")
-    tmp.replace(index)
-    return ReportResult(out_dir=out, index_html=index, summary_json=summary_path,
-                        figure_files=tuple(figure_files), sections=tuple(built), summary=summary)
+    # the folder is written whole: no stale figure of an earlier run, nothing half-written
+    with atomic_dir(out, out_option) as tmp:
+        files, embedded = save_figures(built, tmp, dpi=dpi)
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
+                                          encoding="utf-8")
+        (tmp / "index.html").write_text(render_page(config, built, embedded), encoding="utf-8")
+    figure_files = tuple(out / "figures" / f.name for f in files)
+    return ReportResult(out_dir=out, index_html=out / "index.html",
+                        summary_json=out / "summary.json", figure_files=figure_files,
+                        sections=tuple(built), summary=summary)

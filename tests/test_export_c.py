@@ -426,6 +426,8 @@ def test_cli_export_fixed_with_given_ranges(tmp_path, capsys):
     (["--h", "1e-8", "--precision", "fixed", "--ranges", "1,2"], "--ranges"),
     (["--h", "1e-8", "--precision", "fixed", "--ranges", "1,-2,3,4"], "--ranges"),
     (["--h", "1e-8", "--precision", "float", "--b0", "1e300"], "--b0"),
+    (["--h", "1e-8", "--precision", "fixed", "--ranges", "1,1e5,2e10,50", "--u-max", "1e300"],
+     "--u-max"),
     (["--h", "1e-8", "--lang", "rust"], "--lang"),
 ])
 def test_cli_export_bad_input_is_one_line_naming_the_option(tmp_path, capsys, argv, option):

@@ -191,10 +191,7 @@ def run(args: argparse.Namespace) -> int:
 
         ranges = (_parse_ranges(args.ranges, design.order) if args.ranges is not None
                   else _paper_ranges(design, u_min, u_max, say))
-        try:
-            plan = fixed_point_plan(design, W, ranges, u_min=u_min, u_max=u_max, headroom_bits=hb)
-        except ValueError as exc:
-            raise ValueError(f"--b0/--wo/--wc/--h: {exc}") from None
+        plan = fixed_point_plan(design, W, ranges, u_min=u_min, u_max=u_max, headroom_bits=hb)
     code = generate_c(design, u_min=u_min, u_max=u_max, prefix=args.prefix,
                       precision=args.precision, plan=plan)
     files = write_c(code, args.out)

@@ -93,7 +93,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"wordlength: {msg}", file=sys.stderr, flush=True)
 
     changes = {} if args.duration is None else {"duration": args.duration}
-    scenario = paper_scenario(**changes)
+    try:
+        scenario = paper_scenario(**changes)
+    except ValueError as exc:
+        raise ValueError(f"--duration: {exc}") from None
     if scenario.n_steps < 10:
         raise ValueError(f"--duration {args.duration} gives {scenario.n_steps} samples; at least "
                          "10 are needed")

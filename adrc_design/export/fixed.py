@@ -91,28 +91,87 @@ DEFAULT_HEADROOM_BITS = 2
 
 # ----------------------------------------------------------------------------- integer primitives
 def check_word_bits(word_bits, name: str = "word_bits") -> int:
-    """``word_bits`` as an int in ``[16, 64]`` (``TypeError``/``ValueError`` otherwise)."""
+    """``word_bits`` as an int in ``[16, 64]``.
+
+    Parameters
+    ----------
+    word_bits : int
+    name : str
+        Name used in the error message.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    TypeError
+        Not an int (or a bool).
+    ValueError
+        Outside ``[16, 64]``.
+    """
     return check_int(name, word_bits, minimum=WORD_BITS_MIN, maximum=WORD_BITS_MAX)
 
 
 def word_max(word_bits: int) -> int:
-    """Largest magnitude of a ``word_bits`` word under symmetric saturation: ``2**(W-1) - 1``."""
+    """Largest magnitude of a ``word_bits`` word under symmetric saturation: ``2**(W-1) - 1``.
+
+    Parameters
+    ----------
+    word_bits : int
+
+    Returns
+    -------
+    int
+    """
     return (1 << (word_bits - 1)) - 1
 
 
 def saturate(q: int, word_bits: int) -> int:
-    """``q`` clipped to ``[-(2**(W-1) - 1), 2**(W-1) - 1]``."""
+    """``q`` clipped to ``[-(2**(W-1) - 1), 2**(W-1) - 1]``.
+
+    Parameters
+    ----------
+    q : int
+    word_bits : int
+
+    Returns
+    -------
+    int
+    """
     m = word_max(word_bits)
     return m if q > m else (-m if q < -m else q)
 
 
 def sat_add(a: int, b: int, word_bits: int) -> int:
-    """Saturating sum of two words."""
+    """Saturating sum of two words.
+
+    Parameters
+    ----------
+    a, b : int
+    word_bits : int
+
+    Returns
+    -------
+    int
+    """
     return saturate(a + b, word_bits)
 
 
 def mul_round(a: int, b: int, shift: int, word_bits: int) -> int:
     """``saturate(round(a * b / 2**shift))``, rounding half away from zero; ``shift < 0`` shifts left.
+
+    Parameters
+    ----------
+    a, b : int
+        Words (the product is exact).
+    shift : int
+        Right shift (negative: left shift).
+    word_bits : int
+
+    Returns
+    -------
+    int
 
     Examples
     --------
@@ -137,6 +196,17 @@ def quantize(x: float, frac: int, word_bits: int) -> int:
     """The word nearest to ``x * 2**frac`` (half away from zero), saturated; NaN gives 0.
 
     Equal to the generated C's ``round(ldexp(x, frac))`` followed by the saturation test.
+
+    Parameters
+    ----------
+    x : float
+    frac : int
+        Fractional bits.
+    word_bits : int
+
+    Returns
+    -------
+    int
     """
     x = float(x)
     if math.isnan(x):
@@ -157,7 +227,17 @@ def quantize(x: float, frac: int, word_bits: int) -> int:
 
 
 def to_float(q: int, frac: int) -> float:
-    """``q * 2**-frac`` as a double (``ldexp((double)q, -frac)`` in the generated C)."""
+    """``q * 2**-frac`` as a double (``ldexp((double)q, -frac)`` in the generated C).
+
+    Parameters
+    ----------
+    q : int
+    frac : int
+
+    Returns
+    -------
+    float
+    """
     return math.ldexp(float(q), -frac)
 
 
@@ -193,11 +273,29 @@ class QFormat:
         return to_float(word_max(self.word_bits), self.frac)
 
     def quantize(self, x: float) -> int:
-        """See :func:`quantize`."""
+        """The word of ``x`` in this format (:func:`quantize`).
+
+        Parameters
+        ----------
+        x : float
+
+        Returns
+        -------
+        int
+        """
         return quantize(x, self.frac, self.word_bits)
 
     def to_float(self, q: int) -> float:
-        """See :func:`to_float`."""
+        """The value of the word ``q`` (:func:`to_float`).
+
+        Parameters
+        ----------
+        q : int
+
+        Returns
+        -------
+        float
+        """
         return to_float(q, self.frac)
 
     def __str__(self) -> str:
@@ -263,7 +361,19 @@ class Coefficient:
 
 @dataclass(frozen=True)
 class Term:
-    """One term of a sum: ``sign * src`` (plain) or ``coef * src`` rounded by ``shift`` bits."""
+    """One term of a sum: ``sign * src`` (plain) or ``coef * src`` rounded by ``shift`` bits.
+
+    Attributes
+    ----------
+    src : str
+        Source signal.
+    coef : str or None
+        Coefficient name; ``None`` for a plain term.
+    sign : int
+        +1 or -1 (plain terms).
+    shift : int
+        ``f_coef + f_src - f_target`` (products).
+    """
 
     src: str
     coef: str | None = None
@@ -273,7 +383,15 @@ class Term:
 
 @dataclass(frozen=True)
 class Assign:
-    """``target = saturating left-to-right sum of terms`` (or a clamp when ``clamp`` is set)."""
+    """``target = saturating left-to-right sum of terms`` (or a clamp when ``clamp`` is set).
+
+    Attributes
+    ----------
+    target : str
+    terms : tuple of Term
+    clamp : (int or None, int or None) or None
+        Lower and upper limit words of a clamp (``target = clamp(terms[0])``).
+    """
 
     target: str
     terms: tuple[Term, ...]
@@ -354,6 +472,8 @@ class FixedPointPlan:
         The limits as words of the ``u`` format.
     u_limits_float : (float or None, float or None)
         The limits as given.
+    notes : tuple of str
+        Remarks (e.g. a term that rounds to zero at this W).
     """
 
     design: dict
@@ -378,7 +498,17 @@ class FixedPointPlan:
         return self.order + 1
 
     def signal_format(self, sig: str) -> QFormat:
-        """The format of a signal (``r``, ``y``, ``e``, ``d``, ``v``, ``u``, ``x{i}``, ``z{i}``)."""
+        """The format of a signal.
+
+        Parameters
+        ----------
+        sig : str
+            ``r``, ``y``, ``e``, ``d``, ``v``, ``u``, ``x{i}`` or ``z{i}``.
+
+        Returns
+        -------
+        QFormat
+        """
         return self.formats[_signal_group(sig)]
 
     def signals(self) -> list[str]:
@@ -481,13 +611,18 @@ def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges
     for i, rng in enumerate(ranges.states):
         formats[f"z{i + 2}"] = _format_for_range(rng, W, hb)
     formats["u"] = _format_for_range(u_range, W, hb)
+    if formats["u"].lsb > ranges.u:
+        raise InvalidParameterError(
+            f"the limits u_min={lims[0]}, u_max={lims[1]} (--u-min/--u-max) are so large that the "
+            f"u format's LSB {formats['u'].lsb:.3g} exceeds the control's range {ranges.u:.3g}: "
+            "the controller could only output 0")
 
     try:
         dm = design.discrete_matrices()
         L, k = design.beta_current, design.k
     except (OverflowError, ZeroDivisionError) as exc:
         raise InvalidParameterError(f"the design's coefficients overflow ({exc}): b0, wo, wc or h "
-                                    "out of a usable range") from None
+                                    "(--b0, --wo, --wc, --h) out of a usable range") from None
     Phi, Gamma = dm.Phi, dm.Gamma[:, 0]
     b0 = design.b0
     phi_s, gam_s = _structure(n)
@@ -509,8 +644,9 @@ def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges
     coefs = {}
     for name, v in values.items():
         if not (math.isfinite(v) and v != 0.0):
-            raise ValueError(f"coefficient {name} = {v!r} of the design (b0, wo, wc, h) is not a "
-                             "finite nonzero number")
+            raise InvalidParameterError(f"coefficient {name} = {v!r} of the design is not a finite "
+                                        "nonzero number: b0, wo, wc or h (--b0, --wo, --wc, --h) "
+                                        "out of a usable range")
         f = _coefficient_frac(v, W)
         coefs[name] = Coefficient(name, v, quantize(v, f, W), f)
 
@@ -608,7 +744,15 @@ class FixedPointController:
         return q
 
     def reset_q(self, y_q: int, u_q: int) -> None:
-        """Bumpless restart on words: ``x1 = z1 = y``, derivatives 0, ``x{n+1} = z{n+1} = -b0 u``."""
+        """Bumpless restart on words: ``x1 = z1 = y``, derivatives 0, ``x{n+1} = z{n+1} = -b0 u``.
+
+        Parameters
+        ----------
+        y_q : int
+            Output word (position format).
+        u_q : int
+            Held control word (u format), limited as ``step_q`` limits.
+        """
         W = self._W
         N = self._plan.n_states
         y_q = saturate(int(y_q), W)
@@ -621,11 +765,30 @@ class FixedPointController:
         self.s["u"] = u_q
 
     def reset(self, y: float, u: float) -> None:
-        """Bumpless restart from doubles (converted as the generated C does)."""
+        """Bumpless restart from doubles (converted as the generated C does).
+
+        Parameters
+        ----------
+        y : float
+            Current output.
+        u : float
+            Held control.
+        """
         self.reset_q(self._plan.signal_format("y").quantize(y), self._plan.formats["u"].quantize(u))
 
     def step_q(self, r_q: int, y_q: int) -> int:
-        """One sample on words; returns the applied control word."""
+        """One sample on words.
+
+        Parameters
+        ----------
+        r_q, y_q : int
+            Reference and measurement words (position format; saturated first).
+
+        Returns
+        -------
+        int
+            The applied control word.
+        """
         W = self._W
         c = self._c
         s = self.s
@@ -646,7 +809,18 @@ class FixedPointController:
         return s["u"]
 
     def step(self, r: float, y: float) -> float:
-        """One sample from doubles; returns the applied control as a double."""
+        """One sample from doubles (converted as the generated C does).
+
+        Parameters
+        ----------
+        r, y : float
+            Reference and measurement.
+
+        Returns
+        -------
+        float
+            The applied control.
+        """
         fp = self._plan.signal_format("r")
         uq = self.step_q(fp.quantize(r), fp.quantize(y))
         return self._plan.formats["u"].to_float(uq)

@@ -6,8 +6,9 @@ case's closed loop, with headroom) and judged three ways:
 
 1. **Poles.** The eigenvalues of the implemented update equations with the quantized
    coefficients, in closed loop with the ZOH chain of n integrators of gain ``b0`` (the model the
-   design assumes; plant and controller state, ``2n + 1`` poles), computed in 50-digit
-   arithmetic (``mpmath``) from the exact coefficient words. Designed: ``exp(-wo h)`` (n+1 times)
+   design assumes; plant and controller state, ``2n + 1`` poles): the characteristic
+   polynomial exactly from the coefficient words (rational arithmetic), its roots at 40 digits
+   (``mpmath``), so that no double rounding blurs the triple observer pole. Designed: ``exp(-wo h)`` (n+1 times)
    and the sampled ideal loop's ``n`` poles (``LADRCDesign.controller_poles_z``). The deviation
    is the largest ``|ln z_q - ln z_d| / (wc h)`` over the poles, matched one to one by least
    total distance: the s-plane distance ``|s_q - s_d|`` of a pole in units of the controller
@@ -70,6 +71,7 @@ __all__ = [
     "record_closed_loop",
     "signal_ranges",
     "quantized_closed_loop_poles",
+    "designed_poles",
     "pole_deviation",
     "input_sensitivity_filter",
     "wordlength_study",
@@ -312,7 +314,17 @@ def quantized_closed_loop_poles(design: "LADRCDesign", plan: FixedPointPlan | No
 
 
 def designed_poles(design: "LADRCDesign") -> np.ndarray:
-    """Designed closed-loop poles: ``exp(-wo h)`` (n+1 times) and ``controller_poles_z``."""
+    """Designed closed-loop poles: ``exp(-wo h)`` (n+1 times) and ``controller_poles_z``.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Discrete design.
+
+    Returns
+    -------
+    ndarray of complex, shape (2n + 1,)
+    """
     return np.concatenate([np.asarray(design.observer_poles_z, dtype=complex),
                            np.asarray(design.controller_poles_z, dtype=complex)])
 
@@ -355,6 +367,16 @@ def input_sensitivity_filter(design: "LADRCDesign"):
     Plant: ZOH chain of n integrators of gain ``b0``; controller: the design's discrete
     controller (``controller_matrices()``, reference 0), fed its own output. ``y(k)`` is read
     before the sample's update, as in the compiled loop.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Discrete design.
+
+    Returns
+    -------
+    A : ndarray, shape (2n+1, 2n+1)
+    B, C : ndarray, shape (2n+1,)
     """
     n = design.order
     dm = design.discrete_matrices()
@@ -464,6 +486,7 @@ class WordLengthStudy:
     method : str
     scenario : dict
     runtime_s : float
+    notes : tuple of str
     """
 
     design: dict
@@ -530,8 +553,9 @@ class WordLengthStudy:
 
 
 _METHOD = (
-    "poles: eigenvalues (50 digits) of the implemented update with the quantized coefficient "
-    "words in closed loop with the ZOH chain model (b = b0), matched to the designed poles; "
+    "poles: roots (40 digits) of the exact characteristic polynomial of the implemented update "
+    "with the quantized coefficient words in closed loop with the ZOH chain model (b = b0), "
+    "matched to the designed poles; "
     "deviation max |ln zq - ln zd| / (wc h). Error figures: the compiled closed loop runs the "
     "controller with the quantized coefficients in double arithmetic (it cannot run the integer "
     "update); the state quantization is evaluated with the bit-exact integer model in an "

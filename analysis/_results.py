@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["GainMargin", "GainCrossover", "Peak", "NyquistCount", "Margins", "json_safe"]
+__all__ = ["GainCrossover", "GainMargin", "Margins", "NyquistCount", "Peak", "json_safe"]
 
 
 @dataclass(frozen=True)

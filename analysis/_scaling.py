@@ -25,13 +25,13 @@ import scipy.linalg
 from analysis.reliability import MAX_STATES, SOLVE_CHUNK_BYTES
 
 __all__ = [
-    "ss_arrays",
-    "balance",
     "NormalizedSISO",
+    "balance",
+    "natural_frequencies",
+    "pole_scale",
+    "ss_arrays",
     "tf_to_ss_scaled",
     "zoh",
-    "pole_scale",
-    "natural_frequencies",
 ]
 
 

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -75,13 +76,21 @@ from analysis.loops import _controller_channels
 from analysis.reliability import (
     MAX_FRD_POINTS,
     RESPONSE_RTOL,
+    SOLVE_CHUNK_BYTES,
     MeasuredRangeWarning,
     NumericallyUnreliableError,
     warn_unreliable,
 )
 
-__all__ = ["FRDLoops", "frd_loops", "frd_margins", "SUBSAMPLES", "UNRESOLVED_PHASE_DEG",
-           "TAIL_WARN", "FRD_CHANNELS"]
+__all__ = [
+    "FRD_CHANNELS",
+    "SUBSAMPLES",
+    "TAIL_WARN",
+    "UNRESOLVED_PHASE_DEG",
+    "FRDLoops",
+    "frd_loops",
+    "frd_margins",
+]
 
 #: search points per measured interval (the interpolant is sampled this finely)
 SUBSAMPLES = 8
@@ -407,7 +416,14 @@ class _Contour:
 
     def winding(self, q) -> np.ndarray:
         """Counterclockwise winding numbers of the closed image about real points ``q``."""
-        q = np.atleast_1d(np.asarray(q, dtype=float))[:, None]
+        q = np.atleast_1d(np.asarray(q, dtype=float)).ravel()
+        # bounded memory: (points of q) x (segments) angles per chunk
+        chunk = max(1, int(SOLVE_CHUNK_BYTES // (16 * self.pts.size)))
+        return np.concatenate([self._winding(q[i : i + chunk])
+                               for i in range(0, q.size, chunk)])
+
+    def _winding(self, q) -> np.ndarray:
+        q = q[:, None]
         a, b = self.pts[:-1][None, :], self.pts[1:][None, :]
         with np.errstate(divide="ignore", invalid="ignore"):
             ang = np.angle((b - q) / (a - q))
@@ -449,7 +465,7 @@ def _extension(lp: FRDLoops, k: int) -> np.ndarray:
             if abs(lp._loop_u(np.array([u_lo]))[0]) >= _EXT_GAIN:
                 break
             u_lo -= math.log(10.0)
-    count = int(math.ceil((u0 - u_lo) / math.log(10.0) * _EXT_PER_DECADE))
+    count = math.ceil((u0 - u_lo) / math.log(10.0) * _EXT_PER_DECADE)
     return np.linspace(u_lo, u0, count + 1)[:-1]
 
 
@@ -606,7 +622,7 @@ def _integrators(cy: NormalizedSISO, w_low: float) -> int:
         raise ValueError("the controller's y -> u channel has no finite low-frequency "
                          "asymptote (check the controller)")
     slope = math.log10(v[1] / v[0])
-    k = int(round(slope))
+    k = round(slope)
     if abs(slope - k) > 0.05:  # pragma: no cover - a root far below every other one
         raise ValueError("the controller's low-frequency slope is not a whole number of "
                          "integrators")
@@ -850,7 +866,7 @@ def _frd_intervals(lp: FRDLoops, factors, stable, notes):
     cands = sorted({float(f) for f in factors if np.isfinite(f) and f > 0})
     edges = [0.0, *cands, math.inf]
     probes = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
+    for lo, hi in itertools.pairwise(edges):
         if lo == 0.0 and hi == math.inf:
             probes.append(1.0)
         elif lo == 0.0:
@@ -866,7 +882,7 @@ def _frd_intervals(lp: FRDLoops, factors, stable, notes):
         notes.append(f"the stable plant-gain intervals are unknown: {exc}")
         return (), None
     intervals = []
-    for (lo, hi), n in zip(zip(edges[:-1], edges[1:]), N):
+    for (lo, hi), n in zip(itertools.pairwise(edges), N):
         if n + P == 0:
             if intervals and intervals[-1][1] == lo:
                 intervals[-1] = (intervals[-1][0], hi)

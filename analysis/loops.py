@@ -46,7 +46,7 @@ from analysis.reliability import (
     spectrum_verdict,
 )
 
-__all__ = ["Loops", "loops", "ideal_plant", "discretize_zoh", "CHANNELS"]
+__all__ = ["CHANNELS", "Loops", "discretize_zoh", "ideal_plant", "loops"]
 
 #: the SISO transfer functions a :class:`Loops` holds, in plotting order
 CHANNELS = ("L", "S", "T", "CS", "PS", "ry", "ru")

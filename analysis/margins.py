@@ -38,6 +38,7 @@ response and reports one gain margin; we compare against it only in tests.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -66,8 +67,15 @@ from analysis.reliability import (
     warn_unreliable,
 )
 
-__all__ = ["GainMargin", "GainCrossover", "Peak", "NyquistCount", "Margins", "margins",
-           "json_safe"]
+__all__ = [
+    "GainCrossover",
+    "GainMargin",
+    "Margins",
+    "NyquistCount",
+    "Peak",
+    "json_safe",
+    "margins",
+]
 
 #: the response error is relative for ``1e-8 <= |L| <= 1e8`` (±160 dB, where every margin lies),
 #: absolute below, and not measured above (there S ≈ 1/L is negligible)
@@ -328,7 +336,7 @@ def _hf(lp: Loops, x):
     if v1 == 0:
         return 0.0, None, None
     slope = np.log10(v2 / v1)
-    m = int(round(-slope))
+    m = round(-slope)
     if m <= 0:
         return float(abs(ev.d)), 0.0, float(abs(ev.d))
     coeff = float(v2 * (10 * x1) ** m * lp.frequency_scale**m)
@@ -340,7 +348,7 @@ def _gain_intervals(lp: Loops, factors):
     cands = sorted({float(f) for f in factors if np.isfinite(f) and f > 0})
     edges = [0.0, *cands, math.inf]
     intervals = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
+    for lo, hi in itertools.pairwise(edges):
         if lo == 0.0 and hi == math.inf:
             probe = 1.0
         elif lo == 0.0:

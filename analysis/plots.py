@@ -14,7 +14,7 @@ import numpy as np
 from analysis.loops import Loops
 from analysis.margins import Margins, margins
 
-__all__ = ["bode_margins", "sensitivity_plot", "nyquist_plot", "unwrapped_phase_deg"]
+__all__ = ["bode_margins", "nyquist_plot", "sensitivity_plot", "unwrapped_phase_deg"]
 
 
 def _new_fig(nrows=1, ncols=1, figsize=(7.0, 4.5), **kw):
@@ -121,7 +121,7 @@ def bode_margins(m, ax=None):
             a.axvline(c.rad_s, color="C2", lw=0.8, ls=":")
         p = np.interp(np.log(c.rad_s), np.log(w), ph)
         ap.annotate("", xy=(c.rad_s, p), xytext=(c.rad_s, p - c.phase_margin_deg),
-                    arrowprops=dict(arrowstyle="<->", color="C2", lw=1.5))
+                    arrowprops={"arrowstyle": "<->", "color": "C2", "lw": 1.5})
         am.plot([c.rad_s], [0.0], "o", color="C2", ms=4)
         lines.append(f"PM {c.phase_margin_deg:.2f}° at {c.rad_s:.4g} rad/s")
     # Magnitude limits: the curve itself (inside the band kept above) plus the end of every
@@ -143,7 +143,7 @@ def bode_margins(m, ax=None):
             continue
         color = "C3" if g.kind == "decrease" else "C1"
         am.annotate("", xy=(g.rad_s, 0.0), xytext=(g.rad_s, -g.db),
-                    arrowprops=dict(arrowstyle="<->", color=color, lw=1.5))
+                    arrowprops={"arrowstyle": "<->", "color": color, "lw": 1.5})
         p = np.interp(np.log(g.rad_s), np.log(w), ph)
         ap.plot([g.rad_s], [p], "o", color=color, ms=4)
         for a in (am, ap):
@@ -165,7 +165,7 @@ def bode_margins(m, ax=None):
     # right of the magnitude axes, outside them, so that it hides no data (constrained
     # layout makes room for it)
     am.text(1.02, 1.0, "\n".join(lines), transform=am.transAxes, ha="left", va="top",
-            fontsize=8, bbox=dict(boxstyle="round", fc="white", ec="0.7"))
+            fontsize=8, bbox={"boxstyle": "round", "fc": "white", "ec": "0.7"})
     if lp.discrete:
         for a in (am, ap):
             a.axvline(lp.nyquist_rad_s, color="0.2", lw=0.8)

@@ -18,7 +18,7 @@ import numpy as np
 from analysis.loops import Loops, loops
 from analysis.margins import Margins, json_safe, margins
 
-__all__ = ["MarginStudy", "sweep", "study_k", "study_b_ratio", "study_sample_time"]
+__all__ = ["MarginStudy", "study_b_ratio", "study_k", "study_sample_time", "sweep"]
 
 _FIELDS = (
     "phase_margin_deg",

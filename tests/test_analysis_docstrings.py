@@ -20,7 +20,7 @@ import pytest
 
 docscrape = pytest.importorskip("numpydoc.docscrape")
 
-import analysis  # noqa: E402
+import analysis
 
 
 def _modules():

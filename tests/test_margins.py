@@ -64,7 +64,7 @@ def _independent_margins(num, den):
     i = int(np.argmax(S))
     res = minimize_scalar(lambda x: -1 / abs(1 + L(x)), bounds=(w[i - 1], w[i + 1]),
                           method="bounded", options={"xatol": 1e-13})
-    return dict(gc=gc, pm=pm, pc=pc, gm_db=gm_db, ms=-res.fun)
+    return {"gc": gc, "pm": pm, "pc": pc, "gm_db": gm_db, "ms": -res.fun}
 
 
 @pytest.mark.parametrize("k", [2, 3, 5, 10])

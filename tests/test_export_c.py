@@ -371,7 +371,7 @@ def test_write_replaces_files_in_an_existing_directory(tmp_path):
 def test_out_that_is_a_file_or_unwritable_is_rejected(tmp_path):
     f = tmp_path / "f"
     f.write_text("")
-    with pytest.raises(ValueError, match="--out .* not a directory"):
+    with pytest.raises(ValueError, match="--out .* not a folder"):
         check_out_dir(f)
     with pytest.raises(ValueError, match="--out"):
         check_out_dir(f / "sub")

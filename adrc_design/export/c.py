@@ -50,6 +50,7 @@ from typing import TYPE_CHECKING
 
 from .._validation import check_choice
 from ..errors import InvalidParameterError
+from ..outputs import check_output_dir
 from .fixed import ROUNDING, FixedPointPlan, word_max
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -705,9 +706,9 @@ def generate_c(design: "LADRCDesign", *, u_min: float | None = None, u_max: floa
 def check_out_dir(out_dir) -> Path:
     """Validate an output directory before any work: ValueError naming ``--out`` otherwise.
 
-    ``out_dir`` may exist (a directory we can create files in) or not (then its nearest existing
-    ancestor must be a directory that accepts new directories; the missing ones are made when
-    writing). Tested by creating and removing a temporary directory there.
+    ``out_dir`` may exist (a folder we can create files in) or not (then its nearest existing
+    ancestor must be a folder that accepts new folders; the missing ones are made when
+    writing): :func:`adrc_design.outputs.check_output_dir`.
 
     Parameters
     ----------
@@ -720,23 +721,10 @@ def check_out_dir(out_dir) -> Path:
     Raises
     ------
     ValueError
-        It (or its nearest existing ancestor) exists and is not a directory, or nothing can be
-        created there.
+        It exists and is not a folder, lies below a file, or nothing can be created there.
     """
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InvalidParameterError(f"--out {str(out)!r} exists and is not a directory")
-    where = out
-    while not where.exists() and where != where.parent:
-        where = where.parent
-    if not where.is_dir():
-        raise InvalidParameterError(f"--out {str(out)!r}: {str(where)!r} is not a directory")
-    try:
-        probe = tempfile.mkdtemp(prefix=".adrc-export-", dir=where)
-    except OSError as exc:
-        raise InvalidParameterError(f"--out {str(out)!r} is not writable ({exc.strerror})") from None
-    os.rmdir(probe)
-    return out
+    # the toolkit's one check of output folders (same messages for every command)
+    return check_output_dir(out_dir, "--out")
 
 
 def write_c(code: CSource, out_dir) -> list[Path]:
@@ -744,7 +732,9 @@ def write_c(code: CSource, out_dir) -> list[Path]:
 
     The files are written into a temporary directory beside their destination (the same
     filesystem) and renamed into place: a new ``out_dir`` appears whole, and in an existing one
-    each file is replaced in one step. Nothing is left behind on failure.
+    each file is replaced in one step while the folder's other files stay (an export often goes
+    into a firmware source tree, which :func:`adrc_design.outputs.atomic_dir` would replace
+    whole). Nothing is left behind on failure.
 
     Parameters
     ----------

@@ -65,6 +65,21 @@ class ReportResult:
     summary: dict = field(repr=False, default_factory=dict)
 
 
+def _loop_alerts(m) -> tuple:
+    """What a reader must see first about the analysed loop (nothing when all is well)."""
+    if m is None:
+        return ()
+    out = []
+    if getattr(m, "reliable", True) is False or m.closed_loop_stable is None:
+        out.append("the stability verdict is numerically unreliable: "
+                   + ("; ".join(getattr(m, "reliability_notes", ())) or "see the frequency section"))
+    elif m.closed_loop_stable is False:
+        out.append("the closed loop of this design on this plant is UNSTABLE: its margins are "
+                   "not margins, and the time-domain figures describe a diverging or saturated "
+                   "loop")
+    return tuple(out)
+
+
 def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = False,
                  dpi: int = 110, out_option: str = "out_dir") -> ReportResult:
     """Build the report into ``out_dir``.
@@ -122,7 +137,9 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
             raise TypeError(f"section builder {k!r} returned {type(sec).__name__}")
         built.append((k, sec))
     progress(f"writing {out}/")
-    summary = {"config": config.to_dict()}
+    alerts = [("Closed loop", a) for a in _loop_alerts(ctx.cache.get("frequency.margins"))]
+    alerts += [(sec.title, a) for _, sec in built for a in sec.alerts]
+    summary = {"config": config.to_dict(), "alerts": [f"{t}: {a}" for t, a in alerts]}
     for k, sec in built:
         summary[k] = sec.summary
     summary = json_safe(summary)
@@ -131,7 +148,8 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
         files, embedded = save_figures(built, tmp, dpi=dpi)
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
                                           encoding="utf-8")
-        (tmp / "index.html").write_text(render_page(config, built, embedded), encoding="utf-8")
+        (tmp / "index.html").write_text(render_page(config, built, embedded, alerts),
+                                        encoding="utf-8")
     figure_files = tuple(out / "figures" / f.name for f in files)
     return ReportResult(out_dir=out, index_html=out / "index.html",
                         summary_json=out / "summary.json", figure_files=figure_files,

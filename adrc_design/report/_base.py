@@ -43,14 +43,19 @@ class Section:
     html : str
         Body HTML (escaped by the section; tables, paragraphs); figures are appended after it.
     figures : tuple of ReportFigure
+        Its figures, in order.
     summary : dict
         JSON-safe results for ``summary.json`` under the section key.
+    alerts : tuple of str
+        Findings a reader must see first (an unstable loop, a saturated or diverged run): shown
+        at the top of the report and listed in ``summary.json`` under ``"alerts"``.
     """
 
     title: str
     html: str
     figures: tuple = ()
     summary: dict = field(default_factory=dict)
+    alerts: tuple = ()
 
 
 @dataclass(frozen=True)

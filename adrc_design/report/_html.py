@@ -88,8 +88,8 @@ def save_figures(built, out_dir, *, dpi: int = 110):
     return paths, embedded
 
 
-def render_page(config, built, embedded) -> str:
-    """The complete ``index.html``."""
+def render_page(config, built, embedded, alerts=()) -> str:
+    """The complete ``index.html``; ``alerts`` are ``(title, text)`` pairs shown first."""
     now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     src = esc(config.source) if config.source else "built-in defaults (the paper's design)"
     nav = "".join(f'<li><a href="#{esc(k)}">{esc(sec.title)}</a></li>' for k, sec in built)
@@ -105,6 +105,9 @@ def render_page(config, built, embedded) -> str:
         "figures also in <code>figures/</code>.</p>",
         f"<nav><ul>{nav}</ul></nav>",
     ]
+    if alerts:
+        items = "".join(f"<li><b>{esc(t)}:</b> {esc(a)}</li>" for t, a in alerts)
+        parts.append(f'<div class="bad" id="alerts"><b>Read first</b><ul>{items}</ul></div>')
     for key, sec in built:
         parts.append(f'<section id="{esc(key)}"><h2>{esc(sec.title)}</h2>')
         parts.append(sec.html)

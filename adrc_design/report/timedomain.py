@@ -23,8 +23,9 @@ from __future__ import annotations
 
 import math
 
-from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate_batch
-from sim.metrics import compute_metrics_batch
+from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate, simulate_batch
+from sim.controllers import DiscreteLADRC
+from sim.metrics import compute_metrics, compute_metrics_batch
 
 from adrc_design.config import DEFAULT_H, piezo_parameters
 from adrc_design.paper import paper_actuator, paper_hysteresis
@@ -63,15 +64,68 @@ def _simulate_all(names, ctrls, plants, scenario, actuator, hysteresis, wc, orde
     return out
 
 
-def _differences(cmp: dict) -> str:
-    """Which figures differ from the paper's by more than 30 %, and the likely reasons."""
+def _error_budget(design, scenario, actuator, hysteresis) -> dict:
+    """The LADRC's nominal compensation figure with each disturbance source switched off in turn.
+
+    Returns ``{label: figure or None}`` (None when that run diverged), figures in % of the
+    scenario's error scale: as simulated; hysteresis off (``x = v``); linear spring off (the
+    stiffness ``wn^2`` made negligible, which also removes the hysteresis force ``wn^2 P``);
+    elastic harmonic off; sampled 10 times faster (same continuous design at ``h / 10``).
+    """
+    wc, order = float(design.wc), int(design.order)
+    runs = {
+        "as simulated": (design, scenario, actuator, hysteresis),
+        "hysteresis off": (design, scenario, actuator, None),
+        "spring (and with it the hysteresis force) off": (
+            design, scenario, actuator.replace(wn=1e-6 * actuator.wn), hysteresis),
+        "elastic harmonic off": (design, scenario, actuator.replace(elastic_harmonic=False),
+                                 hysteresis),
+        "sampled 10x faster (h / 10)": (design.replace(h=design.h / 10),
+                                        scenario.replace(h=scenario.h / 10), actuator, hysteresis),
+    }
+    out = {}
+    for label, (d, sc, act, hyst) in runs.items():
+        try:
+            res = simulate(DiscreteLADRC.from_design(d), scenario=sc, actuator=act,
+                           hysteresis=hyst, ideal_wc=wc, ideal_order=order)
+        except SimulationDivergedError:
+            out[label] = None
+            continue
+        out[label] = compute_metrics(res, sc).errors_vs_ideal.nominal
+    return out
+
+
+def _budget_sentence(budget: dict) -> str:
+    """What sets the nominal figure, read from :func:`_error_budget`."""
+    base = budget.get("as simulated")
+    if base is None or not math.isfinite(base) or base <= 0:
+        return ""
+    changes = {k: v / base for k, v in budget.items()
+               if k != "as simulated" and v is not None and math.isfinite(v)}
+    if not changes:
+        return ""
+    lowest = min(changes, key=changes.get)
+    parts = [f"{k}: {fmt(v * base, 3)} % (×{fmt(v, 3)})" for k, v in changes.items()]
+    verdict = (f"the largest share comes from what '{lowest}' removes"
+               if changes[lowest] < 0.8 else
+               "no single source dominates (switching any one off lowers it by less than 20 %)")
+    return (f"Error budget of the nominal figure {fmt(base, 3)} %: " + "; ".join(parts)
+            + f". So {verdict}.")
+
+
+def _differences(cmp: dict, scenario, budget: dict) -> str:
+    """Which figures differ from the paper's by more than 30 %, and what the numbers say why."""
+    steps = [abs(b - a) for (_, a), (_, b) in zip(((0.0, 0.0),) + scenario.input_disturbance,
+                                                 scenario.input_disturbance)]
     why = {
-        "nominal": "our Preisach density is a smooth 100-level Gaussian, not the paper's "
-                   "measured weights, so the hysteresis the observer must track is gentler",
-        "noise": "our noise is white (±1e-6 per 10 ns sample), most of its power above ω_c; "
-                 "the paper's Simulink noise blocks likely held each value longer",
-        "disturbance": "the peak after a ±0.5 step is set by ω_o and ω_c (the total "
-                       "disturbance estimate lags the step by ~3/ω_o)",
+        "nominal": (_budget_sentence(budget) or "see the error budget")
+                   + " (the paper's measured Preisach weights are not available; ours are a "
+                   "smooth Gaussian density)",
+        "noise": f"our noise is white (±{scenario.noise_amplitude:g} per {scenario.h:g} s "
+                 "sample), most of its power above ω_c",
+        "disturbance": (f"the peak after a {max(steps):g}-unit input step is set by ω_o and ω_c "
+                        "(the total-disturbance estimate lags the step by ~3/ω_o)")
+                       if steps else "the scenario has no input-disturbance step",
         "max": "the gap spike is a ω h of the reference, independent of the controller",
     }
     parts = []
@@ -163,7 +217,8 @@ def build(ctx) -> Section:
     ctx.cache["timedomain.runs"] = runs
 
     figs = [ReportFigure(
-        "fig3-reference", "Paper Fig. 3: the test reference (amplitude 0.7, 20 kHz; A: ramp-up "
+        "fig3-reference", f"Paper Fig. 3: the test reference (amplitude {scenario.amplitude:g}, "
+        f"{scenario.reference.frequency / 1e3:g} kHz; A: ramp-up "
         "from rest, B: decaying oscillation tracing nested minor loops, C: sin⁴ excursion, then "
         "quiescent). Dotted: segment boundaries, where the paper's reference has one-sample gaps.",
         "adrc_design.paper.figures.plot_reference(adrc_design.paper.paper_scenario(...))", plot_reference(scenario))]
@@ -182,19 +237,30 @@ def build(ctx) -> Section:
         f"<p>Simulation: the quasilinear Preisach piezo actuator (paper eq. 2, elastic harmonic in "
         f"series, amplifier saturation ±{actuator.u_max:g}) under the discrete LADRC "
         f"(ω_o = {esc(fmt(float(d.wo), 5))}, ω_c = {esc(fmt(wc, 5))} rad/s, "
-        f"b0 = {esc(fmt(float(d.b0), 5))}, h = {esc(fmt(float(d.h), 3))} s) and the baselines, on "
+        f"b0 = {esc(fmt(float(d.b0), 5))}, h = {esc(fmt(float(d.h), 3))} s)"
+        f"{' and the baselines' if baselines is not None else ''}, on "
         f"the scenario of {scenario.duration * 1e6:g} µs ({scenario.n_steps} samples; input "
         f"disturbance steps at {steps} µs, "
         f"noise ±{scenario.noise_amplitude:g} in the windows shaded in Fig. 5, seed "
-        f"{scenario.seed}). Errors are in % of {scenario.error_scale:g} (the paper's /0.7), "
+        f"{scenario.seed}). Errors are in % of {scenario.error_scale:g} (the reference amplitude), "
         f"against the ideal loop ω_c²/(s+ω_c)² r (the compensation error) and against r.</p>")
 
     lad_res, lad_m, lad_err = runs["ladrc"]
     if lad_res is None:
         body.append(f"<p class='bad'>The LADRC run diverged: {esc(lad_err)}</p>")
         return Section(title="Time-domain demonstration", html="\n".join(body),
-                       figures=tuple(figs), summary={**summary, "ladrc_diverged": lad_err})
+                       figures=tuple(figs), summary={**summary, "ladrc_diverged": lad_err},
+                       alerts=(f"the LADRC simulation diverged: {lad_err}",))
+    alerts = []
+    sat = lad_m[0].saturated_fraction
+    if sat > 0.01:
+        alerts.append(f"the amplifier saturates {fmt(100 * sat, 3)} % of the time in the LADRC run "
+                      f"(|u| up to {fmt(lad_m[0].u_max, 3)} against the limit "
+                      f"±{actuator.u_max:g}): the error figures measure saturation, not the design")
     lad = lad_res.trajectory(0)
+    ctx.progress("time domain: error budget (each disturbance source off in turn)")
+    budget = _error_budget(d, scenario, actuator, hysteresis)
+    summary["error_budget_nominal_pct"] = budget
     spike = gap_spike_pct(lad, scenario)
     cmp = paper_comparison(lad_m[0], spike)
     summary["paper_comparison"] = cmp
@@ -211,15 +277,22 @@ def build(ctx) -> Section:
                  "except at discontinuities)", fmt(lad_m[0].u_max, 4), "—", "u_max"])
     body += [
         "<h3>The paper's figures and ours (LADRC, paper scenario)</h3>",
-        table(["figure, error / 0.7 [%]", "paper", "ours", "ours / paper", "our figure"], rows),
+        table([f"figure, error / {scenario.error_scale:g} [%]", "paper", "ours", "ours / paper",
+               "our figure"], rows),
         "<p>The paper's nominal, disturbance and noise figures are of the size of the "
         "compensation error (y_ideal − y); the error against r is dominated by the designed "
-        "tracking lag 2ω/ω_c of the ideal loop at 20 kHz "
+        f"tracking lag 2ω/ω_c of the ideal loop at {scenario.reference.frequency / 1e3:g} kHz "
         f"({fmt(lad_m[0].errors_vs_reference.nominal, 3)} % "
-        "here), which no controller of this bandwidth removes. The paper's max is the one-sample "
-        "spike of r − y at the reference gap at 50 µs, where r moves at its peak slope "
+        "here), which no feedback of this bandwidth removes. The paper's max is the one-sample "
+        "spike of r − y at the reference gaps, largest where r moves at its peak slope "
         f"(a ω h = {fmt(awh, 3)} %). "
-        + esc(_differences(cmp)) + "</p>",
+        + esc(_differences(cmp, scenario, budget)) + "</p>",
+        "<p>Error budget: the LADRC's nominal compensation figure with each disturbance source "
+        "switched off in turn (same design, scenario and noise):</p>",
+        table(["run", f"nominal, % of {scenario.error_scale:g}", "÷ as simulated"],
+              [[k, "diverged" if v is None else fmt(v, 3),
+                "—" if v is None or not budget["as simulated"] else
+                fmt(v / budget["as simulated"], 3)] for k, v in budget.items()]),
     ]
     figs.append(ReportFigure(
         "fig4-hysteresis", "Paper Fig. 4: (a) the hysteresis inside the actuator, position x "
@@ -277,7 +350,8 @@ def build(ctx) -> Section:
         table(["controller", "nominal", "disturbance", "max", "noise",
                f"nominal at {DRIFT:g}× density", "drift ratio", "max |u|", "rms u",
                "saturated [%]"], comp_rows),
-        "<p>Errors against the ideal loop, % of 0.7; 'drift ratio' is the nominal figure under "
+        f"<p>Errors against the ideal loop, % of {scenario.error_scale:g}; 'drift ratio' is the "
+        "nominal figure under "
         f"+{100 * (DRIFT - 1):.0f} % hysteresis drift over the nominal one (the controllers keep "
         "their tuning, the feedforward its nominal model).</p>",
         f"<p><b>Findings.</b> {esc(findings)}</p>",
@@ -306,13 +380,16 @@ def build(ctx) -> Section:
             "<p>Each controller keeps its tuning (LADRC: b0, ω_o, ω_c; PI/PID: gains; inverse "
             "feedforward: the nominal Preisach model, b and ω_n) while the plant's Preisach "
             "density is scaled, its loop shifted along the input, or its gain b changed.</p>",
-            "<p>Nominal-window compensation error [% of 0.7]:</p>", table(header, rows),
-            "<p>Disturbance-window compensation error [% of 0.7]:</p>", table(hd, rd),
+            f"<p>Nominal-window compensation error [% of {scenario.error_scale:g}]:</p>",
+            table(header, rows),
+            f"<p>Disturbance-window compensation error [% of {scenario.error_scale:g}]:</p>",
+            table(hd, rd),
         ]
         figs.append(ReportFigure(
             "robustness", "Each error figure against each drift parameter for every controller "
             "(log scale; dotted: the nominal plant).",
             "adrc_design.paper.robustness.robustness_study(design, sweeps=[scenario] grid).plot()",
             study.plot()))
+    summary["alerts"] = alerts
     return Section(title="Time-domain demonstration", html="\n".join(body),
-                   figures=tuple(figs), summary=summary)
+                   figures=tuple(figs), summary=summary, alerts=tuple(alerts))

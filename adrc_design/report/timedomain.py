@@ -205,8 +205,15 @@ def build(ctx) -> Section:
     baselines = None
     if order == 2:
         ctx.progress("time domain: tuning the baselines on the piezo small-signal model")
-        baselines = paper_baselines(d, actuator=actuator, hysteresis=hysteresis)
-        ctx.cache["timedomain.baselines"] = baselines
+        try:
+            baselines = paper_baselines(d, actuator=actuator, hysteresis=hysteresis)
+            ctx.cache["timedomain.baselines"] = baselines
+        except ValueError as exc:
+            # a design the baseline rules cannot follow (e.g. too slow a sample time) is a
+            # finding about the baselines, not a reason to lose the report
+            names = ("ladrc",)
+            notes.append(f"The baselines could not be built for this design ({exc}); only the "
+                         "LADRC is simulated.")
     else:
         notes.append("The baselines are built for the second-order actuator; with a design of "
                      f"order {order} only the LADRC is simulated.")

@@ -20,6 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output directory (default: report/)")
     parser.add_argument("--tune", action="store_true",
                         help="add the automatic-tuning section (runs the tuner, ~1 min)")
+    parser.add_argument("--wordlength", action="store_true",
+                        help="add the fixed-point word-length section (~10 s)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -31,7 +33,8 @@ def run(args) -> int:
 
     check_output_dir(args.out, "--out")  # before any work
     config = default_config() if args.config is None else load_config(args.config)
-    sections = [k for k in SECTIONS if k not in OPTIONAL_SECTIONS or (args.tune and k == "tuning")]
+    wanted = {"tuning": args.tune, "wordlength": args.wordlength}
+    sections = [k for k in SECTIONS if k not in OPTIONAL_SECTIONS or wanted.get(k, False)]
     res = build_report(config, args.out, sections=sections, quiet=args.quiet, out_option="--out")
     print(res.index_html)
     return 0

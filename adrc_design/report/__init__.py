@@ -1,7 +1,8 @@
 """The ``adrc-design report``: a self-contained HTML report built from sections.
 
 A section is a module with a function ``build(ctx: ReportContext) -> Section``.  Register it
-with **one line** in :data:`SECTIONS` (key -> that function); sections run in that order and may share results through ``ctx.cache`` (e.g. the frequency section stores its
+with **one line** in :data:`SECTIONS` (key -> that function); sections run in that order
+and may share results through ``ctx.cache`` (e.g. the frequency section stores its
 :class:`analysis.Margins` under ``"frequency.margins"``).
 
 The report directory gets
@@ -28,7 +29,7 @@ from analysis import json_safe
 from adrc_design.config import Config, default_config, load_config
 from adrc_design.outputs import atomic_dir, check_output_dir
 
-from . import frequency, timedomain, tuning
+from . import frequency, timedomain, tuning, wordlength
 from ._base import ReportContext, ReportFigure, Section
 from ._html import render_page, save_figures
 
@@ -47,10 +48,11 @@ SECTIONS: dict[str, Callable[[ReportContext], Section]] = {
     "frequency": frequency.build,
     "timedomain": timedomain.build,
     "tuning": tuning.build,
+    "wordlength": wordlength.build,
 }
 
 #: sections built only on request (``sections=[...]``; ``adrc-design report --tune``)
-OPTIONAL_SECTIONS: tuple[str, ...] = ("tuning",)
+OPTIONAL_SECTIONS: tuple[str, ...] = ("tuning", "wordlength")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,213 @@
+"""The ``[population]`` configuration table: a population of stages for ``adrc-design population``.
+
+::
+
+    [population]
+    n = 100                       # stages, >= 1
+    seed = 0                      # root seed of numpy.random.SeedSequence, >= 0
+    designs = ["ladrc", "pi", "inverse-pi"]   # also "pid", "inverse-pid", "tuned"
+    noise_seed = "per-stage"      # or an integer >= 0: every stage the same noise
+    duration = 500e-6             # s (default: [scenario] duration, the paper's 500 us)
+    chunk = 16                    # stages per chunk (a unit of work and of a Parquet part)
+
+    [population.hysteresis_scale] # one table per parameter, or a number: a fixed value
+    dist = "lognormal"            # "normal" (mean, std), "uniform" (low, high),
+    median = 1.0                  # "lognormal" (median, sigma), "fixed" (value)
+    sigma = 0.1
+    low = 0.7                     # optional bounds of normal / lognormal: truncated by
+    high = 1.4                    # resampling (draws outside are drawn again)
+
+    # the other parameters: hysteresis_shift, b_scale, wn_scale, harmonic_scale,
+    # harmonic_damping_scale (adrc_design.paper.population.spec.PARAMETERS)
+
+    [population.spec]             # the specification of the yield (upper limits)
+    nominal_max_pct = 0.05        # keys: adrc_design.paper.population.spec.LIMIT_KEYS
+
+    [population.tuned]            # the "tuned" design (e.g. from adrc-design tune)
+    wo = 1.2e7                    # rad/s
+    wc = 4.0e6                    # rad/s (default wo / 3)
+    b0 = 1.78e10                  # default [design] b0
+
+Absent parameters take the defaults of :data:`adrc_design.paper.population.spec.DEFAULT_PARAMETERS`
+(the harmonic ones are fixed at 1 when ``[plant]`` has no elastic harmonic). Bad values raise
+:class:`ConfigError` naming the key path, e.g. ``population.b_scale.std``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from adrc_design.errors import ConfigError
+from adrc_design.paper.plant import paper_actuator, paper_hysteresis
+from adrc_design.paper.population.engine import DEFAULT_CHUNK
+from adrc_design.paper.population.spec import (
+    DEFAULT_DESIGNS,
+    DEFAULT_N,
+    DESIGN_NAMES,
+    LIMIT_KEYS,
+    MAX_N,
+    PARAMETERS,
+    Distribution,
+    PopulationSpec,
+    population_case,
+)
+
+from ._fields import check_keys, get_number, get_str
+
+__all__ = ["PopulationConfig", "parse_population", "population_inputs"]
+
+_KEYS = ("n", "seed", "designs", "noise_seed", "duration", "chunk", "spec", "tuned", *PARAMETERS)
+_HARMONIC = ("harmonic_scale", "harmonic_damping_scale")
+
+
+@dataclass(frozen=True)
+class PopulationConfig:
+    """Validated ``[population]`` table.
+
+    Attributes
+    ----------
+    spec : PopulationSpec
+        The population.
+    chunk : int
+        Stages per chunk.
+    tuned : LADRCDesign or None
+        The ``"tuned"`` design.
+    """
+
+    spec: PopulationSpec
+    chunk: int = DEFAULT_CHUNK
+    tuned: Any = None
+
+    def to_dict(self) -> dict:
+        """JSON-ready."""
+        return {**self.spec.to_dict(), "chunk": self.chunk,
+                "tuned": None if self.tuned is None else self.tuned.to_dict()}
+
+
+def _time_domain(parsed: dict):
+    """(discrete design, actuator, scenario) of the case, as the time-domain section builds them."""
+    from adrc_design.config import DEFAULT_H, piezo_parameters  # the package's own helpers
+
+    design = parsed["design"]
+    if design.h is None:
+        design = design.replace(h=DEFAULT_H)
+    plant = parsed["plant"]
+    actuator = piezo_parameters(plant.params) if plant.kind == "piezo" else paper_actuator()
+    scfg = parsed["scenario"]
+    scenario = scfg.scenario()
+    if abs(scenario.h - design.h) > 1e-12 * design.h:
+        scenario = scenario.replace(h=design.h)
+    return design, actuator, scenario
+
+
+def _distribution(value, path: str) -> Distribution:
+    if isinstance(value, bool):
+        raise ConfigError(f"{path} must be a number (fixed) or a table with dist = ..., got {value!r}")
+    if isinstance(value, (int, float)):
+        try:
+            return Distribution.fixed(value)
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"{path}: {exc}") from None
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{path} must be a number (fixed) or a table with dist = ..., got {value!r}")
+    try:
+        return Distribution.from_dict(value)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfig:
+    """``[population]``: validate (key paths in messages) and build a :class:`PopulationConfig`.
+
+    Parameters
+    ----------
+    table : mapping
+        The decoded table.
+    path : str
+        Its key path (``"population"``).
+    parsed : dict
+        Tables parsed before it (``design``, ``plant``, ``scenario``).
+
+    Returns
+    -------
+    PopulationConfig
+    """
+    check_keys(table, _KEYS, path)
+    n = get_number(table, "n", path, DEFAULT_N, integer=True, minimum=1)
+    if n > MAX_N:
+        raise ConfigError(f"{path}.n must be <= {MAX_N}, got {n}")
+    seed = get_number(table, "seed", path, 0, integer=True, minimum=0)
+    chunk = get_number(table, "chunk", path, DEFAULT_CHUNK, integer=True, minimum=1)
+    designs = table.get("designs", list(DEFAULT_DESIGNS))
+    if not isinstance(designs, list) or not designs or not all(isinstance(d, str) for d in designs):
+        raise ConfigError(f"{path}.designs must be a non-empty list of names, got {designs!r}")
+    for d in designs:
+        if d not in DESIGN_NAMES:
+            raise ConfigError(f"{path}.designs: {d!r} is not one of {', '.join(DESIGN_NAMES)}")
+    if len(set(designs)) != len(designs):
+        raise ConfigError(f"{path}.designs must not repeat, got {designs!r}")
+    noise = table.get("noise_seed", "per-stage")
+    if isinstance(noise, str):
+        if noise != "per-stage":
+            raise ConfigError(f"{path}.noise_seed must be \"per-stage\" or an integer >= 0, got {noise!r}")
+    else:
+        noise = get_number(table, "noise_seed", path, integer=True, minimum=0)
+    duration = get_number(table, "duration", path, None, positive=True)
+
+    design, actuator, scenario = _time_domain(parsed)
+    params = {}
+    for name, p in PARAMETERS.items():
+        if name in table:
+            params[name] = _distribution(table[name], f"{path}.{name}")
+        elif name in _HARMONIC and not actuator.elastic_harmonic:
+            params[name] = Distribution.fixed(1.0)  # nothing to vary: the plant has no harmonic
+    spec_t = table.get("spec", {"nominal_max_pct": 0.05})
+    check_keys(spec_t, tuple(LIMIT_KEYS), f"{path}.spec")
+    limits = {k: get_number(spec_t, k, f"{path}.spec", positive=True) for k in spec_t}
+
+    tuned = None
+    if "tuned" in table:
+        t = table["tuned"]
+        check_keys(t, ("wo", "wc", "b0"), f"{path}.tuned")
+        wo = get_number(t, "wo", f"{path}.tuned", positive=True)
+        wc = get_number(t, "wc", f"{path}.tuned", None, positive=True)
+        b0 = get_number(t, "b0", f"{path}.tuned", float(design.b0), nonzero=True)
+        try:
+            tuned = design.replace(wo=wo, wc=wc, b0=b0)
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"[{path}.tuned]: {exc}") from None
+    elif "tuned" in designs:
+        raise ConfigError(f"{path}.designs has \"tuned\" but there is no [{path}.tuned] table "
+                          "(wo, wc, b0 of the tuned design)")
+
+    try:
+        spec = PopulationSpec(n=n, seed=seed, parameters=params, designs=tuple(designs),
+                              noise_seed=noise, duration=duration, limits=limits)
+        # the checks that need the plant and the scenario (damping <= 1, whole samples)
+        population_case(spec, design, tuned=tuned, actuator=actuator,
+                        hysteresis=paper_hysteresis(), scenario=scenario,
+                        build_controllers=False)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"[{path}]: {exc}") from None
+    return PopulationConfig(spec=spec, chunk=chunk, tuned=tuned)
+
+
+def population_inputs(config) -> dict:
+    """The keyword arguments of :func:`population_case` for a parsed configuration.
+
+    Parameters
+    ----------
+    config : adrc_design.config.Config
+        The case (its ``[design]``, ``[plant]``, ``[scenario]`` and ``[population]``).
+
+    Returns
+    -------
+    dict
+        ``spec, design, tuned, actuator, hysteresis, scenario``.
+    """
+    pc = config.table("population")
+    design, actuator, scenario = _time_domain(config.tables)
+    return {"spec": pc.spec, "design": design, "tuned": pc.tuned, "actuator": actuator,
+            "hysteresis": paper_hysteresis(), "scenario": scenario}

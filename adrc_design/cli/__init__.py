@@ -31,6 +31,7 @@ _COMMANDS: dict[str, str] = {
     "simulate": "adrc_design.cli.simulate",
     "export": "adrc_design.cli.export",
     "wordlength": "adrc_design.cli.wordlength",
+    "population": "adrc_design.cli.population",
 }
 
 #: exit status for invalid input, as argparse uses

@@ -59,6 +59,7 @@ from adrc_design.paper.design import paper_design
 from adrc_design.paper.plant import paper_actuator
 
 from ._fields import check_keys, get_bool, get_number, get_number_list, get_str
+from .population import parse_population
 from .scenario import parse_scenario
 from .tune import parse_tune
 
@@ -447,6 +448,7 @@ TABLES: dict[str, Callable] = {
     "analysis": parse_analysis,
     "tune": parse_tune,
     "scenario": parse_scenario,
+    "population": parse_population,
 }
 
 #: plant kind -> parser returning a PlantConfig

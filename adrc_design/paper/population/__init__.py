@@ -37,12 +37,12 @@ from .spec import (
     population_case,
     sample_stage,
 )
-from .study import FIGURES, LIMIT_KEYS, PopulationResult
+from .study import COLUMNS, FIGURES, LIMIT_KEYS, PopulationResult
 
 __all__ = [
     "DESIGN_NAMES", "PARAMETERS", "Distribution", "PopulationSpec", "StageParameters",
     "PopulationCase", "population_case", "sample_stage",
     "LocalEngine", "DaskEngine", "parse_engine", "PopulationRun", "run_population",
     "simulate_stages", "memory_estimate",
-    "FIGURES", "LIMIT_KEYS", "PopulationResult",
+    "COLUMNS", "FIGURES", "LIMIT_KEYS", "PopulationResult",
 ]

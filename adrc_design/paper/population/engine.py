@@ -74,6 +74,17 @@ _PART = re.compile(r"^part-(\d{12})-(\d{12})\.parquet$")
 _FORMAT = "adrc-design population 1"
 
 
+def _require(module: str):
+    """Import an optional dependency of the population extra, or say how to install it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise ValueError(f"population runs need {module.split('.')[0]} (pip install "
+                         f"'adrc-design[population]')") from None
+
+
 # ----------------------------------------------------------------------------- one chunk
 def _rows_per_call(n_steps: int) -> int:
     return max(1, min(64, MAX_ROWS_BYTES // (8 * _TRACE_ARRAYS * n_steps)))
@@ -336,7 +347,7 @@ class DaskEngine:
         ValueError
             No scheduler answered within :attr:`timeout`.
         """
-        import distributed
+        distributed = _require("distributed")
 
         if self.address is None:
             cluster = distributed.LocalCluster(
@@ -364,6 +375,7 @@ class DaskEngine:
         ValueError
             No scheduler answered within :attr:`timeout`.
         """
+        _require("distributed")
         if self.address is not None:
             client, _ = self.connect()
             client.close()
@@ -386,7 +398,7 @@ class DaskEngine:
         KeyboardInterrupt
             After cancelling the pending chunks (the finished ones were handed to ``done``).
         """
-        import distributed
+        distributed = _require("distributed")
 
         if not chunks:
             return
@@ -465,7 +477,7 @@ def _part_name(start: int, stop: int) -> str:
 
 
 def _schema():
-    import pyarrow as pa
+    pa = _require("pyarrow")
 
     kinds = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(),
              "string": pa.string()}
@@ -473,8 +485,8 @@ def _schema():
 
 
 def _write_part(parts_dir: Path, start: int, stop: int, cols: dict) -> Path:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    pa = _require("pyarrow")
+    pq = _require("pyarrow.parquet")
 
     table = pa.Table.from_pydict({k: list(v) if v.dtype == object else v for k, v in cols.items()},
                                  schema=_schema())
@@ -507,7 +519,7 @@ def read_parts(out: str | Path, spec: PopulationSpec | None = None) -> tuple[lis
     ValueError
         A part whose name or content does not fit the run.
     """
-    import pyarrow.parquet as pq
+    pq = _require("pyarrow.parquet")
 
     parts_dir = Path(out) / "parts"
     ranges, tables = [], []
@@ -559,6 +571,7 @@ def check_output(out: str | Path, *, resume: bool, fingerprint: str | None = Non
         ``out`` is not a directory, cannot be written, already holds a run (without
         ``resume``), holds none or another population's (with ``resume``).
     """
+    _require("pyarrow.parquet")
     p = Path(out)
     if p.exists() and not p.is_dir():
         raise ValueError(f"--out {str(p)!r} exists and is not a directory")

@@ -280,14 +280,20 @@ class PopulationResult:
             fig = axes[0].figure
         bound = {v: k for k, v in LIMIT_KEYS.items()}
         for a, f in zip(axes, figures):
+            drawn = False
             for d in self.designs:
                 x, p = self.ecdf(d, f)
                 if x.size:
                     a.step(np.r_[x[0], x], np.r_[0.0, p], where="post", lw=1.2, label=d)
+                    drawn = True
             lim = self.spec.limits.get(bound.get(f, ""))
             if lim is not None:
                 a.axvline(lim, color="k", ls=":", lw=0.9, label="spec")
-            if f.endswith("_pct"):
+            if not drawn:
+                a.text(0.5, 0.5, "no finite value\n(window outside the run\nor every stage diverged)",
+                       transform=a.transAxes, ha="center", va="center", fontsize="small")
+            elif f.endswith("_pct") and np.nanmin([np.min(self.ecdf(d, f)[0]) for d in self.designs
+                                                   if self.ecdf(d, f)[0].size]) > 0:
                 a.set_xscale("log")
             w, _, against = f.partition("_vs_")
             title = f"{_LABELS.get(w, w)} [%] vs {against.removesuffix('_pct')}" if against else f

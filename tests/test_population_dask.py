@@ -1,0 +1,51 @@
+"""Population runs on Dask equal the in-process run: a local cluster of worker processes and a
+running scheduler on the loopback interface (slow: the workers start and load the kernels)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from adrc_design.cli import main
+from adrc_design.paper.population import PopulationSpec, parse_engine, population_case, run_population
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def case():
+    return population_case(PopulationSpec(n=8, seed=5, duration=30e-6, designs=("ladrc", "pi")))
+
+
+def _same(a, b):
+    for k in a:
+        x, y = np.asarray(a[k]), np.asarray(b[k])
+        assert (list(x) == list(y)) if x.dtype == object else np.array_equal(x, y, equal_nan=True), k
+
+
+def test_local_cluster_of_two_equals_in_process(case, tmp_path):
+    here = run_population(case, chunk=3)
+    there = run_population(case, engine=parse_engine("local:2"), chunk=2, out=tmp_path / "run")
+    assert there.engine.startswith("dask local cluster, 2") and there.computed == 4
+    _same(here.result.columns, there.result.columns)
+    assert here.result.statistics() == there.result.statistics()
+
+
+def test_running_scheduler_on_loopback(tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None, silence_logs=40)
+    try:
+        f = tmp_path / "c.toml"
+        f.write_text('[population]\nn = 4\ndesigns = ["ladrc"]\nduration = 3e-5\nchunk = 2\n')
+        assert main(["population", "--config", str(f), "--json", "--quiet"]) == 0
+        local = json.loads(capsys.readouterr().out)
+        rc = main(["population", "--config", str(f), "--json", "--quiet", "--dask",
+                   cluster.scheduler_address])
+        remote = json.loads(capsys.readouterr().out)
+    finally:
+        cluster.close()
+    assert rc == 0 and remote["run"]["engine"] == f"dask scheduler {cluster.scheduler_address}"
+    assert remote["statistics"] == local["statistics"] and remote["yield"] == local["yield"]

@@ -29,7 +29,7 @@ from analysis import json_safe
 from adrc_design.config import Config, default_config, load_config
 from adrc_design.outputs import atomic_dir, check_output_dir
 
-from . import frequency, timedomain, tuning, wordlength
+from . import frequency, population, timedomain, tuning, wordlength
 from ._base import ReportContext, ReportFigure, Section
 from ._html import render_page, save_figures
 
@@ -49,10 +49,11 @@ SECTIONS: dict[str, Callable[[ReportContext], Section]] = {
     "timedomain": timedomain.build,
     "tuning": tuning.build,
     "wordlength": wordlength.build,
+    "population": population.build,
 }
 
 #: sections built only on request (``sections=[...]``; ``adrc-design report --tune``)
-OPTIONAL_SECTIONS: tuple[str, ...] = ("tuning", "wordlength")
+OPTIONAL_SECTIONS: tuple[str, ...] = ("tuning", "wordlength", "population")
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,12 @@ from adrc_design.paper.population import (
     run_population,
     sample_stage,
 )
-from adrc_design.paper.population.engine import DaskEngine, LocalEngine, check_output, read_parts
+from adrc_design.paper.population.engine import (
+    DaskEngine,
+    LocalEngine,
+    check_output,
+    read_parts,
+)
 from adrc_design.paper.population.spec import stage_seed_sequence
 from adrc_design.paper.population.study import wilson_interval
 from sim.closed_loop import simulate
@@ -38,8 +43,8 @@ DURATION = 30e-6
 
 def _equal_tables(a: dict, b: dict) -> None:
     assert a.keys() == b.keys()
-    for k in a:
-        x, y = np.asarray(a[k]), np.asarray(b[k])
+    for k, col in a.items():
+        x, y = np.asarray(col), np.asarray(b[k])
         if x.dtype == object:
             assert list(x) == list(y), k
         else:
@@ -94,8 +99,8 @@ def test_truncation_resamples_instead_of_clamping():
     x = np.array([d.sample(rng) for _ in range(4000)])
     assert x.min() >= 0.5 and x.max() <= 1.5
     assert np.count_nonzero((x == 0.5) | (x == 1.5)) == 0
-    phi = lambda z: math.exp(-z * z / 2) / math.sqrt(2 * math.pi)  # noqa: E731
-    Phi = lambda z: 0.5 * math.erfc(-z / math.sqrt(2))  # noqa: E731
+    phi = lambda z: math.exp(-z * z / 2) / math.sqrt(2 * math.pi)
+    Phi = lambda z: 0.5 * math.erfc(-z / math.sqrt(2))
     mean = (phi(0.5) - phi(1.5)) / (Phi(1.5) - Phi(0.5))
     assert abs(x.mean() - mean) < 4 * x.std() / math.sqrt(x.size)
     assert d.mass() == pytest.approx(Phi(1.5) - Phi(0.5), rel=1e-12)
@@ -112,11 +117,11 @@ def test_lognormal_median_and_bounds():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(kind="normal", loc=0.0, scale=0.0), "std must be > 0"),
-    (dict(kind="normal", loc=0.0, scale=1.0, low=5.0, high=6.0), "hold"),
-    (dict(kind="uniform", loc=1.0, scale=1.0), "low < high"),
-    (dict(kind="lognormal", loc=-1.0, scale=0.1), "median must be > 0"),
-    (dict(kind="gamma", loc=1.0), "dist must be one of"),
+    ({"kind": "normal", "loc": 0.0, "scale": 0.0}, "std must be > 0"),
+    ({"kind": "normal", "loc": 0.0, "scale": 1.0, "low": 5.0, "high": 6.0}, "hold"),
+    ({"kind": "uniform", "loc": 1.0, "scale": 1.0}, "low < high"),
+    ({"kind": "lognormal", "loc": -1.0, "scale": 0.1}, "median must be > 0"),
+    ({"kind": "gamma", "loc": 1.0}, "dist must be one of"),
 ])
 def test_bad_distributions(kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from adrc_design.cli import main
-from adrc_design.paper.population import PopulationSpec, parse_engine, population_case, run_population
+from adrc_design.paper.population import (
+    PopulationSpec,
+    parse_engine,
+    population_case,
+    run_population,
+)
 
 pytestmark = pytest.mark.slow
 

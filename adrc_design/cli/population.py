@@ -69,10 +69,10 @@ def _num(v) -> str:
 
 def _text(summary: dict) -> str:
     spec = summary["spec"]
-    lines = [f"population: {spec['n']} stages, seed {spec['seed']}, designs "
+    lines = [(f"population: {spec['n']} stages, seed {spec['seed']}, designs "
              f"{', '.join(spec['designs'])}; {summary['run']['engine']}, "
              f"{summary['run']['seconds']:.1f} s ({summary['run']['computed']} chunk(s) computed, "
-             f"{summary['run']['reused']} reused)"]
+             f"{summary['run']['reused']} reused)")]
     varied = [f"{k} {v['dist']}" for k, v in spec["parameters"].items() if v["dist"] != "fixed"]
     lines.append("varied: " + (", ".join(varied) if varied else "nothing (every stage nominal)"))
     limits = ", ".join(f"{k} <= {v:g}" for k, v in spec["limits"].items()) or "none (not diverged)"
@@ -80,15 +80,15 @@ def _text(summary: dict) -> str:
     for d in spec["designs"]:
         st, y = summary["statistics"][d], summary["yield"][d]
         lo, hi = y["ci95"]
-        lines += ["", f"{d}: yield {100 * y['yield']:.1f} % ({y['passed']}/{y['stages']}, 95 % CI "
-                      f"{100 * lo:.1f}-{100 * hi:.1f} %), diverged {st['diverged']}",
+        lines += ["", (f"{d}: yield {100 * y['yield']:.1f} % ({y['passed']}/{y['stages']}, 95 % CI "
+                      f"{100 * lo:.1f}-{100 * hi:.1f} %), diverged {st['diverged']}"),
                   f"  {'figure':<28}{'p50':>11}{'p95':>11}{'p99':>11}{'max':>11}"]
         for f in _SHOWN:
             s = st[f]
             lines.append(f"  {f:<28}{_num(s['p50']):>11}{_num(s['p95']):>11}"
                          f"{_num(s['p99']):>11}{_num(s['max']):>11}")
-    lines += ["", "Errors in % of the amplitude (the paper's /0.7); vs ideal: the compensation error "
-              "against wc^2/(s+wc)^2 r; a diverged stage counts as inf."]
+    lines += ["", ("Errors in % of the amplitude (the paper's /0.7); vs ideal: the compensation error "
+              "against wc^2/(s+wc)^2 r; a diverged stage counts as inf.")]
     if summary.get("out"):
         lines.append(f"table: {summary['out']}/parts/*.parquet; summary: {summary['out']}/summary.json")
     return "\n".join(lines)
@@ -100,13 +100,16 @@ def run(args) -> int:
     import os
     from pathlib import Path
 
-    from analysis import json_safe
-
     from adrc_design.config import default_config, load_config
     from adrc_design.config.population import population_inputs
-    from adrc_design.paper.population import parse_engine, population_case, run_population
+    from adrc_design.paper.population import (
+        parse_engine,
+        population_case,
+        run_population,
+    )
     from adrc_design.paper.population.engine import check_memory, check_output
     from adrc_design.paper.population.spec import MAX_N
+    from analysis import json_safe
 
     if args.n is not None and not 1 <= args.n <= MAX_N:
         raise ValueError(f"--n must be an integer in [1, {MAX_N}], got {args.n}")

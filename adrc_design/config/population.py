@@ -54,7 +54,7 @@ from adrc_design.paper.population.spec import (
     population_case,
 )
 
-from ._fields import check_keys, get_number, get_str
+from ._fields import check_keys, get_number
 
 __all__ = ["PopulationConfig", "parse_population", "population_inputs"]
 
@@ -88,7 +88,10 @@ class PopulationConfig:
 
 def _time_domain(parsed: dict):
     """(discrete design, actuator, scenario) of the case, as the time-domain section builds them."""
-    from adrc_design.config import DEFAULT_H, piezo_parameters  # the package's own helpers
+    from adrc_design.config import (  # the package's own helpers
+        DEFAULT_H,
+        piezo_parameters,
+    )
 
     design = parsed["design"]
     if design.h is None:
@@ -158,7 +161,7 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
 
     design, actuator, scenario = _time_domain(parsed)
     params = {}
-    for name, p in PARAMETERS.items():
+    for name in PARAMETERS:
         if name in table:
             params[name] = _distribution(table[name], f"{path}.{name}")
         elif name in _HARMONIC and not actuator.elastic_harmonic:

@@ -43,13 +43,13 @@ def build(ctx) -> Section:
     res = run.result
     stats, yields = res.statistics(), res.yield_()
     body = [
-        f"<p>{spec.n} stages drawn with seed {spec.seed} (stage i from "
+        (f"<p>{spec.n} stages drawn with seed {spec.seed} (stage i from "
         "numpy.random.SeedSequence(seed).spawn(n)[i]); every design keeps its tuning and model "
         "(the inverse feedforward its nominal Preisach model, b and ω_n) and runs on every stage "
         f"with the stage's noise; scenario {case.scenario.duration * 1e6:g} µs "
         f"({case.scenario.n_steps} samples); {run.seconds:.1f} s in process. Errors in % of "
         f"{case.scenario.error_scale:g} (the paper's /0.7) against the ideal loop "
-        "ω_c²/(s+ω_c)² r; a diverged stage counts as infinite.</p>",
+        "ω_c²/(s+ω_c)² r; a diverged stage counts as infinite.</p>"),
         table(["parameter", "distribution (truncated by resampling)"],
               [[PARAMETERS[k].label, d.describe()] for k, d in spec.parameters.items()]),
     ]

@@ -40,9 +40,23 @@ from .spec import (
 from .study import COLUMNS, FIGURES, LIMIT_KEYS, PopulationResult
 
 __all__ = [
-    "DESIGN_NAMES", "PARAMETERS", "Distribution", "PopulationSpec", "StageParameters",
-    "PopulationCase", "population_case", "sample_stage",
-    "LocalEngine", "DaskEngine", "parse_engine", "PopulationRun", "run_population",
-    "simulate_stages", "memory_estimate",
-    "COLUMNS", "FIGURES", "LIMIT_KEYS", "PopulationResult",
+    "COLUMNS",
+    "DESIGN_NAMES",
+    "FIGURES",
+    "LIMIT_KEYS",
+    "PARAMETERS",
+    "DaskEngine",
+    "Distribution",
+    "LocalEngine",
+    "PopulationCase",
+    "PopulationResult",
+    "PopulationRun",
+    "PopulationSpec",
+    "StageParameters",
+    "memory_estimate",
+    "parse_engine",
+    "population_case",
+    "run_population",
+    "sample_stage",
+    "simulate_stages",
 ]

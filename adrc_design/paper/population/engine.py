@@ -25,6 +25,7 @@ finished parts, checks the manifest's fingerprint and computes only the stages n
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -34,7 +35,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -49,17 +49,17 @@ __all__ = [
     "DEFAULT_CHUNK",
     "MAX_ROWS_BYTES",
     "ROW_BYTES",
-    "LocalEngine",
     "DaskEngine",
-    "parse_engine",
-    "simulate_stages",
-    "memory_estimate",
+    "LocalEngine",
+    "PopulationRun",
     "available_memory",
     "check_memory",
     "check_output",
-    "PopulationRun",
-    "run_population",
+    "memory_estimate",
+    "parse_engine",
     "read_parts",
+    "run_population",
+    "simulate_stages",
 ]
 
 #: stages per chunk by default
@@ -543,7 +543,7 @@ def read_parts(out: str | Path, spec: PopulationSpec | None = None) -> tuple[lis
         ranges.append((start, stop))
         tables.append(cols)
     covered = sorted(ranges)
-    for (a0, b0), (a1, b1) in zip(covered, covered[1:]):
+    for (a0, b0), (a1, b1) in itertools.pairwise(covered):
         if a1 < b0:
             raise ValueError(f"part files overlap: stages {a0}-{b0} and {a1}-{b1}")
     return ranges, tables

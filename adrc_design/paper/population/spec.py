@@ -48,13 +48,12 @@ from typing import Any
 
 import numpy as np
 
+from adrc_design.design import LADRCDesign
 from sim.actuator import PiezoParameters
 from sim.closed_loop import PlantVariation
 from sim.controllers import DiscreteLADRC
 from sim.hysteresis import PreisachModel
 from sim.scenario import Scenario
-
-from adrc_design.design import LADRCDesign
 
 from .. import constants as C
 from ..baselines import BASELINE_NAMES, paper_baselines
@@ -63,26 +62,26 @@ from ..plant import paper_actuator, paper_hysteresis
 from ..scenario import paper_scenario
 
 __all__ = [
-    "DISTRIBUTION_KINDS",
-    "MIN_MASS",
-    "Distribution",
-    "Parameter",
-    "PARAMETERS",
-    "DEFAULT_PARAMETERS",
-    "DESIGN_NAMES",
     "DEFAULT_DESIGNS",
     "DEFAULT_N",
-    "MAX_N",
+    "DEFAULT_PARAMETERS",
+    "DESIGN_NAMES",
+    "DISTRIBUTION_KINDS",
     "ERROR_FIGURES",
     "FIGURES",
     "LIMIT_KEYS",
-    "check_limits",
+    "MAX_N",
+    "MIN_MASS",
+    "PARAMETERS",
+    "Distribution",
+    "Parameter",
+    "PopulationCase",
     "PopulationSpec",
     "StageParameters",
-    "stage_seed_sequence",
-    "sample_stage",
-    "PopulationCase",
+    "check_limits",
     "population_case",
+    "sample_stage",
+    "stage_seed_sequence",
 ]
 
 DISTRIBUTION_KINDS = ("fixed", "normal", "uniform", "lognormal")
@@ -238,7 +237,7 @@ class Distribution:
 
     # ------------------------------------------------------------------ constructors
     @classmethod
-    def fixed(cls, value: float) -> "Distribution":
+    def fixed(cls, value: float) -> Distribution:
         """A constant.
 
         Parameters
@@ -254,7 +253,7 @@ class Distribution:
 
     @classmethod
     def normal(cls, mean: float, std: float, low: float | None = None,
-               high: float | None = None) -> "Distribution":
+               high: float | None = None) -> Distribution:
         """Normal ``N(mean, std^2)``, optionally truncated to ``[low, high]``.
 
         Parameters
@@ -274,7 +273,7 @@ class Distribution:
                    math.inf if high is None else high)
 
     @classmethod
-    def uniform(cls, low: float, high: float) -> "Distribution":
+    def uniform(cls, low: float, high: float) -> Distribution:
         """Uniform on ``[low, high)``.
 
         Parameters
@@ -290,7 +289,7 @@ class Distribution:
 
     @classmethod
     def lognormal(cls, median: float, sigma: float, low: float | None = None,
-                  high: float | None = None) -> "Distribution":
+                  high: float | None = None) -> Distribution:
         """Lognormal ``median * exp(sigma * N(0, 1))``, optionally truncated.
 
         Parameters
@@ -393,7 +392,7 @@ class Distribution:
         return out
 
     @classmethod
-    def from_dict(cls, data: Mapping) -> "Distribution":
+    def from_dict(cls, data: Mapping) -> Distribution:
         """Inverse of :meth:`to_dict` (the TOML table of a parameter).
 
         Parameters
@@ -603,7 +602,7 @@ class PopulationSpec:
             object.__setattr__(self, "duration", v)
         object.__setattr__(self, "limits", check_limits(self.limits))
 
-    def replace(self, **changes: Any) -> "PopulationSpec":
+    def replace(self, **changes: Any) -> PopulationSpec:
         """A copy with ``changes`` (validated).
 
         Parameters
@@ -615,9 +614,9 @@ class PopulationSpec:
         -------
         PopulationSpec
         """
-        fields_ = dict(n=self.n, seed=self.seed, parameters=self.parameters,
-                       designs=self.designs, noise_seed=self.noise_seed,
-                       duration=self.duration, limits=self.limits)
+        fields_ = {"n": self.n, "seed": self.seed, "parameters": self.parameters,
+                       "designs": self.designs, "noise_seed": self.noise_seed,
+                       "duration": self.duration, "limits": self.limits}
         unknown = set(changes) - set(fields_)
         if unknown:
             raise TypeError(f"unknown PopulationSpec field(s): {sorted(unknown)}")
@@ -871,9 +870,8 @@ def population_case(spec: PopulationSpec, design: LADRCDesign | None = None, *,
     design = paper_design(h=C.H) if design is None else design
     if design.h is None:
         raise ValueError("a population needs a discrete design (design.h > 0)")
-    if "tuned" in spec.designs:
-        if tuned is None:
-            raise ValueError("designs has 'tuned' but no tuned design was given")
+    if "tuned" in spec.designs and tuned is None:
+        raise ValueError("designs has 'tuned' but no tuned design was given")
     if tuned is not None:
         if tuned.h is None or abs(tuned.h - design.h) > 1e-12 * design.h:
             raise ValueError(f"the tuned design must have h = {design.h!r}, got {tuned.h!r}")

@@ -20,12 +20,27 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+
 import numpy as np
 
-from .spec import ERROR_FIGURES, FIGURES, LIMIT_KEYS, PARAMETERS, PopulationSpec, check_limits
+from .spec import (
+    ERROR_FIGURES,
+    FIGURES,
+    LIMIT_KEYS,
+    PARAMETERS,
+    PopulationSpec,
+    check_limits,
+)
 
-__all__ = ["FIGURES", "ERROR_FIGURES", "COLUMNS", "LIMIT_KEYS", "PERCENTILES", "PopulationResult",
-           "wilson_interval"]
+__all__ = [
+    "COLUMNS",
+    "ERROR_FIGURES",
+    "FIGURES",
+    "LIMIT_KEYS",
+    "PERCENTILES",
+    "PopulationResult",
+    "wilson_interval",
+]
 
 #: the columns of the table, in order, with their types
 COLUMNS = (("stage", "int64"), ("design", "string"),
@@ -89,7 +104,7 @@ class PopulationResult:
             raise ValueError("the table's columns differ in length")
 
     def __len__(self) -> int:
-        return int(len(self.columns["stage"]))
+        return len(self.columns["stage"])
 
     @property
     def designs(self) -> tuple:

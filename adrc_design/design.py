@@ -27,8 +27,13 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "P_ON_VARIANTS",
+    "CONTROLLER_TUNINGS",
+    "FEEDFORWARD_SOURCES",
     "WC_RULE_RATIO",
     "LADRCDesign",
+    "TrackingDifferentiator",
+    "ReferenceMaps",
+    "reference_maps",
     "ESOMatrices",
     "DiscreteESOMatrices",
     "ControllerMatrices",
@@ -46,8 +51,18 @@ P_ON_VARIANTS = ("estimate", "measured")
 #: controller)
 WC_RULE_RATIO = 3.0
 
+#: allowed values of :attr:`LADRCDesign.controller_tuning` (same as
+#: ``symbolic.CONTROLLER_TUNINGS``): continuous gains (s + wc)^n, or exact discrete gains with
+#: every pole of the sampled ideal loop at exp(-wc h)
+CONTROLLER_TUNINGS = ("continuous", "discrete")
+
+#: sources of the reference derivatives of the feedforward (:func:`reference_maps`, the
+#: simulation): none, exact (analytic), preview (central differences of a trajectory known in
+#: advance), td (causal tracking differentiator of order n+1)
+FEEDFORWARD_SOURCES = ("none", "exact", "preview", "td")
+
 #: the fields of a design, in the order of :meth:`LADRCDesign.to_dict`
-_FIELDS = ("order", "b0", "wo", "wc", "h", "p_on")
+_FIELDS = ("order", "b0", "wo", "wc", "h", "p_on", "controller_tuning")
 
 
 def _sym():
@@ -225,6 +240,65 @@ class FilteredPID:
 
 
 @dataclass(frozen=True)
+class TrackingDifferentiator:
+    """Linear tracking differentiator of order n+1: ``x' = A x + B r``, ``x = [r_f, ..., r_f^(n)]``.
+
+    Characteristic polynomial ``(s + bandwidth)^(n+1)``: ``r_f`` lags ``r`` by about
+    ``(n + 1) / bandwidth`` and so do its derivatives (a causal source of the feedforward's
+    ``r', ..., r^(n)``).
+
+    Sampled form (discrete designs): the samples are joined by straight lines (first-order
+    hold) and the differentiator integrated exactly over each sample, causally:
+    ``x(k) = Phi x(k-1) + G_prev r(k-1) + G_curr r(k)``. A zero-order hold would feed the
+    top state the staircase's sawtooth, whose sampled response is a bias of order
+    ``bandwidth^n r' h`` on ``r^(n)`` (the size of ``r^(n)`` itself at the paper's scale).
+
+    Attributes
+    ----------
+    bandwidth : float
+        ``wd`` in rad/s.
+    A : numpy.ndarray
+        Shape (n+1, n+1); read-only.
+    B : numpy.ndarray
+        Shape (n+1,); read-only.
+    Phi, G_prev, G_curr : numpy.ndarray or None
+        The sampled form above at ``h`` (None when continuous); shapes (n+1, n+1), (n+1,),
+        (n+1,).
+    h : float or None
+        Sample time of the sampled form.
+    """
+
+    bandwidth: float
+    A: np.ndarray
+    B: np.ndarray
+    Phi: np.ndarray | None
+    G_prev: np.ndarray | None
+    G_curr: np.ndarray | None
+    h: float | None
+
+    def ss(self):
+        """The differentiator as a python-control system (continuous, or discrete with ``h``).
+
+        Returns
+        -------
+        control.StateSpace
+            Input ``r``, outputs ``r_f, r_d1, ..., r_dn``. Discrete: state
+            ``xi(k) = x(k) - G_curr r(k)``, ``xi(k+1) = Phi xi(k) + (Phi G_curr + G_prev) r(k)``,
+            output ``x(k) = xi(k) + G_curr r(k)``.
+        """
+        import control
+
+        N = self.A.shape[0]
+        outs = ["r_f", *(f"r_d{j}" for j in range(1, N))]
+        if self.Phi is None:
+            return control.ss(np.array(self.A), np.array(self.B)[:, None], np.eye(N),
+                              np.zeros((N, 1)), inputs=["r"], outputs=outs, name="td")
+        Phi, gp, gc = (np.array(M) for M in (self.Phi, self.G_prev, self.G_curr))
+        return control.ss(Phi, (Phi @ gc + gp)[:, None], np.eye(N), gc[:, None], self.h,
+                          inputs=["r"], outputs=outs, name="td")
+
+
+@dataclass(frozen=True)
 class LADRCDesign:
     """A Linear ADRC design of plant order n (continuous, or discrete when ``h`` is set).
 
@@ -250,13 +324,21 @@ class LADRCDesign:
         Sample time in s (> 0) for the discrete design; ``None`` for continuous.
     p_on : {"estimate", "measured"}
         P term on the estimate ``z1`` (default) or on the measured ``y``.
+    controller_tuning : {"continuous", "discrete"}
+        ``"continuous"`` (default): the gains of the ideal loop ``(s + wc)^n``, also used by
+        the sampled controller (whose poles then only approximate ``exp(-wc h)``).
+        ``"discrete"`` (needs ``h``): the gains that put every pole of the sampled ideal loop
+        (ZOH chain of n integrators under the current observer) exactly at
+        ``exp(-wc h)``; n = 2: ``Kp = (1 - gamma)^2 / h^2``,
+        ``Kd = (1 - gamma)(3 + gamma) / (2 h)``.
 
     Raises
     ------
     TypeError
         A field has the wrong type (``order`` must be an int, not a bool).
     InvalidParameterError
-        A field is out of range, NaN or infinite (a ``ValueError``).
+        A field is out of range, NaN or infinite (a ``ValueError``), or
+        ``controller_tuning="discrete"`` without ``h``.
 
     Examples
     --------
@@ -276,6 +358,7 @@ class LADRCDesign:
     wc: float | None = None
     h: float | None = None
     p_on: str = "estimate"
+    controller_tuning: str = "continuous"
 
     def __post_init__(self) -> None:
         # normalise numeric types (numpy scalars, ints) to Python floats; validate ranges
@@ -289,6 +372,12 @@ class LADRCDesign:
         set_(self, "wc", check_positive("wc", wc))
         set_(self, "h", check_optional_positive("h", self.h))
         set_(self, "p_on", check_choice("p_on", self.p_on, P_ON_VARIANTS))
+        set_(self, "controller_tuning",
+             check_choice("controller_tuning", self.controller_tuning, CONTROLLER_TUNINGS))
+        if self.controller_tuning == "discrete" and self.h is None:
+            raise InvalidParameterError(
+                "controller_tuning='discrete' needs a sample time: h must be a finite float > 0, "
+                "got None")
 
     # ------------------------------------------------------------------ constructors
     def to_dict(self) -> dict[str, Any]:
@@ -297,7 +386,8 @@ class LADRCDesign:
         Returns
         -------
         dict
-            Keys ``order, b0, wo, wc, h, p_on``; :meth:`from_dict` inverts it exactly.
+            Keys ``order, b0, wo, wc, h, p_on, controller_tuning``; :meth:`from_dict`
+            inverts it exactly.
         """
         return {name: getattr(self, name) for name in _FIELDS}
 
@@ -308,7 +398,7 @@ class LADRCDesign:
         Parameters
         ----------
         data : mapping
-            Keys among ``order, b0, wo, wc, h, p_on``.
+            Keys among ``order, b0, wo, wc, h, p_on, controller_tuning``.
 
         Returns
         -------
@@ -363,8 +453,28 @@ class LADRCDesign:
 
     @functools.cached_property
     def k(self) -> np.ndarray:
-        """Controller gains on ``z1..zn``, shape (n,): ``[Kp, Kd] = [wc^2, 2 wc]`` for n = 2."""
+        """Controller gains on ``z1..zn``, shape (n,).
+
+        ``controller_tuning="continuous"``: ``[Kp, Kd] = [wc^2, 2 wc]`` for n = 2 (the ideal
+        loop ``(s + wc)^n``). ``"discrete"``: the exact discrete gains
+        (:func:`adrc_design.symbolic.discrete_controller_gains`), evaluated with
+        ``1 - exp(-wc h)`` from ``expm1`` (no cancellation at small ``wc h``).
+        """
+        if self.controller_tuning == "discrete":
+            x = self.wc * self.h
+            return _ro(_sym().discrete_controller_gains_func(self.order)(
+                -math.expm1(-x), math.exp(-x), self.h))
         return _ro(_sym().controller_gains_func(self.order)(self.wc))
+
+    @functools.cached_property
+    def feedforward_gains(self) -> np.ndarray:
+        """Coefficients of ``r, r', ..., r^(n)`` in ``b0 u`` with reference feedforward, shape (n+1,).
+
+        ``u0 = sum_i k_i (r^(i-1) - z_i) + r^(n)``: ``[k1, ..., kn, 1]``
+        (:func:`adrc_design.symbolic.feedforward_gains`). With exact derivatives the ideal
+        loop's r -> y map is 1.
+        """
+        return _ro(_sym().feedforward_gains_func(self.order)(*self.k.tolist()))
 
     @property
     def observer_poles(self) -> np.ndarray:
@@ -373,7 +483,8 @@ class LADRCDesign:
 
     @property
     def controller_poles(self) -> np.ndarray:
-        """Designed continuous poles of the ideal loop: ``-wc`` with multiplicity n."""
+        """Designed continuous poles of the ideal loop: ``-wc`` with multiplicity n (the target
+        of both tunings; the sampled poles are :attr:`controller_poles_z`)."""
         return _ro(np.full(self.order, -self.wc))
 
     def _beta_z(self) -> tuple[float, float]:
@@ -404,23 +515,36 @@ class LADRCDesign:
 
     @functools.cached_property
     def controller_poles_z(self) -> np.ndarray:
-        """z-plane poles of the sampled ideal loop with the continuous gains ``k`` (needs ``h``).
+        """z-plane poles of the sampled ideal loop with this design's gains ``k`` (needs ``h``).
 
-        Eigenvalues of ``Phi_p - Gamma_p k / b0`` for the ZOH chain of n integrators: the
-        discrete LADRC keeps the continuous ``k`` (Miklosovic et al. 2006), so these are not
-        exactly ``exp(-wc h)``: their mean is, up to terms of order ``(wc h)^2``, but the
-        repeated pole splits by about ``+-0.71 (wc h)^1.5`` for n = 2 (wider for larger n).
-        Computed as roots of the lambdified characteristic polynomial.
+        Eigenvalues of ``Phi_p - Gamma_p k / b0`` for the ZOH chain of n integrators (with
+        the current estimator the observer poles separate, so these are the controller poles
+        of the whole loop). ``controller_tuning="discrete"``: ``exp(-wc h)`` with multiplicity
+        n, up to the rounding of the float gains (a repeated root moves by about
+        ``wc h sqrt(eps)``, ~1e-9 at ``wc h = 0.04``). ``"continuous"`` (the continuous ``k``
+        kept, Miklosovic et al. 2006): not exactly ``exp(-wc h)``; their mean is, up to terms of
+        order ``(wc h)^2``, but the repeated pole splits by about ``+-0.71 (wc h)^1.5`` for
+        n = 2 (wider for larger n). Computed as ``1 + wc h eig(N)`` with ``N`` the O(1) scaled
+        loop of :func:`adrc_design.symbolic.ideal_discrete_loop_scaled` (no cancellation near
+        ``z = 1``).
         """
-        coeffs = _sym().ideal_discrete_loop_charpoly_func(self.order)(*self._gain_args(self.beta_current))
-        roots = np.roots(np.asarray(coeffs, dtype=float))
+        n = self.order
+        theta = self.wc * self._need_h("the sampled ideal loop")
+        q = [float(k) / self.wc ** (n - i) for i, k in enumerate(self.k.tolist())]
+        N = np.array(_sym().ideal_discrete_loop_scaled_func(n)(*q, theta), dtype=float)
+        roots = 1.0 + theta * np.linalg.eigvals(N)
         roots = roots[np.lexsort((-roots.imag, -roots.real))]
-        # real coefficients: imaginary parts at rounding level belong to real roots
+        # real matrix: imaginary parts at rounding level belong to real roots
         tiny = np.abs(roots.imag) <= 1e-12 * np.abs(roots)
         roots = np.where(tiny, roots.real, roots)
         out = roots.real.copy() if np.all(tiny) else roots
         out.flags.writeable = False
         return out
+
+    @property
+    def controller_pole_z_target(self) -> float:
+        """``exp(-wc h)``: where the exact discrete tuning puts every controller pole (needs ``h``)."""
+        return math.exp(-self.wc * self._need_h("the z-plane controller pole"))
 
     # ------------------------------------------------------------------ matrices
     def eso_matrices(self) -> ESOMatrices:
@@ -441,7 +565,7 @@ class LADRCDesign:
         h = self.h if self.h is not None else 1.0  # ignored by continuous expressions
         return [self.b0, h, self.wo, *self.k.tolist(), *np.asarray(lgains).tolist()]
 
-    def controller_matrices(self, normalized: bool = False) -> ControllerMatrices:
+    def controller_matrices(self, normalized: bool = False, feedforward: bool = False) -> ControllerMatrices:
         """``(A, B, C, D)`` of the controller ``(r, y) -> u`` as read-only arrays.
 
         Continuous: state ``z`` (ESO estimate), ``z' = A z + B u + L (y - z1)``. Discrete
@@ -455,16 +579,22 @@ class LADRCDesign:
             the realisation in the diagonally scaled state (``w_i = z_i / wo^(i-1)``
             continuous, ``w_i = h^(i-1) x_i`` discrete): same transfer functions, far better
             conditioned at large ``wo``.
+        feedforward : bool, optional
+            Add the inputs ``r', ..., r^(n)`` of the reference feedforward
+            ``u0 = sum_i k_i (r^(i-1) - z_i) + r^(n)`` (columns between ``r`` and ``y``).
+            The feedback part (the ``y`` column, hence the loop ``L``) is unchanged.
 
         Returns
         -------
         ControllerMatrices
-            ``A`` (n+1, n+1), ``B`` (n+1, 2) (columns r, y), ``C`` (1, n+1), ``D`` (1, 2).
+            ``A`` (n+1, n+1), ``B`` (n+1, 2) (columns r, y; (n+1, n+2) with
+            ``feedforward``), ``C`` (1, n+1), ``D`` (1, 2) (or (1, n+2)).
         """
-        f = _sym().controller_ss_func(self.order, self.p_on, self.is_discrete, bool(normalized))
+        f = _sym().controller_ss_func(self.order, self.p_on, self.is_discrete, bool(normalized),
+                                      bool(feedforward))
         return ControllerMatrices(*(_ro(M) for M in f(*self._gain_args(self._observer_gains()))))
 
-    def controller_ss(self, normalized: bool = False) -> "control.StateSpace":
+    def controller_ss(self, normalized: bool = False, feedforward: bool = False) -> "control.StateSpace":
         """The controller as a python-control ``StateSpace``: inputs ``['r', 'y']``, output ``u``.
 
         Parameters
@@ -473,6 +603,11 @@ class LADRCDesign:
             Realise the controller in the diagonally scaled state (states ``w1..w(n+1)``)
             instead of the ESO estimate (``z1..`` continuous, ``zpred1..`` discrete); see
             :meth:`controller_matrices`. Default ``False``.
+        feedforward : bool, optional
+            Inputs ``['r', 'r_d1', ..., 'r_dn', 'y']``: the reference derivatives of the
+            feedforward law enter as signals (their source, exact, previewed or from a
+            tracking differentiator, is outside the controller; see :func:`reference_maps`).
+            Default ``False``.
 
         Returns
         -------
@@ -481,7 +616,7 @@ class LADRCDesign:
         """
         import control
 
-        A, B, C, D = self.controller_matrices(normalized)
+        A, B, C, D = self.controller_matrices(normalized, feedforward)
         n1 = self.order + 1
         if normalized:
             states = [f"w{i + 1}" for i in range(n1)]
@@ -489,11 +624,87 @@ class LADRCDesign:
             states = [f"zpred{i + 1}" for i in range(n1)]
         else:
             states = [f"z{i + 1}" for i in range(n1)]
+        inputs = ["r", *(f"r_d{j}" for j in range(1, self.order + 1) if feedforward), "y"]
         return control.ss(
             np.array(A), np.array(B), np.array(C), np.array(D),
             dt=self.h if self.is_discrete else 0,
-            inputs=["r", "y"], outputs=["u"], states=states, name=self._sysname("ladrc"),
+            inputs=inputs, outputs=["u"], states=states,
+            name=self._sysname("ladrc_ff" if feedforward else "ladrc"),
         )
+
+    # ------------------------------------------------------------------ feedforward sources
+    def preview_stencil(self, lookahead: int | None = None) -> np.ndarray:
+        """Central-difference weights of ``r', ..., r^(n)`` on the samples ``k-p .. k+p`` (needs ``h``).
+
+        ``r^(j)(k h) ~ sum_m W[j-1, m+p] r((k+m) h)`` for a trajectory known ``p`` samples in
+        advance (:func:`adrc_design.symbolic.central_difference_weights`, divided by
+        ``h^j``).
+
+        Parameters
+        ----------
+        lookahead : int, optional
+            Samples ``p`` of preview, ``>= ceil(n / 2)`` (the default): error of order
+            ``h^2`` for the highest derivative.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n, 2p+1), read-only.
+
+        Raises
+        ------
+        ValueError
+            A continuous design, or ``lookahead < ceil(n / 2)``.
+        """
+        h = self._need_h("preview_stencil()")
+        n = self.order
+        p = -(-n // 2) if lookahead is None else lookahead
+        w = _sym().central_difference_weights(n, p)
+        return _ro([[float(c) / h ** (j + 1) for c in row] for j, row in enumerate(w)])
+
+    def tracking_differentiator(self, bandwidth: float) -> "TrackingDifferentiator":
+        """The linear tracking differentiator of order n+1 (all poles at ``-bandwidth``).
+
+        Its states are ``[r_f, r_f', ..., r_f^(n)]`` with
+        ``r_f = wd^(n+1) / (s + wd)^(n+1) r``
+        (:func:`adrc_design.symbolic.tracking_differentiator`); for a discrete design also
+        its exact ZOH model at ``h``.
+
+        Parameters
+        ----------
+        bandwidth : float
+            ``wd`` in rad/s, finite and > 0.
+
+        Returns
+        -------
+        TrackingDifferentiator
+        """
+        wdv = check_positive("bandwidth", bandwidth)
+        n = self.order
+        A, B = (np.array(M, dtype=float) for M in _sym().tracking_differentiator_gains_func(n)(wdv))
+        B = B[:, 0]
+        Phi = gp = gc = None
+        if self.is_discrete:
+            import scipy.linalg
+
+            # first-order hold, exactly: augment [x, r, dr/dt] with r' = const over the sample;
+            # in the scaled state xi_j = x_j / wd^(j-1) every entry is O(wd h)
+            N = n + 1
+            T = np.diag(wdv ** -np.arange(float(N)))
+            Ti = np.diag(wdv ** np.arange(float(N)))
+            h = self.h
+            M = np.zeros((N + 2, N + 2))
+            M[:N, :N] = T @ A @ Ti * h
+            M[:N, N] = T @ B * h
+            M[N, N + 1] = 1.0  # r(t) = r(k-1) + (r(k) - r(k-1)) t / h over the sample
+            E = scipy.linalg.expm(M)
+            Phi = Ti @ E[:N, :N] @ T
+            F1, F2 = Ti @ E[:N, N], Ti @ E[:N, N + 1]
+            gp, gc = F1 - F2, F2
+        return TrackingDifferentiator(bandwidth=wdv, A=_ro(A), B=_ro(B),
+                                      Phi=None if Phi is None else _ro(Phi),
+                                      G_prev=None if gp is None else _ro(gp),
+                                      G_curr=None if gc is None else _ro(gc), h=self.h)
 
     def _sysname(self, base: str) -> str:
         return f"{base}{self.order}" + ("d" if self.is_discrete else "")
@@ -591,3 +802,186 @@ class LADRCDesign:
         from .runtime import LADRCController
 
         return LADRCController(self, u_min=u_min, u_max=u_max)
+
+
+# ----------------------------------------------------------------------------- reference maps
+@dataclass(frozen=True)
+class ReferenceMaps:
+    """The reference-to-output and reference-to-error maps of a loop, with a feedforward source.
+
+    Feedforward enters only the reference path: the loop ``L = -C P`` (the ``y`` column of the
+    controller) is the same with and without it, so every margin is unchanged.
+
+    Attributes
+    ----------
+    feedforward : str
+        The derivative source: ``"none"``, ``"exact"``, ``"preview"`` or ``"td"``.
+    r_to_y : control.StateSpace or control.FrequencyResponseData
+        ``T_ry``: a state space for ``"none"`` and ``"td"`` (rational, proper); frequency
+        response data on :attr:`omega` for ``"exact"`` and ``"preview"`` (an exact derivative
+        has no rational z-domain form, a preview is not causal).
+    r_to_e : control.StateSpace or control.FrequencyResponseData
+        ``T_re = 1 - T_ry``, the tracking error ``e = r - y`` (same kind as ``r_to_y``).
+    omega : numpy.ndarray
+        Frequencies (rad/s) of the frequency response data (also used for the state-space
+        cases' :meth:`magnitude`).
+    """
+
+    feedforward: str
+    r_to_y: Any
+    r_to_e: Any
+    omega: np.ndarray
+
+    def magnitude(self, which: str = "r_to_e") -> np.ndarray:
+        """``|T(j omega)|`` on :attr:`omega` of ``"r_to_y"`` or ``"r_to_e"``.
+
+        Parameters
+        ----------
+        which : {"r_to_y", "r_to_e"}
+            The map.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (len(omega),).
+        """
+        sys = getattr(self, check_choice("which", which, ("r_to_y", "r_to_e")))
+        return np.abs(_fresp(sys, self.omega))
+
+
+def _fresp(sys, omega) -> np.ndarray:
+    """Complex SISO frequency response of a python-control system at ``omega`` (rad/s)."""
+    import control
+
+    if isinstance(sys, control.FrequencyResponseData):
+        if sys.omega.shape != np.shape(omega) or not np.allclose(sys.omega, omega):
+            raise ValueError("frequency response data evaluated off its own grid")
+        return np.asarray(sys.frdata, dtype=complex)[0, 0]
+    A, B, C, D = (np.asarray(M, dtype=float) for M in control.ssdata(control.ss(sys)))
+    return _eval_ss(A, B, C, D, _points(sys.dt, omega))[:, 0, 0]
+
+
+def _points(dt, omega) -> np.ndarray:
+    omega = np.asarray(omega, dtype=float)
+    return np.exp(1j * omega * dt) if dt else 1j * omega
+
+
+def _eval_ss(A, B, C, D, x) -> np.ndarray:
+    """``C (x I - A)^-1 B + D`` at every point of ``x``: shape (len(x), outputs, inputs)."""
+    n = A.shape[0]
+    out = np.empty((len(x), C.shape[0], B.shape[1]), dtype=complex)
+    eye = np.eye(n)
+    for i, xi in enumerate(x):
+        out[i] = (C @ np.linalg.solve(xi * eye - A, B) if n else 0.0) + D
+    return out
+
+
+def reference_maps(design: LADRCDesign, plant, feedforward: str = "none", *,
+                   lookahead: int | None = None, td_bandwidth: float | None = None,
+                   omega=None) -> ReferenceMaps:
+    """``r -> y`` and ``r -> e`` of the design around ``plant``, with or without feedforward.
+
+    Feedforward ``u0 = sum_i k_i (r^(i-1) - z_i) + r^(n)`` (``design.feedforward_gains``);
+    the derivatives ``r^(j)`` come from ``feedforward``:
+
+    * ``"none"``: the law without feedforward (``u = CF r - C y``, Tian & Gao 2007);
+    * ``"exact"``: the true derivatives, ``(j omega)^j`` on the frequency axis (also for a
+      sampled loop: the derivatives of the continuous reference at the sample instants);
+    * ``"preview"``: central differences on ``r(k-p) .. r(k+p)``
+      (:meth:`LADRCDesign.preview_stencil`, ``p = lookahead``; discrete designs only);
+    * ``"td"``: the states of the tracking differentiator of order n+1 with bandwidth
+      ``td_bandwidth`` (:meth:`LADRCDesign.tracking_differentiator`).
+
+    ``T_ry = P (CF + sum_j K_j D_j) / (1 + C P)`` with ``K_j`` the controller's path from
+    ``r^(j)`` to ``u`` and ``D_j`` the source's ``j``-th derivative operator; ``T_re = 1 - T_ry``.
+    The loop ``C P`` does not change.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Continuous or discrete.
+    plant : control.StateSpace or control.TransferFunction
+        SISO plant ``u -> y``; a continuous plant under a discrete design is discretized by
+        zero-order hold at ``h``.
+    feedforward : {"none", "exact", "preview", "td"}
+        The derivative source.
+    lookahead : int, optional
+        Preview samples (default ``ceil(n / 2)``).
+    td_bandwidth : float, optional
+        Bandwidth of the tracking differentiator in rad/s (required for ``"td"``).
+    omega : array_like, optional
+        Frequencies in rad/s (> 0; below the Nyquist frequency for a discrete design).
+        Default: 400 points, log-spaced from ``wc / 1000`` to ``min(100 wo, 0.9 pi / h)``.
+
+    Returns
+    -------
+    ReferenceMaps
+
+    Raises
+    ------
+    TypeError
+        ``design`` is not an :class:`LADRCDesign` or ``plant`` not a python-control system.
+    ValueError
+        An unknown ``feedforward``; ``"preview"`` for a continuous design; ``"td"`` without
+        ``td_bandwidth``; a non-SISO plant, or a plant whose sample time is not ``h``.
+    """
+    import control
+
+    if not isinstance(design, LADRCDesign):
+        raise TypeError(f"design must be an LADRCDesign, got {type(design).__name__}")
+    if not isinstance(plant, (control.StateSpace, control.TransferFunction)):
+        raise TypeError(f"plant must be a python-control StateSpace or TransferFunction, "
+                        f"got {type(plant).__name__}")
+    ff = check_choice("feedforward", feedforward, FEEDFORWARD_SOURCES)
+    if plant.ninputs != 1 or plant.noutputs != 1:
+        raise ValueError(f"plant must be SISO, got {plant.ninputs} inputs, {plant.noutputs} outputs")
+    n, h = design.order, design.h
+    P = control.ss(plant)
+    if design.is_discrete:
+        if not P.dt:
+            P = control.c2d(P, h, "zoh")
+        elif abs(P.dt - h) > 1e-12 * h:
+            raise ValueError(f"plant sample time {P.dt!r} differs from the design's h = {h!r}")
+    elif P.dt:
+        raise ValueError("a continuous design needs a continuous plant (dt = 0)")
+    if ff == "preview" and not design.is_discrete:
+        raise ValueError("feedforward='preview' needs a discrete design (samples at h)")
+    if ff == "td" and td_bandwidth is None:
+        raise ValueError("feedforward='td' needs td_bandwidth (rad/s, finite and > 0)")
+    if omega is None:
+        top = 100.0 * design.wo if h is None else min(100.0 * design.wo, 0.9 * math.pi / h)
+        omega = np.geomspace(design.wc / 1000.0, top, 400)
+    omega = np.asarray(omega, dtype=float).ravel()
+    if omega.size == 0 or not np.all(np.isfinite(omega) & (omega > 0)):
+        raise ValueError("omega must be a non-empty array of finite frequencies > 0 (rad/s)")
+    if h is not None and np.any(omega >= math.pi / h):
+        raise ValueError(f"omega must stay below the Nyquist frequency pi/h = {math.pi / h:.6g} rad/s")
+
+    K = design.controller_ss(normalized=True, feedforward=ff != "none")
+    Kr, Ky = K[0, 0], K[0, K.ninputs - 1]
+    # y = P u, u = G_ru r + Ky y  ->  T_ry = (1 - P Ky)^-1 P G_ru  (Ky = -C: negative feedback)
+    closed = control.feedback(P, Ky, sign=1)
+    if ff in ("none", "td"):
+        G = Kr
+        if ff == "td":
+            td = design.tracking_differentiator(td_bandwidth).ss()
+            Kff = K[0, 1:n + 1]
+            G = control.parallel(Kr, control.series(td[1:n + 1, 0], Kff))
+        T = control.series(G, closed)
+        E = control.parallel(control.ss([], [], [], [[1.0]], dt=T.dt), -T)
+        return ReferenceMaps(ff, T, E, omega)
+    x = _points(K.dt, omega)
+    A, B, C, D = (np.asarray(M, dtype=float) for M in control.ssdata(K))
+    Kf = _eval_ss(A, B, C, D, x)[:, 0, :]  # columns r, r', ..., r^(n), y
+    Ap, Bp, Cp, Dp = (np.asarray(M, dtype=float) for M in control.ssdata(P))
+    Pf = _eval_ss(Ap, Bp, Cp, Dp, x)[:, 0, 0]
+    if ff == "exact":
+        Dj = [(1j * omega) ** j for j in range(1, n + 1)]
+    else:
+        W = design.preview_stencil(lookahead)
+        p = (W.shape[1] - 1) // 2
+        shifts = np.exp(1j * np.outer(omega * h, np.arange(-p, p + 1)))  # z^m at z = e^{j w h}
+        Dj = [shifts @ W[j - 1] for j in range(1, n + 1)]
+    G = Kf[:, 0] + sum(Kf[:, j] * Dj[j - 1] for j in range(1, n + 1))
+    T = Pf * G / (1.0 - Pf * Kf[:, n + 1])
+    return ReferenceMaps(ff, control.frd(T, omega), control.frd(1.0 - T, omega), omega)

@@ -17,6 +17,12 @@ Plant of order n (paper eq. 4, generalised): ``y^(n) = f + b0 u``. Extended stat
   ``det(zI - (I - L_c H) Phi) = (z - beta)^(n+1)``, ``beta = exp(-wo h)``; predictive gains
   ``L_p = Phi L_c`` (Miklosovic, Radke & Gao 2006, "Discrete implementation and generalization
   of the extended state observer", ACC 2006).
+* Reference feedforward ``u0 = sum_i k_i (r^(i-1) - z_i) + r^(n)`` (Gao; Herbst): the
+  coefficients of ``r, r', ..., r^(n)`` that make the ideal error dynamics homogeneous
+  (:func:`feedforward_gains`), and the central-difference stencils of a previewed reference
+  and the tracking differentiator of order n+1 that can supply its derivatives.
+* Exact discrete controller gains: ``k`` with every pole of the sampled ideal loop (ZOH chain
+  of n integrators) at ``gamma = exp(-wc h)`` (:func:`discrete_controller_gains`).
 * The controller as a system from ``(r, y)`` to ``u`` and its two-degree-of-freedom form
   ``u = C F r - C y`` (Tian & Gao 2007, "Frequency response analysis of active disturbance
   rejection based control system"), and the PI / PID-with-filter equivalents (n = 1, 2).
@@ -78,6 +84,17 @@ __all__ = [
     "discrete_two_dof",
     "filtered_pid",
     "ideal_discrete_loop_charpoly",
+    "ideal_discrete_loop_scaled",
+    "theta",
+    "gamma",
+    "dg",
+    "wd",
+    "CONTROLLER_TUNINGS",
+    "feedforward_gains",
+    "discrete_controller_gains",
+    "discrete_controller_gains_factored",
+    "central_difference_weights",
+    "tracking_differentiator",
     "eso_gains_func",
     "controller_gains_func",
     "current_gains_func",
@@ -88,6 +105,10 @@ __all__ = [
     "two_dof_func",
     "filtered_pid_func",
     "ideal_discrete_loop_charpoly_func",
+    "feedforward_gains_func",
+    "discrete_controller_gains_func",
+    "tracking_differentiator_gains_func",
+    "ideal_discrete_loop_scaled_func",
 ]
 
 #: allowed values of the P-term variant
@@ -103,6 +124,16 @@ h = sp.Symbol("h", positive=True)
 beta = sp.Symbol("beta", positive=True)
 #: ``d = 1 - beta``, passed separately to the numeric functions (computed with expm1)
 d = sp.Symbol("d", positive=True)
+#: z-plane controller pole ``gamma = exp(-wc h)`` of the exact discrete controller tuning
+gamma = sp.Symbol("gamma", positive=True)
+#: ``dg = 1 - gamma`` (computed with expm1, as ``d``)
+dg = sp.Symbol("d_gamma", positive=True)
+#: bandwidth of the tracking differentiator (rad/s)
+wd = sp.Symbol("omega_d", positive=True)
+
+#: allowed values of the controller tuning: the continuous gains ``(s + wc)^n`` or the exact
+#: discrete ones ``(z - exp(-wc h))^n``
+CONTROLLER_TUNINGS = ("continuous", "discrete")
 
 
 def _check_n(n) -> int:
@@ -290,7 +321,7 @@ def controller_gains(n: int) -> tuple[sp.Expr, ...]:
 
 
 def _control_law_rows(n: int, p_on: str):
-    """Row vectors of ``b0 u = k1 r - Kz z - ky y`` with generic gains."""
+    """Row vectors of ``b0 u = k1 r - Kz z - ky y`` with generic gains (no feedforward)."""
     k, _ = gain_symbols(n)
     if p_on == "estimate":
         Kz = sp.Matrix([list(k) + [1]])
@@ -302,7 +333,72 @@ def _control_law_rows(n: int, p_on: str):
 
 
 @functools.lru_cache(maxsize=None)
-def controller_state_space(n: int, p_on: str = "estimate", normalized: bool = False):
+def feedforward_gains(n: int) -> tuple[sp.Expr, ...]:
+    """Coefficients ``c_0..c_n`` of ``r, r', ..., r^(n)`` in the feedforward control law.
+
+    With the law ``u0 = sum_j c_j r^(j) - sum_i k_i z_i`` and a perfect estimate on the chain
+    of n integrators (``y^(n) = u0``), the error ``e = r - y`` obeys
+    ``e^(n) + kn e^(n-1) + ... + k1 e = r^(n) + sum_i k_i r^(i-1) - sum_j c_j r^(j)``. Requiring
+    the right side to vanish for every ``r`` (a linear system in the ``c_j``) gives
+    ``c_{i-1} = k_i`` and ``c_n = 1``: ``u0 = sum_i k_i (r^(i-1) - z_i) + r^(n)`` (set-point
+    feedforward of Gao; Herbst). The r -> y map of the ideal loop is then 1; ``c_0 = k1`` is
+    the coefficient of the law without feedforward.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    tuple of sympy.Expr
+        ``(c_0, ..., c_n)`` in the generic gain symbols of :func:`gain_symbols`.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import feedforward_gains
+    >>> feedforward_gains(2)
+    (k1, k2, 1)
+    """
+    _check_n(n)
+    k, _ = gain_symbols(n)
+    c = sp.symbols(f"c0:{n + 1}")
+    # the r-dependent right side of the error equation, as a polynomial in s (r^(j) -> s^j)
+    rhs = s**n + sum(k[i] * s**i for i in range(n)) - sum(c[j] * s**j for j in range(n + 1))
+    eqs = sp.Poly(sp.expand(rhs), s).all_coeffs()
+    sol = sp.solve(eqs, c, dict=True)[0]
+    return tuple(sp.simplify(sol[cj]) for cj in c)
+
+
+def _feedforward_columns(n: int, bu: sp.Matrix):
+    """Input columns and feedthrough of ``r', ..., r^(n)``: ``u += c_j r^(j) / b0``.
+
+    ``bu`` is the state's input vector of ``u`` (``B``, ``Gamma``, or their scaled twins).
+    """
+    c = feedforward_gains(n)
+    cols = [bu * c[j] / b0 for j in range(1, n + 1)]
+    dcols = [c[j] / b0 for j in range(1, n + 1)]
+    return cols, dcols
+
+
+def _insert_feedforward(n, Ac, Bc, Cc, Dc, bu):
+    """``(A, B, C, D)`` with the columns of ``r', ..., r^(n)`` between ``r`` and ``y``."""
+    cols, dcols = _feedforward_columns(n, bu)
+    B2 = sp.Matrix.hstack(Bc[:, 0], *cols, Bc[:, 1])
+    D2 = sp.Matrix([[Dc[0, 0], *dcols, Dc[0, 1]]])
+    return Ac, B2, Cc, D2
+
+
+@functools.lru_cache(maxsize=None)
+def controller_state_space(n: int, p_on: str = "estimate", normalized: bool = False,
+                           feedforward: bool = False):
     """Continuous controller ``(r, y) -> u`` as state-space matrices with generic gains.
 
     State: the ESO estimate ``z`` (or ``w_i = z_i / wo^(i-1)`` when ``normalized``, a
@@ -319,11 +415,15 @@ def controller_state_space(n: int, p_on: str = "estimate", normalized: bool = Fa
         P term on the estimate ``z1`` or on the measured ``y``.
     normalized : bool
         Use the scaled state ``w`` instead of ``z``.
+    feedforward : bool
+        Add the inputs ``r', ..., r^(n)`` of the feedforward law of
+        :func:`feedforward_gains` (``u += (k2 r' + ... + kn r^(n-1) + r^(n)) / b0``).
 
     Returns
     -------
     A, B, C, D : sympy.Matrix
-        ``B`` and ``D`` have two columns, for ``r`` and ``y``; gains are the symbols of
+        ``B`` and ``D`` have two columns, for ``r`` and ``y`` (``n + 2`` columns
+        ``r, r', ..., r^(n), y`` with ``feedforward``); gains are the symbols of
         :func:`gain_symbols` plus ``b0`` (and ``omega_o`` when normalized).
 
     Raises
@@ -352,6 +452,8 @@ def controller_state_space(n: int, p_on: str = "estimate", normalized: bool = Fa
     Ac = A - L * C + B * Cu
     Bc = sp.Matrix.hstack(B * Du[0, 0], L + B * Du[0, 1])
     Cc, Dc = Cu, Du
+    if feedforward:
+        Ac, Bc, Cc, Dc = _insert_feedforward(n, Ac, Bc, Cc, Dc, B)
     if normalized:
         T = sp.diag(*[wo ** (-i) for i in range(n + 1)])
         Ti = sp.diag(*[wo**i for i in range(n + 1)])
@@ -638,7 +740,8 @@ def _dimensionless_discrete_ss(n: int, p_on: str):
 
 
 @functools.lru_cache(maxsize=None)
-def discrete_controller_state_space(n: int, p_on: str = "estimate", normalized: bool = False):
+def discrete_controller_state_space(n: int, p_on: str = "estimate", normalized: bool = False,
+                                    feedforward: bool = False):
     """Discrete controller ``(r, y) -> u`` (current estimator, direct feedthrough).
 
     State ``x(k) = Phi zhat(k-1) + Gamma u(k-1)`` (the prediction; ``w = S x``,
@@ -659,12 +762,16 @@ def discrete_controller_state_space(n: int, p_on: str = "estimate", normalized: 
     normalized : bool
         Use the scaled state ``w = S x`` (derived on the dimensionless realisation, then the
         physical gains substituted).
+    feedforward : bool
+        Add the inputs ``r'(k), ..., r^(n)(k)`` of the feedforward law of
+        :func:`feedforward_gains` (sampled derivatives of the reference).
 
     Returns
     -------
     A, B, C, D : sympy.Matrix
         In ``h``, ``b0``, ``k1..kn`` and the *physical* gains ``l1..l_{n+1}`` (= ``L_c``);
-        ``B`` and ``D`` have two columns, for ``r`` and ``y``.
+        ``B`` and ``D`` have two columns, for ``r`` and ``y`` (``n + 2`` columns
+        ``r, r', ..., r^(n), y`` with ``feedforward``).
 
     Raises
     ------
@@ -683,18 +790,26 @@ def discrete_controller_state_space(n: int, p_on: str = "estimate", normalized: 
     Matrix([[k1/b0, -k1*l1/b0 - l2/b0]])
     """
     _check_p_on(p_on)
+    Phi, Gamma, H = zoh_model(n)
     if not normalized:
-        Phi, Gamma, H = zoh_model(n)
-        return _discrete_ss_core(n, p_on, Phi, Gamma, H, b0)
+        mats = _discrete_ss_core(n, p_on, Phi, Gamma, H, b0)
+        if feedforward:
+            mats = tuple(sp.expand(M) for M in _insert_feedforward(n, *mats, Gamma))
+        return mats
     Ad, Bd, Cd, Dd = _dimensionless_discrete_ss(n, p_on)
     sub = _dimensionless_subs(n)
     out_scale = 1 / (b0 * h**n)
-    return (
+    mats = (
         Ad.subs(sub, simultaneous=True),
         Bd.subs(sub, simultaneous=True),
         (Cd * out_scale).subs(sub, simultaneous=True),
         (Dd * out_scale).subs(sub, simultaneous=True),
     )
+    if feedforward:
+        # the scaled state w = S x sees u through S Gamma
+        S = sp.diag(*[h**i for i in range(n + 1)])
+        mats = tuple(sp.expand(M) for M in _insert_feedforward(n, *mats, S * Gamma))
+    return mats
 
 
 @functools.lru_cache(maxsize=None)
@@ -737,6 +852,262 @@ def ideal_discrete_loop_charpoly(n: int) -> sp.Poly:
     Gp = Gamma[:n, :] / b0
     cl = Pp - Gp * sp.Matrix([list(k)])
     return sp.Poly(sp.expand(cl.charpoly(z).as_expr()), z)
+
+
+@functools.lru_cache(maxsize=None)
+def _scaled_discrete_controller_gains(n: int) -> tuple[sp.Expr, ...]:
+    """Scaled controller gains ``kappa_i = k_i h^(n-i+1)`` as polynomials in ``gamma``.
+
+    In the scaled plant state ``w_j = h^(j-1) x_j`` (a similarity) the sampled ideal loop
+    ``Phi_p - Gamma_p k / b0`` has pure-number entries and the gains enter as ``kappa``; its
+    characteristic polynomial is affine in ``kappa`` (rank-one update), so matching
+    ``(z - gamma)^n`` is a linear system with a rational matrix.
+    """
+    Phi_w, Gam_w, _ = scaled_zoh_model(n)
+    k, _ = gain_symbols(n)
+    # chain of n integrators: drop the disturbance state; the scaled input is h^n u (b0 = 1)
+    Pp = Phi_w[:n, :n]
+    Gp = Gam_w[:n, :]
+    # scaled gains on w: u h^n = -sum kappa_i w_i (kappa_i = k_i h^(n-i+1))
+    cl = Pp - Gp * sp.Matrix([list(k)])
+    cp = sp.Poly(cl.charpoly(z).as_expr(), z)
+    target = sp.Poly(sp.expand((z - gamma) ** n), z)
+    sol = _match_linear(cp, target, k)
+    return tuple(sp.expand(sol[ki]) for ki in k)
+
+
+@functools.lru_cache(maxsize=None)
+def discrete_controller_gains(n: int) -> tuple[sp.Expr, ...]:
+    """Exact discrete controller gains: every pole of the sampled ideal loop at ``gamma``.
+
+    The ZOH chain of n integrators ``(Phi_p, Gamma_p)`` under the control
+    ``u = -k x / b0`` (a perfect estimate: with the current estimator the observer poles
+    separate, so these are the controller poles of the whole loop) has the characteristic
+    polynomial :func:`ideal_discrete_loop_charpoly`; solving it equal to ``(z - gamma)^n``,
+    ``gamma = exp(-wc h)``, gives ``k``. n = 2: ``Kp = (1 - gamma)^2 / h^2``,
+    ``Kd = (1 - gamma)(3 + gamma) / (2 h)``. As ``h -> 0`` they tend to the continuous
+    ``C(n, i-1) wc^(n-i+1)`` of :func:`controller_gains`.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    tuple of sympy.Expr
+        ``k1, ..., kn`` (factored) in :data:`gamma` and :data:`h`.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from adrc_design.symbolic import discrete_controller_gains, gamma, h
+    >>> closed_form = [(1 - gamma)**2 / h**2, (1 - gamma) * (3 + gamma) / (2 * h)]
+    >>> [sp.simplify(g - c) for g, c in zip(discrete_controller_gains(2), closed_form)]
+    [0, 0]
+    """
+    kap = _scaled_discrete_controller_gains(n)
+    return tuple(sp.factor(ki / h ** (n - i)) for i, ki in enumerate(kap))
+
+
+def _split_one_minus(poly_expr, var) -> tuple[int, sp.Poly]:
+    """``poly = (1 - var)^m q(var)`` with ``q(1) != 0``: returns ``(m, q)``."""
+    one_minus = sp.Poly(1 - var, var)
+    p = sp.Poly(poly_expr, var)
+    m = 0
+    while not p.is_zero:
+        qq, rr = sp.div(p, one_minus)
+        if not rr.is_zero:
+            break
+        p, m = qq, m + 1
+    return m, p
+
+
+@functools.lru_cache(maxsize=None)
+def discrete_controller_gains_factored(n: int) -> tuple[tuple[int, sp.Poly, int], ...]:
+    """``k_i = (1 - gamma)^m_i q_i(gamma) / h^(n-i+1)`` as ``(m_i, q_i, n-i+1)`` per gain.
+
+    The numeric :func:`discrete_controller_gains_func` evaluates this form with
+    ``dg = 1 - gamma`` supplied separately (``-expm1(-wc h)``): no cancellation as
+    ``wc h -> 0``, where ``k_i`` is of order ``wc^(n-i+1)`` while ``1 - gamma`` is ``wc h``.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    tuple of (int, sympy.Poly, int)
+        Per gain (i = 1..n): the multiplicity ``m_i`` of ``1 - gamma`` (equal to
+        ``n - i + 1``), the cofactor ``q_i`` and the power of ``h`` in the denominator.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import discrete_controller_gains_factored
+    >>> [(m, q.as_expr(), e) for m, q, e in discrete_controller_gains_factored(2)]
+    [(2, 1, 2), (1, gamma/2 + 3/2, 1)]
+    """
+    out = []
+    for i, ki in enumerate(_scaled_discrete_controller_gains(n)):
+        m, q = _split_one_minus(ki, gamma)
+        out.append((m, q, n - i))
+    return tuple(out)
+
+
+@functools.lru_cache(maxsize=None)
+def central_difference_weights(order: int, lookahead: int) -> tuple[tuple[sp.Rational, ...], ...]:
+    """Central-difference weights of the derivatives 1..order on the samples ``k-p .. k+p``.
+
+    ``r^(j)(k h) ~ sum_m w_jm r((k + m) h) / h^j`` with ``m = -p..p`` (``p`` the lookahead
+    in samples): the weights exact for every polynomial of degree ``2p`` (Fornberg's
+    algorithm, :func:`sympy.finite_diff_weights`); symmetric stencils are of accuracy order
+    ``2p + 1 - j`` rounded down to even, e.g. ``[-1/2, 0, 1/2]`` and ``[1, -2, 1]`` for p = 1.
+
+    Parameters
+    ----------
+    order : int
+        Highest derivative ``n >= 1``.
+    lookahead : int
+        Samples ``p`` used on each side, ``2p >= order`` (at least ``ceil(order / 2)``).
+
+    Returns
+    -------
+    tuple of tuple of sympy.Rational
+        Row ``j - 1`` holds the ``2p + 1`` weights of derivative ``j`` (offsets ``-p..p``).
+
+    Raises
+    ------
+    TypeError
+        ``order`` or ``lookahead`` is not an int.
+    ValueError
+        ``order < 1`` or ``2 lookahead < order``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import central_difference_weights
+    >>> central_difference_weights(2, 1)
+    ((-1/2, 0, 1/2), (1, -2, 1))
+    """
+    _check_n(order)
+    p = check_int("lookahead", lookahead, minimum=1)
+    if 2 * p < order:
+        raise ValueError(f"lookahead must be >= ceil(order / 2) = {-(-order // 2)} samples for "
+                         f"derivatives up to order {order}, got {p}")
+    offsets = list(range(-p, p + 1))
+    w = sp.finite_diff_weights(order, offsets, 0)
+    # w[j][-1] holds the weights of derivative j using every point
+    return tuple(tuple(sp.Rational(v) for v in w[j][-1]) for j in range(1, order + 1))
+
+
+@functools.lru_cache(maxsize=None)
+def tracking_differentiator(n: int) -> tuple[sp.Matrix, sp.Matrix]:
+    """Linear tracking differentiator of order n+1: ``x' = A x + B r``, ``x = [r_f, ..., r_f^(n)]``.
+
+    A chain of n+1 integrators ``x_j' = x_{j+1}``, ``x_{n+1}' = -sum_j g_j x_j + g_1 r`` whose
+    characteristic polynomial is ``(s + wd)^(n+1)`` (the gains ``g`` are
+    :func:`controller_gains` of order n+1 at ``wd``): ``r_f = wd^(n+1) / (s + wd)^(n+1) r``
+    and ``x_{j+1} = s^j r_f``, so every derivative up to ``r^(n)`` is a state (strictly
+    proper, no differentiation of the raw reference). Its derivatives lag the true ones by
+    about ``(n + 1) / wd`` seconds.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1`` (derivatives up to ``r^(n)``).
+
+    Returns
+    -------
+    A, B : sympy.Matrix
+        ``A`` (n+1)x(n+1) and ``B`` (n+1)x1 in :data:`wd`.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from adrc_design.symbolic import s, tracking_differentiator, wd
+    >>> A, B = tracking_differentiator(1)
+    >>> sp.factor((s * sp.eye(2) - A).det())
+    (omega_d + s)**2
+    """
+    _check_n(n)
+    N = n + 1
+    g = [e.subs(wc, wd) for e in controller_gains(N)]
+    A = sp.Matrix(N, N, lambda i, j: 1 if j == i + 1 else 0)
+    for j in range(N):
+        A[N - 1, j] = -g[j]
+    B = sp.zeros(N, 1)
+    B[N - 1, 0] = g[0]
+    return A, B
+
+
+#: dimensionless bandwidth ``theta = wc h`` of the scaled ideal loop
+theta = sp.Symbol("theta", positive=True)
+
+
+@functools.lru_cache(maxsize=None)
+def ideal_discrete_loop_scaled(n: int) -> sp.Matrix:
+    """The sampled ideal loop as ``N = (W (Phi_p - Gamma_p k / b0) W^-1 - I) / theta``.
+
+    ``W = diag(wc^-(i-1))``, ``theta = wc h`` and the gains written ``k_i = q_i wc^(n-i+1)``
+    (``q`` the generic gain symbols standing for the normalized gains; ``C(n, i-1)`` for the
+    continuous tuning): every entry of ``N`` is O(1) and free of ``wc``, and the z-plane
+    poles are ``1 + theta * eig(N)``. The poles cluster at ``z = 1`` as ``wc h -> 0``; in
+    this form their distance from 1 is computed without cancellation.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    sympy.Matrix
+        n x n, in the generic gain symbols (as ``q``) and :data:`theta`.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import ideal_discrete_loop_scaled
+    >>> ideal_discrete_loop_scaled(1)
+    Matrix([[-k1]])
+    """
+    _check_n(n)
+    Phi, Gamma, _ = zoh_model(n)
+    k, _ = gain_symbols(n)
+    M = Phi[:n, :n] - Gamma[:n, :] / b0 * sp.Matrix([list(k)])
+    W = sp.diag(*[wc ** (-i) for i in range(n)])
+    Wi = sp.diag(*[wc**i for i in range(n)])
+    N = (W * M * Wi - sp.eye(n)) / theta
+    sub = {h: theta / wc}
+    sub.update({ki: ki * wc ** (n - i) for i, ki in enumerate(k)})
+    return sp.simplify(N.subs(sub, simultaneous=True))
 
 
 # ----------------------------------------------------------------------------- 2-DOF form
@@ -1158,7 +1529,8 @@ def _gain_args(n: int) -> list:
 
 
 @functools.lru_cache(maxsize=None)
-def controller_ss_func(n: int, p_on: str, discrete: bool, normalized: bool = False) -> Callable:
+def controller_ss_func(n: int, p_on: str, discrete: bool, normalized: bool = False,
+                       feedforward: bool = False) -> Callable:
     """Numeric ``(b0, h, wo, k1..kn, l1..l_{n+1}) -> (A, B, C, D)`` nested lists.
 
     ``l`` are the continuous ESO gains (``discrete=False``) or ``L_c`` (``discrete=True``).
@@ -1175,12 +1547,15 @@ def controller_ss_func(n: int, p_on: str, discrete: bool, normalized: bool = Fal
         :func:`controller_state_space`.
     normalized : bool
         Scaled state (see the two functions above).
+    feedforward : bool
+        With the inputs ``r', ..., r^(n)`` of the reference feedforward.
 
     Returns
     -------
     callable
         ``f(b0, h, wo, k1, ..., kn, l1, ..., l_{n+1})`` returning ``[A, B, C, D]``, each a
-        list of rows (``B`` and ``D`` with columns for ``r`` and ``y``). Cached per arguments.
+        list of rows (``B`` and ``D`` with columns for ``r`` and ``y``; ``r, r', ..., r^(n),
+        y`` with ``feedforward``). Cached per arguments.
 
     Raises
     ------
@@ -1198,9 +1573,9 @@ def controller_ss_func(n: int, p_on: str, discrete: bool, normalized: bool = Fal
     [[2.5, 0]]
     """
     if discrete:
-        mats = discrete_controller_state_space(n, p_on, normalized)
+        mats = discrete_controller_state_space(n, p_on, normalized, feedforward)
     else:
-        mats = controller_state_space(n, p_on, normalized)
+        mats = controller_state_space(n, p_on, normalized, feedforward)
     return _lambdify(_gain_args(n), [M.tolist() for M in mats])
 
 
@@ -1323,3 +1698,137 @@ def ideal_discrete_loop_charpoly_func(n: int) -> Callable:
     [1, -0.5]
     """
     return _lambdify(_gain_args(n), ideal_discrete_loop_charpoly(n).all_coeffs())
+
+
+@functools.lru_cache(maxsize=None)
+def feedforward_gains_func(n: int) -> Callable:
+    """Numeric ``(k1, ..., kn) -> (c_0, ..., c_n)`` of :func:`feedforward_gains`.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(k1, ..., kn)`` returning the n+1 coefficients of ``r, r', ..., r^(n)`` as a
+        list of floats. Cached per ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import feedforward_gains_func
+    >>> feedforward_gains_func(2)(100.0, 20.0)
+    [100.0, 20.0, 1]
+    """
+    k, _ = gain_symbols(n)
+    return _lambdify(list(k), list(feedforward_gains(n)))
+
+
+@functools.lru_cache(maxsize=None)
+def discrete_controller_gains_func(n: int) -> Callable[[float, float, float], list[float]]:
+    """Numeric ``(dg, gamma, h) -> k`` of :func:`discrete_controller_gains` (factored form).
+
+    Call with ``dg = -math.expm1(-wc h)`` and ``gamma = math.exp(-wc h)``.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(dg, gamma, h)`` returning the n gains ``k1..kn`` as a list of floats. Cached per
+        ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+
+    Examples
+    --------
+    >>> import math
+    >>> from adrc_design.symbolic import discrete_controller_gains_func
+    >>> x = 0.01                                   # wc * h with h = 1
+    >>> kp, kd = discrete_controller_gains_func(2)(-math.expm1(-x), math.exp(-x), 1.0)
+    >>> round(kp / x**2, 6), round(kd / (2 * x), 6)  # -> wc^2, 2 wc as h -> 0
+    (0.990058, 0.992541)
+    """
+    exprs = [dg**m * sp.horner(q.as_expr(), wrt=gamma) / h**e
+             for m, q, e in discrete_controller_gains_factored(n)]
+    return _lambdify([dg, gamma, h], exprs)
+
+
+@functools.lru_cache(maxsize=None)
+def tracking_differentiator_gains_func(n: int) -> Callable[[float], list]:
+    """Numeric ``wd -> [A, B]`` (nested lists) of :func:`tracking_differentiator`.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(wd)`` returning ``[A, B]``, each a list of rows. Cached per ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import tracking_differentiator_gains_func
+    >>> A, B = tracking_differentiator_gains_func(1)(10.0)
+    >>> A, B
+    ([[0, 1], [-100.0, -20.0]], [[0], [100.0]])
+    """
+    A, B = tracking_differentiator(n)
+    return _lambdify([wd], [A.tolist(), B.tolist()])
+
+
+@functools.lru_cache(maxsize=None)
+def ideal_discrete_loop_scaled_func(n: int) -> Callable:
+    """Numeric ``(q1, ..., qn, theta) -> N`` (nested lists) of :func:`ideal_discrete_loop_scaled`.
+
+    Parameters
+    ----------
+    n : int
+        Plant order, ``n >= 1``.
+
+    Returns
+    -------
+    callable
+        ``f(q1, ..., qn, theta)`` with ``q_i = k_i / wc^(n-i+1)`` and ``theta = wc h``,
+        returning the n x n matrix as a list of rows. Cached per ``n``.
+
+    Raises
+    ------
+    TypeError
+        ``n`` is not an int (or is a bool).
+    ValueError
+        ``n < 1``.
+
+    Examples
+    --------
+    >>> from adrc_design.symbolic import ideal_discrete_loop_scaled_func
+    >>> ideal_discrete_loop_scaled_func(1)(1.0, 0.1)
+    [[-1.0]]
+    """
+    k, _ = gain_symbols(n)
+    return _lambdify([*k, theta], ideal_discrete_loop_scaled(n).tolist())

@@ -404,10 +404,11 @@ def test_matrix_results_are_named_dataclasses():
     LADRCDesign(order=2, b0=1.78e10, wo=4e7 / 3, wc=4e7 / 9, h=1e-8),
     LADRCDesign(order=3, b0=-2.5, wo=10.0, h=None, p_on="measured"),
     LADRCDesign(order=1, b0=np.float32(3.0), wo=np.int64(7)),
+    LADRCDesign(order=2, b0=1.78e10, wo=4e7 / 3, h=1e-8, controller_tuning="discrete"),
 ])
 def test_to_dict_round_trip(design):
     d = design.to_dict()
-    assert set(d) == {"order", "b0", "wo", "wc", "h", "p_on"}
+    assert set(d) == {"order", "b0", "wo", "wc", "h", "p_on", "controller_tuning"}
     assert LADRCDesign.from_dict(d) == design
     assert LADRCDesign.from_dict(d).to_dict() == d
     import json

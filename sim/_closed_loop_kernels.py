@@ -64,7 +64,7 @@ def _plant_sample(xi, xn, Ad, Bd, n_sub, u_in, w, hyst, ist, fst, thresholds, ev
 
 
 @njit(cache=True, nogil=True)
-def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
+def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas, ff_mode, Cff, RD, rd_idx, TdPhi, TdGp, TdGc,
                Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
                r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
                x_out, u_out, ua_out, v_out, f_out, status, status_k):
@@ -73,6 +73,13 @@ def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
     nt = r.shape[0]
     z = np.zeros(m)
     q = np.zeros(m)
+    # feedforward: the reference derivatives r', ..., r^(n) of this sample (rd[0] unused)
+    mode = ff_mode[b]
+    rd = np.zeros(m)
+    xt = np.zeros(m)
+    xtn = np.zeros(m)
+    rprev = 0.0
+    qd = rd_idx[b]
     xi = np.zeros(4)
     xn = np.zeros(4)
     ist = istate0[b].copy()
@@ -115,8 +122,29 @@ def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
             u0 = K[b, 0] * (rk - ym)
         else:
             u0 = K[b, 0] * (rk - z[0])
-        for a in range(1, n):
-            u0 -= K[b, a] * z[a]
+        if mode == 0:
+            for a in range(1, n):
+                u0 -= K[b, a] * z[a]
+        else:
+            if mode == 1:
+                # derivatives from a table (analytic or previewed trajectory)
+                for a in range(1, m):
+                    rd[a] = RD[qd, k, a - 1]
+            else:
+                # tracking differentiator on the reference the controller sees (causal, FOH)
+                for a in range(m):
+                    acc = TdGp[b, a] * rprev + TdGc[b, a] * rk
+                    for c in range(m):
+                        acc += TdPhi[b, a, c] * xt[c]
+                    xtn[a] = acc
+                for a in range(m):
+                    xt[a] = xtn[a]
+                    rd[a] = xtn[a]
+                rprev = rk
+            # u0 = k1 (r - z1) + sum_{i>=2} (c_{i-1} r^(i-1) - k_i z_i) + c_n r^(n)
+            for a in range(1, n):
+                u0 += Cff[b, a] * rd[a] - K[b, a] * z[a]
+            u0 += Cff[b, n] * rd[n]
         u = (u0 - z[n]) / b0[b]
         if not math.isfinite(z[n]) or not math.isfinite(z[0]):
             status[b] = 3
@@ -141,13 +169,18 @@ def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
 
 
 @njit(cache=True, parallel=True)
-def ladrc_batch(Phi, Gamma, H, Lc, K, b0, p_meas,
+def ladrc_batch(Phi, Gamma, H, Lc, K, b0, p_meas, ff_mode, Cff, RD, rd_idx, TdPhi, TdGp, TdGc,
                 Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
                 r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
                 x_out, u_out, ua_out, v_out, f_out, status, status_k):
     """Discrete LADRC (current estimator) in closed loop with the actuator, for every row ``b``.
 
     Shapes: ``Phi (B,m,m)``, ``Gamma/H/Lc (B,m)``, ``K (B,n)``, ``b0/p_meas/u_max (B,)``,
+    reference feedforward ``ff_mode (B,)`` (0 none, 1 derivatives from the table
+    ``RD[rd_idx[b], k, j-1] = r^(j)(k h)`` of shape ``(Q,T,n)``, 2 the tracking differentiator
+    ``x(k) = TdPhi x(k-1) + TdGp r_c(k-1) + TdGc r_c(k)`` of shapes ``(B,m,m), (B,m), (B,m)``
+    on the reference the controller sees), ``Cff (B,m)`` the coefficients of
+    ``r, r', ..., r^(n)`` in ``b0 u``,
     ``Ad (B,4,4)``, ``Bd (B,4,2)``, ``everett (S,N+1,N+1)`` (scaled tables) with the
     row index ``ev_idx (B,)``, ``shift (B,)``,
     ``istate0 (B,N+2)``, ``fstate0 (B,N+1)`` (initial Preisach states, copied), ``r/d_in/d_out
@@ -157,20 +190,20 @@ def ladrc_batch(Phi, Gamma, H, Lc, K, b0, p_meas,
     ``f_out`` the total-disturbance estimate ``z_{n+1}``.
     """
     for b in prange(Phi.shape[0]):
-        _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
+        _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas, ff_mode, Cff, RD, rd_idx, TdPhi, TdGp, TdGc,
                    Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
                    r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
                    x_out, u_out, ua_out, v_out, f_out, status, status_k)
 
 
 @njit(cache=True)
-def ladrc_serial(Phi, Gamma, H, Lc, K, b0, p_meas,
+def ladrc_serial(Phi, Gamma, H, Lc, K, b0, p_meas, ff_mode, Cff, RD, rd_idx, TdPhi, TdGp, TdGc,
                  Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
                  r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
                  x_out, u_out, ua_out, v_out, f_out, status, status_k):
     """:func:`ladrc_batch` without threads (small batches: no thread start-up cost)."""
     for b in range(Phi.shape[0]):
-        _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas,
+        _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas, ff_mode, Cff, RD, rd_idx, TdPhi, TdGp, TdGc,
                    Ad, Bd, u_max, n_sub, hyst, thresholds, everett, ev_idx, shift, istate0, fstate0,
                    r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
                    x_out, u_out, ua_out, v_out, f_out, status, status_k)

@@ -433,11 +433,51 @@ def _noise_rows(scenario: Scenario, seeds: list[int]) -> tuple[np.ndarray, np.nd
     return n_ref, n_fb, np.array([pos[s] for s in seeds], dtype=np.int64)
 
 
+def _ideal_key(controller) -> tuple:
+    """(feedforward source, td bandwidth) of a row's ideal loop; (None, None) without feedforward."""
+    ff = getattr(controller, "feedforward", None)
+    if ff is None:
+        return (None, None)
+    return (ff.source, ff.td_bandwidth if ff.source == "td" else None)
+
+
+def _feedforward_arrays(ctrl: list, scenario: Scenario) -> tuple:
+    """Kernel arrays of the LADRC rows' reference feedforward (see the kernel's docstring)."""
+    B = len(ctrl)
+    m = ctrl[0].order + 1
+    mode = np.zeros(B, dtype=np.int64)
+    cff = np.stack([c.c_ff for c in ctrl])
+    rd_idx = np.zeros(B, dtype=np.int64)
+    tphi = np.zeros((B, m, m))
+    tgp = np.zeros((B, m))
+    tgc = np.zeros((B, m))
+    tables: list[np.ndarray] = []
+    index: dict = {}
+    for i, c in enumerate(ctrl):
+        ff = c.feedforward
+        if ff is None:
+            continue
+        if ff.source == "td":
+            mode[i] = 2
+            tphi[i], tgp[i], tgc[i] = ff.td_Phi, ff.td_G_prev, ff.td_G_curr
+            continue
+        mode[i] = 1
+        key = (ff.source, None if ff.stencil is None else ff.stencil.tobytes())
+        if key not in index:
+            index[key] = len(tables)
+            tables.append(ff.derivative_table(scenario))
+        rd_idx[i] = index[key]
+    # a dummy table when no row reads one (never indexed)
+    rd_tab = np.stack(tables) if tables else np.zeros((1, 1, m - 1))
+    return mode, cff, rd_tab, rd_idx, tphi, tgp, tgc
+
+
 # ----------------------------------------------------------------------------- public API
 def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
              hysteresis: Any, plant: PlantVariation | None = None, seed: int | None = None,
              substeps: int = 1, x_bound: float = 1e3, u_bound: float = 1e9,
-             ideal_wc: float | None = None, ideal_order: int = 2) -> SimulationResult:
+             ideal_wc: float | None = None, ideal_order: int = 2,
+             ideal_hold: str = "foh") -> SimulationResult:
     """Simulate one closed-loop trajectory.
 
     Parameters
@@ -461,9 +501,16 @@ def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
         Divergence bounds on ``|x|`` (reference units) and ``|u|`` (control units).
     ideal_wc : float, optional
         Bandwidth of the ideal closed loop ``wc^n / (s + wc)^n r`` the result carries as
-        ``y_ideal`` (what the compensation error is measured against).
+        ``y_ideal`` (what the compensation error is measured against); for an LADRC with
+        reference feedforward, the ideal loop with that feedforward
+        (:func:`sim.metrics.ideal_closed_loop`: the trajectory itself for exact or previewed
+        derivatives).
     ideal_order : int
         Its order ``n`` (the LADRC order).
+    ideal_hold : {'foh', 'zoh'}
+        How the ideal loop sees the reference samples (:func:`sim.metrics.ideal_closed_loop`):
+        ``'foh'`` (default) is what a sampled LADRC with the continuous gains reproduces,
+        ``'zoh'`` what one with the exact discrete gains (poles at ``exp(-wc h)``) does.
 
     Returns
     -------
@@ -478,7 +525,7 @@ def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
                          plants=None if plant is None else [plant],
                          seeds=None if seed is None else [seed], substeps=substeps,
                          x_bound=x_bound, u_bound=u_bound, ideal_wc=ideal_wc,
-                         ideal_order=ideal_order)
+                         ideal_order=ideal_order, ideal_hold=ideal_hold)
     return res.trajectory(0)
 
 
@@ -486,7 +533,8 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
                    plants: Sequence[PlantVariation] | PlantVariation | None = None,
                    seeds: Sequence[int] | int | None = None, substeps: int = 1,
                    x_bound: float = 1e3, u_bound: float = 1e9, chunk: int | None = None,
-                   progress: bool = False, ideal_wc=None, ideal_order: int = 2) -> BatchResult:
+                   progress: bool = False, ideal_wc=None, ideal_order: int = 2,
+                   ideal_hold: str = "foh") -> BatchResult:
     """Simulate a batch of closed-loop trajectories in parallel.
 
     Parameters
@@ -516,9 +564,12 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
     progress : bool
         Print progress to stderr.
     ideal_wc : float or sequence of float, optional
-        Ideal-loop bandwidth per row (length 1 or ``B``); the result carries ``y_ideal``.
+        Ideal-loop bandwidth per row (length 1 or ``B``); the result carries ``y_ideal``
+        (with each LADRC row's feedforward source, as in :func:`simulate`).
     ideal_order : int
         Order ``n`` of the ideal loop ``wc^n / (s + wc)^n`` (the LADRC order).
+    ideal_hold : {'foh', 'zoh'}
+        Discretization of the ideal loop (as in :func:`simulate`).
 
     Returns
     -------
@@ -545,6 +596,8 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
     for name, val in (("x_bound", x_bound), ("u_bound", u_bound)):
         if not (isinstance(val, (int, float)) and val > 0 and not math.isnan(val)):
             raise ValueError(f"{name} must be > 0, got {val!r}")
+    if ideal_hold not in ("foh", "zoh"):
+        raise ValueError(f"ideal_hold must be 'foh' or 'zoh', got {ideal_hold!r}")
     if chunk is None:
         chunk = 64
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
@@ -638,6 +691,7 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
         Kg = np.stack([c.k for c in ctrl])
         b0 = np.array([c.b0 for c in ctrl])
         pm = np.array([c.p_on == "measured" for c in ctrl])
+        ff_args = _feedforward_arrays(ctrl, scenario)
     else:
         pids = [c.pid if isinstance(c, InverseFeedforwardPID) else c for c in ctrl]
         kp = np.array([p.kp for p in pids])
@@ -682,8 +736,10 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
         st, sk = status[sl], status_k[sl]
         serial = (stop - start) == 1  # one row: skip the thread pool
         if kind == "ladrc":
-            (K.ladrc_serial if serial else K.ladrc_batch)(Phi[sl], Gam[sl], Hm[sl], Lc[sl], Kg[sl], b0[sl], pm[sl], *args_plant,
-                          *args_sc, *outs, st, sk)
+            mode, cff, rd_tab, rd_idx, tphi, tgp, tgc = ff_args
+            (K.ladrc_serial if serial else K.ladrc_batch)(
+                Phi[sl], Gam[sl], Hm[sl], Lc[sl], Kg[sl], b0[sl], pm[sl], mode[sl], cff[sl], rd_tab,
+                rd_idx[sl], tphi[sl], tgp[sl], tgc[sl], *args_plant, *args_sc, *outs, st, sk)
         else:
             (K.pid_serial if serial else K.pid_batch)(kp[sl], ki[sl], kd[sl], tf[sl], float(h), pf_on[sl], ff_on[sl], Af[sl], Bf[sl],
                         Ag[sl], Bg[sl], Cg[sl], Dg[sl], bn[sl], wn2[sl], ff_hyst, fev, fist0.copy(), ffst0.copy(), *args_plant,
@@ -705,8 +761,16 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
     if ideal_wc is not None:
         wcs = np.broadcast_to(np.asarray(ideal_wc, dtype=float).ravel(), (B,)).copy()
         y_ideal = np.empty_like(y)
-        for val in np.unique(wcs):
-            y_ideal[wcs == val] = ideal_closed_loop(r, float(val), h, ideal_order)[None, :]
+        # the ideal loop of each row: with the row's feedforward source, if any
+        keys = [(float(wcs[i]),) + _ideal_key(c) for i, c in enumerate(ctrl)]
+        smooth = None
+        for key in sorted(set(keys), key=repr):
+            rows = [i for i, kk in enumerate(keys) if kk == key]
+            wc_, src, wd = key
+            if src in ("exact", "preview") and smooth is None:
+                smooth = scenario.reference_continuous(scenario.time())
+            y_ideal[rows] = ideal_closed_loop(r, wc_, h, ideal_order, ideal_hold, feedforward=src,
+                                              smooth=smooth, td_bandwidth=wd)[None, :]
     return BatchResult(t=t, y=y, u=out["u"], u_applied=out["ua"], r=r.copy(), x=out["x"], v=out["v"],
                        aux=out["aux"], controller=kind, u_max=u_max, seeds=tuple(slist),
                        plants=tuple(plist), y_ideal=y_ideal, ideal_wc=wcs)

@@ -11,6 +11,10 @@
 
   (``z_1`` replaced by ``y_m(k)`` in the P term for ``p_on='measured'``), where ``u_a`` is the
   APPLIED (saturated) control: feeding the observer the applied input is the LADRC's anti-windup.
+  With a :class:`ReferenceFeedforward` the law becomes
+  ``u(k) = (k_1 (r(k) - z_1) + sum_{i>=2} (c_{i-1} r^(i-1)(k) - k_i z_i) + c_n r^(n)(k) - z_{n+1}) / b0``
+  (``c = [k_1, ..., k_n, 1]``: the ideal r -> y map becomes 1), the derivatives taken from
+  the scenario's analytic reference, a previewed trajectory or a tracking differentiator.
 * :class:`PIDController` - PI feedback with no hysteresis model (optional derivative on the
   measurement, filtered, because the quasilinear plant has an undamped primary resonance that a
   pure PI cannot stabilize; see its docstring). Conditional-integration anti-windup.
@@ -28,7 +32,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DiscreteLADRC", "PIDController", "InverseFeedforwardPID"]
+__all__ = ["DiscreteLADRC", "ReferenceFeedforward", "FEEDFORWARD_SOURCES", "PIDController",
+           "InverseFeedforwardPID"]
+
+#: sources of the reference derivatives of the LADRC feedforward
+FEEDFORWARD_SOURCES = ("exact", "preview", "td")
 
 
 def _real(name: str, value: Any, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -77,6 +85,11 @@ class DiscreteLADRC:
         scenario's.
     p_on : {'estimate', 'measured'}
         P term on ``z_1`` (default) or on the measured output.
+    feedforward : ReferenceFeedforward or None
+        Source of the reference derivatives of the feedforward law (None: no feedforward).
+    c_ff : array_like, shape (n+1,), optional
+        Coefficients of ``r, r', ..., r^(n)`` in ``b0 u`` (default ``[k_1, ..., k_n, 1]``, the
+        law that makes the ideal r -> y map 1).
 
     Notes
     -----
@@ -92,6 +105,8 @@ class DiscreteLADRC:
     b0: float
     h: float
     p_on: str = "estimate"
+    feedforward: ReferenceFeedforward | None = None
+    c_ff: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         k = np.array(self.k, dtype=float).ravel()
@@ -110,6 +125,14 @@ class DiscreteLADRC:
         object.__setattr__(self, "h", _real("h", self.h, positive=True))
         if self.p_on not in ("estimate", "measured"):
             raise ValueError(f"p_on must be 'estimate' or 'measured', got {self.p_on!r}")
+        if self.feedforward is not None:
+            if not isinstance(self.feedforward, ReferenceFeedforward):
+                raise TypeError("feedforward must be a ReferenceFeedforward or None, got "
+                                f"{type(self.feedforward).__name__}")
+            if self.feedforward.order != n:
+                raise ValueError(f"feedforward is of order {self.feedforward.order}, the controller of order {n}")
+        c = np.r_[k, 1.0] if self.c_ff is None else self.c_ff
+        object.__setattr__(self, "c_ff", _array("c_ff", np.ravel(np.asarray(c, dtype=float)), (m,)))
 
     @property
     def order(self) -> int:
@@ -117,17 +140,26 @@ class DiscreteLADRC:
         return int(self.k.shape[0])
 
     @classmethod
-    def from_design(cls, design: Any) -> "DiscreteLADRC":
+    def from_design(cls, design: Any, feedforward: str | None = None, *,
+                    lookahead: int | None = None, td_bandwidth: float | None = None) -> "DiscreteLADRC":
         """From any object with the ``adrc_design.LADRCDesign`` interface (needs ``design.h``).
 
         Reads ``discrete_matrices()`` (Phi, Gamma, H), ``beta_current``, ``k``, ``b0``, ``h``
-        and ``p_on``.
+        and ``p_on``; with feedforward also ``feedforward_gains`` and ``preview_stencil()`` or
+        ``tracking_differentiator()``.
 
         Parameters
         ----------
         design : adrc_design.LADRCDesign or compatible
             A discrete design (``design.h`` set); ``p_on`` defaults to ``"estimate"`` when the
             object has no such attribute.
+        feedforward : {None, 'none', 'exact', 'preview', 'td'}
+            Source of the reference derivatives (see :class:`ReferenceFeedforward`); None or
+            ``'none'``: no feedforward.
+        lookahead : int, optional
+            ``'preview'``: samples of preview (default: the design's, ``ceil(n / 2)``).
+        td_bandwidth : float, optional
+            ``'td'``: bandwidth of the tracking differentiator in rad/s (required).
 
         Returns
         -------
@@ -136,13 +168,33 @@ class DiscreteLADRC:
         Raises
         ------
         ValueError
-            ``design.h`` is missing or None, or the numbers fail the checks of the class.
+            ``design.h`` is missing or None, an unknown ``feedforward``, ``'td'`` without
+            ``td_bandwidth``, or the numbers fail the checks of the class.
         """
         if getattr(design, "h", None) is None:
             raise ValueError("design must be discrete (h set) to build a DiscreteLADRC")
         mats = design.discrete_matrices()
+        ff = None
+        c_ff = None
+        if feedforward not in (None, "none"):
+            if feedforward not in FEEDFORWARD_SOURCES:
+                raise ValueError(f"feedforward must be None, 'none' or one of {FEEDFORWARD_SOURCES}, "
+                                 f"got {feedforward!r}")
+            n = int(design.order)
+            c_ff = design.feedforward_gains
+            if feedforward == "exact":
+                ff = ReferenceFeedforward("exact", n)
+            elif feedforward == "preview":
+                ff = ReferenceFeedforward("preview", n, stencil=design.preview_stencil(lookahead))
+            else:
+                if td_bandwidth is None:
+                    raise ValueError("feedforward='td' needs td_bandwidth (rad/s, finite and > 0)")
+                td = design.tracking_differentiator(td_bandwidth)
+                ff = ReferenceFeedforward("td", n, td_Phi=td.Phi, td_G_prev=td.G_prev,
+                                          td_G_curr=td.G_curr, td_bandwidth=td.bandwidth)
         return cls(Phi=mats.Phi, Gamma=mats.Gamma, H=mats.H, L_c=design.beta_current, k=design.k,
-                   b0=design.b0, h=design.h, p_on=getattr(design, "p_on", "estimate"))
+                   b0=design.b0, h=design.h, p_on=getattr(design, "p_on", "estimate"),
+                   feedforward=ff, c_ff=c_ff)
 
     def closed_loop_on_model_eigenvalues(self) -> np.ndarray:
         """Eigenvalues of this controller in closed loop with its own discrete model.
@@ -186,6 +238,121 @@ class DiscreteLADRC:
         T[m:2 * m, :] = Z
         T[2 * m, :] = U
         return np.linalg.eigvals(T)
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceFeedforward:
+    """Where the LADRC's reference feedforward takes ``r', ..., r^(n)`` from (numbers only).
+
+    Parameters
+    ----------
+    source : {'exact', 'preview', 'td'}
+        ``'exact'``: the analytic derivatives of the scenario's gap-free reference at the
+        sample instants (:meth:`sim.scenario.Scenario.reference_derivatives`).
+        ``'preview'``: central differences of the gap-free trajectory sampled at ``h``, known
+        ``lookahead`` samples in advance (not causal: a trajectory planned ahead).
+        ``'td'``: a causal tracking differentiator of order n+1 run on the reference the
+        controller sees (noise and one-sample gaps included),
+        ``x(k) = td_Phi x(k-1) + td_G_prev r_c(k-1) + td_G_curr r_c(k)``, ``x = [r_f, r_f',
+        ..., r_f^(n)]``.
+    order : int
+        ``n`` (derivatives up to ``r^(n)``), >= 1.
+    stencil : array_like, shape (n, 2p+1), optional
+        ``'preview'``: weights of ``r((k+m) h)``, ``m = -p..p``, for derivative ``j`` in row
+        ``j - 1`` (already divided by ``h^j``).
+    td_Phi, td_G_prev, td_G_curr : array_like, optional
+        ``'td'``: the sampled differentiator, shapes (n+1, n+1), (n+1,), (n+1,).
+    td_bandwidth : float, optional
+        ``'td'``: its bandwidth in rad/s (for the ideal loop and the reports), > 0.
+
+    Notes
+    -----
+    ``adrc_design.LADRCDesign`` supplies the numbers: ``preview_stencil(lookahead)`` and
+    ``tracking_differentiator(bandwidth)`` (see :meth:`DiscreteLADRC.from_design`).
+    """
+
+    source: str
+    order: int
+    stencil: np.ndarray | None = None
+    td_Phi: np.ndarray | None = None
+    td_G_prev: np.ndarray | None = None
+    td_G_curr: np.ndarray | None = None
+    td_bandwidth: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.source not in FEEDFORWARD_SOURCES:
+            raise ValueError(f"source must be one of {FEEDFORWARD_SOURCES}, got {self.source!r}")
+        if isinstance(self.order, bool) or not isinstance(self.order, (int, np.integer)) or self.order < 1:
+            raise ValueError(f"order must be an integer >= 1, got {self.order!r}")
+        n = int(self.order)
+        object.__setattr__(self, "order", n)
+        if self.source == "preview":
+            if self.stencil is None:
+                raise ValueError("source='preview' needs stencil, shape (n, 2p+1)")
+            st = np.array(self.stencil, dtype=float)
+            if st.ndim != 2 or st.shape[0] != n or st.shape[1] % 2 != 1 or st.shape[1] < 3:
+                raise ValueError(f"stencil must have shape ({n}, 2p+1) with p >= 1, got {st.shape}")
+            object.__setattr__(self, "stencil", _array("stencil", st, st.shape))
+        if self.source == "td":
+            if self.td_Phi is None or self.td_G_prev is None or self.td_G_curr is None:
+                raise ValueError("source='td' needs td_Phi, td_G_prev and td_G_curr")
+            m = n + 1
+            object.__setattr__(self, "td_Phi", _array("td_Phi", self.td_Phi, (m, m)))
+            for name in ("td_G_prev", "td_G_curr"):
+                object.__setattr__(self, name, _array(name, np.ravel(getattr(self, name)), (m,)))
+            if self.td_bandwidth is None:
+                raise ValueError("source='td' needs td_bandwidth (rad/s, > 0)")
+            object.__setattr__(self, "td_bandwidth", _real("td_bandwidth", self.td_bandwidth, positive=True))
+
+    @property
+    def lookahead(self) -> int:
+        """Preview samples ``p`` (0 unless ``source='preview'``)."""
+        return 0 if self.stencil is None else (self.stencil.shape[1] - 1) // 2
+
+    def describe(self) -> str:
+        """One line naming the source and its parameters."""
+        if self.source == "exact":
+            return "exact: analytic derivatives of the gap-free reference"
+        if self.source == "preview":
+            return (f"preview: central differences of the sampled trajectory, lookahead "
+                    f"{self.lookahead} sample(s)")
+        return f"td: tracking differentiator of order {self.order + 1}, bandwidth {self.td_bandwidth:.4g} rad/s"
+
+    def derivative_table(self, scenario: Any) -> np.ndarray:
+        """``r^(j)(k h)`` for j = 1..n at every sample, shape (n_steps, n) ('exact', 'preview').
+
+        Parameters
+        ----------
+        scenario : sim.scenario.Scenario
+            The scenario whose reference is differentiated (gap-free: a one-sample gap is a
+            glitch of the sampled reference, not of the trajectory).
+
+        Returns
+        -------
+        ndarray
+            Shape ``(scenario.n_steps, n)``.
+
+        Raises
+        ------
+        ValueError
+            For ``source='td'`` (computed inside the loop, from the noisy reference).
+        TypeError
+            ``'exact'`` with a reference that has no analytic derivatives.
+        """
+        n = self.order
+        if self.source == "exact":
+            return np.ascontiguousarray(scenario.reference_derivatives(n)[1:].T)
+        if self.source == "preview":
+            p = self.lookahead
+            T = scenario.n_steps
+            # the trajectory from p samples before the start to p samples after the end
+            samples = scenario.reference_continuous(np.arange(-p, T + p) * scenario.h)
+            out = np.empty((T, n))
+            for j in range(n):
+                # correlation with the stencil: sum_m w[m] r(k + m)
+                out[:, j] = np.correlate(samples, self.stencil[j], mode="valid")
+            return out
+        raise ValueError("source='td' has no precomputed table: it runs inside the loop")
 
 
 @dataclass(frozen=True)

@@ -116,8 +116,22 @@ class Metrics:
 
 
 def ideal_closed_loop(r: np.ndarray, wc: float, h: float, order: int = 2,
-                      hold: str = "foh") -> np.ndarray:
-    """Response of ``wc^n / (s + wc)^n`` to the samples ``r`` (exact discretization), from rest.
+                      hold: str = "foh", *, feedforward: str | None = None,
+                      smooth: np.ndarray | None = None,
+                      td_bandwidth: float | None = None) -> np.ndarray:
+    """Response of the ideal closed loop to the samples ``r`` (exact discretization), from rest.
+
+    Without feedforward the ideal loop is ``wc^n / (s + wc)^n``. With the reference
+    feedforward ``u0 = sum_i k_i (r^(i-1) - y^(i-1)) + r^(n)`` on the chain of n integrators
+    (``s^n + k_n s^(n-1) + ... + k_1 = (s + wc)^n``) it is:
+
+    * ``feedforward='exact'`` or ``'preview'`` (derivatives of the gap-free trajectory
+      ``smooth``, the P term on the commanded samples ``r``):
+      ``y = smooth + wc^n / (s + wc)^n (r - smooth)``: the trajectory itself, up to the
+      response to the one-sample gaps;
+    * ``feedforward='td'`` (every derivative from a tracking differentiator
+      ``G = wd^(n+1) / (s + wd)^(n+1)`` on ``r``):
+      ``y = (k_1 + sum_{i>=2} k_i s^(i-1) G + s^n G) / (s + wc)^n r``.
 
     Parameters
     ----------
@@ -132,11 +146,24 @@ def ideal_closed_loop(r: np.ndarray, wc: float, h: float, order: int = 2,
     hold : {'foh', 'zoh'}
         How the continuous system sees the samples: linear interpolation (default; see the module
         docstring) or held constant over each sample.
+    feedforward : {None, 'exact', 'preview', 'td'}
+        The feedforward of the loop (None: without).
+    smooth : array_like, optional
+        ``'exact'``/``'preview'``: the gap-free trajectory at the samples, same shape as ``r``
+        (default ``r``).
+    td_bandwidth : float, optional
+        ``'td'``: ``wd`` in rad/s (> 0, required).
 
     Returns
     -------
     ndarray
         ``y_ideal[k]``, the continuous response at ``k h``.
+
+    Raises
+    ------
+    ValueError
+        A bad bandwidth, sample time, order, hold or feedforward, ``'td'`` without
+        ``td_bandwidth``, or ``smooth`` of another shape than ``r``.
     """
     import scipy.signal
 
@@ -148,17 +175,79 @@ def ideal_closed_loop(r: np.ndarray, wc: float, h: float, order: int = 2,
         raise ValueError(f"order must be an integer >= 1, got {order!r}")
     if hold not in ("foh", "zoh"):
         raise ValueError(f"hold must be 'foh' or 'zoh', got {hold!r}")
-    # chain of n first-order lags wc/(s+wc), discretized exactly (matrix exponential)
-    n = int(order)
-    A = -wc * np.eye(n) + wc * np.eye(n, k=-1)
-    B = np.zeros((n, 1))
-    B[0, 0] = wc
-    C = np.zeros((1, n))
-    C[0, -1] = 1.0
-    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, B, C, np.zeros((1, 1))), h, method=hold)
-    num, den = scipy.signal.ss2tf(Ad, Bd, Cd, Dd)
+    if feedforward not in (None, "exact", "preview", "td"):
+        raise ValueError(f"feedforward must be None, 'exact', 'preview' or 'td', got {feedforward!r}")
     r = np.asarray(r, dtype=float)
+    n = int(order)
+    if feedforward in ("exact", "preview"):
+        sm = r if smooth is None else np.asarray(smooth, dtype=float)
+        if sm.shape != r.shape:
+            raise ValueError(f"smooth must have the shape of r {r.shape}, got {sm.shape}")
+        return sm + ideal_closed_loop(r - sm, wc, h, order, hold)
+    if feedforward == "td":
+        if td_bandwidth is None or not (math.isfinite(td_bandwidth) and td_bandwidth > 0):
+            raise ValueError(f"td_bandwidth must be finite and > 0 (rad/s), got {td_bandwidth!r}")
+        A, B, C = _td_ideal_loop(n, float(wc), float(td_bandwidth))
+    else:
+        # chain of n first-order lags wc/(s+wc), discretized exactly (matrix exponential)
+        A = -wc * np.eye(n) + wc * np.eye(n, k=-1)
+        B = np.zeros((n, 1))
+        B[0, 0] = wc
+        C = np.zeros((1, n))
+        C[0, -1] = 1.0
+    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, B, C, np.zeros((1, 1))), h, method=hold)
+    if feedforward == "td":
+        # a state recursion (the polynomial form of this stiff loop loses digits)
+        return _run_ss(Ad, Bd, Cd, Dd, r)
+    num, den = scipy.signal.ss2tf(Ad, Bd, Cd, Dd)
     return scipy.signal.lfilter(num[0], den, r, axis=-1)
+
+
+def _td_ideal_loop(n: int, wc: float, wd: float):
+    """Continuous ``(A, B, C)`` of the ideal loop fed by a tracking differentiator, in scaled states.
+
+    States ``[x_1 .. x_{n+1}]`` of the differentiator (``x_j = r_f^(j-1) / wd^(j-1)``) and
+    ``[y, y', ..., y^(n-1)]`` scaled by ``wc^-(i-1)``; input ``r``, output ``y``.
+    """
+    from math import comb
+
+    k = [comb(n, i - 1) * wc ** (n - i + 1) for i in range(1, n + 1)]   # (s + wc)^n
+    g = [comb(n + 1, j) * wd ** (n + 1 - j) for j in range(n + 1)]        # (s + wd)^(n+1)
+    m = n + 1
+    A = np.zeros((m + n, m + n))
+    B = np.zeros((m + n, 1))
+    # differentiator: x_j' = wd x_{j+1}; x_{m}' = (g_0 (r - x_1 wd^0) - sum g_j wd^j x_{j+1}) / wd^n
+    for j in range(m - 1):
+        A[j, j + 1] = wd
+    for j in range(m):
+        A[m - 1, j] = -g[j] * wd**j / wd**n
+    B[m - 1, 0] = g[0] / wd**n
+    # loop: y^(n) = k1 (r - y) + sum_{i>=2} k_i (r_f^(i-1) - y^(i-1)) + r_f^(n), y_i scaled by wc^(i-1)
+    for i in range(n - 1):
+        A[m + i, m + i + 1] = wc
+    last = m + n - 1
+    scale = wc ** (n - 1)
+    B[last, 0] = k[0] / scale
+    for i in range(n):
+        A[last, m + i] = -k[i] * wc**i / scale
+    for i in range(1, n):
+        A[last, i] += k[i] * wd**i / scale
+    A[last, n] += wd**n / scale
+    C = np.zeros((1, m + n))
+    C[0, m] = 1.0
+    return A, B, C
+
+
+def _run_ss(Ad, Bd, Cd, Dd, r):
+    """Discrete state recursion along the last axis of ``r`` (from rest)."""
+    import scipy.signal
+
+    rr = np.atleast_2d(r)
+    out = np.empty_like(rr)
+    for i, row in enumerate(rr):
+        _, y, _ = scipy.signal.dlsim((Ad, Bd, Cd, Dd, 1.0), row)
+        out[i] = y[:, 0]
+    return out.reshape(np.shape(r))
 
 
 def _figures(e: np.ndarray, masks: dict[str, np.ndarray], scale: float) -> np.ndarray:

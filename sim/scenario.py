@@ -43,7 +43,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Reference", "Scenario", "ScenarioSignals"]
+__all__ = ["Reference", "DifferentiableReference", "Scenario", "ScenarioSignals"]
 
 
 @runtime_checkable
@@ -70,6 +70,35 @@ class Reference(Protocol):
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         """The gap-free reference at times ``t`` (s)."""
+        ...  # pragma: no cover - protocol
+
+
+@runtime_checkable
+class DifferentiableReference(Reference, Protocol):
+    """A :class:`Reference` that also knows its time derivatives analytically.
+
+    The reference feedforward of a controller (``u0 = ... + r^(n)``) with ``exact``
+    derivatives reads them here (:meth:`Scenario.reference_derivatives`); a reference without
+    this method can still be differentiated from its samples (preview) or by a tracking
+    differentiator.
+    """
+
+    def derivatives(self, t: np.ndarray, order: int) -> np.ndarray:
+        """``[r, r', ..., r^(order)]`` of the gap-free reference at times ``t``.
+
+        Parameters
+        ----------
+        t : array_like
+            Times in s.
+        order : int
+            Highest derivative, >= 0.
+
+        Returns
+        -------
+        ndarray
+            Shape ``(order + 1,) + shape(t)``; row ``j`` is ``r^(j)(t)`` (one-sided from the
+            right at segment boundaries).
+        """
         ...  # pragma: no cover - protocol
 
 
@@ -275,6 +304,39 @@ class Scenario:
             ``reference(t)``, same shape as ``t``.
         """
         return np.asarray(self.reference(np.asarray(t, dtype=float)), dtype=float)
+
+    def reference_derivatives(self, order: int) -> np.ndarray:
+        """The gap-free reference and its derivatives up to ``order`` at the samples.
+
+        Parameters
+        ----------
+        order : int
+            Highest derivative, >= 0.
+
+        Returns
+        -------
+        ndarray
+            Shape ``(order + 1, n_steps)``: row ``j`` is ``r^(j)(k h)`` (no one-sample gaps:
+            a gap is a glitch of the sampled reference, not of the trajectory).
+
+        Raises
+        ------
+        TypeError
+            The reference has no analytic derivatives (:class:`DifferentiableReference`).
+        ValueError
+            ``order`` is not an integer >= 0.
+        """
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
+            raise ValueError(f"order must be an integer >= 0, got {order!r}")
+        if not isinstance(self.reference, DifferentiableReference):
+            raise TypeError(f"the reference {type(self.reference).__name__} has no analytic "
+                            "derivatives (a derivatives(t, order) method); differentiate its "
+                            "samples instead (preview) or use a tracking differentiator")
+        out = np.asarray(self.reference.derivatives(self.time(), int(order)), dtype=float)
+        if out.shape != (order + 1, self.n_steps):
+            raise ValueError(f"reference.derivatives returned shape {out.shape}, expected "
+                             f"{(order + 1, self.n_steps)}")
+        return out
 
     def reference_samples(self) -> np.ndarray:
         """The commanded reference at the samples (with the one-sample gaps if enabled).

@@ -133,6 +133,53 @@ class PaperReference:
         r[m] = a * np.sin(0.5 * w * (t[m] - t2)) ** 4
         return r
 
+    def derivatives(self, t: np.ndarray, order: int) -> np.ndarray:
+        """``[r, r', ..., r^(order)]`` at times ``t``, analytically (no finite differences).
+
+        Each segment is a polynomial envelope times a sinusoid (segment C:
+        ``sin^4(x / 2) = (3 - 4 cos x + cos 2x) / 8``), differentiated with the Leibniz rule;
+        the envelopes (ramp ``E``, smoothstep ``S``) are piecewise polynomials differentiated
+        exactly. At a boundary the derivative is the right-hand one (the segment starting
+        there); ``r``, ``r'`` and ``r''`` are continuous at every boundary.
+
+        Parameters
+        ----------
+        t : array_like
+            Times in s.
+        order : int
+            Highest derivative, >= 0.
+
+        Returns
+        -------
+        ndarray
+            Shape ``(order + 1,) + shape(t)``; row 0 equals :meth:`__call__`.
+
+        Raises
+        ------
+        ValueError
+            ``order`` is not an integer >= 0.
+        """
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
+            raise ValueError(f"order must be an integer >= 0, got {order!r}")
+        t = np.asarray(t, dtype=float)
+        a, w = self.amplitude, 2 * math.pi * self.frequency
+        t0, t1, t2, t3 = self.boundaries
+        out = np.zeros((order + 1,) + t.shape)
+        # segment A: a E(tau / T) sin(w tau)
+        m = (t >= t0) & (t < t1)
+        out[:, m] = a * _envelope_times_sine(t[m] - t0, t1 - t0, _RAMP_PIECES, w, order)
+        # segment B: a (1 - S(tau / L)) sin(w tau)
+        m = (t >= t1) & (t < t2)
+        out[:, m] = a * _envelope_times_sine(t[m] - t1, t2 - t1, _DECAY_PIECES, w, order)
+        # segment C: a sin^4(w tau / 2) = a (3 - 4 cos(w tau) + cos(2 w tau)) / 8
+        m = (t >= t2) & (t < t3)
+        tau = t[m] - t2
+        for j in range(order + 1):
+            val = (-4.0 * w**j * np.cos(w * tau + j * math.pi / 2)
+                   + (2 * w) ** j * np.cos(2 * w * tau + j * math.pi / 2)) / 8.0
+            out[j, m] = a * (val + (3.0 / 8.0 if j == 0 else 0.0))
+        return out
+
 
 def paper_scenario(*, amplitude: float = C.AMPLITUDE, frequency: float = C.FREQUENCY,
                    **changes: Any) -> Scenario:
@@ -164,6 +211,24 @@ def paper_scenario(*, amplitude: float = C.AMPLITUDE, frequency: float = C.FREQU
     return Scenario(reference=PaperReference(amplitude=amplitude, frequency=frequency), **fields)
 
 
+def _envelope_times_sine(tau, length, pieces, w, order):
+    """Derivatives 0..order of ``E(tau / length) sin(w tau)`` (Leibniz rule).
+
+    ``pieces`` is a list of ``(x_start, x_end, Polynomial)`` in ``x = tau / length``.
+    """
+    from math import comb
+
+    x = tau / length
+    env = np.zeros((order + 1,) + x.shape)
+    for lo, hi, poly in pieces:
+        sel = (x >= lo) & (x < hi) if hi < 1.0 else (x >= lo)
+        for j in range(order + 1):
+            env[j, sel] = poly.deriv(j)(x[sel]) / length**j if j else poly(x[sel])
+    sines = [w**j * np.sin(w * tau + j * math.pi / 2) for j in range(order + 1)]
+    return np.array([sum(comb(m, j) * env[j] * sines[m - j] for j in range(m + 1))
+                     for m in range(order + 1)])
+
+
 def _smoothstep(x: np.ndarray) -> np.ndarray:
     """Quintic smoothstep ``6x^5 - 15x^4 + 10x^3`` on [0, 1] (C2 at both ends)."""
     x = np.clip(x, 0.0, 1.0)
@@ -184,3 +249,21 @@ def _ramp(x: np.ndarray) -> np.ndarray:
     g = np.where(x < c, c * integral(x / c),
                  np.where(x > 1.0 - c, (1.0 - c) - c * integral((1.0 - x) / c), 0.5 * c + (x - c)))
     return g / (1.0 - c)
+
+
+def _envelope_pieces():
+    """The ramp ``E`` and the decay ``1 - S`` as piecewise polynomials in ``x`` (for derivatives)."""
+    from numpy.polynomial import Polynomial as Poly
+
+    c = _RAMP_C
+    integ = Poly([0.0, 0.0, 0.0, 0.0, 2.5, -3.0, 1.0])  # y^6 - 3 y^5 + 2.5 y^4
+    rising = c * integ(Poly([0.0, 1.0 / c])) / (1.0 - c)
+    middle = Poly([0.5 * c - c, 1.0]) / (1.0 - c)
+    falling = ((1.0 - c) - c * integ(Poly([1.0 / c, -1.0 / c]))) / (1.0 - c)
+    ramp = [(0.0, c, rising), (c, 1.0 - c, middle), (1.0 - c, 1.0, falling)]
+    smooth = Poly([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])
+    decay = [(0.0, 1.0, 1.0 - smooth)]
+    return ramp, decay
+
+
+_RAMP_PIECES, _DECAY_PIECES = _envelope_pieces()

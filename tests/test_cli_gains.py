@@ -122,3 +122,25 @@ def test_negative_numbers_in_scientific_notation_are_values(capsys):
     assert main(["gains", "--wo", "-1e7"]) == 2
     err = capsys.readouterr().err
     assert "wo" in err and "> 0" in err and len(err.strip().splitlines()) == 1
+
+
+def test_discrete_controller_tuning(capsys):
+    """--controller-tuning discrete: every controller pole within 1e-9 of exp(-wc h), the gains
+    of the closed form Kp = (1 - gamma)^2 / h^2, Kd = (1 - gamma)(3 + gamma) / (2 h)."""
+    h = 1e-8
+    g = run_json(capsys, "--h", str(h), "--controller-tuning", "discrete")
+    assert g["controller_tuning"] == "discrete"
+    gamma = math.exp(-g["wc"] * h)
+    assert g["controller_pole_z_target"] == pytest.approx(gamma, rel=1e-15)
+    poles = [complex(*p) if isinstance(p, list) else complex(p) for p in g["controller_poles_z"]]
+    assert len(poles) == 2 and max(abs(p - gamma) for p in poles) < 1e-9
+    assert g["k"] == pytest.approx([(1 - gamma) ** 2 / h**2, (1 - gamma) * (3 + gamma) / (2 * h)],
+                                   rel=1e-12)
+    assert g["feedforward_gains"] == pytest.approx(g["k"] + [1.0], rel=1e-15)
+    # the continuous gains' poles are not at gamma (split by ~0.71 (wc h)^1.5 = 6.6e-3)
+    c = run_json(capsys, "--h", str(h))
+    assert c["controller_tuning"] == "continuous"
+    assert max(abs(p - gamma) for p in c["controller_poles_z"]) > 1e-3
+    rc = main(["gains", "--controller-tuning", "discrete"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--controller-tuning discrete needs --h" in err and err.count("\n") == 1

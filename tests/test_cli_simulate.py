@@ -106,6 +106,11 @@ def test_diverging_run_exits_1_with_time_and_signal(capsys):
     (["--wo", "-5"], "--wo"),
     (["--b0", "0"], "--b0"),
     (["--seed", "-1"], "--seed"),
+    (["--controller", "pi", "--feedforward", "exact"], "--feedforward exact is an LADRC option"),
+    (["--td-bandwidth", "1e8"], "--td-bandwidth needs --feedforward td"),
+    (["--feedforward", "td", "--td-bandwidth", "-1"], "--td-bandwidth must be finite and > 0"),
+    (["--feedforward", "preview", "--lookahead", "0"], "--lookahead must be an integer >= ceil"),
+    (["--lookahead", "2"], "--lookahead needs --feedforward preview"),
 ])
 def test_bad_input_exits_2(capsys, argv, match):
     assert main(["simulate", "--quiet", *argv]) == 2
@@ -151,3 +156,33 @@ def test_exit_codes_come_from_one_table(monkeypatch, capsys):
     monkeypatch.setattr(gains, "run", lambda args: 1 / 0)
     with pytest.raises(ZeroDivisionError):
         cli.main(["gains"])
+
+
+@pytest.mark.parametrize("source", ["exact", "preview"])
+def test_feedforward_reaches_the_paper_figure_against_r(capsys, source):
+    """--feedforward exact/preview: errors_vs_reference_pct.nominal <= 0.043 (the paper's
+    nominal figure), and the comparison with the paper is made against r."""
+    code, d, _ = _json(capsys, "--feedforward", source)
+    assert code == 0 and d["feedforward"]["source"] == source
+    e = d["errors_vs_reference_pct"]
+    assert e["nominal"] <= 0.043
+    # against r the feedforward loop's error is its compensation error (no designed lag)
+    assert e["nominal"] == pytest.approx(d["errors_vs_ideal_pct"]["nominal"], rel=0.05)
+    assert d["paper_comparison"]["nominal"]["source"] == "errors_vs_reference_pct.nominal"
+    assert d["paper_comparison"]["nominal"]["ours"] == e["nominal"]
+    # the max against r is the one-sample gap at 50 us: a w h / 0.7 = 0.126 %
+    assert e["max"] == pytest.approx(100 * 2 * np.pi * 20e3 * 1e-8, rel=0.03)
+    assert any("one-sample reference gap" in n for n in d["notes"])
+    assert d["u_max"] < 4
+
+
+def test_tracking_differentiator_and_discrete_tuning(capsys):
+    _, none, _ = _json(capsys)
+    code, td, _ = _json(capsys, "--feedforward", "td")
+    assert code == 0 and td["feedforward"]["td_bandwidth"] == pytest.approx(3 * 4e7 / 3)
+    factor = none["errors_vs_reference_pct"]["nominal"] / td["errors_vs_reference_pct"]["nominal"]
+    assert 50 < factor < 200
+    # the exact discrete gains: their ideal loop sees the held reference (ZOH)
+    code, disc, _ = _json(capsys, "--controller-tuning", "discrete")
+    assert code == 0 and disc["design"]["controller_tuning"] == "discrete"
+    assert disc["errors_vs_ideal_pct"]["nominal"] < 0.01

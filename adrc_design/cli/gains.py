@@ -13,7 +13,7 @@ HELP = "print the observer and controller gains of an LADRC design (paper tuning
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``gains`` verb."""
-    from ..design import P_ON_VARIANTS
+    from ..design import CONTROLLER_TUNINGS, P_ON_VARIANTS
     from ..paper import constants as paper
 
     parser.add_argument("--order", type=int, default=paper.ORDER, metavar="N",
@@ -29,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "estimator gains (default: continuous only)")
     parser.add_argument("--p-on", choices=P_ON_VARIANTS, default="estimate",
                         help="P term on the estimate z1 or the measured y (default: %(default)s)")
+    parser.add_argument("--controller-tuning", choices=CONTROLLER_TUNINGS, default="continuous",
+                        help="continuous: k from (s + wc)^n (default); discrete (needs --h): k "
+                             "placing every pole of the sampled ideal loop at exp(-wc h)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
@@ -43,10 +46,21 @@ def _poles(values) -> list:
 def gains_dict(design) -> dict:
     """The JSON payload of ``adrc-design gains`` for a design.
 
-    Keys: ``order, b0, wo, wc, k_ratio, p_on, beta, k, observer_poles, controller_poles``
-    and, for a discrete design, ``h, beta_current, beta_predictive, observer_poles_z,
-    controller_poles_z`` (the sampled ideal loop with the continuous ``k``; floats when all
-    real, else ``[re, im]`` pairs).
+    Keys: ``order, b0, wo, wc, k_ratio, p_on, controller_tuning, beta, k,
+    feedforward_gains, observer_poles, controller_poles`` and, for a discrete design, ``h,
+    beta_current, beta_predictive, observer_poles_z, controller_poles_z`` (the sampled ideal
+    loop with the design's ``k``; floats when all real, else ``[re, im]`` pairs) and
+    ``controller_pole_z_target`` (``exp(-wc h)``, where the discrete tuning puts them).
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        The design to describe.
+
+    Returns
+    -------
+    dict
+        JSON-ready.
     """
     out = {
         "order": design.order,
@@ -55,8 +69,10 @@ def gains_dict(design) -> dict:
         "wc": design.wc,
         "k_ratio": design.k_ratio,
         "p_on": design.p_on,
+        "controller_tuning": design.controller_tuning,
         "beta": design.beta.tolist(),
         "k": design.k.tolist(),
+        "feedforward_gains": design.feedforward_gains.tolist(),
         "observer_poles": design.observer_poles.tolist(),
         "controller_poles": design.controller_poles.tolist(),
     }
@@ -67,6 +83,7 @@ def gains_dict(design) -> dict:
             beta_predictive=design.beta_predictive.tolist(),
             observer_poles_z=design.observer_poles_z.tolist(),
             controller_poles_z=_poles(design.controller_poles_z),
+            controller_pole_z_target=design.controller_pole_z_target,
         )
     return out
 
@@ -80,7 +97,7 @@ def _fmt(v) -> str:
 def _table(g: dict) -> str:
     n = g["order"]
     lines = [
-        f"LADRC design: order {n}, P term on {g['p_on']}"
+        f"LADRC design: order {n}, P term on {g['p_on']}, {g['controller_tuning']} controller gains"
         + (f", sampled at h = {g['h']:.6g} s" if "h" in g else ", continuous"),
         f"  b0 = {g['b0']:.6g}   wo = {g['wo']:.6g} rad/s   wc = {g['wc']:.6g} rad/s   "
         f"wo/wc = {g['k_ratio']:.6g}",
@@ -101,11 +118,13 @@ def _table(g: dict) -> str:
         lines.append("  " + "  ".join(c.rjust(w) for c, w in zip(r, widths)))
     lines.append("")
     lines.append(f"  observer poles: -wo x {n + 1}; controller poles: -wc x {n}")
+    lines.append("  feedforward (coefficients of r, r', ..., r^(n) in b0 u): "
+                 + ", ".join(_fmt(c) for c in g["feedforward_gains"]))
     if "h" in g:
         lines.append(f"  z-plane observer poles: exp(-wo h) = {g['observer_poles_z'][0]:.9g} x {n + 1}")
         lines.append("  z-plane controller poles (sampled ideal loop): "
                      + ", ".join(_fmt(p) for p in g["controller_poles_z"])
-                     + f"  [exp(-wc h) = {math.exp(-g['wc'] * g['h']):.9g}]")
+                     + f"  [exp(-wc h) = {g['controller_pole_z_target']:.9g}]")
     return "\n".join(lines)
 
 
@@ -123,7 +142,10 @@ def run(args: argparse.Namespace) -> int:
         wc = paper.WC  # exactly 4e7/9, as paper_design()
     else:
         wc = None  # the design's rule wc = wo / 3
-    design = LADRCDesign(order=args.order, b0=args.b0, wo=args.wo, wc=wc, h=args.h, p_on=args.p_on)
+    if args.controller_tuning == "discrete" and args.h is None:
+        raise ValueError("--controller-tuning discrete needs --h (the sample time in s, > 0)")
+    design = LADRCDesign(order=args.order, b0=args.b0, wo=args.wo, wc=wc, h=args.h, p_on=args.p_on,
+                         controller_tuning=args.controller_tuning)
     g = gains_dict(design)
     if args.json:
         print(json.dumps(g))

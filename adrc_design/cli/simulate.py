@@ -5,6 +5,13 @@ piezo actuator with the LADRC (paper tuning unless ``--wo/--wc/--b0``) or a base
 nominal or a drifted plant, and prints the paper's error figures (errors / 0.7 in %) against
 the ideal closed loop ``wc^2/(s + wc)^2 r`` and against ``r``, with the paper's values beside.
 
+``--feedforward exact|preview|td`` adds the reference feedforward
+``u0 = sum_i k_i (r^(i-1) - z_i) + r^(n)`` to the LADRC; its ideal loop is then the reference
+itself (a tracking differentiator: its own low-pass), and the figures against ``r`` are the
+ones compared with the paper. ``--controller-tuning discrete`` uses the exact discrete gains
+(poles at ``exp(-wc h)``); its ideal loop sees the reference held over each sample (ZOH), that
+of the continuous gains the interpolated reference (FOH).
+
 Exit status: 0 on success; 2 for invalid input (one line on stderr, via the dispatcher);
 1 when the simulation diverges: the message (one line on stderr) says at what time and which
 signal left its bound (with ``--json`` an object ``{"controller", "diverged": {...}}`` is also
@@ -27,6 +34,12 @@ HELP = ("Simulate the paper scenario (LADRC or a baseline, nominal or drifted pl
 EXIT_DIVERGED = 1
 
 _CONTROLLERS = ("ladrc", "pi", "inverse-pi", "pid", "inverse-pid")
+_FEEDFORWARD = ("none", "exact", "preview", "td")
+
+#: the tracking differentiator's default bandwidth, in units of wo: 3 wo (4e7 rad/s, wd h = 0.4,
+#: for the paper): about 100x below the error against r without feedforward; its u spike at
+#: the one-sample gap grows as wd^2 (12 control units at 3 wo)
+TD_BANDWIDTH_RATIO = 3.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,6 +56,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="controller bandwidth, rad/s (default wo/3); also the ideal loop of "
                         "the error figures and the baselines' bandwidth")
     g.add_argument("--b0", type=float, default=None, help=f"gain estimate b0 ({paper.B:g})")
+    g.add_argument("--controller-tuning", choices=("continuous", "discrete"), default="continuous",
+                   help="controller gains from (s + wc)^n (continuous, default) or with every "
+                        "pole of the sampled ideal loop at exp(-wc h) (discrete)")
+    f = parser.add_argument_group("reference feedforward (LADRC only)")
+    f.add_argument("--feedforward", choices=_FEEDFORWARD, default="none",
+                   help="u0 = sum k_i (r^(i-1) - z_i) + r^(n) with the derivatives of the "
+                        "reference: exact (analytic), preview (central differences of the "
+                        "trajectory known in advance), td (causal tracking differentiator of "
+                        "order n+1); none (default)")
+    f.add_argument("--td-bandwidth", type=float, default=None, metavar="W",
+                   help=f"tracking-differentiator bandwidth, rad/s (default {TD_BANDWIDTH_RATIO:g} wo)")
+    f.add_argument("--lookahead", type=int, default=None, metavar="P",
+                   help="preview samples P >= ceil(n/2) (default ceil(n/2) = 1)")
     p = parser.add_argument_group("plant drift (the controllers keep their tuning and model)")
     p.add_argument("--hysteresis-scale", type=float, default=1.0, metavar="S",
                    help="Preisach density scale S > 0 (1: nominal; 1.2: +20 %% drift)")
@@ -70,7 +96,30 @@ def _design(args):
             raise ValueError(f"{name} must be finite and > 0 (rad/s), got {v}")
     if not (math.isfinite(b0) and b0 != 0):
         raise ValueError(f"--b0 must be finite and non-zero, got {b0}")
-    return paper.replace(b0=b0, wo=wo, wc=wc)
+    return paper.replace(b0=b0, wo=wo, wc=wc, controller_tuning=args.controller_tuning)
+
+
+def _feedforward(args, design) -> dict:
+    """The feedforward options, checked: ``{"source", "td_bandwidth", "lookahead"}``."""
+    src = args.feedforward
+    if src != "none" and args.controller != "ladrc":
+        raise ValueError(f"--feedforward {src} is an LADRC option; --controller {args.controller} "
+                         "has its own reference path")
+    if args.td_bandwidth is not None and src != "td":
+        raise ValueError("--td-bandwidth needs --feedforward td")
+    if args.lookahead is not None and src != "preview":
+        raise ValueError("--lookahead needs --feedforward preview")
+    wd = None
+    if src == "td":
+        wd = TD_BANDWIDTH_RATIO * design.wo if args.td_bandwidth is None else args.td_bandwidth
+        if not (math.isfinite(wd) and wd > 0):
+            raise ValueError(f"--td-bandwidth must be finite and > 0 (rad/s), got {wd}")
+    p = None
+    if src == "preview":
+        p = -(-design.order // 2) if args.lookahead is None else args.lookahead
+        if p < -(-design.order // 2):
+            raise ValueError(f"--lookahead must be an integer >= ceil(n/2) = {-(-design.order // 2)}, got {p}")
+    return {"source": src, "td_bandwidth": wd, "lookahead": p}
 
 
 def _plant(args):
@@ -91,9 +140,11 @@ def _text(d: dict) -> str:
 
     pv = PAPER_VALUES["errors_pct"]
     des = d["design"]
+    ff = d.get("feedforward", {}).get("source", "none") not in ("none", None)
     if d["controller"] == "ladrc":
         head = (f"controller ladrc  (wo={des['wo']:.6g} wc={des['wc']:.6g} b0={des['b0']:.6g}, "
-                f"h={des['h']:g} s)")
+                f"h={des['h']:g} s, {des['controller_tuning']} gains; feedforward "
+                f"{d['feedforward']['description']})")
     else:
         # a baseline: the LADRC design only sets the ideal loop its errors are measured against
         head = (f"controller {d['controller']}  (baseline; errors vs the ideal loop of "
@@ -110,21 +161,32 @@ def _text(d: dict) -> str:
         lines.append(f"{k:<16}{d['errors_vs_ideal_pct'][k]:>15.4g}"
                      f"{d['errors_vs_reference_pct'][k]:>15.4g}{pv[k]:>9.3g}")
     cmp = d["paper_comparison"]
+    if ff:
+        lines += [
+            "",
+            "ours / paper: " + ", ".join(f"{k} {cmp[k]['ratio']:.3g}" for k in cmp)
+            + "  (vs reference: with feedforward the ideal loop is the reference itself)",
+        ]
+    else:
+        lines += [
+            f"{'gap spike':<16}{'':>15}{d['reference_gap_spike_pct']:>15.4g}{pv['max']:>9.3g}",
+            "",
+            # the gap spike is a*w*h for any controller: it says nothing about a baseline
+            "ours / paper: " + ", ".join(f"{k} {cmp[k]['ratio']:.3g}" for k in cmp
+                                         if d["controller"] == "ladrc" or k != "max")
+            + ("  (nominal, disturbance, noise: vs ideal loop; max: the gap spike)"
+               if d["controller"] == "ladrc" else "  (vs ideal loop)"),
+        ]
     lines += [
-        f"{'gap spike':<16}{'':>15}{d['reference_gap_spike_pct']:>15.4g}{pv['max']:>9.3g}",
-        "",
-        # the gap spike is a*w*h for any controller: it says nothing about a baseline
-        "ours / paper: " + ", ".join(f"{k} {cmp[k]['ratio']:.3g}" for k in cmp
-                                     if d["controller"] == "ladrc" or k != "max")
-        + ("  (nominal, disturbance, noise: vs ideal loop; max: the gap spike)"
-           if d["controller"] == "ladrc" else "  (vs ideal loop)"),
         "",
         f"u_max {d['u_max']:.4g}  u_rms {d['u_rms']:.4g}  saturated "
         f"{100 * d['saturated_fraction']:.3g} % "
         f"of samples  (paper: |u| < 1 except at discontinuities, < 4)",
-        "The paper's nominal, disturbance and noise figures compare with the 'vs ideal loop' "
-        "column (the compensation error); its max (one sample at the reference gap at 50 us) "
-        "with the one-sample spike of r - y at the gaps ('gap spike').",
+        ("With feedforward the paper's figures compare with the 'vs reference' column; its max "
+         "is the one-sample gap at 50 us." if ff else
+         "The paper's nominal, disturbance and noise figures compare with the 'vs ideal loop' "
+         "column (the compensation error); its max (one sample at the reference gap at 50 us) "
+         "with the one-sample spike of r - y at the gaps ('gap spike')."),
     ]
     lines += [f"note: {n}" for n in d.get("notes", ())]
     return "\n".join(lines)
@@ -182,6 +244,7 @@ def run(args) -> int:
         if Path(args.out).exists() and not Path(args.out).is_dir():
             raise ValueError(f"--out {args.out!r} exists and is not a directory")
     design = _design(args)
+    ffo = _feedforward(args, design)
     plant = _plant(args)
     scenario = paper_scenario(h=design.h, seed=args.seed)
 
@@ -195,11 +258,20 @@ def run(args) -> int:
 
         say("tuning the baselines on the piezo small-signal model")
         baselines = paper_baselines(design)
-    controller = make_controller(args.controller, design, baselines)
+    if ffo["source"] != "none":
+        from sim.controllers import DiscreteLADRC
+
+        controller = DiscreteLADRC.from_design(design, ffo["source"], lookahead=ffo["lookahead"],
+                                               td_bandwidth=ffo["td_bandwidth"])
+        ffo["description"] = controller.feedforward.describe()
+    else:
+        controller = make_controller(args.controller, design, baselines)
+        ffo["description"] = "none"
     say(f"{args.controller} on the paper scenario ({scenario.n_steps} steps)")
     base = {
         "controller": args.controller,
         "design": design.to_dict(),
+        "feedforward": ffo,
         "plant": {"hysteresis_scale": plant.hysteresis_scale,
                   "hysteresis_shift": plant.hysteresis_shift, "b_scale": plant.b_scale},
         "seed": args.seed,
@@ -208,9 +280,12 @@ def run(args) -> int:
         base["baseline"] = (baselines.pi.to_dict() if args.controller.endswith("pi")
                             else baselines.pid.to_dict())
     try:
+        # the ideal loop a sampled loop reproduces: interpolated reference (continuous gains)
+        # or the reference held over each sample (exact discrete gains)
         res = simulate(controller, scenario=scenario, actuator=paper_actuator(),
                        hysteresis=paper_hysteresis(), plant=plant, ideal_wc=float(design.wc),
-                       ideal_order=design.order)
+                       ideal_order=design.order,
+                       ideal_hold="zoh" if design.controller_tuning == "discrete" else "foh")
     except SimulationDivergedError as exc:
         print(f"adrc-design simulate: error: {exc}", file=sys.stderr)
         if args.json:
@@ -222,14 +297,28 @@ def run(args) -> int:
     spike = gap_spike_pct(res, scenario)
     summary = {**base, **m.to_dict(), "reference_gap_spike_pct": spike}
     summary["paper_values"] = PAPER_VALUES
-    summary["paper_comparison"] = paper_comparison(m, spike)
-    summary["comparison_note"] = (
-        "nominal, disturbance and noise compare with errors_vs_ideal_pct (the compensation "
-        "error); the paper's max (one sample at the reference gap at 50 us) with "
-        "reference_gap_spike_pct; errors_vs_reference_pct is dominated by the designed "
-        "2 w/wc tracking lag of the ideal loop at 20 kHz")
-    notes = ["the gap spike is a*w*h of the reference for any controller: it confirms the "
-             "scenario, not the compensation"]
+    with_ff = ffo["source"] != "none"
+    summary["paper_comparison"] = paper_comparison(m, spike, feedforward=with_ff)
+    if with_ff:
+        summary["comparison_note"] = (
+            "with feedforward the ideal loop is the reference itself (no designed lag): every "
+            "paper figure compares with errors_vs_reference_pct; errors_vs_ideal_pct is the "
+            "compensation error against the feedforward loop's ideal response")
+        notes = ["the max error against r is the one-sample reference gap at 50 us: the "
+                 "feedforward takes the derivatives of the gap-free reference while the P term "
+                 "sees the held sample, and the loop follows the trajectory, not the hold "
+                 "(a*w*h = 0.126 % for that one sample)"]
+        if ffo["source"] == "td":
+            notes.append("the tracking differentiator differentiates the held sample too: its "
+                         "derivatives kick at the gap (the u spike at 50 us grows as wd^2)")
+    else:
+        summary["comparison_note"] = (
+            "nominal, disturbance and noise compare with errors_vs_ideal_pct (the compensation "
+            "error); the paper's max (one sample at the reference gap at 50 us) with "
+            "reference_gap_spike_pct; errors_vs_reference_pct is dominated by the designed "
+            "2 w/wc tracking lag of the ideal loop at 20 kHz (--feedforward removes it)")
+        notes = ["the gap spike is a*w*h of the reference for any controller: it confirms the "
+                 "scenario, not the compensation"]
     if m.saturated_fraction > 0.5:
         notes.append(f"the amplifier saturates {100 * m.saturated_fraction:.3g} % of the time: "
                      "the loop is not in its linear regime and the error figures measure "

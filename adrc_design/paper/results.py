@@ -21,6 +21,13 @@ loop at 20 kHz, ~5.6 %, which no controller of this bandwidth removes), so they 
 ``errors_vs_ideal``. The paper's max is "for only a sample period" at the one-sample reference
 gaps: a spike in ``r - y`` that neither the ideal loop nor the plant follows; it is compared
 with :func:`gap_spike_pct`, the height of that one-sample spike above its neighbours.
+
+With reference feedforward (``u0 = sum_i k_i (r^(i-1) - z_i) + r^(n)``, exact or previewed
+derivatives) the ideal loop is the reference itself: the designed lag is gone and the figures
+against ``r`` are the ones to compare (:data:`FIGURE_SOURCES_FEEDFORWARD`). Its max is then the
+one-sample gap itself: the derivatives are those of the gap-free trajectory, the P term sees the
+held sample, and the loop follows the trajectory, not the hold, so ``r - y`` jumps by
+``a w h`` (0.126 % of 0.7) for that sample: the paper's "0.11 % for only a sample period".
 """
 
 from __future__ import annotations
@@ -29,7 +36,8 @@ import numpy as np
 
 from .constants import PAPER_VALUES
 
-__all__ = ["PAPER_VALUES", "gap_spike_pct", "paper_comparison", "FIGURE_SOURCES"]
+__all__ = ["PAPER_VALUES", "gap_spike_pct", "paper_comparison", "FIGURE_SOURCES",
+           "FIGURE_SOURCES_FEEDFORWARD"]
 
 #: which of our figures each paper figure is compared with
 FIGURE_SOURCES = {
@@ -37,6 +45,14 @@ FIGURE_SOURCES = {
     "disturbance": "errors_vs_ideal_pct.disturbance",
     "noise": "errors_vs_ideal_pct.noise",
     "max": "reference_gap_spike_pct",
+}
+
+#: which of our figures each paper figure is compared with, for a loop with reference feedforward
+FIGURE_SOURCES_FEEDFORWARD = {
+    "nominal": "errors_vs_reference_pct.nominal",
+    "disturbance": "errors_vs_reference_pct.disturbance",
+    "noise": "errors_vs_reference_pct.noise",
+    "max": "errors_vs_reference_pct.max",
 }
 
 
@@ -72,7 +88,7 @@ def gap_spike_pct(result, scenario) -> float:
     return 100.0 * best / scenario.error_scale
 
 
-def paper_comparison(metrics, spike_pct: float) -> dict:
+def paper_comparison(metrics, spike_pct: float, feedforward: bool = False) -> dict:
     """Our figures beside the paper's, with the ratio ours / paper.
 
     Parameters
@@ -81,20 +97,30 @@ def paper_comparison(metrics, spike_pct: float) -> dict:
         Figures of the run.
     spike_pct : float
         :func:`gap_spike_pct` of the run.
+    feedforward : bool, optional
+        The run used reference feedforward: compare the figures against ``r``
+        (:data:`FIGURE_SOURCES_FEEDFORWARD`) instead of the compensation error and the gap
+        spike (:data:`FIGURE_SOURCES`). Default ``False``.
 
     Returns
     -------
     dict
         ``{figure: {"ours": ..., "paper": ..., "ratio": ..., "source": ...}}``.
     """
-    ours = {
-        "nominal": metrics.errors_vs_ideal.nominal,
-        "disturbance": metrics.errors_vs_ideal.disturbance,
-        "noise": metrics.errors_vs_ideal.noise,
-        "max": float(spike_pct),
-    }
+    if feedforward:
+        e = metrics.errors_vs_reference
+        ours = {"nominal": e.nominal, "disturbance": e.disturbance, "noise": e.noise, "max": e.max}
+        sources = FIGURE_SOURCES_FEEDFORWARD
+    else:
+        ours = {
+            "nominal": metrics.errors_vs_ideal.nominal,
+            "disturbance": metrics.errors_vs_ideal.disturbance,
+            "noise": metrics.errors_vs_ideal.noise,
+            "max": float(spike_pct),
+        }
+        sources = FIGURE_SOURCES
     out = {}
     for k, paper in PAPER_VALUES["errors_pct"].items():
         v = float(ours[k])
-        out[k] = {"ours": v, "paper": paper, "ratio": v / paper, "source": FIGURE_SOURCES[k]}
+        out[k] = {"ours": v, "paper": paper, "ratio": v / paper, "source": sources[k]}
     return out

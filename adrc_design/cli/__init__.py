@@ -31,6 +31,8 @@ _COMMANDS: dict[str, str] = {
     "simulate": "adrc_design.cli.simulate",
     "export": "adrc_design.cli.export",
     "wordlength": "adrc_design.cli.wordlength",
+    "identify": "adrc_design.cli.identify",
+    "design": "adrc_design.cli.design",
     "population": "adrc_design.cli.population",
 }
 

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-__all__ = ["HELP", "add_arguments", "run", "parse_coefficients"]
+__all__ = ["HELP", "add_arguments", "run", "parse_coefficients", "check_plant_counts", "plant_text"]
 
 HELP = "Stability margins and noise gain of an LADRC design (the paper's tuning by default)."
 
@@ -44,7 +44,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     x.add_argument("--plant-tf", nargs=2, metavar=("NUM", "DEN"),
                    help="plant transfer function, comma-separated coefficients, highest power "
                         "first, e.g. --plant-tf 1.78e10 1,0,0")
+    x.add_argument("--plant-frd", metavar="FILE",
+                   help="measured frequency response CSV (freq_hz or omega_rad_s, then re, im "
+                        "or mag/mag_db, phase_deg); stability by the Nyquist criterion")
     x.add_argument("--b", type=float, default=None, help="gain b of the ideal plant b/s^n")
+    p.add_argument("--unstable-plant-poles", type=int, default=0, metavar="N",
+                   help="unstable poles of the measured plant (the Nyquist criterion's P; 0)")
+    p.add_argument("--plant-integrators", type=int, default=0, metavar="N",
+                   help="integrators of the measured plant, closed analytically below the "
+                        "data (0)")
     parser.add_argument("--json", action="store_true",
                         help='one JSON object (infinity as "inf", absent values as null)')
 
@@ -83,11 +91,42 @@ def parse_coefficients(text: str, name: str) -> list[float]:
     return out
 
 
+def check_plant_counts(args) -> None:
+    """Refuse bad ``--unstable-plant-poles`` / ``--plant-integrators`` before any work.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        With ``unstable_plant_poles``, ``plant_integrators`` and ``plant_frd``.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    ValueError
+        A count is negative, or given without a measured plant.
+    """
+    for opt, v in (("--unstable-plant-poles", args.unstable_plant_poles),
+                   ("--plant-integrators", args.plant_integrators)):
+        if v < 0:
+            raise ValueError(f"{opt} must be an integer >= 0, got {v}")
+        if v and getattr(args, "plant_frd", None) is None:
+            raise ValueError(f"{opt} applies to a measured plant (--plant-frd) only: a model's "
+                             "poles are known")
+
+
 def _plant(args, design):
     import control
 
     from analysis import ideal_plant
 
+    if getattr(args, "plant_frd", None) is not None:
+        from adrc_design.measured import load_frd
+
+        data = load_frd(args.plant_frd)
+        return data, "measured " + data.describe()
     if args.plant_tf is not None:
         num = parse_coefficients(args.plant_tf[0], "--plant-tf NUM")
         den = parse_coefficients(args.plant_tf[1], "--plant-tf DEN")
@@ -109,12 +148,16 @@ def _plant(args, design):
 def _notes(m, design, plant) -> list[str]:
     """Cautions a control engineer should read next to the numbers."""
     notes = []
-    if not m.closed_loop_stable:
+    if m.closed_loop_stable is None:
+        notes.append("closed-loop stability is not decided: "
+                     + ("; ".join(m.reliability_notes) or "numerically unreliable"))
+    elif not m.closed_loop_stable:
         notes.append("the closed loop is UNSTABLE: the margins listed are crossings of an "
                      "unstable loop, not stability margins")
     if design.h is not None and design.wo * design.h > 1.0:
         notes.append(f"wo*h = {design.wo * design.h:.3g} > 1: the sampled observer is far from "
                      "its continuous design (the paper samples two decades faster)")
+    notes += list(getattr(m, "range_warnings", ()))
     try:
         num, den = plant.num[0][0], plant.den[0][0]
         rel = (len(np.trim_zeros(np.atleast_1d(den), "f")) - len(np.trim_zeros(np.atleast_1d(num), "f")))
@@ -126,7 +169,24 @@ def _notes(m, design, plant) -> list[str]:
     return notes
 
 
-def _text(m, design, plant_desc, notes=()) -> str:
+def plant_text(m, design, plant_desc, notes=()) -> str:
+    """The margins table printed by ``margins`` (and ``design``).
+
+    Parameters
+    ----------
+    m : analysis.Margins
+        The margins.
+    design : LADRCDesign
+        The design they belong to.
+    plant_desc : str
+        One line describing the plant.
+    notes : sequence of str, optional
+        Cautions printed after the table.
+
+    Returns
+    -------
+    str
+    """
     from adrc_design.report._html import fmt
 
     lines = [
@@ -136,7 +196,11 @@ def _text(m, design, plant_desc, notes=()) -> str:
         f"plant: {plant_desc}",
         "",
     ]
-    rows = [("closed loop", "stable" if m.closed_loop_stable else "UNSTABLE"),
+    verdict = ("undecided" if m.closed_loop_stable is None else
+               "stable" if m.closed_loop_stable else "UNSTABLE")
+    if m.stability_method:
+        verdict += f" ({m.stability_method})"
+    rows = [("closed loop", verdict),
             ("phase margin", f"{fmt(m.phase_margin_deg, 5)} deg at {fmt(m.crossover_rad_s, 5)} "
                              "rad/s" if m.phase_margin_deg is not None else "none (no crossover)")]
     for c in m.gain_crossovers:
@@ -174,8 +238,10 @@ def run(args) -> int:
     error).
 
     The design is ``LADRCDesign(order, b0, wo, wc, h, p_on)`` with ``wc = wo / 3`` unless
-    given (the paper's rule); the plant is ``--plant-tf`` or ``b/s^n`` (``b = b0`` unless
-    ``--b``). Margins from :func:`adrc_design.report.frequency.design_margins`.
+    given (the paper's rule); the plant is ``--plant-tf``, a measured response
+    ``--plant-frd`` (stability by the Nyquist criterion, cautions about the measured range as
+    notes) or ``b/s^n`` (``b = b0`` unless ``--b``). Margins from
+    :func:`adrc_design.specdesign.plant_margins`.
 
     Parameters
     ----------
@@ -192,14 +258,16 @@ def run(args) -> int:
     ValueError
         ``--extra-delay`` negative or given without ``--h``; ``--plant-tf`` coefficients
         invalid, improper or with a zero leading denominator / all-zero numerator; ``--b``
-        zero or not finite; or design parameters rejected by ``LADRCDesign``.
+        zero or not finite; a malformed ``--plant-frd`` file; a negative plant count or one
+        given without ``--plant-frd``; or design parameters rejected by ``LADRCDesign``.
     TypeError
         Design parameters of the wrong type (from ``LADRCDesign``).
     """
     import json
+    import warnings
 
     from adrc_design import LADRCDesign
-    from adrc_design.report.frequency import design_margins
+    from adrc_design.specdesign import plant_margins
 
     design = LADRCDesign(order=args.order, b0=args.b0, wo=args.wo, wc=args.wc, h=args.h,
                          p_on=args.p_on)
@@ -207,8 +275,14 @@ def run(args) -> int:
         raise ValueError(f"--extra-delay must be an integer >= 0, got {args.extra_delay}")
     if args.extra_delay and args.h is None:
         raise ValueError("--extra-delay needs a discrete design (give --h)")
+    check_plant_counts(args)
     plant, desc = _plant(args, design)
-    m = design_margins(design, plant, extra_delay=args.extra_delay)
+    with warnings.catch_warnings():
+        # the measured-range cautions are printed as notes, once
+        warnings.simplefilter("ignore")
+        m = plant_margins(design, plant, extra_delay=args.extra_delay,
+                          unstable_plant_poles=args.unstable_plant_poles,
+                          plant_integrators=args.plant_integrators)
     notes = _notes(m, design, plant)
     if args.json:
         d = m.to_dict()
@@ -217,5 +291,5 @@ def run(args) -> int:
         d["plant"] = desc
         print(json.dumps(d, allow_nan=False))
     else:
-        print(_text(m, design, desc, notes))
+        print(plant_text(m, design, desc, notes))
     return 0

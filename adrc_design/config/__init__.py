@@ -16,9 +16,23 @@ an absent one takes the built-in case's values::
     [plant]                  # the plant the loop is analysed on
     kind = "piezo"           # default: the piezo actuator's small-signal model
                              # (sim.actuator.linearize_ss); keys b, wn, hysteresis_slope,
-                             # elastic_harmonic, harmonic_zero[_damping], harmonic_pole[_damping]
+                             # elastic_harmonic, harmonic_zero[_damping], harmonic_pole[_damping],
+                             # u_max (amplifier limit, control units; inf: none)
     # kind = "ideal"         # b / s^order: keys b (default b0), order (default design.order)
     # kind = "tf"            # keys num, den: coefficients, highest power first
+    # kind = "frd"           # a measured frequency response: file (CSV), unstable_plant_poles,
+                             # plant_integrators (Nyquist criterion), order and band of the
+                             # identification shown beside it; [plant.simulation] optional
+                             # (a piezo table: the time-domain model of the measured stage)
+
+    [plant.hysteresis]       # the piezo's Preisach operator (time domain); default the
+    density = "gaussian"     # built-in case's: keys n, u_min, u_max, r_center, r_width, s_center,
+                             # s_width, saturation (sim.hysteresis.PreisachModel.gaussian);
+                             # "uniform" (n, u_min, u_max, saturation) or "none"
+    # forc_file = "forc.csv" # or identified from FORCs (adrc_design.identify.identify_forc)
+
+File names are read relative to the folder of the TOML file (of the working directory for a
+table parsed without a file).
 
     [analysis]
     extra_delay = 0          # samples of computation delay (discrete designs)
@@ -39,6 +53,8 @@ returning a :class:`PlantConfig`). The readers of :mod:`adrc_design.config._fiel
 
 from __future__ import annotations
 
+import contextvars
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,9 +67,12 @@ except ImportError:  # pragma: no cover - Python 3.10
 
 from analysis import ideal_plant
 from sim.actuator import PiezoParameters, linearize_ss
+from sim.hysteresis import PreisachModel
 
 from adrc_design.design import LADRCDesign
 from adrc_design.errors import ConfigError
+from adrc_design.identify import identify_forc, identify_frd
+from adrc_design.measured import load_forc, load_frd
 from adrc_design.paper import constants as paper_constants
 from adrc_design.paper.design import paper_design
 from adrc_design.paper.plant import paper_actuator
@@ -76,6 +95,9 @@ __all__ = [
     "parse_plant_ideal",
     "parse_plant_tf",
     "parse_plant_piezo",
+    "parse_plant_frd",
+    "parse_hysteresis",
+    "resolve_path",
     "parse_analysis",
     "check_keys",
     "get_number",
@@ -132,12 +154,40 @@ class PlantConfig:
         Called as ``builder(params, design) -> LTI``.
     description : str
         One line for reports.
+    simulation : tuple or None
+        ``(PiezoParameters, PreisachModel or None)``: the time-domain model of the plant (the
+        piezo kind, or a measured plant's ``[plant.simulation]``); None when it has none.
+    extras : dict
+        Objects behind ``params`` (e.g. ``"measured"``: the
+        :class:`~adrc_design.measured.MeasuredFRD`, ``"identification"``: its
+        :class:`~adrc_design.identify.FrdIdentification`, ``"forc"``: a
+        :class:`~adrc_design.identify.ForcIdentification`).
     """
 
     kind: str
     params: dict = field(hash=False)
     builder: Callable = field(repr=False, compare=False)
     description: str
+    simulation: tuple | None = field(default=None, repr=False, compare=False)
+    extras: dict = field(default_factory=dict, repr=False, compare=False, hash=False)
+
+    def actuator(self):
+        """The time-domain actuator (:class:`sim.actuator.PiezoParameters`), or None.
+
+        Returns
+        -------
+        sim.actuator.PiezoParameters or None
+        """
+        return None if self.simulation is None else self.simulation[0]
+
+    def hysteresis(self):
+        """The time-domain Preisach operator, or None (none configured, or no model).
+
+        Returns
+        -------
+        sim.hysteresis.PreisachModel or None
+        """
+        return None if self.simulation is None else self.simulation[1]
 
     def lti(self, design):
         """The plant as a python-control LTI system (input ``u``, output ``y``).
@@ -297,18 +347,114 @@ def parse_plant_tf(table: Mapping, path: str, parsed: dict) -> PlantConfig:
 
 _PIEZO_NUMBERS = ("b", "wn", "harmonic_zero", "harmonic_zero_damping", "harmonic_pole",
                   "harmonic_pole_damping")
+_GAUSSIAN_KEYS = ("n", "u_min", "u_max", "r_center", "r_width", "s_center", "s_width",
+                  "saturation")
+
+#: the base folder of relative file names while a file is parsed
+_BASE_DIR: contextvars.ContextVar = contextvars.ContextVar("config_base_dir", default=None)
 
 
-def parse_plant_piezo(table: Mapping, path: str, parsed: dict) -> PlantConfig:
-    """``kind = "piezo"``: the piezo actuator's small-signal model (the default plant).
+def resolve_path(table: Mapping, key: str, path: str) -> Path:
+    """Read a file name and resolve it against the TOML file's folder.
 
-    :func:`sim.actuator.linearize_ss` of :class:`sim.actuator.PiezoParameters` (defaults: the
-    built-in case's actuator, :func:`adrc_design.paper.plant.paper_actuator`, whose ``b`` is
-    independent of ``design.b0``). Keys: those numbers, ``elastic_harmonic``
-    (bool) and ``hysteresis_slope`` (local slope ``dP/dv > -1`` of the Preisach operator; 0 is
-    the exact infinitesimal-amplitude plant).
+    Parameters
+    ----------
+    table : mapping
+        The table holding the key.
+    key : str
+        The key (a string value).
+    path : str
+        The table's key path, for messages.
+
+    Returns
+    -------
+    pathlib.Path
+        Absolute paths unchanged; relative ones joined to the folder of the file being parsed
+        (the working directory when there is none).
+
+    Raises
+    ------
+    ConfigError
+        Missing key, not a string, or no such file.
     """
-    check_keys(table, ("kind", *_PIEZO_NUMBERS, "elastic_harmonic", "hysteresis_slope"), path)
+    name = get_str(table, key, path)
+    p = Path(name).expanduser()
+    if not p.is_absolute():
+        base = _BASE_DIR.get()
+        p = (Path(base) if base is not None else Path.cwd()) / p
+    if not p.is_file():
+        raise ConfigError(f"{path}.{key}: no such file {str(p)!r}")
+    return p
+
+
+def parse_hysteresis(table: Mapping, path: str):
+    """``[plant.hysteresis]``: the Preisach operator of a piezo plant's time-domain model.
+
+    Parameters
+    ----------
+    table : mapping
+        The decoded table (absent: the built-in case's Gaussian density).
+    path : str
+        Its key path (``"plant.hysteresis"``).
+
+    Returns
+    -------
+    model : sim.hysteresis.PreisachModel or None
+        None for ``density = "none"``.
+    params : dict
+        JSON-safe description.
+    identification : adrc_design.identify.ForcIdentification or None
+        The FORC identification, when ``forc_file`` is given.
+
+    Raises
+    ------
+    ConfigError
+        Unknown keys, bad values, a malformed FORC file, or FORCs whose identification cannot
+        be trusted.
+    """
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{path} must be a table ([{path}])")
+    if "forc_file" in table:
+        check_keys(table, ("forc_file",), path)
+        f = resolve_path(table, "forc_file", path)
+        try:
+            ident = identify_forc(load_forc(f))
+        except ValueError as exc:
+            raise ConfigError(f"{path}.forc_file: {exc}") from None
+        if not ident.trusted:
+            raise ConfigError(f"{path}.forc_file: {ident.what} cannot be trusted: "
+                              f"{'; '.join(ident.reasons)}")
+        return ident.model, {"forc_file": str(f), **ident.to_dict()}, ident
+    check_keys(table, ("density", *_GAUSSIAN_KEYS), path)
+    density = get_str(table, "density", path, "gaussian", choices=("gaussian", "uniform", "none"))
+    if density == "none":
+        if len(table) > 1:
+            raise ConfigError(f"{path}: density = \"none\" takes no other keys")
+        return None, {"density": "none"}, None
+    d = paper_constants.HYSTERESIS
+    allowed = _GAUSSIAN_KEYS if density == "gaussian" else ("n", "u_min", "u_max", "saturation")
+    check_keys(table, ("density", *allowed), path)
+    vals = {}
+    for k in allowed:
+        if k == "n":
+            vals[k] = get_number(table, k, path, int(d["n"]), integer=True, minimum=1)
+            if vals[k] > 400:
+                raise ConfigError(f"{path}.n must be at most 400 thresholds, got {vals[k]}")
+        else:
+            vals[k] = get_number(table, k, path, float(d[k]))
+    try:
+        model = (PreisachModel.gaussian(**vals) if density == "gaussian"
+                 else PreisachModel.uniform(**vals))
+    except ValueError as exc:
+        raise ConfigError(f"[{path}]: {exc}") from None
+    return model, {"density": density, **vals}, None
+
+
+def _piezo_numbers(table: Mapping, path: str, extra_allowed=()) -> tuple[dict, str]:
+    """The linear parameters of a piezo table (shared by kind = "piezo" and
+    [plant.simulation])."""
+    check_keys(table, (*extra_allowed, *_PIEZO_NUMBERS, "elastic_harmonic", "hysteresis_slope",
+                       "u_max", "hysteresis"), path)
     defaults = paper_actuator()
     params = {k: get_number(table, k, path, float(getattr(defaults, k)), positive=True)
               for k in _PIEZO_NUMBERS}
@@ -323,37 +469,131 @@ def parse_plant_piezo(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     if slope <= -1:
         raise ConfigError(f"{path}.hysteresis_slope must be > -1, got {slope!r}")
     params["hysteresis_slope"] = slope
-    design = parsed["design"]
+    um = table.get("u_max", float(defaults.u_max))
+    if isinstance(um, float) and um == math.inf:
+        params["u_max"] = math.inf
+    else:
+        params["u_max"] = get_number(table, "u_max", path, float(defaults.u_max), positive=True)
     harm = (f"elastic harmonic zero {params['harmonic_zero']:.4g} / pole "
             f"{params['harmonic_pole']:.4g} rad/s" if eh else "no elastic harmonic")
+    amp = ("no amplifier limit" if params["u_max"] == math.inf
+           else f"amplifier limit +-{params['u_max']:g}")
+    return params, (f"primary resonance {params['wn']:.6g} rad/s, {harm}, {amp}")
+
+
+def _piezo_simulation(table: Mapping, path: str, params: dict):
+    model, hparams, ident = parse_hysteresis(table.get("hysteresis", {}), f"{path}.hysteresis")
+    try:
+        act = piezo_parameters(params)
+    except ValueError as exc:
+        raise ConfigError(f"[{path}]: {exc}") from None
+    return (act, model), hparams, ident
+
+
+def parse_plant_piezo(table: Mapping, path: str, parsed: dict) -> PlantConfig:
+    """``kind = "piezo"``: the piezo actuator's small-signal model (the default plant).
+
+    :func:`sim.actuator.linearize_ss` of :class:`sim.actuator.PiezoParameters` (defaults: the
+    built-in case's actuator, :func:`adrc_design.paper.plant.paper_actuator`, whose ``b`` is
+    independent of ``design.b0``). Keys: those numbers, ``elastic_harmonic``
+    (bool), ``hysteresis_slope`` (local slope ``dP/dv > -1`` of the Preisach operator; 0 is
+    the exact infinitesimal-amplitude plant), ``u_max`` (the amplifier limit, time domain only)
+    and the sub-table ``[plant.hysteresis]`` (:func:`parse_hysteresis`; time domain only).
+    """
+    params, desc = _piezo_numbers(table, path, ("kind",))
+    sim_model, hparams, ident = _piezo_simulation(table, path, params)
+    params["hysteresis"] = hparams
+    design = parsed["design"]
+    hyst = ("hysteresis identified from " + hparams["forc_file"] if "forc_file" in hparams
+            else f"{hparams['density']} Preisach density")
     return PlantConfig(
         kind="piezo",
         params=params,
         builder=_build_piezo,
         description=(f"piezo actuator, small-signal model (sim.actuator.linearize_ss): "
-                     f"b = {params['b']:.6g} (b/b0 = {params['b'] / design.b0:.6g}), primary "
-                     f"resonance {params['wn']:.6g} rad/s, {harm}, hysteresis slope {slope:g}"),
+                     f"b = {params['b']:.6g} (b/b0 = {params['b'] / design.b0:.6g}), {desc}, "
+                     f"hysteresis slope {params['hysteresis_slope']:g}; time domain: {hyst}"),
+        simulation=sim_model,
+        extras={} if ident is None else {"forc": ident},
     )
 
 
+def parse_plant_frd(table: Mapping, path: str, parsed: dict) -> PlantConfig:
+    """``kind = "frd"``: a measured frequency response (CSV, :func:`adrc_design.measured.load_frd`).
+
+    Keys: ``file`` (relative to the TOML file's folder), ``unstable_plant_poles`` and
+    ``plant_integrators`` (for the Nyquist criterion, default 0), ``order`` and ``band`` (a
+    list ``[lo, hi]`` in rad/s) of the identification shown beside the data
+    (:func:`adrc_design.identify.identify_frd`), and the optional sub-table
+    ``[plant.simulation]``: a piezo table (the keys of ``kind = "piezo"``, with its own
+    ``[plant.simulation.hysteresis]``) giving the time-domain model of the measured stage.
+    """
+    check_keys(table, ("kind", "file", "unstable_plant_poles", "plant_integrators", "order",
+                       "band", "simulation"), path)
+    f = resolve_path(table, "file", path)
+    try:
+        data = load_frd(f)
+    except ValueError as exc:
+        raise ConfigError(f"{path}.file: {exc}") from None
+    upp = get_number(table, "unstable_plant_poles", path, 0, integer=True, minimum=0)
+    pint = get_number(table, "plant_integrators", path, 0, integer=True, minimum=0)
+    order = get_number(table, "order", path, None, integer=True, minimum=1)
+    if order is not None and order > 8:
+        raise ConfigError(f"{path}.order must be in [1, 8], got {order}")
+    band = get_number_list(table, "band", path, None, min_len=2)
+    if band is not None and (len(band) != 2 or not 0 < band[0] < band[1]):
+        raise ConfigError(f"{path}.band must be [lo, hi] with 0 < lo < hi (rad/s), got "
+                          f"{list(band)}")
+    ident = identify_frd(data, order=order, band=None if band is None else tuple(band))
+    params = {"file": str(f), "rows": data.rows,
+              "frequency_range_rad_s": list(data.frequency_range_rad_s),
+              "unstable_plant_poles": upp, "plant_integrators": pint,
+              "identification": ident.to_dict()}
+    sim_model, extras = None, {"measured": data, "identification": ident}
+    sim_desc = ""
+    if "simulation" in table:
+        st = table["simulation"]
+        if not isinstance(st, Mapping):
+            raise ConfigError(f"{path}.simulation must be a table ([{path}.simulation])")
+        sp, sdesc = _piezo_numbers(st, f"{path}.simulation")
+        sim_model, hparams, fident = _piezo_simulation(st, f"{path}.simulation", sp)
+        sp["hysteresis"] = hparams
+        params["simulation"] = sp
+        if fident is not None:
+            extras["forc"] = fident
+        sim_desc = f"; time domain: piezo model b = {sp['b']:.6g}, {sdesc}"
+    idtxt = (f"identified n = {ident.order}, b = {ident.b:.6g}" if ident.trusted
+             else "identification not trusted: " + "; ".join(ident.reasons))
+    return PlantConfig(
+        kind="frd", params=params, builder=_build_frd,
+        description=f"measured frequency response {data.describe()} ({idtxt}){sim_desc}",
+        simulation=sim_model, extras=extras)
+
+
 def piezo_parameters(params: Mapping) -> PiezoParameters:
-    """The actuator of a ``kind = "piezo"`` plant's params (amplifier limit of the built-in case).
+    """The actuator of a ``kind = "piezo"`` plant's params.
 
     Parameters
     ----------
     params : mapping
-        ``PlantConfig.params`` of a piezo plant.
+        ``PlantConfig.params`` of a piezo plant (or of a measured plant's simulation table);
+        ``u_max`` defaults to the built-in case's amplifier limit.
 
     Returns
     -------
     sim.actuator.PiezoParameters
     """
     return paper_actuator(**{k: params[k] for k in _PIEZO_NUMBERS},
-                          elastic_harmonic=params["elastic_harmonic"])
+                          elastic_harmonic=params["elastic_harmonic"],
+                          u_max=params.get("u_max", paper_constants.U_MAX))
 
 
 def _build_piezo(params, design):
     return linearize_ss(piezo_parameters(params), params["hysteresis_slope"])
+
+
+def _build_frd(params, design):
+    return load_frd(params["file"]).frd()
 
 
 def _build_ideal(params, design):
@@ -376,7 +616,7 @@ def parse_analysis(table: Mapping, path: str, parsed: dict) -> AnalysisConfig:
 
 
 # --- entry points -------------------------------------------------------------------------
-def parse_config(data: Mapping, source: str | None = None) -> Config:
+def parse_config(data: Mapping, source: str | None = None, *, base_dir=None) -> Config:
     """Validate a decoded TOML document.
 
     Parameters
@@ -385,6 +625,9 @@ def parse_config(data: Mapping, source: str | None = None) -> Config:
         The document (top-level tables only).
     source : str, optional
         File name, for messages and the summary.
+    base_dir : str or pathlib.Path, optional
+        Folder that relative file names are read from (default: that of ``source``, else the
+        working directory).
 
     Raises
     ------
@@ -402,11 +645,17 @@ def parse_config(data: Mapping, source: str | None = None) -> Config:
         if not isinstance(val, Mapping):
             raise ConfigError(f"{name} must be a table ([{name}]){where}, got {val!r}")
     parsed: dict = {}
-    for name, parser in TABLES.items():
-        try:
-            parsed[name] = parser(dict(data.get(name, {})), name, parsed)
-        except ConfigError as exc:
-            raise ConfigError(f"{exc}{where}") from None
+    if base_dir is None and source is not None:
+        base_dir = Path(source).resolve().parent
+    token = _BASE_DIR.set(None if base_dir is None else Path(base_dir))
+    try:
+        for name, parser in TABLES.items():
+            try:
+                parsed[name] = parser(dict(data.get(name, {})), name, parsed)
+            except ConfigError as exc:
+                raise ConfigError(f"{exc}{where}") from None
+    finally:
+        _BASE_DIR.reset(token)
     return Config(design=parsed["design"], plant=parsed["plant"], analysis=parsed["analysis"],
                   tables=parsed, source=source)
 
@@ -456,4 +705,5 @@ PLANT_KINDS: dict[str, Callable] = {
     "ideal": parse_plant_ideal,
     "tf": parse_plant_tf,
     "piezo": parse_plant_piezo,
+    "frd": parse_plant_frd,
 }

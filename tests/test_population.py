@@ -409,3 +409,23 @@ def test_design_mismatch_refused():
         population_case(spec, build_controllers=False)
     with pytest.raises(ValueError, match="the tuned design must have h"):
         population_case(spec, tuned=paper_design(h=2e-8), build_controllers=False)
+
+
+def test_diverging_rows_are_recorded_and_the_others_kept(shared_case):
+    """wc = 1e11 rad/s (wc h = 1000) blows the control up within ~15 us (the simulate CLI's
+    divergence case); it shares batches with the stable rows, which must come out unchanged."""
+    design = shared_case.design
+    spec = shared_case.spec.replace(designs=("ladrc", "tuned"))
+    case = population_case(spec, tuned=design.replace(wc=1e11))
+    res = run_population(case, chunk=6).result
+    cols = res.columns
+    tuned = cols["design"] == "tuned"
+    assert cols["diverged"][tuned].all() and not cols["diverged"][~tuned].any()
+    assert set(cols["diverged_signal"][tuned]) == {"control u"}
+    assert np.all((cols["diverged_time"][tuned] > 0) & (cols["diverged_time"][tuned] < DURATION))
+    assert np.isnan(cols["nominal_vs_ideal_pct"][tuned]).all()
+    alone = run_population(population_case(spec.replace(designs=("ladrc",))), chunk=6).result
+    assert np.array_equal(cols["nominal_vs_ideal_pct"][~tuned], alone.columns["nominal_vs_ideal_pct"])
+    st = res.statistics()["tuned"]
+    assert st["diverged"] == 6 and st["nominal_vs_ideal_pct"]["p50"] == math.inf
+    assert res.yield_()["tuned"]["passed"] == 0

@@ -25,6 +25,7 @@ finished parts, checks the manifest's fingerprint and computes only the stages n
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
@@ -40,7 +41,7 @@ import numpy as np
 
 from sim.closed_loop import SimulationDivergedError, simulate_batch
 from sim.controllers import DiscreteLADRC
-from sim.metrics import WINDOW_NAMES, compute_metrics_batch
+from sim.metrics import WINDOW_NAMES, compute_metrics_batch, ideal_closed_loop
 
 from .spec import FIGURES, PARAMETERS, PopulationCase, PopulationSpec, sample_stage
 from .study import COLUMNS, PopulationResult, concat_columns
@@ -106,6 +107,27 @@ def _record(stage, design, metrics=None, exc=None) -> dict:
     return rec
 
 
+@functools.lru_cache(maxsize=16)
+def _ideal(scenario, wc: float, order: int) -> np.ndarray:
+    # the ideal loop depends on the scenario and wc only: computed once per process, not per
+    # batch (it cost about a sixth of a chunk's time)
+    y = ideal_closed_loop(scenario.reference_samples(), wc, scenario.h, order)
+    y.setflags(write=False)
+    return y
+
+
+@dataclass(frozen=True)
+class _Traces:
+    """What :func:`sim.metrics.compute_metrics_batch` reads of a batch, with the cached ideal loop."""
+
+    y: np.ndarray
+    r: np.ndarray
+    u: np.ndarray
+    u_applied: np.ndarray
+    y_ideal: np.ndarray
+    ideal_wc: np.ndarray
+
+
 def _run_rows(case: PopulationCase, actuator, rows: list, out: list) -> None:
     """Simulate ``rows`` [(stage, design)] on one actuator; a diverging row is recorded alone."""
     todo = list(rows)
@@ -115,13 +137,15 @@ def _run_rows(case: PopulationCase, actuator, rows: list, out: list) -> None:
                 [case.controllers[d] for _, d in todo], scenario=case.scenario,
                 actuator=actuator, hysteresis=case.hysteresis,
                 plants=[s.plant_variation() for s, _ in todo],
-                seeds=[s.noise_seed for s, _ in todo], chunk=len(todo),
-                ideal_wc=[case.ideal_wc[d] for _, d in todo], ideal_order=case.order)
+                seeds=[s.noise_seed for s, _ in todo], chunk=len(todo))
         except SimulationDivergedError as exc:
             stage, design = todo.pop(exc.row)
             out.append(_record(stage, design, exc=exc))
             continue
-        for (stage, design), m in zip(todo, compute_metrics_batch(res, case.scenario)):
+        wcs = np.array([case.ideal_wc[d] for _, d in todo])
+        traces = _Traces(y=res.y, r=res.r, u=res.u, u_applied=res.u_applied, ideal_wc=wcs,
+                         y_ideal=np.stack([_ideal(case.scenario, float(w), case.order) for w in wcs]))
+        for (stage, design), m in zip(todo, compute_metrics_batch(traces, case.scenario)):
             out.append(_record(stage, design, metrics=m))
         todo = []
 

@@ -307,6 +307,22 @@ def test_population_table_defaults_and_tuned():
     assert "harmonic_scale" not in cfg.table("population").spec.varied()
 
 
+def test_population_uses_the_configured_plant():
+    from adrc_design.config.population import population_inputs
+
+    cfg = parse_config({"plant": {"wn": 1.2e5, "hysteresis": {"density": "none"}},
+                        "population": {"n": 2, "designs": ["ladrc"], "duration": DURATION}})
+    inputs = population_inputs(cfg)
+    assert inputs["hysteresis"] is None and inputs["actuator"].wn == 1.2e5
+    assert set(inputs["spec"].varied()) == {"b_scale", "wn_scale", "harmonic_scale",
+                                            "harmonic_damping_scale"}
+    res = run_population(population_case(**inputs)).result
+    assert len(res) == 2 and not res.columns["diverged"].any()
+    with pytest.raises(ValueError, match="hysteresis_scale varies but the plant has no hysteresis"):
+        population_case(inputs["spec"].replace(parameters={}), hysteresis=None,
+                        build_controllers=False)
+
+
 # ----------------------------------------------------------------------------- command line
 def _cli_error(capsys, argv, match):
     rc = main(argv)

@@ -29,7 +29,10 @@
     b0 = 1.78e10                  # default [design] b0
 
 Absent parameters take the defaults of :data:`adrc_design.paper.population.spec.DEFAULT_PARAMETERS`
-(the harmonic ones are fixed at 1 when ``[plant]`` has no elastic harmonic). Bad values raise
+(the harmonic ones are fixed at 1 when ``[plant]`` has no elastic harmonic, the hysteresis ones
+at their nominal values when it has no hysteresis). The plant's time-domain model is
+``[plant]``'s (the piezo kind, or a measured plant's ``[plant.simulation]``), else the built-in
+case's. Bad values raise
 :class:`ConfigError` naming the key path, e.g. ``population.b_scale.std``.
 """
 
@@ -40,6 +43,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from adrc_design.errors import ConfigError
+from adrc_design.paper import constants as paper_constants
 from adrc_design.paper.plant import paper_actuator, paper_hysteresis
 from adrc_design.paper.population.engine import DEFAULT_CHUNK
 from adrc_design.paper.population.spec import (
@@ -60,6 +64,7 @@ __all__ = ["PopulationConfig", "parse_population", "population_inputs"]
 
 _KEYS = ("n", "seed", "designs", "noise_seed", "duration", "chunk", "spec", "tuned", *PARAMETERS)
 _HARMONIC = ("harmonic_scale", "harmonic_damping_scale")
+_HYSTERESIS = {"hysteresis_scale": 1.0, "hysteresis_shift": 0.0}
 
 
 @dataclass(frozen=True)
@@ -87,22 +92,24 @@ class PopulationConfig:
 
 
 def _time_domain(parsed: dict):
-    """(discrete design, actuator, scenario) of the case, as the time-domain section builds them."""
-    from adrc_design.config import (  # the package's own helpers
-        DEFAULT_H,
-        piezo_parameters,
-    )
+    """(discrete design, actuator, hysteresis, scenario) of the case's time-domain model.
 
+    The plant's own time-domain model when it has one (``kind = "piezo"``, or a measured plant's
+    ``[plant.simulation]``; its hysteresis may be None), else the built-in case's actuator and
+    Preisach density. A continuous design runs at the default sample time.
+    """
     design = parsed["design"]
     if design.h is None:
-        design = design.replace(h=DEFAULT_H)
-    plant = parsed["plant"]
-    actuator = piezo_parameters(plant.params) if plant.kind == "piezo" else paper_actuator()
-    scfg = parsed["scenario"]
-    scenario = scfg.scenario()
+        design = design.replace(h=paper_constants.H)  # the config's DEFAULT_H
+    sim_model = getattr(parsed["plant"], "simulation", None)
+    if sim_model is not None:
+        actuator, hysteresis = sim_model
+    else:
+        actuator, hysteresis = paper_actuator(), paper_hysteresis()
+    scenario = parsed["scenario"].scenario()
     if abs(scenario.h - design.h) > 1e-12 * design.h:
         scenario = scenario.replace(h=design.h)
-    return design, actuator, scenario
+    return design, actuator, hysteresis, scenario
 
 
 def _distribution(value, path: str) -> Distribution:
@@ -159,13 +166,15 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
         noise = get_number(table, "noise_seed", path, integer=True, minimum=0)
     duration = get_number(table, "duration", path, None, positive=True)
 
-    design, actuator, scenario = _time_domain(parsed)
+    design, actuator, hysteresis, scenario = _time_domain(parsed)
     params = {}
     for name in PARAMETERS:
         if name in table:
             params[name] = _distribution(table[name], f"{path}.{name}")
         elif name in _HARMONIC and not actuator.elastic_harmonic:
             params[name] = Distribution.fixed(1.0)  # nothing to vary: the plant has no harmonic
+        elif name in _HYSTERESIS and hysteresis is None:
+            params[name] = Distribution.fixed(_HYSTERESIS[name])  # nor hysteresis
     spec_t = table.get("spec", {"nominal_max_pct": 0.05})
     check_keys(spec_t, tuple(LIMIT_KEYS), f"{path}.spec")
     limits = {k: get_number(spec_t, k, f"{path}.spec", positive=True) for k in spec_t}
@@ -189,9 +198,8 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
         spec = PopulationSpec(n=n, seed=seed, parameters=params, designs=tuple(designs),
                               noise_seed=noise, duration=duration, limits=limits)
         # the checks that need the plant and the scenario (damping <= 1, whole samples)
-        population_case(spec, design, tuned=tuned, actuator=actuator,
-                        hysteresis=paper_hysteresis(), scenario=scenario,
-                        build_controllers=False)
+        population_case(spec, design, tuned=tuned, actuator=actuator, hysteresis=hysteresis,
+                        scenario=scenario, build_controllers=False)
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"[{path}]: {exc}") from None
     return PopulationConfig(spec=spec, chunk=chunk, tuned=tuned)
@@ -211,6 +219,6 @@ def population_inputs(config) -> dict:
         ``spec, design, tuned, actuator, hysteresis, scenario``.
     """
     pc = config.table("population")
-    design, actuator, scenario = _time_domain(config.tables)
+    design, actuator, hysteresis, scenario = _time_domain(config.tables)
     return {"spec": pc.spec, "design": design, "tuned": pc.tuned, "actuator": actuator,
-            "hysteresis": paper_hysteresis(), "scenario": scenario}
+            "hysteresis": hysteresis, "scenario": scenario}

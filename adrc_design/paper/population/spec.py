@@ -787,9 +787,9 @@ class PopulationCase:
         The tuned design (row ``"tuned"``).
     actuator : sim.actuator.PiezoParameters
         The nominal actuator (the stages scale it).
-    hysteresis : sim.hysteresis.PreisachModel
+    hysteresis : sim.hysteresis.PreisachModel or None
         The nominal Preisach model (the stages scale and shift it; the inverse feedforward
-        keeps it).
+        keeps it); None for a plant without hysteresis.
     scenario : sim.scenario.Scenario
         The scenario, with the population's duration.
     controllers : dict
@@ -816,13 +816,17 @@ class PopulationCase:
     fingerprint: str
 
 
+_DEFAULT = object()  # stands for the paper's hysteresis (None means: no hysteresis)
+
+
 def _fingerprint(spec, design, tuned, actuator, hysteresis, scenario) -> str:
     d = spec.to_dict()
     d.pop("limits")  # the specification changes the yield, not the trajectories
-    ka = hysteresis.kernel_arrays()
     h = hashlib.sha256()
-    h.update(np.ascontiguousarray(ka.thresholds).tobytes())
-    h.update(np.ascontiguousarray(ka.everett).tobytes())
+    if hysteresis is not None:
+        ka = hysteresis.kernel_arrays()
+        h.update(np.ascontiguousarray(ka.thresholds).tobytes())
+        h.update(np.ascontiguousarray(ka.everett).tobytes())
     doc = {"spec": d, "design": design.to_dict(),
            "tuned": None if tuned is None else tuned.to_dict(),
            "actuator": repr(actuator), "hysteresis": h.hexdigest(), "scenario": repr(scenario)}
@@ -831,7 +835,7 @@ def _fingerprint(spec, design, tuned, actuator, hysteresis, scenario) -> str:
 
 def population_case(spec: PopulationSpec, design: LADRCDesign | None = None, *,
                     tuned: LADRCDesign | None = None, actuator: PiezoParameters | None = None,
-                    hysteresis: PreisachModel | None = None,
+                    hysteresis: PreisachModel | None | object = _DEFAULT,
                     scenario: Scenario | None = None, build_controllers: bool = True) -> PopulationCase:
     """Assemble and check the case a population runs on.
 
@@ -845,8 +849,9 @@ def population_case(spec: PopulationSpec, design: LADRCDesign | None = None, *,
         A tuned design (needed when ``spec.designs`` has ``"tuned"``); same ``h`` and order.
     actuator : sim.actuator.PiezoParameters, optional
         Nominal actuator (default the paper's).
-    hysteresis : sim.hysteresis.PreisachModel, optional
-        Nominal Preisach model (default the paper's).
+    hysteresis : sim.hysteresis.PreisachModel or None, optional
+        Nominal Preisach model (default the paper's); None: a plant without hysteresis (the
+        hysteresis parameters must then be fixed at 1 and 0).
     scenario : sim.scenario.Scenario, optional
         Default the paper's scenario at ``design.h``; ``spec.duration`` replaces its duration.
     build_controllers : bool
@@ -884,7 +889,13 @@ def population_case(spec: PopulationSpec, design: LADRCDesign | None = None, *,
     actuator = paper_actuator() if actuator is None else actuator
     if not isinstance(actuator, PiezoParameters):
         raise TypeError("actuator must be a sim.actuator.PiezoParameters")
-    hysteresis = paper_hysteresis() if hysteresis is None else hysteresis
+    hysteresis = paper_hysteresis() if hysteresis is _DEFAULT else hysteresis
+    if hysteresis is None:
+        for name, nominal in (("hysteresis_scale", 1.0), ("hysteresis_shift", 0.0)):
+            d = spec.parameters[name]
+            if not (d.kind == "fixed" and d.loc == nominal):
+                raise ValueError(f"{name} varies but the plant has no hysteresis: set "
+                                 f"{name} = {nominal:g}")
     scenario = paper_scenario(h=float(design.h)) if scenario is None else scenario
     if abs(scenario.h - design.h) > 1e-12 * design.h:
         raise ValueError(f"scenario.h = {scenario.h!r} differs from design.h = {design.h!r}")

@@ -67,8 +67,10 @@ TARGET_TOLERANCE = {"phase_margin": 0.05, "ms": 1e-3, "crossover": 1e-3, "noise_
 class SpecificationNotMetError(AdrcDesignError):
     """No bandwidth in the range meets the target; says the best achievable value and where.
 
-    Attributes
+    Parameters
     ----------
+    message : str
+        The one-line explanation.
     target : str
         The target's name.
     value : float
@@ -82,6 +84,10 @@ class SpecificationNotMetError(AdrcDesignError):
         ``"wc"`` or ``"wo"``.
     best : SpecDesignResult or None
         That design and its margins.
+
+    Notes
+    -----
+    Each parameter but ``message`` is kept as an attribute of the same name.
     """
 
     def __init__(self, message, *, target, value, best_value, best_at, free, best=None):

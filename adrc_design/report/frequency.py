@@ -2,21 +2,31 @@
 
 Everything here is computed by :mod:`analysis` on ``design.controller_ss()`` and the configured
 plant, normalized by ω_c (see :mod:`analysis._scaling`).  The helpers :func:`design_loops` and
-:func:`design_margins` are shared with the ``adrc-design margins`` command.
+:func:`design_margins` take a model or a measured frequency response.
+
+A measured plant (``[plant] kind = "frd"``) is analysed on its data: stability by the Nyquist
+criterion (:func:`analysis.frd_margins`), the studies on the same data, and the section says
+where the data came from (file, rows, frequency range), shows the cautions about the measured
+range and overlays the data with the identified high-frequency asymptote ``b / s^n``
+(:func:`adrc_design.identify.identify_frd`) in a Bode figure.
 """
 
 from __future__ import annotations
 
+import math
+import warnings
+
 import numpy as np
 
-from analysis import bode_margins, loops, margins, nyquist_plot, sensitivity_plot
-from analysis.studies import study_b_ratio, study_k, study_sample_time
+from analysis import bode_margins, frd_loops, loops, margins, nyquist_plot, sensitivity_plot
+from analysis.studies import study_b_ratio, study_k, study_sample_time, sweep
 
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
+from adrc_design.specdesign import is_frd, plant_margins
 
-__all__ = ["build", "design_loops", "design_margins", "margins_rows", "K_GRID", "B_RATIO_GRID",
-           "WOH_GRID"]
+__all__ = ["build", "design_loops", "design_margins", "margins_rows", "plot_measured_bode",
+           "K_GRID", "B_RATIO_GRID", "WOH_GRID"]
 
 #: study grids (k = ω_o/ω_c, b/b0, ω_o h); the design's own value is added to each
 K_GRID = np.geomspace(1.5, 20.0, 23)
@@ -24,24 +34,30 @@ B_RATIO_GRID = np.geomspace(0.05, 20.0, 41)
 WOH_GRID = np.geomspace(1e-3, 1.5, 23)
 
 
-def design_loops(design, plant, *, extra_delay: int = 0):
+def design_loops(design, plant, *, extra_delay: int = 0, unstable_plant_poles: int = 0,
+                 plant_integrators: int = 0):
     """:class:`analysis.Loops` of an LADRC design on a plant, normalized by ω_c.
 
     Calls :func:`analysis.loops` on ``design.controller_ss()`` (the controller
-    ``(r, y) -> u``) with ``frequency_scale = design.wc``.
+    ``(r, y) -> u``) with ``frequency_scale = design.wc``, or :func:`analysis.frd_loops` for a
+    measured plant.
 
     Parameters
     ----------
     design : LADRCDesign
         Continuous or discrete (``h`` set) design.
-    plant : LTI
+    plant : LTI, control.FrequencyResponseData or MeasuredFRD
         Continuous plant (discretized by zero-order hold for a discrete design).
     extra_delay : int, optional
         Samples of computation delay (discrete designs).
+    unstable_plant_poles : int, optional
+        Unstable poles of a measured plant (the Nyquist criterion's ``P``).
+    plant_integrators : int, optional
+        Integrators of a measured plant.
 
     Returns
     -------
-    analysis.Loops
+    analysis.Loops or analysis.FRDLoops
 
     Raises
     ------
@@ -51,26 +67,35 @@ def design_loops(design, plant, *, extra_delay: int = 0):
         ``extra_delay < 0``, ``extra_delay > 0`` with a continuous design, or ``plant`` is not
         SISO (raised by :func:`analysis.loops`).
     """
+    if is_frd(plant):
+        frd = plant.frd() if hasattr(plant, "frd") else plant
+        return frd_loops(design.controller_ss(), frd, unstable_plant_poles=unstable_plant_poles,
+                         plant_integrators=plant_integrators, extra_delay=extra_delay)
     return loops(design.controller_ss(), plant, extra_delay=extra_delay,
                  frequency_scale=float(design.wc))
 
 
-def design_margins(design, plant, *, extra_delay: int = 0):
+def design_margins(design, plant, *, extra_delay: int = 0, unstable_plant_poles: int = 0,
+                   plant_integrators: int = 0):
     """:class:`analysis.Margins` of an LADRC design on a plant (see :func:`design_loops`).
 
     Parameters
     ----------
     design : LADRCDesign
         Continuous or discrete (``h`` set) design.
-    plant : LTI
+    plant : LTI, control.FrequencyResponseData or MeasuredFRD
         Continuous plant (discretized by zero-order hold for a discrete design).
     extra_delay : int, optional
         Samples of computation delay (discrete designs).
+    unstable_plant_poles : int, optional
+        Unstable poles of a measured plant.
+    plant_integrators : int, optional
+        Integrators of a measured plant.
 
     Returns
     -------
     analysis.Margins
-        :func:`analysis.margins` of :func:`design_loops` (default frequency grid).
+        :func:`adrc_design.specdesign.plant_margins` (default frequency grid).
 
     Raises
     ------
@@ -80,7 +105,66 @@ def design_margins(design, plant, *, extra_delay: int = 0):
         ``extra_delay < 0``, ``extra_delay > 0`` with a continuous design, or ``plant`` is not
         SISO (raised by :func:`analysis.loops`).
     """
-    return margins(design_loops(design, plant, extra_delay=extra_delay))
+    return plant_margins(design, plant, extra_delay=extra_delay,
+                         unstable_plant_poles=unstable_plant_poles,
+                         plant_integrators=plant_integrators)
+
+
+def plot_measured_bode(measured, identification, ax=None):
+    """Bode diagram of a measured response with the identified asymptote ``b / s^n``.
+
+    Parameters
+    ----------
+    measured : adrc_design.measured.MeasuredFRD
+        The data.
+    identification : adrc_design.identify.FrdIdentification
+        Its identification (the band is shaded; no asymptote is drawn without a gain).
+    ax : sequence of two matplotlib Axes, optional
+        (magnitude, phase) axes; a new figure when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(2, 1, figsize=(7.5, 5.5), sharex=True)
+    else:
+        fig = ax[0].figure
+    w = np.asarray(measured.omega)
+    P = np.asarray(measured.response)
+    am, ap = ax
+    am.loglog(w, np.abs(P), ".", ms=2.5, color="C0", label=f"measured ({measured.rows} points)")
+    ap.semilogx(w, np.rad2deg(np.unwrap(np.angle(P))), ".", ms=2.5, color="C0")
+    r = identification
+    if r.b is not None:
+        model = abs(r.b) / w ** r.order
+        ok = "trusted" if r.trusted else "NOT trusted"
+        am.loglog(w, model, "-", color="C1", lw=1.2,
+                  label=f"identified |b|/ω^{r.order}, b = {r.b:.4g} ({ok})")
+        ph = -90.0 * r.order + (0.0 if r.b > 0 else -180.0)
+        # the same branch as the unwrapped data at the band's lower end
+        lo = r.band_rad_s[0]
+        k = int(np.clip(np.searchsorted(w, lo), 0, w.size - 1))
+        data_ph = float(np.rad2deg(np.unwrap(np.angle(P)))[k])
+        ph += 360.0 * round((data_ph - ph) / 360.0)
+        ap.semilogx(w, np.full_like(w, ph), "-", color="C1", lw=1.2)
+    for a in ax:
+        a.axvspan(*r.band_rad_s, color="C1", alpha=0.12, lw=0, label="fit band" if a is am
+                  else None)
+        for f in r.resonances_rad_s:
+            a.axvline(f, color="C3", lw=0.8, ls=":")
+        for f in r.antiresonances_rad_s:
+            a.axvline(f, color="C2", lw=0.8, ls=":")
+        a.grid(True, which="both", alpha=0.3)
+    am.set_ylabel("|P|")
+    ap.set_ylabel("phase (deg)")
+    ap.set_xlabel("ω (rad/s)")
+    am.legend(fontsize=8, loc="lower left")
+    am.set_title("Measured frequency response and the identified asymptote "
+                 "(dotted: resonances red, anti-resonances green)", fontsize=9)
+    return fig
 
 
 def margins_rows(columns):
@@ -108,6 +192,8 @@ def margins_rows(columns):
         return "; ".join(f"{g.db:+.2f} dB (×{g.factor:.3g}) at {fmt(g.rad_s)} rad/s" for g in gs)
 
     def stab(m):
+        if m.closed_loop_stable is None:
+            return ("html", '<span class="bad">not decided</span>')
         return ("html", '<span class="ok">stable</span>') if m.closed_loop_stable else (
             "html", '<span class="bad">UNSTABLE</span>')
 
@@ -135,7 +221,8 @@ def margins_rows(columns):
         return f"→ {fmt(m.noise_gain_hf)}"
 
     spec = [
-        ("closed loop (from its poles)", stab),
+        ("closed loop (" + ("from its poles" if columns and columns[0][1].stability_method
+                            == "closed-loop poles" else "Nyquist criterion") + ")", stab),
         ("phase margin", lambda m: fmt(m.phase_margin_deg, unit="°")),
         ("gain crossover", lambda m: fmt(m.crossover_rad_s, unit="rad/s")),
         ("gain margin(s), decrease", lambda m: gm_list(m, "decrease")),
@@ -177,30 +264,58 @@ def build(ctx) -> Section:
     -------
     adrc_design.report.Section
     """
+    with warnings.catch_warnings():
+        # the measured-range cautions are shown once, from the design's margins
+        warnings.simplefilter("ignore")
+        return _build(ctx)
+
+
+def _build(ctx) -> Section:
     d, plant = ctx.design, ctx.plant
     delay = ctx.config.analysis.extra_delay
-    plant_desc = ctx.config.plant.description
+    pcfg = ctx.config.plant
+    plant_desc = pcfg.description
+    frd = is_frd(plant)
+    kw = ({"unstable_plant_poles": int(pcfg.params.get("unstable_plant_poles", 0)),
+           "plant_integrators": int(pcfg.params.get("plant_integrators", 0))} if frd else {})
     ctx.progress("margins of the design")
-    m = design_margins(d, plant, extra_delay=delay)
+    m = design_margins(d, plant, extra_delay=delay, **kw)
     ctx.cache["frequency.margins"] = m
     cols = [(("discrete, h = " + fmt(d.h, unit="s")) if d.h else "continuous", m)]
     extra = {}
     if d.h is not None:
-        mc = design_margins(d.replace(h=None), plant)
+        mc = design_margins(d.replace(h=None), plant, **kw)
         cols.append(("continuous counterpart", mc))
         extra["margins_continuous"] = mc.to_dict()
         if delay == 0:
-            md = design_margins(d, plant, extra_delay=1)
+            md = design_margins(d, plant, extra_delay=1, **kw)
             cols.append(("discrete + 1 sample delay", md))
             extra["margins_extra_delay_1"] = md.to_dict()
     k = float(d.wo / d.wc)
-    src_loop = (f"analysis.loops(LADRCDesign(order={d.order}, b0={d.b0:.6g}, wo={d.wo:.6g}, "
-                f"wc={d.wc:.6g}, h={d.h}, p_on={d.p_on!r}).controller_ss(), plant"
-                f"{', extra_delay=%d' % delay if delay else ''})")
-    figs = [
+    ctor = (f"LADRCDesign(order={d.order}, b0={d.b0:.6g}, wo={d.wo:.6g}, wc={d.wc:.6g}, "
+            f"h={d.h}, p_on={d.p_on!r}).controller_ss()")
+    if frd:
+        src_loop = (f"analysis.frd_loops({ctor}, measured plant"
+                    + "".join(f", {n}={v}" for n, v in kw.items() if v)
+                    + (f", extra_delay={delay}" if delay else "") + ")")
+    else:
+        src_loop = (f"analysis.loops({ctor}, plant"
+                    f"{', extra_delay=%d' % delay if delay else ''})")
+    figs = []
+    measured = pcfg.extras.get("measured") if frd else None
+    ident = pcfg.extras.get("identification") if frd else None
+    if measured is not None and ident is not None:
+        figs.append(ReportFigure(
+            "measured-bode", "The measured frequency response (dots) and the identified "
+            f"high-frequency asymptote b/s^{ident.order} (line) over its fit band (shaded); "
+            "dotted lines mark the resonances and anti-resonances found in the data.",
+            f"adrc_design.report.frequency.plot_measured_bode(load_frd({measured.source!r}), "
+            "identify_frd(...))", plot_measured_bode(measured, ident)))
+    figs += [
         ReportFigure("bode", "Bode diagram of the loop L = C_y P (loop broken at the plant "
                      "input) with every gain crossover (phase margin, green), gain-decrease "
-                     "(red) and gain-increase (orange) margin marked.",
+                     "(red) and gain-increase (orange) margin marked"
+                     + (", on the measured points." if frd else "."),
                      f"analysis.plots.bode_margins(analysis.margins({src_loop}))",
                      bode_margins(m)),
         ReportFigure("sensitivities", "Left: |S| and |T| with their peaks Ms and Mt. Right: "
@@ -213,15 +328,26 @@ def build(ctx) -> Section:
                      nyquist_plot(m)),
     ]
     ctx.progress("study over k = wo/wc")
-    sk = study_k(lambda kk: d.replace(wo=kk * float(d.wc)).controller_ss(), plant,
-                 _with_value(K_GRID, k), marker=k, extra_delay=delay)
+    k_grid = _with_value(K_GRID, k)
+    if frd:
+        sk = sweep(k_grid, lambda kk: design_loops(d.replace(wo=kk * float(d.wc)), plant,
+                                                   extra_delay=delay, **kw),
+                   parameter="k", label="k = ω_o / ω_c", marker=k)
+    else:
+        sk = study_k(lambda kk: d.replace(wo=kk * float(d.wc)).controller_ss(), plant,
+                     k_grid, marker=k, extra_delay=delay)
     figs.append(ReportFigure(
         "study-k", f"Margins, sensitivity peaks and peak noise gain |C S| against "
         f"k = ω_o/ω_c at fixed ω_c = {d.wc:.4g} rad/s (dashed: this design, k = {k:.3g}).",
         "analysis.studies.study_k(k -> design.replace(wo=k*wc).controller_ss(), plant, k grid)",
         sk.plot()))
     ctx.progress("study over b/b0")
-    sb = study_b_ratio(d.controller_ss(), plant, B_RATIO_GRID, extra_delay=delay)
+    if frd:
+        base = design_loops(d, plant, extra_delay=delay, **kw)
+        sb = sweep(B_RATIO_GRID, base.with_plant_gain, parameter="b_ratio", label="b / b0",
+                   marker=1.0)
+    else:
+        sb = study_b_ratio(d.controller_ss(), plant, B_RATIO_GRID, extra_delay=delay)
     figs.append(ReportFigure(
         "study-b-ratio", "Margins against the plant-gain mismatch b/b0 (the plant scaled, the "
         "controller unchanged); shaded: closed loop unstable.",
@@ -230,12 +356,26 @@ def build(ctx) -> Section:
     woh = None if d.h is None else float(d.wo * d.h)
     ctx.progress("study over wo*h")
     grid = WOH_GRID if woh is None else _with_value(WOH_GRID, woh)
-    sh = study_sample_time(lambda hh: d.replace(h=hh).controller_ss(), plant,
-                           grid / float(d.wo), wo=float(d.wo), marker=woh, extra_delay=delay)
+    dropped = ""
+    if frd:
+        # a sampled loop on measured data needs the crossover region below pi/h
+        w_hi = float(np.asarray(measured.omega if measured is not None else plant.omega)[-1])
+        keep = [x for x in grid if math.pi * float(d.wo) / x >= min(w_hi, 10 * float(d.wo))]
+        dropped = (f" Only ω_o h up to {max(keep):.3g} is shown: above it the Nyquist "
+                   "frequency π/h falls below the measured range's top or ten times ω_o."
+                   if len(keep) < len(grid) and keep else "")
+        grid = np.asarray(keep if keep else grid[:1])
+        sh = sweep(grid, lambda x: design_loops(d.replace(h=x / float(d.wo)), plant,
+                                                extra_delay=delay, **kw),
+                   parameter="wo_h", label="ω_o h", marker=woh)
+    else:
+        sh = study_sample_time(lambda hh: d.replace(h=hh).controller_ss(), plant,
+                               grid / float(d.wo), wo=float(d.wo), marker=woh,
+                               extra_delay=delay)
     figs.append(ReportFigure(
         "study-sample-time", "Margins of the discrete (current-estimator) implementation "
         "against ω_o h" + (f" (dashed: this design, ω_o h = {woh:.3g})" if woh else "")
-        + "; the left end approaches the continuous design.",
+        + "; the left end approaches the continuous design." + dropped,
         "analysis.studies.study_sample_time(h -> design.replace(h=h).controller_ss(), plant, "
         "h grid)", sh.plot()))
     studies["wo_h"] = sh.to_dict()
@@ -244,17 +384,52 @@ def build(ctx) -> Section:
     woh_txt = f", ω_o h = {woh:.4g}" if woh else ""
     timing = ("sample time h = " + esc(fmt(float(d.h), 6)) + " s (current estimator)"
               if d.h else "continuous time")
+    hold = (" (zero-order-hold equivalent at h: the first term of the aliasing sum on the "
+            "measured points)" if frd else " (zero-order-hold discretized at h)") if d.h else ""
     body = [
         f"<p>Design: order n = {d.order}, b0 = {esc(fmt(float(d.b0), 6))}, "
         f"ω_o = {esc(fmt(float(d.wo), 6))} rad/s, ω_c = {esc(fmt(float(d.wc), 6))} rad/s "
         f"(k = ω_o/ω_c = {k:.4g}{woh_txt}), P term on {esc(d.p_on)}; "
         f"{timing}"
         f"{', plus %d sample(s) of computation delay' % delay if delay else ''}.</p>",
-        f"<p>Plant: {esc(plant_desc)}"
-        f"{' (zero-order-hold discretized at h)' if d.h else ''}.</p>",
+        f"<p>Plant: {esc(plant_desc)}{hold}.</p>",
+    ]
+    summary_plant = {}
+    if frd and measured is not None:
+        lo, hi = measured.frequency_range_rad_s
+        body.append(
+            f"<p>Where the plant comes from: the file {esc(str(measured.source))}, "
+            f"{measured.rows} measured points from {esc(fmt(lo, 4))} to {esc(fmt(hi, 4))} rad/s "
+            f"({esc(fmt(lo / (2 * math.pi), 4))} to {esc(fmt(hi / (2 * math.pi), 4))} Hz), "
+            f"columns {esc(', '.join(measured.columns))}. Every margin below is computed on "
+            "these points (interpolated between them in log frequency); stability by the "
+            "Nyquist criterion with " + f"{kw['unstable_plant_poles']} unstable plant pole(s) "
+            f"and {kw['plant_integrators']} plant integrator(s) as configured.</p>")
+        if ident is not None:
+            if ident.b is not None:
+                idt = (f"order n = {ident.order}, b = {esc(fmt(ident.b, 5))} "
+                       f"(b/b0 = {ident.b / float(d.b0):.4g}) from the band "
+                       f"{esc(fmt(ident.band_rad_s[0], 4))} to {esc(fmt(ident.band_rad_s[1], 4))} "
+                       f"rad/s ({ident.points} points), residual {ident.residual:.3g}")
+            else:
+                idt = "no gain"
+            verdict = ("trusted" if ident.trusted else "<b>not trusted</b>: "
+                       + esc("; ".join(ident.reasons)))
+            body.append(f"<p>Identified from the data (adrc_design.identify.identify_frd): "
+                        f"{idt}; {verdict}.</p>")
+        summary_plant = {"file": measured.source, "rows": measured.rows,
+                         "frequency_range_rad_s": [lo, hi],
+                         "identification": None if ident is None else ident.to_dict()}
+    cautions = list(dict.fromkeys([*m.range_warnings, *m.reliability_notes]))
+    if cautions:
+        body.append("<p>Cautions:</p><ul>" + "".join(f"<li>{esc(c)}</li>" for c in cautions)
+                    + "</ul>")
+    body += [
         table(header, rows),
         "<p>Definitions. L = C_y P with C_y the controller's y → u channel negated; "
-        "S = 1/(1+L), T = L/(1+L). Stability is decided from the closed-loop poles. A "
+        "S = 1/(1+L), T = L/(1+L). Stability is decided from the closed-loop poles"
+        + (" (here, for measured data, by the Nyquist criterion: Z = N + P)" if frd else "")
+        + ". A "
         "<i>decrease</i> gain margin is a phase crossover where |L| &gt; 1: the loop gain may "
         "drop by that factor before instability (LADRC on b/s² is conditionally stable: the "
         "observer's integrator gives L a triple integrator). An <i>increase</i> margin is where "
@@ -265,6 +440,8 @@ def build(ctx) -> Section:
         "spans ~20 decades) and found by root refinement on a dense grid.</p>",
     ]
     summary = {"margins": m.to_dict(), **extra, "k_ratio": k, "wo_h": woh,
-               "plant": ctx.config.plant.to_dict(), "studies": studies}
+               "plant": pcfg.to_dict(), "studies": studies}
+    if summary_plant:
+        summary["plant_data"] = summary_plant
     return Section(title="Frequency-domain analysis", html="\n".join(body),
                    figures=tuple(figs), summary=summary)

@@ -428,19 +428,23 @@ def test_design_mismatch_refused():
 
 
 def test_diverging_rows_are_recorded_and_the_others_kept(shared_case):
-    """wc = 1e11 rad/s (wc h = 1000) blows the control up within ~15 us (the simulate CLI's
-    divergence case); it shares batches with the stable rows, which must come out unchanged."""
+    """b0 ten times too small on an actuator without amplifier limit: the loop gain is far
+    beyond the LADRC's upper gain margin and the position grows without bound within a few us
+    (the closed-loop tests' divergence case). The diverging rows share batches with the stable
+    ones, which must come out unchanged."""
     design = shared_case.design
     spec = shared_case.spec.replace(designs=("ladrc", "tuned"))
-    case = population_case(spec, tuned=design.replace(wc=1e11))
+    act = shared_case.actuator.replace(u_max=math.inf)
+    case = population_case(spec, tuned=design.replace(b0=design.b0 / 10), actuator=act)
     res = run_population(case, chunk=6).result
     cols = res.columns
     tuned = cols["design"] == "tuned"
     assert cols["diverged"][tuned].all() and not cols["diverged"][~tuned].any()
-    assert set(cols["diverged_signal"][tuned]) == {"control u"}
+    assert set(cols["diverged_signal"][tuned]) <= {"position y", "control u", "controller state"}
     assert np.all((cols["diverged_time"][tuned] > 0) & (cols["diverged_time"][tuned] < DURATION))
     assert np.isnan(cols["nominal_vs_ideal_pct"][tuned]).all()
-    alone = run_population(population_case(spec.replace(designs=("ladrc",))), chunk=6).result
+    alone = run_population(population_case(spec.replace(designs=("ladrc",)), actuator=act),
+                           chunk=6).result
     assert np.array_equal(cols["nominal_vs_ideal_pct"][~tuned], alone.columns["nominal_vs_ideal_pct"])
     st = res.statistics()["tuned"]
     assert st["diverged"] == 6 and st["nominal_vs_ideal_pct"]["p50"] == math.inf

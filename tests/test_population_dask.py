@@ -50,7 +50,21 @@ def test_running_scheduler_on_loopback(tmp_path, capsys):
         rc = main(["population", "--config", str(f), "--json", "--quiet", "--dask",
                    cluster.scheduler_address])
         remote = json.loads(capsys.readouterr().out)
+        # Ctrl-C during a Dask run: the pending chunks are cancelled, the finished ones kept
+        spec = PopulationSpec(n=6, seed=2, duration=30e-6, designs=("ladrc",))
+        case = population_case(spec)
+        engine = parse_engine(cluster.scheduler_address)
+
+        def stop(done, total):
+            raise KeyboardInterrupt
+
+        with pytest.raises(KeyboardInterrupt):
+            run_population(case, engine=engine, out=tmp_path / "run", chunk=1, on_chunk=stop)
+        kept = len(list((tmp_path / "run" / "parts").glob("part-*.parquet")))
+        again = run_population(case, out=tmp_path / "run", chunk=2, resume=True)
     finally:
         cluster.close()
+    assert kept == 1 and again.reused == 1
+    _same(again.result.columns, run_population(case).result.columns)
     assert rc == 0 and remote["run"]["engine"] == f"dask scheduler {cluster.scheduler_address}"
     assert remote["statistics"] == local["statistics"] and remote["yield"] == local["yield"]

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import InvalidParameterError
+from .limits import check_design_numbers
 from ._validation import check_choice, check_int, check_nonzero, check_optional_positive, check_positive
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -372,6 +373,8 @@ class LADRCDesign:
         set_(self, "wc", check_positive("wc", wc))
         set_(self, "h", check_optional_positive("h", self.h))
         set_(self, "p_on", check_choice("p_on", self.p_on, P_ON_VARIANTS))
+        # documented ranges (adrc_design.limits) before any derivation: no overflow, no hang
+        check_design_numbers(self.order, self.b0, self.wo, self.wc, self.h)
         set_(self, "controller_tuning",
              check_choice("controller_tuning", self.controller_tuning, CONTROLLER_TUNINGS))
         if self.controller_tuning == "discrete" and self.h is None:
@@ -780,7 +783,8 @@ class LADRCDesign:
         vals = _sym().filtered_pid_func(self.order, self.p_on)(*self._gain_args(self.beta))
         return FilteredPID(*(float(v) for v in vals))
 
-    def runtime(self, u_min: float | None = None, u_max: float | None = None) -> "LADRCController":
+    def runtime(self, u_min: float | None = None, u_max: float | None = None,
+                rate_limit: float | None = None) -> "LADRCController":
         """A per-sample controller for your own loop (needs ``h``); see :class:`LADRCController`.
 
         Parameters
@@ -789,6 +793,9 @@ class LADRCDesign:
             Limits of the control signal in control units (``u_min < u_max`` when both are
             given); ``None`` (default) leaves that side unlimited. The observer is fed the
             limited value, which is the anti-windup of LADRC.
+        rate_limit : float or None, optional
+            Largest rate of change of the control in control units per second (> 0);
+            ``None`` (default): unlimited.
 
         Returns
         -------
@@ -797,11 +804,12 @@ class LADRCDesign:
         Raises
         ------
         ValueError
-            For a continuous design (``h`` is None) or ``u_min >= u_max``.
+            For a continuous design (``h`` is None), ``u_min >= u_max`` or
+            ``rate_limit <= 0``.
         """
         from .runtime import LADRCController
 
-        return LADRCController(self, u_min=u_min, u_max=u_max)
+        return LADRCController(self, u_min=u_min, u_max=u_max, rate_limit=rate_limit)
 
 
 # ----------------------------------------------------------------------------- reference maps

@@ -88,14 +88,14 @@ class _EulerGammaController:
         m = d.discrete_matrices()
         gamma_euler = (d.eso_matrices().B * d.h).tolist()
         src = _generate_source(m.Phi.tolist(), gamma_euler, m.H[0].tolist(), d.beta_current.tolist(),
-                               d.k.tolist(), d.b0, d.p_on, None, None)
+                               d.k.tolist(), d.b0, d.p_on, None, None, d.feedforward_gains.tolist())
         ns: dict = {}
         exec(src, ns)
         self._make = ns["make"]
         self.reset(np.zeros(d.order + 1))
 
     def reset(self, z0):
-        self.step, self._get, _ = self._make(tuple(z0), tuple(z0))
+        self.step, self._get = self._make(tuple(z0), tuple(z0), 0.0, 0.0, 0.0, None)
 
     @property
     def z_pred(self):
@@ -258,3 +258,224 @@ def test_invalid_design_and_reset(paper_discrete, paper_continuous):
         ctl.reset([0.0, float("nan"), 0.0])
     with pytest.raises(TypeError, match="z0 must be real numbers"):
         ctl.reset(["a", "b", "c"])
+
+
+# ------------------------------------------------------------------ the fuller controller
+class RefLADRC:
+    """Reference implementation written here (numpy, no code generation): current estimator,
+    feedforward law, rate limit, limits, bumpless start and bumpless retune as documented."""
+
+    def __init__(self, d, u_min=None, u_max=None, rate=None):
+        self.u_min, self.u_max, self.rate = u_min, u_max, rate
+        self._set(d)
+        N = d.order + 1
+        self.x = np.zeros(N)
+        self.z = np.zeros(N)
+        self.u = 0.0
+        self.last = (0.0, 0.0, None)
+
+    def _set(self, d):
+        m = d.discrete_matrices()
+        self.d = d
+        self.Phi, self.Gam = np.array(m.Phi), np.array(m.Gamma[:, 0])
+        self.L, self.k, self.b0 = np.array(d.beta_current), np.array(d.k), d.b0
+
+    def law_without_f(self, r, y, z, rd):
+        n = self.d.order
+        p = (r - y) if self.d.p_on == "measured" else (r - z[0])
+        ff = np.zeros(n) if rd is None else np.asarray(rd)  # c = [k1..kn, 1]: r^(i-1) with k_i
+        c = np.r_[self.k[1:], 1.0]
+        return self.k[0] * p + float(np.sum(c * ff)) - float(self.k[1:] @ z[1:n])
+
+    def step(self, r, y, rd=None):
+        self.z = self.x + self.L * (y - self.x[0])
+        v = (self.law_without_f(r, y, self.z, rd) - self.z[-1]) / self.b0
+        if self.rate is not None:
+            du = self.rate * self.d.h
+            v = min(max(v, self.u - du), self.u + du)
+        if self.u_max is not None:
+            v = min(v, self.u_max)
+        if self.u_min is not None:
+            v = max(v, self.u_min)
+        self.u = v
+        self.last = (r, y, rd)
+        self.x = self.Phi @ self.z + self.Gam * v
+        return v
+
+    def bumpless(self, y, u):
+        N = self.d.order + 1
+        self.z = np.r_[y, np.zeros(N - 2), -self.b0 * u]
+        self.x = self.z.copy()
+        self.u = u
+        self.last = (y, y, None)
+
+    def retune(self, d):
+        self._set(d)
+        r, y, rd = self.last
+        self.z = self.z.copy()
+        self.z[-1] = self.law_without_f(r, y, self.z, rd) - self.b0 * self.u
+        self.x = self.Phi @ self.z + self.Gam * self.u
+
+
+def _signals(n_steps, order, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_steps)
+    r = (0.5 * np.sin(2e-2 * t) + 0.3 * (t > n_steps // 3)).tolist()
+    y = (0.9 * np.array(r) + 0.05 * rng.standard_normal(n_steps)).tolist()
+    rd = [tuple(float(v) for v in rng.standard_normal(order) * 10.0 ** np.arange(1, order + 1))
+          for _ in range(n_steps)]
+    return r, y, rd
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+@pytest.mark.parametrize("p_on", ["estimate", "measured"])
+def test_rate_limit_limits_and_feedforward_against_the_reference(n, p_on):
+    d = LADRCDesign(order=n, b0=40.0, wo=200.0, wc=60.0, h=1e-3, p_on=p_on)
+    ctl = d.runtime(u_min=-2.0, u_max=1.5, rate_limit=300.0)
+    ref = RefLADRC(d, -2.0, 1.5, 300.0)
+    r, y, rd = _signals(400, n)
+    rate_active = 0
+    for k in range(400):
+        dk = rd[k] if k % 3 else None  # the feedforward input, on and off
+        prev = ctl.u
+        u = ctl.step(r[k], y[k], dk)
+        u_ref = ref.step(r[k], y[k], dk)
+        assert u == pytest.approx(u_ref, rel=1e-12, abs=1e-12)
+        np.testing.assert_allclose(ctl.z, ref.z, rtol=1e-10, atol=1e-10 * np.abs(ref.z).max())
+        assert abs(u - prev) <= 300.0 * d.h * (1 + 1e-12)
+        rate_active += abs(abs(u - prev) - 0.3) < 1e-12
+    assert rate_active > 20  # the rate limit was active
+
+
+def test_feedforward_with_exact_derivatives_tracks_a_sine():
+    """On the exact ZOH chain (b = b0) the feedforward removes the 2 w / wc lag of the ideal loop."""
+    n, wo, h, b0 = 2, 3e3, 2e-5, 5.0
+    d = LADRCDesign(order=n, b0=b0, wo=wo, wc=wo / 3, h=h)
+    Phi_p, Gam_p = zoh_chain(n, b0, h)
+    w = 50.0
+    errs = {}
+    for ff in (False, True):
+        ctl = d.runtime()
+        xp = np.zeros(n)
+        e = []
+        for k in range(20000):
+            t = k * h
+            r = math.sin(w * t)
+            e.append(r - xp[0])
+            u = ctl.step(r, xp[0], (w * math.cos(w * t), -w * w * r) if ff else None)
+            xp = Phi_p @ xp + Gam_p * u
+        errs[ff] = np.max(np.abs(e[10000:]))
+    s = 1j * w  # the ideal loop's r -> e: 1 - wc^2 / (s + wc)^2
+    # (sampled at wc h = 0.02: the continuous value to a few per cent)
+    assert errs[False] == pytest.approx(abs(s * (s + 2 * d.wc) / (s + d.wc) ** 2), rel=0.03)
+    assert errs[True] < 1e-3 * errs[False]
+
+
+def test_bad_derivatives_are_named_and_leave_the_state_alone(paper_discrete):
+    ctl = paper_discrete.runtime()
+    ctl.step(0.1, 0.0)
+    before = (ctl.z.tolist(), ctl.z_pred.tolist(), ctl.u)
+    for bad in ((1.0,), (1.0, 2.0, 3.0), 5.0):
+        with pytest.raises(ValueError, match="r_derivatives must be a sequence of the 2"):
+            ctl.step(0.1, 0.0, bad)
+    assert (ctl.z.tolist(), ctl.z_pred.tolist(), ctl.u) == before
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+@pytest.mark.parametrize("p_on", ["estimate", "measured"])
+def test_bumpless_start(n, p_on):
+    """reset(y, u): the next control equals u when r = y and nothing moves, and stays there on a
+    plant at rest holding u (its disturbance cancels b0 u)."""
+    b0 = -3.3
+    d = LADRCDesign(order=n, b0=b0, wo=400.0, wc=100.0, h=1e-3, p_on=p_on)
+    ctl = d.runtime(u_min=-1.0, u_max=1.0, rate_limit=50.0)
+    ref = RefLADRC(d, -1.0, 1.0, 50.0)
+    rng = np.random.default_rng(n)
+    for y0, u0 in zip(rng.uniform(-1, 1, 25), rng.uniform(-1, 1, 25)):
+        ctl.reset(y=float(y0), u=float(u0))
+        assert ctl.u == u0 and ctl.z[0] == y0
+        np.testing.assert_allclose(ctl.z, np.r_[y0, np.zeros(n - 1), -b0 * u0], rtol=1e-15)
+        # to the last bit (exactly when a float f makes -f / b0 round to u0)
+        assert abs(ctl.step(float(y0), float(y0)) - u0) <= math.ulp(u0)
+    # the plant at rest: y^(n) = b0 (u + d), d = -u0; the loop stays put
+    y0, u0 = 0.25, 0.4
+    ctl.reset(y=y0, u=u0)
+    ref.bumpless(y0, u0)
+    Phi_p, Gam_p = zoh_chain(n, b0, d.h)
+    xp = np.r_[y0, np.zeros(n - 1)]
+    for _ in range(200):
+        u = ctl.step(y0, xp[0])
+        assert u == pytest.approx(ref.step(y0, xp[0]), rel=1e-12)
+        xp = Phi_p @ xp + Gam_p * (u - u0)
+    assert abs(u - u0) < 1e-10 and abs(xp[0] - y0) < 1e-10
+
+
+def test_bumpless_reset_checks_its_arguments(paper_discrete):
+    ctl = paper_discrete.runtime(u_min=-1.0, u_max=1.0)
+    with pytest.raises(ValueError, match="needs both y and u"):
+        ctl.reset(y=0.1)
+    with pytest.raises(ValueError, match="z0 or \\(y, u\\), not both"):
+        ctl.reset([0.0, 0.0, 0.0], y=0.1, u=0.0)
+    with pytest.raises(ValueError, match="u must lie within the limits"):
+        ctl.reset(y=0.1, u=1.5)
+    with pytest.raises(ValueError, match="y must be a finite float"):
+        ctl.reset(y=float("nan"), u=0.0)
+    with pytest.raises(ValueError, match="rate_limit must be a finite float > 0"):
+        paper_discrete.runtime(rate_limit=0.0)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+@pytest.mark.parametrize("change", [{"wc": 40.0}, {"wo": 250.0}, {"b0": 30.0},
+                                    {"wo": 500.0, "wc": 150.0, "b0": 70.0}])
+def test_retune_is_bumpless_and_matches_the_reference(n, change):
+    d = LADRCDesign(order=n, b0=50.0, wo=400.0, wc=100.0, h=1e-3)
+    ctl = d.runtime(u_min=-5.0, u_max=5.0)
+    ref = RefLADRC(d, -5.0, 5.0)
+    Phi_p, Gam_p = zoh_chain(n, 60.0, d.h)  # b = 1.2 b0: a real model error
+    r, _, rd = _signals(300, n, seed=2)
+    xp = np.zeros(n)
+    us = []
+    for k in range(300):
+        if k == 150:
+            u_last = ctl.u
+            ctl.retune(**change)
+            ref.retune(d.replace(**change))
+            assert ctl.design == d.replace(**change)
+            # the new law at the last sample's r, y, derivatives and estimate gives the last u
+            last_r, last_y, last_d = ref.last
+            law = (ref.law_without_f(last_r, last_y, ctl.z, last_d) - ctl.z[-1]) / ctl.design.b0
+            assert law == pytest.approx(u_last, rel=1e-12, abs=1e-15)
+            np.testing.assert_allclose(ctl.z_pred, ref.x, rtol=1e-12, atol=1e-12)
+        dk = rd[k] if k % 2 else None
+        u = ctl.step(r[k], xp[0], dk)
+        assert u == pytest.approx(ref.step(r[k], xp[0], dk), rel=1e-9, abs=1e-12)
+        xp = Phi_p @ xp + Gam_p * u
+        us.append(u)
+    du = np.abs(np.diff(us))
+    # the step at the retune is no larger than the ordinary sample-to-sample changes around it
+    assert du[149] <= 3 * np.max(du[100:149]) + 1e-12
+
+
+def test_a_naive_gain_swap_jumps():
+    """What the bumpless retune avoids: swapping the gains of a moving loop keeps f and jumps.
+    Measured against the sample-to-sample change the old controller would have made."""
+    d = LADRCDesign(order=2, b0=50.0, wo=400.0, wc=100.0, h=1e-3)
+    Phi_p, Gam_p = zoh_chain(2, 50.0, d.h)
+
+    def run(k):
+        ctl = d.runtime()
+        xp = np.zeros(2)
+        for _ in range(k):
+            u = ctl.step(1.0, xp[0])
+            xp = Phi_p @ xp + Gam_p * u
+        return ctl, xp, u
+
+    ctl, xp, u = run(30)  # in the middle of the step response
+    old, _, _ = run(30)
+    du_old = old.step(1.0, xp[0]) - u
+    naive = d.replace(wc=40.0).runtime()
+    naive.reset(ctl.z_pred)
+    du_naive = naive.step(1.0, xp[0]) - u
+    ctl.retune(wc=40.0)
+    du_bumpless = ctl.step(1.0, xp[0]) - u
+    assert abs(du_naive - du_old) > 10 * abs(du_bumpless - du_old)

@@ -132,6 +132,12 @@ def test_positive_parameter_needs_a_positive_support():
     with pytest.raises(ValueError, match="b_scale must stay > 0"):
         PopulationSpec(parameters={"b_scale": Distribution.normal(1.0, 0.1)})
     PopulationSpec(parameters={"b_scale": Distribution.normal(1.0, 0.1, low=0.5)})
+    with pytest.raises(ValueError, match="wn_scale must stay <= 100"):
+        PopulationSpec(parameters={"wn_scale": 1e300})  # wn^2 would overflow
+    with pytest.raises(ValueError, match="b_scale must stay <= 100"):
+        PopulationSpec(parameters={"b_scale": Distribution.lognormal(1.0, 0.1)})  # unbounded
+    with pytest.raises(ValueError, match="hysteresis_shift must stay within"):
+        PopulationSpec(parameters={"hysteresis_shift": Distribution.normal(0.0, 0.1)})
     with pytest.raises(ValueError, match="unknown parameter"):
         PopulationSpec(parameters={"mass": 1.0})
     with pytest.raises(ValueError, match="n must be >= 1"):

@@ -70,7 +70,9 @@ __all__ = [
     "ERROR_FIGURES",
     "FIGURES",
     "LIMIT_KEYS",
+    "MAX_FACTOR",
     "MAX_N",
+    "MAX_SHIFT",
     "MIN_MASS",
     "PARAMETERS",
     "Distribution",
@@ -97,6 +99,10 @@ DEFAULT_DESIGNS = ("ladrc", "pi", "inverse-pi")
 DEFAULT_N = 100
 #: the largest population accepted at all (stage indices are int64)
 MAX_N = 2**62
+#: the largest factor on a nominal value a stage may have (a population of one product)
+MAX_FACTOR = 100.0
+#: the largest loop shift (reference units; the Preisach grid spans about +-1)
+MAX_SHIFT = 10.0
 
 #: error figures (% of the error scale), against the ideal loop and against r
 ERROR_FIGURES = tuple(f"{w}_vs_{a}_pct" for a in ("ideal", "reference")
@@ -468,6 +474,8 @@ class Parameter:
         Axis label.
     positive : bool
         Whether every value must be > 0 (the factors; the loop shift is an offset).
+        A factor must also stay <= :data:`MAX_FACTOR`, an offset within
+        ``+-`` :data:`MAX_SHIFT`.
     default : Distribution
         The default spread.
     """
@@ -488,13 +496,22 @@ class Parameter:
         Raises
         ------
         ValueError
-            A positive parameter whose distribution can reach 0 or below (give ``low > 0``
-            or use a lognormal).
+            A factor whose distribution can reach 0 or below (give ``low > 0`` or use a
+            lognormal) or above :data:`MAX_FACTOR`, or an offset that can leave
+            ``[-MAX_SHIFT, MAX_SHIFT]`` (give bounds).
         """
-        lo, _ = dist.support()
-        if self.positive and not (lo > 0 or (dist.kind == "lognormal" and lo >= 0)):
-            raise ValueError(f"{self.name} must stay > 0, but {dist.describe()} can reach "
-                             f"{lo:g}: give low > 0 or use a lognormal")
+        lo, hi = dist.support()
+        if self.positive:
+            if not (lo > 0 or (dist.kind == "lognormal" and lo >= 0)):
+                raise ValueError(f"{self.name} must stay > 0, but {dist.describe()} can reach "
+                                 f"{lo:g}: give low > 0 or use a lognormal")
+            if hi > MAX_FACTOR:
+                raise ValueError(f"{self.name} must stay <= {MAX_FACTOR:g} (a factor on the "
+                                 f"nominal value), but {dist.describe()} can reach {hi:g}: "
+                                 f"give high <= {MAX_FACTOR:g}")
+        elif not (-MAX_SHIFT <= lo and hi <= MAX_SHIFT):
+            raise ValueError(f"{self.name} must stay within +-{MAX_SHIFT:g}, but "
+                             f"{dist.describe()} can reach [{lo:g}, {hi:g}]: give low and high")
 
 
 #: the stage parameters, in the order they are drawn

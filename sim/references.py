@@ -617,7 +617,8 @@ class SampledReference:
     """A sampled reference (e.g. read from a file), evaluated at any time.
 
     Between samples the value is interpolated linearly (``interpolation = "linear"``) or held
-    (``"hold"``: the last sample at or before ``t``); before the first sample it is the first
+    (``"hold"``: the last sample at or before ``t``, to within 1e-9 of the sample spacing);
+    before the first sample it is the first
     value and after the last the last value. A scenario evaluates it at its samples ``k h``:
     that is the resampling to the controller's sample time (a file sampled faster than ``h``
     is decimated, without filtering).
@@ -700,7 +701,9 @@ class SampledReference:
         t = np.asarray(t, dtype=float)
         if self.interpolation == "linear":
             return np.interp(t, self.t, self.r)
-        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, self.t.size - 1)
+        # a time within round-off of a sample counts as that sample (k h against file times)
+        tol = 1e-9 * float(np.min(np.diff(self.t)))
+        i = np.clip(np.searchsorted(self.t, t + tol, side="right") - 1, 0, self.t.size - 1)
         return self.r[i]
 
 

@@ -131,7 +131,7 @@ def test_bad_distributions(kwargs, match):
 def test_positive_parameter_needs_a_positive_support():
     with pytest.raises(ValueError, match="b_scale must stay > 0"):
         PopulationSpec(parameters={"b_scale": Distribution.normal(1.0, 0.1)})
-    PopulationSpec(parameters={"b_scale": Distribution.normal(1.0, 0.1, low=0.5)})
+    PopulationSpec(parameters={"b_scale": Distribution.normal(1.0, 0.1, low=0.5, high=2.0)})
     with pytest.raises(ValueError, match="wn_scale must stay <= 100"):
         PopulationSpec(parameters={"wn_scale": 1e300})  # wn^2 would overflow
     with pytest.raises(ValueError, match="b_scale must stay <= 100"):
@@ -145,9 +145,13 @@ def test_positive_parameter_needs_a_positive_support():
 
 
 def test_damping_spread_must_keep_the_ratio_below_one():
-    spec = PopulationSpec(parameters={"harmonic_damping_scale": Distribution.uniform(0.5, 150.0)})
-    with pytest.raises(ValueError, match="harmonic_damping_scale can reach 150"):
-        population_case(spec, build_controllers=False)
+    from adrc_design.paper import paper_actuator
+
+    spec = PopulationSpec(parameters={"harmonic_damping_scale": Distribution.uniform(0.5, 3.0)})
+    with pytest.raises(ValueError, match="harmonic_damping_scale can reach 3"):
+        population_case(spec, actuator=paper_actuator(harmonic_pole_damping=0.5),
+                        build_controllers=False)
+    population_case(spec, build_controllers=False)  # the paper's 0.01 stays <= 1
 
 
 # ----------------------------------------------------------------------------- statistics
@@ -380,7 +384,9 @@ def test_cli_unwritable_out(capsys, tmp_path):
      "population.b_scale: unknown key 'mean'"),
     ('[population]\nwn_scale = "high"\n', "population.wn_scale must be a number"),
     ('[population.harmonic_damping_scale]\ndist = "lognormal"\nmedian = 1.0\nsigma = 0.2\n',
-     "harmonic_damping_scale can reach inf"),
+     "harmonic_damping_scale must stay <= 100"),
+    (('[plant]\nharmonic_pole_damping = 0.5\n[population.harmonic_damping_scale]\n'
+     'dist = "uniform"\nlow = 0.5\nhigh = 3.0\n'), "harmonic_damping_scale can reach 3"),
     ('[population]\nn = 0\n', "population.n must be >= 1"),
     ('[population]\ndesigns = ["ladrc", "fuzzy"]\n', "population.designs: 'fuzzy'"),
     ('[population]\ndesigns = ["tuned"]\n', "no [population.tuned] table"),

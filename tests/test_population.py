@@ -312,6 +312,8 @@ def test_population_table_defaults_and_tuned():
     pc = cfg.table("population")
     assert pc.tuned.wo == 2e7 and pc.tuned.wc == pytest.approx(2e7 / 3)
     assert pc.spec.parameters["b_scale"] == Distribution.fixed(1.1)
+    # a first-order design: the second-order baselines are not in the default comparison
+    assert parse_config({"design": {"order": 1}}).table("population").spec.designs == ("ladrc",)
     # no elastic harmonic in [plant]: the harmonic factors are fixed, not drawn
     cfg = parse_config({"plant": {"elastic_harmonic": False}})
     assert "harmonic_scale" not in cfg.table("population").spec.varied()

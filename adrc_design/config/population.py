@@ -5,7 +5,8 @@
     [population]
     n = 100                       # stages, >= 1
     seed = 0                      # root seed of numpy.random.SeedSequence, >= 0
-    designs = ["ladrc", "pi", "inverse-pi"]   # also "pid", "inverse-pid", "tuned"
+    designs = ["ladrc", "pi", "inverse-pi"]   # also "pid", "inverse-pid", "tuned"; ["ladrc"]
+                                  # by default for a design of order other than 2
     noise_seed = "per-stage"      # or an integer >= 0: every stage the same noise
     duration = 500e-6             # s (default: [scenario] duration, the paper's 500 us)
     chunk = 16                    # stages per chunk (a unit of work and of a Parquet part)
@@ -98,18 +99,24 @@ def _time_domain(parsed: dict):
     ``[plant.simulation]``; its hysteresis may be None), else the built-in case's actuator and
     Preisach density. A continuous design runs at the default sample time.
     """
-    design = parsed["design"]
-    if design.h is None:
-        design = design.replace(h=paper_constants.H)  # the config's DEFAULT_H
-    sim_model = getattr(parsed["plant"], "simulation", None)
-    if sim_model is not None:
-        actuator, hysteresis = sim_model
-    else:
-        actuator, hysteresis = paper_actuator(), paper_hysteresis()
+    design, actuator, hysteresis = _plant_model(parsed)
     scenario = parsed["scenario"].scenario()
     if abs(scenario.h - design.h) > 1e-12 * design.h:
         scenario = scenario.replace(h=design.h)
     return design, actuator, hysteresis, scenario
+
+
+def _plant_model(parsed: dict):
+    """(discrete design, actuator, hysteresis) without the scenario (see :func:`_time_domain`)."""
+    design = parsed["design"]
+    if design.h is None:
+        design = design.replace(h=paper_constants.H)  # the config's DEFAULT_H
+    sim_model = getattr(parsed.get("plant"), "simulation", None)
+    if sim_model is not None:
+        actuator, hysteresis = sim_model
+    else:
+        actuator, hysteresis = paper_actuator(), paper_hysteresis()
+    return design, actuator, hysteresis
 
 
 def _distribution(value, path: str) -> Distribution:
@@ -150,7 +157,10 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
         raise ConfigError(f"{path}.n must be <= {MAX_N}, got {n}")
     seed = get_number(table, "seed", path, 0, integer=True, minimum=0)
     chunk = get_number(table, "chunk", path, DEFAULT_CHUNK, integer=True, minimum=1)
-    designs = table.get("designs", list(DEFAULT_DESIGNS))
+    # the baselines are built for the second-order actuator: a design of another order
+    # compares its LADRC alone unless the table asks for more
+    default_designs = list(DEFAULT_DESIGNS) if parsed["design"].order == 2 else ["ladrc"]
+    designs = table.get("designs", default_designs)
     if not isinstance(designs, list) or not designs or not all(isinstance(d, str) for d in designs):
         raise ConfigError(f"{path}.designs must be a non-empty list of names, got {designs!r}")
     for d in designs:
@@ -166,7 +176,13 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
         noise = get_number(table, "noise_seed", path, integer=True, minimum=0)
     duration = get_number(table, "duration", path, None, positive=True)
 
-    design, actuator, hysteresis, scenario = _time_domain(parsed)
+    # an absent table is checked against the plant and the scenario when a population runs,
+    # so that it never makes an otherwise valid case fail
+    given = bool(table)
+    if given:
+        design, actuator, hysteresis, scenario = _time_domain(parsed)
+    else:
+        design, actuator, hysteresis = _plant_model(parsed)
     params = {}
     for name in PARAMETERS:
         if name in table:
@@ -197,9 +213,9 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
     try:
         spec = PopulationSpec(n=n, seed=seed, parameters=params, designs=tuple(designs),
                               noise_seed=noise, duration=duration, limits=limits)
-        # the checks that need the plant and the scenario (damping <= 1, whole samples)
-        population_case(spec, design, tuned=tuned, actuator=actuator, hysteresis=hysteresis,
-                        scenario=scenario, build_controllers=False)
+        if given:  # the checks that need the plant and the scenario (damping <= 1, samples)
+            population_case(spec, design, tuned=tuned, actuator=actuator, hysteresis=hysteresis,
+                            scenario=scenario, build_controllers=False)
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"[{path}]: {exc}") from None
     return PopulationConfig(spec=spec, chunk=chunk, tuned=tuned)

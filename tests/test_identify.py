@@ -221,3 +221,73 @@ def test_forc_noisy_asymmetric_density():
     assert rms(exact.model) < 0.02  # the grid's own discretization: under 2 % of the range 1
     bad = identify_forc(ForcMeasurement(inputs=d, outputs=_measure(true, d, 5e-2)))
     assert not bad.trusted and any("misses the curves" in x for x in bad.reasons)
+
+
+# --------------------------------------------------------------------------- the verb
+def _write_frd(path, data):
+    with open(path, "w") as fh:
+        fh.write("omega_rad_s,re,im\n")
+        for w, z in zip(data.omega, data.response):
+            fh.write(f"{w:.17g},{z.real:.17g},{z.imag:.17g}\n")
+
+
+def _cli(capsys, *argv):
+    import json
+
+    from adrc_design.cli import main
+
+    code = main(["identify", *argv])
+    out = capsys.readouterr()
+    return code, (json.loads(out.out) if "--json" in argv and out.out else out.out), out.err
+
+
+def test_cli_identify_frd_step_forc(capsys, tmp_path, stage_ss):
+    _write_frd(tmp_path / "frd.csv", _frd(stage_ss))
+    code, d, err = _cli(capsys, "--frd", str(tmp_path / "frd.csv"), "--json")
+    assert code == 0, err
+    for key in ("order", "b", "band_rad_s", "residual", "trusted", "reasons"):
+        assert key in d
+    assert d["trusted"] is True and abs(d["b"] / B_HF - 1) < 0.02
+    s = _step(stage_ss, noise=1e-4)
+    (tmp_path / "step.csv").write_text("t,u,y\n" + "\n".join(
+        f"{a:.17g},{b:.17g},{c:.17g}" for a, b, c in zip(s.t, s.u, s.y)))
+    code, d, err = _cli(capsys, "--step", str(tmp_path / "step.csv"), "--json")
+    assert code == 0 and "window_s" in d and abs(d["b"] / B_HF - 1) < 0.05
+    code, text, err = _cli(capsys, "--step", str(tmp_path / "step.csv"))
+    assert code == 0 and "trusted         yes" in text
+
+
+def test_cli_identify_untrusted_exit_1_and_json_says_why(capsys, tmp_path, stage_ss):
+    _write_frd(tmp_path / "short.csv", _frd(stage_ss, f_hi=4e4))
+    code, d, err = _cli(capsys, "--frd", str(tmp_path / "short.csv"), "--json")
+    assert code == 1
+    assert d["trusted"] is False and d["b"] is None and d["reasons"]
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1 and "cannot be trusted" in lines[0]
+    _write_frd(tmp_path / "frd.csv", _frd(stage_ss))
+    code, d, err = _cli(capsys, "--frd", str(tmp_path / "frd.csv"), "--band", "1e6", "1e8",
+                        "--json")
+    assert code == 1 and d["b"] is None and d["b_fit"] is not None
+    assert any("outside the measured range" in r for r in d["reasons"])
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--frd", "x.csv", "--band", "2", "1"], "--band must satisfy"),
+    (["--step", "x.csv", "--band", "1", "2"], "--band applies to --frd only"),
+    (["--frd", "x.csv", "--order", "0"], "--order must be an integer"),
+    (["--forc", "x.csv", "--order", "2"], "--order does not apply"),
+    (["--frd", "x.csv"], "cannot read the file"),
+])
+def test_cli_identify_refuses(capsys, tmp_path, argv, match):
+    argv = [a.replace("x.csv", str(tmp_path / "x.csv")) for a in argv]
+    code, _, err = _cli(capsys, *argv)
+    assert code == 2 and match in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_identify_malformed_file_names_line_and_column(capsys, tmp_path):
+    (tmp_path / "bad.csv").write_text("freq_hz,re,im\n1,1,0\n2,1,0\n-3,1,0\n4,1,0\n")
+    code, _, err = _cli(capsys, "--frd", str(tmp_path / "bad.csv"))
+    assert code == 2 and "line 4, column 'freq_hz': negative frequency" in err
+    (tmp_path / "bad_forc.csv").write_text("alpha,beta,y\n0,0,1\n0,-1,x\n")
+    code, _, err = _cli(capsys, "--forc", str(tmp_path / "bad_forc.csv"))
+    assert code == 2 and "line 3, column 'y': not a number" in err

@@ -68,10 +68,14 @@ from adrc_design.paper.scenario import PaperReference
 
 from ._fields import check_keys, get_bool, get_number, get_number_list, get_str
 
-__all__ = ["ScenarioConfig", "parse_scenario", "REPORT_SWEEPS", "SCENARIO_KINDS"]
+__all__ = ["ScenarioConfig", "parse_scenario", "REPORT_SWEEPS", "SCENARIO_KINDS",
+           "MAX_SCENARIO_STEPS"]
 
 #: the report's default robustness grid (the nominal point is added to each sweep)
 REPORT_SWEEPS = C.REPORT_SWEEPS
+
+#: the longest scenario, in samples (every signal is an array of this length)
+MAX_SCENARIO_STEPS = 20_000_000
 
 #: reference kind -> its own keys
 SCENARIO_KINDS = {
@@ -293,9 +297,16 @@ def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     else:
         raise ConfigError(f"missing key '{path}.duration' (needed by kind = \"{kind}\")")
     n = duration / h
+    if n > MAX_SCENARIO_STEPS:
+        raise ConfigError(f"{path}.duration must be at most {MAX_SCENARIO_STEPS:g} samples "
+                          f"h = {h:g} s, got {duration!r} ({n:.3g} samples)")
     if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 2:
         raise ConfigError(f"{path}.duration must be a whole number (>= 2) of samples "
                           f"h = {h:g} s, got {duration!r}")
+    far = max((float(b) for b in ref.boundaries), default=0.0)
+    if not far / h < 1e15:
+        raise ConfigError(f"[{path}]: the reference's shape changes at {far:.3g} s, beyond 1e15 "
+                          f"samples h = {h:g} s (check its frequency and times)")
     noise = get_number(table, "noise_amplitude", path, C.NOISE_AMPLITUDE if paper else 0.0,
                        minimum=0.0)
     dist = get_str(table, "noise_distribution", path, C.NOISE_DISTRIBUTION,

@@ -78,10 +78,15 @@ def test_report_verb_bad_config(tmp_path, capsys):
 
 def test_notes_warn_about_unstable_loops_fast_sampling_and_order_mismatch(capsys):
     assert _json(capsys)["notes"] == []
-    # wo*h = 10: the discrete loop is unstable (decided from its poles) and both are noted
-    d = _json(capsys, "--wo", "1e9", "--h", "1e-8")
-    assert d["closed_loop_stable"] is False
-    assert any("UNSTABLE" in n for n in d["notes"]) and any("wo*h" in n for n in d["notes"])
+    # wo*h = 10 is outside the documented range (adrc_design.limits): refused, named
+    assert main(["margins", "--wo", "1e9", "--h", "1e-8"]) == 2
+    assert "wo * h must be in [1e-15, 2]" in capsys.readouterr().err
+    # b = 56 b0, far beyond the stable b/b0 interval (0.216 ... 4.35): unstable, noted
+    d = _json(capsys, "--b", "1e12", "--h", "1e-8")
+    assert d["closed_loop_stable"] is False and any("UNSTABLE" in n for n in d["notes"])
+    # wo*h = 1.5, inside the range but above 1: the note says so
+    d = _json(capsys, "--wo", "1.5e8", "--h", "1e-8")
+    assert any("wo*h" in n for n in d["notes"])
     # a first-order plant under a second-order LADRC
     d = _json(capsys, "--plant-tf", "1.78e10", "1,0")
     assert any("relative degree 1" in n for n in d["notes"])

@@ -69,7 +69,8 @@ def test_phase_margin_45_on_measured_holds_on_the_true_plant(measured, true_plan
     b0 = identify_frd(measured).require_trusted().b
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = design_to_spec(measured, b0=b0, target="phase_margin", value=45.0, wc=1e6)
+        res = design_to_spec(measured, b0=b0, target="phase_margin", value=45.0, wc=1e6,
+                             scan_points=16)
     assert res.free == "wo" and res.achieved == pytest.approx(45.0, abs=0.05)
     true = plant_margins(res.design, true_plant)
     assert true.closed_loop_stable is True
@@ -94,7 +95,7 @@ def test_default_k3_cannot_reach_45_deg_and_says_where(measured):
 
 def test_noise_gain_target_matches_an_independent_response():
     plant = control.tf([1e8], [1, 20.0, 0])  # b = 1e8, order 2
-    res = design_to_spec(plant, b0=1e8, target="noise_gain", value=2000.0)
+    res = design_to_spec(plant, b0=1e8, target="noise_gain", value=2000.0, scan_points=16)
     w = np.geomspace(1e2, 1e7, 40000)
     cs, _ = _loop_cs(res.design, plant, w)
     assert cs.max() == pytest.approx(2000.0, rel=2e-3)
@@ -103,11 +104,11 @@ def test_noise_gain_target_matches_an_independent_response():
 
 def test_crossover_and_ms_targets():
     plant = control.tf([1e8], [1, 20.0, 0])
-    res = design_to_spec(plant, b0=1e8, target="crossover", value=5e4)
+    res = design_to_spec(plant, b0=1e8, target="crossover", value=5e4, scan_points=12)
     w = np.geomspace(1e2, 1e7, 20001)
     _, L = _loop_cs(res.design, plant, np.array([5e4]))
     assert L[0] == pytest.approx(1.0, rel=1e-3)
-    ms = design_to_spec(plant, b0=1e8, target="ms", value=1.6, wc=2e4)
+    ms = design_to_spec(plant, b0=1e8, target="ms", value=1.6, wc=2e4, scan_points=12)
     assert ms.free == "wo" and ms.design.wc == 2e4
     cy = -np.asarray(ms.design.controller_ss().frequency_response(w).complex)[0, 1, :]
     S = 1 / (1 + cy * np.asarray(plant.frequency_response(w).complex).ravel())

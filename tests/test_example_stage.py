@@ -54,8 +54,10 @@ def test_example_case_loads_from_its_files_only():
     sc = cfg.table("scenario")
     assert sc.kind == "triangle" and sc.scenario().n_steps == 50000
     # the designed phase margin holds on the measured plant
-    with pytest.warns(MeasuredRangeWarning, match="does not resolve the plant"):
-        m = design_margins(cfg.design, cfg.plant.lti(cfg.design))  # the undamped resonance
+    with pytest.warns(MeasuredRangeWarning) as caught:
+        m = design_margins(cfg.design, cfg.plant.lti(cfg.design))
+    # the undamped resonance between two points, and gains beyond the measured range
+    assert any("does not resolve the plant" in str(w.message) for w in caught)
     assert m.source == "measured" and m.closed_loop_stable is True
     assert m.phase_margin_deg == pytest.approx(45.0, abs=0.05)
 

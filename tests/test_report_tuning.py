@@ -19,9 +19,12 @@ def test_report_with_tuning_section(tmp_path, capsys):
     res = summary["tuning"]["result"]
     assert res["success"] and res["improvement_ratio"] > 1.0
     assert all(c["satisfied"] for c in res["constraints"])
-    # the tuned design's compensation error beats the heuristic's in the paper's nominal figure
-    met = summary["tuning"]["metrics"]
-    assert met["tuned"]["errors_vs_ideal_pct"]["nominal"] < met["heuristic"]["errors_vs_ideal_pct"]["nominal"]
+    # the tuned design's error against the fixed ideal loop beats the heuristic's in the
+    # paper's nominal figure; every figure is listed with its factor
+    cmp = summary["tuning"]["comparison"]
+    assert cmp["tuned"]["errors_vs_ideal_pct"]["nominal"] < cmp["heuristic"]["errors_vs_ideal_pct"]["nominal"]
+    assert summary["tuning"]["figure_factors"]["errors_vs_ideal_pct"]["nominal"] > 1.0
+    assert cmp["tuned"]["u_max"] <= 4.0
     assert len(summary["tuning"]["pareto"]["noise_weight"]) == 2
     for name in ("landscape", "pareto", "time"):
         assert (out / "figures" / f"tuning-{name}.png").stat().st_size > 1000
@@ -46,6 +49,12 @@ def test_report_without_tune_has_no_tuning_section(tmp_path):
         ({"tune": {"box": {"b0": [1.0, 2.0]}}}, "tune.box.b0"),
         ({"tune": {"robust": "yes"}}, "tune.robust"),
         ({"tune": {"aggregate": "median"}}, "tune.aggregate"),
+        ({"tune": {"feedforward": "analytic"}}, "tune.feedforward"),
+        ({"tune": {"td_bandwidth": 1e8}}, "tune.td_bandwidth"),
+        ({"tune": {"feedforward": "preview", "lookahead": 0}}, "tune.lookahead"),
+        ({"tune": {"lookahead": 2}}, "tune.lookahead"),
+        ({"tune": {"limits": {"saturated_fraction": 1.5}}}, "tune.limits"),
+        ({"tune": {"limits": {"u_max": 0.0}}}, "tune.limits.u_max"),
     ],
 )
 def test_bad_tune_tables_name_the_key(toml, key):
@@ -62,3 +71,19 @@ def test_tune_table_builds_the_problem_it_describes():
     assert [c.limit for c in problem.constraints if c.name == "ms"] == [1.8]
     assert problem.box.wc == (1e6, 1e7)
     assert problem.reference == (cfg.design.wo, cfg.design.wc, cfg.design.b0)
+
+
+def test_tune_table_limits_and_feedforward():
+    cfg = parse_config({"tune": {"feedforward": "td", "td_bandwidth": 3e7,
+                                 "limits": {"u_max": 3.0, "saturated_fraction": 0.0}}})
+    t = cfg.table("tune")
+    problem = t.problem(cfg.design, plant=cfg.plant.lti(cfg.design))
+    lim = {c.name: c.limit for c in problem.constraints}
+    assert lim["u_peak"] == 3.0 and lim["saturated_fraction"] == 0.0
+    # with feedforward the default weights tune for the error against r
+    assert problem.weights["compensation"] == 0.0 and problem.weights["tracking"] == 1.0
+    assert problem.terms.feedforward == "td" and problem.terms.td_bandwidth == 3e7
+    # the yardstick of the compensation term is the reference design's ideal loop
+    assert problem.terms.ideal_wc == cfg.design.wc
+    # the CLI's --feedforward overrides the table
+    assert t.problem(cfg.design, plant=cfg.plant.lti(cfg.design), feedforward="none").terms.feedforward is None

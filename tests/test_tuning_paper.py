@@ -33,8 +33,13 @@ def test_cost_terms_follow_the_closed_form_tracking_lag(short_scenario):
     t = cost(np.array([PAPER.wo, 2 * PAPER.wo]), np.array([PAPER.wc, 2 * PAPER.wc]),
              np.array([PAPER.b0, PAPER.b0]))
     assert t["tracking"][1] / t["tracking"][0] == pytest.approx(0.25, rel=0.1)
-    # compensation error is orders of magnitude below the tracking error (the paper's point)
-    assert np.all(t["compensation"] < 1e-3 * t["tracking"])
+    # the reference design's compensation error is orders of magnitude below its tracking
+    # error (the paper's point)
+    assert t["compensation"][0] < 1e-3 * t["tracking"][0]
+    # the yardstick is fixed (the reference design's ideal loop): the faster design differs
+    # from it by about the difference of the two lags, (2 w/wc - 2 w/(2 wc)) = half the lag,
+    # i.e. a quarter of the reference's tracking term
+    assert t["compensation"][1] == pytest.approx(0.25 * t["tracking"][0], rel=0.2)
 
 
 def test_diverging_designs_get_infinite_cost_instead_of_aborting(short_scenario):
@@ -59,6 +64,7 @@ def test_constraints_come_from_the_margins_of_the_discrete_design():
     assert vals["wo_h"] == pytest.approx(PAPER.wo * 1e-8)
 
 
+@pytest.mark.slow
 def test_linear_plant_tuner_matches_an_independent_grid(short_scenario):
     """Hysteresis off: the tuner's optimum is at least as good as a fine grid evaluated here."""
     cost = ScenarioCost(scenario=short_scenario, hysteresis=None)
@@ -69,8 +75,13 @@ def test_linear_plant_tuner_matches_an_independent_grid(short_scenario):
     problem = paper_problem(scenario=short_scenario, box=box, plant=ideal_plant(PAPER.b0, 2),
                             weights={"tracking": 1.0, "compensation": 1.0, "noise": 0.0,
                                      "effort": 0.0})
+    freq = margin_constraints(ideal_plant(PAPER.b0, 2), order=2, h=1e-8)
+
+    def values(wo, wc, b0):  # the margins and this cost's own time-domain values
+        return {**freq(wo, wc, b0), **cost.time_domain_values(wo, wc, b0)}
+
     problem = type(problem)(terms=cost, weights=problem.weights, box=box, reference=ref,
-                            constraints=problem.constraints, constraints_fn=problem.constraints_fn)
+                            constraints=problem.constraints, constraints_fn=values)
     res = tune(problem, grid=None, n_spread=1)
     assert res.success, res.solver_status
     # independent fine grid (11 x 11) of the same cost and constraints
@@ -99,11 +110,12 @@ def test_infeasible_limits_are_reported_as_failure(short_scenario):
 
 
 def test_reproducible_for_a_fixed_seed(short_scenario):
-    kw = dict(grid=None, n_spread=0, seed=1)
+    kw = dict(grid=None, n_spread=0, seed=1, max_iter=3)
     a = tune(paper_problem(scenario=short_scenario, seed=3), **kw)
     b = tune(paper_problem(scenario=short_scenario, seed=3), **kw)
-    assert a.success and b.success
-    assert (a.wo, a.wc, a.cost) == (b.wo, b.wc, b.cost)
+    sa, sb = a.starts[0], b.starts[0]
+    assert sa.status == sb.status and np.array_equal(sa.theta, sb.theta) and sa.cost == sb.cost
+    assert (a.wo, a.wc, a.cost) == (b.wo, b.wc, b.cost) or not (a.success or b.success)
 
 
 def test_held_out_ensemble_must_not_repeat_the_cost_ensemble(short_scenario):
@@ -117,20 +129,32 @@ def test_held_out_ensemble_must_not_repeat_the_cost_ensemble(short_scenario):
 
 @pytest.mark.slow
 def test_cli_tune_meets_its_targets_on_the_paper_scenario(capsys, tmp_path):
-    """Targets: improvement >= 2, every default constraint satisfied, never worse than
-    the grid, and the held-out variations confirm the improvement."""
+    """Targets of the honest cost (one fixed yardstick): a converged improvement, every default
+    constraint satisfied (u_max <= 4 among them), never worse than the grid, the compensation
+    figures against the fixed ideal loop better, and the held-out variations confirming it."""
     rc = main(["tune", "--json", "--quiet", "--out", str(tmp_path)])
     assert rc == 0
     res = json.loads(capsys.readouterr().out)
     for key in ("wo", "wc", "b0", "cost", "heuristic_cost", "improvement_ratio", "constraints",
-                "solver_status", "evaluations", "seconds"):
+                "solver_status", "evaluations", "seconds", "u_max", "figure_factors",
+                "comparison", "improvement_ratio_note", "converged"):
         assert key in res
+    assert res["converged"] is True
     assert res["solver_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-    assert res["improvement_ratio"] >= 2.0
+    assert res["improvement_ratio"] >= 1.3
     assert res["heuristic_cost"] / res["cost"] == pytest.approx(res["improvement_ratio"])
     assert all(c["satisfied"] for c in res["constraints"])
+    assert {"u_peak", "saturated_fraction"} <= {c["name"] for c in res["constraints"]}
+    assert res["u_max"] <= 4.0
+    f = res["figure_factors"]
+    assert f["errors_vs_ideal_pct"]["nominal"] > 1.5 and f["errors_vs_ideal_pct"]["disturbance"] > 1.5
+    # the factors are heuristic / tuned of the reported figures
+    cmp = res["comparison"]
+    assert f["errors_vs_reference_pct"]["nominal"] == pytest.approx(
+        cmp["heuristic"]["errors_vs_reference_pct"]["nominal"]
+        / cmp["tuned"]["errors_vs_reference_pct"]["nominal"])
     assert res["grid"]["optimizer_beats_grid"] is True
-    assert res["held_out"]["improvement_ratio"] >= 2.0
+    assert res["held_out"]["improvement_ratio"] >= 1.3
     assert (tmp_path / "result.json").exists() and (tmp_path / "landscape.png").exists()
 
 

@@ -11,19 +11,26 @@
     starts = 3                # spread starting points besides the heuristic and best grid point
     max_iter = 60             # IPOPT iterations per start
     pareto = [0.03, 0.1, 0.3, 1.0, 3.0, 10.0]   # noise weights of the report's Pareto sweep
+    feedforward = "none"      # reference feedforward of every design: none, exact, preview, td
+                              # (with feedforward the default weights tune for the error
+                              # against r: compensation 0)
+    td_bandwidth = 4.0e7      # rad/s, feedforward = "td" only (default 3 wo of [design])
+    lookahead = 1             # samples, feedforward = "preview" only (default ceil(n/2))
 
-    [tune.weights]            # cost-term weights (adrc_design.tuning.paper.DEFAULT_WEIGHTS)
+    [tune.weights]            # cost-term weights (adrc_design.paper.tuning.DEFAULT_WEIGHTS)
     tracking = 1.0
     compensation = 1.0
     noise = 0.2
     effort = 0.0
 
-    [tune.limits]             # constraint limits (adrc_design.tuning.paper.RobustnessLimits)
+    [tune.limits]             # constraint limits (adrc_design.paper.tuning.RobustnessLimits)
     phase_margin_deg = 30.0
     gain_margin_db = 6.0
     ms = 2.0
     control_noise = 0.05
     wo_h = 0.25
+    u_max = 4.0               # peak |u| of the controller output over the scenario
+    saturated_fraction = 0.01 # fraction of samples with the amplifier saturated (0 .. 1)
 
     [tune.box]                # search box, rad/s (default: a factor 3 around [design])
     wo = [4.4e6, 4.0e7]
@@ -37,7 +44,12 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 
 from adrc_design.errors import ConfigError
-from adrc_design.paper.tuning import DEFAULT_WEIGHTS, RobustnessLimits, paper_problem
+from adrc_design.paper.tuning import (
+    DEFAULT_WEIGHTS,
+    FEEDFORWARD_WEIGHTS,
+    RobustnessLimits,
+    paper_problem,
+)
 from adrc_design.tuning import Box
 
 from ._fields import check_keys, get_bool, get_number, get_number_list, get_str
@@ -45,12 +57,28 @@ from ._fields import check_keys, get_bool, get_number, get_number_list, get_str
 __all__ = ["TuneConfig", "parse_tune"]
 
 _WEIGHT_KEYS = ("tracking", "compensation", "noise", "effort")
-_LIMIT_KEYS = ("phase_margin_deg", "gain_margin_db", "ms", "control_noise", "wo_h")
+_LIMIT_KEYS = ("phase_margin_deg", "gain_margin_db", "ms", "control_noise", "wo_h", "u_max",
+               "saturated_fraction")
+_FEEDFORWARD = ("none", "exact", "preview", "td")
 
 
 @dataclass(frozen=True)
 class TuneConfig:
-    """Validated ``[tune]`` table (see the module docstring for the keys)."""
+    """Validated ``[tune]`` table (see the module docstring for the keys).
+
+    Attributes
+    ----------
+    robust, aggregate, tune_b0, seed, grid, starts, max_iter, pareto
+        As the keys of the module docstring.
+    feedforward : str
+        ``"none"``, ``"exact"``, ``"preview"`` or ``"td"``.
+    td_bandwidth : float or None
+        Tracking-differentiator bandwidth (rad/s); None: 3 wo of the design.
+    lookahead : int or None
+        Preview samples; None: ceil(n/2).
+    weights, limits, box : dict
+        The sub-tables (only the keys given).
+    """
 
     robust: bool = False
     aggregate: str = "mean"
@@ -60,6 +88,9 @@ class TuneConfig:
     starts: int = 3
     max_iter: int = 60
     pareto: tuple = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+    feedforward: str = "none"
+    td_bandwidth: float | None = None
+    lookahead: int | None = None
     weights: dict = field(default_factory=dict)
     limits: dict = field(default_factory=dict)
     box: dict = field(default_factory=dict)
@@ -68,7 +99,8 @@ class TuneConfig:
         """JSON-safe form."""
         return asdict(self)
 
-    def problem(self, design, plant=None, scenario=None, *, robust: bool | None = None):
+    def problem(self, design, plant=None, scenario=None, *, robust: bool | None = None,
+                feedforward: str | None = None):
         """Build the :class:`~adrc_design.tuning.TuningProblem` of this table.
 
         Parameters
@@ -78,8 +110,15 @@ class TuneConfig:
         plant : python-control LTI, optional
             Plant of the frequency-domain constraints.
         scenario : sim.scenario.Scenario, optional
+            Default: the paper's.
         robust : bool, optional
             Overrides ``robust`` (the CLI's ``--robust``).
+        feedforward : str, optional
+            Overrides ``feedforward`` (the CLI's ``--feedforward``).
+
+        Returns
+        -------
+        adrc_design.tuning.TuningProblem
         """
         if design.h is None:
             raise ConfigError("tune needs a discrete design: design.h must be a sample time (s)")
@@ -89,19 +128,45 @@ class TuneConfig:
             box = Box(wo=self.box.get("wo", (design.wo / f, design.wo * f)),
                       wc=self.box.get("wc", (design.wc / f, design.wc * f)),
                       b0=self.box.get("b0", (design.b0 * 0.7, design.b0 * 1.3)) if self.tune_b0 else None)
+        ff = self.feedforward if feedforward is None else feedforward
+        if ff not in _FEEDFORWARD:
+            raise ConfigError(f"feedforward must be one of {list(_FEEDFORWARD)}, got {ff!r}")
+        base = DEFAULT_WEIGHTS if ff == "none" else FEEDFORWARD_WEIGHTS
         return paper_problem(
             robust=self.robust if robust is None else robust,
-            weights={**DEFAULT_WEIGHTS, **self.weights},
+            weights={**base, **self.weights},
             limits=RobustnessLimits(**self.limits), box=box, tune_b0=self.tune_b0,
             scenario=scenario, reference=design, plant=plant, seed=self.seed,
-            aggregate=self.aggregate)
+            aggregate=self.aggregate, feedforward=ff,
+            td_bandwidth=self.td_bandwidth if ff == "td" else None,
+            lookahead=self.lookahead if ff == "preview" else None)
 
 
 
 def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
-    """``[tune]``: see the module docstring."""
+    """``[tune]``: see the module docstring.
+
+    Parameters
+    ----------
+    table : mapping
+        The decoded table.
+    path : str
+        Its key path (``"tune"``).
+    parsed : dict
+        Tables parsed before it (unused).
+
+    Returns
+    -------
+    TuneConfig
+
+    Raises
+    ------
+    ConfigError
+        An unknown key or a bad value, naming its key path.
+    """
     check_keys(table, ("robust", "aggregate", "tune_b0", "seed", "grid", "starts", "max_iter",
-                       "pareto", "weights", "limits", "box"), path)
+                       "pareto", "feedforward", "td_bandwidth", "lookahead", "weights", "limits",
+                       "box"), path)
     pareto = get_number_list(table, "pareto", path, TuneConfig.pareto, min_len=2)
     if any(w <= 0 for w in pareto):
         raise ConfigError(f"{path}.pareto weights must be > 0, got {list(pareto)}")
@@ -110,7 +175,8 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     weights = {k: get_number(weights_t, k, f"{path}.weights", minimum=0.0) for k in weights_t}
     limits_t = table.get("limits", {})
     check_keys(limits_t, _LIMIT_KEYS, f"{path}.limits")
-    limits = {k: get_number(limits_t, k, f"{path}.limits", positive=True) for k in limits_t}
+    limits = {k: (get_number(limits_t, k, f"{path}.limits", minimum=0.0) if k == "saturated_fraction"
+                  else get_number(limits_t, k, f"{path}.limits", positive=True)) for k in limits_t}
     box_t = table.get("box", {})
     check_keys(box_t, ("wo", "wc", "b0"), f"{path}.box")
     box = {}
@@ -122,6 +188,15 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     tune_b0 = get_bool(table, "tune_b0", path, False)
     if "b0" in box and not tune_b0:
         raise ConfigError(f"{path}.box.b0 needs {path}.tune_b0 = true")
+    feedforward = get_str(table, "feedforward", path, "none", choices=_FEEDFORWARD)
+    td_bandwidth = (get_number(table, "td_bandwidth", path, None, positive=True)
+                    if "td_bandwidth" in table else None)
+    if td_bandwidth is not None and feedforward != "td":
+        raise ConfigError(f"{path}.td_bandwidth needs {path}.feedforward = \"td\"")
+    lookahead = (get_number(table, "lookahead", path, None, integer=True, minimum=1)
+                 if "lookahead" in table else None)
+    if lookahead is not None and feedforward != "preview":
+        raise ConfigError(f"{path}.lookahead needs {path}.feedforward = \"preview\"")
     grid = get_number(table, "grid", path, 9, integer=True, minimum=0)
     if grid == 1:
         raise ConfigError(f"{path}.grid must be 0 (no grid check) or >= 2, got 1")
@@ -133,12 +208,14 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
         grid=grid,
         starts=get_number(table, "starts", path, 3, integer=True, minimum=0),
         max_iter=get_number(table, "max_iter", path, 60, integer=True, minimum=1),
-        pareto=tuple(pareto), weights=weights, limits=limits, box=box)
+        pareto=tuple(pareto), feedforward=feedforward, td_bandwidth=td_bandwidth,
+        lookahead=lookahead, weights=weights, limits=limits, box=box)
     # validate the limits and weights now, so a bad value is reported with its key path
     try:
         RobustnessLimits(**limits)
     except ValueError as exc:
         raise ConfigError(f"{path}.limits: {exc}") from None
-    if weights and not any(v > 0 for v in {**{"tracking": 1.0}, **weights}.values()):
+    base = DEFAULT_WEIGHTS if feedforward == "none" else FEEDFORWARD_WEIGHTS
+    if weights and not any(v > 0 for v in {**base, **weights}.values()):
         raise ConfigError(f"{path}.weights: at least one weight must be > 0")
     return cfg

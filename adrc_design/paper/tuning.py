@@ -7,24 +7,43 @@ Cost terms (each a mean square, smooth in the bandwidths, computed on the window
     mean (r - y)² over the nominal tracking window, / amplitude² — what the user sees.
 ``compensation``
     mean (y_ideal - y)² over the nominal and disturbance windows, / amplitude², with
-    ``y_ideal`` the ideal closed loop ω_c^n/(s + ω_c)^n r — how well hysteresis, resonance
-    and disturbances are rejected (the paper's error figures are peaks of this signal).
+    ``y_ideal`` ONE fixed yardstick for the whole tune: the ideal closed loop of the
+    reference design, ω_c,ref^n/(s + ω_c,ref)^n r (with feedforward: the ideal feedforward
+    loop, the reference itself). A design is not allowed to improve this term by moving its
+    own ideal loop: a faster or slower design is measured against the same target.
 ``noise``
     mean over the noise windows of the variance of u (control units²): the control
     activity caused by the 1e-6 reference and feedback noise.
 ``effort``
     mean u² over the whole run.
 
+Reported besides (not weighted): ``u_peak``, the largest ``|u|`` of the controller output
+over the run (worst ensemble member), and ``saturated_fraction``, the fraction of samples in
+which the amplifier clips (worst member).
+
 Constraints (frequency domain, :mod:`analysis`, on the actuator's small-signal model at
 the design's sample time) with defaults a practitioner accepts: phase margin >= 30°, both
 gain margins beyond ±6 dB, Ms <= 2, the peak of ``|C S|`` below the value that turns the
 scenario's sensor noise into 5 % of the actuator range, and ω_o h <= 0.25 (the discrete
-observer's poles exp(-ω_o h) >= 0.78; Miklosovic, Radke & Gao 2006 keep ω_o h well below 1).
+observer's poles exp(-ω_o h) >= 0.78; Miklosovic, Radke & Gao 2006 keep ω_o h well below 1);
+and in the time domain, from the same simulations: ``u_peak <= 4`` control units (the
+paper's "< 4 control units at the discontinuities") and ``saturated_fraction <= 0.01``.
 The paper heuristic (ω_o = 4e7/3, ω_c = ω_o/3) satisfies them all, with Ms close to 2.
+
+The cost is a ratio: every weighted term is divided by its value at the reference design,
+so the reference costs ``sum(weights)`` and ``improvement_ratio = reference cost / tuned
+cost`` is a ratio of normalized costs (2.2 / 0.55 = 4 means the weighted, normalized terms
+shrank fourfold on average), not a ratio of any one error figure: :func:`compare_designs`
+gives those, figure by figure.
+
+With reference feedforward (``feedforward`` of :func:`paper_problem`) the designed lag is
+gone and the tune is for the error against ``r``: default weights
+:data:`FEEDFORWARD_WEIGHTS` (tracking 1, compensation 0).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -35,7 +54,7 @@ from analysis import loops, margins
 from sim.actuator import linearize_ss
 from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate_batch
 from sim.controllers import DiscreteLADRC
-from sim.metrics import ideal_closed_loop
+from sim.metrics import compute_metrics_batch, ideal_closed_loop
 
 from adrc_design.design import LADRCDesign
 from adrc_design.tuning import Box, Constraint, TuningProblem
@@ -49,7 +68,12 @@ __all__ = [
     "RobustnessLimits",
     "ScenarioCost",
     "DEFAULT_WEIGHTS",
+    "FEEDFORWARD_WEIGHTS",
     "TERM_NAMES",
+    "TIME_DOMAIN_NAMES",
+    "DesignFigures",
+    "TuningComparison",
+    "compare_designs",
     "nominal_ensemble",
     "robust_ensemble",
     "held_out_ensemble",
@@ -57,14 +81,23 @@ __all__ = [
     "paper_problem",
     "HeldOutCheck",
     "held_out_check",
+    "TunedPoint",
+    "reported_point",
 ]
 
 TERM_NAMES = ("tracking", "compensation", "noise", "effort")
+
+#: time-domain values reported with the terms and constrained (worst ensemble member)
+TIME_DOMAIN_NAMES = ("u_peak", "saturated_fraction")
 
 #: Default weights: tracking and compensation error count fully, noise-induced control
 #: activity a fifth (the noise constraint already bounds it), effort not at all (the
 #: amplifier saturation bounds it physically).
 DEFAULT_WEIGHTS = {"tracking": 1.0, "compensation": 1.0, "noise": 0.2, "effort": 0.0}
+
+#: Default weights with reference feedforward: the error against r (the ideal loop is the
+#: reference itself, so the compensation term would count the same error twice).
+FEEDFORWARD_WEIGHTS = {"tracking": 1.0, "compensation": 0.0, "noise": 0.2, "effort": 0.0}
 
 
 @dataclass(frozen=True)
@@ -85,6 +118,12 @@ class RobustnessLimits:
         amplitude: the ceiling of the ``|C S|`` peak is ``control_noise / noise_amplitude``.
     wo_h : float
         Ceiling of ω_o h for the discrete observer.
+    u_max : float
+        Ceiling of the peak ``|u|`` of the controller output over the scenario, control units
+        (default 4: the paper's bound at the discontinuities), > 0.
+    saturated_fraction : float
+        Ceiling of the fraction of samples in which the amplifier saturates, in [0, 1]
+        (default 0.01).
     """
 
     phase_margin_deg: float = 30.0
@@ -92,9 +131,12 @@ class RobustnessLimits:
     ms: float = 2.0
     control_noise: float = 0.05
     wo_h: float = 0.25
+    u_max: float = 4.0
+    saturated_fraction: float = 0.01
 
     def __post_init__(self):
-        for name in ("phase_margin_deg", "gain_margin_db", "ms", "control_noise", "wo_h"):
+        for name in ("phase_margin_deg", "gain_margin_db", "ms", "control_noise", "wo_h",
+                     "u_max", "saturated_fraction"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"RobustnessLimits.{name} must be a finite number, got {v!r}")
@@ -106,6 +148,10 @@ class RobustnessLimits:
             raise ValueError(f"ms must be > 1, got {self.ms!r}")
         if self.control_noise <= 0 or self.wo_h <= 0:
             raise ValueError("control_noise and wo_h must be > 0")
+        if self.u_max <= 0:
+            raise ValueError(f"u_max must be > 0 (control units), got {self.u_max!r}")
+        if not 0.0 <= self.saturated_fraction <= 1.0:
+            raise ValueError(f"saturated_fraction must be in [0, 1], got {self.saturated_fraction!r}")
 
     def constraints(self, noise_amplitude: float) -> tuple[Constraint, ...]:
         """The constraint set for a scenario with this sensor-noise amplitude.
@@ -120,8 +166,8 @@ class RobustnessLimits:
         Returns
         -------
         tuple of Constraint
-            Phase margin, both gain margins, sensitivity peak, (noise gain peak) and
-            ``wo_h``, in this order.
+            Phase margin, both gain margins, sensitivity peak, (noise gain peak), ``wo_h``,
+            peak ``|u|`` (``u_peak``) and ``saturated_fraction``, in this order.
         """
         cons = [
             Constraint("phase_margin_deg", "min", self.phase_margin_deg),
@@ -129,13 +175,16 @@ class RobustnessLimits:
             Constraint("gain_margin_increase_db", "min", self.gain_margin_db),
             Constraint("ms", "max", self.ms),
             Constraint("wo_h", "max", self.wo_h),
+            Constraint("u_peak", "max", self.u_max),
+            Constraint("saturated_fraction", "max", self.saturated_fraction),
         ]
         if noise_amplitude > 0:
             cons.insert(4, Constraint("noise_gain_peak", "max", self.control_noise / noise_amplitude))
         return tuple(cons)
 
 
-def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate"):
+def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate",
+                       controller_tuning: str = "continuous"):
     """A constraints function ``(wo, wc, b0) -> values`` from :func:`analysis.margins`.
 
     Unstable closed loops return -inf phase margin (and NaN elsewhere), which violates
@@ -151,6 +200,9 @@ def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate"):
         Sample time in s (> 0) of every design tried.
     p_on : {"estimate", "measured"}, optional
         Where the P term acts (default ``"estimate"``).
+    controller_tuning : {"continuous", "discrete"}, optional
+        The controller gains of every design tried (default ``"continuous"``). Reference
+        feedforward does not change the loop, hence none of these values.
 
     Returns
     -------
@@ -166,7 +218,8 @@ def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate"):
         key = (wo, wc, b0)
         if key in cache:
             return cache[key]
-        d = LADRCDesign(order=order, b0=b0, wo=wo, wc=wc, h=h, p_on=p_on)
+        d = LADRCDesign(order=order, b0=b0, wo=wo, wc=wc, h=h, p_on=p_on,
+                        controller_tuning=controller_tuning)
         m = margins(loops(d.controller_ss(), plant, frequency_scale=wc), points_per_decade=100)
         nan = math.nan
         if not m.closed_loop_stable:
@@ -252,13 +305,16 @@ class ScenarioCost:
     Parameters
     ----------
     scenario : sim.scenario.Scenario
+        The scenario every design is simulated on.
     order : int
         LADRC order (the ideal closed loop has the same order).
     p_on : {"estimate", "measured"}
+        Where the P term acts.
     plants, seeds : sequence
         The ensemble every design is simulated on (same length, or length 1 each).
     aggregate : {"mean", "max"}
-        How the ensemble's terms are combined (average or worst case).
+        How the ensemble's terms are combined (average or worst case); ``u_peak`` and
+        ``saturated_fraction`` always take the worst member.
     actuator : sim.actuator.PiezoParameters, optional
         The true actuator (default the paper's).
     hysteresis : optional
@@ -268,6 +324,18 @@ class ScenarioCost:
     u_bound : float
         A trajectory whose controller output exceeds this (control units) counts as diverged
         and gets an infinite cost (:class:`sim.closed_loop.SimulationDivergedError`).
+    ideal_wc : float, optional
+        Bandwidth of the ONE ideal loop the compensation term is measured against, for every
+        design (default: the paper heuristic's ω_c; :func:`paper_problem` passes the
+        reference design's).
+    controller_tuning : {"continuous", "discrete"}
+        Controller gains of every design (:class:`adrc_design.LADRCDesign`).
+    feedforward : {None, "exact", "preview", "td"}
+        Reference feedforward of every design (None: without).
+    td_bandwidth : float, optional
+        Bandwidth of the tracking differentiator (``feedforward="td"``), rad/s.
+    lookahead : int, optional
+        Preview samples (``feedforward="preview"``).
     """
 
     scenario: object
@@ -280,17 +348,37 @@ class ScenarioCost:
     hysteresis: object = None
     chunk: int = 64
     u_bound: float = 1e9
+    ideal_wc: float | None = None
+    controller_tuning: str = "continuous"
+    feedforward: str | None = None
+    td_bandwidth: float | None = None
+    lookahead: int | None = None
     _masks: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _ideal: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _time_domain: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if self.aggregate not in ("mean", "max"):
             raise ValueError(f"aggregate must be 'mean' or 'max', got {self.aggregate!r}")
+        if self.feedforward == "none":
+            object.__setattr__(self, "feedforward", None)
+        if self.feedforward not in (None, "exact", "preview", "td"):
+            raise ValueError(f"feedforward must be None, 'none', 'exact', 'preview' or 'td', "
+                             f"got {self.feedforward!r}")
+        if self.feedforward == "td" and self.td_bandwidth is None:
+            raise ValueError("feedforward='td' needs td_bandwidth (rad/s, > 0)")
         if not self.plants:
             object.__setattr__(self, "plants", (PlantVariation(),))
         if self.actuator is None:
             object.__setattr__(self, "actuator", paper_actuator())
         if self.hysteresis is None:
             object.__setattr__(self, "hysteresis", paper_hysteresis())
+        if self.ideal_wc is None:
+            object.__setattr__(self, "ideal_wc", float(C.WC))
+        wc = float(self.ideal_wc)
+        if not (math.isfinite(wc) and wc > 0):
+            raise ValueError(f"ideal_wc must be finite and > 0 (rad/s), got {self.ideal_wc!r}")
+        object.__setattr__(self, "ideal_wc", wc)
         object.__setattr__(self, "plants", tuple(self.plants))
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
         n = max(len(self.plants), len(self.seeds))
@@ -308,6 +396,63 @@ class ScenarioCost:
         """Trajectories simulated per design."""
         return max(len(self.plants), len(self.seeds))
 
+    @property
+    def ideal_hold(self) -> str:
+        """How the yardstick sees the reference samples: the hold a sampled loop of this tuning
+        reproduces (``"foh"`` continuous gains, ``"zoh"`` exact discrete gains)."""
+        return "zoh" if self.controller_tuning == "discrete" else "foh"
+
+    def yardstick(self) -> np.ndarray:
+        """The fixed ideal response the compensation term is measured against (cached).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(scenario.n_steps,)``: the ideal loop of bandwidth :attr:`ideal_wc`
+            (with this cost's feedforward) driven by the scenario's reference samples.
+        """
+        if "y" not in self._ideal:
+            sc = self.scenario
+            smooth = (sc.reference_continuous(sc.time()) if self.feedforward in ("exact", "preview")
+                      else None)
+            self._ideal["y"] = ideal_closed_loop(
+                sc.reference_samples(), self.ideal_wc, sc.h, self.order, self.ideal_hold,
+                feedforward=self.feedforward, smooth=smooth, td_bandwidth=self.td_bandwidth)
+        return self._ideal["y"]
+
+    def design(self, wo: float, wc: float, b0: float) -> LADRCDesign:
+        """The design this cost simulates for ``(wo, wc, b0)``.
+
+        Parameters
+        ----------
+        wo, wc : float
+            Bandwidths in rad/s.
+        b0 : float
+            Gain estimate.
+
+        Returns
+        -------
+        LADRCDesign
+        """
+        return LADRCDesign(order=self.order, b0=float(b0), wo=float(wo), wc=float(wc),
+                           h=self.scenario.h, p_on=self.p_on,
+                           controller_tuning=self.controller_tuning)
+
+    def controller(self, design: LADRCDesign) -> DiscreteLADRC:
+        """The simulated controller of a design (with this cost's feedforward).
+
+        Parameters
+        ----------
+        design : LADRCDesign
+            A discrete design at the scenario's ``h``.
+
+        Returns
+        -------
+        sim.controllers.DiscreteLADRC
+        """
+        return DiscreteLADRC.from_design(design, self.feedforward, lookahead=self.lookahead,
+                                         td_bandwidth=self.td_bandwidth)
+
     def _members(self):
         n = self.ensemble_size
         plants = self.plants * n if len(self.plants) == 1 else self.plants
@@ -320,15 +465,38 @@ class ScenarioCost:
             res = simulate_batch(ctrls, scenario=self.scenario, actuator=self.actuator,
                                  hysteresis=self.hysteresis, plants=plants, seeds=seeds,
                                  chunk=self.chunk, u_bound=self.u_bound)
-            return res.y, res.u
+            return res.y, res.u, res.u_applied
         except SimulationDivergedError:
             if len(ctrls) == 1:
                 T = self.scenario.n_steps
-                return np.full((1, T), np.nan), np.full((1, T), np.nan)
+                return (np.full((1, T), np.nan),) * 3
             mid = len(ctrls) // 2
-            y1, u1 = self._simulate(ctrls[:mid], plants[:mid], seeds[:mid])
-            y2, u2 = self._simulate(ctrls[mid:], plants[mid:], seeds[mid:])
-            return np.vstack([y1, y2]), np.vstack([u1, u2])
+            a = self._simulate(ctrls[:mid], plants[:mid], seeds[:mid])
+            b = self._simulate(ctrls[mid:], plants[mid:], seeds[mid:])
+            return tuple(np.vstack([x, y]) for x, y in zip(a, b))
+
+    def time_domain_values(self, wo: float, wc: float, b0: float) -> dict[str, float]:
+        """``u_peak`` and ``saturated_fraction`` of one design (worst ensemble member).
+
+        Taken from the simulation the cost already ran for this design when there was one
+        (the tuner evaluates the cost before the constraints), else simulated now.
+
+        Parameters
+        ----------
+        wo, wc : float
+            Bandwidths in rad/s.
+        b0 : float
+            Gain estimate.
+
+        Returns
+        -------
+        dict
+            ``{"u_peak": ..., "saturated_fraction": ...}``; infinite for a diverged design.
+        """
+        key = _design_key(wo, wc, b0)
+        if key not in self._time_domain:
+            self(np.array([float(wo)]), np.array([float(wc)]), np.array([float(b0)]))
+        return dict(self._time_domain[key])
 
     def __call__(self, wo, wc, b0) -> dict[str, np.ndarray]:
         wo, wc, b0 = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (wo, wc, b0))
@@ -338,40 +506,53 @@ class ScenarioCost:
         E = len(plants)
         r = sc.reference_samples()
         amp2 = sc.amplitude ** 2
-        terms = {name: np.empty((m, E)) for name in TERM_NAMES}
+        y_ideal = self.yardstick()
+        terms = {name: np.empty((m, E)) for name in TERM_NAMES + TIME_DOMAIN_NAMES}
         # rows = designs x ensemble, simulated in chunks so memory stays bounded
         rows = [(i, j) for i in range(m) for j in range(E)]
-        ctrl_of = {}
-        for i in range(m):
-            d = LADRCDesign(order=self.order, b0=float(b0[i]), wo=float(wo[i]), wc=float(wc[i]),
-                            h=sc.h, p_on=self.p_on)
-            ctrl_of[i] = DiscreteLADRC.from_design(d)
-        ideal = {}
+        ctrl_of = {i: self.controller(self.design(wo[i], wc[i], b0[i])) for i in range(m)}
         step = max(1, int(self.chunk))
         for start in range(0, len(rows), step):
             part = rows[start:start + step]
-            y, u = self._simulate([ctrl_of[i] for i, _ in part], [plants[j] for _, j in part],
-                                  [seeds[j] for _, j in part])
-            for (i, j), yi, ui in zip(part, y, u):
-                if wc[i] not in ideal:
-                    ideal[wc[i]] = ideal_closed_loop(r, float(wc[i]), sc.h, self.order)
+            y, u, ua = self._simulate([ctrl_of[i] for i, _ in part], [plants[j] for _, j in part],
+                                      [seeds[j] for _, j in part])
+            for (i, j), yi, ui, uai in zip(part, y, u, ua):
                 e_r = r - yi
-                e_i = ideal[wc[i]] - yi
+                e_i = y_ideal - yi
                 terms["tracking"][i, j] = np.mean(e_r[self._masks["track"]] ** 2) / amp2
                 terms["compensation"][i, j] = np.mean(e_i[self._masks["comp"]] ** 2) / amp2
                 terms["noise"][i, j] = (np.mean([np.var(ui[mk]) for mk in self._masks["noise"]])
                                         if self._masks["noise"] else 0.0)
                 terms["effort"][i, j] = np.mean(ui ** 2)
+                ok = np.all(np.isfinite(ui))
+                terms["u_peak"][i, j] = float(np.max(np.abs(ui))) if ok else math.inf
+                terms["saturated_fraction"][i, j] = float(np.mean(ui != uai)) if ok else math.inf
         agg = np.mean if self.aggregate == "mean" else np.max
         # a NaN member (diverged) makes the design's term NaN -> infinite cost
-        return {k: agg(v, axis=1) for k, v in terms.items()}
+        out = {k: agg(terms[k], axis=1) for k in TERM_NAMES}
+        for k in TIME_DOMAIN_NAMES:
+            out[k] = np.max(terms[k], axis=1)
+        for i in range(m):
+            if len(self._time_domain) > 4096:
+                self._time_domain.clear()
+            self._time_domain[_design_key(wo[i], wc[i], b0[i])] = {
+                k: float(out[k][i]) for k in TIME_DOMAIN_NAMES}
+        return out
+
+
+def _design_key(wo, wc, b0) -> tuple:
+    """Cache key of a design: 13 significant digits, so that the same design reached through
+    a vectorized and a scalar ``exp`` (which may differ in the last bit) is found again."""
+    return tuple(float(f"{float(v):.13g}") for v in (wo, wc, b0))
 
 
 def paper_problem(*, robust: bool = False, weights: dict | None = None,
                   limits: RobustnessLimits | None = None, box: Box | None = None,
                   tune_b0: bool = False, scenario=None, reference: LADRCDesign | None = None,
                   plant=None, seed: int = 0, aggregate: str = "mean",
-                  plants: Sequence | None = None, seeds: Sequence[int] | None = None) -> TuningProblem:
+                  plants: Sequence | None = None, seeds: Sequence[int] | None = None,
+                  feedforward: str | None = None, td_bandwidth: float | None = None,
+                  lookahead: int | None = None) -> TuningProblem:
     """The tuning problem of the built-in paper scenario.
 
     Parameters
@@ -380,8 +561,10 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
         Average the cost over :func:`robust_ensemble` (hysteresis drift, b mismatch, seeds)
         instead of the nominal plant.
     weights : dict, optional
-        Term weights (default :data:`DEFAULT_WEIGHTS`).
+        Term weights (default :data:`DEFAULT_WEIGHTS`; :data:`FEEDFORWARD_WEIGHTS` with
+        feedforward).
     limits : RobustnessLimits, optional
+        Constraint limits (default :class:`RobustnessLimits`).
     box : Box, optional
         Default: ω_o and ω_c within a factor 3 of the paper heuristic (b0 within ±30 % of
         the data-sheet value when ``tune_b0``).
@@ -391,7 +574,8 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
         Default: the paper's.
     reference : LADRCDesign, optional
         The reference design: normalization point of the cost (it costs ``sum(weights)``),
-        centre of the default box, and source of the order, P-term variant and (fixed) b0.
+        the fixed yardstick of the compensation term (its ideal loop), centre of the default
+        box, and source of the order, P-term variant, controller tuning and (fixed) b0.
         Default: the paper heuristic :func:`adrc_design.paper.paper_design`.
     plant : python-control LTI, optional
         Plant of the frequency-domain constraints (default: the actuator's small-signal
@@ -402,6 +586,13 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
         Ensemble aggregation in robust mode.
     plants, seeds : sequence, optional
         An explicit ensemble (overrides ``robust``).
+    feedforward : {None, "none", "exact", "preview", "td"}
+        Reference feedforward of every design (the loop, hence the margins, is unchanged).
+    td_bandwidth : float, optional
+        Tracking-differentiator bandwidth in rad/s (``feedforward="td"``; default 3 ω_o of
+        the reference design).
+    lookahead : int, optional
+        Preview samples (``feedforward="preview"``).
 
     Returns
     -------
@@ -412,6 +603,9 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
     if not isinstance(ref, LADRCDesign):
         raise TypeError(f"reference must be an LADRCDesign, got {type(ref).__name__}")
     order, p_on = ref.order, ref.p_on
+    ff = None if feedforward in (None, "none") else feedforward
+    if ff == "td" and td_bandwidth is None:
+        td_bandwidth = 3.0 * ref.wo
     if box is None:
         box = Box(wo=(ref.wo / 3, ref.wo * 3), wc=(ref.wc / 3, ref.wc * 3),
                   b0=(ref.b0 * 0.7, ref.b0 * 1.3) if tune_b0 else None)
@@ -420,18 +614,32 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
     elif seeds is None:
         seeds = (seed,)
     cost = ScenarioCost(scenario=scenario, order=order, p_on=p_on, plants=tuple(plants),
-                        seeds=tuple(seeds), aggregate=aggregate)
+                        seeds=tuple(seeds), aggregate=aggregate, ideal_wc=ref.wc,
+                        controller_tuning=ref.controller_tuning, feedforward=ff,
+                        td_bandwidth=td_bandwidth, lookahead=lookahead)
     limits = RobustnessLimits() if limits is None else limits
     plant = linearize_ss(paper_actuator()) if plant is None else plant
+    freq = margin_constraints(plant, order=order, h=scenario.h, p_on=p_on,
+                              controller_tuning=ref.controller_tuning)
+
+    def values(wo: float, wc: float, b0: float) -> dict:
+        # frequency domain from the margins, time domain from the cost's own simulations
+        return {**freq(wo, wc, b0), **cost.time_domain_values(wo, wc, b0)}
+
     mode = f"robust ({cost.ensemble_size} variations, {aggregate})" if cost.ensemble_size > 1 else "nominal"
+    extra = "" if ff is None else f", feedforward {ff}"
+    if ref.controller_tuning == "discrete":
+        extra += ", exact discrete controller gains"
+    default_w = DEFAULT_WEIGHTS if ff is None else FEEDFORWARD_WEIGHTS
     return TuningProblem(
         terms=cost,
-        weights=dict(DEFAULT_WEIGHTS if weights is None else weights),
+        weights=dict(default_w if weights is None else weights),
         box=box,
         reference=(ref.wo, ref.wc, ref.b0),
         constraints=limits.constraints(scenario.noise_amplitude),
-        constraints_fn=margin_constraints(plant, order=order, h=scenario.h, p_on=p_on),
-        description=f"paper scenario, {mode} cost, order {order}, h = {scenario.h:g} s",
+        constraints_fn=values,
+        description=(f"paper scenario, {mode} cost, order {order}, h = {scenario.h:g} s{extra}; "
+                     f"compensation against the fixed ideal loop of wc = {ref.wc:.6g} rad/s"),
     )
 
 
@@ -480,8 +688,8 @@ def held_out_check(problem: TuningProblem, result, *, plants: Sequence | None = 
     ----------
     problem : TuningProblem
         A problem built by :func:`paper_problem` (its cost is a :class:`ScenarioCost`).
-    result : TuningResult
-        A successful tuning of ``problem``.
+    result : TuningResult or TunedPoint
+        A successful tuning of ``problem``, or the point :func:`reported_point` chose.
     plants, seeds : sequence, optional
         The held-out ensemble (default :func:`held_out_ensemble`).
 
@@ -491,8 +699,8 @@ def held_out_check(problem: TuningProblem, result, *, plants: Sequence | None = 
     """
     if not isinstance(problem.terms, ScenarioCost):
         raise TypeError("held_out_check needs a problem whose terms are a ScenarioCost")
-    if not result.success:
-        raise ValueError("held_out_check needs a successful tuning result "
+    if not isinstance(result, TunedPoint) and not result.success:
+        raise ValueError("held_out_check needs a successful tuning result or a TunedPoint "
                          f"(solver status {result.solver_status!r})")
     if plants is None:
         plants, seeds = held_out_ensemble()
@@ -501,9 +709,8 @@ def held_out_check(problem: TuningProblem, result, *, plants: Sequence | None = 
     overlap = [(p, s) for p, s in zip(plants, seeds) if (p, s) in used]
     if overlap:
         raise ValueError(f"held-out ensemble repeats {len(overlap)} (plant, seed) pair(s) of the cost")
-    cost = ScenarioCost(scenario=problem.terms.scenario, order=problem.terms.order,
-                        p_on=problem.terms.p_on, plants=tuple(plants), seeds=seeds,
-                        actuator=problem.terms.actuator, hysteresis=problem.terms.hysteresis)
+    # the same cost (yardstick, tuning, feedforward), on the held-out ensemble
+    cost = dataclasses.replace(problem.terms, plants=tuple(plants), seeds=seeds)
     wo0, wc0, b00 = problem.reference
     both = cost(np.array([wo0, result.wo]), np.array([wc0, result.wc]), np.array([b00, result.b0]))
     ref = {k: float(v[0]) for k, v in both.items()}
@@ -511,3 +718,219 @@ def held_out_check(problem: TuningProblem, result, *, plants: Sequence | None = 
     j = sum(w * tuned[k] / ref[k] for k, w in problem.weights.items() if w > 0)
     j_ref = float(sum(problem.weights.values()))
     return HeldOutCheck(tuple(plants), seeds, tuned, ref, float(j), j_ref, j_ref / j)
+
+
+@dataclass(frozen=True)
+class TunedPoint:
+    """The design a tuning run reports: the converged optimum, or the best feasible point found.
+
+    Attributes
+    ----------
+    wo, wc, b0 : float
+        The design (rad/s, rad/s, plant units).
+    cost : float
+        Its normalized cost (the reference costs ``sum(weights)``).
+    improvement_ratio : float
+        ``reference cost / cost``.
+    converged : bool
+        IPOPT converged there (``False``: the best feasible point of a run stopped early,
+        e.g. by ``max_iter``, that beats the reference: usable, not certified optimal).
+    status : str
+        IPOPT's return status of the start that found it.
+    """
+
+    wo: float
+    wc: float
+    b0: float
+    cost: float
+    improvement_ratio: float
+    converged: bool
+    status: str
+
+    def to_dict(self) -> dict:
+        """JSON-ready."""
+        return dataclasses.asdict(self)
+
+
+def reported_point(problem: TuningProblem, result) -> TunedPoint | None:
+    """What a tuning run can honestly hand out.
+
+    The converged optimum when ``result.success``; otherwise the best start that ended
+    feasible with a finite cost below the reference's (flagged ``converged=False``); ``None``
+    when there is no such point.
+
+    Parameters
+    ----------
+    problem : TuningProblem
+        The tuned problem.
+    result : TuningResult
+        The outcome of :func:`adrc_design.tuning.tune`.
+
+    Returns
+    -------
+    TunedPoint or None
+    """
+    ref_cost = problem.reference_cost
+    if result.success:
+        return TunedPoint(result.wo, result.wc, result.b0, result.cost, result.improvement_ratio,
+                          True, result.solver_status)
+    cands = [st for st in result.starts
+             if st.feasible and math.isfinite(st.cost) and st.cost < ref_cost]
+    if not cands:
+        return None
+    best = min(cands, key=lambda st: st.cost)
+    wo, wc, b0 = (float(v[0]) for v in problem.designs(best.theta))
+    return TunedPoint(wo, wc, b0, float(best.cost), ref_cost / float(best.cost), False, best.status)
+
+
+FIGURES = ("nominal", "disturbance", "max", "noise")
+
+
+@dataclass(frozen=True)
+class DesignFigures:
+    """The paper's figures and the robustness numbers of one design on the tune's scenario.
+
+    Attributes
+    ----------
+    wo, wc, b0 : float
+        The design.
+    errors_vs_reference : dict
+        ``nominal, disturbance, max, noise`` of ``r - y`` in % of the amplitude.
+    errors_vs_ideal : dict
+        The same figures of ``y_ideal - y`` against the tune's fixed yardstick.
+    u_max : float
+        Peak ``|u|`` of the controller output (control units).
+    saturated_fraction : float
+        Fraction of samples in which the amplifier saturates.
+    ms : float or None
+        Sensitivity peak on the constraints' plant (None: the loop is unstable there).
+    phase_margin_deg : float or None
+        Headline phase margin (degrees).
+    b_ratio_stable : tuple or None
+        The interval of ``b / b0`` around 1 for which the loop stays stable.
+    """
+
+    wo: float
+    wc: float
+    b0: float
+    errors_vs_reference: dict
+    errors_vs_ideal: dict
+    u_max: float
+    saturated_fraction: float
+    ms: float | None
+    phase_margin_deg: float | None
+    b_ratio_stable: tuple | None
+
+    def to_dict(self) -> dict:
+        """JSON-ready (the CLI's keys ``errors_vs_reference_pct``, ``errors_vs_ideal_pct``)."""
+        return {"wo": self.wo, "wc": self.wc, "b0": self.b0,
+                "errors_vs_reference_pct": dict(self.errors_vs_reference),
+                "errors_vs_ideal_pct": dict(self.errors_vs_ideal), "u_max": self.u_max,
+                "saturated_fraction": self.saturated_fraction, "ms": self.ms,
+                "phase_margin_deg": self.phase_margin_deg,
+                "b_ratio_stable": None if self.b_ratio_stable is None else list(self.b_ratio_stable)}
+
+
+@dataclass(frozen=True)
+class TuningComparison:
+    """Heuristic against tuned, figure by figure, on the tune's nominal scenario.
+
+    Attributes
+    ----------
+    yardstick_wc : float
+        Bandwidth of the fixed ideal loop the ``errors_vs_ideal`` figures are measured
+        against (the reference design's, for both designs).
+    yardstick : str
+        One line describing it.
+    heuristic, tuned : DesignFigures
+        The two designs.
+    figure_factors : dict
+        ``heuristic / tuned`` of every figure (``errors_vs_reference_pct``,
+        ``errors_vs_ideal_pct``: > 1 means the tuned design is better) and of ``u_max``.
+    traces : dict
+        ``t``, ``y_ideal`` and per design ``y`` and ``u`` (for figures; not compared).
+    """
+
+    yardstick_wc: float
+    yardstick: str
+    heuristic: DesignFigures
+    tuned: DesignFigures
+    figure_factors: dict
+    traces: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def to_dict(self) -> dict:
+        """JSON-ready (without the traces)."""
+        return {"yardstick_wc": self.yardstick_wc, "yardstick": self.yardstick,
+                "heuristic": self.heuristic.to_dict(), "tuned": self.tuned.to_dict(),
+                "figure_factors": self.figure_factors}
+
+
+def _ratio(a: float, b: float) -> float:
+    return a / b if (math.isfinite(a) and math.isfinite(b) and b > 0) else math.nan
+
+
+def compare_designs(problem: TuningProblem, point, *, plant=None) -> TuningComparison:
+    """The paper's figures of the reference (heuristic) design and of a tuned point.
+
+    Both are simulated on the problem's scenario with the nominal plant and the cost's first
+    noise seed, with the cost's feedforward and controller tuning; the ``errors_vs_ideal``
+    figures of BOTH are measured against the same fixed yardstick (the reference design's
+    ideal loop, :meth:`ScenarioCost.yardstick`), the ``errors_vs_reference`` against ``r``.
+    The margins come from :func:`analysis.margins` on ``plant``.
+
+    Parameters
+    ----------
+    problem : TuningProblem
+        A problem built by :func:`paper_problem`.
+    point : TunedPoint or TuningResult
+        The tuned design (``wo``, ``wc``, ``b0`` attributes).
+    plant : python-control LTI, optional
+        Plant of the margins (default: the actuator's small-signal model).
+
+    Returns
+    -------
+    TuningComparison
+
+    Raises
+    ------
+    TypeError
+        The problem's cost is not a :class:`ScenarioCost`.
+    """
+    cost = problem.terms
+    if not isinstance(cost, ScenarioCost):
+        raise TypeError("compare_designs needs a problem whose terms are a ScenarioCost")
+    plant = linearize_ss(paper_actuator()) if plant is None else plant
+    sc = cost.scenario
+    designs = [cost.design(*problem.reference), cost.design(point.wo, point.wc, point.b0)]
+    batch = simulate_batch([cost.controller(d) for d in designs], scenario=sc,
+                           actuator=cost.actuator, hysteresis=cost.hysteresis,
+                           plants=[PlantVariation()], seeds=[cost.seeds[0]], u_bound=cost.u_bound)
+    yard = cost.yardstick()
+    batch = dataclasses.replace(batch, y_ideal=np.vstack([yard, yard]),
+                                ideal_wc=np.full(2, cost.ideal_wc))
+    mets = compute_metrics_batch(batch, sc)
+    figs = []
+    for d, m in zip(designs, mets):
+        mg = margins(loops(d.controller_ss(), plant, frequency_scale=d.wc), points_per_decade=100)
+        stable = bool(mg.closed_loop_stable)
+        figs.append(DesignFigures(
+            wo=d.wo, wc=d.wc, b0=d.b0, errors_vs_reference=m.errors_vs_reference.to_dict(),
+            errors_vs_ideal=m.errors_vs_ideal.to_dict(), u_max=m.u_max,
+            saturated_fraction=m.saturated_fraction, ms=mg.ms if stable else None,
+            phase_margin_deg=mg.phase_margin_deg if stable else None,
+            b_ratio_stable=tuple(mg.b_ratio_stable) if stable and mg.b_ratio_stable else None))
+    h, t = figs
+    factors = {
+        "errors_vs_reference_pct": {k: _ratio(h.errors_vs_reference[k], t.errors_vs_reference[k])
+                                    for k in FIGURES},
+        "errors_vs_ideal_pct": {k: _ratio(h.errors_vs_ideal[k], t.errors_vs_ideal[k])
+                                for k in FIGURES},
+        "u_max": _ratio(h.u_max, t.u_max),
+    }
+    what = ("the ideal feedforward loop (the reference itself)" if cost.feedforward in ("exact", "preview")
+            else f"wc^{cost.order} / (s + wc)^{cost.order}" + (" with the tracking differentiator"
+                                                            if cost.feedforward == "td" else ""))
+    yardstick = (f"ideal loop of the reference design, wc = {cost.ideal_wc:.6g} rad/s ({what}, "
+                 f"{cost.ideal_hold.upper()} of the samples), the same for every design of the tune")
+    traces = {"t": batch.t, "y_ideal": yard, "y": batch.y, "u": batch.u}
+    return TuningComparison(cost.ideal_wc, yardstick, h, t, factors, traces)

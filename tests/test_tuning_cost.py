@@ -150,3 +150,25 @@ def test_compare_designs_lists_every_figure_against_one_yardstick(short):
     f = cmp.figure_factors["errors_vs_ideal_pct"]["nominal"]
     assert f == pytest.approx(d["heuristic"]["errors_vs_ideal_pct"]["nominal"] / want, rel=1e-12)
     assert "the same for every design" in cmp.yardstick
+
+
+@pytest.mark.slow
+def test_cli_reports_the_best_point_of_a_run_stopped_early(tmp_path, capsys):
+    """max_iter = 2 from the heuristic: IPOPT stops early; the CLI reports its feasible, better
+    point, flagged as not converged, with every figure of both designs (exit 0)."""
+    import json
+
+    from adrc_design.cli import main
+
+    cfg = tmp_path / "q.toml"
+    cfg.write_text("[tune]\ngrid = 0\nstarts = 0\nmax_iter = 2\n")
+    assert main(["tune", "--config", str(cfg), "--json", "--quiet"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["success"] is False and res["converged"] is False
+    assert res["solver_status"] == "Maximum_Iterations_Exceeded"
+    assert res["cost"] < res["heuristic_cost"] and res["improvement_ratio"] > 1.0
+    assert all(c["satisfied"] for c in res["constraints"]) and res["u_max"] <= 4.0
+    assert res["comparison"]["tuned"]["wo"] == res["wo"]
+    assert main(["tune", "--config", str(cfg), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "NOT CONVERGED" in text and "vs fixed ideal, nominal" in text and "nan" not in text

@@ -105,15 +105,17 @@ def _table(res: dict) -> str:
              ""]
     cmp = res["comparison"]
     fac = res["figure_factors"]
-    lines.append(f"{'figure [% of 0.7]':<28}{'heuristic':>12}{'tuned':>12}{'factor':>9}")
+    lines.append(f"{'figure [% of 0.7]':<28}{'heuristic':>16}{'tuned':>16}{'factor':>9}")
     for block, label in (("errors_vs_reference_pct", "vs r"), ("errors_vs_ideal_pct", "vs fixed ideal")):
         for k in ("nominal", "disturbance", "max", "noise"):
-            lines.append(f"{label + ', ' + k:<28}{_fmt(cmp['heuristic'][block][k]):>12}"
-                         f"{_fmt(cmp['tuned'][block][k]):>12}{_fmt(fac[block][k]):>9}")
+            lines.append(f"{label + ', ' + k:<28}{_fmt(cmp['heuristic'][block][k]):>16}"
+                         f"{_fmt(cmp['tuned'][block][k]):>16}{_fmt(fac[block][k]):>9}")
     for key, label in (("u_max", "|u| max"), ("saturated_fraction", "saturated fraction"),
                        ("ms", "Ms"), ("phase_margin_deg", "phase margin [deg]"),
                        ("b_ratio_stable", "stable b/b0")):
-        lines.append(f"{label:<28}{_fmt(cmp['heuristic'][key]):>12}{_fmt(cmp['tuned'][key]):>12}")
+        factor = _fmt(fac["u_max"]) if key == "u_max" else ""
+        lines.append(f"{label:<28}{_fmt(cmp['heuristic'][key]):>16}{_fmt(cmp['tuned'][key]):>16}"
+                     f"{factor:>9}")
     lines += [f"fixed ideal loop: {cmp['yardstick']}", "",
               f"{'constraint':<26}{'value':>14}{'limit':>14}  ok"]
     for c in res["constraints"]:

@@ -20,7 +20,7 @@ wc / wo                :data:`MIN_WC_OVER_WO` (1e-3)   a controller far slower t
                        ... :data:`MAX_WC_OVER_WO`      the estimate's bandwidth, one far faster acts on
                        (10)                            estimates that lag it (the usual rule is
                                                        wo = 3 ... 10 wc; Gao 2003)
-gains                  wo^(n+1), wc^n and wc^n / |b0|  every derived number must stay a finite,
+gains                  wo^(n+1), wc^n and wc^n / b0   every derived number must stay a finite,
                        within 1e-250 ... 1e250         normal double with room for the products the
                                                        analysis forms
 =====================  ==============================  ==================================================

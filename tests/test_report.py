@@ -79,7 +79,8 @@ def test_report_end_to_end(tmp_path):
     assert n_png >= 6 and html.count("data:image/png;base64,") == n_png
     assert "UNSTABLE" not in html
     # the time-domain section follows the frequency section
-    assert list(s)[1:3] == ["frequency", "timedomain"]
+    assert [k for k in s if k not in ("config", "alerts")] == ["frequency", "timedomain"]
+    assert s["alerts"] == []  # the paper design on its plant: nothing to flag
     assert s["timedomain"]["paper_comparison"]["nominal"]["ours"] < 0.1
 
 

@@ -138,7 +138,7 @@ def test_section_without_robustness_continuous_design_ideal_plant(tmp_path):
     assert "robustness" not in s
     assert s["design"]["h"] == 1e-8
     assert any("continuous" in n for n in s["notes"])
-    assert any("frequency-domain section only" in n for n in s["notes"])
+    assert any("has no time-domain model" in n for n in s["notes"])
     assert len(res.figure_files) == 4
 
 

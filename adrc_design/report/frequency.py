@@ -21,6 +21,7 @@ import numpy as np
 from analysis import bode_margins, frd_loops, loops, margins, nyquist_plot, sensitivity_plot
 from analysis.studies import study_b_ratio, study_k, study_sample_time, sweep
 
+from adrc_design.limits import MAX_WO_H
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
 from adrc_design.specdesign import is_frd, plant_margins
@@ -329,6 +330,9 @@ def _build(ctx) -> Section:
     ]
     ctx.progress("study over k = wo/wc")
     k_grid = _with_value(K_GRID, k)
+    if d.h is not None:
+        # only designs inside the documented range wo h <= MAX_WO_H (adrc_design.limits)
+        k_grid = k_grid[k_grid * float(d.wc) * d.h <= MAX_WO_H]
     if frd:
         sk = sweep(k_grid, lambda kk: design_loops(d.replace(wo=kk * float(d.wc)), plant,
                                                    extra_delay=delay, **kw),

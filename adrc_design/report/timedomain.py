@@ -27,7 +27,7 @@ from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate, s
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics, compute_metrics_batch
 
-from adrc_design.config import DEFAULT_H, piezo_parameters
+from adrc_design.config import DEFAULT_H
 from adrc_design.paper import paper_actuator, paper_hysteresis
 from adrc_design.paper.baselines import paper_baselines
 from adrc_design.paper.figures import (
@@ -176,6 +176,35 @@ def _findings(comp: dict) -> str:
     return " ".join(out)
 
 
+def _paper_comparison(summary, metrics, spike, scenario, awh, budget) -> list:
+    """The paper's figures beside ours (the paper scenario only): HTML parts."""
+    cmp = paper_comparison(metrics, spike)
+    summary["paper_comparison"] = cmp
+    rows = []
+    labels = {"nominal": "nominal (undisturbed tracking)", "disturbance": "disturbance (10 µs "
+              "after each step)", "max": "max (one sample at the reference gaps)",
+              "noise": "noise windows"}
+    for k in _FIGS:
+        c = cmp[k]
+        rows.append([labels[k], fmt(c["paper"], 3), fmt(c["ours"], 4), fmt(c["ratio"], 3),
+                     c["source"]])
+    rows.append(["max |u| (controller output)", f"< {PAPER_VALUES['u_max_bound']:g} (< 1 "
+                 "except at discontinuities)", fmt(metrics.u_max, 4), "—", "u_max"])
+    return [
+        "<h3>The paper's figures and ours (LADRC, paper scenario)</h3>",
+        table([f"figure, error / {scenario.error_scale:g} [%]", "paper", "ours", "ours / paper",
+               "our figure"], rows),
+        "<p>The paper's nominal, disturbance and noise figures are of the size of the "
+        "compensation error (y_ideal − y); the error against r is dominated by the designed "
+        f"tracking lag 2ω/ω_c of the ideal loop at {scenario.reference.frequency / 1e3:g} kHz "
+        f"({fmt(metrics.errors_vs_reference.nominal, 3)} % "
+        "here), which no feedback of this bandwidth removes. The paper's max is the one-sample "
+        "spike of r − y at the reference gaps, largest where r moves at its peak slope "
+        f"(a ω h = {fmt(awh, 3)} %). "
+        + esc(_differences(cmp, scenario, budget)) + "</p>",
+    ]
+
+
 def build(ctx) -> Section:
     """Build the time-domain section (see the module docstring)."""
     notes = []
@@ -185,23 +214,26 @@ def build(ctx) -> Section:
         notes.append(f"The configured design is continuous; the simulation runs its discrete "
                      f"(current-estimator) implementation at h = {DEFAULT_H:g} s.")
     plant_cfg = ctx.config.plant
-    if plant_cfg.kind == "piezo":
-        actuator = piezo_parameters(plant_cfg.params)
-        if plant_cfg.params.get("hysteresis_slope", 0.0) != 0.0:
-            notes.append("[plant] hysteresis_slope only shapes the linearization; the "
-                         "simulation uses the Preisach operator itself.")
-    else:
-        actuator = paper_actuator()
-        notes.append(f"The configured plant ({plant_cfg.description}) is used by the "
-                     "frequency-domain section only; the time-domain simulation always runs "
-                     "the Preisach piezo actuator (paper defaults).")
+    actuator, hysteresis = plant_cfg.actuator(), plant_cfg.hysteresis()
+    if plant_cfg.kind == "piezo" and plant_cfg.params.get("hysteresis_slope", 0.0) != 0.0:
+        notes.append("[plant] hysteresis_slope only shapes the linearization; the "
+                     "simulation uses the Preisach operator itself.")
+    if actuator is None:
+        actuator, hysteresis = paper_actuator(), paper_hysteresis()
+        notes.append(f"The configured plant ({plant_cfg.description}) has no time-domain model "
+                     "(give one in [plant.simulation]); the simulation runs the paper's Preisach "
+                     "piezo actuator.")
+    elif hysteresis is None:
+        notes.append("The configured actuator has no hysteresis: x = v in the simulation.")
     scfg = ctx.config.table("scenario")
     scenario = scfg.scenario() if abs(scfg.h - d.h) <= 1e-12 * d.h else \
         scfg.scenario().replace(h=d.h)
-    hysteresis = paper_hysteresis()
+    paper_case = scfg.kind == "paper"
     wc, order = float(d.wc), int(d.order)
 
     names = CONTROLLER_NAMES if order == 2 else ("ladrc",)
+    if hysteresis is None:  # nothing for an inverse to invert
+        names = tuple(n for n in names if not n.startswith("inverse-"))
     baselines = None
     if order == 2:
         ctx.progress("time domain: tuning the baselines on the piezo small-signal model")
@@ -223,12 +255,15 @@ def build(ctx) -> Section:
     runs = _simulate_all(names, ctrls, plants, scenario, actuator, hysteresis, wc, order)
     ctx.cache["timedomain.runs"] = runs
 
-    figs = [ReportFigure(
-        "fig3-reference", f"Paper Fig. 3: the test reference (amplitude {scenario.amplitude:g}, "
-        f"{scenario.reference.frequency / 1e3:g} kHz; A: ramp-up "
-        "from rest, B: decaying oscillation tracing nested minor loops, C: sin⁴ excursion, then "
-        "quiescent). Dotted: segment boundaries, where the paper's reference has one-sample gaps.",
-        "adrc_design.paper.figures.plot_reference(adrc_design.paper.paper_scenario(...))", plot_reference(scenario))]
+    figs = []
+    if paper_case:
+        figs.append(ReportFigure(
+            "fig3-reference", f"Paper Fig. 3: the test reference (amplitude {scenario.amplitude:g}, "
+            f"{scenario.reference.frequency / 1e3:g} kHz; A: ramp-up from rest, B: decaying "
+            "oscillation tracing nested minor loops, C: sin⁴ excursion, then quiescent). Dotted: "
+            "segment boundaries, where the paper's reference has one-sample gaps.",
+            "adrc_design.paper.figures.plot_reference(adrc_design.paper.paper_scenario(...))",
+            plot_reference(scenario)))
     summary = {"scenario": scfg.to_dict(), "design": {"wo": float(d.wo), "wc": wc,
                                                       "b0": float(d.b0), "h": float(d.h)},
                "actuator": {k: getattr(actuator, k) for k in (
@@ -237,18 +272,22 @@ def build(ctx) -> Section:
                "baselines": {} if baselines is None else baselines.to_dict(), "notes": notes}
     body = [f"<p>{esc(n)}</p>" for n in notes]
     steps = ", ".join(f"{t * 1e6:g}" for t, _ in scenario.input_disturbance)
-    # the one-sample gap error where r moves at its peak slope a w, in % of error_scale
-    awh = 100 * scenario.amplitude * 2 * math.pi * scenario.reference.frequency * scenario.h \
-        / scenario.error_scale
+    # the one-sample gap error where r moves at its peak slope, in % of error_scale
+    rate = getattr(scenario.reference, "peak_rate", None)
+    if rate is None and hasattr(scenario.reference, "frequency"):
+        rate = scenario.amplitude * 2 * math.pi * scenario.reference.frequency
+    awh = 100 * rate * scenario.h / scenario.error_scale if rate is not None else math.nan
+    harm = "elastic harmonic in series, " if actuator.elastic_harmonic else ""
+    hyst = "Preisach " if hysteresis is not None else "hysteresis-free "
     body.append(
-        f"<p>Simulation: the quasilinear Preisach piezo actuator (paper eq. 2, elastic harmonic in "
-        f"series, amplifier saturation ±{actuator.u_max:g}) under the discrete LADRC "
+        f"<p>Simulation: the quasilinear {hyst}piezo actuator (paper eq. 2, {harm}amplifier "
+        f"saturation ±{actuator.u_max:g}) under the discrete LADRC "
         f"(ω_o = {esc(fmt(float(d.wo), 5))}, ω_c = {esc(fmt(wc, 5))} rad/s, "
         f"b0 = {esc(fmt(float(d.b0), 5))}, h = {esc(fmt(float(d.h), 3))} s)"
         f"{' and the baselines' if baselines is not None else ''}, on "
-        f"the scenario of {scenario.duration * 1e6:g} µs ({scenario.n_steps} samples; input "
-        f"disturbance steps at {steps} µs, "
-        f"noise ±{scenario.noise_amplitude:g} in the windows shaded in Fig. 5, seed "
+        f"the {esc(scfg.kind)} scenario of {scenario.duration * 1e6:g} µs ({scenario.n_steps} "
+        f"samples; input disturbance steps at {steps or 'none'} µs, "
+        f"noise ±{scenario.noise_amplitude:g} in the shaded windows, seed "
         f"{scenario.seed}). Errors are in % of {scenario.error_scale:g} (the reference amplitude), "
         f"against the ideal loop ω_c²/(s+ω_c)² r (the compensation error) and against r.</p>")
 
@@ -269,31 +308,10 @@ def build(ctx) -> Section:
     budget = _error_budget(d, scenario, actuator, hysteresis)
     summary["error_budget_nominal_pct"] = budget
     spike = gap_spike_pct(lad, scenario)
-    cmp = paper_comparison(lad_m[0], spike)
-    summary["paper_comparison"] = cmp
     summary["ladrc"] = {**lad_m[0].to_dict(), "reference_gap_spike_pct": spike}
-    rows = []
-    labels = {"nominal": "nominal (undisturbed tracking)", "disturbance": "disturbance (10 µs "
-              "after each step)", "max": "max (one sample at the reference gaps)",
-              "noise": "noise windows"}
-    for k in _FIGS:
-        c = cmp[k]
-        rows.append([labels[k], fmt(c["paper"], 3), fmt(c["ours"], 4), fmt(c["ratio"], 3),
-                     c["source"]])
-    rows.append(["max |u| (controller output)", f"< {PAPER_VALUES['u_max_bound']:g} (< 1 "
-                 "except at discontinuities)", fmt(lad_m[0].u_max, 4), "—", "u_max"])
+    if paper_case:
+        body += _paper_comparison(summary, lad_m[0], spike, scenario, awh, budget)
     body += [
-        "<h3>The paper's figures and ours (LADRC, paper scenario)</h3>",
-        table([f"figure, error / {scenario.error_scale:g} [%]", "paper", "ours", "ours / paper",
-               "our figure"], rows),
-        "<p>The paper's nominal, disturbance and noise figures are of the size of the "
-        "compensation error (y_ideal − y); the error against r is dominated by the designed "
-        f"tracking lag 2ω/ω_c of the ideal loop at {scenario.reference.frequency / 1e3:g} kHz "
-        f"({fmt(lad_m[0].errors_vs_reference.nominal, 3)} % "
-        "here), which no feedback of this bandwidth removes. The paper's max is the one-sample "
-        "spike of r − y at the reference gaps, largest where r moves at its peak slope "
-        f"(a ω h = {fmt(awh, 3)} %). "
-        + esc(_differences(cmp, scenario, budget)) + "</p>",
         "<p>Error budget: the LADRC's nominal compensation figure with each disturbance source "
         "switched off in turn (same design, scenario and noise):</p>",
         table(["run", f"nominal, % of {scenario.error_scale:g}", "÷ as simulated"],
@@ -301,18 +319,27 @@ def build(ctx) -> Section:
                 "—" if v is None or not budget["as simulated"] else
                 fmt(v / budget["as simulated"], 3)] for k, v in budget.items()]),
     ]
+    if not paper_case:
+        figs.append(ReportFigure(
+            "response", f"The {scfg.kind} reference r and the LADRC's output y (top), its "
+            "control u before and after the amplifier limit (bottom).",
+            "sim.closed_loop.SimulationResult.plot()", lad.plot()))
+    if hysteresis is not None:
+        figs.append(ReportFigure(
+            "fig4-hysteresis", "Paper Fig. 4: (a) the hysteresis inside the actuator, position x "
+            "against the internal elongation v along the LADRC run; (b) the closed-loop map from r "
+            "to y, nearly linear (what remains is the designed phase lag of the ideal loop).",
+            "adrc_design.paper.figures.plot_hysteresis_compensation("
+            "simulate(DiscreteLADRC.from_design(design)))",
+            plot_hysteresis_compensation(lad)))
+    levels = sorted({abs(v) for _, v in scenario.input_disturbance if v})
     figs.append(ReportFigure(
-        "fig4-hysteresis", "Paper Fig. 4: (a) the hysteresis inside the actuator, position x "
-        "against the internal elongation v along the LADRC run; (b) the closed-loop map from r "
-        "to y, nearly linear (what remains is the designed phase lag of the ideal loop).",
-        "adrc_design.paper.figures.plot_hysteresis_compensation("
-        "simulate(DiscreteLADRC.from_design(design)))",
-        plot_hysteresis_compensation(lad)))
-    figs.append(ReportFigure(
-        "fig5-error-control", "Paper Fig. 5: compensation error (against the ideal loop), "
-        "tracking error (against r) and control effort of the LADRC; red dashed: input "
-        "disturbance steps ±0.5; shaded: reference (blue) and feedback (orange) noise windows; "
-        "dotted: reference gaps.",
+        "fig5-error-control", ("Paper Fig. 5: " if paper_case else "")
+        + "compensation error (against the ideal loop), tracking error (against r) and control "
+        "effort of the LADRC; red dashed: input disturbance steps"
+        + (f" ±{', '.join(f'{v:g}' for v in levels)}" if levels else "")
+        + "; shaded: reference (blue) and feedback (orange) noise windows; dotted: reference "
+        "boundaries.",
         "adrc_design.paper.figures.plot_error_and_control(result, scenario, wc)",
         plot_error_and_control(lad, scenario, wc, order=order)))
 
@@ -371,7 +398,9 @@ def build(ctx) -> Section:
             plot_error_comparison(traj, scenario, wc, order=order)))
 
     # -------------------------------------------------------------- robustness
-    if scfg.robustness:
+    if scfg.robustness and hysteresis is None:
+        body.append("<p>Robustness study skipped: the actuator has no hysteresis to drift.</p>")
+    elif scfg.robustness:
         ctx.progress("time domain: robustness study")
         alive = tuple(n for n in names if comp[n].get("diverged") is None)
         study = robustness_study(d, controllers=alive,

@@ -280,7 +280,24 @@ def check_memory(spec: PopulationSpec, n_steps: int, limit: int | None = None) -
 # ----------------------------------------------------------------------------- engines
 @dataclass(frozen=True)
 class LocalEngine:
-    """Run the chunks in this process, one after the other."""
+    """Run the chunks in this process, one after the other.
+
+    Parameters
+    ----------
+    threads : int or None
+        Numba threads during the run (restored afterwards), >= 1; None keeps the process's
+        setting. Default 1: a batch holds the 1-3 rows of one stage and controller kind, too
+        few to share between threads (on the 2-core development machine one thread ran the
+        paper population about 25 % faster than two); a population's parallelism is across
+        chunks, on Dask workers.
+    """
+
+    threads: int | None = 1
+
+    def __post_init__(self) -> None:
+        if self.threads is not None and (isinstance(self.threads, bool) or not isinstance(
+                self.threads, (int, np.integer)) or self.threads < 1):
+            raise ValueError(f"threads must be None or an integer >= 1, got {self.threads!r}")
 
     def describe(self) -> str:
         """One line for the progress and the summary.
@@ -307,10 +324,16 @@ class LocalEngine:
         done : callable
             Called after each chunk, in order.
         """
-        for start, stop in chunks:
-            t0 = time.perf_counter()
-            cols = simulate_stages(case, start, stop)
-            done(start, stop, cols, time.perf_counter() - t0)
+        import numba
+
+        before = numba.get_num_threads()
+        try:
+            for start, stop in chunks:
+                t0 = time.perf_counter()
+                cols = simulate_stages(case, start, stop, threads=self.threads)
+                done(start, stop, cols, time.perf_counter() - t0)
+        finally:
+            numba.set_num_threads(before)
 
 
 def _timed_chunk(case, start, stop, threads):

@@ -167,6 +167,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # the reader closed the pipe (`adrc-design margins | head`): its choice, not an error;
+        # point stdout at devnull so that the interpreter's final flush stays quiet
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except Exception as exc:
         code = next((c for cls, c in _exit_codes() if isinstance(exc, cls)), None)
         if code is None:

@@ -142,6 +142,11 @@ def _plant(args, design):
     b = design.b0 if args.b is None else args.b
     if not (math.isfinite(b) and b != 0):
         raise ValueError(f"--b must be finite and non-zero, got {b}")
+    # the loop gain is b / b0: beyond six decades of mismatch no margin means anything, and the
+    # normalized analysis would under- or overflow
+    if not 1e-6 <= abs(b / design.b0) <= 1e6:
+        raise ValueError(f"--b must be within 1e-6 ... 1e6 times b0 = {design.b0:.6g} (the loop "
+                         f"gain b/b0), got {b:.6g} (b/b0 = {b / design.b0:.3g})")
     return ideal_plant(b, design.order), f"{b:.6g}/s^{design.order}"
 
 
@@ -196,7 +201,7 @@ def plant_text(m, design, plant_desc, notes=()) -> str:
         f"plant: {plant_desc}",
         "",
     ]
-    verdict = ("undecided" if m.closed_loop_stable is None else
+    verdict = ("numerically unreliable" if m.closed_loop_stable is None else
                "stable" if m.closed_loop_stable else "UNSTABLE")
     if m.stability_method:
         verdict += f" ({m.stability_method})"

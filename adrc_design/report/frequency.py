@@ -194,7 +194,7 @@ def margins_rows(columns):
 
     def stab(m):
         if m.closed_loop_stable is None:
-            return ("html", '<span class="bad">not decided</span>')
+            return ("html", '<span class="bad">numerically unreliable</span>')
         return ("html", '<span class="ok">stable</span>') if m.closed_loop_stable else (
             "html", '<span class="bad">UNSTABLE</span>')
 

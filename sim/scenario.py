@@ -43,6 +43,9 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+#: range of the error scale (and so of a reference amplitude used as one), reference units
+MIN_SCALE, MAX_SCALE = 1e-12, 1e12
+
 __all__ = ["Reference", "DifferentiableReference", "Scenario", "ScenarioSignals"]
 
 
@@ -221,6 +224,11 @@ class Scenario:
         if self.error_scale is None:
             object.__setattr__(self, "error_scale", float(self.reference.amplitude))
         _check_positive_real("error_scale", self.error_scale)
+        # figures are errors / error_scale in %: a scale near the underflow makes them overflow
+        if not MIN_SCALE <= self.error_scale <= MAX_SCALE:
+            raise ValueError(f"error_scale (default the reference amplitude) must be in "
+                             f"[{MIN_SCALE:g}, {MAX_SCALE:g}] reference units, got "
+                             f"{self.error_scale!r}")
         if self.noise_distribution not in ("uniform", "gaussian"):
             raise ValueError("noise_distribution must be 'uniform' or 'gaussian', "
                              f"got {self.noise_distribution!r}")

@@ -73,7 +73,7 @@ def _lc_ackermann(n, wo, h):
 
 
 @pytest.mark.parametrize("n", [1, 2])
-@pytest.mark.parametrize("x", [0.01, 0.133, 1.0, 4.0])  # wo h: not small, so the naive closed form is exact enough
+@pytest.mark.parametrize("x", [0.01, 0.133, 1.0, 2.0])  # wo h (<= 2, adrc_design.limits): not small, so the naive closed form is exact enough
 def test_current_gains_closed_form(n, x):
     wo = 4e7 / 3
     h = x / wo
@@ -154,7 +154,7 @@ def _cluster_check(eigs, target, m, scale_norm):
 _orders = st.integers(min_value=1, max_value=5)
 _log_w = st.floats(min_value=-2.0, max_value=8.0)  # log10 of wo in rad/s
 _ratio = st.floats(min_value=1.0, max_value=20.0)  # wo / wc
-_log_x = st.floats(min_value=-4.0, max_value=0.5)  # log10 of wo h
+_log_x = st.floats(min_value=-4.0, max_value=math.log10(2.0))  # log10 of wo h (<= 2: adrc_design.limits)
 
 
 @settings(max_examples=60, deadline=None)
@@ -365,7 +365,7 @@ def test_frozen_normalised_and_readonly(paper_discrete):
         d.wo = 1.0  # type: ignore[misc]
     with pytest.raises(ValueError):
         d.beta[0] = 0.0  # read-only arrays: cached values cannot be corrupted
-    d2 = LADRCDesign(order=np.int64(2), b0=np.float32(2.0), wo=10, wc=np.float64(3.0), h=1)
+    d2 = LADRCDesign(order=np.int64(2), b0=np.float32(2.0), wo=1, wc=np.float64(0.3), h=1)
     assert type(d2.order) is int and all(type(v) is float for v in (d2.b0, d2.wo, d2.wc, d2.h))
     assert d == paper_design(h=1e-8) and hash(d) == hash(paper_design(h=1e-8))
     assert d.replace(h=None) == paper_design()

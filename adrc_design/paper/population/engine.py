@@ -328,18 +328,36 @@ class LocalEngine:
 
         before = numba.get_num_threads()
         try:
-            for start, stop in chunks:
-                t0 = time.perf_counter()
-                cols = simulate_stages(case, start, stop, threads=self.threads)
-                done(start, stop, cols, time.perf_counter() - t0)
+            with _one_blas_thread():
+                for start, stop in chunks:
+                    t0 = time.perf_counter()
+                    cols = simulate_stages(case, start, stop, threads=self.threads)
+                    done(start, stop, cols, time.perf_counter() - t0)
         finally:
             numba.set_num_threads(before)
+
+
+def _one_blas_thread():
+    """One BLAS thread while chunks run (a context manager; a no-op without threadpoolctl).
+
+    The chunks call BLAS only on tiny matrices (the actuator's matrix exponential), but idle
+    OpenBLAS threads spinning beside the compiled loop cost a 2-core machine about 40 % of the
+    in-process rate (measured; Dask's worker processes start with one BLAS thread already).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - the population extra installs it
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _timed_chunk(case, start, stop, threads):
     # runs on a worker: the compute time travels back with the chunk
     t0 = time.perf_counter()
-    cols = simulate_stages(case, start, stop, threads=threads)
+    with _one_blas_thread():
+        cols = simulate_stages(case, start, stop, threads=threads)
     return cols, time.perf_counter() - t0
 
 

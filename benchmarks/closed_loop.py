@@ -733,4 +733,9 @@ def _print(res, as_json):
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    try:  # idle OpenBLAS threads spinning beside the compiled loop would slow every variant
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        raise SystemExit(main()) from None
+    with threadpool_limits(limits=1, user_api="blas"):
+        raise SystemExit(main())

@@ -6,7 +6,8 @@ noise) for ``--n`` stages in chunks of ``--chunk``, run
 * in this process (:class:`LocalEngine`),
 * on a ``distributed.LocalCluster`` of 1 and of 2 worker processes (one thread each), started
   once per size before the timed runs and warmed up (every worker has loaded the kernels), the
-  runs connecting to its scheduler as ``--dask tcp://...`` does.
+  runs connecting to its scheduler as ``--dask tcp://...`` does; the engines take turns in
+  each round (a load from other processes hits them alike).
 
 Reported (medians over ``--repeats`` runs): trajectories per second of each engine, the scaling
 efficiency ``rate(2 workers) / (2 rate(1 worker))``, the Dask overhead per chunk (the wall time of
@@ -94,43 +95,46 @@ def main(argv=None) -> int:
         f"{chunks} chunks of {args.chunk}; warming up in process ...")
     run_population(dataclasses.replace(case, spec=spec.replace(n=1)), chunk=1)
 
-    rows = {}
-    ref = None
-    runs = []
-    for _ in range(args.repeats):
-        r = run_population(case, engine=LocalEngine(), chunk=args.chunk)
-        runs.append(r)
-        ref = r.result.columns if ref is None else ref
-    rows["in_process"] = {"seconds": statistics.median(r.seconds for r in runs)}
-    identical = True
-    for w in (1, 2):
-        log(f"dask: starting a local cluster of {w} worker(s) ...")
-        cluster, start = _cluster(w)
-        try:
+    import distributed
+
+    clusters, info = {}, {}
+    try:
+        for w in (1, 2):
+            log(f"dask: starting a local cluster of {w} worker(s) ...")
+            cluster, start = _cluster(w)
+            clusters[w] = cluster
             engine = DaskEngine(address=cluster.scheduler_address, timeout=30.0)
             # warm-up: every worker loads the modules and the compiled kernels
-            warm = dataclasses.replace(case, spec=spec.replace(n=2 * w))
             t0 = time.perf_counter()
-            run_population(warm, engine=engine, chunk=1)
+            run_population(dataclasses.replace(case, spec=spec.replace(n=2 * w)), engine=engine,
+                           chunk=1)
             warm_s = time.perf_counter() - t0
-            import distributed
-
             t0 = time.perf_counter()
             distributed.Client(cluster.scheduler_address, timeout=30).close()
-            connect = time.perf_counter() - t0
-            runs = []
-            for _ in range(args.repeats):
-                r = run_population(case, engine=engine, chunk=args.chunk)
-                identical &= _same(ref, r.result.columns)
-                runs.append(r)
-        finally:
+            info[w] = {"engine": engine, "cluster_start_s": start, "warm_up_s": warm_s,
+                       "connect_s": time.perf_counter() - t0}
+        # interleaved rounds: a load from other processes hits every engine alike
+        runs = {"in_process": [], "dask_1": [], "dask_2": []}
+        engines = {"in_process": LocalEngine(), "dask_1": info[1]["engine"],
+                   "dask_2": info[2]["engine"]}
+        for i in range(args.repeats):
+            log(f"round {i + 1}/{args.repeats} ...")
+            for name, engine in engines.items():
+                runs[name].append(run_population(case, engine=engine, chunk=args.chunk))
+    finally:
+        for cluster in clusters.values():
             cluster.close()
+    ref = runs["in_process"][0].result.columns
+    identical = all(_same(ref, r.result.columns) for rs in runs.values() for r in rs)
+    rows = {"in_process": {"seconds": statistics.median(r.seconds for r in runs["in_process"])}}
+    for w in (1, 2):
+        rs = runs[f"dask_{w}"]
         rows[f"dask_{w}"] = {
-            "seconds": statistics.median(r.seconds for r in runs),
-            "cluster_start_s": start, "warm_up_s": warm_s, "connect_s": connect,
+            "seconds": statistics.median(r.seconds for r in rs),
+            **{k: v for k, v in info[w].items() if k != "engine"},
             # wall time beyond the workers' own compute time, per chunk (1 worker: serial)
             "overhead_per_chunk_ms": statistics.median(
-                1e3 * (r.seconds * w - sum(r.chunk_seconds)) / r.computed for r in runs),
+                1e3 * (r.seconds * w - sum(r.chunk_seconds)) / r.computed for r in rs),
         }
     for v in rows.values():
         v["trajectories_per_s"] = traj / v["seconds"]

@@ -92,8 +92,9 @@ def test_seed_changes_only_the_noise(capsys):
 
 
 def test_diverging_run_exits_1_with_time_and_signal(capsys):
-    """wc = 1e11 rad/s (wc h = 1000) blows the control up within ~15 us."""
-    code, d, err = _json(capsys, "--wc", "1e11")
+    """b0 = 10 (b/b0 = 1.8e9): the disturbance estimate, cancelled through -z3/b0, drives the
+    controller output beyond the 1e9 bound within a microsecond."""
+    code, d, err = _json(capsys, "--b0", "10")
     assert code == 1
     line = err.strip().splitlines()
     assert len(line) == 1 and "diverged" in line[0] and "control u" in line[0] and " us" in line[0]

@@ -80,7 +80,7 @@ def test_notes_warn_about_unstable_loops_fast_sampling_and_order_mismatch(capsys
     assert _json(capsys)["notes"] == []
     # wo*h = 10 is outside the documented range (adrc_design.limits): refused, named
     assert main(["margins", "--wo", "1e9", "--h", "1e-8"]) == 2
-    assert "wo * h must be in [1e-15, 2]" in capsys.readouterr().err
+    assert "--wo * --h must be in [1e-15, 2]" in capsys.readouterr().err
     # b = 56 b0, far beyond the stable b/b0 interval (0.216 ... 4.35): unstable, noted
     d = _json(capsys, "--b", "1e12", "--h", "1e-8")
     assert d["closed_loop_stable"] is False and any("UNSTABLE" in n for n in d["notes"])

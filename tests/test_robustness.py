@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from adrc_design.paper import paper_design, paper_scenario
+from adrc_design.paper import paper_actuator, paper_design, paper_scenario
 from adrc_design.paper.robustness import (
     CONTROLLER_NAMES,
     RobustnessStudy,
@@ -89,18 +89,19 @@ def test_table_dict_and_plot(study):
 
 
 def test_divergence_is_recorded_not_fatal():
-    """wc = 1e10 rad/s (wc h = 100) diverges on b/b0 = 0.1 but not on the nominal plant: the
-    study records the time and signal of the diverging row and keeps the others."""
-
-    d = paper_design(h=1e-8).replace(wc=1e10)
-    st = robustness_study(d, controllers=("ladrc",), sweeps={"b_scale": (0.1,)},
-                          scenario=paper_scenario(duration=30e-6))
-    bad = st.run("ladrc", "b_scale", 0.1)
+    """b/b0 = 10 lies beyond the paper design's stable interval (0.216 ... 4.35 at h = 10 ns):
+    without the amplifier limit that row diverges, the nominal one does not; the study records
+    the time and signal of the diverging row and keeps the others."""
+    d = paper_design(h=1e-8)
+    st = robustness_study(d, controllers=("ladrc",), sweeps={"b_scale": (10.0,)},
+                          scenario=paper_scenario(duration=30e-6),
+                          actuator=paper_actuator(u_max=math.inf))
+    bad = st.run("ladrc", "b_scale", 10.0)
     good = st.run("ladrc", "b_scale", 1.0)
     assert bad.metrics is None and "diverged" in bad.diverged and " us" in bad.diverged
     assert good.metrics is not None and math.isfinite(good.figure("nominal"))
     assert math.isnan(bad.figure("nominal"))
-    assert st.table()[1][0][2] == "diverged"
+    assert st.table()[1][1][1:] == ["10", "diverged"]
     assert isinstance(st, RobustnessStudy)
 
 

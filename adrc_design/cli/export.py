@@ -179,12 +179,12 @@ def run(args: argparse.Namespace) -> int:
     if not 0 <= hb <= 16:
         raise ValueError(f"--headroom-bits must be an int in [0, 16], got {hb}")
 
-    from ..design import LADRCDesign
+    from ._common import design_from_options
     from ..paper import constants as paper
 
     if wc is None and wo == paper.WO:
         wc = paper.WC  # exactly 4e7/9, as paper_design()
-    design = LADRCDesign(order=args.order, b0=b0, wo=wo, wc=wc, h=h, p_on=args.p_on)
+    design = design_from_options(order=args.order, b0=b0, wo=wo, wc=wc, h=h, p_on=args.p_on)
     plan = None
     if fixed:
         from ..export.fixed import fixed_point_plan

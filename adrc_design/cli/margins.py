@@ -271,10 +271,10 @@ def run(args) -> int:
     import json
     import warnings
 
-    from adrc_design import LADRCDesign
+    from adrc_design.cli._common import design_from_options
     from adrc_design.specdesign import plant_margins
 
-    design = LADRCDesign(order=args.order, b0=args.b0, wo=args.wo, wc=args.wc, h=args.h,
+    design = design_from_options(order=args.order, b0=args.b0, wo=args.wo, wc=args.wc, h=args.h,
                          p_on=args.p_on)
     if args.extra_delay < 0:
         raise ValueError(f"--extra-delay must be an integer >= 0, got {args.extra_delay}")

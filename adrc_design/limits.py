@@ -4,26 +4,17 @@ One place for the limits the toolkit enforces before it computes anything, so th
 range is refused at once with a message naming the parameter (the caller passes the name the user
 wrote: ``--wo``, ``design.wo``) instead of overflowing, hanging or returning wrong numbers later.
 
-=====================  ==============================  ==================================================
-quantity               allowed                         why
-=====================  ==============================  ==================================================
-order n                1 ... :data:`MAX_ORDER` (7)     the symbolic derivation grows quickly with n
-                                                       (about 6 s at n = 7, 13 s at 8, minutes beyond),
-                                                       and the closed-loop verdict is numerically
-                                                       decidable only up to n = 7 (continuous) / 8
-                                                       (discrete) at the paper's scale
-wo h                   :data:`MIN_WO_H` (1e-15) ...    the discrete observer poles are exp(-wo h): below,
-                       :data:`MAX_WO_H` (2)            they equal 1 to all 16 digits; above 2 they are
-                                                       below 0.14 (nearly deadbeat) and wo no longer
-                                                       describes the sampled observer (pi is Nyquist)
-wc / wo                :data:`MIN_WC_OVER_WO` (1e-3)   a controller far slower than its observer wastes
-                       ... :data:`MAX_WC_OVER_WO`      the estimate's bandwidth, one far faster acts on
-                       (10)                            estimates that lag it (the usual rule is
-                                                       wo = 3 ... 10 wc; Gao 2003)
-gains                  wo^(n+1), wc^n and wc^n / b0   every derived number must stay a finite,
-                       within 1e-250 ... 1e250         normal double with room for the products the
-                                                       analysis forms
-=====================  ==============================  ==================================================
+* **order n**: 1 ... :data:`MAX_ORDER` (7). The symbolic derivation grows quickly with n (about
+  6 s at n = 7, 13 s at 8, minutes beyond), and the closed-loop verdict is numerically decidable
+  only up to n = 7 (continuous) / 8 (discrete) at the paper's scale.
+* **wo h**: :data:`MIN_WO_H` (1e-15) ... :data:`MAX_WO_H` (2). The discrete observer poles are
+  ``exp(-wo h)``: below, they equal 1 to all 16 digits; above 2 they are below 0.14 (nearly
+  deadbeat) and wo no longer describes the sampled observer (pi is the Nyquist limit).
+* **wc / wo**: :data:`MIN_WC_OVER_WO` (1e-3) ... :data:`MAX_WC_OVER_WO` (10). A controller far
+  slower than its observer wastes the estimate's bandwidth, one far faster acts on estimates that
+  lag it (the usual rule is wo = 3 ... 10 wc; Gao 2003).
+* **gains**: ``wo^(n+1)``, ``wc^n`` and ``wc^n / b0`` within 1e-250 ... 1e250. Every derived
+  number must stay a finite, normal double with room for the products the analysis forms.
 """
 
 from __future__ import annotations

@@ -74,38 +74,40 @@ def _generate_source(Phi, Gamma, H, L, k, b0, p_on, u_min, u_max, c_ff=None, du_
         "    def step(r, y, r_derivatives=None):",
         f"        nonlocal {cells}",
     ]
-    if c_ff is not None:
-        # unpack first: a bad argument must not leave a half-updated state
-        lines += [
-            "        if r_derivatives is not None:",
-            "            try:",
-            f"                {', '.join(ds)}, = r_derivatives",
-            "            except (TypeError, ValueError):",
-            f"                raise ValueError('r_derivatives must be a sequence of the {n} reference "
-            f"derivatives (r\\', ..., r^({n})), got ' + repr(r_derivatives)) from None",
-        ]
-    lines.append(f"        e = y - ({_affine([(H[j], xs[j]) for j in range(N)])})")
+    correct = [f"        e = y - ({_affine([(H[j], xs[j]) for j in range(N)])})"]
     for i in range(N):
-        lines.append(f"        {zs[i]} = {xs[i]} + {_lit(L[i])} * e")
+        correct.append(f"        {zs[i]} = {xs[i]} + {_lit(L[i])} * e")
     p_src = "(r - y)" if p_on == "measured" else f"(r - {zs[0]})"
     law = [f"{_lit(k[0])} * {p_src}"]
     law += [f"{_lit(k[i])} * {zs[i]}" for i in range(1, n)]
     law += [zs[n]]
     plain = f"        v = ({' - '.join(law)}) / {_lit(b0)}"
     if c_ff is None:
-        lines.append(plain)
+        lines += [
+            "        if r_derivatives is not None:",
+            "            raise TypeError('this update has no feedforward input: r_derivatives "
+            "must be None')",
+            *correct, plain,
+        ]
     else:
         # u0 = k1 (r - z1) + sum_{i>=2} (c_{i-1} r^(i-1) - k_i z_i) + c_n r^(n), left to right
-        # (the operation order of the compiled loop)
+        # (the operation order of the compiled loop); c_n = 1: x * 1.0 == x, not multiplied
         ff = f"{_lit(k[0])} * {p_src}"
         for i in range(1, n):
             ff = f"({ff} + ({_lit(c_ff[i])} * {ds[i - 1]} - {_lit(k[i])} * {zs[i]}))"
-        # c_n = 1: x * 1.0 == x, so not multiplying is the same number
         ff = f"{ff} + {ds[n - 1] if c_ff[n] == 1.0 else _lit(c_ff[n]) + ' * ' + ds[n - 1]}"
+        # one test per call: the correction is written out in both branches; the derivatives
+        # are unpacked first, so a bad argument leaves the state untouched
         lines += [
             "        if r_derivatives is None:",
-            "    " + plain,
+            *("    " + ln for ln in correct), "    " + plain,
             "        else:",
+            "            try:",
+            f"                {', '.join(ds)}, = r_derivatives",
+            "            except (TypeError, ValueError):",
+            f"                raise ValueError('r_derivatives must be a sequence of the {n} reference "
+            f"derivatives (r\\', ..., r^({n})), got ' + repr(r_derivatives)) from None",
+            *("    " + ln for ln in correct),
             f"            v = ({ff} - {zs[n]}) / {_lit(b0)}",
         ]
     # rate limit relative to the last applied u, then the amplitude limits; comparisons never

@@ -22,6 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="add the automatic-tuning section (runs the tuner, ~1 min)")
     parser.add_argument("--wordlength", action="store_true",
                         help="add the fixed-point word-length section (~10 s)")
+    parser.add_argument("--population", action="store_true",
+                        help="add the population section ([population] table; ~20 s for 256 "
+                             "stages)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -33,7 +36,7 @@ def run(args) -> int:
 
     check_output_dir(args.out, "--out")  # before any work
     config = default_config() if args.config is None else load_config(args.config)
-    wanted = {"tuning": args.tune, "wordlength": args.wordlength}
+    wanted = {"tuning": args.tune, "wordlength": args.wordlength, "population": args.population}
     sections = [k for k in SECTIONS if k not in OPTIONAL_SECTIONS or wanted.get(k, False)]
     res = build_report(config, args.out, sections=sections, quiet=args.quiet, out_option="--out")
     print(res.index_html)

@@ -13,7 +13,8 @@ case from them:
 * :mod:`~adrc_design.paper.robustness` - the drift study;
 * :mod:`~adrc_design.paper.figures` - Fig. 3-5 and the comparison figure;
 * :mod:`~adrc_design.paper.results` - the paper's reported figures and the comparison with ours;
-* :mod:`~adrc_design.paper.tuning` - the tuning problem on the simulated scenario.
+* :mod:`~adrc_design.paper.tuning` - the tuning problem on the simulated scenario;
+* :mod:`~adrc_design.paper.population` - population studies over sampled stages (local or Dask).
 
 Importing this package loads the design, actuator and scenario modules only.
 """

@@ -172,3 +172,9 @@ def test_cli_reports_the_best_point_of_a_run_stopped_early(tmp_path, capsys):
     assert main(["tune", "--config", str(cfg), "--quiet"]) == 0
     text = capsys.readouterr().out
     assert "NOT CONVERGED" in text and "vs fixed ideal, nominal" in text and "nan" not in text
+    # the exact discrete gains: their yardstick sees the held reference (ZOH)
+    assert main(["tune", "--config", str(cfg), "--json", "--quiet",
+                 "--controller-tuning", "discrete"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert "exact discrete controller gains" in res["problem"]
+    assert "ZOH of the samples" in res["comparison"]["yardstick"]

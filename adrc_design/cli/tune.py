@@ -38,6 +38,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--feedforward", choices=("none", "exact", "preview", "td"), default=None,
                         help="reference feedforward of every design (default: [tune] feedforward, "
                              "none); with feedforward the tune is for the error against r")
+    parser.add_argument("--controller-tuning", choices=("continuous", "discrete"), default=None,
+                        help="controller gains of every design: from (s + wc)^n (continuous) or "
+                             "with every sampled pole at exp(-wc h) (discrete); default: the "
+                             "reference design's")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--out", metavar="DIR",
                         help="write result.json and the figures (landscape, path) to DIR")
@@ -149,8 +153,13 @@ def run(args) -> int:
     cfg = load_config(args.config) if args.config else default_config()
     tcfg = cfg.table("tune")
     show = _progress(args.quiet)
-    plant = cfg.plant.lti(cfg.design)
-    problem = tcfg.problem(cfg.design, plant=plant, robust=True if args.robust else None,
+    design = cfg.design
+    if args.controller_tuning is not None:
+        if design.h is None:
+            raise ValueError("--controller-tuning needs a discrete [design] (h, s)")
+        design = design.replace(controller_tuning=args.controller_tuning)
+    plant = cfg.plant.lti(design)
+    problem = tcfg.problem(design, plant=plant, robust=True if args.robust else None,
                            feedforward=args.feedforward)
     show(problem.description)
     result = tune(problem, n_spread=tcfg.starts, grid=tcfg.grid or None, seed=tcfg.seed,

@@ -676,13 +676,27 @@ class LADRCDesign:
         Parameters
         ----------
         bandwidth : float
-            ``wd`` in rad/s, finite and > 0.
+            ``wd`` in rad/s, finite and > 0; for a discrete design ``wd h`` within the range of
+            ``wo h`` (:data:`adrc_design.limits.MIN_WO_H` ... :data:`~adrc_design.limits.MAX_WO_H`:
+            its poles ``exp(-wd h)`` are then meaningful samples of the continuous ones).
 
         Returns
         -------
         TrackingDifferentiator
+
+        Raises
+        ------
+        InvalidParameterError
+            ``bandwidth`` out of range (named).
         """
+        from .limits import MAX_WO_H, MIN_WO_H
+
         wdv = check_positive("bandwidth", bandwidth)
+        if self.is_discrete and not MIN_WO_H <= wdv * self.h <= MAX_WO_H:
+            raise InvalidParameterError(
+                f"bandwidth * h must be in [{MIN_WO_H:g}, {MAX_WO_H:g}] for the sampled tracking "
+                f"differentiator, got {wdv * self.h:.3g} (bandwidth = {wdv:.6g} rad/s, "
+                f"h = {self.h:.6g} s)")
         n = self.order
         A, B = (np.array(M, dtype=float) for M in _sym().tracking_differentiator_gains_func(n)(wdv))
         B = B[:, 0]

@@ -110,6 +110,7 @@ def test_diverging_run_exits_1_with_time_and_signal(capsys):
     (["--controller", "pi", "--feedforward", "exact"], "--feedforward exact is an LADRC option"),
     (["--td-bandwidth", "1e8"], "--td-bandwidth needs --feedforward td"),
     (["--feedforward", "td", "--td-bandwidth", "-1"], "--td-bandwidth must be finite and > 0"),
+    (["--feedforward", "td", "--td-bandwidth", "1e300"], "--td-bandwidth * h must be in"),
     (["--feedforward", "preview", "--lookahead", "0"], "--lookahead must be an integer >= ceil"),
     (["--lookahead", "2"], "--lookahead needs --feedforward preview"),
 ])

@@ -165,3 +165,12 @@ def test_sampled_differentiator_response_at_the_paper_scale():
     Gd = np.asarray(d.tracking_differentiator(4e7).ss()(np.exp(1j * w * 1e-8))).reshape(-1)
     Gc = np.asarray(dc.tracking_differentiator(4e7).ss()(1j * w)).reshape(-1)
     np.testing.assert_allclose(Gd, Gc, rtol=2e-4)
+
+
+def test_differentiator_bandwidth_range():
+    d = paper_design(h=1e-8)
+    with pytest.raises(ValueError, match=r"bandwidth \* h must be in \[1e-15, 2\]"):
+        d.tracking_differentiator(3e8)
+    with pytest.raises(ValueError, match="bandwidth must be a finite float > 0"):
+        d.tracking_differentiator(-1.0)
+    assert d.tracking_differentiator(2e8).Phi.shape == (3, 3)

@@ -112,8 +112,13 @@ def _feedforward(args, design) -> dict:
     wd = None
     if src == "td":
         wd = TD_BANDWIDTH_RATIO * design.wo if args.td_bandwidth is None else args.td_bandwidth
+        from adrc_design.limits import MAX_WO_H, MIN_WO_H
+
         if not (math.isfinite(wd) and wd > 0):
             raise ValueError(f"--td-bandwidth must be finite and > 0 (rad/s), got {wd}")
+        if not MIN_WO_H <= wd * design.h <= MAX_WO_H:
+            raise ValueError(f"--td-bandwidth * h must be in [{MIN_WO_H:g}, {MAX_WO_H:g}], got "
+                             f"{wd * design.h:.3g} (--td-bandwidth {wd:g} rad/s, h = {design.h:g} s)")
     p = None
     if src == "preview":
         p = -(-design.order // 2) if args.lookahead is None else args.lookahead

@@ -85,5 +85,8 @@ def test_tune_table_limits_and_feedforward():
     assert problem.terms.feedforward == "td" and problem.terms.td_bandwidth == 3e7
     # the yardstick of the compensation term is the reference design's ideal loop
     assert problem.terms.ideal_wc == cfg.design.wc
+    bad = parse_config({"tune": {"feedforward": "td", "td_bandwidth": 1e9}})
+    with pytest.raises(ConfigError, match=r"tune\.td_bandwidth \* design\.h must be in"):
+        bad.table("tune").problem(bad.design)
     # the CLI's --feedforward overrides the table
     assert t.problem(cfg.design, plant=cfg.plant.lti(cfg.design), feedforward="none").terms.feedforward is None

@@ -131,6 +131,12 @@ class TuneConfig:
         ff = self.feedforward if feedforward is None else feedforward
         if ff not in _FEEDFORWARD:
             raise ConfigError(f"feedforward must be one of {list(_FEEDFORWARD)}, got {ff!r}")
+        if ff == "td" and self.td_bandwidth is not None:
+            from adrc_design.limits import MAX_WO_H, MIN_WO_H
+
+            if not MIN_WO_H <= self.td_bandwidth * design.h <= MAX_WO_H:
+                raise ConfigError(f"tune.td_bandwidth * design.h must be in [{MIN_WO_H:g}, "
+                                  f"{MAX_WO_H:g}], got {self.td_bandwidth * design.h:.3g}")
         base = DEFAULT_WEIGHTS if ff == "none" else FEEDFORWARD_WEIGHTS
         return paper_problem(
             robust=self.robust if robust is None else robust,

@@ -130,8 +130,8 @@ def _table(g: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Print the gains; invalid values raise ValueError/TypeError (exit 2, one line)."""
-    from ..design import LADRCDesign
     from ..paper import constants as paper
+    from ._common import design_from_options
 
     if args.wc is None and not (math.isfinite(args.wo) and args.wo > 0):
         # name the given option rather than the derived wc
@@ -144,11 +144,19 @@ def run(args: argparse.Namespace) -> int:
         wc = None  # the design's rule wc = wo / 3
     if args.controller_tuning == "discrete" and args.h is None:
         raise ValueError("--controller-tuning discrete needs --h (the sample time in s, > 0)")
-    design = LADRCDesign(order=args.order, b0=args.b0, wo=args.wo, wc=wc, h=args.h, p_on=args.p_on,
-                         controller_tuning=args.controller_tuning)
+    design = design_from_options(order=args.order, b0=args.b0, wo=args.wo, wc=wc, h=args.h,
+                                 p_on=args.p_on, controller_tuning=args.controller_tuning)
     g = gains_dict(design)
+    notes = []
+    if design.h is not None and design.wo * design.h > 1.0:
+        # the same caution margins gives: the sampled observer is far from its continuous design
+        notes.append(f"wo*h = {design.wo * design.h:.3g} > 1: the sampled observer is far from "
+                     "its continuous design (the paper samples two decades faster)")
+    g["notes"] = notes
     if args.json:
         print(json.dumps(g))
     else:
         print(_table(g))
+        for n in notes:
+            print(f"note: {n}")
     return 0

@@ -96,7 +96,10 @@ def _design(args):
             raise ValueError(f"{name} must be finite and > 0 (rad/s), got {v}")
     if not (math.isfinite(b0) and b0 != 0):
         raise ValueError(f"--b0 must be finite and non-zero, got {b0}")
-    return paper.replace(b0=b0, wo=wo, wc=wc, controller_tuning=args.controller_tuning)
+    from adrc_design.cli._common import design_from_options
+
+    return design_from_options(**{**paper.to_dict(), "b0": b0, "wo": wo, "wc": wc,
+                                  "controller_tuning": args.controller_tuning})
 
 
 def _feedforward(args, design) -> dict:
@@ -131,12 +134,14 @@ def _plant(args):
     from sim.closed_loop import PlantVariation
 
     s, c, m = args.hysteresis_scale, args.hysteresis_shift, args.b_mismatch
-    if not (math.isfinite(s) and s > 0):
-        raise ValueError(f"--hysteresis-scale must be finite and > 0, got {s}")
-    if not math.isfinite(c):
-        raise ValueError(f"--hysteresis-shift must be finite, got {c}")
-    if not (math.isfinite(m) and m > -1):
-        raise ValueError(f"--b-mismatch must be finite and > -1 (b = (1 + M) b_nominal), got {m}")
+    # drifts of a physical stage: up to a hundredfold density or gain, a shift within +-10
+    # reference units (the reference spans +-1); beyond, the plant is not a drifted piezo
+    if not (math.isfinite(s) and 0 < s <= 100):
+        raise ValueError(f"--hysteresis-scale must be in (0, 100], got {s}")
+    if not (math.isfinite(c) and -10 <= c <= 10):
+        raise ValueError(f"--hysteresis-shift must be in [-10, 10] reference units, got {c}")
+    if not (math.isfinite(m) and -1 < m <= 99):
+        raise ValueError(f"--b-mismatch must be in (-1, 99] (b = (1 + M) b_nominal), got {m}")
     return PlantVariation(hysteresis_scale=s, hysteresis_shift=c, b_scale=1.0 + m)
 
 
@@ -208,25 +213,24 @@ def _write_out(out_dir, res, scenario, design, summary) -> list:
         plot_hysteresis_compensation,
         plot_reference,
     )
+    from adrc_design.outputs import atomic_dir
+
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {str(out)!r} exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out / "traces.npz", **res.arrays())
-    written = [out / "traces.npz"]
     figs = {
         "fig3_reference.png": plot_reference(scenario),
         "fig4_hysteresis.png": plot_hysteresis_compensation(res),
         "fig5_error_control.png": plot_error_and_control(res, scenario, float(design.wc),
                                                          order=design.order),
     }
-    for name, fig in figs.items():
-        fig.savefig(out / name, dpi=110)
-        written.append(out / name)
-    (out / "result.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
-                                     encoding="utf-8")
-    written.append(out / "result.json")
-    return written
+    names = ["traces.npz", *figs, "result.json"]
+    # the folder is written whole: an interrupted run leaves no truncated traces.npz
+    with atomic_dir(out, "--out") as tmp:
+        np.savez_compressed(tmp / "traces.npz", **res.arrays())
+        for name, fig in figs.items():
+            fig.savefig(tmp / name, dpi=110)
+        (tmp / "result.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
+                                         encoding="utf-8")
+    return [out / n for n in names]
 
 
 def run(args) -> int:
@@ -246,8 +250,9 @@ def run(args) -> int:
     if args.out is not None:
         from pathlib import Path
 
-        if Path(args.out).exists() and not Path(args.out).is_dir():
-            raise ValueError(f"--out {args.out!r} exists and is not a directory")
+        from adrc_design.outputs import check_output_dir
+
+        check_output_dir(args.out, "--out")  # before any work
     design = _design(args)
     ffo = _feedforward(args, design)
     plant = _plant(args)

@@ -150,6 +150,10 @@ def run(args) -> int:
     from adrc_design.paper.tuning import compare_designs, held_out_check, reported_point
     from adrc_design.tuning import tune
 
+    from adrc_design.outputs import atomic_dir, check_output_dir
+
+    if args.out:
+        check_output_dir(args.out, "--out")  # before the tune, not after it
     cfg = load_config(args.config) if args.config else default_config()
     tcfg = cfg.table("tune")
     show = _progress(args.quiet)
@@ -189,17 +193,19 @@ def run(args) -> int:
     out = json_safe(out)
     if args.out:
         d = Path(args.out)
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "result.json").write_text(json.dumps(out, indent=2, allow_nan=False))
-        if result.grid is not None:
-            from matplotlib.figure import Figure
+        # written whole (no half folder, no stale landscape from an earlier run)
+        with atomic_dir(d, "--out") as tmp:
+            (tmp / "result.json").write_text(json.dumps(out, indent=2, allow_nan=False))
+            if result.grid is not None:
+                from matplotlib.figure import Figure
 
-            fig = Figure(figsize=(6, 4.8), layout="constrained")
-            ax = fig.subplots()
-            path = problem.designs(result.path)[:2] if result.path.size else None
-            result.grid.plot(ax=ax, reference=problem.reference[:2],
-                             tuned=(point.wo, point.wc) if point is not None else None, path=path)
-            fig.savefig(d / "landscape.png", dpi=120, bbox_inches="tight")
+                fig = Figure(figsize=(6, 4.8), layout="constrained")
+                ax = fig.subplots()
+                path = problem.designs(result.path)[:2] if result.path.size else None
+                result.grid.plot(ax=ax, reference=problem.reference[:2],
+                                 tuned=(point.wo, point.wc) if point is not None else None,
+                                 path=path)
+                fig.savefig(tmp / "landscape.png", dpi=120, bbox_inches="tight")
         show(f"wrote {d}")
     if args.json:
         print(json.dumps(out, allow_nan=False))

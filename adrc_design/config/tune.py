@@ -54,6 +54,11 @@ from adrc_design.tuning import Box
 
 from ._fields import check_keys, get_bool, get_number, get_number_list, get_str
 
+#: largest grid-check size per axis: 33^2 = 1,089 simulated designs (about 10 s nominal)
+MAX_GRID = 33
+#: largest number of spread starts and of IPOPT iterations
+MAX_STARTS, MAX_ITER = 32, 10_000
+
 __all__ = ["TuneConfig", "parse_tune"]
 
 _WEIGHT_KEYS = ("tracking", "compensation", "noise", "effort")
@@ -204,16 +209,20 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     if lookahead is not None and feedforward != "preview":
         raise ConfigError(f"{path}.lookahead needs {path}.feedforward = \"preview\"")
     grid = get_number(table, "grid", path, 9, integer=True, minimum=0)
-    if grid == 1:
-        raise ConfigError(f"{path}.grid must be 0 (no grid check) or >= 2, got 1")
+    # grid^2 designs are simulated on the whole scenario (times the ensemble): bound the work
+    if grid == 1 or grid > MAX_GRID:
+        raise ConfigError(f"{path}.grid must be 0 (no grid check) or in [2, {MAX_GRID}] (grid^2 "
+                          f"simulated designs), got {grid}")
     cfg = TuneConfig(
         robust=get_bool(table, "robust", path, False),
         aggregate=get_str(table, "aggregate", path, "mean", choices=("mean", "max")),
         tune_b0=tune_b0,
         seed=get_number(table, "seed", path, 0, integer=True, minimum=0),
         grid=grid,
-        starts=get_number(table, "starts", path, 3, integer=True, minimum=0),
-        max_iter=get_number(table, "max_iter", path, 60, integer=True, minimum=1),
+        starts=_at_most(get_number(table, "starts", path, 3, integer=True, minimum=0),
+                        MAX_STARTS, f"{path}.starts"),
+        max_iter=_at_most(get_number(table, "max_iter", path, 60, integer=True, minimum=1),
+                          MAX_ITER, f"{path}.max_iter"),
         pareto=tuple(pareto), feedforward=feedforward, td_bandwidth=td_bandwidth,
         lookahead=lookahead, weights=weights, limits=limits, box=box)
     # validate the limits and weights now, so a bad value is reported with its key path
@@ -225,3 +234,9 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     if weights and not any(v > 0 for v in {**base, **weights}.values()):
         raise ConfigError(f"{path}.weights: at least one weight must be > 0")
     return cfg
+
+
+def _at_most(value: int, limit: int, name: str) -> int:
+    if value > limit:
+        raise ConfigError(f"{name} must be <= {limit}, got {value}")
+    return value

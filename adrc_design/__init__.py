@@ -22,6 +22,8 @@ _LAZY = {
     "FilteredPID": "design", "LADRCDesign": "design", "TwoDOF": "design",
     "AdrcDesignError": "errors", "ConfigError": "errors", "InvalidParameterError": "errors",
     "NumericallyUnreliableError": "errors", "LADRCController": "runtime",
+    "CONTROLLER_TUNINGS": "design", "FEEDFORWARD_SOURCES": "design",
+    "TrackingDifferentiator": "design", "ReferenceMaps": "design", "reference_maps": "design",
 }
 
 __all__ = [
@@ -39,6 +41,11 @@ __all__ = [
     "ConditioningWarning",
     "TwoDOF",
     "FilteredPID",
+    "CONTROLLER_TUNINGS",
+    "FEEDFORWARD_SOURCES",
+    "TrackingDifferentiator",
+    "ReferenceMaps",
+    "reference_maps",
 ]
 
 

@@ -12,6 +12,7 @@ an absent one takes the built-in case's values::
     wc = 4.4444444e6         # rad/s (default wo / 3, the paper's heuristic)
     h = 1e-8                 # s, or "continuous"
     p_on = "estimate"        # or "measured"
+    controller_tuning = "continuous"   # or "discrete": every sampled controller pole at exp(-wc h)
 
     [plant]                  # the plant the loop is analysed on
     kind = "piezo"           # default: the piezo actuator's small-signal model
@@ -279,7 +280,7 @@ def parse_design(table: Mapping, path: str, parsed: dict) -> LADRCDesign:
     -------
     LADRCDesign
     """
-    check_keys(table, ("order", "b0", "wo", "wc", "h", "p_on"), path)
+    check_keys(table, ("order", "b0", "wo", "wc", "h", "p_on", "controller_tuning"), path)
     paper = paper_design()
     order = get_number(table, "order", path, int(paper.order), integer=True, minimum=1)
     b0 = get_number(table, "b0", path, float(paper.b0), nonzero=True)
@@ -294,8 +295,11 @@ def parse_design(table: Mapping, path: str, parsed: dict) -> LADRCDesign:
     else:
         h = get_number(table, "h", path, DEFAULT_H, positive=True)
     p_on = get_str(table, "p_on", path, str(paper.p_on), choices=("estimate", "measured"))
+    tuning = get_str(table, "controller_tuning", path, "continuous",
+                     choices=("continuous", "discrete"))
     try:
-        return LADRCDesign(order=order, b0=b0, wo=wo, wc=wc, h=h, p_on=p_on)
+        return LADRCDesign(order=order, b0=b0, wo=wo, wc=wc, h=h, p_on=p_on,
+                           controller_tuning=tuning)
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"[{path}]: {exc}") from None
 

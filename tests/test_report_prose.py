@@ -39,3 +39,17 @@ def test_sentences_change_with_the_case(tmp_path):
     assert f"{base:.3g}" in html_a.replace("\u2009", "")
     # the sample time in the text is the case's
     assert "1e-07 s" in html_b and "1e-07 s" not in html_a
+
+
+@pytest.mark.slow
+def test_report_shows_the_error_against_r_with_and_without_feedforward(tmp_path):
+    """Exact feedforward removes the designed lag: the nominal error against r drops by orders of
+    magnitude (to the compensation error), and the sentence quotes both numbers."""
+    a, html = _report(tmp_path, "ff", {})
+    ff = a["timedomain"]["feedforward"]
+    none = ff["none"]["errors_vs_reference_pct"]["nominal"]
+    exact = ff["exact"]["errors_vs_reference_pct"]["nominal"]
+    assert exact < none / 100
+    # with exact derivatives the error against r is the compensation error of the plain loop
+    assert exact == pytest.approx(ff["none"]["errors_vs_ideal_pct"]["nominal"], rel=0.2)
+    assert f"{none:.3g} %" in html and f"{exact:.3g} %" in html

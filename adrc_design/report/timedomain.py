@@ -176,6 +176,26 @@ def _findings(comp: dict) -> str:
     return " ".join(out)
 
 
+def _feedforward_runs(design, scenario, actuator, hysteresis) -> dict:
+    """The LADRC with each reference-feedforward source the scenario allows: ``{source: Metrics
+    or error message}``. ``exact`` needs analytic derivatives (a DifferentiableReference);
+    ``preview`` differentiates the known trajectory; ``td`` is causal (bandwidth 3 wo)."""
+    sources = ["none", "preview", "td"]
+    if callable(getattr(scenario.reference, "derivatives", None)):
+        sources.insert(1, "exact")
+    out = {}
+    for src in sources:
+        kw = {"td_bandwidth": 3.0 * float(design.wo)} if src == "td" else {}
+        try:
+            ctrl = DiscreteLADRC.from_design(design, None if src == "none" else src, **kw)
+            res = simulate(ctrl, scenario=scenario, actuator=actuator, hysteresis=hysteresis,
+                           ideal_wc=float(design.wc), ideal_order=int(design.order))
+            out[src] = compute_metrics(res, scenario)
+        except (SimulationDivergedError, ValueError) as exc:
+            out[src] = str(exc)
+    return out
+
+
 def _paper_comparison(summary, metrics, spike, scenario, awh, budget) -> list:
     """The paper's figures beside ours (the paper scenario only): HTML parts."""
     cmp = paper_comparison(metrics, spike)
@@ -311,6 +331,35 @@ def build(ctx) -> Section:
     summary["ladrc"] = {**lad_m[0].to_dict(), "reference_gap_spike_pct": spike}
     if paper_case:
         body += _paper_comparison(summary, lad_m[0], spike, scenario, awh, budget)
+    ctx.progress("time domain: the LADRC with reference feedforward")
+    ff = _feedforward_runs(d, scenario, actuator, hysteresis)
+    summary["feedforward"] = {k: (v.to_dict() if not isinstance(v, str) else {"failed": v})
+                              for k, v in ff.items()}
+    ff_rows = []
+    for src, m in ff.items():
+        if isinstance(m, str):
+            ff_rows.append([src, ("html", f"<span class='bad'>{esc(m)}</span>")] + [""] * 5)
+            continue
+        ff_rows.append([src] + [fmt(getattr(m.errors_vs_reference, k), 3) for k in _FIGS]
+                       + [fmt(m.errors_vs_ideal.nominal, 3), fmt(m.u_max, 3)])
+    best = min((m.errors_vs_reference.nominal, k) for k, m in ff.items()
+               if not isinstance(m, str) and k != "none") if len(ff) > 1 else None
+    plain = ff.get("none")
+    ff_sentence = ""
+    if best is not None and not isinstance(plain, str):
+        ff_sentence = (f"Against r, the nominal error is {fmt(plain.errors_vs_reference.nominal, 3)} % "
+                       f"without feedforward (the designed lag of the ideal loop) and "
+                       f"{fmt(best[0], 3)} % with {best[1]} feedforward "
+                       f"({fmt(plain.errors_vs_reference.nominal / best[0], 3)}× smaller).")
+    body += [
+        "<h3>Tracking the reference itself: feedforward</h3>",
+        "<p>The same LADRC with the reference feedforward u0 = Σ k_i (r^(i−1) − z_i) + r^(n): "
+        "exact (the reference's analytic derivatives), preview (differences of the known "
+        "trajectory), td (a causal tracking differentiator at 3 ω_o). Feedforward leaves the "
+        "loop L and every margin unchanged. " + esc(ff_sentence) + "</p>",
+        table(["feedforward"] + [f"{k} vs r [%]" for k in _FIGS]
+              + ["nominal vs ideal loop [%]", "max |u|"], ff_rows),
+    ]
     body += [
         "<p>Error budget: the LADRC's nominal compensation figure with each disturbance source "
         "switched off in turn (same design, scenario and noise):</p>",

@@ -84,3 +84,22 @@ def test_error_figures_of_the_paper_scenario():
     for fig in ("nominal", "disturbance", "noise"):
         assert _same(_numbers(_row(fig)[0])[0], getattr(m.errors_vs_ideal, fig)), fig
     assert _same(_numbers(_row("max (gap spike, vs r)")[0])[0], gap_spike_pct(res, sc))
+
+
+@pytest.mark.slow
+def test_feedforward_table():
+    """The README's error-against-r table with exact and no feedforward, recomputed."""
+    from sim.closed_loop import simulate
+    from sim.controllers import DiscreteLADRC
+    from sim.metrics import compute_metrics
+
+    d = paper_design(h=1e-8)
+    sc = paper_scenario()
+    for label, source in (("no feedforward", None), ("exact (analytic derivatives)", "exact")):
+        res = simulate(DiscreteLADRC.from_design(d, source), scenario=sc, actuator=paper_actuator(),
+                       hysteresis=paper_hysteresis(), ideal_wc=d.wc)
+        m = compute_metrics(res, sc)
+        cells = _row(label)
+        for i, fig in enumerate(("nominal", "disturbance", "max", "noise")):
+            assert _same(_numbers(cells[i])[0], getattr(m.errors_vs_reference, fig)), (label, fig)
+        assert _same(_numbers(cells[4])[0], m.u_max), label

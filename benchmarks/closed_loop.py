@@ -17,9 +17,11 @@ the scenario's signals and noise) and checked equal to the numba result; ``ratio
 is the numba kernel's time over C's at batch 1 (the kernel alone: its arguments are captured from
 one :func:`simulate_batch` call and replayed). Where the time goes: the setup of
 :func:`simulate_batch` around the kernel, the share of the hysteresis solve (C without it), and
-two numba copies of the row kernel written here: a literal copy (to confirm the replay) and one
-with the per-step array views hoisted, the plant state in scalars and the hysteresis solve
-skipped while the input stays on its level (the change we would make in the kernel).
+two numba copies of the row kernel written here: one with the kernel's former structure (the
+plant update and the hysteresis solve as calls with array arguments, the ``Ad[b]``/``Bd[b]``
+views taken every sample) and one with its present structure (views hoisted, the plant state in
+scalars, the hysteresis solve skipped while ``x - P`` stays on its level), which the kernel now
+has: the second copy and the kernel should time alike.
 
 Usage: ``python benchmarks/closed_loop.py [--json] [--repeats N] [--numpy-steps N] [--no-numpy]``
 """
@@ -269,12 +271,12 @@ class KernelReplay:
 def _numba_copies():
     """Two numba copies of the LADRC row kernel (n_sub = 1, one trajectory, no feedforward).
 
-    ``as_today``: the structure of the compiled kernel (row-indexed 2-D arrays, the plant update
+    ``as_today``: the kernel's former structure (row-indexed 2-D arrays, the plant update
     and the hysteresis solve as calls with array arguments, the views ``Ad[b]``/``Bd[b]`` taken
     every sample). ``fast``: the same arithmetic in the same order with the views hoisted out
     of the loop, the plant state and matrices in scalars, and the hysteresis solve called only
-    when ``x - P`` leaves the current level (the no-switch test on registers, as
-    sim.hysteresis._kernels does in its whole-record kernels).
+    when ``x - P`` leaves the current level (the no-switch test on registers,
+    ``sim.hysteresis._kernels.identity_plus_level_bounds``): the kernel's present structure.
     """
     from numba import njit
 
@@ -291,47 +293,6 @@ def _numba_copies():
             xi[a] = xn[a]
         x = xi[2]
         return x - (shift + solve(ist, fst, thr, ev, x - shift))
-
-    kernel_plant = KERNELS._plant_sample  # compiled with cache=True in its own unit
-
-    @njit(nogil=True)
-    def with_kernel_plant(Phi, Gamma, H, Lc, K, b0, Ad, Bd, um, thr, ev, shift, ist, fst,
-                          r, d_in, d_out, n_ref, n_fb, x_out):
-        # as_today, the plant update being the kernel's own (cached, separately compiled) one
-        m = Phi.shape[1]
-        n = m - 1
-        z = np.zeros(m)
-        q = np.zeros(m)
-        xi = np.zeros(4)
-        xn = np.zeros(4)
-        uprev = 0.0
-        w = -(shift + solve(ist, fst, thr, ev, 0.0 - shift))
-        for k in range(r.shape[0]):
-            x = xi[2]
-            x_out[k] = x
-            ym = x + d_out[k] + n_fb[k]
-            rk = r[k] + n_ref[k]
-            for a in range(m):
-                acc = Gamma[a] * uprev
-                for c in range(m):
-                    acc += Phi[a, c] * z[c]
-                q[a] = acc
-            innov = ym
-            for a in range(m):
-                innov -= H[a] * q[a]
-            for a in range(m):
-                z[a] = q[a] + Lc[a] * innov
-            u0 = K[0] * (rk - z[0])
-            for a in range(1, n):
-                u0 -= K[a] * z[a]
-            u = (u0 - z[n]) / b0
-            ua = u
-            if ua > um:
-                ua = um
-            elif ua < -um:
-                ua = -um
-            uprev = ua
-            w = kernel_plant(xi, xn, Ad, Bd, 1, ua + d_in[k], w, True, ist, fst, thr, ev, shift)
 
     @njit(nogil=True)
     def as_today(b, Phi, Gamma, H, Lc, K, b0, Ad, Bd, um, thr, ev, shift, ist, fst,
@@ -489,7 +450,7 @@ def _numba_copies():
                 hi = thr[lev] if lev < nthr else np.inf
             w = x2 - (shift + vv)
 
-    return as_today, today_full, fast, with_kernel_plant
+    return as_today, today_full, fast
 
 
 def where_the_time_goes(ctrl, sc, model, repeats, log):
@@ -519,7 +480,7 @@ def where_the_time_goes(ctrl, sc, model, repeats, log):
         res["max_abs_diff_c_vs_numba_drifted"] = float(np.max(np.abs(out2["x"] - ref2.x[0])))
 
         replay = KernelReplay().capture(**kw)
-        as_today, today_full, fast, with_kernel_plant = _numba_copies()
+        as_today, today_full, fast = _numba_copies()
         T = sc.n_steps
         thr, ev, ist0, fst0 = (np.asarray(a) for a in hysteresis_arrays(model))
         d = discretize(act, sc.h)
@@ -547,13 +508,6 @@ def where_the_time_goes(ctrl, sc, model, repeats, log):
         outs = [np.empty((1, T)) for _ in range(5)]
         x_kp = np.empty(T)
 
-        def t_kernel_plant():
-            ist, fst = ist0.copy(), fst0.copy()
-            t0 = time.perf_counter()
-            with_kernel_plant(ctrl.Phi, ctrl.Gamma, ctrl.H, ctrl.L_c, ctrl.k, ctrl.b0, d.Ad, d.Bd,
-                              act.u_max, thr, ev, 0.0, ist, fst, r, d_in, d_out, n_ref, n_fb, x_kp)
-            return time.perf_counter() - t0
-
         def t_full():
             ist, fst = ist0.copy(), fst0.copy()
             t0 = time.perf_counter()
@@ -570,17 +524,11 @@ def where_the_time_goes(ctrl, sc, model, repeats, log):
 
         log("timing the C twin, the numba kernel and its copies at batch 1 ...")
         t_today(), t_fast(), t_fast(False), t_full()  # compile the copies
-        try:
-            t_kernel_plant()
-            kernel_plant_ok = True
-        except Exception:  # noqa: BLE001 - the kernel's helper changed its signature: skip
-            kernel_plant_ok = False
+        replay.time(), run_c(fn, inp)  # and warm the replay and the twin (first-touch costs)
         # interleaved rounds (a load from other processes hits every variant alike); medians
         variants = {"c": lambda: run_c(fn, inp)[0], "c0": lambda: run_c(fn, inp, hyst=False)[0],
                     "kernel": replay.time, "whole": t_whole, "today": t_today,
                     "full": t_full, "hoisted": lambda: t_fast(False), "fast": t_fast}
-        if kernel_plant_ok:
-            variants["kernel_plant"] = t_kernel_plant
         times = {k: [] for k in variants}
         for _ in range(repeats):
             for k, f in variants.items():
@@ -599,15 +547,13 @@ def where_the_time_goes(ctrl, sc, model, repeats, log):
             "simulate_batch_setup_ms": 1e3 * (tw - tk),
             "ratio_numba_vs_c": ratio,
             "ratio_simulate_batch_vs_c": tw / tc,
-            "copy_as_today_ns_per_step": ns(ta),
-            "copy_as_today_with_outputs_ns_per_step": ns(tfull),
-            "copy_with_kernel_plant_sample_ns_per_step":
-                ns(med["kernel_plant"]) if kernel_plant_ok else None,
+            "copy_former_ns_per_step": ns(ta),
+            "copy_former_with_outputs_ns_per_step": ns(tfull),
             "copy_hoisted_ns_per_step": ns(tf0),
             "copy_fast_ns_per_step": ns(tf),
             "ratio_copy_fast_vs_c": ratio_fast,
             "copy_fast_max_abs_diff_x": float(np.max(np.abs(x_fast - ref.x[0]))),
-            "copy_as_today_max_abs_diff_x": float(np.max(np.abs(x_today[0] - ref.x[0]))),
+            "copy_former_max_abs_diff_x": float(np.max(np.abs(x_today[0] - ref.x[0]))),
             "hysteresis_level_changes": int(np.count_nonzero(np.diff(
                 np.searchsorted(thr, ref.v[0] , side="right")))),
         })
@@ -721,11 +667,8 @@ def _print(res, as_json):
           f"ns/step)   ratio_numba_vs_c = {res['ratio_numba_vs_c']:.2f} (target <= 1.5)")
     print(f"    simulate_batch  : {res['simulate_batch_ms']:8.2f} ms (setup around the kernel "
           f"{res['simulate_batch_setup_ms']:.2f} ms)")
-    if res.get("copy_with_kernel_plant_sample_ns_per_step") is not None:
-        print(f"    call boundary   : the copy calling the kernel's own cached _plant_sample "
-              f"{res['copy_with_kernel_plant_sample_ns_per_step']:.0f} ns/step")
-    print(f"    numba copies    : as today {res['copy_as_today_ns_per_step']:.0f} ns/step "
-          f"({res['copy_as_today_with_outputs_ns_per_step']:.0f} with the kernel's outputs and "
+    print(f"    numba copies    : former structure {res['copy_former_ns_per_step']:.0f} ns/step "
+          f"({res['copy_former_with_outputs_ns_per_step']:.0f} with the kernel's outputs and "
           f"checks), views hoisted + plant in scalars {res['copy_hoisted_ns_per_step']:.0f}, "
           f"+ register fast path {res['copy_fast_ns_per_step']:.0f} ns/step "
           f"(= {res['ratio_copy_fast_vs_c']:.2f} x C; max |x diff| "

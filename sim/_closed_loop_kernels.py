@@ -16,6 +16,11 @@ solve ``v = c + (I + s P)^{-1}[x - c]`` on the current Preisach memory state
 per-trajectory Everett table ``s * everett``, one per distinct scale). The only approximation is holding ``w`` over a
 substep (first order in ``dt``); ``n_sub`` refines it.
 
+Speed: the plant state and matrices live in scalars, the row's views are taken once, and the
+solve is called only when ``x - c - P`` leaves the current level (the register fast path of
+:func:`sim.hysteresis._kernels.identity_plus_level_bounds`, which returns the same value and
+leaves the memory alone otherwise); results are bit-identical to the plain per-sample solve.
+
 Status codes (``status[b]``, with the sample index in ``status_k[b]``)
 ----------------------------------------------------------------------
 0 ok; 1 position non-finite or beyond ``x_bound``; 2 control non-finite or beyond ``u_bound``;
@@ -29,7 +34,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .hysteresis._kernels import inverse_identity_plus_preisach
+from .hysteresis._kernels import identity_plus_level_bounds, inverse_identity_plus_preisach
 
 __all__ = ["ladrc_batch", "ladrc_serial", "pid_batch", "pid_serial", "STATUS_SIGNALS"]
 
@@ -40,27 +45,6 @@ STATUS_SIGNALS = {1: "position y", 2: "control u", 3: "controller state"}
 def _hyst_solve(ist, fst, thresholds, ev, shift, x):
     # v solving x = v + s P[v - c]  (ev already scaled by s)
     return shift + inverse_identity_plus_preisach(ist, fst, thresholds, ev, x - shift)
-
-
-@njit(cache=True, nogil=True)
-def _plant_sample(xi, xn, Ad, Bd, n_sub, u_in, w, hyst, ist, fst, thresholds, ev, shift):
-    """Advance the plant over one controller sample; returns the new ``w`` (state in ``xi``)."""
-    ns = xi.shape[0]
-    for _ in range(n_sub):
-        for a in range(ns):
-            acc = Bd[a, 0] * u_in + Bd[a, 1] * w
-            for c in range(ns):
-                acc += Ad[a, c] * xi[c]
-            xn[a] = acc
-        for a in range(ns):
-            xi[a] = xn[a]
-        x = xi[2]
-        if hyst:
-            v = _hyst_solve(ist, fst, thresholds, ev, shift, x)
-            w = x - v
-        else:
-            w = 0.0
-    return w
 
 
 @njit(cache=True, nogil=True)
@@ -80,8 +64,6 @@ def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas, ff_mode, Cff, RD, rd_idx, Td
     xtn = np.zeros(m)
     rprev = 0.0
     qd = rd_idx[b]
-    xi = np.zeros(4)
-    xn = np.zeros(4)
     ist = istate0[b].copy()
     fst = fstate0[b].copy()
     ev = everett[ev_idx[b]]
@@ -89,42 +71,59 @@ def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas, ff_mode, Cff, RD, rd_idx, Td
     j = noise_idx[b]
     um = u_max[b]
     uprev = 0.0
+    # this row's views, taken once (a view per sample costs more than the arithmetic)
+    Ph, Ga, Hr, Lr, Kr = Phi[b], Gamma[b], H[b], Lc[b], K[b]
+    Cr, TPh, TGp, TGc = Cff[b], TdPhi[b], TdGp[b], TdGc[b]
+    nfb, nrf = n_fb[j], n_ref[j]
+    xo, uo, uao, vo, fo = x_out[b], u_out[b], ua_out[b], v_out[b], f_out[b]
+    b0r = b0[b]
+    pm = p_meas[b]
+    # plant: state and matrices in scalars (keep in sync with the plant of `_pid_row`)
+    x0 = x1 = x2 = x3 = 0.0
+    A = Ad[b]
+    Bm = Bd[b]
+    a00, a01, a02, a03 = A[0, 0], A[0, 1], A[0, 2], A[0, 3]
+    a10, a11, a12, a13 = A[1, 0], A[1, 1], A[1, 2], A[1, 3]
+    a20, a21, a22, a23 = A[2, 0], A[2, 1], A[2, 2], A[2, 3]
+    a30, a31, a32, a33 = A[3, 0], A[3, 1], A[3, 2], A[3, 3]
+    b00, b01, b10, b11 = Bm[0, 0], Bm[0, 1], Bm[1, 0], Bm[1, 1]
+    b20, b21, b30, b31 = Bm[2, 0], Bm[2, 1], Bm[3, 0], Bm[3, 1]
     if hyst:
-        v = _hyst_solve(ist, fst, thresholds, ev, sh, 0.0)
-        w = -v
+        w = -_hyst_solve(ist, fst, thresholds, ev, sh, 0.0)
+        hout, hlo, hhi = identity_plus_level_bounds(ist, fst, thresholds)
     else:
-        v = 0.0
         w = 0.0
+        hout, hlo, hhi = 0.0, 0.0, 0.0
     status[b] = 0
     status_k[b] = -1
     for k in range(nt):
-        x = xi[2]
-        x_out[b, k] = x
-        v_out[b, k] = x - w
+        x = x2
+        xo[k] = x
+        vo[k] = x - w
         if not (abs(x) <= x_bound):
             status[b] = 1
             status_k[b] = k
             break
-        ym = x + d_out[k] + n_fb[j, k]
-        rk = r[k] + n_ref[j, k]
+        ym = x + d_out[k] + nfb[k]
+        rk = r[k] + nrf[k]
         # current estimator: predict with the applied input, correct with y_m(k)
         for a in range(m):
-            acc = Gamma[b, a] * uprev
+            acc = Ga[a] * uprev
             for c in range(m):
-                acc += Phi[b, a, c] * z[c]
+                acc += Ph[a, c] * z[c]
             q[a] = acc
         innov = ym
         for a in range(m):
-            innov -= H[b, a] * q[a]
+            innov -= Hr[a] * q[a]
         for a in range(m):
-            z[a] = q[a] + Lc[b, a] * innov
-        if p_meas[b]:
-            u0 = K[b, 0] * (rk - ym)
+            z[a] = q[a] + Lr[a] * innov
+        if pm:
+            u0 = Kr[0] * (rk - ym)
         else:
-            u0 = K[b, 0] * (rk - z[0])
+            u0 = Kr[0] * (rk - z[0])
         if mode == 0:
             for a in range(1, n):
-                u0 -= K[b, a] * z[a]
+                u0 -= Kr[a] * z[a]
         else:
             if mode == 1:
                 # derivatives from a table (analytic or previewed trajectory)
@@ -133,9 +132,9 @@ def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas, ff_mode, Cff, RD, rd_idx, Td
             else:
                 # tracking differentiator on the reference the controller sees (causal, FOH)
                 for a in range(m):
-                    acc = TdGp[b, a] * rprev + TdGc[b, a] * rk
+                    acc = TGp[a] * rprev + TGc[a] * rk
                     for c in range(m):
-                        acc += TdPhi[b, a, c] * xt[c]
+                        acc += TPh[a, c] * xt[c]
                     xtn[a] = acc
                 for a in range(m):
                     xt[a] = xtn[a]
@@ -143,15 +142,15 @@ def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas, ff_mode, Cff, RD, rd_idx, Td
                 rprev = rk
             # u0 = k1 (r - z1) + sum_{i>=2} (c_{i-1} r^(i-1) - k_i z_i) + c_n r^(n)
             for a in range(1, n):
-                u0 += Cff[b, a] * rd[a] - K[b, a] * z[a]
-            u0 += Cff[b, n] * rd[n]
-        u = (u0 - z[n]) / b0[b]
+                u0 += Cr[a] * rd[a] - Kr[a] * z[a]
+            u0 += Cr[n] * rd[n]
+        u = (u0 - z[n]) / b0r
         if not math.isfinite(z[n]) or not math.isfinite(z[0]):
             status[b] = 3
             status_k[b] = k
             break
         if not (abs(u) <= u_bound):
-            u_out[b, k] = u
+            uo[k] = u
             status[b] = 2
             status_k[b] = k
             break
@@ -161,11 +160,29 @@ def _ladrc_row(b, Phi, Gamma, H, Lc, K, b0, p_meas, ff_mode, Cff, RD, rd_idx, Td
         elif ua < -um:
             ua = -um
         uprev = ua
-        u_out[b, k] = u
-        ua_out[b, k] = ua
-        f_out[b, k] = z[n]
-        w = _plant_sample(xi, xn, Ad[b], Bd[b], n_sub, ua + d_in[k], w,
-                          hyst, ist, fst, thresholds, ev, sh)
+        uo[k] = u
+        uao[k] = ua
+        fo[k] = z[n]
+        # exact ZOH over n_sub substeps, w held over each; the sums in the order of the matrix
+        # product (xn = Bd[:, 0] u_in + Bd[:, 1] w + Ad xi). The solve is called only when
+        # x - c - P leaves the current level (`identity_plus_level_bounds`); otherwise it
+        # would return exactly that value and leave the memory alone
+        u_in = ua + d_in[k]
+        for _ in range(n_sub):
+            n0 = b00 * u_in + b01 * w + a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3
+            n1 = b10 * u_in + b11 * w + a10 * x0 + a11 * x1 + a12 * x2 + a13 * x3
+            n2 = b20 * u_in + b21 * w + a20 * x0 + a21 * x1 + a22 * x2 + a23 * x3
+            n3 = b30 * u_in + b31 * w + a30 * x0 + a31 * x1 + a32 * x2 + a33 * x3
+            x0, x1, x2, x3 = n0, n1, n2, n3
+            if hyst:
+                xs = x2 - sh
+                vs = xs - hout
+                if not (vs >= hlo and vs < hhi):
+                    vs = inverse_identity_plus_preisach(ist, fst, thresholds, ev, xs)
+                    hout, hlo, hhi = identity_plus_level_bounds(ist, fst, thresholds)
+                w = x2 - (sh + vs)
+            else:
+                w = 0.0
 
 
 @njit(cache=True, parallel=True)
@@ -216,8 +233,6 @@ def _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, 
              r, d_in, d_out, n_ref, n_fb, noise_idx, x_bound, u_bound,
              x_out, u_out, ua_out, v_out, f_out, status, status_k):
     nt = r.shape[0]
-    xi = np.zeros(4)
-    xn = np.zeros(4)
     ist = istate0[b].copy()
     fst = fstate0[b].copy()
     fist = ff_istate0.copy()
@@ -226,11 +241,30 @@ def _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, 
     sh = shift[b]
     j = noise_idx[b]
     um = u_max[b]
+    # this row's views, taken once
+    nfb, nrf = n_fb[j], n_ref[j]
+    xo, uo, uao, vo, fo = x_out[b], u_out[b], ua_out[b], v_out[b], f_out[b]
+    # plant: state and matrices in scalars (keep in sync with the plant of `_ladrc_row`)
+    x0 = x1 = x2 = x3 = 0.0
+    A = Ad[b]
+    Bm = Bd[b]
+    a00, a01, a02, a03 = A[0, 0], A[0, 1], A[0, 2], A[0, 3]
+    a10, a11, a12, a13 = A[1, 0], A[1, 1], A[1, 2], A[1, 3]
+    a20, a21, a22, a23 = A[2, 0], A[2, 1], A[2, 2], A[2, 3]
+    a30, a31, a32, a33 = A[3, 0], A[3, 1], A[3, 2], A[3, 3]
+    b00, b01, b10, b11 = Bm[0, 0], Bm[0, 1], Bm[1, 0], Bm[1, 1]
+    b20, b21, b30, b31 = Bm[2, 0], Bm[2, 1], Bm[3, 0], Bm[3, 1]
     if hyst:
-        v = _hyst_solve(ist, fst, thresholds, ev, sh, 0.0)
-        w = -v
+        w = -_hyst_solve(ist, fst, thresholds, ev, sh, 0.0)
+        hout, hlo, hhi = identity_plus_level_bounds(ist, fst, thresholds)
     else:
         w = 0.0
+        hout, hlo, hhi = 0.0, 0.0, 0.0
+    # the feedforward's nominal inverse: the same register fast path
+    if ff_hyst:
+        fout, flo, fhi = identity_plus_level_bounds(fist, ffst, thresholds)
+    else:
+        fout, flo, fhi = 0.0, 0.0, 0.0
     integ = 0.0
     dterm = 0.0
     dprev = 0.0
@@ -243,15 +277,15 @@ def _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, 
     status[b] = 0
     status_k[b] = -1
     for k in range(nt):
-        x = xi[2]
-        x_out[b, k] = x
-        v_out[b, k] = x - w
+        x = x2
+        xo[k] = x
+        vo[k] = x - w
         if not (abs(x) <= x_bound):
             status[b] = 1
             status_k[b] = k
             break
-        ym = x + d_out[k] + n_fb[j, k]
-        rk = r[k] + n_ref[j, k]
+        ym = x + d_out[k] + nfb[k]
+        rk = r[k] + nrf[k]
         uff = 0.0
         if pf_on[b]:
             # reference model: r_d, r_d' at (k+1)h from r_c(k) held over the sample
@@ -264,7 +298,10 @@ def _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, 
                 acc_mean = (rdd1 - rdd) / h
                 xmid = 0.5 * (rd + rd1)
                 if ff_hyst:
-                    vd = inverse_identity_plus_preisach(fist, ffst, thresholds, ff_everett, xmid)
+                    vd = xmid - fout
+                    if not (vd >= flo and vd < fhi):
+                        vd = inverse_identity_plus_preisach(fist, ffst, thresholds, ff_everett, xmid)
+                        fout, flo, fhi = identity_plus_level_bounds(fist, ffst, thresholds)
                 else:
                     vd = xmid
                 fff = (acc_mean + wn2_nom[b] * vd) / b_nom[b]
@@ -286,7 +323,7 @@ def _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, 
         dprev = dsig
         u = uff + kp[b] * e + integ + dterm
         if not (abs(u) <= u_bound):
-            u_out[b, k] = u
+            uo[k] = u
             status[b] = 2
             status_k[b] = k
             break
@@ -301,11 +338,29 @@ def _pid_row(b, kp, ki, kd, tf, h, pf_on, ff_on, Af, Bf, Ag, Bg, Cg, Dg, b_nom, 
         # conditional integration: hold the integrator while e pushes deeper into saturation
         if not ((sat == 1 and e > 0.0) or (sat == -1 and e < 0.0)):
             integ += ki[b] * h * e
-        u_out[b, k] = u
-        ua_out[b, k] = ua
-        f_out[b, k] = uff
-        w = _plant_sample(xi, xn, Ad[b], Bd[b], n_sub, ua + d_in[k], w,
-                          hyst, ist, fst, thresholds, ev, sh)
+        uo[k] = u
+        uao[k] = ua
+        fo[k] = uff
+        # exact ZOH over n_sub substeps, w held over each; the sums in the order of the matrix
+        # product (xn = Bd[:, 0] u_in + Bd[:, 1] w + Ad xi). The solve is called only when
+        # x - c - P leaves the current level (`identity_plus_level_bounds`); otherwise it
+        # would return exactly that value and leave the memory alone
+        u_in = ua + d_in[k]
+        for _ in range(n_sub):
+            n0 = b00 * u_in + b01 * w + a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3
+            n1 = b10 * u_in + b11 * w + a10 * x0 + a11 * x1 + a12 * x2 + a13 * x3
+            n2 = b20 * u_in + b21 * w + a20 * x0 + a21 * x1 + a22 * x2 + a23 * x3
+            n3 = b30 * u_in + b31 * w + a30 * x0 + a31 * x1 + a32 * x2 + a33 * x3
+            x0, x1, x2, x3 = n0, n1, n2, n3
+            if hyst:
+                xs = x2 - sh
+                vs = xs - hout
+                if not (vs >= hlo and vs < hhi):
+                    vs = inverse_identity_plus_preisach(ist, fst, thresholds, ev, xs)
+                    hout, hlo, hhi = identity_plus_level_bounds(ist, fst, thresholds)
+                w = x2 - (sh + vs)
+            else:
+                w = 0.0
 
 
 @njit(cache=True, parallel=True)

@@ -391,6 +391,52 @@ def test_inverse_preisach_serial_and_batch_match_the_plain_search(seed):
         np.testing.assert_array_equal(got[1], want[1])
 
 
+@SETTINGS
+@given(seed=st.integers(0, 2**31 - 1), dyadic=st.booleans())
+def test_register_fast_path_equals_the_plain_solve_on_level_boundaries(seed, dyadic):
+    """The closed-loop kernels and _inverse_identity_plus_row keep ``out, lo, hi`` of
+    identity_plus_level_bounds in registers and skip the solve while ``lo <= x - out < hi``.
+    Targets here put ``x - out`` exactly on the current level's bounds ``t[c-1]``, ``t[c]``
+    (exact with dyadic numbers) and one ulp either side, where the test must agree with the
+    plain solver: same ``v``, same memory after every sample."""
+    rng, t, e, _, ist, fst = _random_case(seed, dyadic=dyadic)
+    ist_ref, fst_ref = ist.copy(), fst.copy()
+    ist_k, fst_k = ist.copy(), fst.copy()
+    out, lo, hi = K.identity_plus_level_bounds(ist_k, fst_k, t)
+    skipped = solved = 0
+    for _ in range(120):
+        c = int(ist_ref[1 + ist_ref[0]])
+        p = preisach_output(ist_ref, fst_ref)
+        # the bounds of the current level, from the plain state
+        assert (lo, hi) == (t[c - 1] if c > 0 else -np.inf, t[c] if c < t.size else np.inf)
+        assert out == p
+        edges = [b for b in (lo, hi) if np.isfinite(b)] or [0.0]
+        edge = edges[rng.integers(0, len(edges))]
+        kind = rng.integers(0, 4)
+        if kind == 0:
+            xk = edge + p
+        elif kind == 1:
+            xk = np.nextafter(edge + p, np.inf)
+        elif kind == 2:
+            xk = np.nextafter(edge + p, -np.inf)
+        else:
+            xk = rng.uniform(-2.5, 2.5)
+        want = _solve_identity_plus(ist_ref, fst_ref, t, e, xk)
+        vk = xk - out
+        if vk >= lo and vk < hi:
+            got = vk
+            skipped += 1
+        else:
+            got = K.inverse_identity_plus_preisach(ist_k, fst_k, t, e, xk)
+            out, lo, hi = K.identity_plus_level_bounds(ist_k, fst_k, t)
+            solved += 1
+        assert got == want
+        a, b = _stack(ist_k, fst_k), _stack(ist_ref, fst_ref)
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
+    assert skipped > 0 and solved > 0
+
+
 @pytest.mark.parametrize("n", [1, 2, 5, 13])
 def test_level_input_matches_forc_inputs(n):
     rng = np.random.default_rng(n)

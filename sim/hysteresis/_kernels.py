@@ -72,6 +72,10 @@ Per-sample functions for other ``@njit`` code
 ``u = inverse_preisach_update(istate, fstate, thresholds, everett, y)``
     Inverse Preisach: the input that drives the output from the current state to ``y``; see the
     function docstring for the convention on unreachable targets.
+``out, lo, hi = identity_plus_level_bounds(istate, fstate, thresholds)``
+    The register fast path of the solve: while ``lo <= x - out < hi`` the solve would return
+    ``x - out`` and leave the state alone, so a compiled loop keeps ``out, lo, hi`` in registers
+    and calls the solve (and this function) only when the test fails.
 ``u = level_input(thresholds, q)``
     Canonical input (midpoint) of level ``q``.
 The current output of a trajectory is ``fstate[istate[0]]``.
@@ -102,6 +106,7 @@ from numba import njit, prange
 
 __all__ = [
     "inverse_identity_plus_preisach",
+    "identity_plus_level_bounds",
     "inverse_preisach_update",
     "level_input",
     "apply_batch",
@@ -206,7 +211,9 @@ def inverse_identity_plus_preisach(istate, fstate, thresholds, everett, x):
                 return vq
             jp = j
             yp = yq
-    return v  # stays on the current level: no relay switches
+    # stays on the current level: no relay switches. Keep in sync with
+    # `identity_plus_level_bounds` (the register fast path of the compiled loops)
+    return v
 
 
 @njit(cache=True, nogil=True)
@@ -369,28 +376,52 @@ def _apply_row(istate, fstate, thresholds, everett, u, y):
 
 
 @njit(cache=True, nogil=True)
-def _inverse_identity_plus_row(istate, fstate, thresholds, everett, x, v):
-    # inverse_identity_plus_preisach over a record; the no-switch test runs on registers and
-    # the full solve is called only when the level changes. Keep in sync with the no-switch
-    # branch of `inverse_identity_plus_preisach` (same conditions, same results; compared in
-    # the tests)
+def identity_plus_level_bounds(istate, fstate, thresholds):
+    """The register fast path of :func:`inverse_identity_plus_preisach`: output and level bounds.
+
+    With ``out, lo, hi`` from this function, ``v = x - out`` satisfies ``lo <= v < hi`` exactly
+    when the solve leaves the state alone and returns ``x - out`` (the no-switch branch: same
+    conditions, same result, also for a NaN ``x``, which fails the test and goes to the solve).
+    Compiled loops keep the three values in registers and call the solve (then this function)
+    only when the test fails.
+
+    Parameters
+    ----------
+    istate : numpy.ndarray, int64, shape (N + 2,)
+        Stack of dominant extrema of one trajectory.
+    fstate : numpy.ndarray, float64, shape (N + 1,)
+        Its output stack.
+    thresholds : numpy.ndarray, float64, shape (N,)
+        Strictly increasing thresholds.
+
+    Returns
+    -------
+    tuple of float
+        ``(out, lo, hi)``: the current output ``P``, and the bounds ``t[c-1]`` and ``t[c]`` of
+        the current level ``c`` (``-inf`` / ``inf`` for the outer levels).
+    """
+    # keep in sync with the no-switch branch of `inverse_identity_plus_preisach`
     n = thresholds.shape[0]
     k = istate[0]
     c = istate[1 + k]
-    out = fstate[k]
     lo = thresholds[c - 1] if c > 0 else -np.inf
     hi = thresholds[c] if c < n else np.inf
+    return fstate[k], lo, hi
+
+
+@njit(cache=True, nogil=True)
+def _inverse_identity_plus_row(istate, fstate, thresholds, everett, x, v):
+    # inverse_identity_plus_preisach over a record; the no-switch test runs on registers and
+    # the full solve is called only when the level changes. Keep in sync with
+    # `identity_plus_level_bounds` (the same test; the closed-loop kernels inline it too)
+    out, lo, hi = identity_plus_level_bounds(istate, fstate, thresholds)
     for t in range(x.shape[0]):
         vt = x[t] - out
         if vt >= lo and vt < hi:
             v[t] = vt
             continue
         v[t] = inverse_identity_plus_preisach(istate, fstate, thresholds, everett, x[t])
-        k = istate[0]
-        c = istate[1 + k]
-        out = fstate[k]
-        lo = thresholds[c - 1] if c > 0 else -np.inf
-        hi = thresholds[c] if c < n else np.inf
+        out, lo, hi = identity_plus_level_bounds(istate, fstate, thresholds)
 
 
 @njit(cache=True, parallel=True)

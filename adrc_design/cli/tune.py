@@ -162,9 +162,9 @@ def run(args) -> int:
         if design.h is None:
             raise ValueError("--controller-tuning needs a discrete [design] (h, s)")
         design = design.replace(controller_tuning=args.controller_tuning)
+    problem = cfg.tuning_problem(design, robust=True if args.robust else None,
+                                 feedforward=args.feedforward)
     plant = cfg.plant.lti(design)
-    problem = tcfg.problem(design, plant=plant, robust=True if args.robust else None,
-                           feedforward=args.feedforward)
     show(problem.description)
     result = tune(problem, n_spread=tcfg.starts, grid=tcfg.grid or None, seed=tcfg.seed,
                   max_iter=tcfg.max_iter, progress=show)

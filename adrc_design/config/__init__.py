@@ -241,6 +241,38 @@ class Config:
     tables: dict = field(hash=False, repr=False)
     source: str | None = None
 
+    def tuning_problem(self, design=None, *, robust: bool | None = None,
+                       feedforward: str | None = None):
+        """The ``[tune]`` problem of this case: its scenario, actuator, hysteresis and plant.
+
+        Parameters
+        ----------
+        design : LADRCDesign, optional
+            The reference design (default the case's; a continuous one is sampled at the
+            scenario's ``h``).
+        robust : bool, optional
+            Overrides ``[tune] robust``.
+        feedforward : str, optional
+            Overrides ``[tune] feedforward``.
+
+        Returns
+        -------
+        adrc_design.tuning.TuningProblem
+        """
+        d = self.design if design is None else design
+        scfg = self.table("scenario")
+        if d.h is None:
+            d = d.replace(h=scfg.h)
+        scenario = scfg.scenario()
+        if abs(scenario.h - d.h) > 1e-12 * d.h:
+            scenario = scenario.replace(h=d.h)
+        frd = {k: self.plant.params[k] for k in ("unstable_plant_poles", "plant_integrators")
+               if k in self.plant.params}
+        return self.table("tune").problem(
+            d, plant=self.plant.lti(d), scenario=scenario, robust=robust, feedforward=feedforward,
+            actuator=self.plant.actuator(), hysteresis=self.plant.hysteresis(),
+            frd_options=frd or None)
+
     def table(self, name: str):
         """The parsed object of table ``name`` (defaults when the file did not have it)."""
         if name not in self.tables:

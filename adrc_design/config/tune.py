@@ -105,7 +105,8 @@ class TuneConfig:
         return asdict(self)
 
     def problem(self, design, plant=None, scenario=None, *, robust: bool | None = None,
-                feedforward: str | None = None):
+                feedforward: str | None = None, actuator=None, hysteresis=None,
+                frd_options: dict | None = None):
         """Build the :class:`~adrc_design.tuning.TuningProblem` of this table.
 
         Parameters
@@ -120,6 +121,12 @@ class TuneConfig:
             Overrides ``robust`` (the CLI's ``--robust``).
         feedforward : str, optional
             Overrides ``feedforward`` (the CLI's ``--feedforward``).
+        actuator : sim.actuator.PiezoParameters, optional
+            The case's actuator (default the paper's).
+        hysteresis : sim.hysteresis.PreisachModel, optional
+            The case's hysteresis (default the paper's).
+        frd_options : dict, optional
+            Nyquist options of a measured plant.
 
         Returns
         -------
@@ -150,7 +157,8 @@ class TuneConfig:
             scenario=scenario, reference=design, plant=plant, seed=self.seed,
             aggregate=self.aggregate, feedforward=ff,
             td_bandwidth=self.td_bandwidth if ff == "td" else None,
-            lookahead=self.lookahead if ff == "preview" else None)
+            lookahead=self.lookahead if ff == "preview" else None, actuator=actuator,
+            hysteresis=hysteresis, frd_options=frd_options)
 
 
 

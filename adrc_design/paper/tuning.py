@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -57,12 +58,13 @@ from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics_batch, ideal_closed_loop
 
 from adrc_design.design import LADRCDesign
+from adrc_design.specdesign import is_frd, plant_margins
 from adrc_design.tuning import Box, Constraint, TuningProblem
 
 from . import constants as C
 from .design import paper_design
 from .plant import paper_actuator, paper_hysteresis
-from .scenario import paper_scenario
+from .scenario import PaperReference, paper_scenario
 
 __all__ = [
     "RobustnessLimits",
@@ -184,7 +186,7 @@ class RobustnessLimits:
 
 
 def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate",
-                       controller_tuning: str = "continuous"):
+                       controller_tuning: str = "continuous", frd_options: dict | None = None):
     """A constraints function ``(wo, wc, b0) -> values`` from :func:`analysis.margins`.
 
     Unstable closed loops return -inf phase margin (and NaN elsewhere), which violates
@@ -203,6 +205,9 @@ def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate",
     controller_tuning : {"continuous", "discrete"}, optional
         The controller gains of every design tried (default ``"continuous"``). Reference
         feedforward does not change the loop, hence none of these values.
+    frd_options : dict, optional
+        For a measured plant (``FrequencyResponseData``): ``unstable_plant_poles`` and
+        ``plant_integrators`` of the Nyquist criterion (default 0 each).
 
     Returns
     -------
@@ -220,7 +225,14 @@ def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate",
             return cache[key]
         d = LADRCDesign(order=order, b0=b0, wo=wo, wc=wc, h=h, p_on=p_on,
                         controller_tuning=controller_tuning)
-        m = margins(loops(d.controller_ss(), plant, frequency_scale=wc), points_per_decade=100)
+        if is_frd(plant):
+            with warnings.catch_warnings():
+                # range cautions belong in the report's margins, not in every evaluation
+                warnings.simplefilter("ignore")
+                m = plant_margins(d, plant, **(frd_options or {}))
+        else:
+            m = margins(loops(d.controller_ss(), plant, frequency_scale=wc),
+                        points_per_decade=100)
         nan = math.nan
         if not m.closed_loop_stable:
             out = {"phase_margin_deg": -math.inf, "gain_margin_decrease_db": nan,
@@ -552,7 +564,8 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
                   plant=None, seed: int = 0, aggregate: str = "mean",
                   plants: Sequence | None = None, seeds: Sequence[int] | None = None,
                   feedforward: str | None = None, td_bandwidth: float | None = None,
-                  lookahead: int | None = None) -> TuningProblem:
+                  lookahead: int | None = None, actuator=None, hysteresis=None,
+                  frd_options: dict | None = None) -> TuningProblem:
     """The tuning problem of the built-in paper scenario.
 
     Parameters
@@ -593,6 +606,12 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
         the reference design).
     lookahead : int, optional
         Preview samples (``feedforward="preview"``).
+    actuator : sim.actuator.PiezoParameters, optional
+        The case's true actuator (default the paper's).
+    hysteresis : sim.hysteresis.PreisachModel, optional
+        The case's true hysteresis (default the paper's).
+    frd_options : dict, optional
+        Nyquist options of a measured ``plant`` (see :func:`margin_constraints`).
 
     Returns
     -------
@@ -616,11 +635,12 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
     cost = ScenarioCost(scenario=scenario, order=order, p_on=p_on, plants=tuple(plants),
                         seeds=tuple(seeds), aggregate=aggregate, ideal_wc=ref.wc,
                         controller_tuning=ref.controller_tuning, feedforward=ff,
-                        td_bandwidth=td_bandwidth, lookahead=lookahead)
+                        td_bandwidth=td_bandwidth, lookahead=lookahead, actuator=actuator,
+                        hysteresis=hysteresis)
     limits = RobustnessLimits() if limits is None else limits
     plant = linearize_ss(paper_actuator()) if plant is None else plant
     freq = margin_constraints(plant, order=order, h=scenario.h, p_on=p_on,
-                              controller_tuning=ref.controller_tuning)
+                              controller_tuning=ref.controller_tuning, frd_options=frd_options)
 
     def values(wo: float, wc: float, b0: float) -> dict:
         # frequency domain from the margins, time domain from the cost's own simulations
@@ -638,7 +658,7 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
         reference=(ref.wo, ref.wc, ref.b0),
         constraints=limits.constraints(scenario.noise_amplitude),
         constraints_fn=values,
-        description=(f"paper scenario, {mode} cost, order {order}, h = {scenario.h:g} s{extra}; "
+        description=(f"{_scenario_name(scenario)}, {mode} cost, order {order}, h = {scenario.h:g} s{extra}; "
                      f"compensation against the fixed ideal loop of wc = {ref.wc:.6g} rad/s"),
     )
 
@@ -911,7 +931,13 @@ def compare_designs(problem: TuningProblem, point, *, plant=None) -> TuningCompa
     mets = compute_metrics_batch(batch, sc)
     figs = []
     for d, m in zip(designs, mets):
-        mg = margins(loops(d.controller_ss(), plant, frequency_scale=d.wc), points_per_decade=100)
+        if is_frd(plant):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the report's margins carry the cautions
+                mg = plant_margins(d, plant)
+        else:
+            mg = margins(loops(d.controller_ss(), plant, frequency_scale=d.wc),
+                         points_per_decade=100)
         stable = bool(mg.closed_loop_stable)
         figs.append(DesignFigures(
             wo=d.wo, wc=d.wc, b0=d.b0, errors_vs_reference=m.errors_vs_reference.to_dict(),
@@ -934,3 +960,11 @@ def compare_designs(problem: TuningProblem, point, *, plant=None) -> TuningCompa
                  f"{cost.ideal_hold.upper()} of the samples), the same for every design of the tune")
     traces = {"t": batch.t, "y_ideal": yard, "y": batch.y, "u": batch.u}
     return TuningComparison(cost.ideal_wc, yardstick, h, t, factors, traces)
+
+
+def _scenario_name(scenario) -> str:
+    """How a problem's description names its scenario."""
+    ref = getattr(scenario, "reference", None)
+    if isinstance(ref, PaperReference):
+        return "paper scenario"
+    return f"{type(ref).__name__.removesuffix('Reference').lower() or 'custom'} scenario"

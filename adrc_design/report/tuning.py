@@ -89,7 +89,7 @@ def build(ctx) -> Section:
     Section
     """
     tcfg = ctx.config.table("tune")
-    problem = tcfg.problem(ctx.design, plant=ctx.plant)
+    problem = ctx.config.tuning_problem()
     ctx.progress(f"tuning: {problem.description}")
     res = tune(problem, n_spread=tcfg.starts, grid=tcfg.grid or 9, seed=tcfg.seed,
                max_iter=tcfg.max_iter, progress=ctx.progress)

@@ -75,7 +75,7 @@ def test_paper_poles_within_1e_9_of_exp_minus_wc_h():
     target = math.exp(-d.wc * d.h)
     assert d.controller_pole_z_target == target
     assert np.max(np.abs(np.asarray(d.controller_poles_z) - target)) < 1e-9
-    # the continuous gains split the double pole by about +-0.71 (wc h)^1.5 (measured; see LADRCDesign.controller_poles_z)
+    # the continuous gains split the double pole by about +-0.71 (wc h)^1.5 (measured)
     c = paper_design(h=1e-8)
     split = np.abs(np.asarray(c.controller_poles_z) - np.mean(c.controller_poles_z))
     theta = c.wc * c.h

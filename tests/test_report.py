@@ -108,3 +108,64 @@ def test_report_cli_with_config_file(tmp_path, capsys):
     assert m["phase_margin_deg"] == pytest.approx(ref.phase_margin_deg, rel=1e-9)
     assert m["b_ratio_stable"] == pytest.approx(list(ref.b_ratio_stable), rel=1e-9)
     assert s["frequency"]["studies"]["wo_h"]["marker"] is None
+
+
+def _tracking_ctx(frequency):
+    from types import SimpleNamespace
+
+    scen = SimpleNamespace(frequency=frequency)
+    return SimpleNamespace(config=SimpleNamespace(tables={"scenario": scen}),
+                           progress=lambda msg: None)
+
+
+def test_frequency_section_tracking_paragraph_from_the_numbers():
+    import math
+
+    import control
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from adrc_design.report.frequency import ROUNDOFF, _tracking
+    from analysis import ideal_plant
+
+    d = paper_design()
+    P = ideal_plant(d.b0, 2)
+    fig, html, summary = _tracking(_tracking_ctx(20e3), d, P, False, 0)
+    # closed form of the ideal loop without feedforward: 1 - wc^2/(s + wc)^2
+    s = 2j * math.pi * 20e3
+    ref = abs(1 - d.wc ** 2 / (s + d.wc) ** 2)
+    assert summary["frequency_hz"] == 20e3 and summary["none"] == pytest.approx(ref, rel=1e-9)
+    assert summary["exact"] < ROUNDOFF and "zero to round-off" in html
+    assert f"{ref:.4g}" in html and "20000 Hz" in html
+    assert fig.name == "tracking" and len(fig.figure.axes) == 2
+    plt.close(fig.figure)
+    # an aperiodic reference: wc/10
+    fig, html, summary = _tracking(_tracking_ctx(None), d, P, False, 0)
+    assert summary["frequency_hz"] == pytest.approx(d.wc / 10 / (2 * math.pi), rel=1e-12)
+    assert "no single frequency" in summary["reason"]
+    plt.close(fig.figure)
+    # sampled design on the actuator model: the feedforward leaves a small residual, stated
+    from sim.actuator import linearize_ss
+
+    dd = paper_design(h=1e-8)
+    fig, html, summary = _tracking(_tracking_ctx(20e3), dd, linearize_ss(paper_actuator()),
+                                   False, 0)
+    assert ROUNDOFF < summary["exact"] < summary["none"] / 100
+    assert f"{summary['none'] / summary['exact']:.3g} times smaller" in html
+    plt.close(fig.figure)
+    # a measured plant: skipped with the reason
+    frd = control.frd(P, np.geomspace(1e5, 1e8, 20))
+    fig, html, summary = _tracking(_tracking_ctx(20e3), d, frd, True, 0)
+    assert fig is None and "measured plant" in html and "skipped" in summary
+
+
+@pytest.mark.slow
+def test_frequency_section_carries_the_tracking_maps(tmp_path):
+    res = build_report(parse_config({"design": {"h": "continuous"}}), tmp_path / "r",
+                       sections=["frequency"], quiet=True)
+    t = json.loads(res.summary_json.read_text())["frequency"]["tracking"]
+    assert set(t) >= {"frequency_hz", "none", "exact", "r_to_y_none", "r_to_y_exact"}
+    assert t["exact"] < t["none"] / 100
+    html = res.index_html.read_text()
+    assert "Reference tracking at 20000 Hz" in html
+    assert (tmp_path / "r" / "figures" / "frequency-tracking.png").exists()

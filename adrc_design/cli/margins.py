@@ -1,4 +1,5 @@
-"""``adrc-design margins``: every stability margin and the noise gain of an LADRC design."""
+"""``adrc-design margins``: every stability margin and the noise gain of an LADRC design, and
+its tracking error gain ``|e/r|`` without and with reference feedforward."""
 
 from __future__ import annotations
 
@@ -39,6 +40,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="P term on the estimate z1 or on the measured y (estimate)")
     g.add_argument("--extra-delay", type=int, default=0, metavar="SAMPLES",
                    help="samples of computation delay (discrete designs; 0)")
+    g.add_argument("--controller-tuning", choices=("continuous", "discrete"),
+                   default="continuous",
+                   help="controller gains from (s + wc)^n (continuous, default) or with every "
+                        "pole of the sampled ideal loop at exp(-wc h) (discrete; needs --h)")
+    t = parser.add_argument_group(
+        "reference tracking (feedforward changes the maps r -> y, r -> e only: L and every "
+        "margin stay the same)")
+    t.add_argument("--feedforward", choices=("none", "exact", "preview", "td"), default="exact",
+                   help="u0 = sum k_i (r^(i-1) - z_i) + r^(n) with the derivatives of r: exact "
+                        "(analytic, default), preview (central differences, discrete designs), "
+                        "td (tracking differentiator, bandwidth 3 wo); compared with none")
+    t.add_argument("--tracking-frequency", type=float, default=None, metavar="HZ",
+                   help=f"frequency of the tracking error gain |e/r|, Hz (default "
+                        f"{paper.FREQUENCY:g}, the paper's reference; skipped with a note when "
+                        "the default is outside the design's range)")
     p = parser.add_argument_group("plant (default: b/s^n with b = b0)")
     x = p.add_mutually_exclusive_group()
     x.add_argument("--plant-tf", nargs=2, metavar=("NUM", "DEN"),
@@ -248,6 +264,13 @@ def run(args) -> int:
     notes) or ``b/s^n`` (``b = b0`` unless ``--b``). Margins from
     :func:`adrc_design.specdesign.plant_margins`.
 
+    The tracking error gain ``|e/r|`` at ``--tracking-frequency`` (default the paper's 20 kHz)
+    without and with ``--feedforward``
+    (:func:`adrc_design.report.frequency.tracking_error_gain`, a computation delay included)
+    is added as ``tracking_error_gain`` (``{"frequency_hz", "none", <feedforward>}``; null with
+    a note for a measured plant, or when the default frequency is outside the design's range).
+    Feedforward changes only the reference path: the margins are the same for every choice.
+
     Parameters
     ----------
     args : argparse.Namespace
@@ -264,7 +287,11 @@ def run(args) -> int:
         ``--extra-delay`` negative or given without ``--h``; ``--plant-tf`` coefficients
         invalid, improper or with a zero leading denominator / all-zero numerator; ``--b``
         zero or not finite; a malformed ``--plant-frd`` file; a negative plant count or one
-        given without ``--plant-frd``; or design parameters rejected by ``LADRCDesign``.
+        given without ``--plant-frd``; ``--controller-tuning discrete`` or ``--feedforward
+        preview`` without ``--h``; ``--feedforward td`` whose bandwidth ``3 wo`` times ``--h``
+        is above the sampled range; ``--tracking-frequency`` not finite, ``<= 0`` or outside
+        :func:`adrc_design.report.frequency.tracking_frequency_range`; or design parameters
+        rejected by ``LADRCDesign``.
     TypeError
         Design parameters of the wrong type (from ``LADRCDesign``).
     """
@@ -274,14 +301,16 @@ def run(args) -> int:
     from adrc_design.cli._common import design_from_options
     from adrc_design.specdesign import plant_margins
 
+    _check_tracking_options(args)
     design = design_from_options(order=args.order, b0=args.b0, wo=args.wo, wc=args.wc, h=args.h,
-                         p_on=args.p_on)
+                                 p_on=args.p_on, controller_tuning=args.controller_tuning)
     if args.extra_delay < 0:
         raise ValueError(f"--extra-delay must be an integer >= 0, got {args.extra_delay}")
     if args.extra_delay and args.h is None:
         raise ValueError("--extra-delay needs a discrete design (give --h)")
     check_plant_counts(args)
     plant, desc = _plant(args, design)
+    frequency, tracking_note = _tracking_frequency(args, design)
     with warnings.catch_warnings():
         # the measured-range cautions are printed as notes, once
         warnings.simplefilter("ignore")
@@ -289,12 +318,69 @@ def run(args) -> int:
                           unstable_plant_poles=args.unstable_plant_poles,
                           plant_integrators=args.plant_integrators)
     notes = _notes(m, design, plant)
+    gain = None
+    if getattr(args, "plant_frd", None) is not None:
+        tracking_note = ("tracking error gain not computed: the reference maps need a plant "
+                         "model, not a measured response")
+    elif frequency is not None:
+        from adrc_design.report.frequency import tracking_error_gain
+
+        gain = tracking_error_gain(design, plant, frequency, args.feedforward,
+                                   extra_delay=args.extra_delay)
+    if tracking_note:
+        notes.append(tracking_note)
     if args.json:
         d = m.to_dict()
         d["notes"] = notes
         d["design"] = {**design.to_dict(), "extra_delay": args.extra_delay}
         d["plant"] = desc
+        d["feedforward"] = args.feedforward
+        d["tracking_error_gain"] = None if gain is None else gain.to_dict()
         print(json.dumps(d, allow_nan=False))
     else:
-        print(plant_text(m, design, desc, notes))
+        text = plant_text(m, design, desc, notes)
+        if gain is not None:
+            text += "\n" + gain.text()
+        text += ("\nreference feedforward changes r -> y and r -> e only: the loop L and every "
+                 "margin above are the same with and without it")
+        print(text)
     return 0
+
+
+def _check_tracking_options(args) -> None:
+    """The new options' refusals that need no design (before any heavy import)."""
+    if args.controller_tuning == "discrete" and args.h is None:
+        raise ValueError("--controller-tuning discrete needs a discrete design (give --h)")
+    if args.feedforward == "preview" and args.h is None:
+        raise ValueError("--feedforward preview needs a discrete design (give --h)")
+    f = args.tracking_frequency
+    if f is not None and not (math.isfinite(f) and f > 0):
+        raise ValueError(f"--tracking-frequency must be finite and > 0 (Hz), got {f!r}")
+
+
+def _tracking_frequency(args, design):
+    """``(frequency_hz or None, note or None)``: checked option, or the paper's default."""
+    from adrc_design.limits import MAX_WO_H
+    from adrc_design.paper import constants as paper
+    from adrc_design.report.frequency import (
+        TD_BANDWIDTH_RATIO,
+        check_tracking_frequency,
+        tracking_frequency_range,
+    )
+
+    if args.feedforward == "td" and args.h is not None:
+        wdh = TD_BANDWIDTH_RATIO * design.wo * args.h
+        if wdh > MAX_WO_H:
+            raise ValueError(f"--feedforward td: the tracking differentiator's bandwidth "
+                             f"{TD_BANDWIDTH_RATIO:g} wo times --h is {wdh:.3g}, above "
+                             f"{MAX_WO_H:g} (lower --wo or --h)")
+    if args.tracking_frequency is not None:
+        return check_tracking_frequency(design, args.tracking_frequency,
+                                        "--tracking-frequency"), None
+    lo, hi = tracking_frequency_range(design)
+    f = float(paper.FREQUENCY)
+    if lo <= f < hi:
+        return f, None
+    return None, (f"tracking error gain not computed: the default --tracking-frequency "
+                  f"{f:g} Hz is outside this design's range {lo:.4g} ... {hi:.4g} Hz (give "
+                  "--tracking-frequency)")

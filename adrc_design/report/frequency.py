@@ -14,20 +14,32 @@ range and overlays the data with the identified high-frequency asymptote ``b / s
 from __future__ import annotations
 
 import math
+import numbers
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
-from analysis import bode_margins, frd_loops, loops, margins, nyquist_plot, sensitivity_plot
-from analysis.studies import study_b_ratio, study_k, study_sample_time, sweep
-
+from adrc_design._validation import check_choice
+from adrc_design.design import FEEDFORWARD_SOURCES, LADRCDesign, reference_maps
 from adrc_design.limits import MAX_WO_H
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
 from adrc_design.specdesign import is_frd, plant_margins
+from analysis import (
+    bode_margins,
+    frd_loops,
+    loops,
+    margins,
+    nyquist_plot,
+    sensitivity_plot,
+)
+from analysis.studies import study_b_ratio, study_k, study_sample_time, sweep
 
 __all__ = ["build", "design_loops", "design_margins", "margins_rows", "plot_measured_bode",
-           "K_GRID", "B_RATIO_GRID", "WOH_GRID"]
+           "K_GRID", "B_RATIO_GRID", "WOH_GRID", "TrackingErrorGain", "TD_BANDWIDTH_RATIO",
+           "ROUNDOFF", "TRACKING_RANGE", "tracking_frequency_range", "check_tracking_frequency",
+           "delayed_plant", "tracking_maps", "tracking_error_gain", "plot_tracking_maps"]
 
 #: study grids (k = ω_o/ω_c, b/b0, ω_o h); the design's own value is added to each
 K_GRID = np.geomspace(1.5, 20.0, 23)
@@ -168,6 +180,301 @@ def plot_measured_bode(measured, identification, ax=None):
     return fig
 
 
+# ----------------------------------------------------------------------------- tracking maps
+#: the tracking differentiator's bandwidth used for ``feedforward="td"``, in units of wo (the
+#: simulation's default: 3 wo)
+TD_BANDWIDTH_RATIO = 3.0
+
+#: ``|e/r|`` below this is zero to the precision of ``1 - T_ry`` in double precision (the
+#: ideal continuous loop with exact feedforward tracks exactly: its computed error is ~1e-15)
+ROUNDOFF = 1e-12
+
+#: the frequencies where the tracking error is evaluated, in units of (wc, wo):
+#: ``1e-6 wc <= omega <= 1e6 wo`` (and below the Nyquist frequency pi/h for a discrete design)
+TRACKING_RANGE = (1e-6, 1e6)
+
+
+@dataclass(frozen=True)
+class TrackingErrorGain:
+    """``|e/r|`` of a loop at one frequency, without and with reference feedforward.
+
+    Attributes
+    ----------
+    frequency_hz : float
+        The frequency (Hz).
+    feedforward : str
+        The feedforward source compared with none (``"none"`` gives one value only).
+    none : float
+        ``|T_re(j omega)|`` of the law without feedforward.
+    with_feedforward : float or None
+        ``|T_re(j omega)|`` with ``feedforward`` (None when it is ``"none"``).
+    r_to_y_none, r_to_y_with_feedforward : float or None
+        ``|T_ry(j omega)|`` of the same two laws.
+    """
+
+    frequency_hz: float
+    feedforward: str
+    none: float
+    with_feedforward: float | None
+    r_to_y_none: float
+    r_to_y_with_feedforward: float | None
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``{"frequency_hz", "none", <feedforward>}`` (``|e/r|`` values).
+
+        Returns
+        -------
+        dict
+        """
+        out = {"frequency_hz": self.frequency_hz, "none": self.none}
+        if self.feedforward != "none":
+            out[self.feedforward] = self.with_feedforward
+        return out
+
+    def text(self) -> str:
+        """One line: ``|e/r|`` at the frequency, without and with the feedforward.
+
+        Returns
+        -------
+        str
+        """
+        parts = [f"none {_gain_text(self.none)}"]
+        if self.feedforward != "none":
+            parts.append(f"{self.feedforward} {_gain_text(self.with_feedforward)}")
+            if self.with_feedforward >= ROUNDOFF and self.none > 0:
+                parts.append(f"ratio {self.none / self.with_feedforward:.3g}")
+        return f"|e/r| at {self.frequency_hz:.6g} Hz: " + ", ".join(parts)
+
+
+def _gain_text(v: float) -> str:
+    return f"< {ROUNDOFF:g} (zero to round-off)" if v < ROUNDOFF else f"{v:.4g}"
+
+
+def tracking_frequency_range(design) -> tuple[float, float]:
+    """The frequencies (Hz) where :func:`tracking_error_gain` evaluates the maps.
+
+    ``TRACKING_RANGE[0] wc`` to ``TRACKING_RANGE[1] wo`` in rad/s, and for a discrete design
+    strictly below the Nyquist frequency ``1 / (2 h)``.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        The design.
+
+    Returns
+    -------
+    (float, float)
+        Lowest and highest frequency in Hz (the upper end excluded for a discrete design).
+    """
+    lo = TRACKING_RANGE[0] * float(design.wc) / (2 * math.pi)
+    hi = TRACKING_RANGE[1] * float(design.wo) / (2 * math.pi)
+    if design.h is not None:
+        hi = min(hi, 0.5 / float(design.h))
+    return lo, hi
+
+
+def check_tracking_frequency(design, frequency_hz, name: str = "frequency_hz") -> float:
+    """``frequency_hz`` as a float inside :func:`tracking_frequency_range`, or a named error.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        The design whose range applies.
+    frequency_hz : float
+        The frequency in Hz.
+    name : str, optional
+        How the caller names the value in messages (e.g. ``"--tracking-frequency"``).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    TypeError
+        Not a real number.
+    ValueError
+        Not finite, ``<= 0`` or outside the range.
+    """
+    if isinstance(frequency_hz, bool) or not isinstance(frequency_hz, numbers.Real):
+        raise TypeError(f"{name} must be a number (Hz), got {type(frequency_hz).__name__}")
+    f = float(frequency_hz)
+    if not (math.isfinite(f) and f > 0):
+        raise ValueError(f"{name} must be finite and > 0 (Hz), got {f!r}")
+    lo, hi = tracking_frequency_range(design)
+    discrete = design.h is not None and hi == 0.5 / float(design.h)
+    if f < lo or f > hi or (discrete and f >= hi):
+        top = (f"below the Nyquist frequency 1/(2h) = {hi:.6g} Hz" if discrete
+               else f"<= {TRACKING_RANGE[1]:g} wo = {hi:.6g} Hz")
+        raise ValueError(f"{name} must be >= {TRACKING_RANGE[0]:g} wc = {lo:.6g} Hz and {top}, "
+                         f"got {f:.6g} Hz")
+    return f
+
+
+def delayed_plant(design, plant, extra_delay: int = 0):
+    """The plant seen by the controller with ``extra_delay`` samples of computation delay.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Its ``h`` is the sample time of the delay.
+    plant : control.StateSpace or control.TransferFunction
+        Continuous (discretized here by zero-order hold) or sampled at ``h``.
+    extra_delay : int, optional
+        Samples by which the control input is delayed (0: the plant itself).
+
+    Returns
+    -------
+    control.StateSpace or control.TransferFunction
+        ``plant`` for ``extra_delay = 0``; else ``z^-d`` times its ZOH equivalent at ``h``.
+
+    Raises
+    ------
+    TypeError
+        ``extra_delay`` is not an integer.
+    ValueError
+        ``extra_delay < 0``, or ``> 0`` with a continuous design.
+    """
+    import control
+
+    if isinstance(extra_delay, bool) or not isinstance(extra_delay, numbers.Integral):
+        raise TypeError(f"extra_delay must be an integer, got {type(extra_delay).__name__}")
+    if extra_delay < 0:
+        raise ValueError(f"extra_delay must be >= 0, got {extra_delay}")
+    if extra_delay == 0:
+        return plant
+    if design.h is None:
+        raise ValueError("extra_delay needs a discrete design (h)")
+    P = control.ss(plant)
+    if not P.dt:
+        P = control.c2d(P, design.h, "zoh")
+    z_d = control.ss(control.tf([1.0], [1.0] + [0.0] * int(extra_delay), dt=P.dt))
+    return control.series(z_d, P)
+
+
+def tracking_maps(design, plant, feedforward: str = "none", *, extra_delay: int = 0,
+                  omega=None):
+    """:func:`adrc_design.design.reference_maps` with the report's conventions.
+
+    A computation delay is put in front of the plant (:func:`delayed_plant`); ``"td"`` uses a
+    tracking differentiator of bandwidth ``TD_BANDWIDTH_RATIO * wo``.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Continuous or discrete.
+    plant : control.StateSpace or control.TransferFunction
+        The plant model (a measured response is not supported by ``reference_maps``).
+    feedforward : {"none", "exact", "preview", "td"}
+        The derivative source.
+    extra_delay : int, optional
+        Samples of computation delay (discrete designs).
+    omega : array_like, optional
+        Frequencies in rad/s (default: that of ``reference_maps``).
+
+    Returns
+    -------
+    adrc_design.design.ReferenceMaps
+
+    Raises
+    ------
+    ValueError
+        From :func:`delayed_plant` or ``reference_maps`` (an unknown ``feedforward``,
+        ``"preview"`` of a continuous design, a ``"td"`` bandwidth out of the sampled range).
+    """
+    ff = check_choice("feedforward", feedforward, FEEDFORWARD_SOURCES)
+    wd = TD_BANDWIDTH_RATIO * float(design.wo) if ff == "td" else None
+    return reference_maps(design, delayed_plant(design, plant, extra_delay), ff,
+                          td_bandwidth=wd, omega=omega)
+
+
+def tracking_error_gain(design, plant, frequency_hz: float, feedforward: str = "exact", *,
+                        extra_delay: int = 0) -> TrackingErrorGain:
+    """``|e/r|`` and ``|y/r|`` at ``frequency_hz`` without and with ``feedforward``.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Continuous or discrete.
+    plant : control.StateSpace or control.TransferFunction
+        The plant model.
+    frequency_hz : float
+        Inside :func:`tracking_frequency_range`.
+    feedforward : {"none", "exact", "preview", "td"}, optional
+        The source compared with the law without feedforward (default ``"exact"``).
+    extra_delay : int, optional
+        Samples of computation delay (discrete designs).
+
+    Returns
+    -------
+    TrackingErrorGain
+
+    Raises
+    ------
+    TypeError
+        ``design`` is not an LADRCDesign, or a non-numeric ``frequency_hz``.
+    ValueError
+        ``frequency_hz`` out of range, or as :func:`tracking_maps`.
+    """
+    if not isinstance(design, LADRCDesign):
+        raise TypeError(f"design must be an LADRCDesign, got {type(design).__name__}")
+    f = check_tracking_frequency(design, frequency_hz)
+    ff = check_choice("feedforward", feedforward, FEEDFORWARD_SOURCES)
+    w = np.array([2 * math.pi * f])
+    base = tracking_maps(design, plant, "none", extra_delay=extra_delay, omega=w)
+    e0, y0 = float(base.magnitude("r_to_e")[0]), float(base.magnitude("r_to_y")[0])
+    e1 = y1 = None
+    if ff != "none":
+        m = tracking_maps(design, plant, ff, extra_delay=extra_delay, omega=w)
+        e1, y1 = float(m.magnitude("r_to_e")[0]), float(m.magnitude("r_to_y")[0])
+    return TrackingErrorGain(f, ff, e0, e1, y0, y1)
+
+
+def plot_tracking_maps(maps, *, marker_hz: float | None = None, ax=None):
+    """Magnitudes of ``r -> y`` (top) and ``r -> e`` (bottom) for several feedforward sources.
+
+    Parameters
+    ----------
+    maps : sequence of adrc_design.design.ReferenceMaps
+        One curve per map (labelled by its ``feedforward``).
+    marker_hz : float, optional
+        A frequency (Hz) marked by a dashed vertical line (the reference's).
+    ax : sequence of two matplotlib Axes, optional
+        (``r -> y``, ``r -> e``) axes; a new figure when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(2, 1, figsize=(7.5, 5.5), sharex=True)
+    else:
+        fig = ax[0].figure
+    ay, ae = ax
+    for i, m in enumerate(maps):
+        label = "no feedforward" if m.feedforward == "none" else f"feedforward: {m.feedforward}"
+        ay.semilogx(m.omega, 20 * np.log10(m.magnitude("r_to_y")), color=f"C{i}", label=label)
+        # the round-off floor, not zero, is what a log axis can show
+        ae.loglog(m.omega, np.maximum(m.magnitude("r_to_e"), ROUNDOFF * 1e-3), color=f"C{i}",
+                  label=label)
+    if marker_hz is not None:
+        for a in ax:
+            a.axvline(2 * math.pi * marker_hz, color="0.4", ls="--", lw=0.9)
+    ae.axhline(ROUNDOFF, color="0.6", ls=":", lw=0.8, label="round-off level")
+    for a in ax:
+        a.grid(True, which="both", alpha=0.3)
+    ay.set_ylabel("|r → y| (dB)")
+    ae.set_ylabel("|r → e|, e = r - y")
+    ae.set_xlabel("ω (rad/s)")
+    ay.legend(fontsize=8, loc="lower left")
+    ae.legend(fontsize=8, loc="lower right")
+    ay.set_title("Reference tracking with and without feedforward (dashed: the reference "
+                 "frequency)", fontsize=9)
+    return fig
+
+
 def margins_rows(columns):
     """Rows of the margins table for ``columns = [(heading, Margins), ...]``.
 
@@ -245,6 +552,52 @@ def margins_rows(columns):
 
 def _with_value(grid, v):
     return np.unique(np.concatenate([np.asarray(grid, dtype=float), [float(v)]]))
+
+
+def _tracking(ctx, d, plant, frd: bool, delay: int):
+    """Figure, paragraph and summary of the reference-tracking maps (none vs exact)."""
+    if frd:
+        note = ("The reference-tracking maps r → y and r → e are not computed for a measured "
+                "plant: adrc_design.design.reference_maps takes a model (state space or "
+                "transfer function) only. Feedforward leaves the loop L, hence every margin "
+                "above, unchanged.")
+        return None, f"<p>{esc(note)}</p>", {"skipped": note}
+    scen = ctx.config.tables.get("scenario")
+    f_ref = getattr(scen, "frequency", None)
+    lo, hi = tracking_frequency_range(d)
+    why = "the scenario's reference frequency"
+    if f_ref is None or not lo <= f_ref < hi:
+        why = (("the scenario's reference has no single frequency" if f_ref is None else
+                f"the scenario's reference frequency {fmt(f_ref, 4)} Hz is outside "
+                f"{fmt(lo, 4)} … {fmt(hi, 4)} Hz") + ": ω_c/10 instead")
+        f_ref = float(d.wc) / 10 / (2 * math.pi)
+    ctx.progress("reference-tracking maps")
+    g = tracking_error_gain(d, plant, f_ref, "exact", extra_delay=delay)
+    maps = [tracking_maps(d, plant, ff, extra_delay=delay) for ff in ("none", "exact")]
+    fig = ReportFigure(
+        "tracking", "Reference tracking: |r → y| and |r → e| (e = r - y) without feedforward "
+        "and with the exact-derivative feedforward u0 = Σ k_i (r^(i-1) - z_i) + r^(n) "
+        "(dashed: the reference frequency). Values below the dotted line are zero to "
+        "round-off.",
+        f"adrc_design.report.frequency.plot_tracking_maps([reference_maps(design, plant, ff) "
+        f"for ff in ('none', 'exact')], marker_hz={f_ref:.6g})",
+        plot_tracking_maps(maps, marker_hz=f_ref))
+    e0, e1 = g.none, g.with_feedforward
+    if e1 < ROUNDOFF:
+        cmp_ = (f"with exact feedforward it is zero to round-off (below {ROUNDOFF:g}): the loop "
+                "tracks r exactly")
+    else:
+        cmp_ = (f"with exact feedforward {esc(fmt(e1, 4))} ({e0 / e1:.3g} times smaller), "
+                "the rest being the observer's estimation error of the total "
+                "disturbance")
+    html = (f"<p>Reference tracking at {esc(fmt(f_ref, 5))} Hz ({why}): without feedforward "
+            f"the tracking error gain |e/r| is {esc(fmt(e0, 4))} (|y/r| = "
+            f"{esc(fmt(g.r_to_y_none, 6))}), the lag of the designed closed loop; {cmp_}. "
+            "Feedforward changes only the reference path: the loop L and every margin above "
+            "are the same with and without it.</p>")
+    summary = {**g.to_dict(), "reason": why, "r_to_y_none": g.r_to_y_none,
+               "r_to_y_exact": g.r_to_y_with_feedforward}
+    return fig, html, summary
 
 
 def build(ctx) -> Section:
@@ -383,6 +736,9 @@ def _build(ctx) -> Section:
         "analysis.studies.study_sample_time(h -> design.replace(h=h).controller_ss(), plant, "
         "h grid)", sh.plot()))
     studies["wo_h"] = sh.to_dict()
+    track_fig, track_html, track_summary = _tracking(ctx, d, plant, frd, delay)
+    if track_fig is not None:
+        figs.append(track_fig)
 
     header, rows = margins_rows(cols)
     woh_txt = f", ω_o h = {woh:.4g}" if woh else ""
@@ -442,9 +798,10 @@ def _build(ctx) -> Section:
         "smallest extra loop delay that puts a gain crossover on -1. All quantities are "
         "computed in frequency normalized by ω_c on balanced realizations (the paper's scale "
         "spans ~20 decades) and found by root refinement on a dense grid.</p>",
+        track_html,
     ]
     summary = {"margins": m.to_dict(), **extra, "k_ratio": k, "wo_h": woh,
-               "plant": pcfg.to_dict(), "studies": studies}
+               "plant": pcfg.to_dict(), "studies": studies, "tracking": track_summary}
     if summary_plant:
         summary["plant_data"] = summary_plant
     return Section(title="Frequency-domain analysis", html="\n".join(body),

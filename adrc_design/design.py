@@ -30,6 +30,7 @@ __all__ = [
     "P_ON_VARIANTS",
     "CONTROLLER_TUNINGS",
     "FEEDFORWARD_SOURCES",
+    "TD_BANDWIDTH_RATIO",
     "WC_RULE_RATIO",
     "LADRCDesign",
     "TrackingDifferentiator",
@@ -61,6 +62,9 @@ CONTROLLER_TUNINGS = ("continuous", "discrete")
 #: simulation): none, exact (analytic), preview (central differences of a trajectory known in
 #: advance), td (causal tracking differentiator of order n+1)
 FEEDFORWARD_SOURCES = ("none", "exact", "preview", "td")
+#: default bandwidth of the tracking differentiator, in units of wo (fast enough to follow the
+#: reference's derivatives, slow enough to keep the |u| spike at a reference gap moderate)
+TD_BANDWIDTH_RATIO = 3.0
 
 #: the fields of a design, in the order of :meth:`LADRCDesign.to_dict`
 _FIELDS = ("order", "b0", "wo", "wc", "h", "p_on", "controller_tuning")

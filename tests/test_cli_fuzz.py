@@ -26,7 +26,8 @@ HOSTILE = ["nan", "-nan", "inf", "-inf", "0", "-1", "-0.0", "1e300", "-1e300", "
 #: verb -> options taking a value (the fast verbs; report and tune are fuzzed through TOML)
 OPTIONS = {
     "gains": ["--order", "--b0", "--wo", "--wc", "--h"],
-    "margins": ["--order", "--b0", "--wo", "--wc", "--h", "--extra-delay", "--b"],
+    "margins": ["--order", "--b0", "--wo", "--wc", "--h", "--extra-delay", "--b",
+                "--tracking-frequency", "--unstable-plant-poles", "--plant-integrators"],
     "export": ["--order", "--b0", "--wo", "--wc", "--h", "--u-min", "--u-max", "--word-bits",
                "--prefix"],
     "wordlength": ["--tolerance-poles", "--tolerance-errors", "--headroom-bits",

@@ -25,6 +25,11 @@ import argparse
 import math
 import sys
 
+# the tracking differentiator's default bandwidth, in units of wo: 3 wo (4e7 rad/s, wd h = 0.4,
+# for the paper) is about 100x below the error against r without feedforward; its u spike at
+# the one-sample gap grows as wd^2 (12 control units at 3 wo)
+from adrc_design.design import TD_BANDWIDTH_RATIO
+
 __all__ = ["HELP", "add_arguments", "run", "EXIT_DIVERGED"]
 
 HELP = ("Simulate the paper scenario (LADRC or a baseline, nominal or drifted plant) and print "
@@ -36,10 +41,6 @@ EXIT_DIVERGED = 1
 _CONTROLLERS = ("ladrc", "pi", "inverse-pi", "pid", "inverse-pid")
 _FEEDFORWARD = ("none", "exact", "preview", "td")
 
-#: the tracking differentiator's default bandwidth, in units of wo: 3 wo (4e7 rad/s, wd h = 0.4,
-#: for the paper): about 100x below the error against r without feedforward; its u spike at
-#: the one-sample gap grows as wd^2 (12 control units at 3 wo)
-TD_BANDWIDTH_RATIO = 3.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

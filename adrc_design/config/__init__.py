@@ -67,6 +67,7 @@ except ImportError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 from analysis import ideal_plant
+from analysis.reliability import MAX_STATES
 from sim.actuator import PiezoParameters, linearize_ss
 from sim.hysteresis import PreisachModel
 
@@ -646,6 +647,10 @@ def parse_analysis(table: Mapping, path: str, parsed: dict) -> AnalysisConfig:
     """``[analysis]``: extra_delay (samples, integer >= 0; discrete designs only)."""
     check_keys(table, ("extra_delay",), path)
     delay = get_number(table, "extra_delay", path, 0, integer=True, minimum=0)
+    # each delay sample is one state of the analysed loop (analysis bounds the states)
+    if delay > MAX_STATES:
+        raise ConfigError(f"{path}.extra_delay must be an int in [0, {MAX_STATES}] samples, "
+                          f"got {delay}")
     if delay and parsed["design"].h is None:
         raise ConfigError(f"{path}.extra_delay needs a discrete design (design.h > 0)")
     return AnalysisConfig(extra_delay=delay)

@@ -231,6 +231,14 @@ def _reference(kind, table, path, h):
             vals[k] = get_str(table, k, path)
         else:
             vals[k] = get_number(table, k, path)
+    # at least ten samples per period: a faster reference is not resolved by the sampled loop
+    # (and its derivatives, for feedforward, overflow long before it looks absurd)
+    for key in ("frequency", "f0", "f1", "frequencies"):
+        fs = vals.get(key)
+        for f in (fs if isinstance(fs, (list, tuple)) else [fs]):
+            if f is not None and f > 1.0 / (10.0 * h):
+                raise ConfigError(f"{path}.{key} must be at most 1 / (10 h) = {0.1 / h:.4g} Hz "
+                                  f"(ten samples per period), got {f!r}")
     if kind == "paper":
         amp = vals.get("amplitude", C.AMPLITUDE)
         if not 0 < amp <= 1:

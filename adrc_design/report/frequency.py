@@ -22,6 +22,7 @@ import numpy as np
 
 from adrc_design._validation import check_choice
 from adrc_design.design import FEEDFORWARD_SOURCES, LADRCDesign, reference_maps
+from adrc_design.design import TD_BANDWIDTH_RATIO
 from adrc_design.limits import MAX_WO_H
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
@@ -181,10 +182,6 @@ def plot_measured_bode(measured, identification, ax=None):
 
 
 # ----------------------------------------------------------------------------- tracking maps
-#: the tracking differentiator's bandwidth used for ``feedforward="td"``, in units of wo (the
-#: simulation's default: 3 wo)
-TD_BANDWIDTH_RATIO = 3.0
-
 #: ``|e/r|`` below this is zero to the precision of ``1 - T_ry`` in double precision (the
 #: ideal continuous loop with exact feedforward tracks exactly: its computed error is ~1e-15)
 ROUNDOFF = 1e-12

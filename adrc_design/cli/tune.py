@@ -35,6 +35,9 @@ def add_arguments(parser) -> None:
                         help="TOML file ([design] is the reference design, [tune] the problem)")
     parser.add_argument("--robust", action="store_true",
                         help="average the cost over hysteresis drift, b mismatch and noise seeds")
+    parser.add_argument("--population", type=int, default=None, metavar="N",
+                        help="with --robust: average over N stages sampled from the [population] "
+                             "distributions (each its own drift, resonance and noise), 1 ... 256")
     parser.add_argument("--feedforward", choices=("none", "exact", "preview", "td"), default=None,
                         help="reference feedforward of every design (default: [tune] feedforward, "
                              "none); with feedforward the tune is for the error against r")
@@ -154,6 +157,12 @@ def run(args) -> int:
 
     if args.out:
         check_output_dir(args.out, "--out")  # before the tune, not after it
+    if args.population is not None:
+        if not args.robust:
+            raise ValueError("--population N needs --robust (it defines the robust ensemble)")
+        if not 1 <= args.population <= 256:
+            raise ValueError(f"--population must be an int in [1, 256] stages (each costs one "
+                             f"simulation per design tried), got {args.population}")
     cfg = load_config(args.config) if args.config else default_config()
     tcfg = cfg.table("tune")
     show = _progress(args.quiet)
@@ -163,7 +172,7 @@ def run(args) -> int:
             raise ValueError("--controller-tuning needs a discrete [design] (h, s)")
         design = design.replace(controller_tuning=args.controller_tuning)
     problem = cfg.tuning_problem(design, robust=True if args.robust else None,
-                                 feedforward=args.feedforward)
+                                 feedforward=args.feedforward, population=args.population)
     plant = cfg.plant.lti(design)
     show(problem.description)
     result = tune(problem, n_spread=tcfg.starts, grid=tcfg.grid or None, seed=tcfg.seed,

@@ -243,7 +243,7 @@ class Config:
     source: str | None = None
 
     def tuning_problem(self, design=None, *, robust: bool | None = None,
-                       feedforward: str | None = None):
+                       feedforward: str | None = None, population: int | None = None):
         """The ``[tune]`` problem of this case: its scenario, actuator, hysteresis and plant.
 
         Parameters
@@ -255,6 +255,9 @@ class Config:
             Overrides ``[tune] robust``.
         feedforward : str, optional
             Overrides ``[tune] feedforward``.
+        population : int, optional
+            Tune over the first ``population`` stages of the ``[population]`` table's
+            distributions (seed and distributions from the table, the count from here).
 
         Returns
         -------
@@ -272,7 +275,9 @@ class Config:
         return self.table("tune").problem(
             d, plant=self.plant.lti(d), scenario=scenario, robust=robust, feedforward=feedforward,
             actuator=self.plant.actuator(), hysteresis=self.plant.hysteresis(),
-            frd_options=frd or None)
+            frd_options=frd or None,
+            population=None if population is None else
+            self.table("population").spec.replace(n=int(population)))
 
     def table(self, name: str):
         """The parsed object of table ``name`` (defaults when the file did not have it)."""

@@ -106,7 +106,7 @@ class TuneConfig:
 
     def problem(self, design, plant=None, scenario=None, *, robust: bool | None = None,
                 feedforward: str | None = None, actuator=None, hysteresis=None,
-                frd_options: dict | None = None):
+                frd_options: dict | None = None, population=None):
         """Build the :class:`~adrc_design.tuning.TuningProblem` of this table.
 
         Parameters
@@ -127,6 +127,8 @@ class TuneConfig:
             The case's hysteresis (default the paper's).
         frd_options : dict, optional
             Nyquist options of a measured plant.
+        population : PopulationSpec, optional
+            Tune over a sampled population's stages (overrides ``robust``).
 
         Returns
         -------
@@ -158,7 +160,7 @@ class TuneConfig:
             aggregate=self.aggregate, feedforward=ff,
             td_bandwidth=self.td_bandwidth if ff == "td" else None,
             lookahead=self.lookahead if ff == "preview" else None, actuator=actuator,
-            hysteresis=hysteresis, frd_options=frd_options)
+            hysteresis=hysteresis, frd_options=frd_options, population=population)
 
 
 

@@ -331,6 +331,9 @@ class ScenarioCost:
         The true actuator (default the paper's).
     hysteresis : optional
         The true plant's Preisach model (default the paper actuator's).
+    actuators : tuple of sim.actuator.PiezoParameters, optional
+        One actuator per ensemble member (a sampled population: every stage's own resonance and
+        harmonic); empty (default): every member uses ``actuator``.
     chunk : int
         Trajectories per simulated batch (bounds memory: 5 signals x 50,000 samples each).
     u_bound : float
@@ -358,6 +361,7 @@ class ScenarioCost:
     aggregate: str = "mean"
     actuator: object = None
     hysteresis: object = None
+    actuators: tuple = ()
     chunk: int = 64
     u_bound: float = 1e9
     ideal_wc: float | None = None
@@ -392,6 +396,11 @@ class ScenarioCost:
             raise ValueError(f"ideal_wc must be finite and > 0 (rad/s), got {self.ideal_wc!r}")
         object.__setattr__(self, "ideal_wc", wc)
         object.__setattr__(self, "plants", tuple(self.plants))
+        object.__setattr__(self, "actuators", tuple(self.actuators))
+        if self.actuators and len(self.actuators) != max(len(self.plants), len(self.seeds)):
+            raise ValueError("actuators must have one entry per ensemble member "
+                             f"({max(len(self.plants), len(self.seeds))}), got "
+                             f"{len(self.actuators)}")
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
         n = max(len(self.plants), len(self.seeds))
         if {len(self.plants), len(self.seeds)} - {1, n}:
@@ -471,8 +480,25 @@ class ScenarioCost:
         seeds = self.seeds * n if len(self.seeds) == 1 else self.seeds
         return plants, seeds
 
-    def _simulate(self, ctrls, plants, seeds):
-        """Simulate rows; a diverged row gets NaN outputs instead of aborting the batch."""
+    def _simulate(self, ctrls, plants, seeds, acts=None):
+        """Simulate rows; a diverged row gets NaN outputs instead of aborting the batch.
+
+        ``acts`` gives each row's actuator (a sampled population); rows sharing one run as one
+        batch, and the outputs come back in row order.
+        """
+        if acts is not None:
+            T = self.scenario.n_steps
+            out = [np.empty((len(ctrls), T)) for _ in range(3)]
+            groups: dict = {}
+            for k, a in enumerate(acts):
+                groups.setdefault(a, []).append(k)
+            for a, rows in groups.items():
+                sub = _ScenarioCostView(self, a)
+                res = sub._simulate([ctrls[k] for k in rows], [plants[k] for k in rows],
+                                    [seeds[k] for k in rows])
+                for dst, src in zip(out, res):
+                    dst[rows] = src
+            return tuple(out)
         try:
             res = simulate_batch(ctrls, scenario=self.scenario, actuator=self.actuator,
                                  hysteresis=self.hysteresis, plants=plants, seeds=seeds,
@@ -527,7 +553,9 @@ class ScenarioCost:
         for start in range(0, len(rows), step):
             part = rows[start:start + step]
             y, u, ua = self._simulate([ctrl_of[i] for i, _ in part], [plants[j] for _, j in part],
-                                      [seeds[j] for _, j in part])
+                                      [seeds[j] for _, j in part],
+                                      [self.actuators[j] for _, j in part] if self.actuators
+                                      else None)
             for (i, j), yi, ui, uai in zip(part, y, u, ua):
                 e_r = r - yi
                 e_i = y_ideal - yi
@@ -565,7 +593,7 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
                   plants: Sequence | None = None, seeds: Sequence[int] | None = None,
                   feedforward: str | None = None, td_bandwidth: float | None = None,
                   lookahead: int | None = None, actuator=None, hysteresis=None,
-                  frd_options: dict | None = None) -> TuningProblem:
+                  frd_options: dict | None = None, population=None) -> TuningProblem:
     """The tuning problem of the built-in paper scenario.
 
     Parameters
@@ -612,6 +640,10 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
         The case's true hysteresis (default the paper's).
     frd_options : dict, optional
         Nyquist options of a measured ``plant`` (see :func:`margin_constraints`).
+    population : PopulationSpec, optional
+        Tune over the stages of a sampled population (every stage's drift, actuator and noise
+        seed, as :func:`adrc_design.paper.population.spec.sample_stage` draws them; overrides
+        ``robust``, ``plants`` and ``seeds``).
 
     Returns
     -------
@@ -628,11 +660,20 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
     if box is None:
         box = Box(wo=(ref.wo / 3, ref.wo * 3), wc=(ref.wc / 3, ref.wc * 3),
                   b0=(ref.b0 * 0.7, ref.b0 * 1.3) if tune_b0 else None)
-    if plants is None:
+    actuators = ()
+    if population is not None:
+        from .population.spec import sample_stage
+
+        nominal = paper_actuator() if actuator is None else actuator
+        stages = [sample_stage(population, i) for i in range(population.n)]
+        plants = tuple(st.plant_variation() for st in stages)
+        seeds = tuple(st.noise_seed for st in stages)
+        actuators = tuple(st.actuator(nominal) for st in stages)
+    elif plants is None:
         plants, seeds = robust_ensemble(seed) if robust else nominal_ensemble(seed)
     elif seeds is None:
         seeds = (seed,)
-    cost = ScenarioCost(scenario=scenario, order=order, p_on=p_on, plants=tuple(plants),
+    cost = ScenarioCost(actuators=actuators, scenario=scenario, order=order, p_on=p_on, plants=tuple(plants),
                         seeds=tuple(seeds), aggregate=aggregate, ideal_wc=ref.wc,
                         controller_tuning=ref.controller_tuning, feedforward=ff,
                         td_bandwidth=td_bandwidth, lookahead=lookahead, actuator=actuator,
@@ -647,6 +688,8 @@ def paper_problem(*, robust: bool = False, weights: dict | None = None,
         return {**freq(wo, wc, b0), **cost.time_domain_values(wo, wc, b0)}
 
     mode = f"robust ({cost.ensemble_size} variations, {aggregate})" if cost.ensemble_size > 1 else "nominal"
+    if population is not None:
+        mode = f"population ({population.n} sampled stages, seed {population.seed}, {aggregate})"
     extra = "" if ff is None else f", feedforward {ff}"
     if ref.controller_tuning == "discrete":
         extra += ", exact discrete controller gains"
@@ -968,3 +1011,17 @@ def _scenario_name(scenario) -> str:
     if isinstance(ref, PaperReference):
         return "paper scenario"
     return f"{type(ref).__name__.removesuffix('Reference').lower() or 'custom'} scenario"
+
+
+class _ScenarioCostView:
+    """The simulation part of a :class:`ScenarioCost` with another actuator (one population
+    member's)."""
+
+    def __init__(self, cost, actuator):
+        self._cost, self.actuator = cost, actuator
+
+    def __getattr__(self, name):
+        return getattr(self._cost, name)
+
+    def _simulate(self, ctrls, plants, seeds):
+        return ScenarioCost._simulate(self, ctrls, plants, seeds)

@@ -1,0 +1,51 @@
+"""Robust tuning over a sampled population: the ensemble is the population's stages (their drift,
+actuator and noise seed, drawn by sample_stage), and each row runs on its own actuator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from adrc_design.cli import main
+from adrc_design.config import parse_config
+from adrc_design.paper.population.spec import sample_stage
+from sim.closed_loop import simulate
+from sim.controllers import DiscreteLADRC
+
+
+def test_population_ensemble_is_the_sampled_stages():
+    cfg = parse_config({"scenario": {"duration": 2e-5, "robustness": False},
+                        "population": {"wn_scale": {"dist": "uniform", "low": 0.8,
+                                                    "high": 1.2}}})
+    problem = cfg.tuning_problem(robust=True, population=3)
+    cost = problem.terms
+    spec = cfg.table("population").spec.replace(n=3)
+    stages = [sample_stage(spec, i) for i in range(3)]
+    assert cost.plants == tuple(s.plant_variation() for s in stages)
+    assert cost.seeds == tuple(s.noise_seed for s in stages)
+    assert len({a.wn for a in cost.actuators}) == 3  # every stage its own resonance
+    assert "population (3 sampled stages" in problem.description
+    # the cost's tracking term of the reference design equals an independent simulation of
+    # each stage on its own actuator, averaged (aggregate "mean")
+    wo, wc, b0 = problem.reference
+    terms = cost(np.array([wo]), np.array([wc]), np.array([b0]))
+    sc = cost.scenario
+    mask = sc.window_masks()["nominal"]
+    ctrl = cost.controller(cost.design(wo, wc, b0))
+    vals = []
+    for st, act in zip(stages, cost.actuators):
+        res = simulate(ctrl, scenario=sc, actuator=act, hysteresis=cost.hysteresis,
+                       plant=st.plant_variation(), seed=st.noise_seed)
+        vals.append(np.mean((res.r - res.y)[mask] ** 2) / sc.amplitude ** 2)
+    assert terms["tracking"][0] == pytest.approx(np.mean(vals), rel=1e-12)
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["tune", "--population", "8"], "--population N needs --robust"),
+    (["tune", "--robust", "--population", "0"], "--population must be an int in [1, 256]"),
+    (["tune", "--robust", "--population", "100000"], "--population must be an int in [1, 256]"),
+])
+def test_population_option_bad_input(capsys, argv, fragment):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and fragment in err[0]

@@ -63,7 +63,7 @@ CONTROLLER_TUNINGS = ("continuous", "discrete")
 #: advance), td (causal tracking differentiator of order n+1)
 FEEDFORWARD_SOURCES = ("none", "exact", "preview", "td")
 #: default bandwidth of the tracking differentiator, in units of wo (fast enough to follow the
-#: reference's derivatives, slow enough to keep the |u| spike at a reference gap moderate)
+#: reference's derivatives, slow enough to keep the ``|u|`` spike at a reference gap moderate)
 TD_BANDWIDTH_RATIO = 3.0
 
 #: the fields of a design, in the order of :meth:`LADRCDesign.to_dict`

@@ -242,6 +242,33 @@ class Config:
     tables: dict = field(hash=False, repr=False)
     source: str | None = None
 
+    def sampled(self, design=None):
+        """The case's design and scenario at one sample time, for the time domain.
+
+        A continuous design runs its discrete implementation at the scenario's ``h`` (the
+        built-in case's 10 ns unless ``[design] h`` is given); the scenario follows the
+        design's ``h``.
+
+        Parameters
+        ----------
+        design : LADRCDesign, optional
+            Default the case's.
+
+        Returns
+        -------
+        tuple
+            ``(design, scenario)``: a discrete :class:`LADRCDesign` and a
+            :class:`sim.scenario.Scenario` with the same ``h``.
+        """
+        d = self.design if design is None else design
+        scfg = self.table("scenario")
+        if d.h is None:
+            d = d.replace(h=scfg.h)
+        scenario = scfg.scenario()
+        if abs(scenario.h - d.h) > 1e-12 * d.h:
+            scenario = scenario.replace(h=d.h)
+        return d, scenario
+
     def tuning_problem(self, design=None, *, robust: bool | None = None,
                        feedforward: str | None = None, population: int | None = None):
         """The ``[tune]`` problem of this case: its scenario, actuator, hysteresis and plant.
@@ -263,13 +290,7 @@ class Config:
         -------
         adrc_design.tuning.TuningProblem
         """
-        d = self.design if design is None else design
-        scfg = self.table("scenario")
-        if d.h is None:
-            d = d.replace(h=scfg.h)
-        scenario = scfg.scenario()
-        if abs(scenario.h - d.h) > 1e-12 * d.h:
-            scenario = scenario.replace(h=d.h)
+        d, scenario = self.sampled(design)
         frd = {k: self.plant.params[k] for k in ("unstable_plant_poles", "plant_integrators")
                if k in self.plant.params}
         return self.table("tune").problem(

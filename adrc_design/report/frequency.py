@@ -31,7 +31,6 @@ from analysis import (
     bode_margins,
     frd_loops,
     loops,
-    margins,
     nyquist_plot,
     sensitivity_plot,
 )

@@ -27,7 +27,7 @@ from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate, s
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics, compute_metrics_batch
 
-from adrc_design.config import DEFAULT_H
+from adrc_design.design import TD_BANDWIDTH_RATIO
 from adrc_design.paper import paper_actuator, paper_hysteresis
 from adrc_design.paper.baselines import paper_baselines
 from adrc_design.paper.figures import (
@@ -64,13 +64,14 @@ def _simulate_all(names, ctrls, plants, scenario, actuator, hysteresis, wc, orde
     return out
 
 
-def _error_budget(design, scenario, actuator, hysteresis) -> dict:
+def _error_budget(design, scenario, actuator, hysteresis, simulated=None) -> dict:
     """The LADRC's nominal compensation figure with each disturbance source switched off in turn.
 
     Returns ``{label: figure or None}`` (None when that run diverged), figures in % of the
     scenario's error scale: as simulated; hysteresis off (``x = v``); linear spring off (the
     stiffness ``wn^2`` made negligible, which also removes the hysteresis force ``wn^2 P``);
     elastic harmonic off; sampled 10 times faster (same continuous design at ``h / 10``).
+    ``simulated``: the Metrics of the run as simulated, when the caller already has them.
     """
     wc, order = float(design.wc), int(design.order)
     runs = {
@@ -85,6 +86,9 @@ def _error_budget(design, scenario, actuator, hysteresis) -> dict:
     }
     out = {}
     for label, (d, sc, act, hyst) in runs.items():
+        if label == "as simulated" and simulated is not None:
+            out[label] = simulated.errors_vs_ideal.nominal
+            continue
         try:
             res = simulate(DiscreteLADRC.from_design(d), scenario=sc, actuator=act,
                            hysteresis=hyst, ideal_wc=wc, ideal_order=order)
@@ -176,16 +180,21 @@ def _findings(comp: dict) -> str:
     return " ".join(out)
 
 
-def _feedforward_runs(design, scenario, actuator, hysteresis) -> dict:
+def _feedforward_runs(design, scenario, actuator, hysteresis, plain=None) -> dict:
     """The LADRC with each reference-feedforward source the scenario allows: ``{source: Metrics
     or error message}``. ``exact`` needs analytic derivatives (a DifferentiableReference);
-    ``preview`` differentiates the known trajectory; ``td`` is causal (bandwidth 3 wo)."""
+    ``preview`` differentiates the known trajectory; ``td`` is causal (bandwidth
+    ``TD_BANDWIDTH_RATIO`` wo). ``plain``: the Metrics without feedforward, when the caller
+    already has them."""
     sources = ["none", "preview", "td"]
     if callable(getattr(scenario.reference, "derivatives", None)):
         sources.insert(1, "exact")
     out = {}
     for src in sources:
-        kw = {"td_bandwidth": 3.0 * float(design.wo)} if src == "td" else {}
+        if src == "none" and plain is not None:
+            out[src] = plain
+            continue
+        kw = {"td_bandwidth": TD_BANDWIDTH_RATIO * float(design.wo)} if src == "td" else {}
         try:
             ctrl = DiscreteLADRC.from_design(design, None if src == "none" else src, **kw)
             res = simulate(ctrl, scenario=scenario, actuator=actuator, hysteresis=hysteresis,
@@ -228,11 +237,10 @@ def _paper_comparison(summary, metrics, spike, scenario, awh, budget) -> list:
 def build(ctx) -> Section:
     """Build the time-domain section (see the module docstring)."""
     notes = []
-    d = ctx.design
-    if d.h is None:
-        d = d.replace(h=DEFAULT_H)
+    d, scenario = ctx.config.sampled(ctx.design)
+    if ctx.design.h is None:
         notes.append(f"The configured design is continuous; the simulation runs its discrete "
-                     f"(current-estimator) implementation at h = {DEFAULT_H:g} s.")
+                     f"(current-estimator) implementation at h = {d.h:g} s.")
     plant_cfg = ctx.config.plant
     actuator, hysteresis = plant_cfg.actuator(), plant_cfg.hysteresis()
     if plant_cfg.kind == "piezo" and plant_cfg.params.get("hysteresis_slope", 0.0) != 0.0:
@@ -246,8 +254,6 @@ def build(ctx) -> Section:
     elif hysteresis is None:
         notes.append("The configured actuator has no hysteresis: x = v in the simulation.")
     scfg = ctx.config.table("scenario")
-    scenario = scfg.scenario() if abs(scfg.h - d.h) <= 1e-12 * d.h else \
-        scfg.scenario().replace(h=d.h)
     paper_case = scfg.kind == "paper"
     wc, order = float(d.wc), int(d.order)
 
@@ -325,14 +331,16 @@ def build(ctx) -> Section:
                       f"±{actuator.u_max:g}): the error figures measure saturation, not the design")
     lad = lad_res.trajectory(0)
     ctx.progress("time domain: error budget (each disturbance source off in turn)")
-    budget = _error_budget(d, scenario, actuator, hysteresis)
+    # the nominal-plant row of the comparison batch is the plain LADRC run (batch rows equal
+    # one-by-one runs): reuse it instead of simulating it twice more
+    budget = _error_budget(d, scenario, actuator, hysteresis, simulated=lad_m[0])
     summary["error_budget_nominal_pct"] = budget
     spike = gap_spike_pct(lad, scenario)
     summary["ladrc"] = {**lad_m[0].to_dict(), "reference_gap_spike_pct": spike}
     if paper_case:
         body += _paper_comparison(summary, lad_m[0], spike, scenario, awh, budget)
     ctx.progress("time domain: the LADRC with reference feedforward")
-    ff = _feedforward_runs(d, scenario, actuator, hysteresis)
+    ff = _feedforward_runs(d, scenario, actuator, hysteresis, plain=lad_m[0])
     summary["feedforward"] = {k: (v.to_dict() if not isinstance(v, str) else {"failed": v})
                               for k, v in ff.items()}
     ff_rows = []

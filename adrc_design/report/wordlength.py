@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from adrc_design.config import DEFAULT_H
 from adrc_design.export.wordlength import wordlength_study
 from adrc_design.paper import paper_actuator, paper_hysteresis
 from adrc_design.report._base import ReportFigure, Section
@@ -76,11 +75,7 @@ def build(ctx) -> Section:
     -------
     adrc_design.report.Section
     """
-    d = ctx.design if ctx.design.h is not None else ctx.design.replace(h=DEFAULT_H)
-    scfg = ctx.config.table("scenario")
-    scenario = scfg.scenario()
-    if abs(scenario.h - d.h) > 1e-12 * d.h:
-        scenario = scenario.replace(h=d.h)
+    d, scenario = ctx.config.sampled(ctx.design)
     ctx.progress("word length: quantized poles and error figures for W = 16 ... 64")
     study = wordlength_study(d, scenario=scenario, actuator=paper_actuator(),
                              hysteresis=paper_hysteresis(), progress=ctx.progress)

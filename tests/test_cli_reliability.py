@@ -18,7 +18,7 @@ import pytest
 
 from adrc_design.cli import main
 from adrc_design.errors import InvalidParameterError
-from adrc_design.outputs import atomic_dir, check_output_dir
+from adrc_design.outputs import MARKER, atomic_dir, check_output_dir
 
 
 def _one_line_error(capsys, option):
@@ -40,16 +40,16 @@ def test_report_out_is_checked_before_any_work(out, tmp_path, capsys):
 
 def test_atomic_dir_replaces_whole_and_keeps_the_old_on_error(tmp_path):
     target = tmp_path / "rep"
-    target.mkdir()
-    (target / "stale.png").write_text("old figure")
+    with atomic_dir(target, verb="report") as tmp:
+        (tmp / "stale.png").write_text("old figure")
     with pytest.raises(RuntimeError):
-        with atomic_dir(target) as tmp:
+        with atomic_dir(target, verb="report") as tmp:
             (tmp / "index.html").write_text("half")
             raise RuntimeError("interrupted")
-    assert sorted(p.name for p in target.iterdir()) == ["stale.png"]
-    with atomic_dir(target) as tmp:
+    assert sorted(p.name for p in target.iterdir()) == [MARKER, "stale.png"]
+    with atomic_dir(target, verb="report") as tmp:
         (tmp / "index.html").write_text("new")
-    assert sorted(p.name for p in target.iterdir()) == ["index.html"]
+    assert sorted(p.name for p in target.iterdir()) == [MARKER, "index.html"]
     # no temporary folder is left beside it
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
 
@@ -57,10 +57,11 @@ def test_atomic_dir_replaces_whole_and_keeps_the_old_on_error(tmp_path):
 def test_check_output_dir_names_the_option(tmp_path):
     with pytest.raises(InvalidParameterError, match=r"^\[tune\] out "):
         check_output_dir(tmp_path / "f" / "x" if (tmp_path / "f").write_text("") is None else "",
-                         "[tune] out")
+                         "[tune] out", verb="tune")
     with pytest.raises(TypeError, match="--out must be a folder path"):
-        check_output_dir(3, "--out")
-    assert check_output_dir(tmp_path / "new" / "deeper") == (tmp_path / "new" / "deeper").absolute()
+        check_output_dir(3, "--out", verb="tune")
+    assert check_output_dir(tmp_path / "new" / "deeper", verb="tune") == \
+        (tmp_path / "new" / "deeper").resolve()
     assert not (tmp_path / "new").exists()  # checking creates nothing
 
 

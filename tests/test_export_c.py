@@ -21,6 +21,7 @@ import pytest
 from adrc_design import LADRCDesign
 from adrc_design.cli import main
 from adrc_design.export.c import check_out_dir, check_prefix, generate_c, write_c
+from adrc_design.outputs import MARKER
 from adrc_design.paper import paper_actuator, paper_design, paper_hysteresis, paper_scenario
 
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
@@ -356,15 +357,17 @@ def test_write_is_atomic_into_a_new_directory(tmp_path):
     out = tmp_path / "a" / "b"
     files = write_c(generate_c(PAPER), out)
     assert sorted(p.name for p in files) == ["adrc.c", "adrc.h"]
-    assert sorted(os.listdir(out)) == ["adrc.c", "adrc.h"]  # no staging directory left
+    assert sorted(os.listdir(out)) == [MARKER, "adrc.c", "adrc.h"]  # no staging directory left
     assert sorted(os.listdir(tmp_path / "a")) == ["b"]
 
 
 def test_write_replaces_files_in_an_existing_directory(tmp_path):
     (tmp_path / "keep.txt").write_text("x")
     (tmp_path / "adrc.c").write_text("old")
-    write_c(generate_c(PAPER), tmp_path)
-    assert sorted(os.listdir(tmp_path)) == ["adrc.c", "adrc.h", "keep.txt"]
+    with pytest.raises(ValueError, match="'adrc.c'.*--force"):  # files it did not write
+        write_c(generate_c(PAPER), tmp_path)
+    write_c(generate_c(PAPER), tmp_path, force=True)
+    assert sorted(os.listdir(tmp_path)) == [MARKER, "adrc.c", "adrc.h", "keep.txt"]
     assert (tmp_path / "adrc.c").read_text().startswith("/*")
 
 
@@ -388,7 +391,7 @@ def test_cli_export_writes_compilable_code(tmp_path, capsys):
 
     d = json.loads(capsys.readouterr().out)
     assert d["precision"] == "double" and d["design"]["h"] == 1e-8
-    assert sorted(os.listdir(out)) == ["piezo.c", "piezo.h"]
+    assert sorted(os.listdir(out)) == [MARKER, "piezo.c", "piezo.h"]
     assert "b0 = 17800000000.0" in (out / "piezo.h").read_text()
     if CC is not None:
         proc = subprocess.run([CC, "-std=c99", "-Wall", "-Werror", "-c", str(out / "piezo.c"), "-o",

@@ -279,12 +279,50 @@ def test_output_checks(tmp_path, shared_case):
         check_output(tmp_path / "empty", resume=True)
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with pytest.raises(ValueError, match="exists and is not a directory"):
+    with pytest.raises(ValueError, match="exists and is not a folder"):
         check_output(blocker, resume=False)
-    with pytest.raises(ValueError, match="not writable"):
+    with pytest.raises(ValueError, match="lies below .*, which is a file"):
         check_output(blocker / "sub", resume=False)
     with pytest.raises(ValueError, match="--resume needs --out"):
         run_population(shared_case, resume=True)
+
+
+def test_output_folder_rules(tmp_path, shared_case):
+    """The population folder is the population's own: foreign files need force (and stay), its
+    own previous run needs resume or force (then it is replaced), another verb's is refused."""
+    from adrc_design.outputs import MARKER, atomic_dir, output_state
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="'notes.txt'.*--force"):
+        check_output(out, resume=False)
+    first = run_population(shared_case, out=out, chunk=6, force=True)
+    assert (out / "notes.txt").read_text() == "mine" and (out / MARKER).exists()
+    (out / "notes.txt").unlink()
+    (out / "summary.json").write_text("{}")  # as the command line writes it
+    assert output_state(out, "population").kind == "own"  # parts and summary are its own
+    with pytest.raises(ValueError, match="--resume to complete it, --force to start over"):
+        check_output(out, resume=False)
+    with pytest.raises(ValueError, match="exclude each other"):
+        check_output(out, resume=True, force=True)
+    again = run_population(shared_case, out=out, chunk=3, force=True)  # started over, whole
+    assert again.computed == 2 and not (out / "summary.json").exists()
+    _equal_tables(again.result.columns, first.result.columns)
+    assert len(list((out / "parts").glob("part-*.parquet"))) == 2
+    with pytest.raises(ValueError, match="output of 'adrc-design population'"):
+        with atomic_dir(out, verb="simulate"):
+            pass
+
+
+def test_a_run_that_fails_before_its_first_part_leaves_nothing(tmp_path, shared_case):
+    class Unreachable(LocalEngine):
+        def run(self, case, chunks, done):
+            raise ValueError("--dask tcp://127.0.0.1:1: no scheduler answered")
+
+    with pytest.raises(ValueError, match="no scheduler"):
+        run_population(shared_case, engine=Unreachable(), out=tmp_path / "new")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_memory_bound_is_checked_first(shared_case):
@@ -372,7 +410,7 @@ def test_cli_unreachable_scheduler(capsys):
 def test_cli_unwritable_out(capsys, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    _cli_error(capsys, ["population", "--out", str(blocker / "run")], "is not writable")
+    _cli_error(capsys, ["population", "--out", str(blocker / "run")], "which is a file")
 
 
 @pytest.mark.parametrize("table, match", [

@@ -1,7 +1,8 @@
 """``adrc-design export``: C99 code of a discrete LADRC design (double, float or fixed point).
 
-Writes ``PREFIX.h`` and ``PREFIX.c`` into ``--out`` atomically (a temporary directory beside the
-destination, then renamed into place). ``--out`` is checked before any work. For
+Writes ``PREFIX.h`` and ``PREFIX.c`` into ``--out`` atomically (:mod:`adrc_design.outputs`: a
+folder that holds other files, such as a firmware source tree, needs ``--force``, which keeps
+them). ``--out`` is checked before any work. For
 ``--precision fixed`` the Q formats come from the signal ranges of the paper's closed loop run
 with this design (default) or from ``--ranges``, with ``--headroom-bits`` of headroom.
 """
@@ -55,6 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     o = parser.add_argument_group("output")
     o.add_argument("--out", required=True, metavar="DIR",
                    help="directory for PREFIX.h and PREFIX.c (created if missing)")
+    from ..outputs import FORCE_HELP
+
+    o.add_argument("--force", action="store_true", help=FORCE_HELP)
     o.add_argument("--prefix", default="adrc", metavar="NAME",
                    help="C identifier of the files, type and functions (%(default)s)")
     o.add_argument("--precision", choices=("double", "float", "fixed"), default="double",
@@ -152,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"export: {msg}", file=sys.stderr, flush=True)
 
-    check_out_dir(args.out)  # before any work
+    check_out_dir(args.out, force=args.force)  # before any work
     try:
         check_prefix(args.prefix)
     except ValueError as exc:
@@ -194,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
         plan = fixed_point_plan(design, W, ranges, u_min=u_min, u_max=u_max, headroom_bits=hb)
     code = generate_c(design, u_min=u_min, u_max=u_max, prefix=args.prefix,
                       precision=args.precision, plan=plan)
-    files = write_c(code, args.out)
+    files = write_c(code, args.out, force=args.force)
     summary = {"files": [str(p) for p in files], "precision": args.precision,
                "design": design.to_dict(), "u_limits": [u_min, u_max], "prefix": args.prefix}
     if plan is not None:

@@ -46,10 +46,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--chunk", type=int, default=None, metavar="K",
                         help="stages per chunk (overrides [population] chunk; default 16)")
     parser.add_argument("--out", metavar="DIR", default=None,
-                        help="write the Parquet table, manifest.json and summary.json into DIR")
+                        help="write the Parquet table, manifest.json and summary.json into DIR "
+                             "(a folder holding a population run needs --resume, or --force to "
+                             "start over)")
     parser.add_argument("--resume", action="store_true",
                         help="complete the interrupted run in --out DIR (finished chunks are "
                              "not recomputed)")
+    from adrc_design.outputs import FORCE_HELP
+
+    parser.add_argument("--force", action="store_true", help=FORCE_HELP)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -123,6 +128,8 @@ def run(args) -> int:
         raise ValueError(f"--dask-timeout must be finite and > 0 (s), got {args.dask_timeout}")
     if args.resume and args.out is None:
         raise ValueError("--resume needs --out DIR (the directory of the run to complete)")
+    if args.force and args.out is None:
+        raise ValueError("--force needs --out DIR (the folder to write into)")
     engine = parse_engine(args.dask, args.dask_timeout)
 
     cfg = default_config() if args.config is None else load_config(args.config)
@@ -136,7 +143,8 @@ def run(args) -> int:
     probe = population_case(**inputs, build_controllers=False)
     check_memory(probe.spec, probe.scenario.n_steps)
     if args.out is not None:
-        check_output(args.out, resume=args.resume, fingerprint=probe.fingerprint)
+        check_output(args.out, resume=args.resume, fingerprint=probe.fingerprint,
+                     force=args.force)
     engine.check()
 
     def say(msg: str) -> None:
@@ -147,7 +155,7 @@ def run(args) -> int:
         say("tuning the baselines on the piezo small-signal model")
     case = population_case(**inputs)
     res = run_population(case, engine=engine, out=args.out, resume=args.resume, chunk=chunk,
-                         progress=say)
+                         progress=say, force=args.force)
     summary = res.result.summary()
     summary["run"] = {"engine": res.engine, "seconds": res.seconds, "chunks": res.chunks,
                       "computed": res.computed, "reused": res.reused, "chunk": chunk,

@@ -18,6 +18,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "piezo plant)")
     parser.add_argument("--out", metavar="DIR", default="report",
                         help="output directory (default: report/)")
+    from adrc_design.outputs import FORCE_HELP
+
+    parser.add_argument("--force", action="store_true", help=FORCE_HELP)
     parser.add_argument("--tune", action="store_true",
                         help="add the automatic-tuning section (runs the tuner, ~1 min)")
     parser.add_argument("--wordlength", action="store_true",
@@ -34,10 +37,11 @@ def run(args) -> int:
     from adrc_design.outputs import check_output_dir
     from adrc_design.report import OPTIONAL_SECTIONS, SECTIONS, build_report
 
-    check_output_dir(args.out, "--out")  # before any work
+    check_output_dir(args.out, "--out", verb="report", force=args.force)  # before any work
     config = default_config() if args.config is None else load_config(args.config)
     wanted = {"tuning": args.tune, "wordlength": args.wordlength, "population": args.population}
     sections = [k for k in SECTIONS if k not in OPTIONAL_SECTIONS or wanted.get(k, False)]
-    res = build_report(config, args.out, sections=sections, quiet=args.quiet, out_option="--out")
+    res = build_report(config, args.out, sections=sections, quiet=args.quiet, out_option="--out",
+                       force=args.force)
     print(res.index_html)
     return 0

@@ -82,6 +82,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--out", metavar="DIR", default=None,
                         help="write figures (PNG), traces.npz and result.json into DIR")
+    from adrc_design.outputs import FORCE_HELP
+
+    parser.add_argument("--force", action="store_true", help=FORCE_HELP)
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -203,7 +206,7 @@ def _text(d: dict) -> str:
     return "\n".join(lines)
 
 
-def _write_out(out_dir, res, scenario, design, summary) -> list:
+def _write_out(out_dir, res, scenario, design, summary, force=False) -> list:
     import json
     from pathlib import Path
 
@@ -225,7 +228,7 @@ def _write_out(out_dir, res, scenario, design, summary) -> list:
     }
     names = ["traces.npz", *figs, "result.json"]
     # the folder is written whole: an interrupted run leaves no truncated traces.npz
-    with atomic_dir(out, "--out") as tmp:
+    with atomic_dir(out, "--out", verb="simulate", force=force) as tmp:
         np.savez_compressed(tmp / "traces.npz", **res.arrays())
         for name, fig in figs.items():
             fig.savefig(tmp / name, dpi=110)
@@ -248,12 +251,14 @@ def run(args) -> int:
 
     if args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
+    if args.force and args.out is None:
+        raise ValueError("--force needs --out DIR (the folder to write into)")
     if args.out is not None:
         from pathlib import Path
 
         from adrc_design.outputs import check_output_dir
 
-        check_output_dir(args.out, "--out")  # before any work
+        check_output_dir(args.out, "--out", verb="simulate", force=args.force)  # before any work
     design = _design(args)
     ffo = _feedforward(args, design)
     plant = _plant(args)
@@ -338,7 +343,8 @@ def run(args) -> int:
     summary = json_safe(summary)
     if args.out is not None:
         say(f"writing {args.out}/")
-        summary["files"] = [str(p) for p in _write_out(args.out, res, scenario, design, summary)]
+        summary["files"] = [str(p) for p in _write_out(args.out, res, scenario, design, summary,
+                                                         args.force)]
     if args.json:
         print(json.dumps(summary, allow_nan=False))
     else:

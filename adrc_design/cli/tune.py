@@ -48,6 +48,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--out", metavar="DIR",
                         help="write result.json and the figures (landscape, path) to DIR")
+    from adrc_design.outputs import FORCE_HELP
+
+    parser.add_argument("--force", action="store_true", help=FORCE_HELP)
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -155,8 +158,10 @@ def run(args) -> int:
 
     from adrc_design.outputs import atomic_dir, check_output_dir
 
-    if args.out:
-        check_output_dir(args.out, "--out")  # before the tune, not after it
+    if args.force and args.out is None:
+        raise ValueError("--force needs --out DIR (the folder to write into)")
+    if args.out is not None:
+        check_output_dir(args.out, "--out", verb="tune", force=args.force)  # before the tune
     if args.population is not None:
         if not args.robust:
             raise ValueError("--population N needs --robust (it defines the robust ensemble)")
@@ -200,10 +205,10 @@ def run(args) -> int:
         show("re-evaluating on held-out variations")
         out["held_out"] = held_out_check(problem, point).to_dict()
     out = json_safe(out)
-    if args.out:
+    if args.out is not None:
         d = Path(args.out)
         # written whole (no half folder, no stale landscape from an earlier run)
-        with atomic_dir(d, "--out") as tmp:
+        with atomic_dir(d, "--out", verb="tune", force=args.force) as tmp:
             (tmp / "result.json").write_text(json.dumps(out, indent=2, allow_nan=False))
             if result.grid is not None:
                 from matplotlib.figure import Figure

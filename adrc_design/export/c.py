@@ -40,17 +40,14 @@ How the code is printed
 from __future__ import annotations
 
 import math
-import os
 import re
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._validation import check_choice
 from ..errors import InvalidParameterError
-from ..outputs import check_output_dir
+from ..outputs import atomic_dir, check_output_dir
 from .fixed import ROUNDING, FixedPointPlan, word_max
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -703,16 +700,18 @@ def generate_c(design: "LADRCDesign", *, u_min: float | None = None, u_max: floa
     return _generate_float(design, lims[0], lims[1], prefix, precision)
 
 
-def check_out_dir(out_dir) -> Path:
+def check_out_dir(out_dir, force: bool = False) -> Path:
     """Validate an output directory before any work: ValueError naming ``--out`` otherwise.
 
-    ``out_dir`` may exist (a folder we can create files in) or not (then its nearest existing
-    ancestor must be a folder that accepts new folders; the missing ones are made when
-    writing): :func:`adrc_design.outputs.check_output_dir`.
+    The toolkit's rules for output folders (:func:`adrc_design.outputs.check_output_dir`): a
+    missing or empty folder, or one holding only a previous export, is fine; one holding other
+    files (a firmware source tree) needs ``force``.
 
     Parameters
     ----------
     out_dir : str or os.PathLike
+    force : bool
+        Write into a folder that holds other files, keeping them.
 
     Returns
     -------
@@ -721,25 +720,26 @@ def check_out_dir(out_dir) -> Path:
     Raises
     ------
     ValueError
-        It exists and is not a folder, lies below a file, or nothing can be created there.
+        It exists and is not a folder, lies below a file, nothing can be created there, or it
+        holds files the export did not write (without ``force``).
     """
     # the toolkit's one check of output folders (same messages for every command)
-    return check_output_dir(out_dir, "--out")
+    return check_output_dir(out_dir, "--out", verb="export", force=force)
 
 
-def write_c(code: CSource, out_dir) -> list[Path]:
+def write_c(code: CSource, out_dir, force: bool = False) -> list[Path]:
     """Write ``PREFIX.h`` and ``PREFIX.c`` into ``out_dir`` atomically.
 
-    The files are written into a temporary directory beside their destination (the same
-    filesystem) and renamed into place: a new ``out_dir`` appears whole, and in an existing one
-    each file is replaced in one step while the folder's other files stay (an export often goes
-    into a firmware source tree, which :func:`adrc_design.outputs.atomic_dir` would replace
-    whole). Nothing is left behind on failure.
+    Through :func:`adrc_design.outputs.atomic_dir`: a new ``out_dir`` appears whole, a previous
+    export there is replaced whole; with ``force`` (a firmware source tree) each file is
+    renamed into place and the folder's other files stay. Nothing is left behind on failure.
 
     Parameters
     ----------
     code : CSource
     out_dir : str or os.PathLike
+    force : bool
+        Write into a folder that holds other files, keeping them.
 
     Returns
     -------
@@ -751,39 +751,23 @@ def write_c(code: CSource, out_dir) -> list[Path]:
     ValueError
         ``out_dir`` is not usable (see :func:`check_out_dir`).
     """
-    out = check_out_dir(out_dir)
-    existed = out.exists()
-    if not existed:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".adrc-export-", dir=out if existed else out.parent))
-    try:
+    out = Path(out_dir)
+    with atomic_dir(out, "--out", verb="export", force=force) as stage:
         for name, text in code.files().items():
             with open(stage / name, "w", encoding="utf-8", newline="\n") as fh:
                 fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-        if not existed:
-            try:
-                os.rename(stage, out)  # the directory appears with both files
-                return [out / name for name in code.files()]
-            except OSError:
-                if not out.is_dir():
-                    raise
-        for name in code.files():
-            os.replace(stage / name, out / name)
-        return [out / name for name in code.files()]
-    finally:
-        if stage.exists() and stage != out:
-            shutil.rmtree(stage, ignore_errors=True)
+    return [out / name for name in code.files()]
 
 
-def export_c(design: "LADRCDesign", out_dir, **kwargs) -> list[Path]:
+def export_c(design: "LADRCDesign", out_dir, *, force: bool = False, **kwargs) -> list[Path]:
     """:func:`generate_c` then :func:`write_c`; returns the written paths.
 
     Parameters
     ----------
     design : LADRCDesign
     out_dir : str or os.PathLike
+    force : bool
+        Write into a folder that holds other files, keeping them (see :func:`write_c`).
     **kwargs
         Keywords of :func:`generate_c`.
 
@@ -791,5 +775,5 @@ def export_c(design: "LADRCDesign", out_dir, **kwargs) -> list[Path]:
     -------
     list of pathlib.Path
     """
-    check_out_dir(out_dir)
-    return write_c(generate_c(design, **kwargs), out_dir)
+    check_out_dir(out_dir, force)
+    return write_c(generate_c(design, **kwargs), out_dir, force)

@@ -84,7 +84,7 @@ def _loop_alerts(m) -> tuple:
 
 
 def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = False,
-                 dpi: int = 110, out_option: str = "out_dir") -> ReportResult:
+                 dpi: int = 110, out_option: str = "out_dir", force: bool = False) -> ReportResult:
     """Build the report into ``out_dir``.
 
     Parameters
@@ -103,6 +103,9 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
         Resolution of the PNG figures.
     out_option : str, optional
         How the caller names ``out_dir`` in messages (the CLI passes ``"--out"``).
+    force : bool, optional
+        Write into an ``out_dir`` that holds files the report did not write, keeping them
+        (:func:`adrc_design.outputs.atomic_dir`); by default such a folder is refused.
 
     Returns
     -------
@@ -124,7 +127,7 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
         raise ValueError(f"dpi must be an integer >= 30, got {dpi!r}")
     out = Path(out_dir)
     # refuse an unusable folder before any work (the message names the caller's option)
-    check_output_dir(out, out_option)
+    check_output_dir(out, out_option, verb="report", force=force)
 
     def progress(msg: str) -> None:
         if not quiet:
@@ -147,7 +150,7 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
         summary[k] = sec.summary
     summary = json_safe(summary)
     # the folder is written whole: no stale figure of an earlier run, nothing half-written
-    with atomic_dir(out, out_option) as tmp:
+    with atomic_dir(out, out_option, verb="report", force=force) as tmp:
         files, embedded = save_figures(built, tmp, dpi=dpi)
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n",
                                           encoding="utf-8")

@@ -614,8 +614,18 @@ def read_parts(out: str | Path, spec: PopulationSpec | None = None) -> tuple[lis
     return ranges, tables
 
 
-def check_output(out: str | Path, *, resume: bool, fingerprint: str | None = None) -> Path:
-    """Check (and create) an output directory before any work.
+#: files the population writes into its folder after creating it (its marker lists them)
+_LATER = ("summary.json", "parts/part-*.parquet", "parts/.part-*.tmp")
+
+
+def check_output(out: str | Path, *, resume: bool, fingerprint: str | None = None,
+                 force: bool = False) -> Path:
+    """Check an output directory before any work (nothing is created).
+
+    The toolkit's rules for output folders (:mod:`adrc_design.outputs`): a folder holding
+    files the population did not write is refused unless ``force``. A folder holding a
+    population run is refused without ``resume`` (it may be an interrupted run worth
+    completing) unless ``force`` and the folder is exactly that run (then it is replaced).
 
     Parameters
     ----------
@@ -625,47 +635,95 @@ def check_output(out: str | Path, *, resume: bool, fingerprint: str | None = Non
         Whether a run there is to be completed.
     fingerprint : str, optional
         The case's fingerprint, compared with the manifest when resuming.
+    force : bool
+        Start a new run in a folder that holds other files (kept) or the population's own
+        previous run (replaced); excludes ``resume``.
 
     Returns
     -------
     pathlib.Path
+        The directory, absolute, symbolic links resolved.
 
     Raises
     ------
     ValueError
-        ``out`` is not a directory, cannot be written, already holds a run (without
-        ``resume``), holds none or another population's (with ``resume``).
+        ``out`` is not a directory, cannot be written, holds files the population did not
+        write (without ``force``), already holds a run (without ``resume``), holds none or
+        another population's (with ``resume``).
     """
+    from adrc_design.outputs import check_output_dir, output_state
+
     _require("pyarrow.parquet")
-    p = Path(out)
-    if p.exists() and not p.is_dir():
-        raise ValueError(f"--out {str(p)!r} exists and is not a directory")
-    try:
-        (p / "parts").mkdir(parents=True, exist_ok=True)
-        probe = p / "parts" / f".write-probe.{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"--out {str(p)!r} is not writable ({exc.strerror or exc})") from None
+    if resume and force:
+        raise ValueError("--force and --resume exclude each other (--resume completes the run "
+                         "in --out, --force starts a new one)")
+    if resume:  # the user's named run, completed in place: its other files do not matter
+        p = output_state(out, "population", "--out").path
+        if p.is_dir():
+            probe = p / f".write-probe.{os.getpid()}"
+            try:
+                probe.write_bytes(b"")
+                probe.unlink()
+            except OSError as exc:
+                raise ValueError(f"--out {str(out)!r} is not writable "
+                                 f"({exc.strerror or exc})") from None
+    else:
+        p = check_output_dir(out, "--out", verb="population", force=force)
     manifest = p / "manifest.json"
-    has_parts = any(_PART.match(q.name) for q in (p / "parts").iterdir())
+    parts = p / "parts"
+    try:
+        has_parts = parts.is_dir() and any(_PART.match(q.name) for q in parts.iterdir())
+    except OSError as exc:
+        raise ValueError(f"--out {str(out)!r}: cannot read {parts} ({exc.strerror or exc})") from None
     if not resume:
         if manifest.exists() or has_parts:
-            raise ValueError(f"--out {str(p)!r} already holds a population run: pass --resume "
-                             f"to complete it or choose another directory")
+            own = output_state(p, "population").kind == "own"
+            if force and own:
+                return p
+            raise ValueError(f"--out {str(out)!r} already holds a population run: pass --resume "
+                             f"to complete it{', --force to start over' if own else ''} or "
+                             "choose another directory")
         return p
     if not manifest.exists():
-        raise ValueError(f"--resume: {str(p)!r} holds no population run (no manifest.json)")
+        raise ValueError(f"--resume: {str(out)!r} holds no population run (no manifest.json)")
     try:
         doc = json.loads(manifest.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise ValueError(f"--resume: cannot read {manifest} ({exc})") from None
-    if doc.get("format") != _FORMAT:
+    if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
         raise ValueError(f"--resume: {manifest} is not a population manifest")
     if fingerprint is not None and doc.get("fingerprint") != fingerprint:
-        raise ValueError(f"--resume: {str(p)!r} holds a run of another population (different "
+        raise ValueError(f"--resume: {str(out)!r} holds a run of another population (different "
                          f"n, seed, distributions, designs, plant or scenario)")
     return p
+
+
+def _create_output(p: Path, case: PopulationCase, force: bool) -> bool:
+    """Create the run's folder (manifest, empty ``parts/``, marker) whole; True when the folder
+    was new or empty (so a run that fails before its first part may remove it again)."""
+    from adrc_design.outputs import atomic_dir, output_state
+
+    fresh = output_state(p, "population").kind in ("missing", "empty")
+    with atomic_dir(p, "--out", verb="population", force=force, later=_LATER) as tmp:
+        (tmp / "parts").mkdir()
+        _write_manifest(tmp, case)
+    return fresh
+
+
+def _discard_output(p: Path, existed: bool) -> None:
+    """Remove what :func:`_create_output` made in a new folder (nothing else)."""
+    import contextlib
+
+    from adrc_design.outputs import MARKER
+
+    for name in ("manifest.json", MARKER):
+        with contextlib.suppress(OSError):
+            (p / name).unlink()
+    with contextlib.suppress(OSError):
+        (p / "parts").rmdir()
+    if not existed:
+        with contextlib.suppress(OSError):
+            p.rmdir()
 
 
 def _write_manifest(p: Path, case: PopulationCase) -> None:
@@ -730,7 +788,7 @@ def run_population(case: PopulationCase, *, engine=None, out: str | Path | None 
                    resume: bool = False, chunk: int = DEFAULT_CHUNK,
                    progress: Callable[[str], None] | None = None,
                    on_chunk: Callable[[int, int], None] | None = None,
-                   memory_limit: int | None = None) -> PopulationRun:
+                   memory_limit: int | None = None, force: bool = False) -> PopulationRun:
     """Simulate the population of ``case`` and collect its table.
 
     Parameters
@@ -753,6 +811,9 @@ def run_population(case: PopulationCase, *, engine=None, out: str | Path | None 
         ``KeyboardInterrupt`` there to interrupt the run).
     memory_limit : int, optional
         Bytes the collected table may take (default :func:`available_memory`).
+    force : bool
+        Start a new run in an ``out`` that holds other files (kept) or its own previous run
+        (replaced); see :func:`check_output`.
 
     Returns
     -------
@@ -780,16 +841,19 @@ def run_population(case: PopulationCase, *, engine=None, out: str | Path | None 
     say = progress if progress is not None else (lambda msg: None)
     parts_dir = None
     ranges, tables = [], []
+    fresh = existed = False
     if out is not None:
-        p = check_output(out, resume=resume, fingerprint=case.fingerprint)
+        p = check_output(out, resume=resume, fingerprint=case.fingerprint, force=force)
         parts_dir = p / "parts"
         if resume:
+            parts_dir.mkdir(exist_ok=True)
             ranges, tables = read_parts(p, spec)
             for q in parts_dir.iterdir():  # leftovers of an interrupted write
                 if q.name.startswith(".part-") and q.name.endswith(".tmp"):
                     q.unlink()
         else:
-            _write_manifest(p, case)
+            existed = p.exists()
+            fresh = _create_output(p, case, force)
     todo = _missing(spec.n, ranges, int(chunk))
     total = len(todo) + len(ranges)
     if ranges:
@@ -818,6 +882,10 @@ def run_population(case: PopulationCase, *, engine=None, out: str | Path | None 
         f"{engine.describe()}")
     try:
         engine.run(case, todo, done)
+    except Exception:
+        if fresh and not state["done"]:  # nothing computed: leave no empty run behind
+            _discard_output(p, existed)
+        raise
     except KeyboardInterrupt:
         where = f"; {len(ranges) + state['done']}/{total} chunks are in {out} (--resume completes " \
                 f"the run)" if out is not None else ""

@@ -457,3 +457,16 @@ def test_concurrent_cli_runs_end_with_one_whole_result(tmp_path):
     prefix = names[1].split(".")[0]
     assert names[1:] == [f"{prefix}.c", f"{prefix}.h"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fw"]
+
+
+def test_every_verb_that_writes_a_folder_has_the_same_force():
+    import argparse
+
+    from adrc_design.cli import build_parser
+    from adrc_design.outputs import FORCE_HELP
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for verb in _VERBS:
+        acts = {o: a for a in sub.choices[verb]._actions for o in a.option_strings}
+        assert "--out" in acts and acts["--force"].help == FORCE_HELP, verb
+        assert acts["--force"].default is False and acts["--force"].nargs == 0, verb

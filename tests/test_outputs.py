@@ -79,6 +79,15 @@ def _refused(argv, *words):
     return lines[0]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _imports_done():
+    """Each verb's imports (numba, matplotlib, ...) done once, so that a refusal's time measures
+    the check, not a loaded machine's imports: every call here is refused before any work."""
+    for argv in (["simulate", "--seed", "-1"], ["tune", "--force"], ["population", "--force"],
+                 ["report", "--out", ""], ["export", "--lang", "c", "--h", "1e-8", "--out", ""]):
+        assert _cli(argv)[0] == 2, argv
+
+
 @pytest.fixture
 def umask027():
     old = os.umask(0o027)

@@ -1,51 +1,93 @@
-"""Design to a specification: the LADRC bandwidth that meets one frequency-domain target.
+"""Design to a specification: the fastest LADRC that meets a target and every constraint.
 
 Given a plant (a model, or a measured frequency response), the gain estimate ``b0`` and the
 order, and either the ratio ``k = wo/wc`` (default 3, Gao's rule of thumb) or one of the
-bandwidths fixed, :func:`design_to_spec` finds the free bandwidth at which ONE target holds:
+bandwidths fixed, :func:`design_to_spec` solves for the free bandwidth at which a TARGET holds:
 
 * ``phase_margin``: the headline phase margin (deg; the gain crossover with the smallest
-  ``|PM|``);
+  ``|PM|``, i.e. the worst one);
 * ``ms``: the sensitivity peak ``Ms = max |S|``;
 * ``crossover``: the headline gain-crossover frequency (rad/s);
-* ``noise_gain``: the peak noise gain ``max |C S|`` (sensor noise to control).
+* ``noise_gain``: the peak noise gain ``max |C S|`` (sensor noise to control);
 
-Method: the free bandwidth (``wc`` with ``wo = k wc`` or ``wo`` fixed; ``wo`` with ``wc``
-fixed) is scanned on a logarithmic grid (:data:`SCAN_POINTS` points over a range derived from
-the plant, or given); between neighbouring points whose closed loops are both stable and
-whose target values bracket the target, :func:`scipy.optimize.brentq` finds the root on the
-loop's margins (:func:`plant_margins`). A root is accepted when its closed loop is stable and
-the target holds there to :data:`TARGET_TOLERANCE` (a jump of the headline crossover, where
-a resonance starts or stops crossing 0 dB, brackets a sign change without a root: it is
-skipped). Of several roots the fastest design is taken when ``wc`` is free (the largest
-``wc``) and the least noisy one when ``wo`` is free (the smallest ``wo``). When no root exists
-:class:`SpecificationNotMetError` says the best achievable value and where it was found.
+subject to CONSTRAINTS that always apply (:class:`DesignConstraints`; the defaults are the
+tuner's): a closed loop whose stability is decided and stable, ``Ms <= 2``, a phase margin of at
+least 30 deg at EVERY gain crossover (``|PM_i| >= 30``), every gain margin beyond ±6 dB, ``wo h``
+within the documented range (discrete designs) and, on a measured plant, every crossover and the
+Ms peak inside the measured range and resolved by the data.
 
-Margins on a measured plant come from the Nyquist criterion (:func:`analysis.frd_margins`);
-cautions about the measured range are in ``Margins.range_warnings`` (the scan silences the
-corresponding warnings, the returned margins keep them).
+Method
+------
+1. The free bandwidth (``wc`` with ``wo = k wc`` or ``wo`` fixed; ``wo`` with ``wc`` fixed) may
+   range only where every design number is valid (:func:`free_bandwidth_range`, from
+   :mod:`adrc_design.limits`: ``wc/wo``, the gains, ``wo h <= max_wo_h``). The scan range is that
+   range, or within it the given ``search_range``, or by default a range derived from the plant
+   (a measured plant: a decade below its lowest frequency to its highest).
+2. It is scanned on a logarithmic grid (:data:`SCAN_PER_DECADE` points a decade); where the
+   loop's structure changes between neighbours (the stability verdict, the number of gain or
+   phase crossovers) the interval is bisected :data:`REFINE_LEVELS` times, so that roots that
+   appear in pairs where a resonance starts to cross 0 dB are bracketed too; and where the
+   scan comes near the target (:data:`EXTREMUM_REACH`) at a local extremum without reaching
+   it, the extremum is located, so that a pair of roots between two scan points (a dip
+   through the target) is bracketed as well.
+3. EVERY sign change of ``target - value`` between neighbours is refined by
+   :func:`scipy.optimize.brentq`; a root counts when the target holds there to
+   :data:`TARGET_TOLERANCE` (a jump of the headline crossover brackets a sign change without a
+   root: it is dropped).
+4. Every constraint is evaluated at every root (:func:`check_constraints`).
+
+Rule: of the roots that meet every constraint, the design with the LARGEST free bandwidth is
+returned (the fastest design the specification allows: the largest ``wc``, or with ``wc`` fixed
+the largest ``wo``); every other root is listed in ``alternatives`` with its margins and the
+constraints it breaks. When no root meets every constraint, :class:`SpecificationNotMetError`
+names the constraint the fastest root breaks (or, without a root, why) and the best achievable:
+of the scanned designs that meet every constraint, the one whose target value is nearest to the
+target (in degrees for the phase margin, on a log scale otherwise; ties to the larger
+bandwidth). A design on measured data whose stability the data cannot decide is never met: the
+message then begins with "the data cannot decide".
+
+Scope: roots closer together than the finest scan step, with no change of the loop's structure
+between them, can be missed; give a narrower ``search_range`` or more ``scan_points`` to look
+closer.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from ._validation import check_int
 from .design import LADRCDesign
 from .errors import AdrcDesignError, InvalidParameterError
+from .limits import (
+    GAIN_EXPONENT_LIMIT,
+    MAX_WC_OVER_WO,
+    MAX_WO_H,
+    MIN_WC_OVER_WO,
+    MIN_WO_H,
+)
 from .measured import MeasuredFRD
 
 __all__ = [
     "TARGETS",
-    "SCAN_POINTS",
+    "CONSTRAINTS",
+    "SCAN_PER_DECADE",
+    "REFINE_LEVELS",
+    "EXTREMUM_REACH",
     "TARGET_TOLERANCE",
+    "SELECTION_RULE",
+    "DesignConstraints",
+    "Violation",
+    "Candidate",
     "SpecDesignResult",
     "SpecificationNotMetError",
     "design_to_spec",
+    "check_constraints",
+    "free_bandwidth_range",
+    "unresolved_margins",
     "plant_margins",
     "high_frequency_gain",
     "is_frd",
@@ -58,39 +100,374 @@ TARGETS = {
     "crossover": ("crossover_rad_s", "rad/s", "gain crossover"),
     "noise_gain": ("noise_gain_peak", "", "peak noise gain max |C S|"),
 }
-#: points of the logarithmic scan of the free bandwidth
-SCAN_POINTS = 36
+#: target name -> the Margins attribute of its bounds (measured plant: the data's resolution)
+_TARGET_RANGES = {"phase_margin": "phase_margin_range_deg", "ms": "ms_range",
+                  "crossover": "crossover_range_rad_s", "noise_gain": "noise_gain_peak_range"}
+#: constraint name -> what it requires (the names of :attr:`Violation.name`)
+CONSTRAINTS = {
+    "decided": "the closed-loop stability is decided (by the poles, or by the data)",
+    "stable": "the closed loop is stable",
+    "ms": "Ms <= max_ms",
+    "phase_margin": "|PM| >= min_phase_margin_deg at every gain crossover",
+    "gain_margin": "every gain margin beyond +-min_gain_margin_db",
+    "noise_gain": "max |C S| <= max_noise_gain",
+    "measured": "measured plant: every crossover and the Ms peak inside the measured range",
+    "resolved": "measured plant: the data resolve every margin the design is judged on",
+}
+#: points a decade of the scan of the free bandwidth
+SCAN_PER_DECADE = 6
+#: bisections of an interval of the scan where the loop's structure changes
+REFINE_LEVELS = 2
+#: how near to the target a local extremum of the scan must come to be searched for a dip
+#: through it: degrees for the phase margin, |ln| of the ratio otherwise
+EXTREMUM_REACH = {"phase_margin": 10.0, "ms": 0.2, "crossover": 0.2, "noise_gain": 0.2}
 #: a root must meet its target to this: degrees for the phase margin, relative otherwise
 TARGET_TOLERANCE = {"phase_margin": 0.05, "ms": 1e-3, "crossover": 1e-3, "noise_gain": 1e-3}
+#: the selection rule, as stated in the help and the JSON
+SELECTION_RULE = ("of the roots of the target that meet every constraint, the largest free "
+                  "bandwidth (the fastest design)")
+#: golden-section steps of the search for a dip through the target
+_DIP_STEPS = 14
+#: fewest and most points of the initial scan
+_MIN_SCAN, _MAX_SCAN = 12, 160
+#: a measured interval is taken as unresolved (until the analysis bounds it) when the plant's
+#: phase turns by more than this between neighbours, or ln|P| bends by more than _BEND
+_STEP_DEG, _BEND = 20.0, 0.25
+
+
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DesignConstraints:
+    """Constraints every design to a specification must meet (defaults: the tuner's).
+
+    Parameters
+    ----------
+    max_ms : float, optional
+        Ceiling of the sensitivity peak ``Ms`` (> 1; ``inf`` lifts it). Default 2.
+    min_phase_margin_deg : float, optional
+        Smallest ``|PM|`` allowed at any gain crossover, degrees in [0, 180). Default 30.
+    min_gain_margin_db : float, optional
+        Every phase crossover must have ``|L|`` at least this far from 0 dB (both the decrease
+        and the increase margin beyond it), dB >= 0. Default 6.
+    max_noise_gain : float, optional
+        Ceiling of the noise-gain peak ``max |C S|`` (> 0). Default ``inf`` (none).
+    max_wo_h : float, optional
+        Ceiling of ``wo h`` for a discrete design, in (1e-15, 2] (the documented range).
+        Default 2. The scan never goes beyond it.
+    require_measured : bool, optional
+        Measured plant: every gain and phase crossover and the Ms peak inside the measured
+        range, and ``|L| < 1`` at its highest frequency (no crossover above it). Default True.
+    require_resolved : bool, optional
+        Measured plant: the data resolve every crossover, gain margin, the Ms peak and the
+        target (:func:`unresolved_margins`). Default True. The stability verdict must be
+        decided whatever this says.
+
+    Raises
+    ------
+    InvalidParameterError, TypeError
+        A value out of its range or of the wrong type (the message names the field).
+    """
+
+    max_ms: float = 2.0
+    min_phase_margin_deg: float = 30.0
+    min_gain_margin_db: float = 6.0
+    max_noise_gain: float = math.inf
+    max_wo_h: float = MAX_WO_H
+    require_measured: bool = True
+    require_resolved: bool = True
+
+    def __post_init__(self):
+        _check_constraint_fields({f.name: getattr(self, f.name) for f in fields(self)}, {})
+
+    @classmethod
+    def from_options(cls, names: dict | None = None, **values) -> DesignConstraints:
+        """Constraints whose errors name the caller's options.
+
+        Parameters
+        ----------
+        names : dict, optional
+            Field -> the name to use in errors (``{"max_ms": "--max-ms"}``).
+        **values
+            Fields; None leaves a field at its default.
+
+        Returns
+        -------
+        DesignConstraints
+        """
+        given = {k: v for k, v in values.items() if v is not None}
+        unknown = set(given) - {f.name for f in fields(cls)}
+        if unknown:
+            raise TypeError(f"unknown constraint(s): {', '.join(sorted(unknown))}")
+        defaults = {f.name: f.default for f in fields(cls)}
+        _check_constraint_fields({**defaults, **given}, names or {})
+        return cls(**given)
+
+    def describe(self, measured: bool = True, discrete: bool = True) -> str:
+        """The constraints in one line (for reports and the command line).
+
+        Parameters
+        ----------
+        measured : bool, optional
+            Include the measured-plant constraints.
+        discrete : bool, optional
+            Include the ``wo h`` ceiling.
+
+        Returns
+        -------
+        str
+        """
+        parts = ["stable (decided)"]
+        if math.isfinite(self.max_ms):
+            parts.append(f"Ms <= {self.max_ms:g}")
+        if self.min_phase_margin_deg > 0:
+            parts.append(f"|PM| >= {self.min_phase_margin_deg:g} deg at every crossover")
+        if self.min_gain_margin_db > 0:
+            parts.append(f"gain margins beyond +-{self.min_gain_margin_db:g} dB")
+        if math.isfinite(self.max_noise_gain):
+            parts.append(f"max |C S| <= {self.max_noise_gain:g}")
+        if discrete:
+            parts.append(f"wo h <= {self.max_wo_h:g}")
+        if measured and self.require_measured:
+            parts.append("every crossover inside the measured range")
+        if measured and self.require_resolved:
+            parts.append("resolved by the data")
+        return ", ".join(parts)
+
+    def to_dict(self) -> dict:
+        """JSON-safe fields (``inf`` as ``"inf"``).
+
+        Returns
+        -------
+        dict
+        """
+        return {f.name: (getattr(self, f.name) if not isinstance(getattr(self, f.name), float)
+                         or math.isfinite(getattr(self, f.name)) else "inf")
+                for f in fields(self)}
+
+
+def _check_constraint_fields(v: dict, names: dict) -> None:
+    def name(key):
+        return names.get(key, key)
+
+    def number(key):
+        x = v[key]
+        if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+            raise TypeError(f"{name(key)} must be a number, got {type(x).__name__} {x!r}")
+        x = float(x)
+        if math.isnan(x):
+            raise InvalidParameterError(f"{name(key)} must be a number, got nan")
+        return x
+
+    ms = number("max_ms")
+    if not ms > 1:
+        raise InvalidParameterError(f"{name('max_ms')} must be > 1 (Ms = max |S| >= 1 for a "
+                                    f"loop that rolls off; inf lifts it), got {ms:g}")
+    pm = number("min_phase_margin_deg")
+    if not 0 <= pm < 180:
+        raise InvalidParameterError(f"{name('min_phase_margin_deg')} must be in [0, 180) deg, "
+                                    f"got {pm:g}")
+    gm = number("min_gain_margin_db")
+    if not (math.isfinite(gm) and gm >= 0):
+        raise InvalidParameterError(f"{name('min_gain_margin_db')} must be finite and >= 0 dB, "
+                                    f"got {gm:g}")
+    ng = number("max_noise_gain")
+    if not ng > 0:
+        raise InvalidParameterError(f"{name('max_noise_gain')} must be > 0 (inf lifts it), got "
+                                    f"{ng:g}")
+    wh = number("max_wo_h")
+    if not MIN_WO_H < wh <= MAX_WO_H:
+        raise InvalidParameterError(f"{name('max_wo_h')} must be in ({MIN_WO_H:g}, "
+                                    f"{MAX_WO_H:g}] (the documented range of wo h), got {wh:g}")
+    for key in ("require_measured", "require_resolved"):
+        if not isinstance(v[key], (bool, np.bool_)):
+            raise TypeError(f"{name(key)} must be True or False, got {v[key]!r}")
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A constraint a design breaks.
+
+    Attributes
+    ----------
+    name : str
+        A key of :data:`CONSTRAINTS`.
+    text : str
+        What is broken, with the numbers (``"Ms = 3.14 > 2"``).
+    """
+
+    name: str
+    text: str
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One root of the target, with its margins and the constraints it breaks.
+
+    Attributes
+    ----------
+    x : float
+        The free bandwidth (rad/s).
+    design : LADRCDesign
+        The design there.
+    margins : analysis.Margins
+        Its margins on the plant.
+    achieved : float
+        The target quantity of the design.
+    achieved_range : tuple of float
+        Its bounds (measured plant: from the data's resolution; ``(achieved, achieved)``
+        otherwise).
+    violations : tuple of Violation
+        The constraints it breaks (empty: it meets every one).
+    """
+
+    x: float
+    design: LADRCDesign = field(repr=False)
+    margins: object = field(repr=False)
+    achieved: float
+    achieved_range: tuple
+    violations: tuple = ()
+
+    @property
+    def meets(self) -> bool:
+        """True when the design meets every constraint."""
+        return not self.violations
+
+    @property
+    def broken(self) -> tuple:
+        """Names of the constraints it breaks."""
+        return tuple(v.name for v in self.violations)
+
+    def to_dict(self) -> dict:
+        """JSON-safe: the bandwidths, the target value, the constraints broken and every margin.
+
+        Returns
+        -------
+        dict
+        """
+        from analysis import json_safe
+
+        return json_safe({
+            "wo": float(self.design.wo), "wc": float(self.design.wc),
+            "k_ratio": float(self.design.wo / self.design.wc),
+            "achieved": self.achieved, "achieved_range": list(self.achieved_range),
+            "meets_constraints": self.meets,
+            "broken": [{"name": v.name, "text": v.text} for v in self.violations],
+            "margins": self.margins.to_dict(),
+        })
+
+
+@dataclass(frozen=True)
+class SpecDesignResult:
+    """A design meeting a target and every constraint, with all its margins.
+
+    Attributes
+    ----------
+    design : LADRCDesign
+        The design.
+    margins : analysis.Margins
+        Its margins on the plant.
+    target : str
+        The target's name (a key of :data:`TARGETS`).
+    value : float
+        The target value.
+    achieved : float
+        The target quantity of the design.
+    free : str
+        The bandwidth solved for: ``"wc"`` or ``"wo"``.
+    roots : tuple of float
+        Every root of the target found (rad/s of the free bandwidth), whether it meets the
+        constraints or not.
+    scan : dict
+        The scan: ``{"x": ..., "value": ..., "stable": ..., "meets": ...}`` lists over every
+        evaluated design (``meets``: every constraint holds there, the target aside).
+    constraints : DesignConstraints
+        The constraints applied.
+    alternatives : tuple of Candidate
+        The other roots, each with its margins and the constraints it breaks.
+    search_range : tuple of float
+        The scanned range of the free bandwidth (rad/s).
+    achieved_range : tuple of float
+        Bounds of ``achieved`` (see :attr:`Candidate.achieved_range`).
+    """
+
+    design: LADRCDesign
+    margins: object = field(repr=False)
+    target: str
+    value: float
+    achieved: float
+    free: str
+    roots: tuple = ()
+    scan: dict = field(default_factory=dict, repr=False, compare=False, hash=False)
+    constraints: DesignConstraints = field(default_factory=DesignConstraints)
+    alternatives: tuple = field(default=(), repr=False)
+    search_range: tuple = ()
+    achieved_range: tuple = ()
+
+    def to_dict(self) -> dict:
+        """JSON-safe: the margins' fields plus ``order``, ``b0``, ``wo``, ``wc``, ``h``,
+        ``k_ratio``, the target, the constraints, the rule and the ``alternatives``.
+
+        Returns
+        -------
+        dict
+        """
+        from analysis import json_safe
+
+        d = dict(self.margins.to_dict())
+        d.update(order=int(self.design.order), b0=float(self.design.b0),
+                 wo=float(self.design.wo), wc=float(self.design.wc),
+                 h=None if self.design.h is None else float(self.design.h),
+                 k_ratio=float(self.design.wo / self.design.wc))
+        d["target"] = {"name": self.target, "value": self.value, "achieved": self.achieved,
+                       "achieved_range": list(self.achieved_range or (self.achieved,) * 2),
+                       "free": self.free, "roots_rad_s": list(self.roots),
+                       "search_range_rad_s": list(self.search_range),
+                       "scan_points": len(self.scan.get("x", ())), "rule": SELECTION_RULE}
+        d["constraints"] = self.constraints.to_dict()
+        d["alternatives"] = [c.to_dict() for c in self.alternatives]
+        return json_safe(d)
 
 
 class SpecificationNotMetError(AdrcDesignError):
-    """No bandwidth in the range meets the target; says the best achievable value and where.
+    """No design in the range meets the target and every constraint.
 
     Parameters
     ----------
     message : str
-        The one-line explanation.
+        The one-line explanation: the broken constraint(s) and the best achievable.
     target : str
         The target's name.
     value : float
         The target value.
     best_value : float or None
-        The value closest to the target found on a stable closed loop (None when none was
-        stable).
+        The target quantity of the best achievable design (None when no scanned design meets
+        every constraint).
     best_at : float or None
-        The free bandwidth where it was found (rad/s).
+        The free bandwidth of that design (rad/s).
     free : str
         ``"wc"`` or ``"wo"``.
     best : SpecDesignResult or None
         That design and its margins.
+    candidates : tuple of Candidate, optional
+        Every root of the target, each with the constraints it breaks.
+    violations : tuple of Violation, optional
+        The constraints the fastest root breaks (without a root: those of the scanned design
+        nearest to the target).
+    undecided : bool, optional
+        True when it is the data that cannot decide (the message begins so).
+    search_range : tuple of float, optional
+        The scanned range (rad/s).
+    constraints : DesignConstraints, optional
+        The constraints applied.
 
     Notes
     -----
     Each parameter but ``message`` is kept as an attribute of the same name.
     """
 
-    def __init__(self, message, *, target, value, best_value, best_at, free, best=None):
+    def __init__(self, message, *, target, value, best_value, best_at, free, best=None,
+                 candidates=(), violations=(), undecided=False, search_range=(),
+                 constraints=None):
         super().__init__(message)
         self.target = target
         self.value = value
@@ -98,8 +475,34 @@ class SpecificationNotMetError(AdrcDesignError):
         self.best_at = best_at
         self.free = free
         self.best = best
+        self.candidates = tuple(candidates)
+        self.violations = tuple(violations)
+        self.undecided = bool(undecided)
+        self.search_range = tuple(search_range)
+        self.constraints = constraints
+
+    def to_dict(self) -> dict:
+        """JSON-safe account of the failure (``"met": false``).
+
+        Returns
+        -------
+        dict
+        """
+        from analysis import json_safe
+
+        return json_safe({
+            "met": False, "undecided": self.undecided, "message": str(self),
+            "target": {"name": self.target, "value": self.value, "best_value": self.best_value,
+                       "best_at_rad_s": self.best_at, "free": self.free,
+                       "search_range_rad_s": list(self.search_range), "rule": SELECTION_RULE},
+            "broken": [{"name": v.name, "text": v.text} for v in self.violations],
+            "constraints": None if self.constraints is None else self.constraints.to_dict(),
+            "alternatives": [c.to_dict() for c in self.candidates],
+            "best": None if self.best is None else self.best.to_dict(),
+        })
 
 
+# --------------------------------------------------------------------------------------------
 def is_frd(plant) -> bool:
     """True for a measured plant (``MeasuredFRD`` or ``control.FrequencyResponseData``).
 
@@ -206,93 +609,456 @@ def high_frequency_gain(plant, order: int) -> float:
     return markov[rel]
 
 
-@dataclass(frozen=True)
-class SpecDesignResult:
-    """A design meeting a target, with all its margins.
+# --------------------------------------------------------------------------------------------
+def free_bandwidth_range(order: int, b0: float, *, k: float | None = None,
+                         wo: float | None = None, wc: float | None = None,
+                         h: float | None = None, max_wo_h: float = MAX_WO_H,
+                         names: dict | None = None) -> tuple:
+    """The range of the free bandwidth in which every design number is valid.
 
-    Attributes
+    With ``wc`` free (``k`` or ``wo`` given, or neither: ``k = 3``) or ``wo`` free (``wc``
+    given), the range where ``wc/wo``, ``wo^(n+1)``, ``wc^n``, ``wc^n/|b0|`` and ``wo h`` lie
+    in their documented ranges (:mod:`adrc_design.limits`), ``wo h`` at most ``max_wo_h``.
+
+    Parameters
     ----------
-    design : LADRCDesign
-        The design.
-    margins : analysis.Margins
-        Its margins on the plant.
-    target : str
-        The target's name (a key of :data:`TARGETS`).
-    value : float
-        The target value.
-    achieved : float
-        The target quantity of the design.
-    free : str
-        The bandwidth solved for: ``"wc"`` or ``"wo"``.
-    roots : tuple of float
-        Every accepted root (rad/s of the free bandwidth).
-    scan : dict
-        The scan: ``{"x": ..., "value": ..., "stable": ...}`` lists.
+    order : int
+        LADRC order.
+    b0 : float
+        Gain estimate (non-zero).
+    k, wo, wc : float, optional
+        At most one: the ratio ``wo/wc`` held, or the fixed bandwidth.
+    h : float, optional
+        Sample time (s) of a discrete design.
+    max_wo_h : float, optional
+        Ceiling of ``wo h`` (default the documented 2).
+    names : dict, optional
+        How the caller names ``k``, ``wo``, ``wc``, ``h``, ``b0``, ``max_wo_h`` in errors.
+
+    Returns
+    -------
+    (float, float)
+        ``(low, high)`` in rad/s (inclusive, a hair inside the limits).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``k`` outside [0.1, 1000], a fixed bandwidth that no free one can pair with, or an
+        empty range (the message names the options).
     """
+    names = {} if names is None else names
 
-    design: LADRCDesign
-    margins: object = field(repr=False)
-    target: str
-    value: float
-    achieved: float
-    free: str
-    roots: tuple = ()
-    scan: dict = field(default_factory=dict, repr=False, compare=False, hash=False)
+    def nm(key):
+        return names.get(key, key)
 
-    def to_dict(self) -> dict:
-        """JSON-safe: the margins' fields plus ``order``, ``b0``, ``wo``, ``wc``, ``h``,
-        ``k_ratio`` and the target.
+    n = int(order)
+    lim = GAIN_EXPONENT_LIMIT
+    lo, hi = 0.0, math.inf
+    free = "wo" if wc is not None else "wc"
 
-        Returns
-        -------
-        dict
-        """
-        d = dict(self.margins.to_dict())
-        d.update(order=int(self.design.order), b0=float(self.design.b0),
-                 wo=float(self.design.wo), wc=float(self.design.wc),
-                 h=None if self.design.h is None else float(self.design.h),
-                 k_ratio=float(self.design.wo / self.design.wc))
-        d["target"] = {"name": self.target, "value": self.value, "achieved": self.achieved,
-                       "free": self.free, "roots_rad_s": list(self.roots)}
-        return d
+    def cap(a, b):
+        nonlocal lo, hi
+        lo, hi = max(lo, a), min(hi, b)
 
+    def gain(what, key, log10):
+        # a gain of the fixed bandwidth alone: the message names the user's option
+        if not -lim <= log10 <= lim:
+            raise InvalidParameterError(
+                f"{nm(key)} makes the gain {what} = 1e{log10:.0f}, outside 1e-{lim:.0f} ... "
+                f"1e{lim:.0f} (every gain must be a finite double)")
 
-def _metric(m, target):
-    if m.closed_loop_stable is not True:
-        return None
-    v = getattr(m, TARGETS[target][0])
-    if v is None or not math.isfinite(v):
-        return None
-    return float(v)
+    kk = 3.0 if (k is None and wo is None and wc is None) else k
+    if free == "wc" and wo is None:
+        kk = float(kk)
+        k_lo, k_hi = 1.0 / MAX_WC_OVER_WO, 1.0 / MIN_WC_OVER_WO
+        if not (math.isfinite(kk) and k_lo <= kk <= k_hi):
+            raise InvalidParameterError(
+                f"{nm('k')} must be in [{k_lo:g}, {k_hi:g}] (wo = k wc; the documented range "
+                f"of wc/wo is [{MIN_WC_OVER_WO:g}, {MAX_WC_OVER_WO:g}]), got {kk:g}")
+        cap(10 ** (-lim / (n + 1)) / kk, 10 ** (lim / (n + 1)) / kk)  # wo^(n+1)
+        if h is not None:
+            cap(MIN_WO_H / (kk * h), max_wo_h / (kk * h))
+    if free == "wc":
+        cap(10 ** (-lim / n), 10 ** (lim / n))  # wc^n
+        cap((abs(b0) * 10 ** -lim) ** (1 / n), (abs(b0) * 10 ** lim) ** (1 / n))  # wc^n/|b0|
+        if wo is not None:
+            gain(f"wo^{n + 1}", "wo", (n + 1) * math.log10(wo))
+            if h is not None and not MIN_WO_H <= wo * h <= max_wo_h:
+                raise InvalidParameterError(
+                    f"{nm('wo')} * {nm('h')} must be in [{MIN_WO_H:g}, {max_wo_h:g}]"
+                    + (f" ({nm('max_wo_h')})" if max_wo_h != MAX_WO_H else "")
+                    + f", got {wo * h:.3g} (wo = {wo:.6g} rad/s, h = {h:.6g} s)")
+            cap(MIN_WC_OVER_WO * wo, MAX_WC_OVER_WO * wo)
+    else:
+        gain(f"wc^{n}", "wc", n * math.log10(wc))
+        gain(f"wc^{n} / |b0|", "wc", n * math.log10(wc) - math.log10(abs(b0)))
+        cap(10 ** (-lim / (n + 1)), 10 ** (lim / (n + 1)))  # wo^(n+1)
+        cap(wc / MAX_WC_OVER_WO, wc / MIN_WC_OVER_WO)
+        if h is not None:
+            cap(MIN_WO_H / h, max_wo_h / h)
+    if not lo <= hi:
+        given = ", ".join(f"{nm(a)} = {v:.6g}" for a, v in (("k", k), ("wo", wo), ("wc", wc),
+                                                              ("h", h)) if v is not None)
+        raise InvalidParameterError(
+            f"no {free} gives a valid design with {given or 'these options'}: wc/wo must be in "
+            f"[{MIN_WC_OVER_WO:g}, {MAX_WC_OVER_WO:g}], wo h in [{MIN_WO_H:g}, {max_wo_h:g}] "
+            "and every gain a finite double")
+    return lo * (1 + 1e-12), hi * (1 - 1e-12)
 
 
 def _default_range(plant, free, order, b0, wc_fixed, wo_fixed, k):
-    """A scan range (rad/s) for the free bandwidth."""
+    """A scan range (rad/s) for the free bandwidth, from the plant."""
     if free == "wo":
-        return 1.5 * wc_fixed, 50.0 * wc_fixed
+        return wc_fixed / MAX_WC_OVER_WO, wc_fixed / MIN_WC_OVER_WO
     if wo_fixed is not None:
-        return wo_fixed / 50.0, wo_fixed / 1.5
+        return wo_fixed * MIN_WC_OVER_WO, wo_fixed * MAX_WC_OVER_WO
     if is_frd(plant):
-        p = _as_control_frd(plant)
-        w = np.asarray(p.omega, dtype=float)
-        # the loop's crossover lies near 2 wc and its observer at k wc: keep both measured
-        return max(float(w[0]) * 2.0, 1e-300), float(w[-1]) / (2.0 * k)
+        w = np.asarray(_as_control_frd(plant).omega, dtype=float)
+        # the loop crosses over near wc: a decade below the data (to list designs whose
+        # crossover falls below them) up to the highest measured frequency
+        return float(w.min()) / 10.0, float(w.max())
     import control
 
-    roots = np.concatenate([np.atleast_1d(control.poles(plant)), np.atleast_1d(control.zeros(plant))])
-    mags = np.abs(roots[np.abs(roots) > 0])
+    roots = np.concatenate([np.atleast_1d(control.poles(plant)),
+                            np.atleast_1d(control.zeros(plant))])
+    mags = np.abs(roots[np.isfinite(roots) & (np.abs(roots) > 0)])
     base = abs(b0) ** (1.0 / order)
     if mags.size:
         return float(mags.min()) / 30.0, max(float(mags.max()), base) * 1000.0
     return base * 1e-3, base * 1e3
 
 
+# --------------------------------------------------------------------------------------------
+def _pair(m, attr, value):
+    """``(lo, hi)`` bounds of a margin: the analysis's when it gives them, else the value."""
+    r = getattr(m, attr, None)
+    if r is None:
+        return (value, value)
+    lo, hi = r
+    return (float(lo), float(hi))
+
+
+def _min_abs(lo, hi):
+    return 0.0 if lo <= 0 <= hi else min(abs(lo), abs(hi))
+
+
+def _flagged_intervals(lp) -> list:
+    """Measured intervals whose plant change is too large to interpolate: (w_i, w_i+1, why)."""
+    w = np.asarray(lp.omega, dtype=float)
+    P = np.asarray(lp.plant_response, dtype=complex)
+    if w.size < 3:
+        return []
+    dphi = np.degrees(np.angle(P[1:] / P[:-1]))
+    lm = np.log(np.abs(P))
+    u = np.log(w)
+    slope = np.diff(lm) / np.diff(u)
+    bend = np.zeros(w.size - 1)
+    # change of the log-log slope across each interval's ends, times its width
+    bend[1:] = np.maximum(bend[1:], np.abs(np.diff(slope)) * np.diff(u)[1:])
+    bend[:-1] = np.maximum(bend[:-1], np.abs(np.diff(slope)) * np.diff(u)[:-1])
+    out = []
+    for i in np.nonzero((np.abs(dphi) > _STEP_DEG) | (bend > _BEND))[0]:
+        why = (f"phase step {dphi[i]:+.0f} deg" if abs(dphi[i]) > _STEP_DEG
+               else f"ln|P| bends by {bend[i]:.2f}")
+        out.append((float(w[i]), float(w[i + 1]), why))
+    return out
+
+
+def unresolved_margins(margins, constraints: DesignConstraints | None = None,
+                       target: str | None = None) -> tuple:
+    """Why the data cannot confirm a measured loop's constraints (empty: they can).
+
+    With the analysis's resolution bounds (``Margins.resolution``, ``Margins.undecided``):
+    every band where the data leave a crossing open (``|L|`` may reach 1, or ``∠L`` -180°,
+    where the interpolated loop does not) counts unless the crossing cannot break a
+    constraint there: a hidden gain crossover where the phase of ``L`` stays, within the
+    data's bound, at least ``min_phase_margin_deg`` from -180°, a hidden phase crossover where
+    ``|L|`` stays at least ``min_gain_margin_db`` from 0 dB. (The margins the data do show are
+    judged over their bounds by :func:`check_constraints`; the stability verdict by its own
+    constraint.) Without such bounds, a crossover, a phase crossover or the Ms peak counts
+    when it lies on a measured interval where the plant's phase turns by more than 20 deg or
+    the slope of ``ln|P|`` bends by more than 0.25 between neighbours.
+
+    Parameters
+    ----------
+    margins : analysis.Margins
+        Margins of a loop (a model's are always resolved).
+    constraints : DesignConstraints, optional
+        The limits a hidden crossing is measured against (default: the defaults).
+    target : str, optional
+        The design's target (a key of :data:`TARGETS`); ``"noise_gain"`` adds its peak to the
+        margins judged without bounds.
+
+    Returns
+    -------
+    tuple of str
+        One sentence per band or margin the data leave open.
+    """
+    if margins.source != "measured":
+        return ()
+    c = DesignConstraints() if constraints is None else constraints
+    res = getattr(margins, "resolution", None)
+    if res is None:
+        return _flagged_margins(margins, target)
+    out = []
+    for u in getattr(margins, "undecided", ()):
+        if u.what == "gain crossover":
+            pm = _hidden_crossing_clearance(margins, res, u.rad_s_range, phase=True)
+            if pm < c.min_phase_margin_deg:
+                out.append(u.text() + (f" (a crossover there could have |PM| down to "
+                                       f"{max(pm, 0.0):.3g} deg)"))
+        elif u.what == "phase crossover":
+            gm = _hidden_crossing_clearance(margins, res, u.rad_s_range, phase=False)
+            if gm < c.min_gain_margin_db:
+                out.append(u.text() + (" (|L| there is not bounded away from 0 dB)"
+                                       if not math.isfinite(gm) or gm <= 0 else
+                                       f" (a gain margin there could be as small as "
+                                       f"{gm:.3g} dB)"))
+    return tuple(dict.fromkeys(out))
+
+
+def _hidden_crossing_clearance(m, res, band, *, phase: bool) -> float:
+    """Least distance, over a band and within the data's bound, of ``∠L`` from -180° (deg;
+    ``phase``) or of ``|L|`` from 0 dB (dB)."""
+    lp = m.loops
+    w = np.asarray(lp.omega, dtype=float)
+    lo, hi = band
+    i0 = max(int(np.searchsorted(w, lo, side="right")) - 1, 0)
+    i1 = min(int(np.searchsorted(w, hi, side="left")), w.size - 1)
+    worst = math.inf
+    for i in range(i0, max(i1, i0 + 1)):
+        if i + 1 >= w.size:
+            break
+        pts = np.geomspace(w[i], w[i + 1], 9)
+        L = lp.frequency_response("L", pts)
+        b = float(res.bound[i])
+        if phase:
+            # the phase is bounded even where the magnitude is not: it moves monotonically
+            # between the measured values there
+            pb = (abs(math.radians(float(res.phase_step_deg[i])))
+                  if bool(res.unbounded[i]) or not math.isfinite(b) else b)
+            d = float(np.min(math.pi - np.abs(np.angle(L)))) - pb
+            worst = min(worst, math.degrees(d))
+        else:
+            if bool(res.unbounded[i]) or not math.isfinite(b):
+                return -math.inf
+            d = float(np.min(np.abs(np.log(np.abs(L))))) - b
+            worst = min(worst, 20.0 * d / math.log(10.0))
+    return worst
+
+
+def _flagged_margins(margins, target):
+    """Margins on intervals too coarse to interpolate (the analysis gives no bounds)."""
+    out = []
+    flagged = _flagged_intervals(margins.loops)
+    items = [("gain crossover", c.rad_s) for c in margins.gain_crossovers]
+    items += [("phase crossover", g.rad_s) for g in margins.gain_margins]
+    items.append(("Ms peak", margins.ms_rad_s))
+    if target == "noise_gain":
+        items.append(("noise-gain peak", margins.noise_gain_peak_rad_s))
+    for what, w in items:
+        for a, b, why in flagged:
+            if a <= w <= b:
+                out.append(f"the {what} at {w:.4g} rad/s lies between measured points "
+                           f"{a:.4g} and {b:.4g} rad/s that the data do not resolve ({why})")
+                break
+    return tuple(out)
+
+
+def check_constraints(margins, constraints: DesignConstraints | None = None, *,
+                      target: str | None = None) -> tuple:
+    """The constraints a design's margins break (see :class:`DesignConstraints`).
+
+    On a measured plant with ``require_resolved`` every margin is judged over the bounds the
+    analysis gives it (the data's resolution): a constraint holds only when it holds over the
+    whole range the data allow, and a crossing the data may hide counts too
+    (:func:`unresolved_margins`). Without ``require_resolved`` the interpolated values are
+    judged. The closed-loop stability must be decided either way.
+
+    Parameters
+    ----------
+    margins : analysis.Margins
+        The design's margins on the plant.
+    constraints : DesignConstraints, optional
+        Default: the defaults.
+    target : str, optional
+        The design's target.
+
+    Returns
+    -------
+    tuple of Violation
+        Empty when every constraint holds.
+    """
+    c = DesignConstraints() if constraints is None else constraints
+    m = margins
+    out = []
+    measured = m.source == "measured"
+    bounds = not measured or c.require_resolved
+
+    def rng(obj, attr, value):
+        return _pair(obj, attr, value) if bounds else (value, value)
+
+    if m.closed_loop_stable is None:
+        why = next((u for u in getattr(m, "undecided", ()) if u.what == "stability"), None)
+        why = why.text() if why is not None else (m.reliability_notes[0] if m.reliability_notes
+                                                  else "no reason given")
+        out.append(Violation("decided", ("the data cannot decide the closed-loop stability: "
+                                         if measured else "the closed-loop stability is "
+                                         "numerically unreliable: ") + why))
+    elif m.closed_loop_stable is False:
+        ny = m.nyquist
+        extra = (f" (Z = N + P = {ny.closed_loop_unstable_poles})" if ny is not None else "")
+        out.append(Violation("stable", "the closed loop is unstable" + extra))
+    # the phase margin at every crossover
+    worst = None
+    for g in m.gain_crossovers:
+        lo, hi = rng(g, "phase_margin_range_deg", g.phase_margin_deg)
+        pm = min(_min_abs(lo, hi), abs(g.phase_margin_deg))
+        if pm < c.min_phase_margin_deg and (worst is None or pm < worst[0]):
+            worst = (pm, g)
+    if worst is not None:
+        pm, g = worst
+        within = ("" if pm == abs(g.phase_margin_deg) else
+                  f" (down to {pm:.3g} deg within the data's bound)")
+        out.append(Violation("phase_margin", f"|PM| = {abs(g.phase_margin_deg):.3g} deg"
+                             f"{within} at {g.rad_s:.4g} rad/s < {c.min_phase_margin_deg:g} deg"))
+    # every gain margin beyond +-min_gain_margin_db
+    gm_worst = None
+    for g in m.gain_margins:
+        db_lo, db_hi = getattr(g, "db_range", (g.db, g.db)) if bounds else (g.db, g.db)
+        gap = min(_min_abs(db_lo, db_hi), abs(g.db))
+        if gap < c.min_gain_margin_db and (gm_worst is None or gap < gm_worst[0]):
+            gm_worst = (gap, g)
+    if gm_worst is not None:
+        gap, g = gm_worst
+        within = ("" if gap == abs(g.db) else " (the data's bound reaches 0 dB)" if gap == 0
+                  else f" (within the data's bound, {gap:.3g} dB from 0 dB)")
+        out.append(Violation("gain_margin", f"gain margin {g.db:+.3g} dB{within} at "
+                             f"{g.rad_s:.4g} rad/s is inside +-{c.min_gain_margin_db:g} dB"))
+    ms_hi = max(rng(m, "ms_range", m.ms)[1], m.ms)
+    if ms_hi > c.max_ms:
+        within = "" if ms_hi == m.ms else f" (up to {ms_hi:.4g} within the data's bound)"
+        out.append(Violation("ms", f"Ms = {m.ms:.4g}{within} > {c.max_ms:g}"))
+    cs_hi = max(rng(m, "noise_gain_peak_range", m.noise_gain_peak)[1], m.noise_gain_peak)
+    if cs_hi > c.max_noise_gain:
+        within = ("" if cs_hi == m.noise_gain_peak else
+                  f" (up to {cs_hi:.4g} within the data's bound)")
+        out.append(Violation("noise_gain", f"max |C S| = {m.noise_gain_peak:.4g}{within} > "
+                             f"{c.max_noise_gain:g}"))
+    if measured and c.require_measured:
+        text = _outside_measured(m)
+        if text:
+            out.append(Violation("measured", text))
+    if measured and c.require_resolved:
+        texts = unresolved_margins(m, c, target)
+        if texts:
+            more = f" (and {len(texts) - 1} more)" if len(texts) > 1 else ""
+            out.append(Violation("resolved", texts[0] + more))
+    return tuple(out)
+
+
+def _outside_measured(m) -> str:
+    lo, hi = m.frequency_range_rad_s
+    tol = 1e-9
+    for what, w in ([("gain crossover", c.rad_s) for c in m.gain_crossovers]
+                    + [("phase crossover", g.rad_s) for g in m.gain_margins]):
+        if not lo * (1 - tol) <= w <= hi * (1 + tol):
+            side = "below" if w < lo else "above"
+            return (f"the {what} at {w:.4g} rad/s lies {side} the measured range "
+                    f"{lo:.4g} to {hi:.4g} rad/s")
+    try:
+        top = float(np.abs(m.loops.frequency_response("L", [hi])[0]))
+    except (AttributeError, ValueError):  # pragma: no cover - a loop without a response
+        top = 0.0
+    if top >= 1.0:
+        return (f"|L| = {top:.3g} at the highest measured frequency {hi:.4g} rad/s: gain "
+                "crossovers above the measured range are not excluded")
+    if not lo * (1 + tol) < m.ms_rad_s < hi * (1 - tol):
+        return (f"the Ms peak lies at the edge of the measured range ({m.ms_rad_s:.4g} rad/s): "
+                "the supremum may lie outside it")
+    return ""
+
+
+# --------------------------------------------------------------------------------------------
+def _target_value(m, target):
+    v = getattr(m, TARGETS[target][0])
+    if v is None or not math.isfinite(v):
+        return None
+    return float(v)
+
+
+def _distance(target, a, value):
+    """How far a target quantity is from the target (degrees, or |ln| of the ratio)."""
+    if target == "phase_margin":
+        return abs(a - value)
+    if a <= 0:
+        return math.inf
+    return abs(math.log(a / value))
+
+
+def _dips(xs, evaluate, target, value):
+    """Free bandwidths where the target quantity dips through the target between scan points.
+
+    A local extremum of the scan that comes within :data:`EXTREMUM_REACH` of the target
+    without reaching it may hide two roots between its neighbours (a tangency): the extremum
+    is searched (golden sections in ``ln x``, stopping as soon as the target is passed) and
+    the point past the target returned.
+    """
+    vals = [evaluate(x)[2] for x in xs]
+    out = []
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+    for i in range(1, len(xs) - 1):
+        a, v, b = vals[i - 1], vals[i], vals[i + 1]
+        if a is None or v is None or b is None:
+            continue
+        side = math.copysign(1.0, v - value)
+        # the scan comes nearest to the target at i, from one side, both neighbours farther
+        if not (side * (a - value) > side * (v - value) < side * (b - value)):
+            continue
+        if _distance(target, v, value) > EXTREMUM_REACH[target]:
+            continue
+
+        def f(u):
+            w = evaluate(math.exp(u))[2]
+            return math.inf if w is None else side * (w - value)
+
+        lo, mid, hi = math.log(xs[i - 1]), math.log(xs[i]), math.log(xs[i + 1])
+        fm = side * (v - value)
+        for _ in range(_DIP_STEPS):
+            # probe the larger side of the bracket (lo, mid, hi) around the best point mid
+            left = mid - lo > hi - mid
+            u = mid - (1 - ratio) * (mid - lo) if left else mid + (1 - ratio) * (hi - mid)
+            fu = f(u)
+            if fu < 0:
+                out.append(float(math.exp(u)))
+                break
+            if fu < fm:
+                lo, hi = (lo, mid) if left else (mid, hi)
+                mid, fm = u, fu
+            elif left:
+                lo = u
+            else:
+                hi = u
+    return out
+
+
+def _structure(m):
+    if m is None:
+        return None
+    return (m.closed_loop_stable, len(m.gain_crossovers), len(m.gain_margins))
+
+
 def design_to_spec(plant, *, b0: float, order: int = 2, target: str, value: float,
                    k: float | None = None, wo: float | None = None, wc: float | None = None,
                    h: float | None = None, p_on: str = "estimate", extra_delay: int = 0,
                    unstable_plant_poles: int = 0, plant_integrators: int = 0,
-                   search_range=None, scan_points: int = SCAN_POINTS) -> SpecDesignResult:
-    """The LADRC design meeting one target (see the module docstring).
+                   search_range=None, scan_points: int | None = None,
+                   constraints: DesignConstraints | None = None,
+                   names: dict | None = None) -> SpecDesignResult:
+    """The fastest LADRC design that meets a target and every constraint (module docstring).
+
+    Rule: of the roots of the target that meet every constraint, the one with the largest
+    free bandwidth; the other roots are returned in ``alternatives``.
 
     Parameters
     ----------
@@ -305,9 +1071,12 @@ def design_to_spec(plant, *, b0: float, order: int = 2, target: str, value: floa
     target : {'phase_margin', 'ms', 'crossover', 'noise_gain'}
         The quantity to meet.
     value : float
-        Its value (deg for the phase margin, rad/s for the crossover); > 0 (``ms`` > 1).
+        Its value (deg for the phase margin, rad/s for the crossover); > 0 (``ms`` > 1). It
+        must be compatible with the constraints (a phase margin at least their minimum, Ms
+        and noise gain at most their maximum).
     k : float, optional
-        ``wo/wc`` held while ``wc`` is solved for; default 3 when neither bandwidth is fixed.
+        ``wo/wc`` held while ``wc`` is solved for, in [0.1, 1000]; default 3 when neither
+        bandwidth is fixed.
     wo : float, optional
         Fixed observer bandwidth (rad/s): ``wc`` is solved for.
     wc : float, optional
@@ -323,10 +1092,17 @@ def design_to_spec(plant, *, b0: float, order: int = 2, target: str, value: floa
     plant_integrators : int, optional
         Integrators of a measured plant.
     search_range : (float, float), optional
-        Scan range of the free bandwidth (rad/s); default from the plant (the measured range,
-        or its poles and zeros) or, for a free ``wo``, ``1.5 ... 50`` times ``wc``.
+        Scan range of the free bandwidth (rad/s), within :func:`free_bandwidth_range`;
+        default from the plant (a measured plant: a decade below its lowest frequency to
+        its highest; a model: from its poles and zeros; a fixed bandwidth: the valid ratio
+        range), cut to the valid range.
     scan_points : int, optional
-        Points of the scan (>= 4).
+        Points of the initial scan (4 ... 400); default :data:`SCAN_PER_DECADE` a decade.
+    constraints : DesignConstraints, optional
+        Default: the tuner's (:class:`DesignConstraints`).
+    names : dict, optional
+        How the caller names the parameters in errors (``{"k": "--k", "search_range":
+        "--range"}``).
 
     Returns
     -------
@@ -335,40 +1111,67 @@ def design_to_spec(plant, *, b0: float, order: int = 2, target: str, value: floa
     Raises
     ------
     SpecificationNotMetError
-        No stable design in the range meets the target (the best value and where are given).
+        No root meets every constraint (the broken constraint and the best achievable are
+        named), or the data cannot decide.
     ValueError
-        Bad target or value, more than one of ``k``, ``wo``, ``wc`` given, a bad range, or
-        a design parameter out of range.
+        Bad target or value, a target that contradicts a constraint, more than one of ``k``,
+        ``wo``, ``wc``, a range outside the valid one, or a design parameter out of range.
     TypeError
         Parameters of the wrong type.
     """
+    names = {} if names is None else dict(names)
+
+    def nm(key):
+        return names.get(key, key)
+
     if target not in TARGETS:
         raise InvalidParameterError(f"target must be one of {', '.join(TARGETS)}, got "
                                     f"{target!r}")
+    cons = DesignConstraints() if constraints is None else constraints
+    if not isinstance(cons, DesignConstraints):
+        raise TypeError(f"constraints must be a DesignConstraints, got {type(cons).__name__}")
+    label, unit = TARGETS[target][2], TARGETS[target][1]
+    tname = nm(target)
     value = float(value)
     if not (math.isfinite(value) and value > 0):
-        raise InvalidParameterError(f"the {TARGETS[target][2]} target must be finite and > 0, "
-                                    f"got {value!r}")
+        raise InvalidParameterError(f"the {label} target {tname} must be finite and > 0, got "
+                                    f"{value!r}")
     if target == "ms" and value <= 1:
         raise InvalidParameterError(f"Ms = max |S| is at least 1 for any loop that rolls off: "
-                                    f"the target must be > 1, got {value!r}")
+                                    f"{tname} must be > 1, got {value!r}")
     if target == "phase_margin" and value >= 180:
-        raise InvalidParameterError(f"the phase margin target must be in (0, 180) deg, got "
-                                    f"{value!r}")
-    order = check_int("order", order, minimum=1)
-    scan_points = check_int("scan_points", scan_points, minimum=4, maximum=400)
+        raise InvalidParameterError(f"{tname} must be in (0, 180) deg, got {value!r}")
+    for tgt, limit, sense, key in (("phase_margin", cons.min_phase_margin_deg, "below",
+                                    "min_phase_margin_deg"),
+                                   ("ms", cons.max_ms, "above", "max_ms"),
+                                   ("noise_gain", cons.max_noise_gain, "above",
+                                    "max_noise_gain")):
+        if target == tgt and (value < limit if sense == "below" else value > limit):
+            raise InvalidParameterError(
+                f"{tname} = {value:g} is {sense} the constraint {nm(key)} = {limit:g}, which "
+                f"every design must meet: {'lower' if sense == 'below' else 'raise'} "
+                f"{nm(key)} to design for it")
+    order = check_int(nm("order"), order, minimum=1)
+    if scan_points is not None:
+        scan_points = check_int(nm("scan_points"), scan_points, minimum=4, maximum=400)
     given = [n for n, v in (("k", k), ("wo", wo), ("wc", wc)) if v is not None]
     if len(given) > 1:
-        raise InvalidParameterError(f"give at most one of k, wo, wc (the other bandwidth is "
-                                    f"solved for), got {', '.join(given)}")
-    for name, v in (("k", k), ("wo", wo), ("wc", wc)):
+        raise InvalidParameterError(f"give at most one of {nm('k')}, {nm('wo')}, {nm('wc')} "
+                                    f"(the other bandwidth is solved for), got "
+                                    f"{', '.join(nm(g) for g in given)}")
+    for key, v in (("k", k), ("wo", wo), ("wc", wc)):
         if v is not None and not (isinstance(v, (int, float, np.floating, np.integer))
-                                  and math.isfinite(v) and v > 0):
-            raise InvalidParameterError(f"{name} must be finite and > 0, got {v!r}")
+                                  and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+            raise InvalidParameterError(f"{nm(key)} must be finite and > 0, got {v!r}")
     free = "wo" if wc is not None else "wc"
     kk = 3.0 if (k is None and wo is None and wc is None) else (None if k is None else float(k))
-    # validate the fixed parameters once (b0, h, p_on) on a dummy design
-    LADRCDesign(order=order, b0=b0, wo=1.0, wc=1.0 / 3.0, h=h, p_on=p_on)
+    # the fixed parameters (b0, h, p_on) on a dummy design; the ranges below name the rest
+    LADRCDesign(order=order, b0=b0, wo=1.0, wc=1.0 / 3.0, h=None, p_on=p_on)
+    if h is not None and not (isinstance(h, (int, float, np.floating)) and math.isfinite(h)
+                              and h > 0):
+        raise InvalidParameterError(f"{nm('h')} must be finite and > 0 s, got {h!r}")
+    valid = free_bandwidth_range(order, b0, k=kk, wo=wo, wc=wc, h=h, max_wo_h=cons.max_wo_h,
+                                 names=names)
 
     def make(x):
         if free == "wo":
@@ -378,24 +1181,36 @@ def design_to_spec(plant, *, b0: float, order: int = 2, target: str, value: floa
         return LADRCDesign(order=order, b0=b0, wo=kk * x, wc=x, h=h, p_on=p_on)
 
     if search_range is None:
-        lo, hi = _default_range(plant, free, order, b0, wc, wo, kk or 3.0)
-        if h is not None:  # keep the observer below the Nyquist frequency
-            if free == "wo":
-                hi = min(hi, math.pi / h)
-            elif kk is not None:
-                hi = min(hi, math.pi / h / kk)
+        p_lo, p_hi = _default_range(plant, free, order, b0, wc, wo, kk or 3.0)
+        lo, hi = max(p_lo, valid[0]), min(p_hi, valid[1])
+        if not lo < hi:
+            raise InvalidParameterError(
+                f"the plant's range of {free} ({p_lo:.4g} to {p_hi:.4g} rad/s) lies outside "
+                f"the valid range {valid[0]:.4g} to {valid[1]:.4g} rad/s for these options: "
+                f"give {nm('search_range')}")
     else:
         try:
             lo, hi = (float(v) for v in search_range)
         except (TypeError, ValueError):
-            raise TypeError(f"search_range must be two numbers (rad/s), got "
+            raise TypeError(f"{nm('search_range')} must be two numbers (rad/s), got "
                             f"{search_range!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-        raise InvalidParameterError(f"the search range must satisfy 0 < lo < hi (rad/s), got "
-                                    f"({lo!r}, {hi!r})")
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+            raise InvalidParameterError(f"{nm('search_range')} must satisfy 0 < lo < hi "
+                                        f"(rad/s), got ({lo!r}, {hi!r})")
+        if lo < valid[0] * (1 - 1e-9) or hi > valid[1] * (1 + 1e-9):
+            raise InvalidParameterError(
+                f"{nm('search_range')} must lie within {valid[0]:.6g} to {valid[1]:.6g} rad/s "
+                f"(where every number of a design with these options is valid: wc/wo, the "
+                f"gains, wo h), got {lo:g} {hi:g}")
+        lo, hi = max(lo, valid[0]), min(hi, valid[1])
+
+    cache = {}
 
     def evaluate(x):
-        d = make(float(x))
+        x = float(x)
+        if x in cache:
+            return cache[x]
+        d = make(x)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
@@ -404,74 +1219,154 @@ def design_to_spec(plant, *, b0: float, order: int = 2, target: str, value: floa
                                   plant_integrators=plant_integrators)
             except (ArithmeticError, ValueError):
                 # a design the analysis cannot evaluate is no candidate
-                return d, None, None
-        return d, m, _metric(m, target)
+                m = None
+        cache[x] = (d, m, None if m is None else _target_value(m, target))
+        return cache[x]
 
-    xs = np.geomspace(lo, hi, scan_points)
-    evals = [evaluate(x) for x in xs]
-    vals = [e[2] for e in evals]
-    scan = {"x": [float(x) for x in xs], "value": vals,
-            "stable": [e[1] is not None and e[1].closed_loop_stable is True for e in evals]}
+    decades = math.log10(hi / lo)
+    n0 = scan_points or min(_MAX_SCAN, max(_MIN_SCAN, math.ceil(decades * SCAN_PER_DECADE) + 1))
+    xs = list(np.geomspace(lo, hi, n0))
+    for _ in range(REFINE_LEVELS):
+        # bisect where the loop's structure changes: roots come in pairs there
+        new = [math.sqrt(a * b) for a, b in zip(xs[:-1], xs[1:])
+               if _structure(evaluate(a)[1]) != _structure(evaluate(b)[1])]
+        if not new:
+            break
+        xs = sorted(xs + new)
+    for x in xs:
+        evaluate(x)
+    xs = sorted(xs + _dips(xs, evaluate, target, value))
     tol = TARGET_TOLERANCE[target]
 
-    def f(x):
+    def g(x):
         v = evaluate(x)[2]
-        return math.nan if v is None else v - value
+        if v is None:
+            # the target is undefined inside the bracket: no root there
+            raise ValueError("undefined")
+        return v - value
+
+    from scipy.optimize import brentq
 
     roots = []
-    for i in range(len(xs) - 1):
-        a, b = vals[i], vals[i + 1]
-        if a is None or b is None or (a - value) * (b - value) > 0:
+    for a, b in zip(xs[:-1], xs[1:]):
+        va, vb = evaluate(a)[2], evaluate(b)[2]
+        if va is None or vb is None or (va - value) * (vb - value) > 0:
             continue
-        if a == value:
-            roots.append(float(xs[i]))
+        if va == value:
+            roots.append(a)
             continue
+        if vb == value:
+            continue  # the next interval starts there
         try:
-            from scipy.optimize import brentq
-
-            r = brentq(lambda x: _finite(f(x)), xs[i], xs[i + 1], xtol=1e-10 * xs[i],
-                       rtol=1e-12, maxiter=100)
+            r = brentq(g, a, b, xtol=1e-8 * a, rtol=1e-8, maxiter=60)
         except (ValueError, RuntimeError):
             continue
         v = evaluate(r)[2]
-        err = math.inf if v is None else (abs(v - value) if target == "phase_margin"
-                                          else abs(v - value) / value)
-        if err <= tol:
+        if v is not None and (abs(v - value) if target == "phase_margin"
+                              else abs(v - value) / value) <= tol:
             roots.append(float(r))
-    if vals[-1] is not None and vals[-1] == value:
+    if evaluate(xs[-1])[2] == value:
         roots.append(float(xs[-1]))
+    roots = sorted(set(roots))
+
+    def candidate(x):
+        d, m, v = evaluate(x)
+        return Candidate(x=float(x), design=d, margins=m, achieved=v,
+                         achieved_range=_pair(m, _TARGET_RANGES[target], v),
+                         violations=check_constraints(m, cons, target=target))
+
+    cands = [candidate(r) for r in roots if evaluate(r)[1] is not None]
+    scan_x = sorted(cache)
+    scan = {"x": scan_x, "value": [cache[x][2] for x in scan_x],
+            "stable": [cache[x][1] is not None and cache[x][1].closed_loop_stable is True
+                       for x in scan_x],
+            # every constraint holds (the target aside)
+            "meets": [cache[x][1] is not None and cache[x][2] is not None
+                      and not check_constraints(cache[x][1], cons, target=target)
+                      for x in scan_x]}
+    ok = [c for c in cands if c.meets]
+    if ok:
+        best = max(ok, key=lambda c: c.x)
+        return SpecDesignResult(design=best.design, margins=best.margins, target=target,
+                                value=value, achieved=best.achieved, free=free,
+                                roots=tuple(c.x for c in cands), scan=scan, constraints=cons,
+                                alternatives=tuple(c for c in cands if c is not best),
+                                search_range=(lo, hi), achieved_range=best.achieved_range)
+    _not_met(target, value, free, kk, lo, hi, cands, cache, cons, scan)
+
+
+def _violations_text(violations) -> str:
+    """The first broken constraint in full, the others by name."""
+    if not violations:
+        return "every constraint holds"
+    first, rest = violations[0], violations[1:]
+    return first.text + (f"; it also breaks {', '.join(v.name for v in rest)}" if rest else "")
+
+
+def _not_met(target, value, free, kk, lo, hi, cands, cache, cons, scan):
+    """Raise SpecificationNotMetError: what is broken, and the best achievable."""
     label, unit = TARGETS[target][2], TARGETS[target][1]
-    if not roots:
-        ok = [(abs(v - value), x, v, e) for x, v, e in zip(xs, vals, evals) if v is not None]
-        if not ok:
+    u = f" {unit}" if unit else ""
+    where = (f"{free} in {lo:.4g} to {hi:.4g} rad/s"
+             + (f" with k = wo/wc = {kk:g}" if kk and free == "wc" else ""))
+    # the best achievable: nearest to the target among the evaluated designs meeting every
+    # constraint; ties to the larger bandwidth
+    feasible = [(_distance(target, cache[x][2], value), -x, x, *cache[x])
+                for x, ok in zip(scan["x"], scan["meets"]) if ok]
+    best = best_x = best_v = None
+    if feasible:
+        _, _, best_x, d, m, best_v = min(feasible)
+        best = SpecDesignResult(design=d, margins=m, target=target, value=value,
+                                achieved=best_v, free=free, roots=tuple(c.x for c in cands),
+                                scan=scan, constraints=cons, search_range=(lo, hi),
+                                achieved_range=_pair(m, _TARGET_RANGES[target], best_v))
+    if best is not None:
+        edge = " (an end of the range)" if best_x in (min(cache), max(cache)) else ""
+        achievable = (f"the best achievable meeting every constraint is {best_v:.4g}{u} at "
+                      f"{free} = {best_x:.4g} rad/s{edge}")
+    else:
+        achievable = "no design in the range meets every constraint"
+    undecided = False
+    if cands:
+        fastest = max(cands, key=lambda c: c.x)
+        only_data = [c for c in cands if set(c.broken) <= {"decided", "resolved"}]
+        if only_data:
+            pick = max(only_data, key=lambda c: c.x)
+            undecided = True
+            head = (f"the data cannot decide whether the {label} target {value:g}{u} is met: "
+                    f"at its root {free} = {pick.x:.4g} rad/s "
+                    + _violations_text(pick.violations))
+            violations = pick.violations
+        else:
+            roots = ", ".join(f"{c.x:.4g}" for c in sorted(cands, key=lambda c: c.x))
+            head = (f"the {label} target {value:g}{u} is reached at {free} = {roots} rad/s "
+                    f"but no root meets every constraint: at {free} = {fastest.x:.4g} rad/s "
+                    + _violations_text(fastest.violations))
+            violations = fastest.violations
+        msg = f"{head}; {achievable}"
+    else:
+        # no root: say why with the scanned design nearest to the target
+        near = [(_distance(target, v, value), -x, x, m) for x, (d, m, v) in cache.items()
+                if m is not None and v is not None]
+        if not near:
             raise SpecificationNotMetError(
-                f"no {free} in {lo:.4g} to {hi:.4g} rad/s gives a stable closed loop, so no "
-                f"{label} can be met", target=target, value=value, best_value=None,
-                best_at=None, free=free)
-        _, x, v, e = min(ok, key=lambda t: t[0])
-        edge = " (an end of the range)" if x in (xs[0], xs[-1]) else ""
-        hint = ""
+                f"the {label} is not defined for any {where} (no design could be evaluated, "
+                "or no loop crosses over)", target=target, value=value, best_value=None,
+                best_at=None, free=free, search_range=(lo, hi), constraints=cons)
+        _, _, xn, mn = min(near)
+        violations = check_constraints(mn, cons, target=target)
+        msg = f"the {label} target {value:g}{u} cannot be met for {where}: {achievable}"
+        if best is None and violations:
+            msg += (f" (nearest to the target, {free} = {xn:.4g} rad/s: "
+                    + _violations_text(violations) + ")")
         if target in ("phase_margin", "ms") and free == "wc" and kk is not None:
-            hint = ("; on b/s^n the phase margin and Ms depend on k = wo/wc only: change k, or "
-                    "fix wc and solve for wo")
-        best = SpecDesignResult(design=e[0], margins=e[1], target=target, value=value,
-                                achieved=v, free=free, roots=(), scan=scan)
-        raise SpecificationNotMetError(
-            f"the {label} target {value:g} {unit} cannot be met for {free} in {lo:.4g} to "
-            f"{hi:.4g} rad/s: the best achievable is {v:.4g} {unit} at {free} = {x:.4g} rad/s"
-            f"{edge}" + (f" with k = wo/wc = {kk:g}" if kk and free == "wc" else "") + hint,
-            target=target, value=value, best_value=v, best_at=float(x), free=free, best=best)
-    x = max(roots) if free == "wc" else min(roots)
-    d, m, v = evaluate(x)
-    # the returned margins keep their cautions (the scan silenced them)
-    m = plant_margins(d, plant, extra_delay=extra_delay, unstable_plant_poles=unstable_plant_poles,
-                      plant_integrators=plant_integrators)
-    return SpecDesignResult(design=d, margins=m, target=target, value=value, achieved=float(v),
-                            free=free, roots=tuple(sorted(roots)), scan=scan)
-
-
-def _finite(v):
-    if not math.isfinite(v):
-        # an unstable or unevaluable point inside a bracket: no root there
-        raise ValueError("the target is undefined inside the bracket")
-    return v
+            msg += ("; on b/s^n the phase margin and Ms depend on k = wo/wc only: change k, "
+                    "or fix wc and solve for wo")
+        undecided = best is None and bool(violations) and set(
+            v.name for v in violations) <= {"decided", "resolved"}
+        if undecided:
+            msg = "the data cannot decide: " + msg
+    raise SpecificationNotMetError(
+        msg, target=target, value=value, best_value=best_v, best_at=best_x, free=free,
+        best=best, candidates=tuple(sorted(cands, key=lambda c: c.x)), violations=violations,
+        undecided=undecided, search_range=(lo, hi), constraints=cons)

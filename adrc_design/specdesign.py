@@ -1012,8 +1012,10 @@ def _dips(xs, evaluate, target, value):
         if a is None or v is None or b is None:
             continue
         side = math.copysign(1.0, v - value)
-        # the scan comes nearest to the target at i, from one side, both neighbours farther
-        if not (side * (a - value) > side * (v - value) < side * (b - value)):
+        # the scan comes nearest to the target at i, from one side, both neighbours farther by
+        # more than the target's tolerance (a plateau, flat to round-off, is no extremum)
+        tol = TARGET_TOLERANCE[target] * (1.0 if target == "phase_margin" else abs(value))
+        if not (side * (a - v) > tol and side * (b - v) > tol and side * (v - value) > 0):
             continue
         if _distance(target, v, value) > EXTREMUM_REACH[target]:
             continue
@@ -1311,11 +1313,14 @@ def _not_met(target, value, free, kk, lo, hi, cands, cache, cons, scan):
              + (f" with k = wo/wc = {kk:g}" if kk and free == "wc" else ""))
     # the best achievable: nearest to the target among the evaluated designs meeting every
     # constraint; ties to the larger bandwidth
-    feasible = [(_distance(target, cache[x][2], value), -x, x, *cache[x])
+    feasible = [(_distance(target, cache[x][2], value), x, *cache[x])
                 for x, ok in zip(scan["x"], scan["meets"]) if ok]
     best = best_x = best_v = None
     if feasible:
-        _, _, best_x, d, m, best_v = min(feasible)
+        # ties (to the target's tolerance: a plateau flat to round-off) to the larger bandwidth
+        near = min(f[0] for f in feasible) + TARGET_TOLERANCE[target]
+        _, best_x, d, m, best_v = max((f for f in feasible if f[0] <= near),
+                                      key=lambda f: f[1])
         best = SpecDesignResult(design=d, margins=m, target=target, value=value,
                                 achieved=best_v, free=free, roots=tuple(c.x for c in cands),
                                 scan=scan, constraints=cons, search_range=(lo, hi),
@@ -1359,9 +1364,12 @@ def _not_met(target, value, free, kk, lo, hi, cands, cache, cons, scan):
         if best is None and violations:
             msg += (f" (nearest to the target, {free} = {xn:.4g} rad/s: "
                     + _violations_text(violations) + ")")
-        if target in ("phase_margin", "ms") and free == "wc" and kk is not None:
-            msg += ("; on b/s^n the phase margin and Ms depend on k = wo/wc only: change k, "
-                    "or fix wc and solve for wo")
+        vals = [v for v in scan["value"] if v is not None]
+        spread = (max(vals) - min(vals)) if target == "phase_margin" else math.log(
+            max(vals) / min(vals)) if vals and min(vals) > 0 else math.inf
+        if free == "wc" and kk is not None and spread <= 10 * TARGET_TOLERANCE[target]:
+            msg += (f"; the {label} does not change with wc here (on b/s^n it depends on "
+                    "k = wo/wc only): change k, or fix wc and solve for wo")
         undecided = best is None and bool(violations) and set(
             v.name for v in violations) <= {"decided", "resolved"}
         if undecided:

@@ -195,7 +195,8 @@ def test_every_root_breaking_a_constraint_is_not_met():
     # the best achievable is the scanned design nearest to 45 deg that meets every constraint
     feasible = [(abs(v - 45.0), x) for x, v, ok in zip(e.best.scan["x"], e.best.scan["value"],
                                                        e.best.scan["meets"]) if ok]
-    assert e.best_at == min(feasible)[1]
+    near = min(feasible)[0] + 0.05  # ties to the target's tolerance go to the larger wo
+    assert e.best_at == max(x for dist, x in feasible if dist <= near)
     assert not check_constraints(e.best.margins, cons)
     assert e.to_dict()["met"] is False and len(e.to_dict()["alternatives"]) == 2
 
@@ -258,7 +259,7 @@ def test_default_k3_cannot_reach_45_deg_and_says_where(measured):
     assert e.best_value is not None and e.best_value < 45.0 and e.best_at > 0
     assert e.best.design.wo == pytest.approx(3 * e.best.design.wc)
     vals = [v for v, ok in zip(e.best.scan["value"], e.best.scan["meets"]) if ok]
-    assert e.best_value == max(vals)
+    assert e.best_value == pytest.approx(max(vals), abs=0.05)
     assert "\n" not in str(e)
 
 

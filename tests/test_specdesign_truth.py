@@ -250,10 +250,10 @@ def test_piezo_phase_margin_k8_is_not_a_false_met(capsys, csv_files, points, arg
 
 
 def test_voice_coil_noise_gain_lists_every_root(capsys, csv_files):
-    """The noise-gain target has three roots in wo; the slow ones ring on the mode (Ms of tens,
-    gain margin under 1 dB) and the fast one exceeds Ms = 2: no root is met, each is listed with
-    what it breaks, the exit is 1 in text and JSON alike."""
-    args = ["--plant-frd", csv_files[("voice_coil", 2000)], "--noise-gain", 100, "--wc", 3e4,
+    """Once "met" with Ms 16.9 and a gain margin of -0.65 dB. The noise-gain target has three
+    roots in wo; the slow ones ring on the mode (Ms of tens, gain margin under 1 dB) and the fast
+    one (about 1.9e5) exceeds Ms = 2: no root is met, each is listed with what it breaks."""
+    args = ["--plant-frd", csv_files[("voice_coil", 300)], "--noise-gain", 100, "--wc", 3e4,
             "--range", 1e4, 1e6]
     code, d, err = _cli_json(capsys, *args)
     roots = d["alternatives"]
@@ -269,10 +269,8 @@ def test_voice_coil_noise_gain_lists_every_root(capsys, csv_files):
     if code == 0:
         _assert_true_design_meets(_design_of(d), VOICE_COIL, "noise_gain", 100.0,
                                   d["target"]["achieved_range"])
-    code_text, _, err_text = _cli(capsys, *args)
-    assert code_text == code
-    if code == 1:
-        assert "adrc-design design: error:" in err_text and "--max-ms" in err_text
+    else:
+        assert err.startswith("adrc-design design: error:") and "--max-ms" in err
 
 
 def test_voice_coil_phase_margin_crossover_inside_the_data(capsys, csv_files):

@@ -454,7 +454,8 @@ class SpecificationNotMetError(AdrcDesignError):
         The constraints the fastest root breaks (without a root: those of the scanned design
         nearest to the target).
     undecided : bool, optional
-        True when it is the data that cannot decide (the message begins so).
+        True when the data cannot decide: the reported design's stability is not decided, or
+        its root breaks nothing but what the data leave open (the message says so).
     search_range : tuple of float, optional
         The scanned range (rad/s).
     constraints : DesignConstraints, optional
@@ -1348,6 +1349,7 @@ def _not_met(target, value, free, kk, lo, hi, cands, cache, cons, scan):
                     f"but no root meets every constraint: at {free} = {fastest.x:.4g} rad/s "
                     + _violations_text(fastest.violations))
             violations = fastest.violations
+            undecided = "decided" in fastest.broken
         msg = f"{head}; {achievable}"
     else:
         # no root: say why with the scanned design nearest to the target
@@ -1359,9 +1361,10 @@ def _not_met(target, value, free, kk, lo, hi, cands, cache, cons, scan):
                 "or no loop crosses over)", target=target, value=value, best_value=None,
                 best_at=None, free=free, search_range=(lo, hi), constraints=cons)
         _, _, xn, mn = min(near)
-        violations = check_constraints(mn, cons, target=target)
+        # no design reaches the target: the constraints are the reason only when none holds
+        violations = () if best is not None else check_constraints(mn, cons, target=target)
         msg = f"the {label} target {value:g}{u} cannot be met for {where}: {achievable}"
-        if best is None and violations:
+        if violations:
             msg += (f" (nearest to the target, {free} = {xn:.4g} rad/s: "
                     + _violations_text(violations) + ")")
         vals = [v for v in scan["value"] if v is not None]
@@ -1370,10 +1373,7 @@ def _not_met(target, value, free, kk, lo, hi, cands, cache, cons, scan):
         if free == "wc" and kk is not None and spread <= 10 * TARGET_TOLERANCE[target]:
             msg += (f"; the {label} does not change with wc here (on b/s^n it depends on "
                     "k = wo/wc only): change k, or fix wc and solve for wo")
-        undecided = best is None and bool(violations) and set(
-            v.name for v in violations) <= {"decided", "resolved"}
-        if undecided:
-            msg = "the data cannot decide: " + msg
+        undecided = "decided" in {v.name for v in violations}
     raise SpecificationNotMetError(
         msg, target=target, value=value, best_value=best_v, best_at=best_x, free=free,
         best=best, candidates=tuple(sorted(cands, key=lambda c: c.x)), violations=violations,

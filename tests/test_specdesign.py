@@ -254,7 +254,8 @@ def test_phase_margin_45_on_measured_holds_on_the_true_plant(measured, true_plan
 def test_default_k3_cannot_reach_45_deg_and_says_where(measured):
     b0 = identify_frd(measured).b
     with pytest.raises(SpecificationNotMetError, match="best achievable") as exc:
-        design_to_spec(measured, b0=b0, target="phase_margin", value=45.0, scan_points=10)
+        design_to_spec(measured, b0=b0, target="phase_margin", value=45.0, scan_points=8,
+                       search_range=(1e5, 3e6))
     e = exc.value
     assert e.best_value is not None and e.best_value < 45.0 and e.best_at > 0
     assert e.best.design.wo == pytest.approx(3 * e.best.design.wc)

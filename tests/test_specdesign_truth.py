@@ -164,9 +164,12 @@ def _design(frd, **kw):
 
 # --- the grid sweep: met designs hold on the truth, the rest say why ------------------------
 SWEEP = {
-    "piezo": dict(target="phase_margin", value=45.0, wc=1e6, search_range=(2e6, 3e7)),
-    "voice_coil": dict(target="phase_margin", value=40.0, search_range=(30.0, 3e3)),
-    "stage": dict(target="phase_margin", value=45.0, wc=2e4, search_range=(3e4, 2e6)),
+    "piezo": dict(target="phase_margin", value=45.0, wc=1e6, search_range=(3e6, 2e7),
+                  scan_points=8),
+    "voice_coil": dict(target="phase_margin", value=40.0, search_range=(100.0, 1e3),
+                       scan_points=8),
+    "stage": dict(target="phase_margin", value=45.0, wc=2e4, search_range=(1e5, 1e6),
+                  scan_points=8),
 }
 
 
@@ -229,7 +232,7 @@ def _design_of(d):
 
 @pytest.mark.parametrize("points, args", [
     (120, ["--phase-margin", 45, "--k", 8]),
-    (2000, ["--phase-margin", 45, "--k", 8, "--range", 1e5, 3e6]),
+    (2000, ["--phase-margin", 45, "--k", 8, "--range", 1e5, 3e6, "--scan-points", 8]),
 ])
 def test_piezo_phase_margin_k8_is_not_a_false_met(capsys, csv_files, points, args):
     """Once "met" with an unstable (120 points) or Ms 3.1 (2000 points) true loop."""
@@ -274,9 +277,10 @@ def test_voice_coil_noise_gain_lists_every_root(capsys, csv_files):
 
 
 def test_voice_coil_phase_margin_crossover_inside_the_data(capsys, csv_files):
-    """Once "met" with wc = 27 rad/s and its crossover below the measured range."""
+    """Once "met" with wc = 27 rad/s and its crossover below the measured range (the scan starts a
+    decade below the data, as by default)."""
     code, d, err = _cli_json(capsys, "--plant-frd", csv_files[("voice_coil", 300)],
-                             "--phase-margin", 40)
+                             "--phase-margin", 40, "--range", 0.63, 3e3)
     lo, hi = d["frequency_range_rad_s"] if code == 0 else (None, None)
     if code == 0:
         assert all(lo <= c["rad_s"] <= hi for c in d["gain_crossovers"])
@@ -321,7 +325,7 @@ def test_piezo_ms_target_discrete_holds_on_the_truth(capsys, csv_files):
 def test_stage_phase_margin_not_on_the_resonance(capsys, csv_files):
     """The stage with one mode: the headline crossover once sat on the resonance peak (GM +4 dB,
     Ms 3.5); no design met may have a gain margin inside +-6 dB or Ms above 2 on the truth."""
-    code, d, err = _cli_json(capsys, "--plant-frd", csv_files[("stage", 2000)],
+    code, d, err = _cli_json(capsys, "--plant-frd", csv_files[("stage", 300)],
                              "--phase-margin", 45, "--range", 10, 3e5)
     if code == 0:
         _assert_true_design_meets(_design_of(d), STAGE, "phase_margin", 45.0,

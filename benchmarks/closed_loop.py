@@ -51,7 +51,8 @@ from adrc_design.paper import (
 )
 from sim import _closed_loop_kernels as KERNELS
 from sim.actuator import discretize
-from sim.closed_loop import PlantVariation, hysteresis_arrays, simulate_batch
+from sim.closed_loop import PlantVariation, simulate_batch
+from sim.models import _preisach_parts
 from sim.controllers import DiscreteLADRC
 from sim.hysteresis import demagnetizing_history
 
@@ -203,6 +204,12 @@ def build_c(workdir):
     return fn, " ".join(os.path.basename(c) if c == C_SOURCE else c for c in cmd)
 
 
+def hysteresis_arrays(model):
+    """``(thresholds, everett, istate0, fstate0)`` of the demagnetized start of ``model``."""
+    _, ist, fst = _preisach_parts(model)
+    return model.thresholds, model.everett, ist, fst
+
+
 def c_inputs(ctrl, sc, actuator, model, plant=None, seed=None):
     """The C twin's inputs built from the public objects (not from the kernel's arguments)."""
     h = sc.h
@@ -242,7 +249,7 @@ class KernelReplay:
     every array argument is copied before each replay (the kernel advances its states in place).
     """
 
-    def __init__(self, name="ladrc_serial"):
+    def __init__(self, name="closed_loop_serial"):
         self.name = name
         self.args = None
 

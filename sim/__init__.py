@@ -1,4 +1,5 @@
-"""Time-domain simulation: Preisach hysteresis, the piezo actuator, scenarios and closed-loop kernels.
+"""Time-domain simulation: hysteresis, plant models (any LTI plant, the piezo actuator), scenarios and
+closed-loop kernels.
 
 Public names are loaded lazily (PEP 562), so ``import sim`` imports neither numba nor matplotlib
 and compiles nothing; the first use of e.g. ``sim.PreisachModel`` imports :mod:`sim.hysteresis`
@@ -27,6 +28,8 @@ _LAZY = {
     "PiezoParameters": "sim.actuator",
     "linearize": "sim.actuator",
     "linearize_ss": "sim.actuator",
+    "LTIModel": "sim.models",
+    "PiezoModel": "sim.models",
     "Scenario": "sim.scenario",
     "SineReference": "sim.references",
     "TriangleReference": "sim.references",

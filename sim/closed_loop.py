@@ -1,26 +1,30 @@
-"""Closed-loop simulation of the piezo actuator with a discrete controller (one run or a batch).
+"""Closed-loop simulation of a plant model with a discrete controller (one run or a batch).
 
 Public API
 ----------
-:func:`simulate` runs one trajectory, :func:`simulate_batch` many in parallel (numba ``prange``
-over the batch; chunked in Python so a long batch shows progress and can be interrupted).
-A batch combines, row by row (each argument of length 1 or ``B``): controllers (all of one kind),
-plant variations (:class:`PlantVariation`: hysteresis density scale and input shift, ``b``
-mismatch) and noise seeds. Results are frozen dataclasses, time first.
+:func:`simulate` runs one trajectory, :func:`simulate_batch` many, in parallel over the rows on
+every core (numba ``prange``; chunked in Python so a long batch shows progress and can be
+interrupted; the compiled kernel releases the GIL, so threads run batches side by side).
+A batch combines, row by row (each argument of length 1 or ``B``): controllers (all LADRC or
+all PID-type), plant models (:class:`sim.models.LTIModel` and :class:`sim.models.PiezoModel`,
+each row its own), plant variations (:class:`PlantVariation`) and noise seeds. Every row is
+computed in the same order as alone: a row of a batch equals the same run alone bit for bit.
+Results are frozen dataclasses, time first (:class:`SimulationResult`, :class:`BatchResult`).
 
 Loop, per controller sample ``k`` (time ``k h``; :mod:`sim.scenario` for the signals)::
 
-    y(k)   = x(kh) + d_out(k)                 true output (the error figures use it)
+    y(k)   = x(k) + d_out(k)                  true output (the error figures use it)
     y_m(k) = y(k) + n_fb(k)                   measurement
     r_c(k) = r(k) + n_ref(k)                  reference seen by the controller
     u(k)   = controller(r_c, y_m, applied u(k-1))
-    u_a(k) = clip(u(k), -u_max, u_max)        amplifier saturation
-    plant over [kh, (k+1)h) with input u_a(k) + d_in(k)   (see sim._closed_loop_kernels)
+    u_a(k) = clip(u(k), u_min, u_max)         amplifier limits
+    plant over [kh, (k+1)h) driven by u_a(k) and d_in(k)   (sim.models: where each enters)
 
 The noise is generated beforehand in numpy from seeded generators (:meth:`Scenario.noise`), so a
-run depends only on its inputs: same seed, same result; batch rows equal one-by-one runs.
-A run whose position or control becomes non-finite or exceeds the bounds raises
-:class:`SimulationDivergedError` naming the signal, the time and the batch row.
+run depends only on its inputs: same seed, same result. A run whose output or control becomes
+non-finite or exceeds the bounds raises :class:`SimulationDivergedError` naming the row, the
+time and the signal, or with ``on_divergence="record"`` is recorded in the result (every other
+row runs to the end).
 """
 
 from __future__ import annotations
@@ -34,10 +38,19 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.linalg
 
-from .actuator import PiezoParameters, discretize
+from .actuator import PiezoParameters
 from .controllers import DiscreteLADRC, InverseFeedforwardPID, PIDController
-from .hysteresis import PreisachModel, PreisachState
+from .hysteresis import PreisachModel
 from .metrics import ideal_closed_loop
+from .models import (
+    LTIModel,
+    PiezoModel,
+    _hysteresis_width,
+    _n_inputs,
+    _pack_model,
+    _preisach_parts,
+    _Tables,
+)
 from .scenario import Scenario
 
 __all__ = [
@@ -47,8 +60,10 @@ __all__ = [
     "SimulationDivergedError",
     "simulate",
     "simulate_batch",
-    "hysteresis_arrays",
 ]
+
+#: ``on_divergence`` values
+DIVERGENCE_MODES = ("raise", "record")
 
 
 class SimulationDivergedError(RuntimeError):
@@ -79,18 +94,19 @@ class SimulationDivergedError(RuntimeError):
 
 @dataclass(frozen=True)
 class PlantVariation:
-    """Per-trajectory deviation of the true plant from the nominal one.
+    """Per-trajectory deviation of the true plant from its model.
 
     Parameters
     ----------
     hysteresis_scale : float
-        Multiplies the Preisach density (loop height); 1 nominal, > 0. ``1.2`` is a
+        Multiplies the hysteresis: the Preisach density (loop height), or a Prandtl-Ishlinskii
+        operator's play weights (its linear part kept); 1 nominal, > 0. ``1.2`` is a
         hysteresis drift of +20 %.
     hysteresis_shift : float
-        Shift ``c`` of the loop along the input: ``P_c[v] = P[v - c]`` (reference units).
+        Shift ``c`` of the loop along its input: ``P_c[v] = P[v - c]``.
     b_scale : float
-        Multiplies the actuator gain ``b = K/m`` (b mismatch; ``b0`` of the controller unchanged),
-        > 0.
+        Multiplies the plant's input gain (piezo: ``b = K/m``; LTI: ``B`` and ``D``); ``b0``
+        of the controller unchanged. > 0.
     """
 
     hysteresis_scale: float = 1.0
@@ -110,43 +126,57 @@ class PlantVariation:
             raise ValueError(f"b_scale must be > 0, got {self.b_scale!r}")
 
 
-@dataclass(frozen=True, eq=False)
-class SimulationResult:
-    """One closed-loop trajectory (arrays of length ``T``; time first).
+# ----------------------------------------------------------------------------- results
+_TRACE_NAMES = ("t", "y", "u", "u_applied", "r", "x", "v", "aux")
 
+_FIELDS_DOC = """
     Attributes
     ----------
-    t : ndarray
-        Sample times (s).
-    y : ndarray
+    t : ndarray, shape (T,)
+        Sample times (s), shared by all rows.
+    y : ndarray, shape {S}
         True output ``x + d_out`` at the samples.
-    u : ndarray
-        Controller output (before saturation).
-    u_applied : ndarray
-        Applied control (after saturation, without the input disturbance).
-    r : ndarray
-        Commanded reference (no noise).
-    x : ndarray
-        Actuator position.
-    v : ndarray
-        Internal elongation ``v`` with ``x = (I + P)[v]``.
-    aux : ndarray
-        LADRC: the total-disturbance estimate ``z_{n+1}``; PID: the feedforward ``u_ff``.
+    u : ndarray, shape {S}
+        Controller output (before the amplifier limits).
+    u_applied : ndarray, shape {S}
+        Applied control (clipped; before the delay and the input disturbance).
+    r : ndarray, shape (T,)
+        Commanded reference (no noise), shared by all rows.
+    x : ndarray, shape {S}
+        Plant output: the piezo's position, an LTI model's ``C xi + D v(k-1)``.
+    v : ndarray, shape {S}
+        The plant's internal input: the piezo's elongation ``v`` (``x = (I + P)[v]``), an LTI
+        model's linear-part input held over the sample (its hysteresis output).
+    aux : ndarray, shape {S}
+        LADRC: the total-disturbance estimate ``z_{{n+1}}``; PID: the feedforward ``u_ff``.
     controller : str
-        'ladrc', 'pid' or 'inverse-pid'.
-    u_max : float
-        Amplifier saturation used.
-    seed : int
+        'ladrc', 'pid', 'inverse-pid' or 'pid-mixed' (PID rows with and without
+        feedforward).
+    u_min, u_max : {F}
+        Amplifier limits.
+    seed : {I}
         Noise seed.
-    plant : PlantVariation
-        The deviation of the true plant.
-    y_ideal : ndarray or None
-        The ideal closed loop ``wc^n / (s + wc)^n r`` the run is measured against (when the
-        simulation was given ``ideal_wc``).
-    ideal_wc : float or None
-        Its bandwidth ``wc``.
-    """
+    plant : {P}
+        The deviation of the true plant from its model.
+    model : {M}
+        The plant model (:class:`sim.models.LTIModel` or :class:`sim.models.PiezoModel`).
+    diverged : {D}
+        Whether the run diverged (only with ``on_divergence="record"``; the traces are then NaN
+        from the first sample each signal did not reach).
+    divergence : {E}
+        The :class:`SimulationDivergedError` describing the divergence (row, time, signal,
+        value, bound), or None.
+    y_ideal : ndarray, shape {S}, or None
+        The ideal closed loop the run is measured against (when the simulation was given
+        ``ideal_wc``).
+    ideal_wc : {W} or None
+        Its bandwidth ``wc`` (rad/s).
+"""
 
+
+@dataclass(frozen=True, eq=False)
+class _Traces:
+    # the fields of both result kinds, defined once (their docstrings: _FIELDS_DOC)
     t: np.ndarray
     y: np.ndarray
     u: np.ndarray
@@ -156,11 +186,15 @@ class SimulationResult:
     v: np.ndarray
     aux: np.ndarray
     controller: str
-    u_max: float
-    seed: int
-    plant: PlantVariation
+    u_min: Any
+    u_max: Any
+    seed: Any
+    plant: Any
+    model: Any
+    diverged: Any
+    divergence: Any
     y_ideal: np.ndarray | None = None
-    ideal_wc: float | None = None
+    ideal_wc: Any = None
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The traces as a dict of arrays (e.g. for ``numpy.savez``), time first.
@@ -168,17 +202,20 @@ class SimulationResult:
         Returns
         -------
         dict
-            ``t, y, u, u_applied, r, x, v, aux`` and ``y_ideal`` when the run carries it.
+            ``t, y, u, u_applied, r, x, v, aux`` and ``y_ideal`` when the result carries it.
         """
-        return _arrays(self)
+        out = {name: getattr(self, name) for name in _TRACE_NAMES}
+        if self.y_ideal is not None:
+            out["y_ideal"] = self.y_ideal
+        return out
 
     def plot(self, ax=None):
-        """Plot ``r`` and ``y`` (top) and ``u`` (bottom); returns the figure.
+        """Plot ``r`` and ``y`` (top) and ``u`` (bottom), every row of a batch; returns the figure.
 
         Parameters
         ----------
         ax : sequence of two matplotlib.axes.Axes, optional
-            Axes for the position (reference units) and the control (control units), both
+            Axes for the output (reference units) and the control (control units), both
             against time in µs; ``None`` (default) creates a new figure with two rows.
 
         Returns
@@ -195,12 +232,15 @@ class SimulationResult:
             axes = ax
             fig = axes[0].figure
         t_us = self.t * 1e6
+        y, u, ua = (np.atleast_2d(a) for a in (self.y, self.u, self.u_applied))
+        one = y.shape[0] == 1
         axes[0].plot(t_us, self.r, label="r", lw=0.8)
-        axes[0].plot(t_us, self.y, label="y", lw=0.8, ls="--")
-        axes[0].set_ylabel("position (ref. units)")
+        for i in range(y.shape[0]):
+            axes[0].plot(t_us, y[i], label="y" if one else f"y[{i}]", lw=0.8, ls="--")
+            axes[1].plot(t_us, u[i], lw=0.6, label="u" if one else f"u[{i}]")
+            axes[1].plot(t_us, ua[i], lw=0.6, label="u applied" if one else f"u applied[{i}]")
+        axes[0].set_ylabel("output (ref. units)")
         axes[0].legend(loc="upper right")
-        axes[1].plot(t_us, self.u, lw=0.6, label="u")
-        axes[1].plot(t_us, self.u_applied, lw=0.6, label="u applied")
         axes[1].set_ylabel("control (units)")
         axes[1].set_xlabel("t (us)")
         axes[1].legend(loc="upper right")
@@ -208,71 +248,26 @@ class SimulationResult:
 
 
 @dataclass(frozen=True, eq=False)
-class BatchResult:
-    """A batch of trajectories: the fields of :class:`SimulationResult` with shape ``(B, T)``.
+class SimulationResult(_Traces):
+    __doc__ = ("One closed-loop trajectory (arrays of length ``T``; time first).\n"
+               + _FIELDS_DOC.format(S="(T,)", F="float", I="int", P="PlantVariation",
+                                    M="model", D="bool", E="SimulationDivergedError or None",
+                                    W="float"))
 
-    ``len(batch)`` is ``B``; :meth:`trajectory` extracts one row.
 
-    Attributes
-    ----------
-    t : ndarray, shape (T,)
-        Sample times (s), shared by all rows.
-    y : ndarray, shape (B, T)
-        True output ``x + d_out`` at the samples.
-    u : ndarray, shape (B, T)
-        Controller output (before saturation).
-    u_applied : ndarray, shape (B, T)
-        Applied control (after saturation, without the input disturbance).
-    r : ndarray, shape (T,)
-        Commanded reference (no noise), shared by all rows.
-    x : ndarray, shape (B, T)
-        Actuator position.
-    v : ndarray, shape (B, T)
-        Internal elongation ``v`` with ``x = (I + P)[v]``.
-    aux : ndarray, shape (B, T)
-        LADRC: the total-disturbance estimate ``z_{n+1}``; PID: the feedforward ``u_ff``.
-    controller : str
-        'ladrc', 'pid', 'inverse-pid' or 'pid-mixed' (PID rows with and without
-        feedforward).
-    u_max : ndarray, shape (B,)
-        Amplifier saturation of each row.
-    seeds : tuple of int
-        Noise seed of each row.
-    plants : tuple of PlantVariation
-        Deviation of the true plant of each row.
-    y_ideal : ndarray, shape (B, T), or None
-        The ideal closed loop of each row (when the simulation was given ``ideal_wc``).
-    ideal_wc : ndarray, shape (B,), or None
-        Its bandwidth per row (rad/s).
-    """
-
-    t: np.ndarray
-    y: np.ndarray
-    u: np.ndarray
-    u_applied: np.ndarray
-    r: np.ndarray
-    x: np.ndarray
-    v: np.ndarray
-    aux: np.ndarray
-    controller: str
-    u_max: np.ndarray
-    seeds: tuple
-    plants: tuple
-    y_ideal: np.ndarray | None = None
-    ideal_wc: np.ndarray | None = None
+@dataclass(frozen=True, eq=False)
+class BatchResult(_Traces):
+    __doc__ = ("A batch of ``B`` closed-loop trajectories: the fields of "
+               ":class:`SimulationResult` with a leading batch axis.\n\n"
+               "    ``len(batch)`` is ``B``; :meth:`trajectory` extracts one row.\n"
+               + _FIELDS_DOC.format(S="(B, T)", F="ndarray, shape (B,)", I="tuple of int",
+                                    P="tuple of PlantVariation", M="tuple of models",
+                                    D="ndarray of bool, shape (B,)",
+                                    E="tuple of SimulationDivergedError or None",
+                                    W="ndarray, shape (B,),"))
 
     def __len__(self) -> int:
         return int(self.y.shape[0])
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """The traces as a dict of arrays (e.g. for ``numpy.savez``), time first.
-
-        Returns
-        -------
-        dict
-            ``t, y, u, u_applied, r, x, v, aux`` and ``y_ideal`` when the batch carries it.
-        """
-        return _arrays(self)
 
     def trajectory(self, i: int) -> SimulationResult:
         """Row ``i`` as a :class:`SimulationResult`.
@@ -297,57 +292,11 @@ class BatchResult:
         return SimulationResult(
             t=self.t, y=self.y[i], u=self.u[i], u_applied=self.u_applied[i], r=self.r,
             x=self.x[i], v=self.v[i], aux=self.aux[i], controller=self.controller,
-            u_max=float(self.u_max[i]), seed=int(self.seeds[i]), plant=self.plants[i],
+            u_min=float(self.u_min[i]), u_max=float(self.u_max[i]), seed=int(self.seed[i]),
+            plant=self.plant[i], model=self.model[i], diverged=bool(self.diverged[i]),
+            divergence=self.divergence[i],
             y_ideal=None if self.y_ideal is None else self.y_ideal[i],
             ideal_wc=None if self.ideal_wc is None else float(self.ideal_wc[i]))
-
-
-def _arrays(res) -> dict[str, np.ndarray]:
-    names = ("t", "y", "u", "u_applied", "r", "x", "v", "aux")
-    out = {name: getattr(res, name) for name in names}
-    if res.y_ideal is not None:
-        out["y_ideal"] = res.y_ideal
-    return out
-
-
-# ----------------------------------------------------------------------------- hysteresis input
-def hysteresis_arrays(hysteresis: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Kernel arrays ``(thresholds, everett, istate0, fstate0)`` of a hysteresis model.
-
-    Parameters
-    ----------
-    hysteresis : PreisachModel, (PreisachModel, PreisachState) or 4-tuple of arrays
-        A :class:`sim.hysteresis.PreisachModel` (started demagnetized), a model with an initial
-        single-trajectory state, or the raw tuple ``(thresholds, everett, istate0, fstate0)`` in
-        the layout of :mod:`sim.hysteresis._kernels`.
-    """
-    if isinstance(hysteresis, PreisachModel):
-        hysteresis = (hysteresis, hysteresis.new_state("demagnetized"))
-    if (isinstance(hysteresis, tuple) and len(hysteresis) == 2
-            and isinstance(hysteresis[0], PreisachModel) and isinstance(hysteresis[1], PreisachState)):
-        model, state = hysteresis
-        if state.istate.shape != (1, model.n + 2) or state.fstate.shape != (1, model.n + 1):
-            raise ValueError("the initial PreisachState must be a single trajectory of that model")
-        ka = model.kernel_arrays()
-        thr, ev, ist, fst = ka.thresholds, ka.everett, state.istate[0], state.fstate[0]
-    elif isinstance(hysteresis, tuple) and len(hysteresis) == 4:
-        thr, ev, ist, fst = hysteresis
-    else:
-        raise TypeError(
-            "hysteresis must be None, a PreisachModel, (PreisachModel, PreisachState) "
-            f"or a tuple (thresholds, everett, istate0, fstate0); got {type(hysteresis).__name__}")
-    thr = np.array(thr, dtype=np.float64)
-    ev = np.array(ev, dtype=np.float64)
-    ist = np.array(ist, dtype=np.int64)
-    fst = np.array(fst, dtype=np.float64)
-    n = thr.shape[0]
-    if thr.ndim != 1 or n < 1 or not np.all(np.isfinite(thr)) or np.any(np.diff(thr) <= 0):
-        raise ValueError("hysteresis thresholds must be a finite, strictly increasing 1-D array")
-    if ev.shape != (n + 1, n + 1) or not np.all(np.isfinite(ev)):
-        raise ValueError(f"hysteresis everett table must be finite with shape ({n + 1}, {n + 1})")
-    if ist.shape != (n + 2,) or fst.shape != (n + 1,):
-        raise ValueError(f"hysteresis initial state must have shapes ({n + 2},) and ({n + 1},)")
-    return thr, ev, ist, fst
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -357,7 +306,8 @@ def _as_list(name: str, value: Any, kinds: tuple) -> list:
     try:
         out = list(value)
     except TypeError:
-        raise TypeError(f"{name} must be a {kinds[0].__name__} or a sequence of them") from None
+        raise TypeError(f"{name} must be a {' or '.join(k.__name__ for k in kinds)} or a sequence "
+                        f"of them, got {type(value).__name__}") from None
     if not out:
         raise ValueError(f"{name} must not be empty")
     for item in out:
@@ -375,9 +325,31 @@ def _broadcast(lists: dict[str, list]) -> int:
     return sizes.pop() if sizes else 1
 
 
-@functools.lru_cache(maxsize=256)
-def _discretize_cached(params: PiezoParameters, dt: float):
-    return discretize(params, dt)
+_UNSET = object()
+
+
+def _model_argument(model, actuator, hysteresis, substeps):
+    """``model``, or the transitional ``actuator=``/``hysteresis=``/``substeps=`` as a PiezoModel.
+
+    Transitional: callers that still pass ``actuator=PiezoParameters, hysteresis=...`` get
+    ``PiezoModel(actuator, hysteresis, substeps)`` (the same results); the keywords go once
+    every caller passes ``model=``.
+    """
+    legacy = actuator is not None or hysteresis is not _UNSET or substeps is not None
+    if model is not None:
+        if legacy:
+            raise TypeError("pass model= alone (actuator=, hysteresis= and substeps= are the "
+                            "transitional spelling of model=PiezoModel(actuator, hysteresis, "
+                            "substeps))")
+        return model
+    if actuator is None:
+        raise TypeError("model is required: an LTIModel or a PiezoModel (sim.models), or a "
+                        "sequence of them, one per row")
+    if not isinstance(actuator, PiezoParameters):
+        raise TypeError("actuator must be a sim.actuator.PiezoParameters")
+    if hysteresis is _UNSET:
+        raise TypeError("hysteresis is required with actuator= (None switches it off)")
+    return PiezoModel(actuator, hysteresis, 1 if substeps is None else substeps)
 
 
 def _zoh2(w: float, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -406,31 +378,27 @@ def _inverse_harmonic(harmonic: tuple, h: float):
 
 
 @functools.lru_cache(maxsize=16)
-def _deterministic_signals(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    # reference and disturbances depend on the (frozen, hashable) scenario only: cached, read-only
-    out = (scenario.reference_samples(), scenario.input_disturbance_signal(), scenario.output_disturbance_signal())
-    for a in out:
-        a.setflags(write=False)
+def _signals(scenario: Scenario) -> np.ndarray:
+    # reference and disturbances (3, T) depend on the (frozen, hashable) scenario only: cached
+    out = np.stack([scenario.reference_samples(), scenario.input_disturbance_signal(),
+                    scenario.output_disturbance_signal()])
+    out.setflags(write=False)
     return out
 
 
-@functools.lru_cache(maxsize=64)
-def _noise_cached(scenario: Scenario, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    out = scenario.noise(seed)
-    for a in out:
-        a.setflags(write=False)
+@functools.lru_cache(maxsize=256)
+def _noise_cached(scenario: Scenario, seed: int) -> np.ndarray:
+    out = np.stack(scenario.noise(seed))
+    out.setflags(write=False)
     return out
 
 
-def _noise_rows(scenario: Scenario, seeds: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _noise_rows(scenario: Scenario, seeds: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Noise ``(S, 2, T)`` of the distinct seeds and each row's index into it."""
     uniq = sorted(set(seeds))
     pos = {s: i for i, s in enumerate(uniq)}
-    T = scenario.n_steps
-    n_ref = np.empty((len(uniq), T))
-    n_fb = np.empty((len(uniq), T))
-    for s, i in pos.items():
-        n_ref[i], n_fb[i] = _noise_cached(scenario, s)
-    return n_ref, n_fb, np.array([pos[s] for s in seeds], dtype=np.int64)
+    noise = np.stack([_noise_cached(scenario, s) for s in uniq])
+    return noise, np.array([pos[s] for s in seeds], dtype=np.int64)
 
 
 def _ideal_key(controller) -> tuple:
@@ -441,16 +409,18 @@ def _ideal_key(controller) -> tuple:
     return (ff.source, ff.td_bandwidth if ff.source == "td" else None)
 
 
-def _feedforward_arrays(ctrl: list, scenario: Scenario) -> tuple:
-    """Kernel arrays of the LADRC rows' reference feedforward (see the kernel's docstring)."""
-    B = len(ctrl)
+def _ladrc_records(ctrl: list, scenario: Scenario, K) -> tuple[np.ndarray, np.ndarray]:
+    """LADRC rows of one order as records, and their reference-derivative tables ``(Q, T, n)``."""
     m = ctrl[0].order + 1
-    mode = np.zeros(B, dtype=np.int64)
-    cff = np.stack([c.c_ff for c in ctrl])
-    rd_idx = np.zeros(B, dtype=np.int64)
-    tphi = np.zeros((B, m, m))
-    tgp = np.zeros((B, m))
-    tgc = np.zeros((B, m))
+    rec = np.zeros(len(ctrl), K.ladrc_dtype(m))
+    rec["Phi"] = np.stack([c.Phi for c in ctrl])
+    rec["Gamma"] = np.stack([c.Gamma for c in ctrl])
+    rec["H"] = np.stack([c.H for c in ctrl])
+    rec["Lc"] = np.stack([c.L_c for c in ctrl])
+    rec["K"] = np.stack([c.k for c in ctrl])
+    rec["b0"] = [c.b0 for c in ctrl]
+    rec["p_meas"] = [c.p_on == "measured" for c in ctrl]
+    rec["Cff"] = np.stack([c.c_ff for c in ctrl])
     tables: list[np.ndarray] = []
     index: dict = {}
     for i, c in enumerate(ctrl):
@@ -458,26 +428,86 @@ def _feedforward_arrays(ctrl: list, scenario: Scenario) -> tuple:
         if ff is None:
             continue
         if ff.source == "td":
-            mode[i] = 2
-            tphi[i], tgp[i], tgc[i] = ff.td_Phi, ff.td_G_prev, ff.td_G_curr
+            rec["ff_mode"][i] = 2
+            rec["TdPhi"][i], rec["TdGp"][i], rec["TdGc"][i] = ff.td_Phi, ff.td_G_prev, ff.td_G_curr
             continue
-        mode[i] = 1
+        rec["ff_mode"][i] = 1
         key = (ff.source, None if ff.stencil is None else ff.stencil.tobytes())
         if key not in index:
             index[key] = len(tables)
             tables.append(ff.derivative_table(scenario))
-        rd_idx[i] = index[key]
+        rec["rd_idx"][i] = index[key]
     # a dummy table when no row reads one (never indexed)
-    rd_tab = np.stack(tables) if tables else np.zeros((1, 1, m - 1))
-    return mode, cff, rd_tab, rd_idx, tphi, tgp, tgc
+    rd = np.stack(tables) if tables else np.zeros((1, 1, m - 1))
+    return rec, rd
+
+
+def _pid_records(ctrl: list, h: float, tables: _Tables, istate: np.ndarray, fstate: np.ndarray,
+                 K) -> np.ndarray:
+    """PID-type rows as records; the feedforward's nominal Preisach memory goes to slot 1."""
+    rec = np.zeros(len(ctrl), K.pid_dtype())
+    rec["Dg"] = 1.0
+    for i, c in enumerate(ctrl):
+        p = c.pid if isinstance(c, InverseFeedforwardPID) else c
+        r = rec[i]
+        r["kp"], r["ki"], r["kd"], r["tf"], r["h"] = p.kp, p.ki, p.kd, p.tf, h
+        wf = c.prefilter_bandwidth
+        if wf is not None:
+            r["pf_on"] = 1
+            r["Af"], r["Bf"] = _zoh2(wf, h)
+        if isinstance(c, InverseFeedforwardPID):
+            r["ff_on"] = 1
+            r["b_nom"], r["wn2"] = c.b_nom, c.wn_nom**2
+            if c.harmonic is not None:
+                r["Ag"], r["Bg"], r["Cg"], r["Dg"] = _inverse_harmonic(c.harmonic, h)
+            if c.hysteresis is not None:
+                if not isinstance(c.hysteresis, PreisachModel) and not (
+                        isinstance(c.hysteresis, tuple) and isinstance(c.hysteresis[0], PreisachModel)):
+                    raise TypeError("InverseFeedforwardPID.hysteresis must be a PreisachModel (or "
+                                    f"one with its state) for the simulation, got "
+                                    f"{type(c.hysteresis).__name__}")
+                model, ist0, fst0 = _preisach_parts(c.hysteresis)
+                r["ff_hyst"] = 1
+                r["ff_n"] = model.n
+                r["ff_thr_off"] = tables.add(("thr", id(model)), model, lambda: model.thresholds)
+                r["ff_ev_off"] = tables.add(("ev", id(model), 1.0), model, lambda: model.everett)
+                istate[i, 1, :model.n + 2] = ist0
+                fstate[i, 1, :model.n + 1] = fst0
+    return rec
+
+
+def _ff_width(c) -> int:
+    hyst = getattr(c, "hysteresis", None)
+    if hyst is None:
+        return 0
+    return (hyst[0] if isinstance(hyst, tuple) else hyst).n + 2
+
+
+def _divergence(status_row, out, row: int, h: float, x_bound: float, u_bound: float):
+    from ._closed_loop_kernels import STATUS_SIGNALS
+
+    code, k = int(status_row[0]), int(status_row[1])
+    value = {1: out[0, row, k], 2: out[1, row, k]}.get(code, math.nan)
+    bound = x_bound if code == 1 else u_bound
+    return SimulationDivergedError(row, k * h, STATUS_SIGNALS[code], float(value), bound)
+
+
+def _blank_after(out, row: int, code: int, k: int) -> None:
+    # a diverged row: the traces end at sample k (x, and u when it was the offender, written)
+    out[0, row, k + 1:] = np.nan
+    first = 2 if code == 2 else 1
+    out[first:, row, k:] = np.nan
+    if code == 2:
+        out[1, row, k + 1:] = np.nan
 
 
 # ----------------------------------------------------------------------------- public API
-def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
-             hysteresis: Any, plant: PlantVariation | None = None, seed: int | None = None,
-             substeps: int = 1, x_bound: float = 1e3, u_bound: float = 1e9,
-             ideal_wc: float | None = None, ideal_order: int = 2,
-             ideal_hold: str = "foh") -> SimulationResult:
+def simulate(controller, *, scenario: Scenario, model: LTIModel | PiezoModel | None = None,
+             plant: PlantVariation | None = None, seed: int | None = None,
+             x_bound: float = 1e3, u_bound: float = 1e9, ideal_wc: float | None = None,
+             ideal_order: int = 2, ideal_hold: str = "foh", on_divergence: str = "raise",
+             actuator: PiezoParameters | None = None, hysteresis: Any = _UNSET,
+             substeps: int | None = None) -> SimulationResult:
     """Simulate one closed-loop trajectory.
 
     Parameters
@@ -486,17 +516,12 @@ def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
         Its sample time must equal ``scenario.h``.
     scenario : Scenario
         Reference, events and noise.
-    actuator : PiezoParameters
-        The true actuator.
-    hysteresis : PreisachModel, (PreisachModel, PreisachState), tuple or None
-        The true plant's Preisach operator (see :func:`hysteresis_arrays`); ``None`` switches
-        the hysteresis off (``x = v``).
+    model : LTIModel or PiezoModel
+        The true plant (:mod:`sim.models`).
     plant : PlantVariation, optional
-        Deviation of the true plant (hysteresis drift, b mismatch).
+        Deviation of the true plant from its model (hysteresis drift, gain mismatch).
     seed : int, optional
         Noise seed (default ``scenario.seed``).
-    substeps : int, default 1
-        Plant substeps per controller sample (``>= 1``).
     x_bound, u_bound : float
         Divergence bounds on ``|x|`` (reference units) and ``|u|`` (control units).
     ideal_wc : float, optional
@@ -511,6 +536,17 @@ def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
         How the ideal loop sees the reference samples (:func:`sim.metrics.ideal_closed_loop`):
         ``'foh'`` (default) is what a sampled LADRC with the continuous gains reproduces,
         ``'zoh'`` what one with the exact discrete gains (poles at ``exp(-wc h)``) does.
+    on_divergence : {'raise', 'record'}
+        ``'raise'`` (default): a divergence raises :class:`SimulationDivergedError`.
+        ``'record'``: the result says so (``diverged``, ``divergence``; NaN traces after it).
+    actuator : PiezoParameters, optional
+        Transitional: with ``hysteresis`` (and ``substeps``), the spelling of
+        ``model=PiezoModel(actuator, hysteresis, substeps)`` that callers used before plant
+        models; not together with ``model``.
+    hysteresis : PreisachModel, (PreisachModel, PreisachState) or None
+        Transitional, with ``actuator``.
+    substeps : int, optional
+        Transitional, with ``actuator`` (default 1).
 
     Returns
     -------
@@ -518,44 +554,45 @@ def simulate(controller, *, scenario: Scenario, actuator: PiezoParameters,
 
     Raises
     ------
+    TypeError, ValueError
+        Bad arguments (see :func:`simulate_batch`).
     SimulationDivergedError
-        If the position or control become non-finite or exceed the bounds.
+        If the output or control become non-finite or exceed the bounds (``'raise'``).
     """
-    res = simulate_batch([controller], scenario=scenario, actuator=actuator, hysteresis=hysteresis,
+    if isinstance(model, (list, tuple)):
+        raise TypeError("simulate takes one model (simulate_batch takes one per row)")
+    res = simulate_batch([controller], scenario=scenario,
+                         model=_model_argument(model, actuator, hysteresis, substeps),
                          plants=None if plant is None else [plant],
-                         seeds=None if seed is None else [seed], substeps=substeps,
-                         x_bound=x_bound, u_bound=u_bound, ideal_wc=ideal_wc,
-                         ideal_order=ideal_order, ideal_hold=ideal_hold)
+                         seeds=None if seed is None else [seed], x_bound=x_bound,
+                         u_bound=u_bound, ideal_wc=ideal_wc, ideal_order=ideal_order,
+                         ideal_hold=ideal_hold, on_divergence=on_divergence)
     return res.trajectory(0)
 
 
-def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters, hysteresis: Any,
+def simulate_batch(controllers, *, scenario: Scenario, model=None,
                    plants: Sequence[PlantVariation] | PlantVariation | None = None,
-                   seeds: Sequence[int] | int | None = None, substeps: int = 1,
-                   x_bound: float = 1e3, u_bound: float = 1e9, chunk: int | None = None,
-                   progress: bool = False, ideal_wc=None, ideal_order: int = 2,
-                   ideal_hold: str = "foh") -> BatchResult:
+                   seeds: Sequence[int] | int | None = None, x_bound: float = 1e3,
+                   u_bound: float = 1e9, chunk: int | None = None, progress: bool = False,
+                   ideal_wc=None, ideal_order: int = 2, ideal_hold: str = "foh",
+                   on_divergence: str = "raise", actuator: PiezoParameters | None = None,
+                   hysteresis: Any = _UNSET, substeps: int | None = None) -> BatchResult:
     """Simulate a batch of closed-loop trajectories in parallel.
 
     Parameters
     ----------
     controllers : controller or sequence of controllers
-        All :class:`DiscreteLADRC` (of one order) or all PID-type (:class:`PIDController` /
+        All :class:`DiscreteLADRC` or all PID-type (:class:`PIDController` /
         :class:`InverseFeedforwardPID`, may be mixed). Length 1 or ``B``; every sample time
         must equal ``scenario.h``.
     scenario : Scenario
         Reference, events and noise, shared by all rows.
-    actuator : PiezoParameters
-        The true actuator, shared by all rows.
-    hysteresis : PreisachModel, (PreisachModel, PreisachState), tuple or None
-        The true plant's Preisach operator, as in :func:`simulate`; ``None`` switches the
-        hysteresis off.
+    model : LTIModel, PiezoModel or sequence of them
+        The true plant of every row (length 1 or ``B``; kinds and orders may differ).
     plants : PlantVariation or sequence, optional
-        Length 1 or ``B`` (default: nominal plant).
+        Deviation of each row's plant from its model, length 1 or ``B`` (default: none).
     seeds : int or sequence of int, optional
         Noise seeds (>= 0), length 1 or ``B`` (default ``scenario.seed``).
-    substeps : int, default 1
-        Plant substeps per controller sample (``>= 1``).
     x_bound, u_bound : float
         Divergence bounds (> 0) on ``|x|`` (reference units) and ``|u|`` (control units).
     chunk : int, optional
@@ -570,6 +607,17 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
         Order ``n`` of the ideal loop ``wc^n / (s + wc)^n`` (the LADRC order).
     ideal_hold : {'foh', 'zoh'}
         Discretization of the ideal loop (as in :func:`simulate`).
+    on_divergence : {'raise', 'record'}
+        ``'raise'`` (default): the first diverging row raises :class:`SimulationDivergedError`
+        (naming it). ``'record'``: every row runs; the result's ``diverged`` and
+        ``divergence`` say which rows diverged, when and why, their traces NaN after it.
+    actuator : PiezoParameters, optional
+        Transitional (as in :func:`simulate`): with ``hysteresis`` and ``substeps``, one
+        ``PiezoModel`` for every row; not together with ``model``.
+    hysteresis : PreisachModel, (PreisachModel, PreisachState) or None
+        Transitional, with ``actuator``.
+    substeps : int, optional
+        Transitional, with ``actuator`` (default 1).
 
     Returns
     -------
@@ -578,32 +626,33 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
     Raises
     ------
     TypeError
-        Wrong argument types, or LADRC and PID-type controllers in one batch.
+        Wrong argument types, LADRC and PID-type controllers in one batch, or ``model``
+        together with the transitional keywords.
     ValueError
-        Out-of-range arguments, lengths other than 1 or ``B``, a controller sample time
-        other than ``scenario.h``, LADRC rows of different orders, or feedforward rows with
-        different nominal hysteresis models.
+        Out-of-range arguments, lengths other than 1 or ``B``, or a controller sample time
+        other than ``scenario.h``.
     SimulationDivergedError
-        If a row's position or control becomes non-finite or exceeds the bounds (the error
-        names the row).
+        With ``on_divergence='raise'``, if a row's output or control becomes non-finite or
+        exceeds the bounds (the error names the row).
     """
     if not isinstance(scenario, Scenario):
         raise TypeError("scenario must be a sim.scenario.Scenario")
-    if not isinstance(actuator, PiezoParameters):
-        raise TypeError("actuator must be a sim.actuator.PiezoParameters")
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+    model = _model_argument(model, actuator, hysteresis, substeps)
     for name, val in (("x_bound", x_bound), ("u_bound", u_bound)):
-        if not (isinstance(val, (int, float)) and val > 0 and not math.isnan(val)):
+        if not (isinstance(val, (int, float)) and not isinstance(val, bool) and val > 0
+                and not math.isnan(val)):
             raise ValueError(f"{name} must be > 0, got {val!r}")
     if ideal_hold not in ("foh", "zoh"):
         raise ValueError(f"ideal_hold must be 'foh' or 'zoh', got {ideal_hold!r}")
+    if on_divergence not in DIVERGENCE_MODES:
+        raise ValueError(f"on_divergence must be 'raise' or 'record', got {on_divergence!r}")
     if chunk is None:
         chunk = 64
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise ValueError(f"chunk must be an integer >= 1, got {chunk!r}")
 
     ctrl = _as_list("controllers", controllers, (DiscreteLADRC, PIDController, InverseFeedforwardPID))
+    mlist = _as_list("model", model, (LTIModel, PiezoModel))
     plist = [PlantVariation()] if plants is None else _as_list("plants", plants, (PlantVariation,))
     if seeds is None:
         slist = [scenario.seed]
@@ -614,149 +663,93 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
     for s in slist:
         if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0:
             raise ValueError(f"seeds must be integers >= 0, got {s!r}")
-    B = _broadcast({"controllers": ctrl, "plants": plist, "seeds": slist})
+    B = _broadcast({"controllers": ctrl, "model": mlist, "plants": plist, "seeds": slist})
     ctrl = ctrl * B if len(ctrl) == 1 else ctrl
+    mlist = mlist * B if len(mlist) == 1 else mlist
     plist = plist * B if len(plist) == 1 else plist
     slist = [int(s) for s in (slist * B if len(slist) == 1 else slist)]
 
     is_ladrc = [isinstance(c, DiscreteLADRC) for c in ctrl]
     if any(is_ladrc) and not all(is_ladrc):
         raise TypeError("a batch must hold only DiscreteLADRC or only PID-type controllers")
-    kind = "ladrc" if is_ladrc[0] else None
     h = scenario.h
     for c in ctrl:
         if abs(c.h - h) > 1e-12 * h:
             raise ValueError(f"controller sample time h = {c.h!r} differs from scenario.h = {h!r}")
-    if kind == "ladrc":
-        orders = {c.order for c in ctrl}
-        if len(orders) > 1:
-            raise ValueError(f"all LADRC controllers of a batch must have the same order, got {sorted(orders)}")
+    if is_ladrc[0]:
+        kind = "ladrc"
     else:
         kinds = {"inverse-pid" if isinstance(c, InverseFeedforwardPID) else "pid" for c in ctrl}
         kind = kinds.pop() if len(kinds) == 1 else "pid-mixed"
 
-    # hysteresis arrays (a dummy 1-level table when off: the kernel never reads it)
-    hyst_on = hysteresis is not None
-    if hyst_on:
-        thr, ev, ist0, fst0 = hysteresis_arrays(hysteresis)
-    else:
-        thr, ev = np.zeros(1), np.zeros((2, 2))
-        ist0, fst0 = np.zeros(3, dtype=np.int64), np.zeros(2)
-    # the inverse-PID feedforward's nominal model
-    ff_models = {id(c.hysteresis): c.hysteresis for c in ctrl
-                 if isinstance(c, InverseFeedforwardPID) and c.hysteresis is not None}
-    if len(ff_models) > 1:
-        raise ValueError("all InverseFeedforwardPID controllers of a batch must share one nominal hysteresis model")
-    if ff_models:
-        fthr, fev, fist0, ffst0 = hysteresis_arrays(next(iter(ff_models.values())))
-        if hyst_on and (fthr.shape != thr.shape or not np.array_equal(fthr, thr)):
-            raise ValueError("the feedforward's nominal hysteresis must use the plant model's thresholds")
-        if not hyst_on:
-            thr = fthr
-            ev, ist0, fst0 = np.zeros((thr.shape[0] + 1,) * 2), np.zeros(thr.shape[0] + 2, np.int64), np.zeros(thr.shape[0] + 1)
-        ff_hyst = True
-    else:
-        fev, fist0, ffst0 = ev, ist0, fst0
-        ff_hyst = False
-
-    r, d_in, d_out = _deterministic_signals(scenario)
-    n_ref, n_fb, noise_idx = _noise_rows(scenario, slist)
-    T = scenario.n_steps
-
-    # plant rows: one discretization per distinct b_scale
-    disc = {}
-    for p in plist:
-        if p.b_scale not in disc:
-            disc[p.b_scale] = _discretize_cached(actuator.replace(b=actuator.b * p.b_scale), h / substeps)
-    Ad = np.stack([disc[p.b_scale].Ad for p in plist])
-    Bd = np.stack([disc[p.b_scale].Bd for p in plist])
-    u_max = np.full(B, actuator.u_max)
-    scale = np.array([p.hysteresis_scale for p in plist])
-    shift = np.array([p.hysteresis_shift for p in plist])
-    ist_rows = np.tile(ist0, (B, 1))
-    fst_rows = np.tile(fst0, (B, 1)) * scale[:, None]
-
     from . import _closed_loop_kernels as K
 
-    # every entry is written by the kernel (up to a divergence, which raises)
-    out = {name: np.empty((B, T)) for name in ("x", "u", "ua", "v", "aux")}
-    status = np.zeros(B, dtype=np.int64)
-    status_k = np.zeros(B, dtype=np.int64)
+    T = scenario.n_steps
+    sig = _signals(scenario)
+    noise, noise_idx = _noise_rows(scenario, slist)
+    tables = _Tables()
+    bounds = np.array([float(x_bound), float(u_bound)])
+    # every entry is written by the kernel up to a divergence (then NaN after it)
+    out = np.empty((5, B, T))
+    status = np.zeros((B, 2), dtype=np.int64)
 
-    if kind == "ladrc":
-        Phi = np.stack([c.Phi for c in ctrl])
-        Gam = np.stack([c.Gamma for c in ctrl])
-        Hm = np.stack([c.H for c in ctrl])
-        Lc = np.stack([c.L_c for c in ctrl])
-        Kg = np.stack([c.k for c in ctrl])
-        b0 = np.array([c.b0 for c in ctrl])
-        pm = np.array([c.p_on == "measured" for c in ctrl])
-        ff_args = _feedforward_arrays(ctrl, scenario)
-    else:
-        pids = [c.pid if isinstance(c, InverseFeedforwardPID) else c for c in ctrl]
-        kp = np.array([p.kp for p in pids])
-        ki = np.array([p.ki for p in pids])
-        kd = np.array([p.kd for p in pids])
-        tf = np.array([p.tf for p in pids])
-        ff_on = np.array([isinstance(c, InverseFeedforwardPID) for c in ctrl])
-        Af = np.zeros((B, 2, 2))
-        Bf = np.zeros((B, 2))
-        pf_on = np.zeros(B, dtype=bool)
-        bn = np.ones(B)
-        wn2 = np.zeros(B)
-        Ag = np.zeros((B, 2, 2))
-        Bg = np.zeros((B, 2))
-        Cg = np.zeros((B, 2))
-        Dg = np.ones(B)
-        for i, c in enumerate(ctrl):
-            wf = c.prefilter_bandwidth
-            if wf is not None:
-                pf_on[i] = True
-                Af[i], Bf[i] = _zoh2(wf, h)
-            if isinstance(c, InverseFeedforwardPID):
-                bn[i], wn2[i] = c.b_nom, c.wn_nom**2
-                if c.harmonic is not None:
-                    Ag[i], Bg[i], Cg[i], Dg[i] = _inverse_harmonic(c.harmonic, h)
-        # an InverseFeedforwardPID without hysteresis inverts the linear part only
-        ff_hyst_rows = [isinstance(c, InverseFeedforwardPID) and c.hysteresis is not None for c in ctrl]
-        if ff_hyst and not all(fh for fh, on in zip(ff_hyst_rows, ff_on) if on):
-            raise ValueError("InverseFeedforwardPID rows of one batch must all have, or all lack, a hysteresis model")
-
-    # one scaled Everett table per distinct density scale, indexed per row
-    uniq_scale = sorted(set(scale.tolist()))
-    ev_tables = np.stack([ev * sc_ for sc_ in uniq_scale])
-    ev_idx = np.array([uniq_scale.index(sc_) for sc_ in scale.tolist()], dtype=np.int64)
-    for start in range(0, B, chunk):
-        stop = min(B, start + chunk)
-        sl = slice(start, stop)
-        args_plant = (Ad[sl], Bd[sl], u_max[sl], int(substeps), hyst_on, thr, ev_tables, ev_idx[sl],
-                      shift[sl], ist_rows[sl].copy(), fst_rows[sl].copy())
-        args_sc = (r, d_in, d_out, n_ref, n_fb, noise_idx[sl], float(x_bound), float(u_bound))
-        outs = tuple(out[nm][sl] for nm in ("x", "u", "ua", "v", "aux"))
-        st, sk = status[sl], status_k[sl]
-        serial = (stop - start) == 1  # one row: skip the thread pool
-        if kind == "ladrc":
-            mode, cff, rd_tab, rd_idx, tphi, tgp, tgc = ff_args
-            (K.ladrc_serial if serial else K.ladrc_batch)(
-                Phi[sl], Gam[sl], Hm[sl], Lc[sl], Kg[sl], b0[sl], pm[sl], mode[sl], cff[sl], rd_tab,
-                rd_idx[sl], tphi[sl], tgp[sl], tgc[sl], *args_plant, *args_sc, *outs, st, sk)
+    # rows that share the compiled specialization: controller order, plant states and kind
+    groups: dict[tuple, list[int]] = {}
+    for i, (c, mdl) in enumerate(zip(ctrl, mlist)):
+        key = (c.order if is_ladrc[i] else 0, mdl.order, _n_inputs(mdl))
+        groups.setdefault(key, []).append(i)
+    calls = []
+    for (order, ns, n_in), rows in groups.items():
+        G = len(rows)
+        W = max(1, max(_hysteresis_width(mlist[i]) for i in rows),
+                max((_ff_width(ctrl[i]) for i in rows), default=0))
+        istate = np.zeros((G, 2, W), dtype=np.int64)
+        fstate = np.zeros((G, 2, W))
+        plant = np.zeros(G, K.plant_dtype(ns, n_in))
+        for g, i in enumerate(rows):
+            _pack_model(mlist[i], plant[g], h, plist[i], tables, istate[g, 0], fstate[g, 0])
+        dbuf = np.zeros((G, max(1, int(plant["delay"].max()))))
+        sub = [ctrl[i] for i in rows]
+        if order:
+            lad, rd = _ladrc_records(sub, scenario, K)
+            pid = np.zeros(1, K.pid_dtype())
+            pid["h"] = 1.0
         else:
-            (K.pid_serial if serial else K.pid_batch)(kp[sl], ki[sl], kd[sl], tf[sl], float(h), pf_on[sl], ff_on[sl], Af[sl], Bf[sl],
-                        Ag[sl], Bg[sl], Cg[sl], Dg[sl], bn[sl], wn2[sl], ff_hyst, fev, fist0.copy(), ffst0.copy(), *args_plant,
-                        *args_sc, *outs, st, sk)
-        # kernel outputs were written into views of `out`
-        if progress:
-            print(f"simulate_batch: {stop}/{B} trajectories", file=sys.stderr, flush=True)
-        bad = np.nonzero(st)[0]
-        if bad.size:
-            i = int(bad[0])
-            code, k = int(st[i]), int(sk[i])
-            value = {1: out["x"][start + i, k], 2: out["u"][start + i, k]}.get(code, math.nan)
-            bound = x_bound if code == 1 else u_bound
-            raise SimulationDivergedError(start + i, k * h, K.STATUS_SIGNALS[code], float(value), bound)
+            lad, rd = np.zeros(1, K.ladrc_dtype(1)), np.zeros((1, 1, 1))
+            pid = _pid_records(sub, h, tables, istate, fstate, K)
+        rowinfo = np.stack([np.asarray(rows, dtype=np.int64), noise_idx[rows]], axis=1)
+        calls.append((rows, order, lad, pid, plant, rowinfo, istate, fstate, dbuf, rd))
+    htab = tables.array()
+
+    from numba import get_num_threads
+
+    done = 0
+    for rows, order, lad, pid, plant, rowinfo, istate, fstate, dbuf, rd in calls:
+        for start in range(0, len(rows), chunk):
+            sl = slice(start, min(len(rows), start + chunk))
+            n_rows = sl.stop - sl.start
+            # one row, or one thread allowed (numba's setting of this thread): no thread pool
+            serial = n_rows == 1 or get_num_threads() == 1
+            (K.closed_loop_serial if serial else K.closed_loop_batch)(
+                lad[sl] if order else lad, pid if order else pid[sl], plant[sl], rowinfo[sl],
+                htab, istate[sl], fstate[sl], dbuf[sl], sig, noise, rd, bounds, out, status)
+            done += n_rows
+            if progress:
+                print(f"simulate_batch: {done}/{B} trajectories", file=sys.stderr, flush=True)
+            if on_divergence == "raise":
+                bad = [i for i in rows[sl] if status[i, 0]]
+                if bad:
+                    raise _divergence(status[bad[0]], out, bad[0], h, x_bound, u_bound)
+
+    diverged = status[:, 0] != 0
+    divergence = [None] * B
+    for i in np.flatnonzero(diverged):
+        divergence[i] = _divergence(status[i], out, int(i), h, x_bound, u_bound)
+        _blank_after(out, int(i), int(status[i, 0]), int(status[i, 1]))
 
     t = scenario.time()
-    y = out["x"] + d_out[None, :]
+    r = sig[0].copy()
+    y = out[0] + sig[2][None, :]
     y_ideal = wcs = None
     if ideal_wc is not None:
         wcs = np.broadcast_to(np.asarray(ideal_wc, dtype=float).ravel(), (B,)).copy()
@@ -765,12 +758,15 @@ def simulate_batch(controllers, *, scenario: Scenario, actuator: PiezoParameters
         keys = [(float(wcs[i]),) + _ideal_key(c) for i, c in enumerate(ctrl)]
         smooth = None
         for key in sorted(set(keys), key=repr):
-            rows = [i for i, kk in enumerate(keys) if kk == key]
+            rws = [i for i, kk in enumerate(keys) if kk == key]
             wc_, src, wd = key
             if src in ("exact", "preview") and smooth is None:
                 smooth = scenario.reference_continuous(scenario.time())
-            y_ideal[rows] = ideal_closed_loop(r, wc_, h, ideal_order, ideal_hold, feedforward=src,
-                                              smooth=smooth, td_bandwidth=wd)[None, :]
-    return BatchResult(t=t, y=y, u=out["u"], u_applied=out["ua"], r=r.copy(), x=out["x"], v=out["v"],
-                       aux=out["aux"], controller=kind, u_max=u_max, seeds=tuple(slist),
-                       plants=tuple(plist), y_ideal=y_ideal, ideal_wc=wcs)
+            y_ideal[rws] = ideal_closed_loop(r, wc_, h, ideal_order, ideal_hold, feedforward=src,
+                                             smooth=smooth, td_bandwidth=wd)[None, :]
+    limits = np.array([(-m.actuator.u_max, m.actuator.u_max) if isinstance(m, PiezoModel)
+                       else (m.u_min, m.u_max) for m in mlist], dtype=float).reshape(B, 2)
+    return BatchResult(t=t, y=y, u=out[1], u_applied=out[2], r=r, x=out[0], v=out[3], aux=out[4],
+                       controller=kind, u_min=limits[:, 0], u_max=limits[:, 1], seed=tuple(slist),
+                       plant=tuple(plist), model=tuple(mlist), diverged=diverged,
+                       divergence=tuple(divergence), y_ideal=y_ideal, ideal_wc=wcs)

@@ -76,6 +76,9 @@ Per-sample functions for other ``@njit`` code
     The register fast path of the solve: while ``lo <= x - out < hi`` the solve would return
     ``x - out`` and leave the state alone, so a compiled loop keeps ``out, lo, hi`` in registers
     and calls the solve (and this function) only when the test fails.
+``y = preisach_update(istate, fstate, thresholds, everett, u)``
+    The forward operator, one sample: advance the state by ``u`` and return ``P[u]`` (the
+    level search and wiping-out of the record kernels).
 ``u = level_input(thresholds, q)``
     Canonical input (midpoint) of level ``q``.
 The current output of a trajectory is ``fstate[istate[0]]``.
@@ -106,6 +109,7 @@ from numba import njit, prange
 
 __all__ = [
     "inverse_identity_plus_preisach",
+    "preisach_update",
     "identity_plus_level_bounds",
     "inverse_preisach_update",
     "level_input",
@@ -373,6 +377,83 @@ def _apply_row(istate, fstate, thresholds, everett, u, y):
         c = q
         y[t] = out
     istate[0] = k
+
+
+@njit(cache=True, nogil=True)
+def preisach_update(istate, fstate, thresholds, everett, u):
+    """Advance one trajectory's Preisach memory by the input sample ``u``; the new output.
+
+    The per-sample form of :func:`apply_batch` (the same level search and wiping-out, written
+    out here: see "Inlined copies"). Compiled loops that drive a Preisach operator sample by
+    sample (the Hammerstein input hysteresis of the closed-loop kernel) call it only when ``u``
+    leaves the current level, whose bounds :func:`identity_plus_level_bounds` gives: inside
+    the level the output is ``fstate[istate[0]]`` and nothing changes.
+
+    Parameters
+    ----------
+    istate : numpy.ndarray, int64, shape (N + 2,)
+        Stack of dominant extrema of one trajectory (advanced in place).
+    fstate : numpy.ndarray, float64, shape (N + 1,)
+        Its output stack (advanced in place).
+    thresholds : numpy.ndarray, float64, shape (N,)
+        Strictly increasing thresholds.
+    everett : numpy.ndarray, float64, shape (N + 1, N + 1)
+        Everett table.
+    u : float
+        Finite input.
+
+    Returns
+    -------
+    float
+        ``P[u]`` after the sample.
+    """
+    n = thresholds.shape[0]
+    k = istate[0]
+    c = istate[1 + k]
+    q = c
+    # level of u; keep in sync with `locate_level` (test twin) and `_apply_row`
+    if q < n and thresholds[q] <= u:
+        q += 1
+        if q < n and thresholds[q] <= u:
+            lo = q + 1
+            hi = n
+            while lo < hi:
+                mid = (lo + hi) >> 1
+                if u < thresholds[mid]:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            q = lo
+    elif q > 0 and thresholds[q - 1] > u:
+        q -= 1
+        if q > 0 and thresholds[q - 1] > u:
+            lo = 0
+            hi = q - 1
+            while lo < hi:
+                mid = (lo + hi) >> 1
+                if u < thresholds[mid]:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            q = lo
+    else:
+        return fstate[k]
+    # wipe out and push; keep in sync with `preisach_update_level` (test twin) and `_apply_row`
+    if q > c:
+        j = k if (k & 1) == 1 else k + 1
+        while j >= 3 and q >= istate[j - 1]:
+            j -= 2
+        out = fstate[j - 1] + 2.0 * everett[q, istate[j]]
+    else:
+        j = k if (k & 1) == 0 else k + 1
+        while j >= 2 and q <= istate[j - 1]:
+            j -= 2
+        if j == 0:
+            out = fstate[0]
+        else:
+            out = fstate[j - 1] - 2.0 * everett[istate[j], q]
+    _commit(istate, fstate, j, q, out)
+    return out
 
 
 @njit(cache=True, nogil=True)

@@ -7,6 +7,12 @@ give the same :class:`Margins`.
 Works on any controller with inputs ``(r, y)`` and output ``u`` and any SISO plant; it does not
 import :mod:`adrc_design` or :mod:`sim`.
 
+Measured data (:mod:`analysis.resolution`): between its points a measured response is known
+within a bound estimated from the data (curvature and noise); every margin of a measured loop
+carries its range and says whether the data resolve it, and the Nyquist verdict is None ("the
+data cannot decide") where the -1 point lies within that bound (``Margins.undecided`` names
+the band and the point density it would need).
+
 Limits and reliability (:mod:`analysis.reliability`): a loop has at most ``MAX_STATES`` (256)
 states, computation delay included; grids are bounded before they are allocated.  Results
 never carry a guessed verdict: ``Margins.closed_loop_stable`` is None and ``Margins.reliable``
@@ -32,6 +38,7 @@ from analysis.margins import (
     Margins,
     NyquistCount,
     Peak,
+    UndecidedInterval,
     json_safe,
     margins,
 )
@@ -42,6 +49,7 @@ from analysis.reliability import (
     NumericallyUnreliableWarning,
     StabilityVerdict,
 )
+from analysis.resolution import Resolution, resolution
 from analysis.studies import (
     MarginStudy,
     study_b_ratio,
@@ -63,7 +71,9 @@ __all__ = [
     "NumericallyUnreliableWarning",
     "NyquistCount",
     "Peak",
+    "Resolution",
     "StabilityVerdict",
+    "UndecidedInterval",
     "bode_margins",
     "discretize_zoh",
     "frd_loops",
@@ -73,6 +83,7 @@ __all__ = [
     "loops",
     "margins",
     "nyquist_plot",
+    "resolution",
     "sensitivity_plot",
     "study_b_ratio",
     "study_k",

@@ -12,7 +12,12 @@ Conventions (both paths)
   ``"increase"``.
 * **Stability.**  ``closed_loop_stable`` is True/False only when the method that decides it
   (closed-loop poles for a model, the Nyquist criterion for measured data) is reliable; it is
-  None ("numerically unreliable") otherwise, and ``reliability_notes`` says why.
+  None otherwise ("numerically unreliable" for a model, "not decided" for measured data),
+  and ``reliability_notes`` says why.
+* **Bounds.**  Every margin carries its bounds (``*_range``) and whether the data resolve it
+  (``resolved``): exact (to round-off) for a model; from the interpolation bound of the data
+  (:mod:`analysis.resolution`) for a measured plant, where crossings closer together than
+  the bound allows are one crossing reported with its band.
 * **JSON.**  ``+inf`` is written as the string ``"inf"``, absent quantities as null, never NaN.
 """
 
@@ -23,7 +28,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["GainCrossover", "GainMargin", "Margins", "NyquistCount", "Peak", "json_safe"]
+__all__ = ["GainCrossover", "GainMargin", "Margins", "NyquistCount", "Peak", "UndecidedInterval",
+           "json_safe"]
+
+
+def _pair(v, default):
+    """A ``(lo, hi)`` tuple of floats (``default`` twice when None)."""
+    if v is None:
+        return (float(default), float(default))
+    lo, hi = v
+    return (float(lo), float(hi))
 
 
 @dataclass(frozen=True)
@@ -40,12 +54,46 @@ class GainMargin:
         Phase-crossover frequency in rad/s (``0``, ``π/h`` or ``inf`` at end points).
     kind : str
         ``"decrease"`` (``|L| > 1``: the gain may drop by ``factor``) or ``"increase"``.
+    factor_range : tuple of float, optional
+        ``(low, high)`` bounds of ``factor`` (measured plant: from the interpolation bound;
+        ``0`` / ``inf`` where the data do not bound it); ``(factor, factor)`` by default.
+    rad_s_range : tuple of float, optional
+        ``(low, high)``: where the phase crossover may lie; ``(rad_s, rad_s)`` by default.
+    resolved : bool, optional
+        False when the data do not resolve the crossing (a flagged interval of the measured
+        grid, or crossings within the bound of each other taken as one); True by default.
     """
 
     db: float
     factor: float
     rad_s: float
     kind: str
+    factor_range: tuple | None = None
+    rad_s_range: tuple | None = None
+    resolved: bool = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "factor_range", _pair(self.factor_range, self.factor))
+        object.__setattr__(self, "rad_s_range", _pair(self.rad_s_range, self.rad_s))
+
+    @property
+    def db_range(self) -> tuple:
+        """``(low, high)`` bounds of ``db`` (``-inf`` / ``inf`` where unbounded)."""
+        with np.errstate(divide="ignore"):
+            lo, hi = (float(20 * np.log10(f)) for f in self.factor_range)
+        return (lo, hi)
+
+    def to_dict(self) -> dict:
+        """JSON-ready fields (``inf`` as ``"inf"``).
+
+        Returns
+        -------
+        dict
+        """
+        return json_safe({"db": self.db, "factor": self.factor, "rad_s": self.rad_s,
+                          "kind": self.kind, "db_range": list(self.db_range),
+                          "factor_range": list(self.factor_range),
+                          "rad_s_range": list(self.rad_s_range), "resolved": self.resolved})
 
 
 @dataclass(frozen=True)
@@ -58,10 +106,98 @@ class GainCrossover:
         Crossover frequency (rad/s).
     phase_margin_deg : float
         Signed phase margin ``∠L + 180°`` wrapped to ``(-180°, 180°]``.
+    rad_s_range : tuple of float, optional
+        ``(low, high)``: where the crossover may lie (measured plant: the band where the
+        interpolation bound allows ``|L| = 1``); ``(rad_s, rad_s)`` by default.
+    phase_margin_range_deg : tuple of float, optional
+        ``(low, high)`` bounds of the phase margin over that band; ``(pm, pm)`` by default.
+    resolved : bool, optional
+        False when the data do not resolve the crossover (it lies on a flagged interval, or
+        the interpolant crosses ``|L| = 1`` an even number of times within the bound, so that
+        the true loop may not cross there at all); True by default.
     """
 
     rad_s: float
     phase_margin_deg: float
+    rad_s_range: tuple | None = None
+    phase_margin_range_deg: tuple | None = None
+    resolved: bool = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "rad_s_range", _pair(self.rad_s_range, self.rad_s))
+        object.__setattr__(self, "phase_margin_range_deg",
+                           _pair(self.phase_margin_range_deg, self.phase_margin_deg))
+
+    def to_dict(self) -> dict:
+        """JSON-ready fields (``inf`` as ``"inf"``).
+
+        Returns
+        -------
+        dict
+        """
+        return json_safe({"rad_s": self.rad_s, "phase_margin_deg": self.phase_margin_deg,
+                          "rad_s_range": list(self.rad_s_range),
+                          "phase_margin_range_deg": list(self.phase_margin_range_deg),
+                          "resolved": self.resolved})
+
+
+@dataclass(frozen=True)
+class UndecidedInterval:
+    """A band of a measured response where the data cannot decide a quantity.
+
+    Attributes
+    ----------
+    what : str
+        What is not decided there: ``"stability"`` (the -1 point lies within the bound of
+        ``L``), ``"gain crossover"`` (``|L|`` may reach 1 where the interpolant does not),
+        ``"phase crossover"`` (the same for ``∠L = -180°``).
+    rad_s_range : tuple of float
+        ``(low, high)``: the measured interval(s) concerned (rad/s).
+    reason : str
+        Why the data cannot decide there.
+    points_per_decade : float or None
+        The density the band would need at least (None: the noise limits it, not the
+        density).
+    points_per_decade_now : float
+        The data's density there.
+    """
+
+    what: str
+    rad_s_range: tuple
+    reason: str
+    points_per_decade: float | None
+    points_per_decade_now: float
+
+    def text(self) -> str:
+        """One sentence naming the band (rad/s and Hz) and the density it would need.
+
+        Returns
+        -------
+        str
+        """
+        lo, hi = self.rad_s_range
+        need = (f"resolving it needs at least {self.points_per_decade:.0f} points per decade "
+                f"there (the data have {self.points_per_decade_now:.0f})"
+                if self.points_per_decade is not None else
+                "more points would not help: the noise of the data is the limit (average "
+                "more periods or repeat the measurement)")
+        return (f"{self.what} not decided by the data between {lo:.4g} and {hi:.4g} rad/s "
+                f"({lo / (2 * math.pi):.4g} to {hi / (2 * math.pi):.4g} Hz): {self.reason}; "
+                f"{need}")
+
+    def to_dict(self) -> dict:
+        """JSON-ready fields.
+
+        Returns
+        -------
+        dict
+        """
+        lo, hi = self.rad_s_range
+        return json_safe({"what": self.what, "rad_s_range": [lo, hi],
+                          "hz_range": [lo / (2 * math.pi), hi / (2 * math.pi)],
+                          "reason": self.reason, "points_per_decade": self.points_per_decade,
+                          "points_per_decade_now": self.points_per_decade_now,
+                          "text": self.text()})
 
 
 @dataclass(frozen=True)
@@ -74,10 +210,20 @@ class Peak:
         The supremum.
     rad_s : float
         Where it is reached (rad/s; ``inf`` for the limit ω → ∞).
+    range : tuple of float, optional
+        ``(low, high)`` bounds of the supremum (measured plant: ``high`` is ``inf`` where the
+        data do not bound it); ``(value, value)`` by default.
+    resolved : bool, optional
+        False when the supremum may lie where the data do not resolve the response.
     """
 
     value: float
     rad_s: float
+    range: tuple | None = None
+    resolved: bool = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "range", _pair(self.range, self.value))
 
 
 @dataclass(frozen=True)
@@ -95,12 +241,16 @@ class NyquistCount:
         Unstable poles of the controller's ``y -> u`` channel, from its model.
     closed_loop_unstable_poles : int
         ``Z = N + P`` with ``P`` the sum of the two counts above; stability needs ``Z = 0``.
+    decided : bool, optional
+        False when the -1 point lies within the interpolation bound of the measured curve:
+        the counts above are those of the interpolated curve, which the data do not confirm.
     """
 
     encirclements: int
     plant_unstable_poles: int
     controller_unstable_poles: int
     closed_loop_unstable_poles: int
+    decided: bool = True
 
 
 @dataclass(frozen=True)
@@ -173,8 +323,28 @@ class Margins:
         Measured plant: crossings or peaks at or beyond the measured range, unresolved
         stretches of the grid (each also emitted as a ``MeasuredRangeWarning``).
     response_error : float
-        Estimated relative error of the evaluated loop response on the grid (model; 0 for a
-        measured plant, whose data are taken as exact).
+        Estimated relative error of the evaluated loop response on the grid (model; for a
+        measured plant that of the controller's response, the data's own error being in
+        the ranges below).
+    delay_margin_range_s : tuple of float or None
+        ``(low, high)`` bounds of ``delay_margin_s`` (None when it is None).
+    ms_range, mt_range, noise_gain_peak_range, ps_peak_range : tuple of float
+        ``(low, high)`` bounds of the four peaks (``high = inf`` where the data do not bound
+        the peak); ``(value, value)`` for a model.
+    b_ratio_stable_range : tuple or None
+        ``((low_min, low_max), (high_min, high_max))``: where the ends of ``b_ratio_stable``
+        may lie; None when it is None.
+    b_ratio_stable_bounds : tuple
+        The same for every interval of ``b_ratio_stable_intervals``.
+    undecided : tuple of UndecidedInterval
+        Measured plant: the bands where the data cannot decide a quantity (the stability
+        verdict, a possible crossover), each with the density it would need.
+    unresolved : tuple of str
+        Names among ``"ms"``, ``"mt"``, ``"noise_gain_peak"``, ``"ps_peak"`` and
+        ``"b_ratio_stable"`` whose value the data do not resolve (see
+        :attr:`resolved_margins`).
+    resolution : analysis.resolution.Resolution or None
+        Measured plant: the interpolation bound of the data; None for a model.
     """
 
     closed_loop_stable: bool | None
@@ -210,6 +380,100 @@ class Margins:
     frequency_points: int = 0
     range_warnings: tuple = ()
     response_error: float = 0.0
+    delay_margin_range_s: tuple | None = None
+    ms_range: tuple | None = None
+    mt_range: tuple | None = None
+    noise_gain_peak_range: tuple | None = None
+    ps_peak_range: tuple | None = None
+    b_ratio_stable_range: tuple | None = None
+    b_ratio_stable_bounds: tuple | None = None
+    undecided: tuple = ()
+    unresolved: tuple = ()
+    resolution: object = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self):
+        for name in ("ms", "mt", "noise_gain_peak", "ps_peak"):
+            object.__setattr__(self, f"{name}_range",
+                               _pair(getattr(self, f"{name}_range"), getattr(self, name)))
+        dm = self.delay_margin_s
+        object.__setattr__(self, "delay_margin_range_s",
+                           None if dm is None else _pair(self.delay_margin_range_s, dm))
+        nominal = self.b_ratio_stable
+        if nominal is None:
+            object.__setattr__(self, "b_ratio_stable_range", None)
+        elif self.b_ratio_stable_range is None:
+            object.__setattr__(self, "b_ratio_stable_range",
+                               ((nominal[0], nominal[0]), (nominal[1], nominal[1])))
+        if self.b_ratio_stable_bounds is None:
+            object.__setattr__(self, "b_ratio_stable_bounds", tuple(
+                ((lo, lo), (hi, hi)) for lo, hi in self.b_ratio_stable_intervals))
+
+    @property
+    def headline_crossover(self) -> GainCrossover | None:
+        """The gain crossover of the headline phase margin (None without crossover)."""
+        for c in self.gain_crossovers:
+            if c.rad_s == self.crossover_rad_s:
+                return c
+        return None
+
+    @property
+    def phase_margin_range_deg(self) -> tuple | None:
+        """``(low, high)`` bounds of the headline phase margin (None without crossover)."""
+        c = self.headline_crossover
+        return None if c is None else c.phase_margin_range_deg
+
+    @property
+    def crossover_range_rad_s(self) -> tuple | None:
+        """``(low, high)``: where the headline crossover may lie (None without one)."""
+        c = self.headline_crossover
+        return None if c is None else c.rad_s_range
+
+    @property
+    def decided(self) -> bool:
+        """True when the closed-loop stability is decided (``closed_loop_stable`` not None)."""
+        return self.closed_loop_stable is not None
+
+    @property
+    def verdict(self) -> str:
+        """``"stable"``, ``"unstable"`` or ``"undecided"``."""
+        if self.closed_loop_stable is None:
+            return "undecided"
+        return "stable" if self.closed_loop_stable else "unstable"
+
+    @property
+    def resolved_margins(self) -> dict:
+        """Whether the data resolve each margin: name -> bool.
+
+        Keys ``closed_loop_stable``, ``phase_margin`` (the headline crossover),
+        ``gain_crossovers`` (every one, and no possible crossover left undecided),
+        ``gain_margins`` (likewise), ``delay_margin``, ``ms``, ``mt``, ``noise_gain_peak``,
+        ``ps_peak`` and ``b_ratio_stable``.  Always all True for a model.
+
+        Returns
+        -------
+        dict
+        """
+        whats = {u.what for u in self.undecided}
+        top = self.headline_crossover
+        crossings = (all(c.resolved for c in self.gain_crossovers)
+                     and "gain crossover" not in whats)
+        out = {
+            "closed_loop_stable": self.decided,
+            "phase_margin": (top.resolved if top is not None else True)
+            and "gain crossover" not in whats,
+            "gain_crossovers": crossings,
+            "gain_margins": (all(g.resolved for g in self.gain_margins)
+                             and "phase crossover" not in whats),
+            "delay_margin": self.decided and (self.delay_margin_s is None or crossings),
+        }
+        for name in ("ms", "mt", "noise_gain_peak", "ps_peak", "b_ratio_stable"):
+            out[name] = name not in self.unresolved
+        return out
+
+    @property
+    def resolved(self) -> bool:
+        """True when the data resolve every margin (see :attr:`resolved_margins`)."""
+        return all(self.resolved_margins.values())
 
     @property
     def gain_margin_decrease_db(self) -> float | None:
@@ -225,9 +489,10 @@ class Margins:
 
     @property
     def stability_text(self) -> str:
-        """``"stable"``, ``"UNSTABLE"`` or ``"numerically unreliable"`` (for reports)."""
+        """``"stable"``, ``"UNSTABLE"``, ``"numerically unreliable"`` (model) or ``"not
+        decided"`` (measured plant) (for reports)."""
         if self.closed_loop_stable is None:
-            return "numerically unreliable"
+            return "not decided" if self.source == "measured" else "numerically unreliable"
         return "stable" if self.closed_loop_stable else "UNSTABLE"
 
     def to_dict(self) -> dict:
@@ -235,7 +500,9 @@ class Margins:
 
         Conventions: ``+inf`` is written as the string ``"inf"`` (``float("inf")`` reads it
         back); quantities that do not exist or are not meaningful are ``None`` (JSON null);
-        no NaN is ever written.  ``closed_loop_stable`` is null when numerically unreliable.
+        no NaN is ever written.  ``closed_loop_stable`` is null when not decided (``verdict``
+        ``"undecided"``); ``resolved`` says per margin whether the data resolve it, every
+        ``*_range`` gives its bounds.
 
         Returns
         -------
@@ -259,36 +526,45 @@ class Margins:
             "dt_s": self.dt if self.dt > 0 else None,
             "phase_margin_deg": self.phase_margin_deg,
             "crossover_rad_s": self.crossover_rad_s,
-            "gain_crossovers": [
-                {"rad_s": c.rad_s, "phase_margin_deg": c.phase_margin_deg}
-                for c in self.gain_crossovers
-            ],
-            "gain_margins": [
-                {"db": g.db, "factor": g.factor, "rad_s": g.rad_s, "kind": g.kind}
-                for g in self.gain_margins
-            ],
+            "phase_margin_range_deg": _list(self.phase_margin_range_deg),
+            "crossover_range_rad_s": _list(self.crossover_range_rad_s),
+            "gain_crossovers": [c.to_dict() for c in self.gain_crossovers],
+            "gain_margins": [g.to_dict() for g in self.gain_margins],
             "gain_margin_decrease_db": self.gain_margin_decrease_db,
             "gain_margin_increase_db": self.gain_margin_increase_db,
             "delay_margin_s": self.delay_margin_s,
+            "delay_margin_range_s": _list(self.delay_margin_range_s),
             "ms": self.ms,
+            "ms_range": list(self.ms_range),
             "ms_rad_s": self.ms_rad_s,
             "mt": self.mt,
             "mt_rad_s": self.mt_rad_s,
+            "mt_range": list(self.mt_range),
             "noise_gain_peak": self.noise_gain_peak,
+            "noise_gain_peak_range": list(self.noise_gain_peak_range),
             "noise_gain_peak_rad_s": self.noise_gain_peak_rad_s,
             "noise_gain_hf": self.noise_gain_hf,
             "noise_gain_rolloff_db_dec": self.noise_gain_rolloff_db_dec,
             "ps_peak": self.ps_peak,
             "ps_peak_rad_s": self.ps_peak_rad_s,
+            "ps_peak_range": list(self.ps_peak_range),
             "b_ratio_stable": list(self.b_ratio_stable) if self.b_ratio_stable else None,
+            "b_ratio_stable_range": (None if self.b_ratio_stable_range is None else
+                                     [list(e) for e in self.b_ratio_stable_range]),
             "b_ratio_stable_intervals": [list(iv) for iv in self.b_ratio_stable_intervals],
+            "b_ratio_stable_bounds": [[list(e) for e in b] for b in self.b_ratio_stable_bounds],
             "closed_loop_poles": _poles_json(self.closed_loop_poles),
             "nyquist": None if ny is None else {
                 "encirclements": ny.encirclements,
                 "plant_unstable_poles": ny.plant_unstable_poles,
                 "controller_unstable_poles": ny.controller_unstable_poles,
                 "closed_loop_unstable_poles": ny.closed_loop_unstable_poles,
+                "decided": ny.decided,
             },
+            "verdict": self.verdict,
+            "resolved": self.resolved_margins,
+            "undecided": [u.to_dict() for u in self.undecided],
+            "resolution": _resolution_json(self.resolution),
         }
         return json_safe(d)
 
@@ -308,6 +584,27 @@ class Margins:
         from analysis.plots import bode_margins
 
         return bode_margins(self, ax=ax)
+
+
+def _list(v):
+    return None if v is None else list(v)
+
+
+def _resolution_json(r):
+    """Summary of a measured response's resolution: noise and the flagged bands."""
+    if r is None:
+        return None
+    bands = []
+    for i in np.nonzero(r.flagged)[0]:
+        lo, hi = float(r.omega[i]), float(r.omega[i + 1])
+        if bands and bands[-1][1] == lo:
+            bands[-1][1] = hi
+        else:
+            bands.append([lo, hi])
+    ok = ~r.flagged
+    return {"noise_sigma": r.noise_sigma, "noise_bound": r.noise_bound,
+            "largest_bound": float(np.max(r.bound[ok])) if np.any(ok) else None,
+            "flagged_rad_s": bands}
 
 
 def _poles_json(p):

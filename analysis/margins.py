@@ -42,7 +42,6 @@ import itertools
 import math
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from analysis._results import (
     GainCrossover,
@@ -50,13 +49,14 @@ from analysis._results import (
     Margins,
     NyquistCount,
     Peak,
+    UndecidedInterval,
     delay_margin,
     gain_margin,
     headline,
     json_safe,
-    sign_changes,
     wrap_pi,
 )
+from analysis._search import Sampled, gain_crossings, phase_crossings, refine_peak
 from analysis.frd import FRDLoops, frd_margins
 from analysis.loops import Loops
 from analysis.reliability import (
@@ -73,6 +73,7 @@ __all__ = [
     "Margins",
     "NyquistCount",
     "Peak",
+    "UndecidedInterval",
     "json_safe",
     "margins",
 ]
@@ -148,20 +149,14 @@ def margins(lp: Loops | FRDLoops, *, points_per_decade: int = 200) -> Margins:
         notes.append(verdict.reason)
 
     # --- gain crossovers ----------------------------------------------------------------
-    logmag = np.log(np.abs(Lx))
     u = np.log(x)
-
-    def f_mag(uu):
-        return float(np.log(np.abs(ev.eval_x(np.exp(uu))[0])))
-
+    sampled = Sampled(u=u, L=Lx, evaluate=lambda uu: ev.eval_x(np.exp(uu)),
+                      to_rad_s=lambda uu: float(to_w(math.exp(uu))))
     crossings = []
-    for i in sign_changes(logmag):
-        ur = u[i] if logmag[i] == 0 else _refine(f_mag, u[i], u[i + 1], notes)
-        if ur is None:
-            continue
-        xr = float(np.exp(ur))
-        phi = float(np.angle(ev.eval_x(xr)[0]))
-        pm = wrap_pi(phi + np.pi)
+    for c in gain_crossings(sampled, notes):
+        (ur,) = c.roots
+        xr = math.exp(ur)
+        pm = wrap_pi(float(np.angle(ev.eval_x(xr)[0])) + np.pi)
         crossings.append(GainCrossover(rad_s=float(to_w(xr)), phase_margin_deg=math.degrees(pm)))
     if lp.dt == 0 and abs(ev.d) == 1.0:  # pragma: no cover - degenerate: |L| -> 1 at infinity
         crossings.append(GainCrossover(rad_s=math.inf, phase_margin_deg=math.degrees(
@@ -171,27 +166,13 @@ def margins(lp: Loops | FRDLoops, *, points_per_decade: int = 200) -> Margins:
     dm = delay_margin(crossings, stable, lp.dt == 0 and abs(ev.d) >= 1.0)
 
     # --- phase crossovers -> gain margins ----------------------------------------------
-    sinphi = Lx.imag / np.abs(Lx)
-    interior = slice(0, len(x) - 1) if lp.dt > 0 else slice(0, len(x))
+    if lp.dt > 0:  # the Nyquist frequency is an end point, not an interior crossing
+        sampled.valid[-1] = False
     gms_raw = []  # (w, |L|)
-
-    def f_sin(uu):
-        v = ev.eval_x(np.exp(uu))[0]
-        return float(v.imag / abs(v))
-
-    s_in = sinphi[interior]
-    re_in = Lx.real[interior]
-    for i in sign_changes(s_in):
-        if not (re_in[i] < 0 and re_in[i + 1] < 0):
-            continue
-        ur = u[i] if s_in[i] == 0 else _refine(f_sin, u[i], u[i + 1], notes)
-        if ur is None:
-            continue
-        xr = float(np.exp(ur))
-        v = ev.eval_x(xr)[0]
-        # a sign flip through an undamped pole/zero (phase jumps by π) is not a crossing
-        if v.real < 0 and abs(v.imag) <= 1e-6 * abs(v):
-            gms_raw.append((float(to_w(xr)), abs(v)))
+    for c in phase_crossings(sampled, notes):
+        (ur,) = c.roots
+        xr = math.exp(ur)
+        gms_raw.append((float(to_w(xr)), abs(ev.eval_x(xr)[0])))
     # end points where L is real
     dc = ev.dc()
     if dc is not None and dc.real < 0 and abs(dc.imag) <= 1e-9 * abs(dc):
@@ -285,37 +266,11 @@ def _sensitivity_error(lp: Loops, x, Lx) -> float:
     return _relative_difference(ref[keep], Sx[keep], _S_FLOOR)
 
 
-def _refine(f, u0, u1, notes):
-    """Root of ``f`` in ``[u0, u1]`` by Brent's method; None (and a note) when the sign
-    change seen on the grid does not survive re-evaluation (an inaccurate response)."""
-    f0, f1 = f(u0), f(u1)
-    if f0 == 0:
-        return u0
-    if not (np.isfinite(f0) and np.isfinite(f1)) or f0 * f1 > 0:
-        msg = "a crossing seen on the grid vanished when the response was re-evaluated"
-        if msg not in notes:
-            notes.append(msg)
-        return None
-    if f1 == 0:
-        return u1
-    return brentq(f, u0, u1, xtol=1e-14, rtol=1e-15)
-
-
 def _peak(lp: Loops, name: str, x) -> Peak:
     ev = lp.normalized(name)
-    mag = np.abs(ev.eval_x(x))
-    i = int(np.argmax(mag))
-    best_x, best = float(x[i]), float(mag[i])
-    if 0 < i < len(x) - 1 and math.isfinite(best):
-        lo, hi = np.log(x[i - 1]), np.log(x[i + 1])
-        res = minimize_scalar(
-            lambda uu: -abs(ev.eval_x(np.exp(uu))[0]),
-            bounds=(lo, hi),
-            method="bounded",
-            options={"xatol": 1e-12},
-        )
-        if -res.fun > best:
-            best, best_x = float(-res.fun), float(np.exp(res.x))
+    _, best_u, best = refine_peak(np.log(x), np.abs(ev.eval_x(x)),
+                                  lambda uu: abs(ev.eval_x(np.exp(uu))[0]))
+    best_x = math.exp(best_u)
     # limits beyond the grid
     if lp.dt == 0 and abs(ev.d) > best:
         return Peak(value=abs(ev.d), rad_s=math.inf)

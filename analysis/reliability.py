@@ -51,8 +51,10 @@ __all__ = [
     "ENTRY_ROUNDING",
     "MAX_FRD_POINTS",
     "MAX_GRID_POINTS",
+    "MAX_PLANT_INTEGRATORS",
     "MAX_POINTS_PER_DECADE",
     "MAX_STATES",
+    "MAX_UNSTABLE_PLANT_POLES",
     "MIN_POINTS_PER_DECADE",
     "PROBE_COUNT",
     "PROBE_GROWTH",
@@ -81,6 +83,11 @@ MAX_POINTS_PER_DECADE = 10_000
 MAX_GRID_POINTS = 200_000
 #: most points of a measured frequency response
 MAX_FRD_POINTS = 100_000
+#: most integrators of a measured plant: below the data |L| grows by 10^k per decade, and
+#: beyond a handful of integrators no physical plant has, 10^k overflows a double
+MAX_PLANT_INTEGRATORS = 8
+#: most unstable poles of a measured plant (a plant has no more poles than states)
+MAX_UNSTABLE_PLANT_POLES = 256
 #: memory budget of one batched linear solve (bytes)
 SOLVE_CHUNK_BYTES = 64 * 2**20
 #: random perturbations of each kind in the stability verdict
@@ -102,13 +109,19 @@ _TOL_CONTINUOUS = 1e-10  # normalized abscissa treated as on the boundary (round
 _TOL_DISCRETE = 1e-13  # spectral-radius distance from 1 treated as on the boundary
 
 
-class NumericallyUnreliableError(ValueError):
+class NumericallyUnreliableError(ValueError, ArithmeticError):
     """A quantity cannot be computed reliably in double precision from the given data.
 
     Raised instead of returning a wrong number: e.g. a loop response whose evaluation error
     exceeds :data:`RESPONSE_FATAL`, an exactly singular solve, or :meth:`Loops.is_stable` on
-    a loop whose closed-loop eigenvalues do not decide stability.  A :class:`ValueError`
-    subclass, so callers that report bad input report this too.
+    a loop whose closed-loop eigenvalues do not decide stability.
+
+    The toolkit has this one class: :mod:`adrc_design.errors` exposes this very object (the
+    leaf :mod:`analysis` imports nothing of ``adrc_design``), so ``except
+    NumericallyUnreliableError`` catches it whichever module it is imported from.  It is a
+    :class:`ValueError` (callers that report bad input report this too) and an
+    :class:`ArithmeticError` (a failure of the arithmetic, not of the input: the command line
+    maps it to exit 1 before ``ValueError``).
     """
 
 

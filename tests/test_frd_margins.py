@@ -85,6 +85,12 @@ def quiet(fn, *args, **kw):
         return fn(*args, **kw)
 
 
+def quiet_unreliable(fn, *args, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NumericallyUnreliableWarning)
+        return fn(*args, **kw)
+
+
 def controller(h, ladrc_continuous, ladrc_discrete, b0=B0):
     return ladrc_continuous(2, b0, WO, WC) if h is None else ladrc_discrete(2, b0, WO, WC, h)[0]
 
@@ -105,7 +111,13 @@ def assert_same_margins(lti, frd, rtol=RTOL, gm_below=math.inf, peak_wtol=None):
     for name in ("ms_rad_s", "mt_rad_s", "noise_gain_peak_rad_s", "ps_peak_rad_s"):
         assert getattr(frd, name) == pytest.approx(getattr(lti, name), rel=peak_wtol), name
     ref = [g for g in lti.gain_margins if g.rad_s < gm_below]
-    got = [g for g in frd.gain_margins if g.rad_s < gm_below]
+    got = [g for g in frd.gain_margins if g.rad_s < gm_below and g.resolved]
+    # a phase step of 180 deg between two points (an undamped resonance): the phase crosses
+    # -180 deg along an arc at infinity, at a loop gain the data bound on one side only (the
+    # model, undamped, crosses at infinity: factor 0)
+    for g in frd.gain_margins:
+        if not g.resolved:
+            assert g.factor_range[0] == 0.0 or g.factor_range[1] == math.inf
     assert [g.kind for g in got] == [g.kind for g in ref]
     for a, b in zip(ref, got):
         assert b.rad_s == pytest.approx(a.rad_s, rel=rtol)
@@ -171,16 +183,29 @@ def test_sparse_grid_degrades_gracefully_and_says_so(ladrc_continuous):
     lti = quiet(margins, loops(K, P))
     w = np.geomspace(1e3, 1e10, 71)  # 10 points per decade, nothing refined
     with pytest.warns(MeasuredRangeWarning, match="does not resolve the plant"):
-        m = margins(frd_loops(K, control.frd(P(1j * w), w)))
+        m = quiet_unreliable(margins, frd_loops(K, control.frd(P(1j * w), w)))
     assert m.frequency_points == 71 and m.frequency_range_rad_s == (1e3, 1e10)
     assert any("does not resolve" in t for t in m.range_warnings)
-    # the loop near crossover is smooth: the headline numbers survive
+    # the loop near crossover is smooth: the verdict and the headline numbers survive, and
+    # the headline crossover's bounds hold the model's values
     assert m.closed_loop_stable is True
+    top = m.headline_crossover
+    assert top.resolved
+    assert top.phase_margin_range_deg[0] <= lti.phase_margin_deg <= top.phase_margin_range_deg[1]
+    assert top.rad_s_range[0] <= lti.crossover_rad_s <= top.rad_s_range[1]
     for name in ("phase_margin_deg", "crossover_rad_s", "ms", "mt", "noise_gain_peak"):
         assert getattr(m, name) == pytest.approx(getattr(lti, name), rel=RTOL), name
+        lo, hi = getattr(m, name.replace("_deg", "").replace("_rad_s", "") + "_range") if (
+            name in ("ms", "mt", "noise_gain_peak")) else (-math.inf, math.inf)
+        assert lo <= getattr(lti, name) <= hi, name
     np.testing.assert_allclose(m.b_ratio_stable, lti.b_ratio_stable, rtol=RTOL)
-    # the crossings inside the unresolved resonance are not all found: fewer, never more
-    assert len(m.gain_margins) <= len(lti.gain_margins)
+    # the crossings inside the unresolved resonance are not all found: fewer, never more,
+    # and the data say where they may lie
+    assert len([g for g in m.gain_margins if g.resolved]) <= len(lti.gain_margins)
+    assert m.undecided and not m.resolved
+    for u in m.undecided:
+        assert u.rad_s_range[0] < 4e5 < 4.4e5 < u.rad_s_range[1]  # the modes' interval
+        assert u.points_per_decade > u.points_per_decade_now
 
 
 def test_range_ending_before_crossover_is_undecided_and_warned(ladrc_continuous):
@@ -285,12 +310,19 @@ def test_nyquist_count_matches_routh_hurwitz(k):
     z_roots = int(np.sum(np.roots([1.0, 3.0, 2.0, k]).real > 0))
     assert m.nyquist.closed_loop_unstable_poles == z_roots
     assert m.closed_loop_stable is (k < 6)
-    # the phase crossover at w = sqrt(2) gives the Routh bound 6/k on the gain factor
+    # the phase crossover at w = sqrt(2) gives the Routh bound 6/k on the gain factor: within
+    # the stated bound, and to the accuracy of linear interpolation in ln P at 100 points
+    # per decade (its error is about (ln 10/100)^2/8 |(ln P)"| ~ 1e-5)
     (g,) = m.gain_margins
-    assert g.rad_s == pytest.approx(math.sqrt(2), rel=1e-6)
-    assert g.factor == pytest.approx(6.0 / k, rel=1e-6)
+    assert g.resolved and g.factor_range[0] <= 6.0 / k <= g.factor_range[1]
+    assert g.factor_range[1] / g.factor_range[0] < 1 + 2e-3
+    assert g.rad_s_range[0] <= math.sqrt(2) <= g.rad_s_range[1]
+    assert g.rad_s == pytest.approx(math.sqrt(2), rel=1e-5)
+    assert g.factor == pytest.approx(6.0 / k, rel=3e-5)
     stable_ivs = [(0.0, 6.0 / k)]
-    np.testing.assert_allclose(m.b_ratio_stable_intervals, stable_ivs, rtol=1e-6)
+    np.testing.assert_allclose(m.b_ratio_stable_intervals, stable_ivs, rtol=3e-5)
+    ((lo_lo, lo_hi), (hi_lo, hi_hi)), = m.b_ratio_stable_bounds
+    assert lo_lo == lo_hi == 0.0 and hi_lo <= 6.0 / k <= hi_hi
 
 
 @pytest.mark.parametrize("k", [0.2, 1.0, 3.0])

@@ -46,14 +46,13 @@ EXIT_INTERRUPTED = 130
 
 def _exit_codes():
     # imported when an error is mapped, so that --help stays light
-    from analysis.reliability import NumericallyUnreliableError as AnalysisUnreliable
     from sim.closed_loop import SimulationDivergedError
 
     from adrc_design.errors import NumericallyUnreliableError
 
-    # first match wins: the unreliable-numerics errors are ValueErrors in analysis
+    # first match wins: the unreliable-numerics error is also a ValueError
     return ((SimulationDivergedError, EXIT_FAILURE), (NumericallyUnreliableError, EXIT_FAILURE),
-            (AnalysisUnreliable, EXIT_FAILURE), (ValueError, EXIT_USAGE), (TypeError, EXIT_USAGE))
+            (ValueError, EXIT_USAGE), (TypeError, EXIT_USAGE))
 
 
 class UsageError(ValueError):

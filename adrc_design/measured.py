@@ -186,15 +186,16 @@ def _check_rows(name: str, n: int, minimum: int, what: str) -> None:
         raise MeasuredDataError(f"{name}: {n} data row(s), {what} needs at least {minimum}")
 
 
-def _check_increasing(name: str, x, lines, col: str, what: str) -> None:
+def _check_increasing(name: str, x, lines, col: str, what: str, unit: str) -> None:
+    """``x`` (the column as written in the file, in ``unit``) strictly increasing."""
     d = np.diff(x)
     bad = np.nonzero(d <= 0)[0]
     if bad.size:
         i = int(bad[0]) + 1
         kind = "duplicate" if d[i - 1] == 0 else "unsorted"
         raise MeasuredDataError(f"{name}, line {lines[i]}, column {col!r}: {kind} {what} "
-                                f"({x[i]:.9g} after {x[i - 1]:.9g}; they must be strictly "
-                                "increasing)")
+                                f"({x[i]:.9g} {unit} after {x[i - 1]:.9g} {unit}; they must be "
+                                "strictly increasing)")
 
 
 # --------------------------------------------------------------------------------------
@@ -308,16 +309,22 @@ def load_frd(path) -> MeasuredFRD:
                                    alternatives=(("freq_hz", "omega_rad_s"),))
     _check_rows(name, lines.size, MIN_FRD_POINTS, "a frequency response")
     if "freq_hz" in cols:
-        fcol, w = "freq_hz", 2 * math.pi * cols["freq_hz"]
+        fcol, unit, w = "freq_hz", "Hz", 2 * math.pi * cols["freq_hz"]
     else:
-        fcol, w = "omega_rad_s", cols["omega_rad_s"]
+        fcol, unit, w = "omega_rad_s", "rad/s", cols["omega_rad_s"]
     bad = np.nonzero(w <= 0)[0]
     if bad.size:
         i = int(bad[0])
         kind = "negative" if w[i] < 0 else "zero"
         raise MeasuredDataError(f"{name}, line {lines[i]}, column {fcol!r}: {kind} frequency "
-                                f"{cols[fcol][i]:.9g} (frequencies must be > 0)")
-    _check_increasing(name, w, lines, fcol, "frequency")
+                                f"{cols[fcol][i]:.9g} {unit} (frequencies must be > 0)")
+    # in the file's own unit: a file in Hz is quoted in Hz
+    _check_increasing(name, cols[fcol], lines, fcol, "frequency", unit)
+    if np.any(np.diff(w) <= 0):  # distinct in the file, equal after the conversion
+        i = int(np.nonzero(np.diff(w) <= 0)[0][0]) + 1
+        raise MeasuredDataError(f"{name}, line {lines[i]}, column {fcol!r}: frequency "
+                                f"{cols[fcol][i]:.17g} {unit} equals the previous row's after "
+                                "conversion to rad/s (they must be distinct)")
     has_reim = "re" in cols or "im" in cols
     has_polar = any(c in cols for c in ("mag", "mag_db", "phase_deg"))
     header_line = int(lines[0]) - 1
@@ -435,7 +442,7 @@ def load_step(path) -> StepResponse:
     name = str(path)
     cols, lines = read_csv_columns(path, ("t", "u", "y"))
     _check_rows(name, lines.size, MIN_STEP_POINTS, "a step response")
-    _check_increasing(name, cols["t"], lines, "t", "time")
+    _check_increasing(name, cols["t"], lines, "t", "time", "s")
     return StepResponse(t=cols["t"], u=cols["u"], y=cols["y"], source=name, lines=lines)
 
 
@@ -641,7 +648,7 @@ def load_scenario_file(path) -> ScenarioFile:
     cols, lines = read_csv_columns(path, ("t", "r"), ("d_in", "d_out"))
     _check_rows(name, lines.size, MIN_SCENARIO_POINTS, "a scenario")
     t = cols["t"]
-    _check_increasing(name, t, lines, "t", "time")
+    _check_increasing(name, t, lines, "t", "time", "s")
     d = np.diff(t)
     med = float(np.median(d))
     bad = np.nonzero(np.abs(d - med) > TIME_STEP_RTOL * med)[0]

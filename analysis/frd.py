@@ -887,9 +887,9 @@ def frd_margins(lp: FRDLoops) -> Margins:
     cerr = _controller_error(lp, np.exp(ct.u))
     if cerr > RESPONSE_RTOL:
         notes.append(f"the controller response is uncertain by up to {cerr:.2g} (relative)")
-    _asymptote_warnings(lp, ct, warn)
+    asymptote = _asymptote_warnings(lp, ct, warn)
     crossings, gms, undecided = _frd_crossovers(lp, ct, warn)
-    ny = _frd_nyquist(lp, ct, notes, warn)
+    ny = _frd_nyquist(lp, ct, notes, warn, asymptote)
     undecided = ny.undecided + undecided
     dm, dm_range = None, None
     if ny.stable is True:
@@ -946,10 +946,16 @@ def frd_margins(lp: FRDLoops) -> Margins:
     )
 
 
-def _asymptote_warnings(lp: FRDLoops, ct: _Contour, warn: list) -> None:
-    """Cautions about the closure below the data (the plant's low-frequency asymptote)."""
+def _asymptote_warnings(lp: FRDLoops, ct: _Contour, warn: list) -> str:
+    """Cautions about the closure below the data (the plant's low-frequency asymptote).
+
+    Returns a reason when the data contradict the declared asymptote (the magnitude slope
+    over the lowest measured decade differs from ``plant_integrators`` by more than half an
+    integrator): the Nyquist count then rests on an extension the data do not support.
+    """
     lo_w = lp.frequency_range_rad_s[0]
-    phase0 = float(lp.resolution.log_response[0].imag)
+    f = lp.resolution.log_response
+    phase0 = float(f[0].imag)
     off = wrap_pi(phase0 + lp.plant_integrators * math.pi / 2)
     off = min(abs(off), math.pi - abs(off))  # distance to a real (positive or negative) gain
     if off > math.radians(20):
@@ -962,6 +968,18 @@ def _asymptote_warnings(lp: FRDLoops, ct: _Contour, warn: list) -> None:
                     f"{math.degrees(np.angle(ct.L[0])):.0f} deg, not that of "
                     f"{ct.k} integrator(s): the plant below the measured range is not "
                     "flat (check plant_integrators)")
+    u = np.log(lp.omega)
+    low = u <= u[0] + math.log(10.0)
+    if np.count_nonzero(low) < 3:
+        low = np.arange(u.size) < 3
+    slope = float(np.polyfit(u[low], f.real[low], 1)[0])
+    if abs(slope + lp.plant_integrators) > 0.5:
+        return (f"the plant's magnitude changes by {20 * slope:+.0f} dB/decade over the lowest "
+                f"measured decade, not like {lp.plant_integrators} integrator(s) "
+                f"({-20 * lp.plant_integrators:+d} dB/decade) as declared: the Nyquist count "
+                "extends the plant below the data with the declared integrators, which the "
+                "data contradict (declare plant_integrators, or measure lower)")
+    return ""
 
 
 def _below(lp: FRDLoops, u: float) -> bool:
@@ -1090,8 +1108,10 @@ class _NyquistResult:
     undecided: list
 
 
-def _frd_nyquist(lp: FRDLoops, ct: _Contour, notes: list, warn: list) -> _NyquistResult:
-    """The verdict and the stable plant-gain intervals (module docstring)."""
+def _frd_nyquist(lp: FRDLoops, ct: _Contour, notes: list, warn: list,
+                 asymptote: str = "") -> _NyquistResult:
+    """The verdict and the stable plant-gain intervals (module docstring); ``asymptote``:
+    why the extension below the data is not supported (then no verdict)."""
     hi_w = lp.frequency_range_rad_s[1]
     P = lp.unstable_plant_poles + lp.controller_unstable_poles
     bands = ct.bands
@@ -1172,6 +1192,9 @@ def _frd_nyquist(lp: FRDLoops, ct: _Contour, notes: list, warn: list) -> _Nyquis
     closes = lp.discrete and lp._discrete_frd and hi_w >= math.pi / lp.dt * (1 - 1e-9)
     L_end = ct.L[-1]
     if undecided:
+        stable = None
+    elif asymptote:
+        notes.append(asymptote)
         stable = None
     elif count is not None and count.closed_loop_unstable_poles < 0:
         notes.append(f"Z = N + P = {count.closed_loop_unstable_poles} < 0: the given "

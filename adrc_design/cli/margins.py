@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 import numpy as np
 
-__all__ = ["HELP", "add_arguments", "run", "parse_coefficients", "check_plant_counts", "plant_text"]
+__all__ = ["HELP", "add_arguments", "run", "parse_coefficients", "check_plant_counts", "plant_text",
+           "undecided_reason"]
 
 HELP = "Stability margins and noise gain of an LADRC design (the paper's tuning by default)."
 
@@ -110,6 +112,9 @@ def parse_coefficients(text: str, name: str) -> list[float]:
 def check_plant_counts(args) -> None:
     """Refuse bad ``--unstable-plant-poles`` / ``--plant-integrators`` before any work.
 
+    Both are bounded (:data:`analysis.reliability.MAX_UNSTABLE_PLANT_POLES`,
+    :data:`analysis.reliability.MAX_PLANT_INTEGRATORS`) before anything converts them.
+
     Parameters
     ----------
     args : argparse.Namespace
@@ -122,12 +127,16 @@ def check_plant_counts(args) -> None:
     Raises
     ------
     ValueError
-        A count is negative, or given without a measured plant.
+        A count is negative or above its bound, or given without a measured plant.
     """
-    for opt, v in (("--unstable-plant-poles", args.unstable_plant_poles),
-                   ("--plant-integrators", args.plant_integrators)):
-        if v < 0:
-            raise ValueError(f"{opt} must be an integer >= 0, got {v}")
+    from analysis.reliability import MAX_PLANT_INTEGRATORS, MAX_UNSTABLE_PLANT_POLES
+
+    for opt, v, top in (("--unstable-plant-poles", args.unstable_plant_poles,
+                         MAX_UNSTABLE_PLANT_POLES),
+                        ("--plant-integrators", args.plant_integrators, MAX_PLANT_INTEGRATORS)):
+        if not 0 <= v <= top:
+            shown = str(v) if len(str(v)) <= 20 else f"{str(v)[:12]}... ({len(str(v))} digits)"
+            raise ValueError(f"{opt} must be an integer in [0, {top}], got {shown}")
         if v and getattr(args, "plant_frd", None) is None:
             raise ValueError(f"{opt} applies to a measured plant (--plant-frd) only: a model's "
                              "poles are known")
@@ -170,15 +179,17 @@ def _notes(m, design, plant) -> list[str]:
     """Cautions a control engineer should read next to the numbers."""
     notes = []
     if m.closed_loop_stable is None:
-        notes.append("closed-loop stability is not decided: "
-                     + ("; ".join(m.reliability_notes) or "numerically unreliable"))
+        notes.append(undecided_reason(m))
     elif not m.closed_loop_stable:
         notes.append("the closed loop is UNSTABLE: the margins listed are crossings of an "
                      "unstable loop, not stability margins")
     if design.h is not None and design.wo * design.h > 1.0:
-        notes.append(f"wo*h = {design.wo * design.h:.3g} > 1: the sampled observer is far from "
-                     "its continuous design (the paper samples two decades faster)")
+        notes.append(f"wo*h = {design.wo * design.h:.3g} > 1: the sampled observer (poles at "
+                     f"exp(-wo h) = {math.exp(-design.wo * design.h):.3g}) is far from its "
+                     "continuous design")
     notes += list(getattr(m, "range_warnings", ()))
+    # what the data leave undecided besides the verdict (possible crossings)
+    notes += [u.text() for u in getattr(m, "undecided", ()) if u.what != "stability"]
     try:
         num, den = plant.num[0][0], plant.den[0][0]
         rel = (len(np.trim_zeros(np.atleast_1d(den), "f")) - len(np.trim_zeros(np.atleast_1d(num), "f")))
@@ -190,8 +201,24 @@ def _notes(m, design, plant) -> list[str]:
     return notes
 
 
+def _range(lo, hi, digits=5) -> str:
+    from adrc_design.report._html import fmt
+
+    if hi == math.inf:
+        return f">= {fmt(lo, digits)}, not bounded above by the data"
+    return f"{fmt(lo, digits)} .. {fmt(hi, digits)}"
+
+
+def _resolved(ok: bool) -> str:
+    return "resolved" if ok else "NOT resolved by the data"
+
+
 def plant_text(m, design, plant_desc, notes=()) -> str:
     """The margins table printed by ``margins`` (and ``design``).
+
+    A measured plant's margins carry their bounds: the band of each crossover and its
+    phase-margin range, each gain margin's range, the peaks' lower and upper bounds, and
+    whether the data resolve each; an undecided verdict says so (never "unstable").
 
     Parameters
     ----------
@@ -210,6 +237,7 @@ def plant_text(m, design, plant_desc, notes=()) -> str:
     """
     from adrc_design.report._html import fmt
 
+    measured = m.source == "measured"
     lines = [
         f"LADRC n={design.order}  b0={design.b0:.6g}  wo={design.wo:.6g} rad/s  "
         f"wc={design.wc:.6g} rad/s  k={design.wo / design.wc:.4g}  "
@@ -217,37 +245,71 @@ def plant_text(m, design, plant_desc, notes=()) -> str:
         f"plant: {plant_desc}",
         "",
     ]
-    verdict = ("numerically unreliable" if m.closed_loop_stable is None else
-               "stable" if m.closed_loop_stable else "UNSTABLE")
+    verdict = ("stable" if m.closed_loop_stable else "UNSTABLE"
+               if m.closed_loop_stable is not None else "not decided" if measured
+               else "numerically unreliable, not decided")
     if m.stability_method:
         verdict += f" ({m.stability_method})"
+    if m.closed_loop_stable is None:
+        verdict += ": see the notes"
+
+    def crossover(c):
+        s = f"{fmt(c.phase_margin_deg, 5)} deg at {fmt(c.rad_s, 5)} rad/s"
+        if measured:
+            s += (f" (PM {_range(*c.phase_margin_range_deg, 4)} deg over "
+                  f"{_range(*c.rad_s_range, 4)} rad/s; {_resolved(c.resolved)})")
+        return s
+
+    top = m.headline_crossover
     rows = [("closed loop", verdict),
-            ("phase margin", f"{fmt(m.phase_margin_deg, 5)} deg at {fmt(m.crossover_rad_s, 5)} "
-                             "rad/s" if m.phase_margin_deg is not None else "none (no crossover)")]
+            ("phase margin", crossover(top) if top is not None else "none (no crossover)")]
     for c in m.gain_crossovers:
-        if c.rad_s != m.crossover_rad_s:
-            rows.append(("  other crossover", f"PM {fmt(c.phase_margin_deg, 5)} deg at "
-                                              f"{fmt(c.rad_s, 5)} rad/s"))
+        if c is not top:
+            rows.append(("  other crossover", "PM " + crossover(c)))
     if not m.gain_margins:
         rows.append(("gain margin", "none (no phase crossover)"))
     for g in m.gain_margins:
-        rows.append((f"gain margin ({g.kind})", f"{g.db:+.4f} dB (x{g.factor:.5g}) at "
-                                                f"{fmt(g.rad_s, 5)} rad/s"))
+        s = f"{g.db:+.4f} dB (x{g.factor:.5g}) at {fmt(g.rad_s, 5)} rad/s"
+        if measured:
+            s += f" (x{_range(*g.factor_range, 4)}; {_resolved(g.resolved)})"
+        rows.append((f"gain margin ({g.kind})", s))
+    if m.delay_margin_s is not None:
+        dm = f"{fmt(m.delay_margin_s, 5)} s"
+        if measured:
+            dm += f" ({_range(*m.delay_margin_range_s, 4)} s)"
+    else:
+        dm = ("n/a (unstable)" if m.closed_loop_stable is False else
+              "not defined (stability not decided)")
+    rows.append(("delay margin", dm))
+    res = m.resolved_margins
+
+    def peak(value, w, rng, key):
+        s = f"{fmt(value, 5)} at {fmt(w, 5)} rad/s"
+        if measured:
+            s += f" ({_range(*rng, 4)}; {_resolved(res[key])})"
+        return s
+
     rows += [
-        ("delay margin", "n/a (unstable)" if m.delay_margin_s is None
-         else f"{fmt(m.delay_margin_s, 5)} s"),
-        ("Ms", f"{fmt(m.ms, 5)} at {fmt(m.ms_rad_s, 5)} rad/s"),
-        ("Mt", f"{fmt(m.mt, 5)} at {fmt(m.mt_rad_s, 5)} rad/s"),
-        ("noise gain peak |CS|", f"{fmt(m.noise_gain_peak, 5)} at "
-                                 f"{fmt(m.noise_gain_peak_rad_s, 5)} rad/s"),
+        ("Ms", peak(m.ms, m.ms_rad_s, m.ms_range, "ms")),
+        ("Mt", peak(m.mt, m.mt_rad_s, m.mt_range, "mt")),
+        ("noise gain peak |CS|", peak(m.noise_gain_peak, m.noise_gain_peak_rad_s,
+                                      m.noise_gain_peak_range, "noise_gain_peak")),
         ("noise gain high freq.", f"{fmt(m.noise_gain_hf, 5)}" + (
-            " (at pi/h)" if m.dt > 0 else (f" (limit; roll-off {m.noise_gain_rolloff_db_dec:.0f}"
-                                           " dB/dec)" if m.noise_gain_rolloff_db_dec else
-                                           " (limit)"))),
-        ("|PS| peak", f"{fmt(m.ps_peak, 5)} at {fmt(m.ps_peak_rad_s, 5)} rad/s"),
-        ("stable b/b0", "none (unstable)" if m.b_ratio_stable is None else
-         f"{fmt(m.b_ratio_stable[0], 6)} .. {fmt(m.b_ratio_stable[1], 6)}"),
+            " (at pi/h)" if m.dt > 0 else " (at the highest measured frequency)" if measured
+            else (f" (limit; roll-off {m.noise_gain_rolloff_db_dec:.0f} dB/dec)"
+                  if m.noise_gain_rolloff_db_dec else " (limit)"))),
+        ("|PS| peak", peak(m.ps_peak, m.ps_peak_rad_s, m.ps_peak_range, "ps_peak")),
     ]
+    if m.b_ratio_stable is not None:
+        lo, hi = m.b_ratio_stable
+        b = f"{fmt(lo, 6)} .. {fmt(hi, 6)}"
+        if measured:
+            (a0, a1), (b0, b1) = m.b_ratio_stable_range
+            b += (f" (low end {_range(a0, a1, 4)}, high end {_range(b0, b1, 4)}; "
+                  f"{_resolved(res['b_ratio_stable'])})")
+    else:
+        b = "none (unstable)" if m.closed_loop_stable is False else "not decided"
+    rows.append(("stable b/b0", b))
     width = max(len(r[0]) for r in rows)
     lines += [f"{a:<{width}}  {b}" for a, b in rows]
     lines += [f"note: {n}" for n in notes]
@@ -255,8 +317,8 @@ def plant_text(m, design, plant_desc, notes=()) -> str:
 
 
 def run(args) -> int:
-    """Compute and print the margins; 0 on success (an unstable design is a result, not an
-    error).
+    """Compute and print the margins; 0 with a verdict (an unstable design is a result, not
+    an error), 1 without one.
 
     The design is ``LADRCDesign(order, b0, wo, wc, h, p_on)`` with ``wc = wo / 3`` unless
     given (the paper's rule); the plant is ``--plant-tf``, a measured response
@@ -279,7 +341,9 @@ def run(args) -> int:
     Returns
     -------
     int
-        0; the table (or one JSON object with ``--json``) is printed on stdout.
+        0, or 1 when the stability verdict is not decided (:func:`undecided_reason`, one line
+        on stderr naming the band and the density it would need); the table (or one JSON
+        object with ``--json``) is printed on stdout either way.
 
     Raises
     ------
@@ -344,7 +408,39 @@ def run(args) -> int:
         text += ("\nreference feedforward changes r -> y and r -> e only: the loop L and every "
                  "margin above are the same with and without it")
         print(text)
+    why = undecided_reason(m)
+    if why is not None:
+        print(f"adrc-design margins: {why}", file=sys.stderr)
+        return 1
     return 0
+
+
+def undecided_reason(m) -> str | None:
+    """One line saying why the stability verdict is not decided, or None when it is.
+
+    The exit status of ``margins`` and ``report`` follows it: an undecided verdict (data that
+    cannot decide, counts inconsistent with the curve, numerics that cannot be trusted) exits
+    1, in text and JSON alike.
+
+    Parameters
+    ----------
+    m : analysis.Margins
+        The margins.
+
+    Returns
+    -------
+    str or None
+        ``"stability not decided by the data between ..."`` naming the band and the density
+        it would need, or ``"stability not decided: ..."`` with the reason (counts that
+        contradict the curve, a measured range that ends too early, numerics).
+    """
+    if m.closed_loop_stable is not None:
+        return None
+    items = [u.text() for u in m.undecided if u.what == "stability"]
+    if items:
+        return "; ".join(items)
+    return "stability not decided: " + ("; ".join(m.reliability_notes) or "numerically "
+                                         "unreliable")
 
 
 def _check_tracking_options(args) -> None:

@@ -17,6 +17,7 @@ Nothing here knows about LADRC; it works on plain matrices.
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -164,6 +165,41 @@ def natural_frequencies(eigs, dt: float):
     mag = mag[keep]
     zeta = np.where(mag > 0, -e[keep].real / np.where(mag > 0, mag, 1.0), 1.0)
     return mag, zeta
+
+
+def integrators(ev: "NormalizedSISO", x_low: float | None = None) -> int:
+    """Net number of poles at s = 0 (z = 1) of a channel, read off its low-frequency slope.
+
+    Parameters
+    ----------
+    ev : NormalizedSISO
+        The channel.
+    x_low : float, optional
+        A normalized frequency the slope is read below (default: its slowest root).
+
+    Returns
+    -------
+    int
+        Poles minus zeros at s = 0 (z = 1).
+
+    Raises
+    ------
+    ValueError
+        No finite low-frequency asymptote, or a slope that is not a whole number.
+    """
+    # normalized roots: x = ω/scale (continuous) or θ = ω h (discrete), as eval_x takes
+    mag, _ = natural_frequencies(np.concatenate([ev.poles(), ev.zeros()]), ev.dt)
+    lowest = float(mag.min()) if mag.size else 1.0
+    x = (lowest if x_low is None else min(lowest, float(x_low))) * 1e-4
+    v = np.abs(ev.eval_x(np.array([x, x / 10.0])))
+    if not np.all(np.isfinite(v)) or np.any(v == 0):
+        raise ValueError("the channel has no finite low-frequency asymptote")
+    slope = math.log10(v[1] / v[0])
+    k = round(slope)
+    if abs(slope - k) > 0.05:  # pragma: no cover - a root far below every other one
+        raise ValueError("the channel's low-frequency slope is not a whole number of "
+                         "integrators")
+    return k
 
 
 def pole_scale(eigs) -> float:

@@ -85,7 +85,7 @@ from analysis._results import (
     headline,
     wrap_pi,
 )
-from analysis._scaling import NormalizedSISO, natural_frequencies
+from analysis._scaling import NormalizedSISO, integrators, natural_frequencies
 from analysis._search import (
     Sampled,
     gain_crossings,
@@ -199,6 +199,12 @@ class FRDLoops:
     def discrete(self) -> bool:
         """True for a sampled-data (discrete-time) loop."""
         return self.dt > 0
+
+    @property
+    def integrators(self) -> int:
+        """Net poles of the loop ``L`` at ``s = 0`` (``z = 1``): the controller's and the
+        plant's (as declared)."""
+        return self.controller_integrators + self.plant_integrators
 
     @property
     def nyquist_rad_s(self) -> float:
@@ -766,7 +772,11 @@ def frd_loops(controller, plant_frd, *, unstable_plant_poles: int = 0,
     scale = float(np.exp(np.mean(np.log([w[0], w[-1]]))))
     cy = NormalizedSISO(Ac, By, -Cc, -Dy, cdt, scale)
     cr = NormalizedSISO(Ac, Br, Cc, Dr, cdt, scale)
-    k_c = _integrators(cy, w[0])
+    try:
+        k_c = integrators(cy, float(cy.to_x(w[0])))
+    except ValueError:
+        raise ValueError("the controller's y -> u channel has no finite low-frequency "
+                         "asymptote of whole integrators (check the controller)") from None
     n_unstable = _unstable_poles(cy)
     res = resolution(w, P)
     notes += _flagged_notes(res)
@@ -799,23 +809,6 @@ def _flagged_notes(res: Resolution) -> list:
                    "margin there is a bound that assumes at most one lightly damped pole or "
                    "zero pair per interval")
     return out
-
-
-def _integrators(cy: NormalizedSISO, w_low: float) -> int:
-    """Net number of poles at s = 0 (z = 1) of the controller channel, from its slope."""
-    mag, _ = natural_frequencies(np.concatenate([cy.poles(), cy.zeros()]), cy.dt)
-    lowest = float(mag.min()) if mag.size else 1.0
-    x = min(lowest, float(cy.to_x(w_low))) * 1e-4
-    v = np.abs(cy.eval_x(np.array([x, x / 10.0])))
-    if not np.all(np.isfinite(v)) or np.any(v == 0):
-        raise ValueError("the controller's y -> u channel has no finite low-frequency "
-                         "asymptote (check the controller)")
-    slope = math.log10(v[1] / v[0])
-    k = round(slope)
-    if abs(slope - k) > 0.05:  # pragma: no cover - a root far below every other one
-        raise ValueError("the controller's low-frequency slope is not a whole number of "
-                         "integrators")
-    return k
 
 
 def _unstable_poles(cy: NormalizedSISO) -> int:

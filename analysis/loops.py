@@ -31,6 +31,7 @@ import numpy as np
 from analysis._scaling import (
     NormalizedSISO,
     balance,
+    integrators,
     natural_frequencies,
     pole_scale,
     ss_arrays,
@@ -221,6 +222,12 @@ class Loops:
     def discrete(self) -> bool:
         """True for a sampled-data (discrete-time) loop."""
         return self.dt > 0
+
+    @property
+    def integrators(self) -> int:
+        """Net poles of the loop ``L`` at ``s = 0`` (``z = 1``), from its low-frequency slope
+        (an LADRC on ``b/s^n`` has ``n + 1``)."""
+        return integrators(self.normalized("L"))
 
     @property
     def nyquist_rad_s(self) -> float:

@@ -424,8 +424,8 @@ def undecided_reason(m) -> str | None:
 
     Parameters
     ----------
-    m : analysis.Margins
-        The margins.
+    m : analysis.Margins or dict
+        The margins, or their :meth:`~analysis.Margins.to_dict` (as in a report summary).
 
     Returns
     -------
@@ -434,12 +434,13 @@ def undecided_reason(m) -> str | None:
         it would need, or ``"stability not decided: ..."`` with the reason (counts that
         contradict the curve, a measured range that ends too early, numerics).
     """
-    if m.closed_loop_stable is not None:
+    d = m if isinstance(m, dict) else m.to_dict()
+    if d["closed_loop_stable"] is not None:
         return None
-    items = [u.text() for u in m.undecided if u.what == "stability"]
+    items = [u["text"] for u in d.get("undecided", ()) if u["what"] == "stability"]
     if items:
         return "; ".join(items)
-    return "stability not decided: " + ("; ".join(m.reliability_notes) or "numerically "
+    return "stability not decided: " + ("; ".join(d["reliability_notes"]) or "numerically "
                                          "unreliable")
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 __all__ = ["HELP", "add_arguments", "run"]
 
@@ -29,7 +30,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    """Build the report and print the path of index.html."""
+    """Build the report and print the path of index.html.
+
+    Returns 0, or 1 (one line on stderr, the report written all the same) when the stability
+    verdict of the design's loop is not decided, as ``margins`` does
+    (:func:`adrc_design.cli.margins.undecided_reason`).
+    """
+    from adrc_design.cli.margins import undecided_reason
     from adrc_design.config import default_config, load_config
     from adrc_design.outputs import check_output_dir
     from adrc_design.report import OPTIONAL_SECTIONS, SECTIONS, build_report
@@ -40,4 +47,9 @@ def run(args) -> int:
     sections = [k for k in SECTIONS if k not in OPTIONAL_SECTIONS or wanted.get(k, False)]
     res = build_report(config, args.out, sections=sections, quiet=args.quiet, out_option="--out")
     print(res.index_html)
+    margins = res.summary.get("frequency", {}).get("margins")
+    why = None if margins is None else undecided_reason(margins)
+    if why is not None:
+        print(f"adrc-design report: {why}", file=sys.stderr)
+        return 1
     return 0

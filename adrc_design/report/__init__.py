@@ -74,7 +74,8 @@ def _loop_alerts(m) -> tuple:
         return ()
     out = []
     if getattr(m, "reliable", True) is False or m.closed_loop_stable is None:
-        out.append("the stability verdict is numerically unreliable: "
+        out.append("the stability verdict is " + ("not decided by the data" if getattr(
+            m, "source", "model") == "measured" else "numerically unreliable") + ": "
                    + ("; ".join(getattr(m, "reliability_notes", ())) or "see the frequency section"))
     elif m.closed_loop_stable is False:
         out.append("the closed loop of this design on this plant is UNSTABLE: its margins are "

@@ -1,14 +1,17 @@
 """Report section "Frequency-domain analysis": margins, sensitivities, Nyquist and studies.
 
 Everything here is computed by :mod:`analysis` on ``design.controller_ss()`` and the configured
-plant, normalized by ω_c (see :mod:`analysis._scaling`).  The helpers :func:`design_loops` and
-:func:`design_margins` take a model or a measured frequency response.
+plant, normalized by ω_c for a model (see :mod:`analysis._scaling`).  The helpers
+:func:`design_loops` and :func:`design_margins` take a model or a measured frequency response.
 
 A measured plant (``[plant] kind = "frd"``) is analysed on its data: stability by the Nyquist
-criterion (:func:`analysis.frd_margins`), the studies on the same data, and the section says
-where the data came from (file, rows, frequency range), shows the cautions about the measured
-range and overlays the data with the identified high-frequency asymptote ``b / s^n``
-(:func:`adrc_design.identify.identify_frd`) in a Bode figure.
+criterion (:func:`analysis.frd_margins`), decided only where the data decide it, every margin
+with the bounds the data allow (:mod:`analysis.resolution`), the studies on the same data; the
+section says where the data came from (file, rows, frequency range), what they resolve, shows
+the cautions about the measured range and overlays the data with the identified
+high-frequency asymptote ``b / s^n`` (:func:`adrc_design.identify.identify_frd`) in a Bode
+figure.  Every sentence of the definitions is read off the loop (its integrators, its kinds of
+gain margin, how stability was decided).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from analysis import (
     nyquist_plot,
     sensitivity_plot,
 )
+from analysis.frd import SUBSAMPLES
 from analysis.studies import study_b_ratio, study_k, study_sample_time, sweep
 
 __all__ = ["build", "design_loops", "design_margins", "margins_rows", "plot_measured_bode",
@@ -474,6 +478,10 @@ def plot_tracking_maps(maps, *, marker_hz: float | None = None, ax=None):
 def margins_rows(columns):
     """Rows of the margins table for ``columns = [(heading, Margins), ...]``.
 
+    A measured plant's cells carry the bounds the data allow (``lo … hi``) and say where
+    the data do not resolve a margin; an undecided verdict reads "not decided", never
+    "unstable".
+
     Parameters
     ----------
     columns : sequence of (str, analysis.Margins)
@@ -489,31 +497,80 @@ def margins_rows(columns):
         :func:`adrc_design.report._html.table`.
     """
 
+    def rng(m, lo, hi, unit=""):
+        if m.source != "measured":
+            return ""
+        top = "∞" if hi == math.inf else fmt(hi)
+        return f" ({fmt(lo)} … {top}{(' ' + unit) if unit else ''})"
+
+    def flag(m, ok):
+        return "" if m.source != "measured" or ok else ", not resolved by the data"
+
+    def absent(m):
+        return "— (unstable)" if m.closed_loop_stable is False else "— (not decided)"
+
     def gm_list(m, kind):
         gs = [g for g in m.gain_margins if g.kind == kind]
         if not gs:
             return "none"
-        return "; ".join(f"{g.db:+.2f} dB (×{g.factor:.3g}) at {fmt(g.rad_s)} rad/s" for g in gs)
+        out = []
+        for g in gs:
+            f = f"×{g.factor:.3g}"
+            if m.source == "measured":
+                lo, hi = g.factor_range
+                f += f", ×{fmt(lo)} … {'∞' if hi == math.inf else fmt(hi)}"
+            out.append(f"{g.db:+.2f} dB ({f}) at {fmt(g.rad_s)} rad/s{flag(m, g.resolved)}")
+        return "; ".join(out)
 
     def stab(m):
         if m.closed_loop_stable is None:
-            return ("html", '<span class="bad">numerically unreliable</span>')
+            text = ("not decided by the data" if m.source == "measured"
+                    else "numerically unreliable")
+            return ("html", f'<span class="bad">{text}</span>')
         return ("html", '<span class="ok">stable</span>') if m.closed_loop_stable else (
             "html", '<span class="bad">UNSTABLE</span>')
 
+    def pm(m):
+        c = m.headline_crossover
+        if c is None:
+            return fmt(None)
+        return (fmt(m.phase_margin_deg, unit="°") + rng(m, *c.phase_margin_range_deg, "°")
+                + flag(m, m.resolved_margins["phase_margin"]))
+
+    def wgc(m):
+        c = m.headline_crossover
+        if c is None:
+            return fmt(None)
+        return fmt(m.crossover_rad_s, unit="rad/s") + rng(m, *c.rad_s_range)
+
     def interval(m):
         if m.b_ratio_stable is None:
-            return "— (unstable)"
+            return absent(m)
         lo, hi = m.b_ratio_stable
-        return f"{fmt(lo)} … {fmt(hi)}"
+        s = f"{fmt(lo)} … {fmt(hi)}"
+        if m.source == "measured":
+            (a0, a1), (b0, b1) = m.b_ratio_stable_range
+            s += (f" (low end {fmt(a0)} … {fmt(a1)}, high end {fmt(b0)} … {fmt(b1)}"
+                  f"{flag(m, m.resolved_margins['b_ratio_stable'])})")
+        return s
 
     def dm(m):
         if m.delay_margin_s is None:
-            return "— (unstable)"
+            return absent(m)
         s = fmt(m.delay_margin_s, unit="s")
         if m.dt > 0 and np.isfinite(m.delay_margin_s):
             s += f" ({m.delay_margin_s / m.dt:.3g} samples)"
-        return s
+        return s + rng(m, *m.delay_margin_range_s, "s")
+
+    def peak(name):
+        def cell(m):
+            return (f"{fmt(getattr(m, name))} at {fmt(getattr(m, name + '_rad_s'))} rad/s"
+                    + rng(m, *getattr(m, name + "_range")) + flag(m, m.resolved_margins[name]))
+        return cell
+
+    def ps(m):
+        return (f"{fmt(m.ps_peak)} at {fmt(m.ps_peak_rad_s)} rad/s" + rng(m, *m.ps_peak_range)
+                + flag(m, m.resolved_margins["ps_peak"]))
 
     def hf(m):
         if m.dt > 0:
@@ -522,28 +579,114 @@ def margins_rows(columns):
             order = int(-m.noise_gain_rolloff_db_dec / 20)
             return (f"→ 0, {m.noise_gain_rolloff_db_dec:.0f} dB/dec "
                     f"(≈ {fmt(m.noise_gain_hf_coeff)}/ω^{order})")
+        if m.source == "measured":
+            return f"{fmt(m.noise_gain_hf)} at the highest measured frequency"
         return f"→ {fmt(m.noise_gain_hf)}"
 
     spec = [
         ("closed loop (" + ("from its poles" if columns and columns[0][1].stability_method
                             == "closed-loop poles" else "Nyquist criterion") + ")", stab),
-        ("phase margin", lambda m: fmt(m.phase_margin_deg, unit="°")),
-        ("gain crossover", lambda m: fmt(m.crossover_rad_s, unit="rad/s")),
+        ("phase margin", pm),
+        ("gain crossover", wgc),
         ("gain margin(s), decrease", lambda m: gm_list(m, "decrease")),
         ("gain margin(s), increase", lambda m: gm_list(m, "increase")),
         ("delay margin", dm),
-        ("Ms = max |S|", lambda m: f"{fmt(m.ms)} at {fmt(m.ms_rad_s)} rad/s"),
-        ("Mt = max |T|", lambda m: f"{fmt(m.mt)} at {fmt(m.mt_rad_s)} rad/s"),
-        ("peak |C S| (noise → u)", lambda m: f"{fmt(m.noise_gain_peak)} at "
-                                             f"{fmt(m.noise_gain_peak_rad_s)} rad/s"),
+        ("Ms = max |S|", peak("ms")),
+        ("Mt = max |T|", peak("mt")),
+        ("peak |C S| (noise → u)", peak("noise_gain_peak")),
         ("high-frequency |C S|", hf),
-        ("peak |P S| (input disturbance → y)", lambda m: f"{fmt(m.ps_peak)} at "
-                                                        f"{fmt(m.ps_peak_rad_s)} rad/s"),
+        ("peak |P S| (input disturbance → y)", ps),
         ("stable plant-gain range b/b0", interval),
     ]
     header = ["", *[h for h, _ in columns]]
     rows = [[label, *[f(m) for _, m in columns]] for label, f in spec]
     return header, rows
+
+
+def _definitions(m, frd: bool, kw: dict) -> str:
+    """The definitions paragraph, every claim read off this loop's margins."""
+    lp = m.loops
+    k = lp.integrators
+    if frd:
+        stab = ("Stability is decided by the Nyquist criterion, Z = N + P, with "
+                f"{lp.unstable_plant_poles} unstable plant pole(s) as configured and "
+                f"{lp.controller_unstable_poles} of the controller's, and only where the -1 "
+                "point lies outside the interpolation bound of L (elsewhere the data cannot "
+                "decide, and the report says where and how many points per decade it would "
+                "need).")
+        ints = (f"L has {k} integrator(s): {lp.controller_integrators} of the controller and "
+                f"{lp.plant_integrators} declared for the plant.")
+    else:
+        stab = "Stability is decided from the closed-loop poles."
+        ints = f"L has {k} integrator(s) (its low-frequency slope)."
+    dec = [g for g in m.gain_margins if g.kind == "decrease"]
+    inc = [g for g in m.gain_margins if g.kind == "increase"]
+    if m.closed_loop_stable and dec and inc:
+        cond = (" This loop is conditionally stable: it has both kinds, and lowering its gain "
+                "beyond the nearest decrease margin destabilizes it.")
+    elif m.closed_loop_stable and dec:
+        cond = " This loop has decrease margins only: lowering its gain destabilizes it."
+    else:
+        cond = ""
+    check = ("counted by the Nyquist criterion at one plant gain inside each interval, between "
+             "bands of b/b0 the data leave undecided" if frd else
+             "confirmed from the closed-loop poles at one plant gain inside each interval")
+    if frd:
+        how = (f"The controller is evaluated exactly (normalized by {lp.frequency_scale:.4g} "
+               "rad/s, the geometric mean of the measured range); the plant is the measured "
+               "response, interpolated linearly in ln P between its points, and every margin "
+               "carries the bound the data allow there (curvature and noise of the data): "
+               "crossings and peaks are searched on the measured points and "
+               f"{SUBSAMPLES} points per interval and refined on the interpolant.")
+    else:
+        roots = np.concatenate([np.atleast_1d(lp.L.poles()), np.atleast_1d(lp.L.zeros())])
+        roots = roots[np.isfinite(roots)]
+        if lp.dt > 0:
+            roots = np.log(roots[np.abs(roots) > 0]) / lp.dt
+        mag = np.abs(roots)
+        mag = mag[mag > 1e-9 * mag.max()] if mag.size else mag
+        span = (f" (the poles and zeros of L span {math.log10(mag.max() / mag.min()):.1f} "
+                "decades)" if mag.size > 1 else "")
+        how = ("All quantities are computed in frequency normalized by "
+               f"{lp.frequency_scale:.4g} rad/s on balanced realizations{span} and found by root "
+               "refinement on a dense grid.")
+    return ("<p>Definitions. L = C_y P with C_y the controller's y → u channel negated; "
+            f"S = 1/(1+L), T = L/(1+L). {stab} A <i>decrease</i> gain margin is a phase "
+            "crossover where |L| &gt; 1: the loop gain may drop by that factor before "
+            "instability; an <i>increase</i> margin is one where |L| &lt; 1. "
+            f"{esc(ints)}{cond} The stable plant-gain range b/b0 lies between the nearest "
+            f"decrease and increase margins and is {check}. The delay margin is the smallest "
+            f"extra loop delay that puts a gain crossover on -1. {esc(how)}</p>")
+
+
+def _resolution_html(m) -> str:
+    """What the measured data resolve: noise, unresolved bands, undecided verdicts."""
+    r = m.resolution
+    if r is None:
+        return ""
+    flagged = np.nonzero(r.flagged)[0]
+    noise = (f"The data's noise is about {r.noise_sigma:.2g} in ln P (σ of one point: "
+             f"{100 * r.noise_sigma:.2g} % in magnitude, {math.degrees(r.noise_sigma):.2g}° in "
+             "phase, estimated from the third differences)")
+    bands = (f"; {flagged.size} of its {r.intervals} intervals are not resolved by the grid "
+             "(a phase step above 20° or a magnitude change above 0.25 in ln|P| beyond the "
+             "local slope, listed in the cautions)" if flagged.size else
+             "; every interval is resolved")
+    names = {"phase_margin": "the phase margin", "gain_crossovers": "the gain crossovers",
+             "gain_margins": "the gain margins", "delay_margin": "the delay margin",
+             "ms": "Ms", "mt": "Mt", "noise_gain_peak": "the peak |C S|",
+             "ps_peak": "the peak |P S|", "b_ratio_stable": "the stable b/b0 range"}
+    unresolved = [names[k] for k, ok in m.resolved_margins.items() if not ok and k in names]
+    verdict = ("The stability verdict is decided by the data."
+               if m.closed_loop_stable is not None else
+               "<b>The data cannot decide the stability verdict</b>: "
+               + esc("; ".join(u.text() for u in m.undecided if u.what == "stability")
+                     or "; ".join(m.reliability_notes)) + ".")
+    margins_ = ("Every margin is resolved: the ranges in the table are its bounds."
+                if not unresolved else
+                "Not resolved by the data: " + esc(", ".join(unresolved))
+                + " (the table gives the bounds the data allow).")
+    return f"<p>Resolution of the measured data. {esc(noise + bands)}. {verdict} {margins_}</p>"
 
 
 def _with_value(grid, v):
@@ -711,12 +854,16 @@ def _build(ctx) -> Section:
     grid = WOH_GRID if woh is None else _with_value(WOH_GRID, woh)
     dropped = ""
     if frd:
-        # a sampled loop on measured data needs the crossover region below pi/h
-        w_hi = float(np.asarray(measured.omega if measured is not None else plant.omega)[-1])
-        keep = [x for x in grid if math.pi * float(d.wo) / x >= min(w_hi, 10 * float(d.wo))]
-        dropped = (f" Only ω_o h up to {max(keep):.3g} is shown: above it the Nyquist "
-                   "frequency π/h falls below the measured range's top or ten times ω_o."
-                   if len(keep) < len(grid) and keep else "")
+        # every documented wo h whose Nyquist frequency leaves the loop some measured points
+        # (the design's own value always)
+        w_meas = np.asarray(measured.omega if measured is not None else plant.omega)
+        keep = [x for x in grid if x <= MAX_WO_H
+                and np.count_nonzero(w_meas <= math.pi * float(d.wo) / x) >= 4]
+        if woh is not None and woh not in keep:
+            keep = sorted([*keep, woh])
+        dropped = (f" ω_o h up to {max(keep):.3g} is shown: above it fewer than four measured "
+                   "points lie below the Nyquist frequency π/h." if len(keep) < len(grid)
+                   and keep else "")
         grid = np.asarray(keep if keep else grid[:1])
         sh = sweep(grid, lambda x: design_loops(d.replace(h=x / float(d.wo)), plant,
                                                 extra_delay=delay, **kw),
@@ -728,7 +875,10 @@ def _build(ctx) -> Section:
     figs.append(ReportFigure(
         "study-sample-time", "Margins of the discrete (current-estimator) implementation "
         "against ω_o h" + (f" (dashed: this design, ω_o h = {woh:.3g})" if woh else "")
-        + "; the left end approaches the continuous design." + dropped,
+        + "; the left end approaches the continuous design."
+        + (" The measured response is converted to each sample time with the first term of "
+           "the aliasing sum: approximate where |P| above π/h is not negligible." if frd else "")
+        + dropped,
         "analysis.studies.study_sample_time(h -> design.replace(h=h).controller_ss(), plant, "
         "h grid)", sh.plot()))
     studies["wo_h"] = sh.to_dict()
@@ -758,8 +908,9 @@ def _build(ctx) -> Section:
             f"{measured.rows} measured points from {esc(fmt(lo, 4))} to {esc(fmt(hi, 4))} rad/s "
             f"({esc(fmt(lo / (2 * math.pi), 4))} to {esc(fmt(hi / (2 * math.pi), 4))} Hz), "
             f"columns {esc(', '.join(measured.columns))}. Every margin below is computed on "
-            "these points (interpolated between them in log frequency); stability by the "
-            "Nyquist criterion with " + f"{kw['unstable_plant_poles']} unstable plant pole(s) "
+            "these points (interpolated between them in log frequency, within the bound the "
+            "data allow); stability by the Nyquist criterion with "
+            f"{kw['unstable_plant_poles']} unstable plant pole(s) "
             f"and {kw['plant_integrators']} plant integrator(s) as configured.</p>")
         if ident is not None:
             if ident.b is not None:
@@ -776,24 +927,15 @@ def _build(ctx) -> Section:
         summary_plant = {"file": measured.source, "rows": measured.rows,
                          "frequency_range_rad_s": [lo, hi],
                          "identification": None if ident is None else ident.to_dict()}
-    cautions = list(dict.fromkeys([*m.range_warnings, *m.reliability_notes]))
+    cautions = list(dict.fromkeys([*m.range_warnings, *m.reliability_notes,
+                                   *(u.text() for u in m.undecided)]))
     if cautions:
         body.append("<p>Cautions:</p><ul>" + "".join(f"<li>{esc(c)}</li>" for c in cautions)
                     + "</ul>")
     body += [
         table(header, rows),
-        "<p>Definitions. L = C_y P with C_y the controller's y → u channel negated; "
-        "S = 1/(1+L), T = L/(1+L). Stability is decided from the closed-loop poles"
-        + (" (here, for measured data, by the Nyquist criterion: Z = N + P)" if frd else "")
-        + ". A "
-        "<i>decrease</i> gain margin is a phase crossover where |L| &gt; 1: the loop gain may "
-        "drop by that factor before instability (LADRC on b/s² is conditionally stable: the "
-        "observer's integrator gives L a triple integrator). An <i>increase</i> margin is where "
-        "|L| &lt; 1. The stable plant-gain range b/b0 lies between the nearest decrease and "
-        "increase margins and is confirmed from the closed-loop poles. The delay margin is the "
-        "smallest extra loop delay that puts a gain crossover on -1. All quantities are "
-        "computed in frequency normalized by ω_c on balanced realizations (the paper's scale "
-        "spans ~20 decades) and found by root refinement on a dense grid.</p>",
+        _definitions(m, frd, kw),
+        _resolution_html(m),
         track_html,
     ]
     summary = {"margins": m.to_dict(), **extra, "k_ratio": k, "wo_h": woh,

@@ -1270,7 +1270,13 @@ def _frd_peaks(lp: FRDLoops, ct: _Contour, warn: list):
         a_lo, a_hi, p_lo, p_hi = ct.boxes()
         S_box = 1.0 / sector_distance(a_lo, a_hi, p_lo, p_hi)
         T_box = 1.0 / sector_distance(-a_hi, -a_lo, -p_hi, -p_lo)
-    T_up = np.where(ct.region, T_box, top_L * S_up)
+    # |T| = 1/|1 + 1/L|: the same bound on 1/L, sharper where |L| is large
+    inv = np.minimum.reduce([np.abs(1.0 + 1.0 / L[:-1]) - g / absL[:-1],
+                             np.abs(1.0 + 1.0 / L[1:]) - g / absL[1:],
+                             np.abs(1.0 + 1.0 / L_mid) - g / np.abs(L_mid)])
+    with np.errstate(divide="ignore"):
+        T_inv = np.where(inv > 0, 1.0 / np.maximum(inv, 1e-300), np.inf)
+    T_up = np.where(ct.region, T_box, np.minimum(top_L * S_up, T_inv))
     S_up = np.where(ct.region, S_box, S_up)
     upper = {"S": S_up, "T": T_up, "CS": top_C * np.exp(ct.slack) * S_up,
              "PS": T_up / (low_C * np.exp(-ct.slack))}

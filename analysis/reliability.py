@@ -83,8 +83,8 @@ MAX_POINTS_PER_DECADE = 10_000
 MAX_GRID_POINTS = 200_000
 #: most points of a measured frequency response
 MAX_FRD_POINTS = 100_000
-#: most integrators of a measured plant: below the data |L| grows by 10^k per decade, and
-#: beyond a handful of integrators no physical plant has, 10^k overflows a double
+#: most integrators of a measured plant: below the data the loop gain grows by 10^k per
+#: decade, and beyond a handful of integrators (no physical plant has more) that overflows
 MAX_PLANT_INTEGRATORS = 8
 #: most unstable poles of a measured plant (a plant has no more poles than states)
 MAX_UNSTABLE_PLANT_POLES = 256

@@ -10,18 +10,18 @@ The bound
 For a function ``f`` with two continuous derivatives on ``[u_0, u_1]`` and its chord ``p``, the
 Peano form of the interpolation remainder,
 ``f(u) - p(u) = -∫ G(u, t) f''(t) dt`` with ``G >= 0`` and ``∫ G dt = (u - u_0)(u_1 - u)/2``,
-gives (for complex ``f`` too)
+gives (for complex ``f`` too)::
 
     |f(u) - p(u)| <= (u - u_0)(u_1 - u)/2 · max |f''|  <=  (Δ²/8) · max |f''|,   Δ = u_1 - u_0.
 
 ``max |f''|`` is estimated from the data: the second divided differences
 ``c_k = 2 f[u_{k-1}, u_k, u_{k+1}]`` at both ends of the interval (``c_k`` is ``f''`` at a point
-of ``[u_{k-1}, u_{k+1}]``).  The curvature part of the bound on interval ``i`` is
+of ``[u_{k-1}, u_{k+1}]``).  The curvature part of the bound on interval ``i`` is::
 
     δ_curv,i = CURVATURE_SAFETY · (Δ_i²/8) · max(|c_i|, |c_{i+1}|).
 
 With the safety factor 2 the bound covers the true error with a factor of about two to spare
-on lightly damped modes (damping 0.001 to 0.3, 10 to 3000 points per decade, every placement
+on lightly damped modes (damping 0.003 to 0.3, 10 to 1200 points per decade, many placements
 of the grid) and on a pure delay, wherever the interval is not flagged (below); the tests
 compare it with the true error of known transfer functions.
 
@@ -64,7 +64,8 @@ a mode instead of the curvature estimate: with ``M = max_k (tan s_k / Δ_k)²`` 
 ``k = i-1, i, i+1``, the smaller of the Peano bound ``(Δ_i²/8) M`` and the bound of a
 logarithmic singularity at distance at least ``M^(-1/2)``, ``½ ln(1 + Δ_i² M) + s_i`` (its
 modulus varies by at most the ratio of its largest to its smallest distance, its phase
-monotonically by the step itself).  With a step of 90° or more on the interval or a neighbour the mode may be
+monotonically by the step itself), times :data:`MODE_SAFETY` (the rest of the response adds
+its own curvature; the tests find the true error within 0.8 of this bound).  With a step of 90° or more on the interval or a neighbour the mode may be
 arbitrarily sharp: such a flagged interval is *unbounded*, the data bound only its phase,
 which moves monotonically between the two measured values along the branch the magnitude
 indicates when the step is ambiguous (above :data:`AMBIGUOUS_PHASE_DEG`: a magnitude peak is
@@ -97,6 +98,7 @@ __all__ = [
     "CURVATURE_SAFETY",
     "FLAG_LOG_MAGNITUDE",
     "FLAG_PHASE_DEG",
+    "MODE_SAFETY",
     "NOISE_SIGMAS",
     "Resolution",
     "resolution",
@@ -108,6 +110,9 @@ FLAG_PHASE_DEG = 20.0
 FLAG_LOG_MAGNITUDE = 0.25
 #: factor on the curvature estimate (the true error is within half of it where not flagged)
 CURVATURE_SAFETY = 2.0
+#: factor on the bound of one lightly damped mode on a flagged interval (the rest of the
+#: response adds its own curvature)
+MODE_SAFETY = 1.25
 #: noise standard deviations in the bound of a point's value
 NOISE_SIGMAS = 3.0
 #: a wrapped phase step (degrees) above which its direction is read from the magnitude
@@ -405,7 +410,8 @@ def resolution(omega, response) -> Resolution:
         # a logarithmic singularity deviates from its chord by at most the log of its
         # largest to its smallest distance, plus the (monotone) phase step
         logb = 0.5 * np.log1p(du**2 * m_near) + step
-    mode_bound = np.where(bounded, np.minimum(peano, logb), 0.0)
+    # a quarter more for the rest of the response, whose own curvature adds to the mode's
+    mode_bound = np.where(bounded, MODE_SAFETY * np.minimum(peano, logb), 0.0)
     curvature_bound = np.where(bounded, mode_bound, curvature_bound)
     curvature_bound = np.maximum(curvature_bound, du**2 / 8.0 * m_far)
     arrays = {"bound": curvature_bound + noise_bound, "curvature_bound": curvature_bound,

@@ -204,6 +204,8 @@ def _notes(m, design, plant) -> list[str]:
 def _range(lo, hi, digits=5) -> str:
     from adrc_design.report._html import fmt
 
+    if lo == hi:
+        return fmt(lo, digits)
     if hi == math.inf:
         return f">= {fmt(lo, digits)}, not bounded above by the data"
     return f"{fmt(lo, digits)} .. {fmt(hi, digits)}"

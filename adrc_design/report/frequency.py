@@ -501,6 +501,8 @@ def margins_rows(columns):
         if m.source != "measured":
             return ""
         top = "∞" if hi == math.inf else fmt(hi)
+        if top == fmt(lo):
+            return " (bounds equal to the digits shown)"
         return f" ({fmt(lo)} … {top}{(' ' + unit) if unit else ''})"
 
     def flag(m, ok):

@@ -59,6 +59,12 @@ def test_frd_formats_agree(tmp_path):
     ("omega_rad_s,re,im\n1,1,0\n2,nan,0\n3,1,0\n4,1,0\n", r"line 3, column 're': 'nan' is not finite"),
     ("omega_rad_s,re,im\n1,1,0\n3,1,0\n2,1,0\n4,1,0\n", r"line 4, column 'omega_rad_s': unsorted"),
     ("omega_rad_s,re,im\n1,1,0\n2,1,0\n2,1,0\n4,1,0\n", r"line 4, column 'omega_rad_s': duplicate"),
+    # quoted in the file's own unit (it used to quote rad/s for a file in Hz)
+    ("freq_hz,re,im\n100,1,0\n300,1,0\n200,1,0\n400,1,0\n",
+     r"line 4, column 'freq_hz': unsorted frequency \(200 Hz after 300 Hz"),
+    ("freq_hz,re,im\n100,1,0\n200,1,0\n200,1,0\n400,1,0\n",
+     r"line 4, column 'freq_hz': duplicate frequency \(200 Hz after 200 Hz"),
+    ("omega_rad_s,re,im\n1,1,0\n3,1,0\n2,1,0\n4,1,0\n", r"\(2 rad/s after 3 rad/s"),
     ("freq_hz,re,im\n-1,1,0\n2,1,0\n3,1,0\n4,1,0\n", r"line 2, column 'freq_hz': negative frequency"),
     ("omega_rad_s,re,im\n0,1,0\n2,1,0\n3,1,0\n4,1,0\n", r"line 2, column 'omega_rad_s': zero frequency"),
     ("omega_rad_s,re,im\n1,1,0\n2,1,0\n3,1,0\n", rf"3 data row\(s\), a frequency response needs at least {MIN_FRD_POINTS}"),

@@ -255,17 +255,7 @@ def gain_crossings(s: Sampled, notes) -> list:
         ``other_range`` is the range of the unwrapped ``∠L`` (radians; NaN when exact).
     """
     lm = np.log(np.abs(s.L))
-
-    def f(uu):
-        return float(np.log(np.abs(s.evaluate(np.array([uu]))[0])))
-
-    roots = []
-    for j in sign_changes(lm):
-        if not s.valid[j]:
-            continue
-        ur = s.u[j] if lm[j] == 0 else refine_root(f, s.u[j], s.u[j + 1], notes)
-        if ur is not None:
-            roots.append((int(j), float(ur)))
+    roots = _roots(s, lm, lambda v: float(np.log(np.abs(v))), s.valid, notes)
     bx = by = None
     if s.box is not None:
         bx, by = (s.box[0], s.box[1]), (s.box[2], s.box[3])
@@ -293,22 +283,9 @@ def phase_crossings(s: Sampled, notes) -> list:
         multiple of π crossed.
     """
     absL = np.abs(s.L)
-    sinphi = s.L.imag / absL
-
-    def f(uu):
-        v = s.evaluate(np.array([uu]))[0]
-        return float(v.imag / abs(v))
-
-    roots = []
-    for j in sign_changes(sinphi):
-        if not s.valid[j] or not (s.L.real[j] < 0 and s.L.real[j + 1] < 0):
-            continue
-        ur = s.u[j] if sinphi[j] == 0 else refine_root(f, s.u[j], s.u[j + 1], notes)
-        if ur is None:
-            continue
-        v = s.evaluate(np.array([ur]))[0]
-        if v.real < 0 and abs(v.imag) <= 1e-6 * abs(v):
-            roots.append((int(j), float(ur)))
+    left_half = (s.L.real[:-1] < 0) & (s.L.real[1:] < 0)
+    roots = _roots(s, s.L.imag / absL, lambda v: float(v.imag / abs(v)), s.valid & left_half,
+                   notes, accept=lambda v: v.real < 0 and abs(v.imag) <= 1e-6 * abs(v))
     # the odd multiple of π nearest each segment's middle phase: the level it may cross
     levels = _odd_pi(0.5 * (s.phase[:-1] + s.phase[1:]))
     lm = np.log(absL)
@@ -320,6 +297,23 @@ def phase_crossings(s: Sampled, notes) -> list:
         bx, by = (p_lo - levels, p_hi - levels), (a_lo, a_hi)
     return _clusters(s, s.phase[:-1] - levels, s.phase[1:] - levels, lm[:-1], lm[1:],
                      levels, roots, bx, by)
+
+
+def _roots(s: Sampled, x, value, where, notes, accept=None) -> list:
+    """``(segment, u)`` of the sign changes of ``x`` on the segments ``where``, refined by
+    Brent's method on ``value(evaluate(u))``; ``accept(L)`` may reject a refined root."""
+    def f(uu):
+        return value(s.evaluate(np.array([uu]))[0])
+
+    out = []
+    for j in sign_changes(x):
+        if not where[j]:
+            continue
+        ur = s.u[j] if x[j] == 0 else refine_root(f, s.u[j], s.u[j + 1], notes)
+        if ur is None or (accept is not None and not accept(s.evaluate(np.array([ur]))[0])):
+            continue
+        out.append((int(j), float(ur)))
+    return out
 
 
 def _odd_pi(p):

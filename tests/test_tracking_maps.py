@@ -174,7 +174,7 @@ def test_default_frequency_out_of_range_is_a_note_and_frd_is_skipped(capsys, tmp
     f = tmp_path / "p.csv"
     f.write_text("freq_hz,re,im\n" + "".join(f"{wi / (2 * math.pi):.17g},{p.real:.17g},{p.imag:.17g}\n"
                                              for wi, p in zip(w, P)))
-    d = _json(capsys, "--plant-frd", str(f))
+    d = _json(capsys, "--plant-frd", str(f), "--plant-integrators", "2")  # b/s^2: 2
     assert d["tracking_error_gain"] is None
     assert any("measured response" in n for n in d["notes"])
 

@@ -96,16 +96,13 @@ def _true_error(P, w, res):
     """Largest |ln P - chord| inside each interval, on the chord's branch (dense grid)."""
     f = res.log_response
     u = np.log(w)
-    err = np.empty(w.size - 1)
-    for i in range(w.size - 1):
-        uu = np.linspace(u[i], u[i + 1], 65)
-        v = P(1j * np.exp(uu))
-        ph = np.unwrap(np.angle(v))
-        ph += 2 * math.pi * round((f[i].imag - ph[0]) / (2 * math.pi))
-        t = (uu - u[i]) / (u[i + 1] - u[i])
-        chord = f[i] + (f[i + 1] - f[i]) * t
-        err[i] = np.max(np.abs(np.log(np.abs(v)) + 1j * ph - chord))
-    return err
+    t = np.linspace(0.0, 1.0, 65)
+    uu = u[:-1, None] + (u[1:] - u[:-1])[:, None] * t  # one row per interval
+    v = np.asarray(P(1j * np.exp(uu).ravel())).reshape(uu.shape)
+    ph = np.unwrap(np.angle(v), axis=1)
+    ph += 2 * math.pi * np.round((f[:-1].imag[:, None] - ph[:, :1]) / (2 * math.pi))
+    chord = f[:-1, None] + (f[1:] - f[:-1])[:, None] * t
+    return np.max(np.abs(np.log(np.abs(v)) + 1j * ph - chord), axis=1)
 
 
 CASES = {

@@ -14,7 +14,9 @@ subject to CONSTRAINTS that always apply (:class:`DesignConstraints`; the defaul
 tuner's): a closed loop whose stability is decided and stable, ``Ms <= 2``, a phase margin of at
 least 30 deg at EVERY gain crossover (``|PM_i| >= 30``), every gain margin beyond ±6 dB, ``wo h``
 within the documented range (discrete designs) and, on a measured plant, every crossover and the
-Ms peak inside the measured range and resolved by the data.
+Ms peak inside the measured range and resolved by the data: each margin is judged over the bounds
+the data's resolution allows it (:mod:`analysis.resolution`), and a crossing the data may hide
+must clear the limits too (:func:`unresolved_margins`).
 
 Method
 ------
@@ -44,7 +46,7 @@ names the constraint the fastest root breaks (or, without a root, why) and the b
 of the scanned designs that meet every constraint, the one whose target value is nearest to the
 target (in degrees for the phase margin, on a log scale otherwise; ties to the larger
 bandwidth). A design on measured data whose stability the data cannot decide is never met: the
-message then begins with "the data cannot decide".
+message then says "the data cannot decide".
 
 Scope: roots closer together than the finest scan step, with no change of the loop's structure
 between them, can be missed; give a narrower ``search_range`` or more ``scan_points`` to look
@@ -130,9 +132,6 @@ SELECTION_RULE = ("of the roots of the target that meet every constraint, the la
 _DIP_STEPS = 14
 #: fewest and most points of the initial scan
 _MIN_SCAN, _MAX_SCAN = 12, 160
-#: a measured interval is taken as unresolved (until the analysis bounds it) when the plant's
-#: phase turns by more than this between neighbours, or ln|P| bends by more than _BEND
-_STEP_DEG, _BEND = 20.0, 0.25
 
 
 # --------------------------------------------------------------------------------------------
@@ -731,8 +730,8 @@ def _default_range(plant, free, order, b0, wc_fixed, wo_fixed, k):
 
 # --------------------------------------------------------------------------------------------
 def _pair(m, attr, value):
-    """``(lo, hi)`` bounds of a margin: the analysis's when it gives them, else the value."""
-    r = getattr(m, attr, None)
+    """``(lo, hi)`` bounds of a margin (the analysis's; a model's are the value itself)."""
+    r = getattr(m, attr)
     if r is None:
         return (value, value)
     lo, hi = r
@@ -743,42 +742,17 @@ def _min_abs(lo, hi):
     return 0.0 if lo <= 0 <= hi else min(abs(lo), abs(hi))
 
 
-def _flagged_intervals(lp) -> list:
-    """Measured intervals whose plant change is too large to interpolate: (w_i, w_i+1, why)."""
-    w = np.asarray(lp.omega, dtype=float)
-    P = np.asarray(lp.plant_response, dtype=complex)
-    if w.size < 3:
-        return []
-    dphi = np.degrees(np.angle(P[1:] / P[:-1]))
-    lm = np.log(np.abs(P))
-    u = np.log(w)
-    slope = np.diff(lm) / np.diff(u)
-    bend = np.zeros(w.size - 1)
-    # change of the log-log slope across each interval's ends, times its width
-    bend[1:] = np.maximum(bend[1:], np.abs(np.diff(slope)) * np.diff(u)[1:])
-    bend[:-1] = np.maximum(bend[:-1], np.abs(np.diff(slope)) * np.diff(u)[:-1])
-    out = []
-    for i in np.nonzero((np.abs(dphi) > _STEP_DEG) | (bend > _BEND))[0]:
-        why = (f"phase step {dphi[i]:+.0f} deg" if abs(dphi[i]) > _STEP_DEG
-               else f"ln|P| bends by {bend[i]:.2f}")
-        out.append((float(w[i]), float(w[i + 1]), why))
-    return out
-
-
-def unresolved_margins(margins, constraints: DesignConstraints | None = None,
-                       target: str | None = None) -> tuple:
+def unresolved_margins(margins, constraints: DesignConstraints | None = None) -> tuple:
     """Why the data cannot confirm a measured loop's constraints (empty: they can).
 
-    With the analysis's resolution bounds (``Margins.resolution``, ``Margins.undecided``):
+    From the analysis's resolution bounds (``Margins.resolution``, ``Margins.undecided``):
     every band where the data leave a crossing open (``|L|`` may reach 1, or ``∠L`` -180°,
     where the interpolated loop does not) counts unless the crossing cannot break a
     constraint there: a hidden gain crossover where the phase of ``L`` stays, within the
     data's bound, at least ``min_phase_margin_deg`` from -180°, a hidden phase crossover where
-    ``|L|`` stays at least ``min_gain_margin_db`` from 0 dB. (The margins the data do show are
-    judged over their bounds by :func:`check_constraints`; the stability verdict by its own
-    constraint.) Without such bounds, a crossover, a phase crossover or the Ms peak counts
-    when it lies on a measured interval where the plant's phase turns by more than 20 deg or
-    the slope of ``ln|P|`` bends by more than 0.25 between neighbours.
+    ``|L|`` stays at least ``min_gain_margin_db`` from 0 dB. The margins the data do show are
+    judged over their bounds by :func:`check_constraints`, the stability verdict by its own
+    constraint.
 
     Parameters
     ----------
@@ -786,9 +760,6 @@ def unresolved_margins(margins, constraints: DesignConstraints | None = None,
         Margins of a loop (a model's are always resolved).
     constraints : DesignConstraints, optional
         The limits a hidden crossing is measured against (default: the defaults).
-    target : str, optional
-        The design's target (a key of :data:`TARGETS`); ``"noise_gain"`` adds its peak to the
-        margins judged without bounds.
 
     Returns
     -------
@@ -798,11 +769,9 @@ def unresolved_margins(margins, constraints: DesignConstraints | None = None,
     if margins.source != "measured":
         return ()
     c = DesignConstraints() if constraints is None else constraints
-    res = getattr(margins, "resolution", None)
-    if res is None:
-        return _flagged_margins(margins, target)
+    res = margins.resolution
     out = []
-    for u in getattr(margins, "undecided", ()):
+    for u in margins.undecided:
         if u.what == "gain crossover":
             pm = _hidden_crossing_clearance(margins, res, u.rad_s_range, phase=True)
             if pm < c.min_phase_margin_deg:
@@ -848,26 +817,7 @@ def _hidden_crossing_clearance(m, res, band, *, phase: bool) -> float:
     return worst
 
 
-def _flagged_margins(margins, target):
-    """Margins on intervals too coarse to interpolate (the analysis gives no bounds)."""
-    out = []
-    flagged = _flagged_intervals(margins.loops)
-    items = [("gain crossover", c.rad_s) for c in margins.gain_crossovers]
-    items += [("phase crossover", g.rad_s) for g in margins.gain_margins]
-    items.append(("Ms peak", margins.ms_rad_s))
-    if target == "noise_gain":
-        items.append(("noise-gain peak", margins.noise_gain_peak_rad_s))
-    for what, w in items:
-        for a, b, why in flagged:
-            if a <= w <= b:
-                out.append(f"the {what} at {w:.4g} rad/s lies between measured points "
-                           f"{a:.4g} and {b:.4g} rad/s that the data do not resolve ({why})")
-                break
-    return tuple(out)
-
-
-def check_constraints(margins, constraints: DesignConstraints | None = None, *,
-                      target: str | None = None) -> tuple:
+def check_constraints(margins, constraints: DesignConstraints | None = None) -> tuple:
     """The constraints a design's margins break (see :class:`DesignConstraints`).
 
     On a measured plant with ``require_resolved`` every margin is judged over the bounds the
@@ -882,8 +832,6 @@ def check_constraints(margins, constraints: DesignConstraints | None = None, *,
         The design's margins on the plant.
     constraints : DesignConstraints, optional
         Default: the defaults.
-    target : str, optional
-        The design's target.
 
     Returns
     -------
@@ -900,7 +848,7 @@ def check_constraints(margins, constraints: DesignConstraints | None = None, *,
         return _pair(obj, attr, value) if bounds else (value, value)
 
     if m.closed_loop_stable is None:
-        why = next((u for u in getattr(m, "undecided", ()) if u.what == "stability"), None)
+        why = next((u for u in m.undecided if u.what == "stability"), None)
         why = why.text() if why is not None else (m.reliability_notes[0] if m.reliability_notes
                                                   else "no reason given")
         out.append(Violation("decided", ("the data cannot decide the closed-loop stability: "
@@ -926,7 +874,7 @@ def check_constraints(margins, constraints: DesignConstraints | None = None, *,
     # every gain margin beyond +-min_gain_margin_db
     gm_worst = None
     for g in m.gain_margins:
-        db_lo, db_hi = getattr(g, "db_range", (g.db, g.db)) if bounds else (g.db, g.db)
+        db_lo, db_hi = g.db_range if bounds else (g.db, g.db)
         gap = min(_min_abs(db_lo, db_hi), abs(g.db))
         if gap < c.min_gain_margin_db and (gm_worst is None or gap < gm_worst[0]):
             gm_worst = (gap, g)
@@ -951,7 +899,7 @@ def check_constraints(margins, constraints: DesignConstraints | None = None, *,
         if text:
             out.append(Violation("measured", text))
     if measured and c.require_resolved:
-        texts = unresolved_margins(m, c, target)
+        texts = unresolved_margins(m, c)
         if texts:
             more = f" (and {len(texts) - 1} more)" if len(texts) > 1 else ""
             out.append(Violation("resolved", texts[0] + more))
@@ -1276,7 +1224,7 @@ def design_to_spec(plant, *, b0: float, order: int = 2, target: str, value: floa
         d, m, v = evaluate(x)
         return Candidate(x=float(x), design=d, margins=m, achieved=v,
                          achieved_range=_pair(m, _TARGET_RANGES[target], v),
-                         violations=check_constraints(m, cons, target=target))
+                         violations=check_constraints(m, cons))
 
     cands = [candidate(r) for r in roots if evaluate(r)[1] is not None]
     scan_x = sorted(cache)
@@ -1285,7 +1233,7 @@ def design_to_spec(plant, *, b0: float, order: int = 2, target: str, value: floa
                        for x in scan_x],
             # every constraint holds (the target aside)
             "meets": [cache[x][1] is not None and cache[x][2] is not None
-                      and not check_constraints(cache[x][1], cons, target=target)
+                      and not check_constraints(cache[x][1], cons)
                       for x in scan_x]}
     ok = [c for c in cands if c.meets]
     if ok:
@@ -1362,7 +1310,7 @@ def _not_met(target, value, free, kk, lo, hi, cands, cache, cons, scan):
                 best_at=None, free=free, search_range=(lo, hi), constraints=cons)
         _, _, xn, mn = min(near)
         # no design reaches the target: the constraints are the reason only when none holds
-        violations = () if best is not None else check_constraints(mn, cons, target=target)
+        violations = () if best is not None else check_constraints(mn, cons)
         msg = f"the {label} target {value:g}{u} cannot be met for {where}: {achievable}"
         if violations:
             msg += (f" (nearest to the target, {free} = {xn:.4g} rad/s: "

@@ -867,7 +867,7 @@ def check_constraints(margins, constraints: DesignConstraints | None = None) -> 
             worst = (pm, g)
     if worst is not None:
         pm, g = worst
-        within = ("" if pm == abs(g.phase_margin_deg) else
+        within = ("" if _same(pm, abs(g.phase_margin_deg)) else
                   f" (down to {pm:.3g} deg within the data's bound)")
         out.append(Violation("phase_margin", f"|PM| = {abs(g.phase_margin_deg):.3g} deg"
                              f"{within} at {g.rad_s:.4g} rad/s < {c.min_phase_margin_deg:g} deg"))
@@ -880,17 +880,17 @@ def check_constraints(margins, constraints: DesignConstraints | None = None) -> 
             gm_worst = (gap, g)
     if gm_worst is not None:
         gap, g = gm_worst
-        within = ("" if gap == abs(g.db) else " (the data's bound reaches 0 dB)" if gap == 0
+        within = ("" if _same(gap, abs(g.db)) else " (the data's bound reaches 0 dB)" if gap == 0
                   else f" (within the data's bound, {gap:.3g} dB from 0 dB)")
         out.append(Violation("gain_margin", f"gain margin {g.db:+.3g} dB{within} at "
                              f"{g.rad_s:.4g} rad/s is inside +-{c.min_gain_margin_db:g} dB"))
     ms_hi = max(rng(m, "ms_range", m.ms)[1], m.ms)
     if ms_hi > c.max_ms:
-        within = "" if ms_hi == m.ms else f" (up to {ms_hi:.4g} within the data's bound)"
+        within = "" if _same(ms_hi, m.ms) else f" (up to {ms_hi:.4g} within the data's bound)"
         out.append(Violation("ms", f"Ms = {m.ms:.4g}{within} > {c.max_ms:g}"))
     cs_hi = max(rng(m, "noise_gain_peak_range", m.noise_gain_peak)[1], m.noise_gain_peak)
     if cs_hi > c.max_noise_gain:
-        within = ("" if cs_hi == m.noise_gain_peak else
+        within = ("" if _same(cs_hi, m.noise_gain_peak) else
                   f" (up to {cs_hi:.4g} within the data's bound)")
         out.append(Violation("noise_gain", f"max |C S| = {m.noise_gain_peak:.4g}{within} > "
                              f"{c.max_noise_gain:g}"))
@@ -904,6 +904,11 @@ def check_constraints(margins, constraints: DesignConstraints | None = None) -> 
             more = f" (and {len(texts) - 1} more)" if len(texts) > 1 else ""
             out.append(Violation("resolved", texts[0] + more))
     return tuple(out)
+
+
+def _same(a, b) -> bool:
+    """Equal but for round-off (a bound that is the value itself)."""
+    return abs(a - b) <= 1e-9 * max(1.0, abs(b))
 
 
 def _outside_measured(m) -> str:

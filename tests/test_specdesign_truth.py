@@ -322,11 +322,29 @@ def test_piezo_ms_target_discrete_holds_on_the_truth(capsys, csv_files):
         assert d["broken"]
 
 
-def test_stage_phase_margin_not_on_the_resonance(capsys, csv_files):
-    """The stage with one mode: the headline crossover once sat on the resonance peak (GM +4 dB,
-    Ms 3.5); no design met may have a gain margin inside +-6 dB or Ms above 2 on the truth."""
+def test_stage_phase_margin_root_on_the_resonance_is_rejected(capsys):
+    """The stage with one mode at k = 3: PM = 45 deg is reached where the resonance peak starts
+    to cross 0 dB (crossovers at 59, 1.996e5 and 2.001e5 rad/s, the headline on the peak,
+    gain margin +3.4 dB, Ms 3.8): once "met"; now the root is found, listed, and rejected for
+    its gain margin and Ms."""
+    code, d, err = _cli_json(capsys, "--plant-tf", "5e10", "1,8000,4e10", "--phase-margin", 45,
+                             "--range", 1e4, 3e4)
+    assert code == 1 and d["broken"][0]["name"] == "gain_margin"
+    (root,) = d["alternatives"]
+    assert {b["name"] for b in root["broken"]} == {"gain_margin", "ms"}
+    crossings = [c["rad_s"] for c in root["margins"]["gain_crossovers"]]
+    assert len(crossings) == 3 and 1.99e5 < crossings[1] < 2e5 < crossings[2] < 2.01e5
+    assert root["margins"]["crossover_rad_s"] == crossings[2]
+    t = _truth(LADRCDesign(order=2, b0=d["b0"], wo=root["wo"], wc=root["wc"]), STAGE)
+    assert t["ms"] > 2 and min(abs(g) for g in t["gms"]) < 6  # broken on the truth too
+    assert min((pm for _, pm in t["pms"]), key=abs) == pytest.approx(45.0, abs=0.05)
+
+
+def test_stage_phase_margin_on_the_data_holds_on_the_truth(capsys, csv_files):
+    """The same specification on the stage's 300-point response: a design met holds on the true
+    plant, and every root the truth rejects carries a broken constraint."""
     code, d, err = _cli_json(capsys, "--plant-frd", csv_files[("stage", 300)],
-                             "--phase-margin", 45, "--range", 10, 3e5)
+                             "--phase-margin", 45, "--k", 8, "--range", 3e4, 3e5)
     if code == 0:
         _assert_true_design_meets(_design_of(d), STAGE, "phase_margin", 45.0,
                                   d["target"]["achieved_range"])

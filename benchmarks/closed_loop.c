@@ -4,7 +4,8 @@
  * closed loop with the piezo actuator: the exact zero-order-hold plant xi <- Ad xi + Bd [u; w]
  * over n_sub substeps per sample, the hysteresis input w = x - v held over a substep and updated
  * by the exact solve v = c + (I + s P)^-1 [x - c] on the Preisach memory sequence (the Everett
- * table passed in is already scaled by s). The operations are those of the numba kernels
+ * table passed in is already scaled by s), skipped on registers while the result is known (the
+ * kernel's two fast paths). The operations are those of the numba kernels
  * (sim/_closed_loop_kernels.py, sim/hysteresis/_kernels.py) in the same order, so that the two
  * agree to the last bit without fused multiply-adds (compile with -ffp-contract=off).
  *
@@ -15,6 +16,12 @@
  */
 #include <math.h>
 #include <stdint.h>
+
+/* Observer states m = n + 1, a compile-time constant as in the numba kernel (which compiles one
+ * specialization per m and plant size): -DM=3 for the paper's second-order LADRC. */
+#ifndef M
+#define M 3
+#endif
 
 static void commit(int64_t *ist, double *fst, int64_t j, int64_t q, double y)
 {
@@ -83,6 +90,34 @@ static double inverse_identity_plus(int64_t *ist, double *fst, const double *thr
     return v;
 }
 
+/* The registers of the kernel's fast paths (numba twins: identity_plus_level_bounds,
+ * identity_plus_jump_outputs): output, bounds of the current level, outputs one level up and
+ * one level down (NaN where there is none). */
+static void registers(const int64_t *ist, const double *fst, const double *thr, const double *ev,
+                      int64_t n, double *out, double *lo, double *hi, double *up, double *dn)
+{
+    const int64_t w = n + 1;
+    int64_t k = ist[0];
+    int64_t c = ist[1 + k];
+    *out = fst[k];
+    *lo = c > 0 ? thr[c - 1] : -INFINITY;
+    *hi = c < n ? thr[c] : INFINITY;
+    *up = NAN;
+    *dn = NAN;
+    if (c < n) {
+        int64_t j = (k & 1) == 1 ? k : k + 1, q = c + 1;
+        while (j >= 3 && q >= ist[j - 1])
+            j -= 2;
+        *up = fst[j - 1] + 2.0 * ev[q * w + ist[j]];
+    }
+    if (c > 0) {
+        int64_t j = (k & 1) == 0 ? k : k + 1, q = c - 1;
+        while (j >= 2 && q <= ist[j - 1])
+            j -= 2;
+        *dn = (j == 0) ? fst[0] : fst[j - 1] - 2.0 * ev[ist[j] * w + q];
+    }
+}
+
 int64_t ladrc_closed_loop(
     int64_t m, const double *Phi, const double *Gamma, const double *H, const double *Lc,
     const double *K, double b0, int64_t p_meas,
@@ -94,13 +129,16 @@ int64_t ladrc_closed_loop(
     double *x_out, double *u_out, double *ua_out, double *v_out, double *f_out,
     int64_t *status_k)
 {
-    const int64_t n = m - 1;
-    double z[16] = {0}, q[16];
+    const int64_t n = M - 1;
+    double z[M] = {0}, q[M];
     double xi[4] = {0, 0, 0, 0}, xn[4];
     double uprev = 0.0, w;
-    if (m > 16)
+    double hout = 0.0, hlo = 0.0, hhi = 0.0, hup = 0.0, hdn = 0.0;
+    if (m != M)
         return -1;
     w = hyst ? -(shift + inverse_identity_plus(ist, fst, thr, ev, n_thr, 0.0 - shift)) : 0.0;
+    if (hyst)
+        registers(ist, fst, thr, ev, n_thr, &hout, &hlo, &hhi, &hup, &hdn);
     *status_k = -1;
     for (int64_t k = 0; k < nt; k++) {
         double x = xi[2];
@@ -112,16 +150,16 @@ int64_t ladrc_closed_loop(
         }
         double ym = x + d_out[k] + n_fb[k];
         double rk = r[k] + n_ref[k];
-        for (int64_t a = 0; a < m; a++) {
+        for (int64_t a = 0; a < M; a++) {
             double acc = Gamma[a] * uprev;
-            for (int64_t c = 0; c < m; c++)
-                acc += Phi[a * m + c] * z[c];
+            for (int64_t c = 0; c < M; c++)
+                acc += Phi[a * M + c] * z[c];
             q[a] = acc;
         }
         double innov = ym;
-        for (int64_t a = 0; a < m; a++)
+        for (int64_t a = 0; a < M; a++)
             innov -= H[a] * q[a];
-        for (int64_t a = 0; a < m; a++)
+        for (int64_t a = 0; a < M; a++)
             z[a] = q[a] + Lc[a] * innov;
         double u0 = p_meas ? K[0] * (rk - ym) : K[0] * (rk - z[0]);
         for (int64_t a = 1; a < n; a++)
@@ -151,10 +189,21 @@ int64_t ladrc_closed_loop(
             }
             for (int a = 0; a < 4; a++)
                 xi[a] = xn[a];
-            double xs = xi[2];
             if (hyst) {
-                double v = shift + inverse_identity_plus(ist, fst, thr, ev, n_thr, xs - shift);
-                w = xs - v;
+                /* the solve's result without the call while x - c stays on the level or
+                 * inside the jump at one of its bounds (the same comparisons) */
+                double xs = xi[2] - shift;
+                double vs = xs - hout;
+                if (vs >= hlo && vs < hhi) {
+                } else if (vs >= hhi && xs - hup < hhi) {
+                    vs = hhi;
+                } else if (vs < hlo && xs - hdn >= hlo) {
+                    vs = hlo;
+                } else {
+                    vs = inverse_identity_plus(ist, fst, thr, ev, n_thr, xs);
+                    registers(ist, fst, thr, ev, n_thr, &hout, &hlo, &hhi, &hup, &hdn);
+                }
+                w = xi[2] - (shift + vs);
             } else {
                 w = 0.0;
             }

@@ -1,29 +1,39 @@
 """Benchmark of the compiled closed-loop simulation: paper scenario, 100-level Preisach
-grid, h = 10 ns, 50,000 controller steps, batch 1 and 64.
+grid, h = 10 ns, 50,000 controller steps, batch 1 and 64; an LTI plant with Hammerstein input
+hysteresis; two threads side by side.
 
-Reports the median time per trajectory of :func:`sim.closed_loop.simulate_batch` (the whole call:
-setup, noise, kernel) and the ratio against a straightforward numpy implementation of the same
-loop written below (Python loop over time, numpy over the batch and over the 5050 relays of the
-grid; the (I + P)^-1 solve as a vectorized search over the levels). The numpy loop is run for
-``--numpy-steps`` steps (default 2,000) and its time scaled linearly to 50,000 steps (its cost
-per step is constant: the relay grid is the same size every step); its output is checked
-against the compiled kernel's over those steps.
+Reports, medians over interleaved rounds on this machine (its load average is printed with them):
 
-A plain-C twin of the same loop (``benchmarks/closed_loop.c``: exact ZOH plant, current ESO,
-the exact ``(I + P)^-1`` on the memory sequence, the numba kernels' operations in their order) is
-compiled here with ``cc -O3 -ffp-contract=off``, fed the same inputs (the public objects: the
-controller's matrices, :func:`sim.actuator.discretize`, :func:`sim.closed_loop.hysteresis_arrays`,
-the scenario's signals and noise) and checked equal to the numba result; ``ratio_numba_vs_c``
-is the numba kernel's time over C's at batch 1 (the kernel alone: its arguments are captured from
-one :func:`simulate_batch` call and replayed). Where the time goes: the setup of
-:func:`simulate_batch` around the kernel, the share of the hysteresis solve (C without it), and
-two numba copies of the row kernel written here: one with the kernel's former structure (the
-plant update and the hysteresis solve as calls with array arguments, the ``Ad[b]``/``Bd[b]``
-views taken every sample) and one with its present structure (views hoisted, the plant state in
-scalars, the hysteresis solve skipped while ``x - P`` stays on its level), which the kernel now
-has: the second copy and the kernel should time alike.
+* the time per trajectory of :func:`sim.closed_loop.simulate_batch` (the whole call: setup,
+  noise, kernel) at batch 1 and in a batch of 64 rows, each row its own controller, plant
+  variation and noise seed, and their ratio ``batch_speedup`` (per-trajectory time at batch 1 /
+  at batch 64: the parallel rows over ``cores``);
+* the per-row setup of a batch of 64 rows that share nothing (each its own actuator, controller,
+  variation and seed: the exact ZOH, the scaled Everett table, the noise) as a fraction of the
+  kernel's time per row (``setup_fraction_batch64``);
+* the ratio against a straightforward numpy implementation of the same loop written below
+  (Python loop over time, numpy over the batch and over the 5050 relays of the grid; the
+  (I + P)^-1 solve as a vectorized search over the levels), run for ``--numpy-steps`` steps
+  (default 2,000) and scaled linearly to 50,000 (its cost per step is constant); its output is
+  checked against the kernel's over those steps;
+* a plain-C twin of the same loop (``benchmarks/closed_loop.c``: exact ZOH plant, current ESO,
+  the exact ``(I + P)^-1`` on the memory sequence with the kernel's register fast paths, the
+  kernel's operations in their order, the observer size a compile-time constant as in the
+  kernel), compiled here with ``cc -O3 -ffp-contract=off``, fed the same inputs (built from the
+  public objects) and checked equal to the kernel bit for bit; ``ratio_numba_vs_c`` is the
+  kernel's time over C's at batch 1 (the kernel alone: its arguments captured from one
+  :func:`simulate_batch` call and replayed), both measured as CPU time of the calling thread
+  (``time.thread_time``: the other processes' load does not count), with and without the
+  hysteresis solve in C;
+* the LTI path: the piezo's small-signal linearization (4 states) as an :class:`sim.models.LTIModel`
+  with a 100-level Preisach operator on its input (Hammerstein), same controller and scenario;
+* ``nogil``: the kernel ``--threads-rows`` times on one thread, then as many times on each of
+  two threads at once (arguments captured from one call); the kernel releases the GIL, so with
+  two free cores the two threads take about the time of one (``nogil_two_threads_ratio`` near
+  1; 2 if they ran one after the other).
 
-Usage: ``python benchmarks/closed_loop.py [--json] [--repeats N] [--numpy-steps N] [--no-numpy]``
+Usage: ``python benchmarks/closed_loop.py [--json] [--repeats N] [--numpy-steps N] [--no-numpy]
+[--threads-rows N]``
 """
 
 from __future__ import annotations
@@ -38,6 +48,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 import numpy as np
@@ -50,11 +61,11 @@ from adrc_design.paper import (
     paper_scenario,
 )
 from sim import _closed_loop_kernels as KERNELS
-from sim.actuator import discretize
+from sim.actuator import discretize, linearize
 from sim.closed_loop import PlantVariation, simulate_batch
-from sim.models import _preisach_parts
 from sim.controllers import DiscreteLADRC
-from sim.hysteresis import demagnetizing_history
+from sim.hysteresis import PreisachModel, demagnetizing_history
+from sim.models import LTIModel, PiezoModel
 
 B_PAPER, H = 1.78e10, 1e-8
 
@@ -180,8 +191,8 @@ C_SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "closed_loop
 C_FLAGS = ("-O3", "-ffp-contract=off", "-fPIC", "-shared")
 
 
-def build_c(workdir):
-    """Compile benchmarks/closed_loop.c with ``cc -O3`` into ``workdir``; the loaded function.
+def build_c(workdir, m=3):
+    """Compile benchmarks/closed_loop.c with ``cc -O3 -DM=m`` into ``workdir``; the function.
 
     Returns ``(function, command)`` or ``(None, reason)`` when no C compiler is found.
     """
@@ -189,7 +200,7 @@ def build_c(workdir):
     if cc is None:
         return None, "no C compiler (cc) on PATH"
     lib = os.path.join(workdir, "closed_loop_twin.so")
-    cmd = [cc, *C_FLAGS, "-o", lib, C_SOURCE, "-lm"]
+    cmd = [cc, *C_FLAGS, f"-DM={m}", "-o", lib, C_SOURCE, "-lm"]
     subprocess.run(cmd, check=True, capture_output=True)
     fn = ctypes.CDLL(lib).ladrc_closed_loop
     d = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
@@ -204,49 +215,54 @@ def build_c(workdir):
     return fn, " ".join(os.path.basename(c) if c == C_SOURCE else c for c in cmd)
 
 
-def hysteresis_arrays(model):
-    """``(thresholds, everett, istate0, fstate0)`` of the demagnetized start of ``model``."""
-    _, ist, fst = _preisach_parts(model)
-    return model.thresholds, model.everett, ist, fst
-
-
 def c_inputs(ctrl, sc, actuator, model, plant=None, seed=None):
     """The C twin's inputs built from the public objects (not from the kernel's arguments)."""
-    h = sc.h
     plant = PlantVariation() if plant is None else plant
-    d = discretize(actuator.replace(b=actuator.b * plant.b_scale), h)
-    thr, ev, ist, fst = hysteresis_arrays(model)
+    d = discretize(actuator.replace(b=actuator.b * plant.b_scale), sc.h)
+    state = model.new_state("demagnetized")
     n_ref, n_fb = sc.noise(sc.seed if seed is None else seed)
-    c = lambda a: np.ascontiguousarray(a, dtype=np.float64)
+    c = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+    s = plant.hysteresis_scale
     return {"m": ctrl.Phi.shape[0], "Phi": c(ctrl.Phi), "Gamma": c(ctrl.Gamma), "H": c(ctrl.H),
-                "Lc": c(ctrl.L_c), "K": c(ctrl.k), "b0": float(ctrl.b0), "p_meas": int(ctrl.p_on == "measured"),
-                "Ad": c(d.Ad), "Bd": c(d.Bd), "u_max": float(actuator.u_max), "n_sub": 1, "hyst": 1,
-                "thr": c(thr), "ev": c(ev * plant.hysteresis_scale), "shift": float(plant.hysteresis_shift),
-                "ist": np.ascontiguousarray(ist, dtype=np.int64), "fst": c(fst * plant.hysteresis_scale),
-                "r": c(sc.reference_samples()), "d_in": c(sc.input_disturbance_signal()),
-                "d_out": c(sc.output_disturbance_signal()), "n_ref": c(n_ref), "n_fb": c(n_fb)}
+            "Lc": c(ctrl.L_c), "K": c(ctrl.k), "b0": float(ctrl.b0),
+            "p_meas": int(ctrl.p_on == "measured"), "Ad": c(d.Ad), "Bd": c(d.Bd),
+            "u_max": float(actuator.u_max), "n_sub": 1, "hyst": 1, "thr": c(model.thresholds),
+            "ev": c(model.everett * s), "shift": float(plant.hysteresis_shift),
+            "ist": np.ascontiguousarray(state.istate[0], dtype=np.int64),
+            "fst": c(state.fstate[0] * s), "r": c(sc.reference_samples()),
+            "d_in": c(sc.input_disturbance_signal()), "d_out": c(sc.output_disturbance_signal()),
+            "n_ref": c(n_ref), "n_fb": c(n_fb)}
 
 
-def run_c(fn, inp, hyst=True):
-    """One C trajectory; returns (seconds, status, outputs dict)."""
-    T = inp["r"].size
-    out = {k: np.empty(T) for k in ("x", "u", "ua", "v", "f")}
-    ist, fst = inp["ist"].copy(), inp["fst"].copy()
-    sk = ctypes.c_int64(0)
-    t0 = time.perf_counter()
-    st = fn(inp["m"], inp["Phi"], inp["Gamma"], inp["H"], inp["Lc"], inp["K"], inp["b0"],
-            inp["p_meas"], inp["Ad"], inp["Bd"], inp["u_max"], inp["n_sub"], int(hyst),
-            inp["thr"].size, inp["thr"], inp["ev"], inp["shift"], ist, fst,
-            T, inp["r"], inp["d_in"], inp["d_out"], inp["n_ref"], inp["n_fb"], 1e3, 1e9,
-            out["x"], out["u"], out["ua"], out["v"], out["f"], ctypes.byref(sk))
-    return time.perf_counter() - t0, int(st), out
+class CTwin:
+    """The compiled twin with output arrays allocated (and touched) once, like the replay's."""
+
+    def __init__(self, fn, inp):
+        self.fn, self.inp = fn, inp
+        T = inp["r"].size
+        self.out = {k: np.zeros(T) for k in ("x", "u", "ua", "v", "f")}
+
+    def run(self, hyst=True):
+        """One trajectory; returns (thread CPU seconds, status, outputs copied)."""
+        inp, out = self.inp, self.out
+        ist, fst = inp["ist"].copy(), inp["fst"].copy()
+        sk = ctypes.c_int64(0)
+        t0 = time.thread_time()
+        st = self.fn(inp["m"], inp["Phi"], inp["Gamma"], inp["H"], inp["Lc"], inp["K"], inp["b0"],
+                     inp["p_meas"], inp["Ad"], inp["Bd"], inp["u_max"], inp["n_sub"], int(hyst),
+                     inp["thr"].size, inp["thr"], inp["ev"], inp["shift"], ist, fst,
+                     inp["r"].size, inp["r"], inp["d_in"], inp["d_out"], inp["n_ref"],
+                     inp["n_fb"], 1e3, 1e9, out["x"], out["u"], out["ua"], out["v"], out["f"],
+                     ctypes.byref(sk))
+        return time.thread_time() - t0, int(st), {k: v.copy() for k, v in out.items()}
 
 
 class KernelReplay:
-    """Capture the arguments of the compiled kernel from one simulate_batch call and replay it.
+    """Capture the compiled kernel's arguments from one simulate_batch call and replay it.
 
-    Times the kernel alone, whatever its argument list (the capture does not depend on it);
-    every array argument is copied before each replay (the kernel advances its states in place).
+    Times the kernel alone (thread CPU time), whatever its argument list; every array argument
+    is copied before each replay (the kernel advances its states in place), which also touches
+    the output pages as the C twin's are.
     """
 
     def __init__(self, name="closed_loop_serial"):
@@ -270,374 +286,240 @@ class KernelReplay:
 
     def time(self):
         args = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in self.args)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         self.kernel(*args)
-        return time.perf_counter() - t0
+        return time.thread_time() - t0
 
 
-def _numba_copies():
-    """Two numba copies of the LADRC row kernel (n_sub = 1, one trajectory, no feedforward).
-
-    ``as_today``: the kernel's former structure (row-indexed 2-D arrays, the plant update
-    and the hysteresis solve as calls with array arguments, the views ``Ad[b]``/``Bd[b]`` taken
-    every sample). ``fast``: the same arithmetic in the same order with the views hoisted out
-    of the loop, the plant state and matrices in scalars, and the hysteresis solve called only
-    when ``x - P`` leaves the current level (the no-switch test on registers,
-    ``sim.hysteresis._kernels.identity_plus_level_bounds``): the kernel's present structure.
-    """
-    from numba import njit
-
-    from sim.hysteresis._kernels import inverse_identity_plus_preisach as solve
-
-    @njit(nogil=True)
-    def plant_today(xi, xn, Ad, Bd, u_in, w, ist, fst, thr, ev, shift):
-        for a in range(4):
-            acc = Bd[a, 0] * u_in + Bd[a, 1] * w
-            for c in range(4):
-                acc += Ad[a, c] * xi[c]
-            xn[a] = acc
-        for a in range(4):
-            xi[a] = xn[a]
-        x = xi[2]
-        return x - (shift + solve(ist, fst, thr, ev, x - shift))
-
-    @njit(nogil=True)
-    def as_today(b, Phi, Gamma, H, Lc, K, b0, Ad, Bd, um, thr, ev, shift, ist, fst,
-                 r, d_in, d_out, n_ref, n_fb, x_out):
-        m = Phi.shape[1]
-        n = m - 1
-        z = np.zeros(m)
-        q = np.zeros(m)
-        xi = np.zeros(4)
-        xn = np.zeros(4)
-        uprev = 0.0
-        w = -(shift + solve(ist, fst, thr, ev, 0.0 - shift))
-        for k in range(r.shape[0]):
-            x = xi[2]
-            x_out[b, k] = x
-            ym = x + d_out[k] + n_fb[k]
-            rk = r[k] + n_ref[k]
-            for a in range(m):
-                acc = Gamma[b, a] * uprev
-                for c in range(m):
-                    acc += Phi[b, a, c] * z[c]
-                q[a] = acc
-            innov = ym
-            for a in range(m):
-                innov -= H[b, a] * q[a]
-            for a in range(m):
-                z[a] = q[a] + Lc[b, a] * innov
-            u0 = K[b, 0] * (rk - z[0])
-            for a in range(1, n):
-                u0 -= K[b, a] * z[a]
-            u = (u0 - z[n]) / b0[b]
-            ua = u
-            if ua > um:
-                ua = um
-            elif ua < -um:
-                ua = -um
-            uprev = ua
-            w = plant_today(xi, xn, Ad[b], Bd[b], ua + d_in[k], w, ist, fst, thr, ev, shift)
-
-    @njit(nogil=True)
-    def today_full(b, Phi, Gamma, H, Lc, K, b0, Ad, Bd, um, thr, ev, shift, ist, fst,
-                   r, d_in, d_out, n_ref, n_fb, j, x_out, u_out, ua_out, v_out, f_out, status):
-        # as_today plus what the kernel also does per sample: the five outputs, the divergence
-        # checks, the noise rows of a 2-D table
-        m = Phi.shape[1]
-        n = m - 1
-        z = np.zeros(m)
-        q = np.zeros(m)
-        xi = np.zeros(4)
-        xn = np.zeros(4)
-        uprev = 0.0
-        w = -(shift + solve(ist, fst, thr, ev, 0.0 - shift))
-        for k in range(r.shape[0]):
-            x = xi[2]
-            x_out[b, k] = x
-            v_out[b, k] = x - w
-            if not (abs(x) <= 1e3):
-                status[b] = 1
-                break
-            ym = x + d_out[k] + n_fb[j, k]
-            rk = r[k] + n_ref[j, k]
-            for a in range(m):
-                acc = Gamma[b, a] * uprev
-                for c in range(m):
-                    acc += Phi[b, a, c] * z[c]
-                q[a] = acc
-            innov = ym
-            for a in range(m):
-                innov -= H[b, a] * q[a]
-            for a in range(m):
-                z[a] = q[a] + Lc[b, a] * innov
-            u0 = K[b, 0] * (rk - z[0])
-            for a in range(1, n):
-                u0 -= K[b, a] * z[a]
-            u = (u0 - z[n]) / b0[b]
-            if not math.isfinite(z[n]) or not math.isfinite(z[0]):
-                status[b] = 3
-                break
-            if not (abs(u) <= 1e9):
-                status[b] = 2
-                break
-            ua = u
-            if ua > um:
-                ua = um
-            elif ua < -um:
-                ua = -um
-            uprev = ua
-            u_out[b, k] = u
-            ua_out[b, k] = ua
-            f_out[b, k] = z[n]
-            w = plant_today(xi, xn, Ad[b], Bd[b], ua + d_in[k], w, ist, fst, thr, ev, shift)
-
-    @njit(nogil=True)
-    def fast(Phi, Gamma, H, Lc, K, b0, Ad, Bd, um, thr, ev, shift, ist, fst,
-             r, d_in, d_out, n_ref, n_fb, x_out, fastpath):
-        m = Phi.shape[1]
-        n = m - 1
-        nthr = thr.shape[0]
-        z = np.zeros(m)
-        q = np.zeros(m)
-        x0 = x1 = x2 = x3 = 0.0
-        a00, a01, a02, a03 = Ad[0, 0], Ad[0, 1], Ad[0, 2], Ad[0, 3]
-        a10, a11, a12, a13 = Ad[1, 0], Ad[1, 1], Ad[1, 2], Ad[1, 3]
-        a20, a21, a22, a23 = Ad[2, 0], Ad[2, 1], Ad[2, 2], Ad[2, 3]
-        a30, a31, a32, a33 = Ad[3, 0], Ad[3, 1], Ad[3, 2], Ad[3, 3]
-        b00, b01, b10, b11 = Bd[0, 0], Bd[0, 1], Bd[1, 0], Bd[1, 1]
-        b20, b21, b30, b31 = Bd[2, 0], Bd[2, 1], Bd[3, 0], Bd[3, 1]
-        uprev = 0.0
-        w = -(shift + solve(ist, fst, thr, ev, 0.0 - shift))
-        top = ist[0]
-        lev = ist[1 + top]
-        out = fst[top]
-        lo = thr[lev - 1] if lev > 0 else -np.inf
-        hi = thr[lev] if lev < nthr else np.inf
-        for k in range(r.shape[0]):
-            x = x2
-            x_out[k] = x
-            ym = x + d_out[k] + n_fb[k]
-            rk = r[k] + n_ref[k]
-            for a in range(m):
-                acc = Gamma[a] * uprev
-                for c in range(m):
-                    acc += Phi[a, c] * z[c]
-                q[a] = acc
-            innov = ym
-            for a in range(m):
-                innov -= H[a] * q[a]
-            for a in range(m):
-                z[a] = q[a] + Lc[a] * innov
-            u0 = K[0] * (rk - z[0])
-            for a in range(1, n):
-                u0 -= K[a] * z[a]
-            u = (u0 - z[n]) / b0
-            ua = u
-            if ua > um:
-                ua = um
-            elif ua < -um:
-                ua = -um
-            uprev = ua
-            ui = ua + d_in[k]
-            # the same sums in the same order as the kernel (bit-identical results)
-            n0 = b00 * ui + b01 * w + a00 * x0 + a01 * x1 + a02 * x2 + a03 * x3
-            n1 = b10 * ui + b11 * w + a10 * x0 + a11 * x1 + a12 * x2 + a13 * x3
-            n2 = b20 * ui + b21 * w + a20 * x0 + a21 * x1 + a22 * x2 + a23 * x3
-            n3 = b30 * ui + b31 * w + a30 * x0 + a31 * x1 + a32 * x2 + a33 * x3
-            x0, x1, x2, x3 = n0, n1, n2, n3
-            xs = x2 - shift
-            vv = xs - out
-            if not (fastpath and vv >= lo and vv < hi):
-                vv = solve(ist, fst, thr, ev, xs)
-                top = ist[0]
-                lev = ist[1 + top]
-                out = fst[top]
-                lo = thr[lev - 1] if lev > 0 else -np.inf
-                hi = thr[lev] if lev < nthr else np.inf
-            w = x2 - (shift + vv)
-
-    return as_today, today_full, fast
+def _cpu(f):
+    def timed():
+        t0 = time.thread_time()
+        f()
+        return time.thread_time() - t0
+    return timed
 
 
 def where_the_time_goes(ctrl, sc, model, repeats, log):
-    """The C twin against the numba kernel at batch 1, and the profile of the difference."""
+    """The C twin against the numba kernel at batch 1 (thread CPU time), and the LTI path."""
     act = paper_actuator()
     res = {}
+    pm = PiezoModel(act, model)
+    kw = {"controllers": [ctrl], "scenario": sc, "model": pm}
+    ref = simulate_batch(**kw)
+    # the LTI path: the piezo's linearization with the Preisach operator on its input
+    lin = linearize(act)
+    lti = LTIModel(lin.A, lin.B, lin.C, u_min=-act.u_max, u_max=act.u_max,
+                   hysteresis=PreisachModel.gaussian(n=100))
+    kw_lti = {"controllers": [ctrl], "scenario": sc, "model": lti, "on_divergence": "record"}
+    lti_ref = simulate_batch(**kw_lti)
+    res["lti_hammerstein_diverged"] = bool(lti_ref.diverged[0])
+    replay = KernelReplay().capture(**kw)
+    replay_lti = KernelReplay().capture(**kw_lti)
+    variants = {"kernel": replay.time, "whole": _cpu(lambda: simulate_batch(**kw)),
+                "lti_kernel": replay_lti.time, "lti_whole": _cpu(lambda: simulate_batch(**kw_lti))}
     with tempfile.TemporaryDirectory() as tmp:
-        fn, how = build_c(tmp)
+        fn, how = build_c(tmp, ctrl.Phi.shape[0])
         res["c_build"] = how
-        if fn is None:
-            return res
-        inp = c_inputs(ctrl, sc, act, model)
-        kw = {"controllers": [ctrl], "scenario": sc, "actuator": act, "hysteresis": model}
-        ref = simulate_batch(**kw)
-        _, st, out = run_c(fn, inp)
-        res["c_status"] = st
-        res["max_abs_diff_c_vs_numba"] = {
-            "x": float(np.max(np.abs(out["x"] - ref.x[0]))),
-            "u": float(np.max(np.abs(out["u"] - ref.u[0]))),
-            "v": float(np.max(np.abs(out["v"] - ref.v[0]))),
-            "z3": float(np.max(np.abs(out["f"] - ref.aux[0]))),
-        }
-        # a drifted plant (scale, shift, b) exercises the scaled table and the shift
-        pv = PlantVariation(hysteresis_scale=1.2, hysteresis_shift=0.03, b_scale=0.9)
-        ref2 = simulate_batch(**kw, plants=[pv])
-        _, _, out2 = run_c(fn, c_inputs(ctrl, sc, act, model, plant=pv))
-        res["max_abs_diff_c_vs_numba_drifted"] = float(np.max(np.abs(out2["x"] - ref2.x[0])))
-
-        replay = KernelReplay().capture(**kw)
-        as_today, today_full, fast = _numba_copies()
-        T = sc.n_steps
-        thr, ev, ist0, fst0 = (np.asarray(a) for a in hysteresis_arrays(model))
-        d = discretize(act, sc.h)
-        n_ref, n_fb = sc.noise()
-        r, d_in, d_out = sc.reference_samples(), sc.input_disturbance_signal(), \
-            sc.output_disturbance_signal()
-        x_today = np.empty((1, T))
-        x_fast = np.empty(T)
-
-        def t_today():
-            ist, fst = ist0.copy(), fst0.copy()
-            t0 = time.perf_counter()
-            as_today(0, ctrl.Phi[None], ctrl.Gamma[None], ctrl.H[None], ctrl.L_c[None],
-                     ctrl.k[None], np.array([ctrl.b0]), d.Ad[None], d.Bd[None], act.u_max,
-                     thr, ev, 0.0, ist, fst, r, d_in, d_out, n_ref, n_fb, x_today)
-            return time.perf_counter() - t0
-
-        def t_fast(fastpath=True):
-            ist, fst = ist0.copy(), fst0.copy()
-            t0 = time.perf_counter()
-            fast(ctrl.Phi, ctrl.Gamma, ctrl.H, ctrl.L_c, ctrl.k, ctrl.b0, d.Ad, d.Bd, act.u_max,
-                 thr, ev, 0.0, ist, fst, r, d_in, d_out, n_ref, n_fb, x_fast, fastpath)
-            return time.perf_counter() - t0
-
-        outs = [np.empty((1, T)) for _ in range(5)]
-        x_kp = np.empty(T)
-
-        def t_full():
-            ist, fst = ist0.copy(), fst0.copy()
-            t0 = time.perf_counter()
-            today_full(0, ctrl.Phi[None], ctrl.Gamma[None], ctrl.H[None], ctrl.L_c[None],
-                       ctrl.k[None], np.array([ctrl.b0]), d.Ad[None], d.Bd[None], act.u_max,
-                       thr, ev, 0.0, ist, fst, r, d_in, d_out, n_ref[None], n_fb[None], 0, *outs,
-                       np.zeros(1, dtype=np.int64))
-            return time.perf_counter() - t0
-
-        def t_whole():
-            t0 = time.perf_counter()
-            simulate_batch(**kw)
-            return time.perf_counter() - t0
-
-        log("timing the C twin, the numba kernel and its copies at batch 1 ...")
-        t_today(), t_fast(), t_fast(False), t_full()  # compile the copies
-        replay.time(), run_c(fn, inp)  # and warm the replay and the twin (first-touch costs)
+        if fn is not None:
+            twin = CTwin(fn, c_inputs(ctrl, sc, act, model))
+            _, st, out = twin.run()
+            res["c_status"] = st
+            res["max_abs_diff_c_vs_numba"] = {
+                "x": float(np.max(np.abs(out["x"] - ref.x[0]))),
+                "u": float(np.max(np.abs(out["u"] - ref.u[0]))),
+                "v": float(np.max(np.abs(out["v"] - ref.v[0]))),
+                "z3": float(np.max(np.abs(out["f"] - ref.aux[0]))),
+            }
+            # a drifted plant (scale, shift, b) exercises the scaled table and the shift
+            pv = PlantVariation(hysteresis_scale=1.2, hysteresis_shift=0.03, b_scale=0.9)
+            ref2 = simulate_batch(**kw, plants=[pv])
+            _, _, out2 = CTwin(fn, c_inputs(ctrl, sc, act, model, plant=pv)).run()
+            res["max_abs_diff_c_vs_numba_drifted"] = float(np.max(np.abs(out2["x"] - ref2.x[0])))
+            variants["c"] = lambda: twin.run()[0]
+            variants["c0"] = lambda: twin.run(hyst=False)[0]
+        log("timing the kernel, the C twin and the LTI path at batch 1 (thread CPU time) ...")
+        for f in variants.values():  # warm up (first-touch costs)
+            f()
         # interleaved rounds (a load from other processes hits every variant alike); medians
-        variants = {"c": lambda: run_c(fn, inp)[0], "c0": lambda: run_c(fn, inp, hyst=False)[0],
-                    "kernel": replay.time, "whole": t_whole, "today": t_today,
-                    "full": t_full, "hoisted": lambda: t_fast(False), "fast": t_fast}
         times = {k: [] for k in variants}
         for _ in range(repeats):
             for k, f in variants.items():
                 times[k].append(f())
-        med = {k: statistics.median(v) for k, v in times.items()}
-        tc, tc0, tk, tw = med["c"], med["c0"], med["kernel"], med["whole"]
-        ta, tfull, tf0, tf = med["today"], med["full"], med["hoisted"], med["fast"]
-        ratio = statistics.median(k / c for k, c in zip(times["kernel"], times["c"]))
-        ratio_fast = statistics.median(k / c for k, c in zip(times["fast"], times["c"]))
-        ns = lambda t: 1e9 * t / T
+    med = {k: statistics.median(v) for k, v in times.items()}
+    T = sc.n_steps
+    ns = lambda t: 1e9 * t / T  # noqa: E731
+    res.update({
+        "numba_kernel_ms": 1e3 * med["kernel"], "numba_kernel_ns_per_step": ns(med["kernel"]),
+        "simulate_batch_cpu_ms": 1e3 * med["whole"],
+        "simulate_batch_setup_ms": 1e3 * (med["whole"] - med["kernel"]),
+        "lti_hammerstein_kernel_ms": 1e3 * med["lti_kernel"],
+        "lti_hammerstein_ns_per_step": ns(med["lti_kernel"]),
+        "lti_hammerstein_simulate_batch_ms": 1e3 * med["lti_whole"],
+        "ratio_lti_vs_piezo_kernel": statistics.median(
+            a / b for a, b in zip(times["lti_kernel"], times["kernel"])),
+    })
+    if "c" in med:
         res.update({
-            "c_ms": 1e3 * tc, "c_ns_per_step": ns(tc),
-            "c_without_hysteresis_ns_per_step": ns(tc0),
-            "numba_kernel_ms": 1e3 * tk, "numba_kernel_ns_per_step": ns(tk),
-            "simulate_batch_ms": 1e3 * tw,
-            "simulate_batch_setup_ms": 1e3 * (tw - tk),
-            "ratio_numba_vs_c": ratio,
-            "ratio_simulate_batch_vs_c": tw / tc,
-            "copy_former_ns_per_step": ns(ta),
-            "copy_former_with_outputs_ns_per_step": ns(tfull),
-            "copy_hoisted_ns_per_step": ns(tf0),
-            "copy_fast_ns_per_step": ns(tf),
-            "ratio_copy_fast_vs_c": ratio_fast,
-            "copy_fast_max_abs_diff_x": float(np.max(np.abs(x_fast - ref.x[0]))),
-            "copy_former_max_abs_diff_x": float(np.max(np.abs(x_today[0] - ref.x[0]))),
-            "hysteresis_level_changes": int(np.count_nonzero(np.diff(
-                np.searchsorted(thr, ref.v[0] , side="right")))),
+            "c_ms": 1e3 * med["c"], "c_ns_per_step": ns(med["c"]),
+            "c_without_hysteresis_ns_per_step": ns(med["c0"]),
+            "ratio_numba_vs_c": statistics.median(
+                k / c for k, c in zip(times["kernel"], times["c"])),
+            "ratio_simulate_batch_vs_c": statistics.median(
+                k / c for k, c in zip(times["whole"], times["c"])),
         })
     return res
+
+
+def batch_setup(sc, model, log):
+    """Per-row setup of 64 rows that share nothing, against the kernel's time per row (CPU)."""
+    act = paper_actuator()
+    real = KERNELS.closed_loop_serial
+    spent = []
+
+    def spy(*args):
+        t0 = time.thread_time()
+        real(*args)
+        spent.append(time.thread_time() - t0)
+
+    from numba import get_num_threads, set_num_threads
+
+    threads = get_num_threads()
+    set_num_threads(1)  # the serial kernel: setup and kernel both on this thread
+    KERNELS.closed_loop_serial = spy
+    fractions, per_row = [], []
+    try:
+        for rep in range(3):
+            eps = 1e-9 * (rep + 1)  # new objects every round: no cache hit
+            ctrls = [paper_ladrc(wo=wo * (1 + eps), wc=wo / 3) for wo in np.linspace(1e7, 1.6e7, 64)]
+            models = [PiezoModel(act.replace(b=act.b * (1 + 1e-3 * i + eps)), model)
+                      for i in range(64)]
+            plants = [PlantVariation(hysteresis_scale=s * (1 + eps), b_scale=1 + eps)
+                      for s in np.linspace(0.8, 1.2, 64)]
+            seeds = list(range(1000 + 64 * rep, 1064 + 64 * rep))
+            spent.clear()
+            t0 = time.thread_time()
+            simulate_batch(ctrls, scenario=sc, model=models, plants=plants, seeds=seeds)
+            whole = time.thread_time() - t0
+            kernel = sum(spent)
+            per_row.append((whole - kernel) / 64)
+            fractions.append((whole - kernel) / kernel)
+    finally:
+        KERNELS.closed_loop_serial = real
+        set_num_threads(threads)
+    return {"setup_us_per_row_batch64": 1e6 * statistics.median(per_row),
+            "setup_fraction_batch64": statistics.median(fractions)}
+
+
+def nogil_threads(ctrl, sc, model, rows, log):
+    """The kernel ``rows`` times on one thread, then ``rows`` times on each of two threads at once.
+
+    The kernel alone (arguments captured from one call, a copy per run, made before the clock
+    starts), so what is timed is the compiled loop: with the GIL held the two threads would take
+    twice the time of one.
+    """
+    replay = KernelReplay().capture(controllers=[ctrl], scenario=sc,
+                                    model=PiezoModel(paper_actuator(), model))
+
+    def work(copies):
+        for args in copies:
+            replay.kernel(*args)
+
+    def copies():
+        return [tuple(a.copy() if isinstance(a, np.ndarray) else a for a in replay.args)
+                for _ in range(rows)]
+
+    log(f"nogil: the kernel {rows} times on one thread, then {rows} times on each of two ...")
+    work(copies())
+    mine = copies()
+    t0 = time.perf_counter()
+    work(mine)
+    one = time.perf_counter() - t0
+    threads = [threading.Thread(target=work, args=(copies(),)) for _ in range(2)]
+    t0 = time.perf_counter()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    two = time.perf_counter() - t0
+    return {"nogil_one_thread_s": one, "nogil_two_threads_s": two,
+            "nogil_two_threads_ratio": two / one, "nogil_rows_per_thread": rows}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
-    ap.add_argument("--repeats", type=int, default=7, help="timed repeats (median), default 7")
+    ap.add_argument("--repeats", type=int, default=9, help="timed repeats (median), default 9")
     ap.add_argument("--numpy-steps", type=int, default=2000, help="steps of the numpy loop")
     ap.add_argument("--no-numpy", action="store_true", help="skip the numpy reference loop")
+    ap.add_argument("--threads-rows", type=int, default=16,
+                    help="trajectories per thread of the nogil check, default 16")
     args = ap.parse_args(argv)
-    if args.repeats < 1 or args.numpy_steps < 10:
-        ap.error("--repeats must be >= 1 and --numpy-steps >= 10")
+    if args.repeats < 1 or args.numpy_steps < 10 or args.threads_rows < 1:
+        ap.error("--repeats and --threads-rows must be >= 1 and --numpy-steps >= 10")
 
+    load_start = os.getloadavg()[0]
     sc = paper_scenario()
     model = paper_hysteresis()
+    pm = PiezoModel(paper_actuator(), model)
     steps = sc.n_steps
     ctrl1 = [paper_ladrc()]
     wos = np.linspace(1.0e7, 1.6e7, 64)
     ctrl64 = [paper_ladrc(wo=wo, wc=wo / 3) for wo in wos]
     plants64 = [PlantVariation(hysteresis_scale=s) for s in np.linspace(0.8, 1.2, 64)]
+    seeds64 = list(range(64))
 
     log = (lambda *a: print(*a, file=sys.stderr, flush=True))
     log("compiling / warming up ...")
-    simulate_batch(ctrl1, scenario=sc, actuator=paper_actuator(), hysteresis=model)
-    simulate_batch(ctrl64, scenario=sc, actuator=paper_actuator(), hysteresis=model, plants=plants64)
-
-    t1 = []
-    for _ in range(args.repeats):
-        t0 = time.perf_counter()
-        simulate_batch(ctrl1, scenario=sc, actuator=paper_actuator(), hysteresis=model)
-        t1.append(time.perf_counter() - t0)
-    t64 = []
+    run1 = lambda: simulate_batch(ctrl1, scenario=sc, model=pm)  # noqa: E731
+    run64 = lambda: simulate_batch(ctrl64, scenario=sc, model=pm, plants=plants64,  # noqa: E731
+                                   seeds=seeds64)
+    run1()
+    run64()
+    # interleaved rounds: batch 1 and batch 64 see the same load; wall time (64 rows use every
+    # core), medians
+    t1, t64 = [], []
     for _ in range(max(3, args.repeats // 2)):
+        for _ in range(2):
+            t0 = time.perf_counter()
+            run1()
+            t1.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        simulate_batch(ctrl64, scenario=sc, actuator=paper_actuator(), hysteresis=model, plants=plants64)
+        run64()
         t64.append((time.perf_counter() - t0) / 64)
     ms1 = 1e3 * statistics.median(t1)
     ms64 = 1e3 * statistics.median(t64)
 
-    twin = where_the_time_goes(ctrl1[0], sc, model, args.repeats, log)
-    if args.no_numpy:
-        res = {"ms_per_trajectory_batch1": ms1, "ms_per_trajectory_batch64": ms64,
-               "steps": steps, "levels": model.n, "cores": os.cpu_count(), **twin}
-        _print(res, args.json)
-        return 0
-    # numpy reference, shortened and scaled; and its agreement with the kernel on those steps
-    ns = min(args.numpy_steps, steps)
-    ns64 = max(10, ns // 4)  # batch 64 is timed on fewer steps (its cost is linear in them)
-    log(f"numpy loop, batch 1 on {ns} steps and batch 64 on {ns64} steps ...")
-    tn1, y_np = time_numpy(ctrl1, sc, model, [1.0], ns)
-    short = sc.replace(duration=ns * sc.h)
-    y_nb = simulate_batch(ctrl1, scenario=short, actuator=paper_actuator(), hysteresis=model).x
-    max_diff = float(np.max(np.abs(y_np - y_nb)))
-    # the same batch of 64 as the compiled run: numpy's per-trajectory cost falls with the
-    # batch (the Python overhead per step is shared), so a smaller batch would flatter the kernel
-    tn64, _ = time_numpy(ctrl64, sc, model, [p.hysteresis_scale for p in plants64], ns64)
-    np_ms1 = 1e3 * tn1 * steps / ns
-    np_ms64 = 1e3 * tn64 / 64 * steps / ns64
-    res = {
-        "ms_per_trajectory_batch1": ms1,
-        "ms_per_trajectory_batch64": ms64,
-        "numpy_ms_per_trajectory_batch1": np_ms1,
-        "numpy_ms_per_trajectory_batch64": np_ms64,
-        "speedup_vs_numpy_batch1": np_ms1 / ms1,
-        "speedup_vs_numpy_batch64": np_ms64 / ms64,
-        "speedup_vs_numpy": min(np_ms1 / ms1, np_ms64 / ms64),
-        "numpy_steps_scaled_from": ns,
-        "numpy_batch64_steps_scaled_from": ns64,
-        "max_abs_diff_numpy_vs_kernel": max_diff,
-        "steps": steps,
-        "levels": model.n,
-        "cores": os.cpu_count(),
-        **twin,
-    }
+    res = {"ms_per_trajectory_batch1": ms1, "ms_per_trajectory_batch64": ms64,
+           "batch_speedup": ms1 / ms64, "cores": os.cpu_count(), "steps": steps,
+           "levels": model.n}
+    res.update(batch_setup(sc, model, log))
+    res.update(where_the_time_goes(ctrl1[0], sc, model, args.repeats, log))
+    res.update(nogil_threads(ctrl1[0], sc, model, args.threads_rows, log))
+    if not args.no_numpy:
+        # numpy reference, shortened and scaled; and its agreement with the kernel on those steps
+        ns = min(args.numpy_steps, steps)
+        ns64 = max(10, ns // 4)  # batch 64 is timed on fewer steps (its cost is linear in them)
+        log(f"numpy loop, batch 1 on {ns} steps and batch 64 on {ns64} steps ...")
+        tn1, y_np = time_numpy(ctrl1, sc, model, [1.0], ns)
+        short = sc.replace(duration=ns * sc.h)
+        y_nb = simulate_batch(ctrl1, scenario=short, model=pm).x
+        # the same batch of 64 as the compiled run: numpy's per-trajectory cost falls with the
+        # batch (the Python overhead per step is shared), so a smaller batch would flatter the
+        # kernel
+        tn64, _ = time_numpy(ctrl64, sc, model, [p.hysteresis_scale for p in plants64], ns64)
+        np_ms1 = 1e3 * tn1 * steps / ns
+        np_ms64 = 1e3 * tn64 / 64 * steps / ns64
+        res.update({
+            "numpy_ms_per_trajectory_batch1": np_ms1,
+            "numpy_ms_per_trajectory_batch64": np_ms64,
+            "speedup_vs_numpy_batch1": np_ms1 / ms1,
+            "speedup_vs_numpy_batch64": np_ms64 / ms64,
+            "speedup_vs_numpy": min(np_ms1 / ms1, np_ms64 / ms64),
+            "numpy_steps_scaled_from": ns,
+            "numpy_batch64_steps_scaled_from": ns64,
+            "max_abs_diff_numpy_vs_kernel": float(np.max(np.abs(y_np - y_nb))),
+        })
+    res["load_average"] = [load_start, os.getloadavg()[0]]
     _print(res, args.json)
     return 0
 
@@ -649,9 +531,14 @@ def _print(res, as_json):
         return
     steps, levels = res["steps"], res["levels"]
     ms1, ms64 = res["ms_per_trajectory_batch1"], res["ms_per_trajectory_batch64"]
-    print(f"closed loop, paper scenario, {levels}-level Preisach, {steps} steps (h = 10 ns)")
-    print(f"  compiled, batch 1 : {ms1:8.2f} ms per trajectory (median)   target <= 20")
-    print(f"  compiled, batch 64: {ms64:8.2f} ms per trajectory (median)   target <= 10")
+    la = res["load_average"]
+    print(f"closed loop, paper scenario, {levels}-level Preisach, {steps} steps (h = 10 ns); "
+          f"{res['cores']} cores, load average {la[0]:.2f} -> {la[1]:.2f}")
+    print(f"  simulate_batch, batch 1 : {ms1:8.2f} ms per trajectory (median, wall)")
+    print(f"  simulate_batch, batch 64: {ms64:8.2f} ms per trajectory   batch_speedup = "
+          f"{res['batch_speedup']:.2f} (target >= {0.8 * res['cores']:.1f})")
+    print(f"  per-row setup, 64 rows sharing nothing: {res['setup_us_per_row_batch64']:.0f} us "
+          f"({100 * res['setup_fraction_batch64']:.0f} % of the kernel's time per row)")
     if "numpy_ms_per_trajectory_batch1" in res:
         np_ms1, np_ms64 = res["numpy_ms_per_trajectory_batch1"], res["numpy_ms_per_trajectory_batch64"]
         print(f"  numpy,    batch 1 : {np_ms1:8.1f} ms per trajectory (scaled from "
@@ -661,25 +548,28 @@ def _print(res, as_json):
         print(f"  speedup vs numpy  : {np_ms1 / ms1:8.0f}x (batch 1), {np_ms64 / ms64:.0f}x (batch 64)")
         print(f"  numpy vs kernel   : max |x difference| = "
               f"{res['max_abs_diff_numpy_vs_kernel']:.2e} over {res['numpy_steps_scaled_from']} steps")
-    if "c_ms" not in res:
+    print(f"  kernel at batch 1 (thread CPU time): {res['numba_kernel_ms']:.2f} ms "
+          f"({res['numba_kernel_ns_per_step']:.0f} ns/step); the whole simulate_batch "
+          f"{res['simulate_batch_cpu_ms']:.2f} ms (setup {res['simulate_batch_setup_ms']:.2f} ms)")
+    if "c_ms" in res:
+        d = res["max_abs_diff_c_vs_numba"]
+        print(f"  C twin ({res['c_build']})")
+        print(f"    equal to numba  : max |diff| x {d['x']:.1e}, u {d['u']:.1e}, v {d['v']:.1e}, "
+              f"z3 {d['z3']:.1e}; drifted plant x {res['max_abs_diff_c_vs_numba_drifted']:.1e}")
+        print(f"    C               : {res['c_ms']:8.2f} ms ({res['c_ns_per_step']:.0f} ns/step; "
+              f"{res['c_without_hysteresis_ns_per_step']:.0f} ns/step without the hysteresis)")
+        print(f"    ratio_numba_vs_c = {res['ratio_numba_vs_c']:.2f} (target <= 1.2)")
+    else:
         print(f"  C twin            : skipped ({res.get('c_build')})")
-        return
-    d = res["max_abs_diff_c_vs_numba"]
-    print(f"  C twin ({res['c_build']})")
-    print(f"    equal to numba  : max |diff| x {d['x']:.1e}, u {d['u']:.1e}, v {d['v']:.1e}, "
-          f"z3 {d['z3']:.1e}; drifted plant x {res['max_abs_diff_c_vs_numba_drifted']:.1e}")
-    print(f"    C               : {res['c_ms']:8.2f} ms ({res['c_ns_per_step']:.0f} ns/step; "
-          f"{res['c_without_hysteresis_ns_per_step']:.0f} ns/step without the hysteresis solve)")
-    print(f"    numba kernel    : {res['numba_kernel_ms']:8.2f} ms ({res['numba_kernel_ns_per_step']:.0f} "
-          f"ns/step)   ratio_numba_vs_c = {res['ratio_numba_vs_c']:.2f} (target <= 1.5)")
-    print(f"    simulate_batch  : {res['simulate_batch_ms']:8.2f} ms (setup around the kernel "
-          f"{res['simulate_batch_setup_ms']:.2f} ms)")
-    print(f"    numba copies    : former structure {res['copy_former_ns_per_step']:.0f} ns/step "
-          f"({res['copy_former_with_outputs_ns_per_step']:.0f} with the kernel's outputs and "
-          f"checks), views hoisted + plant in scalars {res['copy_hoisted_ns_per_step']:.0f}, "
-          f"+ register fast path {res['copy_fast_ns_per_step']:.0f} ns/step "
-          f"(= {res['ratio_copy_fast_vs_c']:.2f} x C; max |x diff| "
-          f"{res['copy_fast_max_abs_diff_x']:.1e})")
+    print(f"  LTI + Hammerstein Preisach (4 states, 100 levels): kernel "
+          f"{res['lti_hammerstein_kernel_ms']:.2f} ms ({res['lti_hammerstein_ns_per_step']:.0f} "
+          f"ns/step, {res['ratio_lti_vs_piezo_kernel']:.2f} x the piezo kernel), simulate_batch "
+          f"{res['lti_hammerstein_simulate_batch_ms']:.2f} ms"
+          + ("  [diverged]" if res["lti_hammerstein_diverged"] else ""))
+    print(f"  nogil: the kernel {res['nogil_rows_per_thread']} times on 1 thread "
+          f"{res['nogil_one_thread_s']:.3f} s, on each of 2 threads at once "
+          f"{res['nogil_two_threads_s']:.3f} s (ratio {res['nogil_two_threads_ratio']:.2f}; "
+          f"1 = in parallel, 2 = one after the other)")
 
 
 if __name__ == "__main__":

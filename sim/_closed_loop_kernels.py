@@ -31,10 +31,10 @@ Parameters come in three numpy structured arrays (records, one per row) and a fe
     feedback noise rows. ``rd (Q, T, n)``: reference-derivative tables of the LADRC feedforward.
 ``bounds (2,)``
     Divergence bounds on ``|x|`` and ``|u|``.
-``out (5, B, T)``
-    Written: ``x`` (plant output at ``k h``), ``u`` (controller output), ``u_a`` (applied,
-    saturated), ``v`` (plant internal input, below) and ``aux`` (LADRC: ``z_{n+1}``; PID:
-    ``u_ff``). ``status (B, 2)``: code and sample index (``-1`` when none).
+``out (6, B, T)``
+    Written: ``x`` (plant output at ``k h``), ``y = x + d_out``, ``u`` (controller output),
+    ``u_a`` (applied, saturated), ``v`` (plant internal input, below) and ``aux`` (LADRC:
+    ``z_{n+1}``; PID: ``u_ff``). ``status (B, 2)``: code and sample index (``-1`` when none).
 
 One sample ``k`` (the loop is written once for every controller and plant kind)
 -------------------------------------------------------------------------------
@@ -47,13 +47,21 @@ One sample ``k`` (the loop is written once for every controller and plant kind)
    * quasilinear piezo: ``u_lin = u_a + d_in`` held over the sample; ``w = x - v = s P[v - c]``
      held over each of ``n_sub`` substeps and updated after it by the exact solve
      ``v = c + (I + s P)^{-1}[x - c]`` (:func:`sim.hysteresis._kernels.inverse_identity_plus_preisach`,
-     Everett table already scaled by ``s``), called only when ``x - c - P`` leaves the current
-     level (:func:`sim.hysteresis._kernels.identity_plus_level_bounds`: same result). ``v(k)``
-     is the elongation at ``k h``.
+     Everett table already scaled by ``s``). ``v(k)`` is the elongation at ``k h``.
    * LTI (Hammerstein): ``u_d = u_a(k - delay)`` from the delay line, ``u_in = u_d + d_in``,
-     ``v(k) = H[u_in]`` (none: ``u_in``; Preisach ``s P[u_in - c]``, updated only when
-     ``u_in - c`` leaves the current level; Prandtl-Ishlinskii ``a0 (u_in - c) + sum_i s w_i
-     p_i[u_in - c]``), held over the sample: ``u_lin = v(k)``.
+     ``v(k) = H[u_in]`` (none: ``u_in``; Preisach ``s P[u_in - c]``; Prandtl-Ishlinskii
+     ``a0 (u_in - c) + sum_i s w_i p_i[u_in - c]``), held over the sample: ``u_lin = v(k)``.
+
+Speed: the loops over the states unroll (their sizes are compile-time constants), and calls
+stay out of the common path: a call of a compiled function from the loop costs tens of ns
+(array arguments are passed member by member and every live register is saved around it),
+more than the sample's arithmetic. The Preisach operators are therefore evaluated on registers
+while their result is known: the forward operator while ``u_in - c`` stays on its level, the
+solve while ``x - c - P`` stays on its level or inside the jump of ``v + P[v]`` at one of its
+bounds (then ``v`` is that bound; :func:`~sim.hysteresis._kernels.identity_plus_level_bounds`,
+:func:`~sim.hysteresis._kernels.identity_plus_jump_outputs`: the solve's own first comparisons,
+so the result is bit for bit the solve's). On the paper's loop (``benchmarks/closed_loop.py``)
+that leaves about 300 calls in 50,000 samples instead of 37,000.
 
 Status codes: 0 ok; 1 position non-finite or beyond the bound; 2 control non-finite or beyond
 the bound; 3 controller state non-finite. A diverging row stops at that sample; the others run on.
@@ -61,6 +69,7 @@ the bound; 3 controller state non-finite. A diverging row stops at that sample; 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -68,6 +77,7 @@ from numba import njit, prange
 
 from .hysteresis._kernels import (
     _play,
+    identity_plus_jump_outputs,
     identity_plus_level_bounds,
     inverse_identity_plus_preisach,
     preisach_update,
@@ -84,6 +94,7 @@ STATUS_SIGNALS = {1: "position y", 2: "control u", 3: "controller state"}
 _I8, _F8 = np.int64, np.float64
 
 
+@functools.lru_cache(maxsize=None)
 def ladrc_dtype(m: int) -> np.dtype:
     """Record of one LADRC row with ``m = n + 1`` observer states (``m = 1``: the PID calls' dummy).
 
@@ -99,6 +110,7 @@ def ladrc_dtype(m: int) -> np.dtype:
                     align=True)
 
 
+@functools.lru_cache(maxsize=None)
 def pid_dtype() -> np.dtype:
     """Record of one PID row (:class:`sim.controllers.PIDController`, optionally inverse feedforward).
 
@@ -115,6 +127,7 @@ def pid_dtype() -> np.dtype:
                      ("Cg", _F8, (2,)), ("Dg", _F8)], align=True)
 
 
+@functools.lru_cache(maxsize=None)
 def plant_dtype(ns: int, n_inputs: int) -> np.dtype:
     """Record of one plant row: ``ns`` states, ``n_inputs`` inputs of the linear part (1 LTI, 2 piezo).
 
@@ -139,7 +152,7 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
     nrf, nfb = noise[j, 0], noise[j, 1]
     nt = r.shape[0]
     x_bound, u_bound = bounds[0], bounds[1]
-    xo, uo, uao, vo, fo = out[0, b], out[1, b], out[2, b], out[3, b], out[4, b]
+    xo, yo, uo, uao, vo, fo = out[0, b], out[1, b], out[2, b], out[3, b], out[4, b], out[5, b]
 
     # ---- controller (the kind is a compile-time constant: m == 1 only in PID calls)
     m = ladrc[0].Phi.shape[0]
@@ -168,9 +181,10 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
     fthr = htab[pc.ff_thr_off:pc.ff_thr_off + nf]
     fev = htab[pc.ff_ev_off:pc.ff_ev_off + (nf + 1) * (nf + 1)].reshape((nf + 1, nf + 1))
     fist, ffst = istate[g, 1], fstate[g, 1]
-    fout, flo, fhi = 0.0, 0.0, 0.0
+    fout, flo, fhi, fup, fdn = 0.0, 0.0, 0.0, 0.0, 0.0
     if not is_ladrc and ff_hyst:
         fout, flo, fhi = identity_plus_level_bounds(fist, ffst, fthr)
+        fup, fdn = identity_plus_jump_outputs(fist, ffst, fthr, fev)
     integ = 0.0
     dterm = 0.0
     dprev = 0.0
@@ -200,10 +214,11 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
     w = 0.0  # piezo: the hysteresis input x - v, held over a substep
     vprev = 0.0  # LTI: the input held over the last sample
     bi = 0  # delay line position
-    hout, hlo, hhi = 0.0, 0.0, 0.0
+    hout, hlo, hhi, hup, hdn = 0.0, 0.0, 0.0, 0.0, 0.0
     if hk == HYST_PREISACH:
         if piezo:
             w = -(sh + inverse_identity_plus_preisach(ist, fst, thr, ev, 0.0 - sh))
+            hup, hdn = identity_plus_jump_outputs(ist, fst, thr, ev)
         hout, hlo, hhi = identity_plus_level_bounds(ist, fst, thr)
 
     status[b, 0] = 0
@@ -220,7 +235,9 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
             status[b, 0] = 1
             status[b, 1] = k
             break
-        ym = x + d_out[k] + nfb[k]
+        yk = x + d_out[k]
+        yo[k] = yk
+        ym = yk + nfb[k]
         rk = r[k] + nrf[k]
         e = 0.0
         if is_ladrc:
@@ -281,10 +298,18 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
                     acc_mean = (rdd1 - rddf) / h
                     xmid = 0.5 * (rdf + rd1)
                     if ff_hyst:
+                        # (I + P)^-1 on registers unless the level changes (as for the piezo)
                         vd = xmid - fout
-                        if not (vd >= flo and vd < fhi):
+                        if vd >= flo and vd < fhi:
+                            pass
+                        elif vd >= fhi and xmid - fup < fhi:
+                            vd = fhi
+                        elif vd < flo and xmid - fdn >= flo:
+                            vd = flo
+                        else:
                             vd = inverse_identity_plus_preisach(fist, ffst, fthr, fev, xmid)
                             fout, flo, fhi = identity_plus_level_bounds(fist, ffst, fthr)
+                            fup, fdn = identity_plus_jump_outputs(fist, ffst, fthr, fev)
                     else:
                         vd = xmid
                     fff = (acc_mean + wn2 * vd) / b_nom
@@ -373,12 +398,21 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
             for a in range(ns):
                 xi[a] = xn[a]
             if piezo and hk == HYST_PREISACH:
-                # w = x - v with v = c + (I + s P)^-1 [x - c]; the solve only off the level
+                # w = x - v with v = c + (I + s P)^-1 [x - c]. The solve returns the same
+                # without a call while x - c stays on the level or inside the jump at one of its
+                # bounds (the solve's own first comparisons, on registers): most samples
                 xs = xi[2] - sh
                 vs = xs - hout
-                if not (vs >= hlo and vs < hhi):
+                if vs >= hlo and vs < hhi:
+                    pass
+                elif vs >= hhi and xs - hup < hhi:
+                    vs = hhi
+                elif vs < hlo and xs - hdn >= hlo:
+                    vs = hlo
+                else:
                     vs = inverse_identity_plus_preisach(ist, fst, thr, ev, xs)
                     hout, hlo, hhi = identity_plus_level_bounds(ist, fst, thr)
+                    hup, hdn = identity_plus_jump_outputs(ist, fst, thr, ev)
                 w = xi[2] - (sh + vs)
         vo[k] = vk
 

@@ -49,6 +49,7 @@ from .models import (
     _n_inputs,
     _pack_model,
     _preisach_parts,
+    _single_blas_thread,
     _Tables,
 )
 from .scenario import Scenario
@@ -386,10 +387,20 @@ def _signals(scenario: Scenario) -> np.ndarray:
     return out
 
 
-@functools.lru_cache(maxsize=256)
-def _noise_cached(scenario: Scenario, seed: int) -> np.ndarray:
-    out = np.stack(scenario.noise(seed))
-    out.setflags(write=False)
+@functools.lru_cache(maxsize=16)
+def _time(scenario: Scenario) -> np.ndarray:
+    t = scenario.time()
+    t.setflags(write=False)
+    return t
+
+
+@functools.lru_cache(maxsize=4096)
+def _noise_cached(scenario: Scenario, seed: int) -> tuple:
+    # the noise inside its windows only (small): cached per (scenario, seed)
+    out = scenario.noise_samples(seed)
+    for idx, values in out:
+        idx.setflags(write=False)
+        values.setflags(write=False)
     return out
 
 
@@ -397,7 +408,10 @@ def _noise_rows(scenario: Scenario, seeds: list[int]) -> tuple[np.ndarray, np.nd
     """Noise ``(S, 2, T)`` of the distinct seeds and each row's index into it."""
     uniq = sorted(set(seeds))
     pos = {s: i for i, s in enumerate(uniq)}
-    noise = np.stack([_noise_cached(scenario, s) for s in uniq])
+    noise = np.zeros((len(uniq), 2, scenario.n_steps))
+    for i, s in enumerate(uniq):
+        for j, (idx, values) in enumerate(_noise_cached(scenario, s)):
+            noise[i, j, idx] = values
     return noise, np.array([pos[s] for s in seeds], dtype=np.int64)
 
 
@@ -409,70 +423,93 @@ def _ideal_key(controller) -> tuple:
     return (ff.source, ff.td_bandwidth if ff.source == "td" else None)
 
 
-def _ladrc_records(ctrl: list, scenario: Scenario, K) -> tuple[np.ndarray, np.ndarray]:
+@functools.lru_cache(maxsize=1024)
+def _ladrc_row(c: DiscreteLADRC) -> np.ndarray:
+    """One LADRC record (read-only, cached per controller; the table index is set per call)."""
+    from ._closed_loop_kernels import ladrc_dtype
+
+    rec = np.zeros(1, ladrc_dtype(c.order + 1))
+    r = rec[0]
+    r["Phi"], r["Gamma"], r["H"], r["Lc"], r["K"], r["Cff"] = c.Phi, c.Gamma, c.H, c.L_c, c.k, c.c_ff
+    r["b0"], r["p_meas"] = c.b0, c.p_on == "measured"
+    ff = c.feedforward
+    if ff is not None and ff.source == "td":
+        r["ff_mode"] = 2
+        r["TdPhi"], r["TdGp"], r["TdGc"] = ff.td_Phi, ff.td_G_prev, ff.td_G_curr
+    elif ff is not None:
+        r["ff_mode"] = 1
+    rec.setflags(write=False)
+    return rec
+
+
+def _ladrc_records(ctrl: list, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """LADRC rows of one order as records, and their reference-derivative tables ``(Q, T, n)``."""
-    m = ctrl[0].order + 1
-    rec = np.zeros(len(ctrl), K.ladrc_dtype(m))
-    rec["Phi"] = np.stack([c.Phi for c in ctrl])
-    rec["Gamma"] = np.stack([c.Gamma for c in ctrl])
-    rec["H"] = np.stack([c.H for c in ctrl])
-    rec["Lc"] = np.stack([c.L_c for c in ctrl])
-    rec["K"] = np.stack([c.k for c in ctrl])
-    rec["b0"] = [c.b0 for c in ctrl]
-    rec["p_meas"] = [c.p_on == "measured" for c in ctrl]
-    rec["Cff"] = np.stack([c.c_ff for c in ctrl])
+    rows = [_ladrc_row(c) for c in ctrl]
+    rec = np.empty(len(rows), rows[0].dtype)
+    for i, row in enumerate(rows):
+        rec[i] = row[0]
     tables: list[np.ndarray] = []
     index: dict = {}
     for i, c in enumerate(ctrl):
         ff = c.feedforward
-        if ff is None:
+        if ff is None or ff.source == "td":
             continue
-        if ff.source == "td":
-            rec["ff_mode"][i] = 2
-            rec["TdPhi"][i], rec["TdGp"][i], rec["TdGc"][i] = ff.td_Phi, ff.td_G_prev, ff.td_G_curr
-            continue
-        rec["ff_mode"][i] = 1
         key = (ff.source, None if ff.stencil is None else ff.stencil.tobytes())
         if key not in index:
             index[key] = len(tables)
             tables.append(ff.derivative_table(scenario))
         rec["rd_idx"][i] = index[key]
     # a dummy table when no row reads one (never indexed)
+    m = rec.dtype["Phi"].shape[0]
     rd = np.stack(tables) if tables else np.zeros((1, 1, m - 1))
     return rec, rd
 
 
-def _pid_records(ctrl: list, h: float, tables: _Tables, istate: np.ndarray, fstate: np.ndarray,
-                 K) -> np.ndarray:
+@functools.lru_cache(maxsize=1024)
+def _pid_row(c, h: float) -> np.ndarray:
+    """One PID-type record (read-only, cached; the feedforward's hysteresis is added per call)."""
+    from ._closed_loop_kernels import pid_dtype
+
+    rec = np.zeros(1, pid_dtype())
+    r = rec[0]
+    p = c.pid if isinstance(c, InverseFeedforwardPID) else c
+    r["kp"], r["ki"], r["kd"], r["tf"], r["h"] = p.kp, p.ki, p.kd, p.tf, h
+    r["Dg"] = 1.0
+    wf = c.prefilter_bandwidth
+    if wf is not None:
+        r["pf_on"] = 1
+        r["Af"], r["Bf"] = _zoh2(wf, h)
+    if isinstance(c, InverseFeedforwardPID):
+        r["ff_on"] = 1
+        r["b_nom"], r["wn2"] = c.b_nom, c.wn_nom**2
+        if c.harmonic is not None:
+            r["Ag"], r["Bg"], r["Cg"], r["Dg"] = _inverse_harmonic(c.harmonic, h)
+    rec.setflags(write=False)
+    return rec
+
+
+def _pid_records(ctrl: list, h: float, tables: _Tables, istate: np.ndarray,
+                 fstate: np.ndarray) -> np.ndarray:
     """PID-type rows as records; the feedforward's nominal Preisach memory goes to slot 1."""
-    rec = np.zeros(len(ctrl), K.pid_dtype())
-    rec["Dg"] = 1.0
+    rows = [_pid_row(c, h) for c in ctrl]
+    rec = np.empty(len(rows), rows[0].dtype)
+    for i, row in enumerate(rows):
+        rec[i] = row[0]
     for i, c in enumerate(ctrl):
-        p = c.pid if isinstance(c, InverseFeedforwardPID) else c
+        hyst = getattr(c, "hysteresis", None)
+        if hyst is None:
+            continue
+        if not (isinstance(hyst, PreisachModel)
+                or (isinstance(hyst, tuple) and isinstance(hyst[0], PreisachModel))):
+            raise TypeError("InverseFeedforwardPID.hysteresis must be a PreisachModel (or one "
+                            f"with its state) for the simulation, got {type(hyst).__name__}")
+        model, ist0, fst0 = _preisach_parts(hyst)
         r = rec[i]
-        r["kp"], r["ki"], r["kd"], r["tf"], r["h"] = p.kp, p.ki, p.kd, p.tf, h
-        wf = c.prefilter_bandwidth
-        if wf is not None:
-            r["pf_on"] = 1
-            r["Af"], r["Bf"] = _zoh2(wf, h)
-        if isinstance(c, InverseFeedforwardPID):
-            r["ff_on"] = 1
-            r["b_nom"], r["wn2"] = c.b_nom, c.wn_nom**2
-            if c.harmonic is not None:
-                r["Ag"], r["Bg"], r["Cg"], r["Dg"] = _inverse_harmonic(c.harmonic, h)
-            if c.hysteresis is not None:
-                if not isinstance(c.hysteresis, PreisachModel) and not (
-                        isinstance(c.hysteresis, tuple) and isinstance(c.hysteresis[0], PreisachModel)):
-                    raise TypeError("InverseFeedforwardPID.hysteresis must be a PreisachModel (or "
-                                    f"one with its state) for the simulation, got "
-                                    f"{type(c.hysteresis).__name__}")
-                model, ist0, fst0 = _preisach_parts(c.hysteresis)
-                r["ff_hyst"] = 1
-                r["ff_n"] = model.n
-                r["ff_thr_off"] = tables.add(("thr", id(model)), model, lambda: model.thresholds)
-                r["ff_ev_off"] = tables.add(("ev", id(model), 1.0), model, lambda: model.everett)
-                istate[i, 1, :model.n + 2] = ist0
-                fstate[i, 1, :model.n + 1] = fst0
+        r["ff_hyst"], r["ff_n"] = 1, model.n
+        r["ff_thr_off"] = tables.add(("thr", id(model)), model, lambda: model.thresholds)
+        r["ff_ev_off"] = tables.add(("ev", id(model), 1.0), model, lambda: model.everett)
+        istate[i, 1, :model.n + 2] = ist0
+        fstate[i, 1, :model.n + 1] = fst0
     return rec
 
 
@@ -487,18 +524,54 @@ def _divergence(status_row, out, row: int, h: float, x_bound: float, u_bound: fl
     from ._closed_loop_kernels import STATUS_SIGNALS
 
     code, k = int(status_row[0]), int(status_row[1])
-    value = {1: out[0, row, k], 2: out[1, row, k]}.get(code, math.nan)
+    value = {1: out[0, row, k], 2: out[2, row, k]}.get(code, math.nan)
     bound = x_bound if code == 1 else u_bound
     return SimulationDivergedError(row, k * h, STATUS_SIGNALS[code], float(value), bound)
 
 
 def _blank_after(out, row: int, code: int, k: int) -> None:
-    # a diverged row: the traces end at sample k (x, and u when it was the offender, written)
-    out[0, row, k + 1:] = np.nan
-    first = 2 if code == 2 else 1
+    # a diverged row: the traces end at sample k (x, y, and u when it was the offender, written)
+    out[:2, row, k + 1:] = np.nan
+    if code == 1:
+        out[1, row, k] = np.nan  # y = x + d_out was not written for an offending x
+    first = 3 if code == 2 else 2
     out[first:, row, k:] = np.nan
     if code == 2:
-        out[1, row, k + 1:] = np.nan
+        out[2, row, k + 1:] = np.nan
+
+
+def _pack(ctrl: list, mlist: list, plist: list, is_ladrc: list, noise_idx: np.ndarray,
+          scenario: Scenario, K) -> tuple[list, np.ndarray]:
+    """The kernel calls of a batch: rows grouped by compiled specialization, packed as records."""
+    h = scenario.h
+    tables = _Tables()
+    # rows that share the compiled specialization: controller order, plant states and kind
+    groups: dict[tuple, list[int]] = {}
+    for i, (c, mdl) in enumerate(zip(ctrl, mlist)):
+        key = (c.order if is_ladrc[i] else 0, mdl.order, _n_inputs(mdl))
+        groups.setdefault(key, []).append(i)
+    calls = []
+    for (order, ns, n_in), rows in groups.items():
+        G = len(rows)
+        W = max(1, max(_hysteresis_width(mlist[i]) for i in rows),
+                max((_ff_width(ctrl[i]) for i in rows), default=0))
+        istate = np.zeros((G, 2, W), dtype=np.int64)
+        fstate = np.zeros((G, 2, W))
+        plant = np.zeros(G, K.plant_dtype(ns, n_in))
+        for g, i in enumerate(rows):
+            _pack_model(mlist[i], plant[g], h, plist[i], tables, istate[g, 0], fstate[g, 0])
+        dbuf = np.zeros((G, max(1, int(plant["delay"].max()))))
+        sub = [ctrl[i] for i in rows]
+        if order:
+            lad, rd = _ladrc_records(sub, scenario)
+            pid = np.zeros(1, K.pid_dtype())
+            pid["h"] = 1.0
+        else:
+            lad, rd = np.zeros(1, K.ladrc_dtype(1)), np.zeros((1, 1, 1))
+            pid = _pid_records(sub, h, tables, istate, fstate)
+        rowinfo = np.stack([np.asarray(rows, dtype=np.int64), noise_idx[rows]], axis=1)
+        calls.append((rows, order, lad, pid, plant, rowinfo, istate, fstate, dbuf, rd))
+    return calls, tables.array()
 
 
 # ----------------------------------------------------------------------------- public API
@@ -687,39 +760,14 @@ def simulate_batch(controllers, *, scenario: Scenario, model=None,
     T = scenario.n_steps
     sig = _signals(scenario)
     noise, noise_idx = _noise_rows(scenario, slist)
-    tables = _Tables()
     bounds = np.array([float(x_bound), float(u_bound)])
     # every entry is written by the kernel up to a divergence (then NaN after it)
-    out = np.empty((5, B, T))
+    out = np.empty((6, B, T))
     status = np.zeros((B, 2), dtype=np.int64)
 
-    # rows that share the compiled specialization: controller order, plant states and kind
-    groups: dict[tuple, list[int]] = {}
-    for i, (c, mdl) in enumerate(zip(ctrl, mlist)):
-        key = (c.order if is_ladrc[i] else 0, mdl.order, _n_inputs(mdl))
-        groups.setdefault(key, []).append(i)
-    calls = []
-    for (order, ns, n_in), rows in groups.items():
-        G = len(rows)
-        W = max(1, max(_hysteresis_width(mlist[i]) for i in rows),
-                max((_ff_width(ctrl[i]) for i in rows), default=0))
-        istate = np.zeros((G, 2, W), dtype=np.int64)
-        fstate = np.zeros((G, 2, W))
-        plant = np.zeros(G, K.plant_dtype(ns, n_in))
-        for g, i in enumerate(rows):
-            _pack_model(mlist[i], plant[g], h, plist[i], tables, istate[g, 0], fstate[g, 0])
-        dbuf = np.zeros((G, max(1, int(plant["delay"].max()))))
-        sub = [ctrl[i] for i in rows]
-        if order:
-            lad, rd = _ladrc_records(sub, scenario, K)
-            pid = np.zeros(1, K.pid_dtype())
-            pid["h"] = 1.0
-        else:
-            lad, rd = np.zeros(1, K.ladrc_dtype(1)), np.zeros((1, 1, 1))
-            pid = _pid_records(sub, h, tables, istate, fstate, K)
-        rowinfo = np.stack([np.asarray(rows, dtype=np.int64), noise_idx[rows]], axis=1)
-        calls.append((rows, order, lad, pid, plant, rowinfo, istate, fstate, dbuf, rd))
-    htab = tables.array()
+    with _single_blas_thread():
+        calls, htab = _pack(ctrl, mlist, plist, is_ladrc, noise_idx, scenario, K)
+
 
     from numba import get_num_threads
 
@@ -747,9 +795,9 @@ def simulate_batch(controllers, *, scenario: Scenario, model=None,
         divergence[i] = _divergence(status[i], out, int(i), h, x_bound, u_bound)
         _blank_after(out, int(i), int(status[i, 0]), int(status[i, 1]))
 
-    t = scenario.time()
-    r = sig[0].copy()
-    y = out[0] + sig[2][None, :]
+    t = _time(scenario)
+    r = sig[0]  # read-only, shared by every result of the scenario
+    y = out[1]
     y_ideal = wcs = None
     if ideal_wc is not None:
         wcs = np.broadcast_to(np.asarray(ideal_wc, dtype=float).ravel(), (B,)).copy()
@@ -757,16 +805,18 @@ def simulate_batch(controllers, *, scenario: Scenario, model=None,
         # the ideal loop of each row: with the row's feedforward source, if any
         keys = [(float(wcs[i]),) + _ideal_key(c) for i, c in enumerate(ctrl)]
         smooth = None
-        for key in sorted(set(keys), key=repr):
-            rws = [i for i, kk in enumerate(keys) if kk == key]
-            wc_, src, wd = key
-            if src in ("exact", "preview") and smooth is None:
-                smooth = scenario.reference_continuous(scenario.time())
-            y_ideal[rws] = ideal_closed_loop(r, wc_, h, ideal_order, ideal_hold, feedforward=src,
-                                             smooth=smooth, td_bandwidth=wd)[None, :]
+        with _single_blas_thread():
+            for key in sorted(set(keys), key=repr):
+                rws = [i for i, kk in enumerate(keys) if kk == key]
+                wc_, src, wd = key
+                if src in ("exact", "preview") and smooth is None:
+                    smooth = scenario.reference_continuous(t)
+                y_ideal[rws] = ideal_closed_loop(r, wc_, h, ideal_order, ideal_hold,
+                                                 feedforward=src, smooth=smooth,
+                                                 td_bandwidth=wd)[None, :]
     limits = np.array([(-m.actuator.u_max, m.actuator.u_max) if isinstance(m, PiezoModel)
                        else (m.u_min, m.u_max) for m in mlist], dtype=float).reshape(B, 2)
-    return BatchResult(t=t, y=y, u=out[1], u_applied=out[2], r=r, x=out[0], v=out[3], aux=out[4],
+    return BatchResult(t=t, y=y, u=out[2], u_applied=out[3], r=r, x=out[0], v=out[4], aux=out[5],
                        controller=kind, u_min=limits[:, 0], u_max=limits[:, 1], seed=tuple(slist),
                        plant=tuple(plist), model=tuple(mlist), diverged=diverged,
                        divergence=tuple(divergence), y_ideal=y_ideal, ideal_wc=wcs)

@@ -35,6 +35,7 @@ to ``Gamma`` and ``D`` of the exact ZOH; piezo: ``b = K/m``).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 from dataclasses import dataclass, fields, replace
@@ -426,6 +427,28 @@ class PiezoModel:
 
 
 # ----------------------------------------------------------------------------- kernel packing
+_BLAS = []  # the threadpoolctl controller, made on first use (or None without threadpoolctl)
+
+
+def _single_blas_thread():
+    """A context running BLAS on one thread, when threadpoolctl is installed (else a no-op).
+
+    The setup's small matrix exponentials (6 x 6) cost about 25 us on one OpenBLAS thread and
+    up to 4 ms with two threads waiting for each other on a loaded machine. The limit is
+    process-wide while it lasts (other threads' BLAS calls run on one thread meanwhile).
+    """
+    if not _BLAS:
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:
+            _BLAS.append(None)
+        else:
+            _BLAS.append(ThreadpoolController())
+    if _BLAS[0] is None:
+        return contextlib.nullcontext()
+    return _BLAS[0].limit(limits=1, user_api="blas")
+
+
 # The small interface the closed loop dispatches on: `_n_states` and `_n_inputs` select the
 # compiled specialization, `_hysteresis_width` sizes the memory rows, `_pack` fills one plant
 # record (sim._closed_loop_kernels.plant_dtype) and the row's hysteresis memory.
@@ -448,8 +471,9 @@ def _preisach_parts(hyst) -> tuple[PreisachModel, np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=256)
-def _piezo_zoh(params: PiezoParameters, dt: float):
-    return discretize(params, dt)
+def _piezo_zoh(params: PiezoParameters, b_scale: float, dt: float):
+    # b * 1.0 == b: the nominal gain needs no copy of the parameters
+    return discretize(params if b_scale == 1.0 else params.replace(b=params.b * b_scale), dt)
 
 
 class _Tables:
@@ -505,7 +529,7 @@ def _pack_model(model, rec, h: float, variation, tables: _Tables, ist, fst) -> N
     rec["hyst"] = HYST_NONE
     if isinstance(model, PiezoModel):
         act = model.actuator
-        d = _piezo_zoh(act.replace(b=act.b * variation.b_scale), h / model.substeps)
+        d = _piezo_zoh(act, variation.b_scale, h / model.substeps)
         rec["Ad"], rec["Bd"] = d.Ad, d.Bd
         rec["n_sub"] = model.substeps
         rec["u_lo"], rec["u_hi"] = -act.u_max, act.u_max

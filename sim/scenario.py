@@ -37,6 +37,7 @@ Error windows (:meth:`Scenario.windows`, all half-open ``[start, end)``):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, fields, replace
 from typing import Any, Protocol, runtime_checkable
@@ -397,21 +398,42 @@ class Scenario:
         tuple of ndarray
             ``(n_ref, n_fb)``, each of shape ``(n_steps,)``.
         """
+        out = []
+        for idx, values in self.noise_samples(seed):
+            x = np.zeros(self.n_steps)
+            x[idx] = values
+            out.append(x)
+        return out[0], out[1]
+
+    def noise_samples(self, seed: int | None = None) -> tuple:
+        """The noise where it is on: ``((idx_ref, n_ref[idx_ref]), (idx_fb, n_fb[idx_fb]))``.
+
+        The values of :meth:`noise` inside the noise windows (zero elsewhere), in time order,
+        without the full-length arrays.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Overrides :attr:`seed`.
+
+        Returns
+        -------
+        tuple
+            Two pairs ``(indices, values)`` of 1-D arrays: reference noise, feedback noise.
+        """
         seed = self.seed if seed is None else seed
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
         g_ref, g_fb = (np.random.default_rng(s) for s in np.random.SeedSequence(int(seed)).spawn(2))
-        a, n = self.noise_amplitude, self.n_steps
+        a = self.noise_amplitude
         out = []
-        for g, windows in ((g_ref, self.reference_noise_windows), (g_fb, self.feedback_noise_windows)):
-            on = self._mask(windows)
-            x = np.zeros(n)
+        for g, idx in zip((g_ref, g_fb), _noise_indices(self)):
             # draw only the samples inside the windows (in time order)
             if self.noise_distribution == "uniform":
-                x[on] = g.uniform(-a, a, int(on.sum()))
+                values = g.uniform(-a, a, idx.size)
             else:
-                x[on] = a * g.standard_normal(int(on.sum()))
-            out.append(x)
+                values = a * g.standard_normal(idx.size)
+            out.append((idx, values))
         return out[0], out[1]
 
     def signals(self, seed: int | None = None) -> ScenarioSignals:
@@ -494,3 +516,13 @@ def _subtract(base: tuple, holes: tuple) -> tuple[tuple[float, float], ...]:
                 nxt.append((hb, b))
         out = nxt
     return tuple(out)
+
+
+@functools.lru_cache(maxsize=64)
+def _noise_indices(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    # the samples of the reference and feedback noise windows (read-only, cached per scenario)
+    out = tuple(np.flatnonzero(scenario._mask(w)) for w in (scenario.reference_noise_windows,
+                                                             scenario.feedback_noise_windows))
+    for a in out:
+        a.setflags(write=False)
+    return out

@@ -385,3 +385,62 @@ def test_bad_simulation_arguments():
         simulate_batch([ctrl] * 3, scenario=sc, model=[model, model])
     with pytest.raises(TypeError, match="simulate takes one model"):
         simulate(ctrl, scenario=sc, model=[model])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_jump_fast_path_is_the_solve_without_the_call(seed):
+    """identity_plus_jump_outputs: inside the jump of v + P[v] at a bound of the current level
+    the solve returns that bound and leaves the memory alone, and only there (the closed-loop
+    kernel skips the call on exactly these inputs)."""
+    from sim.hysteresis._kernels import (
+        identity_plus_jump_outputs,
+        identity_plus_level_bounds,
+        inverse_identity_plus_preisach,
+    )
+
+    rng = np.random.default_rng(seed)
+    model = PreisachModel.gaussian(n=30)
+    hits = {"up": 0, "down": 0}
+    for _ in range(40):
+        state = model.new_state("history", history=rng.uniform(-1.2, 1.2, 30))
+        ka = model.kernel_arrays(state)
+        out, lo, hi = identity_plus_level_bounds(ka.istate0, ka.fstate0, ka.thresholds)
+        y_up, y_dn = identity_plus_jump_outputs(ka.istate0, ka.fstate0, ka.thresholds, ka.everett)
+        # inputs inside, at the edges of and beyond both jumps
+        cands = []
+        if np.isfinite(y_up):
+            cands += [hi + out + f * (y_up - out) for f in (0.0, 0.3, 0.999999, 1.0, 1.2)]
+        if np.isfinite(y_dn):
+            cands += [lo + out - f * (out - y_dn) for f in (1e-9, 0.3, 0.999999, 1.0, 1.2)]
+        for x in cands:
+            ist, fst = ka.istate0.copy(), ka.fstate0.copy()
+            v = inverse_identity_plus_preisach(ist, fst, ka.thresholds, ka.everett, x)
+            same = np.array_equal(ist[:ist[0] + 2], ka.istate0[:ka.istate0[0] + 2])
+            vs = x - out
+            if vs >= hi and x - y_up < hi:
+                assert v == hi and same
+                hits["up"] += 1
+            elif vs < lo and x - y_dn >= lo:
+                assert v == lo and same
+                hits["down"] += 1
+            elif not (lo <= vs < hi):
+                assert not same  # the level changes: the kernel must call the solve
+    assert hits["up"] > 20 and hits["down"] > 20
+
+
+def test_noise_is_the_seeded_stream_drawn_inside_the_windows():
+    """Scenario.noise (from noise_samples) is the stream written here: two generators spawned
+    from the seed, each drawing only the samples of its windows, in time order."""
+    sc = scenario()
+    n_ref, n_fb = sc.noise(7)
+    g_ref, g_fb = (np.random.default_rng(s) for s in np.random.SeedSequence(7).spawn(2))
+    t = sc.time()
+    for x, g, windows in ((n_ref, g_ref, sc.reference_noise_windows),
+                          (n_fb, g_fb, sc.feedback_noise_windows)):
+        on = np.zeros(sc.n_steps, dtype=bool)
+        for a, b in windows:
+            on[(t >= a - 1e-9 * sc.h) & (t < b - 1e-9 * sc.h)] = True
+        ref = np.zeros(sc.n_steps)
+        ref[on] = g.uniform(-sc.noise_amplitude, sc.noise_amplitude, int(on.sum()))
+        np.testing.assert_array_equal(x, ref)
+        assert on.sum() > 100

@@ -79,6 +79,10 @@ Per-sample functions for other ``@njit`` code
 ``y = preisach_update(istate, fstate, thresholds, everett, u)``
     The forward operator, one sample: advance the state by ``u`` and return ``P[u]`` (the
     level search and wiping-out of the record kernels).
+``y_up, y_dn = identity_plus_jump_outputs(istate, fstate, thresholds, everett)``
+    The second fast path: while ``x`` stays inside the jump of ``v + P[v]`` at a bound of the
+    current level, the solve returns that bound and leaves the state alone; these outputs let a
+    compiled loop test it on registers too.
 ``u = level_input(thresholds, q)``
     Canonical input (midpoint) of level ``q``.
 The current output of a trajectory is ``fstate[istate[0]]``.
@@ -111,6 +115,7 @@ __all__ = [
     "inverse_identity_plus_preisach",
     "preisach_update",
     "identity_plus_level_bounds",
+    "identity_plus_jump_outputs",
     "inverse_preisach_update",
     "level_input",
     "apply_batch",
@@ -488,6 +493,59 @@ def identity_plus_level_bounds(istate, fstate, thresholds):
     lo = thresholds[c - 1] if c > 0 else -np.inf
     hi = thresholds[c] if c < n else np.inf
     return fstate[k], lo, hi
+
+
+@njit(cache=True, nogil=True)
+def identity_plus_jump_outputs(istate, fstate, thresholds, everett):
+    """The second register fast path of :func:`inverse_identity_plus_preisach`: inside a jump.
+
+    The outputs after one level up and one level down from the current level ``c``: the first
+    trial of the solve's rising and falling searches. With ``out, lo, hi`` of
+    :func:`identity_plus_level_bounds` and ``v = x - out``, the solve returns ``hi`` and leaves
+    the state alone exactly when ``v >= hi`` and ``x - y_up < hi`` (``x`` inside the jump of
+    ``v + P[v]`` at ``t[c]``), and returns ``lo`` and leaves the state alone exactly when
+    ``v < lo`` and ``x - y_dn >= lo`` (the jump at ``t[c-1]``): the same comparisons of the same
+    values. A closed loop whose position rests inside a jump (the input held on a threshold)
+    then skips the call on every such sample.
+
+    Parameters
+    ----------
+    istate : numpy.ndarray, int64, shape (N + 2,)
+        Stack of dominant extrema of one trajectory.
+    fstate : numpy.ndarray, float64, shape (N + 1,)
+        Its output stack.
+    thresholds : numpy.ndarray, float64, shape (N,)
+        Strictly increasing thresholds.
+    everett : numpy.ndarray, float64, shape (N + 1, N + 1)
+        Everett table.
+
+    Returns
+    -------
+    tuple of float
+        ``(y_up, y_dn)``; NaN for a side without a level (every comparison then fails).
+    """
+    # keep in sync with the first trial level of each search in `inverse_identity_plus_preisach`
+    n = thresholds.shape[0]
+    k = istate[0]
+    c = istate[1 + k]
+    y_up = np.nan
+    y_dn = np.nan
+    if c < n:
+        j = k if (k & 1) == 1 else k + 1
+        q = c + 1
+        while j >= 3 and q >= istate[j - 1]:
+            j -= 2
+        y_up = fstate[j - 1] + 2.0 * everett[q, istate[j]]
+    if c > 0:
+        j = k if (k & 1) == 0 else k + 1
+        q = c - 1
+        while j >= 2 and q <= istate[j - 1]:
+            j -= 2
+        if j == 0:
+            y_dn = fstate[0]
+        else:
+            y_dn = fstate[j - 1] - 2.0 * everett[istate[j], q]
+    return y_up, y_dn
 
 
 @njit(cache=True, nogil=True)

@@ -27,8 +27,13 @@ Parameters come in three numpy structured arrays (records, one per row) and a fe
 ``dbuf (G, D)`` float64
     Input delay line of each row (length ``delay``; zero input before the start).
 ``sig (3, T)``
-    Reference, input disturbance, output disturbance. ``noise (S, 2, T)``: reference and
-    feedback noise rows. ``rd (Q, T, n)``: reference-derivative tables of the LADRC feedforward.
+    Reference, input disturbance, output disturbance.
+``noise (S, 2, 1 + W)``, ``npos (2, T)`` int32
+    Reference and feedback noise of each seed where it is on: sample ``k`` of source ``j``
+    reads ``noise[s, j, npos[j, k]]``, ``noise[s, j, 0] = 0`` (outside the windows). The
+    windows are the scenario's, shared by every seed.
+``rd (Q, T, n)``
+    Reference-derivative tables of the LADRC feedforward.
 ``bounds (2,)``
     Divergence bounds on ``|x|`` and ``|u|``.
 ``out (6, B, T)``
@@ -144,12 +149,13 @@ def plant_dtype(ns: int, n_inputs: int) -> np.dtype:
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, rd, bounds,
-         out, status):
+def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos, rd,
+         bounds, out, status):
     b = rowinfo[g, 0]
     j = rowinfo[g, 1]
     r, d_in, d_out = sig[0], sig[1], sig[2]
     nrf, nfb = noise[j, 0], noise[j, 1]
+    pref, pfb = npos[0], npos[1]
     nt = r.shape[0]
     x_bound, u_bound = bounds[0], bounds[1]
     xo, yo, uo, uao, vo, fo = out[0, b], out[1, b], out[2, b], out[3, b], out[4, b], out[5, b]
@@ -237,8 +243,8 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
             break
         yk = x + d_out[k]
         yo[k] = yk
-        ym = yk + nfb[k]
-        rk = r[k] + nrf[k]
+        ym = yk + nfb[pfb[k]]
+        rk = r[k] + nrf[pref[k]]
         e = 0.0
         if is_ladrc:
             # current estimator: predict with the applied input, correct with y_m(k)
@@ -418,18 +424,18 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def closed_loop_batch(ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, rd,
-                      bounds, out, status):
+def closed_loop_batch(ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos,
+                      rd, bounds, out, status):
     """Every row of the call, in parallel (``prange`` over rows); arguments in the module docstring."""
     for g in prange(plant.shape[0]):
-        _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, rd, bounds,
-             out, status)
+        _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos, rd,
+             bounds, out, status)
 
 
 @njit(cache=True, nogil=True)
-def closed_loop_serial(ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, rd,
-                       bounds, out, status):
+def closed_loop_serial(ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos,
+                       rd, bounds, out, status):
     """:func:`closed_loop_batch` on the calling thread (one row, or one core per thread)."""
     for g in range(plant.shape[0]):
-        _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, rd, bounds,
-             out, status)
+        _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos, rd,
+             bounds, out, status)

@@ -152,11 +152,15 @@ class LinearPlant:
     D: np.ndarray
 
 
-def _linear_matrices(params: PiezoParameters, stiffness: float) -> LinearPlant:
-    """Build (A, B, C, D), ``stiffness`` multiplying ``x`` in ``x'' = b F - stiffness x + ...``."""
+def _linear_matrices(params: PiezoParameters, stiffness: float, b: float | None = None) -> LinearPlant:
+    """Build (A, B, C, D), ``stiffness`` multiplying ``x`` in ``x'' = b F - stiffness x + ...``.
+
+    ``b`` overrides ``params.b`` (a gain mismatch without a copy of the parameters).
+    """
     A = np.zeros((4, 4))
     B = np.zeros((4, 2))
-    b, wn = params.b, params.wn
+    b = params.b if b is None else b
+    wn = params.wn
     if params.elastic_harmonic:
         wz, zz = params.harmonic_zero, params.harmonic_zero_damping
         wp, zp = params.harmonic_pole, params.harmonic_pole_damping
@@ -275,7 +279,12 @@ def discretize(params: PiezoParameters, dt: float) -> DiscretePlant:
     if not isinstance(params, PiezoParameters):
         raise TypeError("params must be a PiezoParameters")
     _check_positive("dt", dt)
-    lin = _linear_matrices(params, params.wn**2)
+    return _zoh(params, params.b, dt)
+
+
+def _zoh(params: PiezoParameters, b: float, dt: float) -> DiscretePlant:
+    # discretize() with the input gain b in place of params.b (no validation: callers did it)
+    lin = _linear_matrices(params, params.wn**2, b)
     n, m = lin.B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n] = lin.A * dt

@@ -47,7 +47,7 @@ from .models import (
     PiezoModel,
     _hysteresis_width,
     _n_inputs,
-    _pack_model,
+    _plant_records,
     _preisach_parts,
     _single_blas_thread,
     _Tables,
@@ -404,14 +404,31 @@ def _noise_cached(scenario: Scenario, seed: int) -> tuple:
     return out
 
 
+@functools.lru_cache(maxsize=16)
+def _noise_positions(scenario: Scenario) -> np.ndarray:
+    """``(2, T)`` position of each sample in its noise source's window values, 0 outside.
+
+    The windows are the scenario's, the same for every seed: the kernel reads
+    ``values[pos[k]]`` with ``values[0] = 0`` (read-only, cached per scenario).
+    """
+    pos = np.zeros((2, scenario.n_steps), dtype=np.int32)
+    for j, (idx, _) in enumerate(_noise_cached(scenario, scenario.seed)):
+        pos[j, idx] = np.arange(1, idx.size + 1, dtype=np.int32)
+    pos.setflags(write=False)
+    return pos
+
+
 def _noise_rows(scenario: Scenario, seeds: list[int]) -> tuple[np.ndarray, np.ndarray]:
-    """Noise ``(S, 2, T)`` of the distinct seeds and each row's index into it."""
+    """The window values ``(S, 2, 1 + W)`` of the distinct seeds (``[..., 0] = 0``) and each
+    row's index into them (:func:`_noise_positions` places them in time)."""
     uniq = sorted(set(seeds))
     pos = {s: i for i, s in enumerate(uniq)}
-    noise = np.zeros((len(uniq), 2, scenario.n_steps))
-    for i, s in enumerate(uniq):
-        for j, (idx, values) in enumerate(_noise_cached(scenario, s)):
-            noise[i, j, idx] = values
+    parts = [_noise_cached(scenario, s) for s in uniq]
+    width = 1 + max(idx.size for idx, _ in parts[0])
+    noise = np.zeros((len(uniq), 2, width))
+    for i, part in enumerate(parts):
+        for j, (idx, values) in enumerate(part):
+            noise[i, j, 1:1 + idx.size] = values
     return noise, np.array([pos[s] for s in seeds], dtype=np.int64)
 
 
@@ -557,9 +574,8 @@ def _pack(ctrl: list, mlist: list, plist: list, is_ladrc: list, noise_idx: np.nd
                 max((_ff_width(ctrl[i]) for i in rows), default=0))
         istate = np.zeros((G, 2, W), dtype=np.int64)
         fstate = np.zeros((G, 2, W))
-        plant = np.zeros(G, K.plant_dtype(ns, n_in))
-        for g, i in enumerate(rows):
-            _pack_model(mlist[i], plant[g], h, plist[i], tables, istate[g, 0], fstate[g, 0])
+        plant = _plant_records([mlist[i] for i in rows], h, [plist[i] for i in rows], tables,
+                               istate, fstate, K.plant_dtype(ns, n_in))
         dbuf = np.zeros((G, max(1, int(plant["delay"].max()))))
         sub = [ctrl[i] for i in rows]
         if order:
@@ -760,6 +776,7 @@ def simulate_batch(controllers, *, scenario: Scenario, model=None,
     T = scenario.n_steps
     sig = _signals(scenario)
     noise, noise_idx = _noise_rows(scenario, slist)
+    npos = _noise_positions(scenario)
     bounds = np.array([float(x_bound), float(u_bound)])
     # every entry is written by the kernel up to a divergence (then NaN after it)
     out = np.empty((6, B, T))
@@ -780,7 +797,7 @@ def simulate_batch(controllers, *, scenario: Scenario, model=None,
             serial = n_rows == 1 or get_num_threads() == 1
             (K.closed_loop_serial if serial else K.closed_loop_batch)(
                 lad[sl] if order else lad, pid if order else pid[sl], plant[sl], rowinfo[sl],
-                htab, istate[sl], fstate[sl], dbuf[sl], sig, noise, rd, bounds, out, status)
+                htab, istate[sl], fstate[sl], dbuf[sl], sig, noise, npos, rd, bounds, out, status)
             done += n_rows
             if progress:
                 print(f"simulate_batch: {done}/{B} trajectories", file=sys.stderr, flush=True)

@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from .actuator import PiezoParameters, discretize
+from .actuator import PiezoParameters, _zoh
 from .hysteresis import PrandtlIshlinskii, PreisachModel, PreisachState
 
 __all__ = ["LTIModel", "PiezoModel", "MAX_STATES", "MAX_DELAY"]
@@ -472,8 +472,8 @@ def _preisach_parts(hyst) -> tuple[PreisachModel, np.ndarray, np.ndarray]:
 
 @functools.lru_cache(maxsize=256)
 def _piezo_zoh(params: PiezoParameters, b_scale: float, dt: float):
-    # b * 1.0 == b: the nominal gain needs no copy of the parameters
-    return discretize(params if b_scale == 1.0 else params.replace(b=params.b * b_scale), dt)
+    # the gain mismatch b_scale enters as b * b_scale (no copy of the parameters)
+    return _zoh(params, params.b * b_scale, dt)
 
 
 class _Tables:
@@ -507,55 +507,61 @@ def _hysteresis_width(model) -> int:
     return op.n + 2 if isinstance(op, PreisachModel) else int(op.radii.shape[0])
 
 
-def _pack_preisach(rec, tables: _Tables, hyst, scale: float, ist, fst) -> None:
+def _preisach_fields(tables: _Tables, hyst, scale: float, ist, fst) -> dict:
     from ._closed_loop_kernels import HYST_PREISACH
 
     model, ist0, fst0 = _preisach_parts(hyst)
     n = model.n
-    rec["hyst"] = HYST_PREISACH
-    rec["n_hyst"] = n
-    rec["thr_off"] = tables.add(("thr", id(model)), model, lambda: model.thresholds)
-    rec["ev_off"] = tables.add(("ev", id(model), scale), model, lambda: model.everett * scale)
     ist[:n + 2] = ist0
     fst[:n + 1] = fst0 * scale
+    return {"hyst": HYST_PREISACH, "n_hyst": n,
+            "thr_off": tables.add(("thr", id(model)), model, lambda: model.thresholds),
+            "ev_off": tables.add(("ev", id(model), scale), model, lambda: model.everett * scale)}
 
 
-def _pack_model(model, rec, h: float, variation, tables: _Tables, ist, fst) -> None:
-    """Fill one plant record and the row's hysteresis memory (``ist``, ``fst``: slot 0)."""
+def _plant_fields(model, h: float, variation, tables: _Tables, ist, fst) -> dict:
+    """One row's plant record fields (:func:`sim._closed_loop_kernels.plant_dtype`), every field.
+
+    Also writes the row's initial hysteresis memory into ``ist``, ``fst`` (slot 0) and the
+    tables it needs into ``tables``.
+    """
     from ._closed_loop_kernels import HYST_NONE, HYST_PI
 
-    scale, shift = variation.hysteresis_scale, variation.hysteresis_shift
-    rec["shift"] = shift
-    rec["hyst"] = HYST_NONE
+    scale = variation.hysteresis_scale
+    f = {"shift": variation.hysteresis_shift, "hyst": HYST_NONE, "n_hyst": 0, "thr_off": 0,
+         "ev_off": 0, "a0": 0.0, "D": 0.0, "delay": 0, "n_sub": 1}
     if isinstance(model, PiezoModel):
         act = model.actuator
         d = _piezo_zoh(act, variation.b_scale, h / model.substeps)
-        rec["Ad"], rec["Bd"] = d.Ad, d.Bd
-        rec["n_sub"] = model.substeps
-        rec["u_lo"], rec["u_hi"] = -act.u_max, act.u_max
+        f.update(Ad=d.Ad, Bd=d.Bd, C=np.zeros(4), n_sub=model.substeps, u_lo=-act.u_max,
+                 u_hi=act.u_max)
         if model.hysteresis is not None:
-            _pack_preisach(rec, tables, model.hysteresis, scale, ist, fst)
-        return
+            f.update(_preisach_fields(tables, model.hysteresis, scale, ist, fst))
+        return f
     Phi, Gamma, C = _lti_zoh(model, h)
-    rec["Ad"] = Phi
-    rec["Bd"][:, 0] = Gamma * variation.b_scale
-    rec["C"] = C
-    rec["D"] = model.D * variation.b_scale
-    rec["n_sub"] = 1
-    rec["delay"] = model.delay
-    rec["u_lo"], rec["u_hi"] = model.u_min, model.u_max
+    f.update(Ad=Phi, Bd=(Gamma * variation.b_scale)[:, None], C=C, D=model.D * variation.b_scale,
+             delay=model.delay, u_lo=model.u_min, u_hi=model.u_max)
     hyst = model.hysteresis
     op = hyst[0] if isinstance(hyst, tuple) else hyst
     if isinstance(op, PreisachModel):
-        _pack_preisach(rec, tables, hyst, scale, ist, fst)
+        f.update(_preisach_fields(tables, hyst, scale, ist, fst))
     elif isinstance(op, PrandtlIshlinskii):
         R = op.radii.shape[0]
-        rec["hyst"] = HYST_PI
-        rec["n_hyst"] = R
-        rec["a0"] = op.a0
-        rec["thr_off"] = tables.add(("radii", id(op)), op, lambda: op.radii)
-        rec["ev_off"] = tables.add(("weights", id(op), scale), op, lambda: op.weights * scale)
         fst[:R] = hyst[1] if isinstance(hyst, tuple) else 0.0
+        f.update(hyst=HYST_PI, n_hyst=R, a0=op.a0,
+                 thr_off=tables.add(("radii", id(op)), op, lambda: op.radii),
+                 ev_off=tables.add(("weights", id(op), scale), op, lambda: op.weights * scale))
+    return f
+
+
+def _plant_records(models, h: float, variations, tables: _Tables, istate, fstate, dtype) -> np.ndarray:
+    """The plant records of rows of one kernel call (filled field by field, not row by row)."""
+    fields = [_plant_fields(m, h, v, tables, istate[g, 0], fstate[g, 0])
+              for g, (m, v) in enumerate(zip(models, variations))]
+    rec = np.zeros(len(fields), dtype)
+    for name in dtype.names:
+        rec[name] = np.array([f[name] for f in fields])
+    return rec
 
 
 def _n_inputs(model) -> int:

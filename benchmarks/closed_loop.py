@@ -30,7 +30,9 @@ Reports, medians over interleaved rounds on this machine (its load average is pr
 * ``nogil``: the kernel ``--threads-rows`` times on one thread, then as many times on each of
   two threads at once (arguments captured from one call); the kernel releases the GIL, so with
   two free cores the two threads take about the time of one (``nogil_two_threads_ratio`` near
-  1; 2 if they ran one after the other).
+  1; 2 if they ran one after the other), which the machine's load blurs; and whatever the
+  load, ``nogil_python_progress``: how fast a pure-Python thread (it needs the GIL) runs while
+  the kernel runs, relative to its speed alone (0 if the kernel held the GIL).
 
 Usage: ``python benchmarks/closed_loop.py [--json] [--repeats N] [--numpy-steps N] [--no-numpy]
 [--threads-rows N]``
@@ -414,8 +416,14 @@ def nogil_threads(ctrl, sc, model, rows, log):
     """The kernel ``rows`` times on one thread, then ``rows`` times on each of two threads at once.
 
     The kernel alone (arguments captured from one call, a copy per run, made before the clock
-    starts), so what is timed is the compiled loop: with the GIL held the two threads would take
-    twice the time of one.
+    starts). With two free cores two threads take about the time of one
+    (``nogil_two_threads_ratio`` near 1; 2 if they ran one after the other) -- a figure the
+    machine's load blurs. What the load does not blur: a pure-Python counting thread, which
+    needs the GIL, counts on while the main thread is inside the kernel only if the kernel
+    released it. ``nogil_python_progress`` is its count during three long kernel calls (20 times
+    the scenario) over its count alone in the same time, ``nogil_python_progress_gil_held`` the
+    same around a compiled loop without ``nogil`` (the control: a thread switch between the
+    clock and the call leaks a little; the switch interval is set to 0.1 ms meanwhile).
     """
     replay = KernelReplay().capture(controllers=[ctrl], scenario=sc,
                                     model=PiezoModel(paper_actuator(), model))
@@ -441,8 +449,60 @@ def nogil_threads(ctrl, sc, model, rows, log):
     for t in threads:
         t.join()
     two = time.perf_counter() - t0
+
+    # the counter check on long calls (20x the scenario): the leak of a thread switch between
+    # the clock and the call is then small against the call
+    long = KernelReplay().capture(controllers=[ctrl], scenario=sc.replace(duration=20 * sc.duration),
+                                  model=PiezoModel(paper_actuator(), model))
+    count = [0]
+    stop = threading.Event()
+
+    def counter():
+        while not stop.is_set():
+            count[0] += 1
+
+    from numba import njit
+
+    @njit  # the control: a compiled loop that keeps the GIL
+    def held(n):
+        acc = 0.0
+        for i in range(n):
+            acc += (i % 7) * 1e-9
+        return acc
+
+    held(10)
+    t0 = time.perf_counter()
+    held(10_000_000)
+    n_held = int(10_000_000 * 0.03 / max(time.perf_counter() - t0, 1e-6))  # about 30 ms
+
+    def progress(run, rate):
+        during = spent = 0.0
+        for _ in range(3):
+            c0, t0 = count[0], time.perf_counter()
+            run()
+            spent += time.perf_counter() - t0
+            during += count[0] - c0
+        return during / (rate * spent)
+
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)
+    try:
+        th = threading.Thread(target=counter)
+        th.start()
+        time.sleep(0.05)
+        c0, t0 = count[0], time.perf_counter()
+        time.sleep(0.2)  # the counter alone (the main thread sleeps: GIL released)
+        rate = (count[0] - c0) / (time.perf_counter() - t0)
+        copy = lambda: tuple(a.copy() if isinstance(a, np.ndarray) else a for a in long.args)  # noqa: E731
+        kernel = progress(lambda: long.kernel(*copy()), rate)
+        control = progress(lambda: held(n_held), rate)
+        stop.set()
+        th.join()
+    finally:
+        sys.setswitchinterval(switch)
     return {"nogil_one_thread_s": one, "nogil_two_threads_s": two,
-            "nogil_two_threads_ratio": two / one, "nogil_rows_per_thread": rows}
+            "nogil_two_threads_ratio": two / one, "nogil_rows_per_thread": rows,
+            "nogil_python_progress": kernel, "nogil_python_progress_gil_held": control}
 
 
 def main(argv=None) -> int:
@@ -569,7 +629,9 @@ def _print(res, as_json):
     print(f"  nogil: the kernel {res['nogil_rows_per_thread']} times on 1 thread "
           f"{res['nogil_one_thread_s']:.3f} s, on each of 2 threads at once "
           f"{res['nogil_two_threads_s']:.3f} s (ratio {res['nogil_two_threads_ratio']:.2f}; "
-          f"1 = in parallel, 2 = one after the other)")
+          f"1 = in parallel, 2 = one after the other); a Python thread runs at "
+          f"{100 * res['nogil_python_progress']:.0f} % of its own speed while the kernel runs, "
+          f"{100 * res['nogil_python_progress_gil_held']:.0f} % beside a loop that holds the GIL")
 
 
 if __name__ == "__main__":

@@ -148,6 +148,21 @@ def plant_dtype(ns: int, n_inputs: int) -> np.dtype:
                      ("Bd", _F8, (ns, n_inputs)), ("C", _F8, (ns,))], align=True)
 
 
+@njit(inline="always")
+def _solve_on_registers(x, out, lo, hi, up, dn):
+    # (I + P)^-1 [x] without the call, while its result is known (module docstring): on the
+    # level (x - out), or inside the jump at one of its bounds (the bound). Scalars only, so
+    # inlining adds no reference counting; ok False: call the solve
+    v = x - out
+    if v >= lo and v < hi:
+        return v, True
+    if v >= hi and x - up < hi:
+        return hi, True
+    if v < lo and x - dn >= lo:
+        return lo, True
+    return v, False
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos, rd,
          bounds, out, status):
@@ -304,15 +319,8 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
                     acc_mean = (rdd1 - rddf) / h
                     xmid = 0.5 * (rdf + rd1)
                     if ff_hyst:
-                        # (I + P)^-1 on registers unless the level changes (as for the piezo)
-                        vd = xmid - fout
-                        if vd >= flo and vd < fhi:
-                            pass
-                        elif vd >= fhi and xmid - fup < fhi:
-                            vd = fhi
-                        elif vd < flo and xmid - fdn >= flo:
-                            vd = flo
-                        else:
+                        vd, ok = _solve_on_registers(xmid, fout, flo, fhi, fup, fdn)
+                        if not ok:
                             vd = inverse_identity_plus_preisach(fist, ffst, fthr, fev, xmid)
                             fout, flo, fhi = identity_plus_level_bounds(fist, ffst, fthr)
                             fup, fdn = identity_plus_jump_outputs(fist, ffst, fthr, fev)
@@ -408,14 +416,8 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
                 # without a call while x - c stays on the level or inside the jump at one of its
                 # bounds (the solve's own first comparisons, on registers): most samples
                 xs = xi[2] - sh
-                vs = xs - hout
-                if vs >= hlo and vs < hhi:
-                    pass
-                elif vs >= hhi and xs - hup < hhi:
-                    vs = hhi
-                elif vs < hlo and xs - hdn >= hlo:
-                    vs = hlo
-                else:
+                vs, ok = _solve_on_registers(xs, hout, hlo, hhi, hup, hdn)
+                if not ok:
                     vs = inverse_identity_plus_preisach(ist, fst, thr, ev, xs)
                     hout, hlo, hhi = identity_plus_level_bounds(ist, fst, thr)
                     hup, hdn = identity_plus_jump_outputs(ist, fst, thr, ev)

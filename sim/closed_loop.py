@@ -786,18 +786,23 @@ def simulate_batch(controllers, *, scenario: Scenario, model=None,
         calls, htab = _pack(ctrl, mlist, plist, is_ladrc, noise_idx, scenario, K)
 
 
-    from numba import get_num_threads
+    from numba import get_num_threads, parallel_chunksize
 
     done = 0
     for rows, order, lad, pid, plant, rowinfo, istate, fstate, dbuf, rd in calls:
         for start in range(0, len(rows), chunk):
             sl = slice(start, min(len(rows), start + chunk))
             n_rows = sl.stop - sl.start
-            # one row, or one thread allowed (numba's setting of this thread): no thread pool
-            serial = n_rows == 1 or get_num_threads() == 1
-            (K.closed_loop_serial if serial else K.closed_loop_batch)(
-                lad[sl] if order else lad, pid if order else pid[sl], plant[sl], rowinfo[sl],
-                htab, istate[sl], fstate[sl], dbuf[sl], sig, noise, npos, rd, bounds, out, status)
+            args = (lad[sl] if order else lad, pid if order else pid[sl], plant[sl], rowinfo[sl],
+                    htab, istate[sl], fstate[sl], dbuf[sl], sig, noise, npos, rd, bounds, out,
+                    status)
+            if n_rows == 1 or get_num_threads() == 1:
+                # one row, or one thread allowed (numba's setting of this thread): no pool
+                K.closed_loop_serial(*args)
+            else:
+                # rows handed out one at a time: a thread the machine slows takes fewer
+                with parallel_chunksize(1):
+                    K.closed_loop_batch(*args)
             done += n_rows
             if progress:
                 print(f"simulate_batch: {done}/{B} trajectories", file=sys.stderr, flush=True)

@@ -396,14 +396,9 @@ def preisach_update(istate, fstate, thresholds, everett, u):
 
     Parameters
     ----------
-    istate : numpy.ndarray, int64, shape (N + 2,)
-        Stack of dominant extrema of one trajectory (advanced in place).
-    fstate : numpy.ndarray, float64, shape (N + 1,)
-        Its output stack (advanced in place).
-    thresholds : numpy.ndarray, float64, shape (N,)
-        Strictly increasing thresholds.
-    everett : numpy.ndarray, float64, shape (N + 1, N + 1)
-        Everett table.
+    istate, fstate, thresholds, everett : numpy.ndarray
+        One trajectory's memory (advanced in place) and the model's tables, as for
+        :func:`inverse_identity_plus_preisach`.
     u : float
         Finite input.
 
@@ -510,14 +505,9 @@ def identity_plus_jump_outputs(istate, fstate, thresholds, everett):
 
     Parameters
     ----------
-    istate : numpy.ndarray, int64, shape (N + 2,)
-        Stack of dominant extrema of one trajectory.
-    fstate : numpy.ndarray, float64, shape (N + 1,)
-        Its output stack.
-    thresholds : numpy.ndarray, float64, shape (N,)
-        Strictly increasing thresholds.
-    everett : numpy.ndarray, float64, shape (N + 1, N + 1)
-        Everett table.
+    istate, fstate, thresholds, everett : numpy.ndarray
+        One trajectory's memory (read only) and the model's tables, as for
+        :func:`inverse_identity_plus_preisach`.
 
     Returns
     -------

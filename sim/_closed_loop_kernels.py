@@ -27,14 +27,19 @@ Parameters come in three numpy structured arrays (records, one per row) and a fe
 ``dbuf (G, D)`` float64
     Input delay line of each row (length ``delay``; zero input before the start).
 ``sig (3, T)``
-    Reference, input disturbance, output disturbance. ``noise (S, 2, T)``: reference and
-    feedback noise rows. ``rd (Q, T, n)``: reference-derivative tables of the LADRC feedforward.
+    Reference, input disturbance, output disturbance.
+``noise (S, 2, 1 + W)``, ``npos (2, T)`` int32
+    Reference and feedback noise of each seed where it is on: sample ``k`` of source ``j``
+    reads ``noise[s, j, npos[j, k]]``, ``noise[s, j, 0] = 0`` (outside the windows). The
+    windows are the scenario's, shared by every seed.
+``rd (Q, T, n)``
+    Reference-derivative tables of the LADRC feedforward.
 ``bounds (2,)``
     Divergence bounds on ``|x|`` and ``|u|``.
-``out (5, B, T)``
-    Written: ``x`` (plant output at ``k h``), ``u`` (controller output), ``u_a`` (applied,
-    saturated), ``v`` (plant internal input, below) and ``aux`` (LADRC: ``z_{n+1}``; PID:
-    ``u_ff``). ``status (B, 2)``: code and sample index (``-1`` when none).
+``out (6, B, T)``
+    Written: ``x`` (plant output at ``k h``), ``y = x + d_out``, ``u`` (controller output),
+    ``u_a`` (applied, saturated), ``v`` (plant internal input, below) and ``aux`` (LADRC:
+    ``z_{n+1}``; PID: ``u_ff``). ``status (B, 2)``: code and sample index (``-1`` when none).
 
 One sample ``k`` (the loop is written once for every controller and plant kind)
 -------------------------------------------------------------------------------
@@ -47,13 +52,21 @@ One sample ``k`` (the loop is written once for every controller and plant kind)
    * quasilinear piezo: ``u_lin = u_a + d_in`` held over the sample; ``w = x - v = s P[v - c]``
      held over each of ``n_sub`` substeps and updated after it by the exact solve
      ``v = c + (I + s P)^{-1}[x - c]`` (:func:`sim.hysteresis._kernels.inverse_identity_plus_preisach`,
-     Everett table already scaled by ``s``), called only when ``x - c - P`` leaves the current
-     level (:func:`sim.hysteresis._kernels.identity_plus_level_bounds`: same result). ``v(k)``
-     is the elongation at ``k h``.
+     Everett table already scaled by ``s``). ``v(k)`` is the elongation at ``k h``.
    * LTI (Hammerstein): ``u_d = u_a(k - delay)`` from the delay line, ``u_in = u_d + d_in``,
-     ``v(k) = H[u_in]`` (none: ``u_in``; Preisach ``s P[u_in - c]``, updated only when
-     ``u_in - c`` leaves the current level; Prandtl-Ishlinskii ``a0 (u_in - c) + sum_i s w_i
-     p_i[u_in - c]``), held over the sample: ``u_lin = v(k)``.
+     ``v(k) = H[u_in]`` (none: ``u_in``; Preisach ``s P[u_in - c]``; Prandtl-Ishlinskii
+     ``a0 (u_in - c) + sum_i s w_i p_i[u_in - c]``), held over the sample: ``u_lin = v(k)``.
+
+Speed: the loops over the states unroll (their sizes are compile-time constants), and calls
+stay out of the common path: a call of a compiled function from the loop costs tens of ns
+(array arguments are passed member by member and every live register is saved around it),
+more than the sample's arithmetic. The Preisach operators are therefore evaluated on registers
+while their result is known: the forward operator while ``u_in - c`` stays on its level, the
+solve while ``x - c - P`` stays on its level or inside the jump of ``v + P[v]`` at one of its
+bounds (then ``v`` is that bound; :func:`~sim.hysteresis._kernels.identity_plus_level_bounds`,
+:func:`~sim.hysteresis._kernels.identity_plus_jump_outputs`: the solve's own first comparisons,
+so the result is bit for bit the solve's). On the paper's loop (``benchmarks/closed_loop.py``)
+that leaves about 300 calls in 50,000 samples instead of 37,000.
 
 Status codes: 0 ok; 1 position non-finite or beyond the bound; 2 control non-finite or beyond
 the bound; 3 controller state non-finite. A diverging row stops at that sample; the others run on.
@@ -61,6 +74,7 @@ the bound; 3 controller state non-finite. A diverging row stops at that sample; 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -68,6 +82,7 @@ from numba import njit, prange
 
 from .hysteresis._kernels import (
     _play,
+    identity_plus_jump_outputs,
     identity_plus_level_bounds,
     inverse_identity_plus_preisach,
     preisach_update,
@@ -84,6 +99,7 @@ STATUS_SIGNALS = {1: "position y", 2: "control u", 3: "controller state"}
 _I8, _F8 = np.int64, np.float64
 
 
+@functools.lru_cache(maxsize=None)
 def ladrc_dtype(m: int) -> np.dtype:
     """Record of one LADRC row with ``m = n + 1`` observer states (``m = 1``: the PID calls' dummy).
 
@@ -99,6 +115,7 @@ def ladrc_dtype(m: int) -> np.dtype:
                     align=True)
 
 
+@functools.lru_cache(maxsize=None)
 def pid_dtype() -> np.dtype:
     """Record of one PID row (:class:`sim.controllers.PIDController`, optionally inverse feedforward).
 
@@ -115,6 +132,7 @@ def pid_dtype() -> np.dtype:
                      ("Cg", _F8, (2,)), ("Dg", _F8)], align=True)
 
 
+@functools.lru_cache(maxsize=None)
 def plant_dtype(ns: int, n_inputs: int) -> np.dtype:
     """Record of one plant row: ``ns`` states, ``n_inputs`` inputs of the linear part (1 LTI, 2 piezo).
 
@@ -130,16 +148,32 @@ def plant_dtype(ns: int, n_inputs: int) -> np.dtype:
                      ("Bd", _F8, (ns, n_inputs)), ("C", _F8, (ns,))], align=True)
 
 
+@njit(inline="always")
+def _solve_on_registers(x, out, lo, hi, up, dn):
+    # (I + P)^-1 [x] without the call, while its result is known (module docstring): on the
+    # level (x - out), or inside the jump at one of its bounds (the bound). Scalars only, so
+    # inlining adds no reference counting; ok False: call the solve
+    v = x - out
+    if v >= lo and v < hi:
+        return v, True
+    if v >= hi and x - up < hi:
+        return hi, True
+    if v < lo and x - dn >= lo:
+        return lo, True
+    return v, False
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
-def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, rd, bounds,
-         out, status):
+def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos, rd,
+         bounds, out, status):
     b = rowinfo[g, 0]
     j = rowinfo[g, 1]
     r, d_in, d_out = sig[0], sig[1], sig[2]
     nrf, nfb = noise[j, 0], noise[j, 1]
+    pref, pfb = npos[0], npos[1]
     nt = r.shape[0]
     x_bound, u_bound = bounds[0], bounds[1]
-    xo, uo, uao, vo, fo = out[0, b], out[1, b], out[2, b], out[3, b], out[4, b]
+    xo, yo, uo, uao, vo, fo = out[0, b], out[1, b], out[2, b], out[3, b], out[4, b], out[5, b]
 
     # ---- controller (the kind is a compile-time constant: m == 1 only in PID calls)
     m = ladrc[0].Phi.shape[0]
@@ -168,9 +202,10 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
     fthr = htab[pc.ff_thr_off:pc.ff_thr_off + nf]
     fev = htab[pc.ff_ev_off:pc.ff_ev_off + (nf + 1) * (nf + 1)].reshape((nf + 1, nf + 1))
     fist, ffst = istate[g, 1], fstate[g, 1]
-    fout, flo, fhi = 0.0, 0.0, 0.0
+    fout, flo, fhi, fup, fdn = 0.0, 0.0, 0.0, 0.0, 0.0
     if not is_ladrc and ff_hyst:
         fout, flo, fhi = identity_plus_level_bounds(fist, ffst, fthr)
+        fup, fdn = identity_plus_jump_outputs(fist, ffst, fthr, fev)
     integ = 0.0
     dterm = 0.0
     dprev = 0.0
@@ -200,10 +235,11 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
     w = 0.0  # piezo: the hysteresis input x - v, held over a substep
     vprev = 0.0  # LTI: the input held over the last sample
     bi = 0  # delay line position
-    hout, hlo, hhi = 0.0, 0.0, 0.0
+    hout, hlo, hhi, hup, hdn = 0.0, 0.0, 0.0, 0.0, 0.0
     if hk == HYST_PREISACH:
         if piezo:
             w = -(sh + inverse_identity_plus_preisach(ist, fst, thr, ev, 0.0 - sh))
+            hup, hdn = identity_plus_jump_outputs(ist, fst, thr, ev)
         hout, hlo, hhi = identity_plus_level_bounds(ist, fst, thr)
 
     status[b, 0] = 0
@@ -220,8 +256,10 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
             status[b, 0] = 1
             status[b, 1] = k
             break
-        ym = x + d_out[k] + nfb[k]
-        rk = r[k] + nrf[k]
+        yk = x + d_out[k]
+        yo[k] = yk
+        ym = yk + nfb[pfb[k]]
+        rk = r[k] + nrf[pref[k]]
         e = 0.0
         if is_ladrc:
             # current estimator: predict with the applied input, correct with y_m(k)
@@ -281,10 +319,11 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
                     acc_mean = (rdd1 - rddf) / h
                     xmid = 0.5 * (rdf + rd1)
                     if ff_hyst:
-                        vd = xmid - fout
-                        if not (vd >= flo and vd < fhi):
+                        vd, ok = _solve_on_registers(xmid, fout, flo, fhi, fup, fdn)
+                        if not ok:
                             vd = inverse_identity_plus_preisach(fist, ffst, fthr, fev, xmid)
                             fout, flo, fhi = identity_plus_level_bounds(fist, ffst, fthr)
+                            fup, fdn = identity_plus_jump_outputs(fist, ffst, fthr, fev)
                     else:
                         vd = xmid
                     fff = (acc_mean + wn2 * vd) / b_nom
@@ -373,29 +412,32 @@ def _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, 
             for a in range(ns):
                 xi[a] = xn[a]
             if piezo and hk == HYST_PREISACH:
-                # w = x - v with v = c + (I + s P)^-1 [x - c]; the solve only off the level
+                # w = x - v with v = c + (I + s P)^-1 [x - c]. The solve returns the same
+                # without a call while x - c stays on the level or inside the jump at one of its
+                # bounds (the solve's own first comparisons, on registers): most samples
                 xs = xi[2] - sh
-                vs = xs - hout
-                if not (vs >= hlo and vs < hhi):
+                vs, ok = _solve_on_registers(xs, hout, hlo, hhi, hup, hdn)
+                if not ok:
                     vs = inverse_identity_plus_preisach(ist, fst, thr, ev, xs)
                     hout, hlo, hhi = identity_plus_level_bounds(ist, fst, thr)
+                    hup, hdn = identity_plus_jump_outputs(ist, fst, thr, ev)
                 w = xi[2] - (sh + vs)
         vo[k] = vk
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def closed_loop_batch(ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, rd,
-                      bounds, out, status):
+def closed_loop_batch(ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos,
+                      rd, bounds, out, status):
     """Every row of the call, in parallel (``prange`` over rows); arguments in the module docstring."""
     for g in prange(plant.shape[0]):
-        _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, rd, bounds,
-             out, status)
+        _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos, rd,
+             bounds, out, status)
 
 
 @njit(cache=True, nogil=True)
-def closed_loop_serial(ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, rd,
-                       bounds, out, status):
+def closed_loop_serial(ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos,
+                       rd, bounds, out, status):
     """:func:`closed_loop_batch` on the calling thread (one row, or one core per thread)."""
     for g in range(plant.shape[0]):
-        _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, rd, bounds,
-             out, status)
+        _row(g, ladrc, pid, plant, rowinfo, htab, istate, fstate, dbuf, sig, noise, npos, rd,
+             bounds, out, status)

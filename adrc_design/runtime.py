@@ -1,6 +1,6 @@
 """Per-sample discrete LADRC for users who run their own loop: ``u = ctl.step(r, y)``.
 
-Speed: one call costs about a microsecond in plain CPython (see
+Speed: one call costs about half a microsecond in plain CPython (see
 ``benchmarks/runtime_step.py``). The update equations are generated once per controller as
 straight-line Python source from the design's numbers (``Phi``, ``Gamma``, ``L_c``, ``k``,
 ``b0``, all from the symbolic core), with the state in closure cells: no numpy, no loops,
@@ -12,32 +12,58 @@ control from the corrected estimate, predict with the APPLIED ``u``; the documen
 conventions page states the same order for every discrete controller of the toolkit)::
 
     zhat = xpred + L_c (y - H xpred)                  # correct with y(k)
-    u    = (k1 (r - zhat1) - k2 zhat2 - ... - zhat_{n+1}) / b0   (zhat1 -> y for p_on="measured")
-    u    = (k1 (r - zhat1) + sum_{i>=2} (c_{i-1} r^(i-1) - k_i zhat_i) + c_n r^(n)
+    v    = (k1 (r - zhat1) - k2 zhat2 - ... - zhat_{n+1}) / b0   (zhat1 -> y for p_on="measured")
+    v    = (k1 (r - zhat1) + sum_{i>=2} (c_{i-1} r^(i-1) - k_i zhat_i) + c_n r^(n)
             - zhat_{n+1}) / b0                        # with r_derivatives = (r', ..., r^(n))
-    u    = min(max(u, u_prev - du), u_prev + du)      # optional rate limit, du = rate_limit h
+    o    = o g;  v = v + o                            # after a retune: the law's change decays
+    u    = min(max(v, u_prev - du), u_prev + du)      # optional rate limit, du = rate_limit h
     u    = min(max(u, u_min), u_max)                  # optional limits
     xpred = Phi zhat + Gamma u                        # predict with the APPLIED u (anti-windup)
 
 The feedforward coefficients ``c = [k1, ..., kn, 1]`` come from the symbolic core
 (:func:`adrc_design.symbolic.feedforward_gains`): with exact derivatives the ideal loop's
-r -> y map is 1.
+r -> y map is 1. ``o`` is the retune offset (:meth:`LADRCController.retune`), ``g = exp(-wc h)``.
+
+Non-finite input, the one policy of every implementation (this runtime, the exported C in double,
+float and fixed point, and the fixed-point model): a sample with a NaN or infinite ``r``, ``y``,
+reference derivative or ``u_applied`` is not used. The correction takes zero innovation
+(``zhat = xpred``), the last applied ``u`` is held (returned, and predicted with), the status
+word is :attr:`Status.NONFINITE_INPUT`; the state stays finite and the next finite sample
+continues from it.
 """
 
 from __future__ import annotations
 
+import enum
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-import math
-
-from ._validation import check_positive, check_real
+from ._validation import check_nonzero, check_positive, check_real
 
 if TYPE_CHECKING:  # pragma: no cover
     from .design import LADRCDesign
 
-__all__ = ["LADRCController"]
+__all__ = ["LADRCController", "Status"]
+
+
+class Status(enum.IntFlag):
+    """Status word of the last sample (the exported C's ``PREFIX_SATURATED`` ... have these values).
+
+    Attributes
+    ----------
+    SATURATED
+        The amplitude limits ``u_min``/``u_max`` changed the control.
+    RATE_LIMITED
+        The rate limit changed the control.
+    NONFINITE_INPUT
+        An input was NaN or infinite: the sample was not used and ``u`` held.
+    """
+
+    SATURATED = 1
+    RATE_LIMITED = 2
+    NONFINITE_INPUT = 4
 
 
 def _lit(x: float) -> str:
@@ -55,94 +81,147 @@ def _affine(terms: list[tuple[float, str]]) -> str:
     return " + ".join(parts) if parts else "0.0"
 
 
-def _generate_source(Phi, Gamma, H, L, k, b0, p_on, u_min, u_max, c_ff=None, du_max=None) -> str:
+def _law_sources(k, b0, p_on, c_ff, zs, ds) -> tuple[str, str]:
+    """Source of the control law without and with feedforward, in the operation order of the
+    compiled loop and of the exported C (the same text serves ``step`` and ``retune``)."""
+    n = len(k)
+    p_src = "(r - y)" if p_on == "measured" else f"(r - {zs[0]})"
+    law = [f"{_lit(k[0])} * {p_src}"] + [f"{_lit(k[i])} * {zs[i]}" for i in range(1, n)] + [zs[n]]
+    plain = f"({' - '.join(law)}) / {_lit(b0)}"
+    # u0 = k1 (r - z1) + sum_{i>=2} (c_{i-1} r^(i-1) - k_i z_i) + c_n r^(n), left to right;
+    # c_n = 1: x * 1.0 == x, not multiplied
+    ff = f"{_lit(k[0])} * {p_src}"
+    for i in range(1, n):
+        ff = f"({ff} + ({_lit(c_ff[i])} * {ds[i - 1]} - {_lit(k[i])} * {zs[i]}))"
+    ff = f"{ff} + {ds[n - 1] if c_ff[n] == 1.0 else _lit(c_ff[n]) + ' * ' + ds[n - 1]}"
+    return plain, f"({ff} - {zs[n]}) / {_lit(b0)}"
+
+
+def _generate_source(Phi, Gamma, H, L, k, b0, p_on, u_min, u_max, c_ff, du_max, decay) -> str:
+    """Straight-line Python of ``step``, ``step_applied``, the law (for ``retune``) and the state.
+
+    ``decay`` is the factor ``exp(-wc h)`` by which the retune offset shrinks per sample.
+    """
     N = len(L)
     n = N - 1
     xs = [f"x{i}" for i in range(N)]
     zs = [f"z{i}" for i in range(N)]
     ds = [f"d{j}" for j in range(1, n + 1)]
-    cells = ", ".join(xs + zs + ["u", "rl", "yl", "dl"])
+    cells = ", ".join(xs + zs + ["u", "rl", "yl", "dl", "o", "st"])
+    plain, ff = _law_sources(k, b0, p_on, c_ff, zs, ds)
+    unpack = [
+        "            try:",
+        f"                {', '.join(ds)}, = r_derivatives",
+        f"                fd = {' + '.join(f'({d} - {d})' for d in ds)}",
+        "            except (TypeError, ValueError):",
+        f"                raise ValueError('r_derivatives must be a sequence of the {n} reference "
+        f"derivatives (r\\', ..., r^({n})) as real numbers, got ' + repr(r_derivatives)) from None",
+    ]
+    predict = []
+    for i in range(N):
+        terms = [(Phi[i][j], zs[j]) for j in range(N)] + [(Gamma[i][0], "u")]
+        predict.append(f"        {xs[i]} = {_affine(terms)}")
     lines = [
-        "def make(x_init, z_init, u_init, r_init, y_init, d_init):",
+        "def make(x_init, z_init, u_init, r_init, y_init, d_init, o_init, st_init):",
         f"    {', '.join(xs)}, = x_init",
         f"    {', '.join(zs)}, = z_init",
         "    u = u_init",
         "    rl = r_init",
         "    yl = y_init",
         "    dl = d_init",
+        "    o = o_init",
+        "    st = st_init",
+        "",
+        "    def hold():",
+        "        # a non-finite input: zero innovation, the last applied u held, time passes",
+        f"        nonlocal {cells}",
+        *(f"        {zs[i]} = {xs[i]}" for i in range(N)),
+        "        if o:",
+        f"            o = o * {_lit(decay)}",
+        *predict,
+        f"        st = {int(Status.NONFINITE_INPUT)}",
+        "        return u",
         "",
         "    def step(r, y, r_derivatives=None):",
         f"        nonlocal {cells}",
+        "        if r_derivatives is None:",
+        "            fd = 0.0",
+        "        else:",
+        *unpack,
+        "        try:",
+        "            bad = (r - r) + (y - y) + fd != 0.0",
+        "        except TypeError:",
+        "            raise TypeError('r and y must be real numbers, got ' + type(r).__name__ + "
+        "' and ' + type(y).__name__) from None",
+        "        if bad:",
+        "            return hold()",
+        f"        e = y - ({_affine([(H[j], xs[j]) for j in range(N)])})",
+        *(f"        {zs[i]} = {xs[i]} + {_lit(L[i])} * e" for i in range(N)),
+        "        if r_derivatives is None:",
+        f"            v = {plain}",
+        "            dl = None",
+        "        else:",
+        f"            v = {ff}",
+        f"            dl = ({', '.join(ds)},)",
+        "        if o:",
+        f"            o = o * {_lit(decay)}",
+        "            v = v + o",
+        "        sf = 0",
     ]
-    correct = [f"        e = y - ({_affine([(H[j], xs[j]) for j in range(N)])})"]
-    for i in range(N):
-        correct.append(f"        {zs[i]} = {xs[i]} + {_lit(L[i])} * e")
-    p_src = "(r - y)" if p_on == "measured" else f"(r - {zs[0]})"
-    law = [f"{_lit(k[0])} * {p_src}"]
-    law += [f"{_lit(k[i])} * {zs[i]}" for i in range(1, n)]
-    law += [zs[n]]
-    plain = f"        v = ({' - '.join(law)}) / {_lit(b0)}"
-    if c_ff is None:
-        lines += [
-            "        if r_derivatives is not None:",
-            "            raise TypeError('this update has no feedforward input: r_derivatives "
-            "must be None')",
-            *correct, plain,
-        ]
-    else:
-        # u0 = k1 (r - z1) + sum_{i>=2} (c_{i-1} r^(i-1) - k_i z_i) + c_n r^(n), left to right
-        # (the operation order of the compiled loop); c_n = 1: x * 1.0 == x, not multiplied
-        ff = f"{_lit(k[0])} * {p_src}"
-        for i in range(1, n):
-            ff = f"({ff} + ({_lit(c_ff[i])} * {ds[i - 1]} - {_lit(k[i])} * {zs[i]}))"
-        ff = f"{ff} + {ds[n - 1] if c_ff[n] == 1.0 else _lit(c_ff[n]) + ' * ' + ds[n - 1]}"
-        # one test per call: the correction is written out in both branches; the derivatives
-        # are unpacked first, so a bad argument leaves the state untouched
-        lines += [
-            "        if r_derivatives is None:",
-            *("    " + ln for ln in correct), "    " + plain,
-            "        else:",
-            "            try:",
-            f"                {', '.join(ds)}, = r_derivatives",
-            "            except (TypeError, ValueError):",
-            f"                raise ValueError('r_derivatives must be a sequence of the {n} reference "
-            f"derivatives (r\\', ..., r^({n})), got ' + repr(r_derivatives)) from None",
-            *("    " + ln for ln in correct),
-            f"            v = ({ff} - {zs[n]}) / {_lit(b0)}",
-        ]
-    # rate limit relative to the last applied u, then the amplitude limits; comparisons never
-    # clamp a NaN silently (NaN fails every test and propagates)
+    # rate limit relative to the last applied u, then the amplitude limits; the comparisons
+    # run on finite numbers only (non-finite inputs were held above)
     if du_max is not None:
-        lines.append(f"        if v > u + {_lit(du_max)}:")
-        lines.append(f"            v = u + {_lit(du_max)}")
-        lines.append(f"        elif v < u - {_lit(du_max)}:")
-        lines.append(f"            v = u - {_lit(du_max)}")
+        lines += [f"        if v > u + {_lit(du_max)}:", f"            v = u + {_lit(du_max)}",
+                  f"            sf = {int(Status.RATE_LIMITED)}",
+                  f"        elif v < u - {_lit(du_max)}:", f"            v = u - {_lit(du_max)}",
+                  f"            sf = {int(Status.RATE_LIMITED)}"]
     if u_max is not None:
-        lines.append(f"        if v > {_lit(u_max)}:")
-        lines.append(f"            v = {_lit(u_max)}")
+        lines += [f"        if v > {_lit(u_max)}:", f"            v = {_lit(u_max)}",
+                  f"            sf = sf | {int(Status.SATURATED)}"]
     if u_min is not None:
-        lines.append(f"        if v < {_lit(u_min)}:")
-        lines.append(f"            v = {_lit(u_min)}")
-    lines.append("        u = v")
-    lines.append("        rl = r")
-    lines.append("        yl = y")
-    lines.append("        dl = r_derivatives")
-    for i in range(N):
-        terms = [(Phi[i][j], zs[j]) for j in range(N)] + [(Gamma[i][0], "v")]
-        lines.append(f"        {xs[i]} = {_affine(terms)}")
-    lines.append("        return v")
+        lines += [f"        if v < {_lit(u_min)}:", f"            v = {_lit(u_min)}",
+                  f"            sf = sf | {int(Status.SATURATED)}"]
+    lines += ["        u = v", "        rl = r", "        yl = y", "        st = sf", *predict,
+              "        return v", ""]
+    corr = [f"        {xs[i]} = {xs[i]} + {_lit(Gamma[i][0])} * e" for i in range(N)
+            if Gamma[i][0] != 0.0]
     lines += [
+        "    def step_applied(r, y, u_applied, r_derivatives=None):",
+        f"        nonlocal {cells}",
+        "        if r_derivatives is None:",
+        "            fd = 0.0",
+        "        else:",
+        *unpack,
+        "        try:",
+        "            bad = (r - r) + (y - y) + (u_applied - u_applied) + fd != 0.0",
+        "        except TypeError:",
+        "            raise TypeError('r, y and u_applied must be real numbers') from None",
+        "        if bad:",
+        "            return hold()",
+        "        # the prediction was made with u; the actuator applied u_applied",
+        "        e = u_applied - u",
+        *corr,
+        "        u = u_applied",
+        "        return step(r, y, r_derivatives)",
         "",
         "    def get():",
-        f"        return ({', '.join(zs)},), ({', '.join(xs)},), u, rl, yl, dl",
+        f"        return ({', '.join(zs)},), ({', '.join(xs)},), u, rl, yl, dl, o, st",
         "",
-        "    return step, get",
+        "    return step, step_applied, get",
+        "",
+        "",
+        "def law(r, y, d, z):",
+        f"    {', '.join(zs)}, = z",
+        "    if d is None:",
+        f"        return {plain}",
+        f"    {', '.join(ds)}, = d",
+        f"    return {ff}",
     ]
     return "\n".join(lines) + "\n"
 
 
 class LADRCController:
-    """Per-sample discrete LADRC (current estimator) with optional output limits.
+    """Per-sample discrete LADRC (current estimator) with optional output and rate limits.
 
     Parameters
     ----------
@@ -170,9 +249,17 @@ class LADRCController:
     step : callable
         ``step(r, y, r_derivatives=None) -> u``: one sample (floats in, float out);
         ``r_derivatives`` = ``(r', ..., r^(n))`` adds the reference feedforward
-        ``u0 = sum_i k_i (r^(i-1) - z_i) + r^(n)`` (None: the law without it). Not validated
-        per call for speed (except the length of ``r_derivatives``); a NaN input propagates
-        to ``u`` (limits never hide it).
+        ``u0 = sum_i k_i (r^(i-1) - z_i) + r^(n)`` (None: the law without it). Every input
+        is checked before the state changes (a wrong ``r_derivatives`` raises ValueError, a
+        non-number ``r``/``y`` TypeError); a non-finite input holds the sample (module
+        docstring) and sets :attr:`status`.
+    step_applied : callable
+        ``step_applied(r, y, u_applied, r_derivatives=None) -> u``: as ``step``, for a loop
+        whose actuator did not apply the last returned ``u`` (an external limiter, a manual
+        override): ``u_applied`` is what it applied since the previous sample. The prediction
+        made with the returned ``u`` is corrected first, ``xpred += Gamma (u_applied - u)``,
+        and the rate limit starts from ``u_applied``. With ``u_applied`` equal to the last
+        returned ``u`` it is ``step``, to the last bit.
 
     Notes
     -----
@@ -190,10 +277,15 @@ class LADRCController:
     >>> ctl.u == u and -1.0 <= u <= 1.0
     True
 
-    A large error saturates; the observer is fed the limited value:
+    A large error saturates; the observer is fed the limited value, the status says so:
 
-    >>> ctl.step(1.0, 0.0)
-    1.0
+    >>> ctl.step(1.0, 0.0), ctl.status
+    (1.0, <Status.SATURATED: 1>)
+
+    A NaN measurement is not used: the last applied control is held.
+
+    >>> ctl.step(1.0, float("nan")), ctl.status
+    (1.0, <Status.NONFINITE_INPUT: 4>)
 
     With the reference derivatives, the feedforward law (``r'``, ``r''`` for n = 2):
 
@@ -238,23 +330,29 @@ class LADRCController:
         self._build(design)
         self.reset()
 
-    def _build(self, design: "LADRCDesign") -> None:
-        """Generate and compile the update of ``design`` (the state is set by the caller)."""
+    def _build(self, design: "LADRCDesign", decay: float | None = None) -> None:
+        """Generate and compile the update of ``design`` (the state is set by the caller).
+
+        ``decay``: factor of the retune offset per sample (default ``exp(-wc h)``).
+        """
         dm = design.discrete_matrices()
         du = None if self._rate_limit is None else self._rate_limit * design.h
         src = _generate_source(
             dm.Phi.tolist(), dm.Gamma.tolist(), dm.H[0].tolist(), design.beta_current.tolist(),
             design.k.tolist(), design.b0, design.p_on, self._u_min, self._u_max,
             design.feedforward_gains.tolist(), du,
+            math.exp(-design.wc * design.h) if decay is None else decay,
         )
         ns: dict = {}
         exec(compile(src, f"<LADRCController order {design.order}>", "exec"), ns)  # noqa: S102
         self._design = design
         self._source = src
         self._make = ns["make"]
+        self._law = ns["law"]
 
-    def _install(self, x, z, u, r, y, d) -> None:
-        self.step, self._get = self._make(tuple(x), tuple(z), float(u), float(r), float(y), d)
+    def _install(self, x, z, u, r, y, d, o=0.0, st=0) -> None:
+        self.step, self.step_applied, self._get = self._make(
+            tuple(x), tuple(z), float(u), float(r), float(y), d, float(o), int(st))
 
     # ------------------------------------------------------------------ state
     def reset(self, z0=None, *, y: float | None = None, u: float | None = None) -> None:
@@ -267,6 +365,7 @@ class LADRCController:
         to it (zero innovation at the next sample) and the last applied control ``u0`` (the
         rate limit starts from it). The next :meth:`step` with ``r = y = y0`` returns ``u0``
         (to the last bit: exactly, unless no float ``f`` makes ``-f / b0`` round to it).
+        Either way the retune offset and the status are cleared.
 
         Parameters
         ----------
@@ -324,40 +423,55 @@ class LADRCController:
             vals = tuple(float(v) for v in arr)
         self._install(vals, vals, 0.0, 0.0, 0.0, None)
 
-    def _holding_disturbance(self, u: float, rest: float = 0.0) -> float:
-        """``f`` with ``(rest - f) / b0`` as close to ``u`` as floats allow (usually equal).
+    def _holding_disturbance(self, u: float) -> float:
+        """``f`` with ``-f / b0`` as close to ``u`` as floats allow (usually equal).
 
-        ``rest`` is the law's value without the disturbance term, computed as the generated
-        code computes it. ``f = rest - b0 u`` up to rounding; the neighbours of that float
-        within 4 units in the last place are tried and the one whose law gives ``u`` (or the
-        nearest value: when one step of ``f`` moves the quotient by more than one unit of
-        ``u``, ``u`` itself may be out of reach) is kept.
+        ``f = -b0 u`` up to rounding; the neighbours of that float within 4 units in the last
+        place are tried and the one whose law (at rest: ``(0 - f) / b0``, as the generated
+        code computes it) gives ``u``, or the nearest value, is kept (when one step of ``f``
+        moves the quotient by more than one unit of ``u``, ``u`` itself may be out of reach).
         """
         b0 = self._design.b0
-        f0 = rest - b0 * u
-        best, err = f0, abs((rest - f0) / b0 - u)
+        f0 = -(b0 * u)
+        best, err = f0, abs((0.0 - f0) / b0 - u)
         for direction in (-math.inf, math.inf):
             f = f0
             for _ in range(4):
                 if err == 0.0:
                     return best
                 f = math.nextafter(f, direction)
-                e = abs((rest - f) / b0 - u)
+                e = abs((0.0 - f) / b0 - u)
                 if e < err:
                     best, err = f, e
         return best
 
-    def retune(self, wo: float | None = None, wc: float | None = None, b0: float | None = None) -> None:
-        """Change the bandwidths or ``b0`` online, without a jump in ``u``.
+    def retune(self, wo: float | None = None, wc: float | None = None, b0: float | None = None, *,
+               tau: float | None = None) -> None:
+        """Change the bandwidths or ``b0`` online; the control continues smoothly.
 
-        The estimate ``zhat`` (``y``, its derivatives and the total disturbance) is kept; the
-        disturbance estimate absorbs the change of the control law: it is set so that the new
-        law, at the last sample's ``r``, ``y``, derivatives and estimate, gives the last
-        applied ``u`` (to the last bit; bumpless transfer; a change of ``b0`` alone turns
-        ``f`` into ``f + (b0_old - b0_new) u``, the same total force). The prediction is
-        recomputed with the new model, ``Phi zhat + Gamma_new u``. From the next sample on the
-        observer, at its new bandwidth, corrects the estimate and the new gains take over
-        smoothly.
+        What is kept: the estimate ``zhat`` (``y``, its derivatives and the total disturbance
+        ``f``: they estimate physical quantities, which a retune does not change), the
+        prediction for the next sample, the last applied ``u`` (the rate limit's start), the
+        last inputs. A change of ``b0`` turns ``f`` into ``f + (b0 - b0_new) u`` (the same
+        ``y^(n) = f + b0 u``; the prediction is unchanged). What changes at once: the gains
+        ``k``, ``b0``, the observer gains (the new ``wo`` acts from the next correction) and
+        the decay factor ``g = exp(-h / tau)``. What decays: the difference ``delta`` between
+        the old law (with its own offset) and the new one at the last sample's inputs and
+        estimate is carried as an offset, ``u(k) = law_new(k) + delta g^k`` for the k-th
+        sample after the call. So ``u`` does not jump: at the k-th sample it has left the
+        course the old controller would have taken by about ``|delta| (1 - g^k)`` (the
+        offset's decay; the new gains add their own reaction to the state as it moves). The
+        change is not absorbed into ``f``: that would corrupt the next prediction
+        (``Delta u ~ -k2 h Delta f / b0`` at the next sample) while the observer re-estimates
+        ``f`` at its own, faster bandwidth.
+
+        How large ``delta`` is depends on the state: in a high-gain loop the law's terms nearly
+        cancel, and new gains at the old state ask for much more. The offset is an input the
+        observer knows (it is part of the applied ``u``), so the new loop's dynamics and
+        disturbance rejection act at once; ``tau`` sets only how fast the loop's operating
+        point moves to the new law's (a tracking error needs an acceleration ``~ Delta e /
+        tau^2`` to move): the default ``1 / wc_new`` is the new loop's own time scale; a
+        longer ``tau`` blends more gently.
 
         Parameters
         ----------
@@ -368,11 +482,14 @@ class LADRCController:
             ``wo`` changes).
         b0 : float, optional
             New gain estimate (finite, nonzero); default: unchanged.
+        tau : float, optional
+            Decay time of the offset in s (> 0); default ``1 / wc`` of the new design.
 
         Raises
         ------
         TypeError, ValueError
-            A value of the wrong type or out of range (named).
+            A value of the wrong type or out of the documented range (named); the controller
+            is then unchanged.
 
         Examples
         --------
@@ -381,37 +498,29 @@ class LADRCController:
         >>> for k in range(20):
         ...     u = ctl.step(1.0, 0.01 * k)
         >>> ctl.retune(wc=50.0)
-        >>> ctl.design.wc, ctl.u == u
-        (50.0, True)
+        >>> ctl.design.wc, ctl.u == u, ctl.offset != 0.0
+        (50.0, True, True)
         """
         changes = {}
         if wo is not None:
-            changes["wo"] = wo
+            changes["wo"] = check_positive("wo", wo)
         if wc is not None:
-            changes["wc"] = wc
+            changes["wc"] = check_positive("wc", wc)
         if b0 is not None:
-            changes["b0"] = b0
+            changes["b0"] = check_nonzero("b0", b0)
         new = self._design.replace(**changes)
-        zs, _, u, r, y, d = self._get()
-        self._build(new)
+        tau = 1.0 / new.wc if tau is None else check_positive("tau", tau)
+        zs, xs, u, r, y, d, o, st = self._get()
+        old_law = self._law
+        v_old = old_law(r, y, d, zs) + o
         n = new.order
-        k = new.k.tolist()
-        c = new.feedforward_gains.tolist()
-        # the new law without its disturbance term, in the generated code's operation order
-        p = (r - y) if new.p_on == "measured" else (r - zs[0])
-        if d is None:
-            rest = k[0] * p
-            for i in range(1, n):
-                rest = rest - k[i] * zs[i]
-        else:
-            rest = k[0] * p
-            for i in range(1, n):
-                rest = rest + (c[i] * d[i - 1] - k[i] * zs[i])
-            rest = rest + c[n] * d[n - 1]
-        z_new = list(zs[:n]) + [self._holding_disturbance(u, rest)]
-        dm = new.discrete_matrices()
-        x_new = (dm.Phi @ np.array(z_new) + dm.Gamma[:, 0] * u).tolist()
-        self._install(x_new, z_new, u, r, y, d)
+        # the same y^(n) = f + b0 u with the new b0; the prediction's f row follows
+        f = zs[n] + (self._design.b0 - new.b0) * u
+        z_new = list(zs[:n]) + [f]
+        x_new = list(xs[:n]) + [f]
+        self._build(new, math.exp(-new.h / tau))
+        offset = v_old - self._law(r, y, d, z_new)
+        self._install(x_new, z_new, u, r, y, d, offset, st)
 
     @property
     def z(self) -> np.ndarray:
@@ -425,8 +534,18 @@ class LADRCController:
 
     @property
     def u(self) -> float:
-        """Last applied (limited) control; 0.0 after :meth:`reset`."""
+        """Last applied (limited) control; 0.0 after :meth:`reset` (``u0`` after ``reset(y=, u=)``)."""
         return self._get()[2]
+
+    @property
+    def offset(self) -> float:
+        """Retune offset added to the law, shrinking by ``exp(-wc h)`` per sample (0.0 without retune)."""
+        return self._get()[6]
+
+    @property
+    def status(self) -> Status:
+        """:class:`Status` of the last sample (0 after :meth:`reset`)."""
+        return Status(self._get()[7])
 
     @property
     def design(self) -> "LADRCDesign":
@@ -460,4 +579,3 @@ class LADRCController:
             f"p_on={d.p_on!r}, controller_tuning={d.controller_tuning!r}, u_min={self._u_min!r}, "
             f"u_max={self._u_max!r}, rate_limit={self._rate_limit!r})"
         )
-

@@ -88,14 +88,15 @@ class _EulerGammaController:
         m = d.discrete_matrices()
         gamma_euler = (d.eso_matrices().B * d.h).tolist()
         src = _generate_source(m.Phi.tolist(), gamma_euler, m.H[0].tolist(), d.beta_current.tolist(),
-                               d.k.tolist(), d.b0, d.p_on, None, None, d.feedforward_gains.tolist())
+                               d.k.tolist(), d.b0, d.p_on, None, None, d.feedforward_gains.tolist(),
+                               None, 1.0)
         ns: dict = {}
         exec(src, ns)
         self._make = ns["make"]
         self.reset(np.zeros(d.order + 1))
 
     def reset(self, z0):
-        self.step, self._get = self._make(tuple(z0), tuple(z0), 0.0, 0.0, 0.0, None)
+        self.step, _, self._get = self._make(tuple(z0), tuple(z0), 0.0, 0.0, 0.0, None, 0.0, 0)
 
     @property
     def z_pred(self):
@@ -208,11 +209,6 @@ def test_one_sided_limit_and_unlimited():
     assert lo.step(-100.0, 0.0) == -0.25
 
 
-def test_nan_input_propagates_not_clamped():
-    ctl = LADRCDesign(order=2, b0=1.0, wo=10.0, wc=3.0, h=0.01).runtime(-1.0, 1.0)
-    assert math.isnan(ctl.step(0.0, float("nan")))
-
-
 def test_reset_state_and_copies():
     d = LADRCDesign(order=2, b0=2.0, wo=50.0, wc=10.0, h=1e-3)
     ctl = d.runtime()
@@ -263,7 +259,8 @@ def test_invalid_design_and_reset(paper_discrete, paper_continuous):
 # ------------------------------------------------------------------ the fuller controller
 class RefLADRC:
     """Reference implementation written here (numpy, no code generation): current estimator,
-    feedforward law, rate limit, limits, bumpless start and bumpless retune as documented."""
+    feedforward law, rate limit, limits, status, the non-finite-input hold, the applied-u
+    correction, bumpless start and bumpless retune with a decaying offset, as documented."""
 
     def __init__(self, d, u_min=None, u_max=None, rate=None):
         self.u_min, self.u_max, self.rate = u_min, u_max, rate
@@ -272,6 +269,9 @@ class RefLADRC:
         self.x = np.zeros(N)
         self.z = np.zeros(N)
         self.u = 0.0
+        self.o = 0.0
+        self.g = math.exp(-d.wc * d.h)
+        self.status = 0
         self.last = (0.0, 0.0, None)
 
     def _set(self, d):
@@ -287,34 +287,66 @@ class RefLADRC:
         c = np.r_[self.k[1:], 1.0]
         return self.k[0] * p + float(np.sum(c * ff)) - float(self.k[1:] @ z[1:n])
 
+    def law(self, r, y, z, rd):
+        return (self.law_without_f(r, y, z, rd) - z[-1]) / self.b0
+
+    def _finite(self, *vals):
+        return all(np.all(np.isfinite(np.asarray(v, dtype=float))) for v in vals if v is not None)
+
+    def hold(self):
+        self.z = self.x.copy()
+        self.o *= self.g
+        self.x = self.Phi @ self.z + self.Gam * self.u
+        self.status = 4
+        return self.u
+
     def step(self, r, y, rd=None):
+        if not self._finite(r, y, rd):
+            return self.hold()
         self.z = self.x + self.L * (y - self.x[0])
-        v = (self.law_without_f(r, y, self.z, rd) - self.z[-1]) / self.b0
+        self.o *= self.g
+        v = self.law(r, y, self.z, rd) + self.o
+        st = 0
         if self.rate is not None:
             du = self.rate * self.d.h
-            v = min(max(v, self.u - du), self.u + du)
-        if self.u_max is not None:
-            v = min(v, self.u_max)
-        if self.u_min is not None:
-            v = max(v, self.u_min)
+            vr = min(max(v, self.u - du), self.u + du)
+            st |= 2 if vr != v else 0
+            v = vr
+        lo = -np.inf if self.u_min is None else self.u_min
+        hi = np.inf if self.u_max is None else self.u_max
+        st |= 1 if not lo <= v <= hi else 0
+        v = min(max(v, lo), hi)
         self.u = v
+        self.status = st
         self.last = (r, y, rd)
         self.x = self.Phi @ self.z + self.Gam * v
         return v
+
+    def step_applied(self, r, y, ua, rd=None):
+        if not self._finite(r, y, ua, rd):
+            return self.hold()
+        self.x = self.x + self.Gam * (ua - self.u)
+        self.u = ua
+        return self.step(r, y, rd)
 
     def bumpless(self, y, u):
         N = self.d.order + 1
         self.z = np.r_[y, np.zeros(N - 2), -self.b0 * u]
         self.x = self.z.copy()
         self.u = u
+        self.o = 0.0
         self.last = (y, y, None)
 
-    def retune(self, d):
-        self._set(d)
+    def retune(self, d, tau=None):
         r, y, rd = self.last
+        v_old = self.law(r, y, self.z, rd) + self.o
         self.z = self.z.copy()
-        self.z[-1] = self.law_without_f(r, y, self.z, rd) - self.b0 * self.u
-        self.x = self.Phi @ self.z + self.Gam * self.u
+        self.z[-1] += (self.b0 - d.b0) * self.u
+        self.x = self.x.copy()
+        self.x[-1] = self.z[-1]
+        self._set(d)
+        self.g = math.exp(-d.h / (1.0 / d.wc if tau is None else tau))
+        self.o = v_old - self.law(r, y, self.z, rd)
 
 
 def _signals(n_steps, order, seed=0):
@@ -335,6 +367,7 @@ def test_rate_limit_limits_and_feedforward_against_the_reference(n, p_on):
     ref = RefLADRC(d, -2.0, 1.5, 300.0)
     r, y, rd = _signals(400, n)
     rate_active = 0
+    seen = set()
     for k in range(400):
         dk = rd[k] if k % 3 else None  # the feedforward input, on and off
         prev = ctl.u
@@ -342,9 +375,13 @@ def test_rate_limit_limits_and_feedforward_against_the_reference(n, p_on):
         u_ref = ref.step(r[k], y[k], dk)
         assert u == pytest.approx(u_ref, rel=1e-12, abs=1e-12)
         np.testing.assert_allclose(ctl.z, ref.z, rtol=1e-10, atol=1e-10 * np.abs(ref.z).max())
+        assert int(ctl.status) == ref.status
+        seen.add(ref.status)
         assert abs(u - prev) <= 300.0 * d.h * (1 + 1e-12)
         rate_active += abs(abs(u - prev) - 0.3) < 1e-12
     assert rate_active > 20  # the rate limit was active
+    # rate-limited and saturated samples were both checked
+    assert any(st & 1 for st in seen) and any(st & 2 for st in seen)
 
 
 def test_feedforward_with_exact_derivatives_tracks_a_sine():
@@ -371,14 +408,75 @@ def test_feedforward_with_exact_derivatives_tracks_a_sine():
     assert errs[True] < 1e-3 * errs[False]
 
 
-def test_bad_derivatives_are_named_and_leave_the_state_alone(paper_discrete):
+def test_bad_inputs_are_named_and_leave_the_state_alone(paper_discrete):
     ctl = paper_discrete.runtime()
     ctl.step(0.1, 0.0)
     before = (ctl.z.tolist(), ctl.z_pred.tolist(), ctl.u)
-    for bad in ((1.0,), (1.0, 2.0, 3.0), 5.0):
+    # 'ab' unpacks into two characters: the elements are checked before any state changes
+    for bad in ((1.0,), (1.0, 2.0, 3.0), 5.0, "ab", (1.0, "x"), (None, 1.0)):
         with pytest.raises(ValueError, match="r_derivatives must be a sequence of the 2"):
             ctl.step(0.1, 0.0, bad)
+        with pytest.raises(ValueError, match="r_derivatives must be a sequence of the 2"):
+            ctl.step_applied(0.1, 0.0, 0.0, bad)
+    for r, y in (("a", 0.0), (0.0, None)):
+        with pytest.raises(TypeError, match="r and y must be real numbers"):
+            ctl.step(r, y)
+    with pytest.raises(TypeError, match="u_applied must be real numbers"):
+        ctl.step_applied(0.1, 0.0, "1")
     assert (ctl.z.tolist(), ctl.z_pred.tolist(), ctl.u) == before
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_nonfinite_input_holds_the_sample(n):
+    """NaN or inf in r, y, a derivative or u_applied: zero innovation, u held, the prediction
+    advanced with it, status NONFINITE_INPUT; the state stays finite and the run continues as
+    the reference's (which implements the documented policy independently)."""
+    from adrc_design.runtime import Status
+
+    d = LADRCDesign(order=n, b0=-3.0, wo=300.0, wc=90.0, h=1e-3)
+    ctl = d.runtime(u_min=-2.0, u_max=2.0, rate_limit=500.0)
+    ref = RefLADRC(d, -2.0, 2.0, 500.0)
+    r, y, rd = _signals(300, n, seed=4)
+    bad = (math.nan, math.inf, -math.inf)
+    holds = 0
+    for k in range(300):
+        rk, yk, dk, ua = r[k], y[k], (rd[k] if k % 2 else None), None
+        if k % 7 == 3:
+            which = k % 4
+            v = bad[k % 3]
+            if which == 0:
+                rk = v
+            elif which == 1:
+                yk = v
+            elif which == 2:
+                dk = (v,) + rd[k][1:]
+            else:
+                ua = v
+        if k % 5 == 1 and ua is None:
+            ua = 0.5 * ctl.u  # an external limiter halved the last control
+        u_before = ctl.u
+        if ua is None:
+            u, u_ref = ctl.step(rk, yk, dk), ref.step(rk, yk, dk)
+        else:
+            u, u_ref = ctl.step_applied(rk, yk, ua, dk), ref.step_applied(rk, yk, ua, dk)
+        assert u == pytest.approx(u_ref, rel=1e-12, abs=1e-12)
+        assert np.all(np.isfinite(ctl.z)) and np.all(np.isfinite(ctl.z_pred))
+        np.testing.assert_allclose(ctl.z_pred, ref.x, rtol=1e-10, atol=1e-10 * np.abs(ref.x).max())
+        if ref.status == 4:
+            holds += 1
+            assert ctl.status == Status.NONFINITE_INPUT and u == u_before
+    assert holds == len([k for k in range(300) if k % 7 == 3])
+
+
+@pytest.mark.parametrize("p_on", ["estimate", "measured"])
+def test_step_applied_with_the_returned_u_is_step(p_on):
+    d = LADRCDesign(order=2, b0=7.0, wo=250.0, wc=70.0, h=1e-3, p_on=p_on)
+    a, b = d.runtime(u_min=-1.0, u_max=1.0), d.runtime(u_min=-1.0, u_max=1.0)
+    r, y, rd = _signals(200, 2, seed=8)
+    for k in range(200):
+        dk = rd[k] if k % 2 else None
+        assert a.step_applied(r[k], y[k], a.u, dk) == b.step(r[k], y[k], dk)  # to the last bit
+    assert a.z_pred.tolist() == b.z_pred.tolist()
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
@@ -395,7 +493,7 @@ def test_bumpless_start(n, p_on):
         ctl.reset(y=float(y0), u=float(u0))
         assert ctl.u == u0 and ctl.z[0] == y0
         np.testing.assert_allclose(ctl.z, np.r_[y0, np.zeros(n - 1), -b0 * u0], rtol=1e-15)
-        # to the last bit (exactly when a float f makes -f / b0 round to u0)
+        # to the last bit (exactly when a float f makes -f / b0 round to it)
         assert abs(ctl.step(float(y0), float(y0)) - u0) <= math.ulp(u0)
     # the plant at rest: y^(n) = b0 (u + d), d = -u0; the loop stays put
     y0, u0 = 0.25, 0.4
@@ -426,56 +524,103 @@ def test_bumpless_reset_checks_its_arguments(paper_discrete):
 
 @pytest.mark.parametrize("n", [1, 2, 3])
 @pytest.mark.parametrize("change", [{"wc": 40.0}, {"wo": 250.0}, {"b0": 30.0},
-                                    {"wo": 500.0, "wc": 150.0, "b0": 70.0}])
-def test_retune_is_bumpless_and_matches_the_reference(n, change):
+                                    {"wo": 500.0, "wc": 150.0, "b0": 70.0, "tau": 0.02}])
+def test_retune_keeps_the_estimate_and_matches_the_reference(n, change):
     d = LADRCDesign(order=n, b0=50.0, wo=400.0, wc=100.0, h=1e-3)
     ctl = d.runtime(u_min=-5.0, u_max=5.0)
     ref = RefLADRC(d, -5.0, 5.0)
     Phi_p, Gam_p = zoh_chain(n, 60.0, d.h)  # b = 1.2 b0: a real model error
     r, _, rd = _signals(300, n, seed=2)
+    design_change = {k: v for k, v in change.items() if k != "tau"}
     xp = np.zeros(n)
-    us = []
     for k in range(300):
-        if k == 150:
-            u_last = ctl.u
-            ctl.retune(**change)
-            ref.retune(d.replace(**change))
-            assert ctl.design == d.replace(**change)
-            # the new law at the last sample's r, y, derivatives and estimate gives the last u
-            last_r, last_y, last_d = ref.last
-            law = (ref.law_without_f(last_r, last_y, ctl.z, last_d) - ctl.z[-1]) / ctl.design.b0
-            assert law == pytest.approx(u_last, rel=1e-12, abs=1e-15)
-            np.testing.assert_allclose(ctl.z_pred, ref.x, rtol=1e-12, atol=1e-12)
         dk = rd[k] if k % 2 else None
+        if k == 150:
+            z, x, u_last = ctl.z, ctl.z_pred, ctl.u
+            ctl.retune(**change)
+            ref.retune(d.replace(**design_change), change.get("tau"))
+            assert ctl.design == d.replace(**design_change)
+            # kept: the estimate (f moved by (b0 - b0') u), the prediction, the last u
+            df = (d.b0 - ctl.design.b0) * u_last
+            assert ctl.z.tolist() == z[:-1].tolist() + [z[-1] + df]
+            assert ctl.z_pred.tolist() == x[:-1].tolist() + [z[-1] + df] and ctl.u == u_last
+            assert ctl.offset == pytest.approx(ref.o, rel=1e-9, abs=1e-12)
+            # the law does not change with wo; a new b0 with the moved f gives the same u (unless
+            # the last u was limited: then the offset carries the law's excess)
+            if set(design_change) <= {"wo", "b0"} and abs(u_last) < 5.0:
+                assert abs(ctl.offset) <= 1e-12 * max(1.0, abs(u_last))
         u = ctl.step(r[k], xp[0], dk)
         assert u == pytest.approx(ref.step(r[k], xp[0], dk), rel=1e-9, abs=1e-12)
         xp = Phi_p @ xp + Gam_p * u
+
+
+def _paper_sine_run(retune, k0=2000, steps=60):
+    """The paper design on its own model (b0/s^2 at 100 MHz) tracking 0.7 sin(2 pi 20 kHz t)
+    without feedforward; ``retune(ctl)`` is called before sample ``k0``."""
+    from adrc_design.paper import paper_design
+
+    d = paper_design(h=1e-8)
+    Phi_p, Gam_p = zoh_chain(2, d.b0, d.h)
+    w = 2 * math.pi * 20e3
+    ctl = d.runtime()
+    xp = np.zeros(2)
+    us = []
+    for k in range(k0 + steps):
+        if k == k0:
+            retune(ctl)
+        u = ctl.step(0.7 * math.sin(w * k * d.h), xp[0])
         us.append(u)
-    du = np.abs(np.diff(us))
-    # the step at the retune is no larger than the ordinary sample-to-sample changes around it
-    assert du[149] <= 3 * np.max(du[100:149]) + 1e-12
+        xp = Phi_p @ xp + Gam_p * u
+    return np.array(us), ctl
 
 
-def test_a_naive_gain_swap_jumps():
-    """What the bumpless retune avoids: swapping the gains of a moving loop keeps f and jumps.
-    Measured against the sample-to-sample change the old controller would have made."""
-    d = LADRCDesign(order=2, b0=50.0, wo=400.0, wc=100.0, h=1e-3)
-    Phi_p, Gam_p = zoh_chain(2, 50.0, d.h)
+def test_retune_departs_from_the_old_course_no_faster_than_the_offset_decays():
+    """The stated bound over the 50 samples after a retune (paper design, 20 kHz sine, wc
+    4.44e6 -> 6e6): |u(k) - u_old(k)| <= 1.05 |delta| (1 - g^k) + |u_old(k) - u_old(k0-1)| / 10
+    with u_old the run without the retune, delta the offset at the call, g = exp(-wc' h): u
+    leaves the old controller's course from zero, continuously (the 5 % cover the new gains'
+    own reaction to the state's motion, 1.7 % at the first sample). Absorbing the change into f
+    (the earlier behaviour) or swapping the gains both break it at the first sample."""
+    k0, K = 2000, 50
+    u_old, _ = _paper_sine_run(lambda c: None, k0, K)
+    u_new, ctl = _paper_sine_run(lambda c: c.retune(wc=6e6), k0, K)
+    delta = ctl.offset / math.exp(-6e6 * 1e-8) ** K  # the offset at the call
+    g = math.exp(-6e6 * 1e-8)
+    k = np.arange(1, K + 1)
+    dev = np.abs(u_new[k0:] - u_old[k0:])
+    drift = np.abs(u_old[k0:] - u_old[k0 - 1]) / 10  # the old course's own motion, with room
+    bound = 1.05 * abs(delta) * (1 - g**k) + drift
+    assert np.all(dev <= bound), float(np.max(dev / bound))
+    assert dev[0] > 0.5 * abs(delta) * (1 - g)  # not vacuous: the first sample uses the room
 
-    def run(k):
-        ctl = d.runtime()
-        xp = np.zeros(2)
-        for _ in range(k):
-            u = ctl.step(1.0, xp[0])
-            xp = Phi_p @ xp + Gam_p * u
-        return ctl, xp, u
+    def absorbed(c):  # the earlier retune: f set so that the new law gives the last u
+        r, y, z, u = c._get()[3], c._get()[4], c.z, c.u
+        new = c.design.replace(wc=6e6)
+        k1, k2 = new.k
+        z[-1] = k1 * (r - z[0]) - k2 * z[1] - new.b0 * u
+        dm = new.discrete_matrices()
+        fresh = new.runtime()
+        fresh._install(dm.Phi @ z + dm.Gamma[:, 0] * u, z, u, r, y, None)
+        c.__dict__.update(fresh.__dict__)
 
-    ctl, xp, u = run(30)  # in the middle of the step response
-    old, _, _ = run(30)
-    du_old = old.step(1.0, xp[0]) - u
-    naive = d.replace(wc=40.0).runtime()
-    naive.reset(ctl.z_pred)
-    du_naive = naive.step(1.0, xp[0]) - u
-    ctl.retune(wc=40.0)
-    du_bumpless = ctl.step(1.0, xp[0]) - u
-    assert abs(du_naive - du_old) > 10 * abs(du_bumpless - du_old)
+    def swapped(c):
+        fresh = c.design.replace(wc=6e6).runtime()
+        fresh.reset(c.z_pred)
+        fresh._install(c.z_pred, c.z, c.u, 0.0, 0.0, None)
+        c.__dict__.update(fresh.__dict__)
+
+    for other in (absorbed, swapped):
+        u_o, _ = _paper_sine_run(other, k0, K)
+        assert abs(u_o[k0] - u_old[k0]) > 1.5 * bound[0], other.__name__
+
+
+def test_retune_rejects_bad_values_and_keeps_the_controller():
+    d = LADRCDesign(order=2, b0=2.0, wo=300.0, wc=100.0, h=1e-3)
+    ctl = d.runtime()
+    ctl.step(1.0, 0.1)
+    before = (ctl.z.tolist(), ctl.z_pred.tolist(), ctl.u, ctl.design)
+    for kw, exc in (({"wc": -1.0}, ValueError), ({"wo": math.nan}, ValueError), ({"b0": 0.0}, ValueError),
+                    ({"wc": "5"}, TypeError), ({"tau": 0.0}, ValueError), ({"wc": 1e9}, ValueError)):
+        with pytest.raises(exc):
+            ctl.retune(**kw)
+        assert (ctl.z.tolist(), ctl.z_pred.tolist(), ctl.u, ctl.design) == before

@@ -71,30 +71,39 @@ def _lit(x: float) -> str:
     return f"({float(x)!r})"
 
 
-def _affine(terms: list[tuple[float, str]]) -> str:
-    """Source of ``sum(c * v)``, skipping zeros and not multiplying by one."""
-    parts = []
-    for c, v in terms:
-        if c == 0.0:
-            continue
-        parts.append(v if c == 1.0 else f"{_lit(c)} * {v}")
+def _sum_source(terms: list[tuple[str | None, str]]) -> str:
+    """Source of ``c1 * v1 + c2 * v2 + ...`` (evaluated left to right in Python and in C).
+
+    ``terms`` are (coefficient text, or None for a unit coefficient, variable). The exported C
+    prints its update with these builders too, so that both evaluate the same operations in
+    the same order.
+    """
+    parts = [v if c is None else f"{c} * {v}" for c, v in terms]
     return " + ".join(parts) if parts else "0.0"
 
 
+def _affine(terms: list[tuple[float, str]]) -> str:
+    """Source of ``sum(c * v)`` with literal coefficients, skipping zeros, not multiplying by one."""
+    return _sum_source([(None if c == 1.0 else _lit(c), v) for c, v in terms if c != 0.0])
+
+
 def _law_sources(k, b0, p_on, c_ff, zs, ds) -> tuple[str, str]:
-    """Source of the control law without and with feedforward, in the operation order of the
-    compiled loop and of the exported C (the same text serves ``step`` and ``retune``)."""
+    """Source of the control law without and with feedforward (the same text serves ``step``,
+    ``retune`` and the exported C).
+
+    ``k``, ``b0`` and ``c_ff`` (the feedforward coefficients, None for a unit one) are source
+    text (literals or C names); ``zs``, ``ds`` the names of the estimate and the derivatives.
+    """
     n = len(k)
     p_src = "(r - y)" if p_on == "measured" else f"(r - {zs[0]})"
-    law = [f"{_lit(k[0])} * {p_src}"] + [f"{_lit(k[i])} * {zs[i]}" for i in range(1, n)] + [zs[n]]
-    plain = f"({' - '.join(law)}) / {_lit(b0)}"
-    # u0 = k1 (r - z1) + sum_{i>=2} (c_{i-1} r^(i-1) - k_i z_i) + c_n r^(n), left to right;
-    # c_n = 1: x * 1.0 == x, not multiplied
-    ff = f"{_lit(k[0])} * {p_src}"
+    law = [f"{k[0]} * {p_src}"] + [f"{k[i]} * {zs[i]}" for i in range(1, n)] + [zs[n]]
+    plain = f"({' - '.join(law)}) / {b0}"
+    # u0 = k1 (r - z1) + sum_{i>=2} (c_{i-1} r^(i-1) - k_i z_i) + c_n r^(n), left to right
+    ff = f"{k[0]} * {p_src}"
     for i in range(1, n):
-        ff = f"({ff} + ({_lit(c_ff[i])} * {ds[i - 1]} - {_lit(k[i])} * {zs[i]}))"
-    ff = f"{ff} + {ds[n - 1] if c_ff[n] == 1.0 else _lit(c_ff[n]) + ' * ' + ds[n - 1]}"
-    return plain, f"({ff} - {zs[n]}) / {_lit(b0)}"
+        ff = f"({ff} + ({_sum_source([(c_ff[i], ds[i - 1])])} - {k[i]} * {zs[i]}))"
+    ff = f"{ff} + {_sum_source([(c_ff[n], ds[n - 1])])}"
+    return plain, f"({ff} - {zs[n]}) / {b0}"
 
 
 def _generate_source(Phi, Gamma, H, L, k, b0, p_on, u_min, u_max, c_ff, du_max, decay) -> str:
@@ -108,7 +117,8 @@ def _generate_source(Phi, Gamma, H, L, k, b0, p_on, u_min, u_max, c_ff, du_max, 
     zs = [f"z{i}" for i in range(N)]
     ds = [f"d{j}" for j in range(1, n + 1)]
     cells = ", ".join(xs + zs + ["u", "rl", "yl", "dl", "o", "st"])
-    plain, ff = _law_sources(k, b0, p_on, c_ff, zs, ds)
+    plain, ff = _law_sources([_lit(v) for v in k], _lit(b0), p_on,
+                             [None if c == 1.0 else _lit(c) for c in c_ff], zs, ds)
     unpack = [
         "            try:",
         f"                {', '.join(ds)}, = r_derivatives",
@@ -345,14 +355,21 @@ class LADRCController:
         )
         ns: dict = {}
         exec(compile(src, f"<LADRCController order {design.order}>", "exec"), ns)  # noqa: S102
+        self._decay = decay
         self._design = design
         self._source = src
         self._make = ns["make"]
         self._law = ns["law"]
 
+    #: the number type of the state (a model of the exported float C runs the same code on
+    #: ``numpy.float32``)
+    _real = float
+
     def _install(self, x, z, u, r, y, d, o=0.0, st=0) -> None:
+        f = self._real
         self.step, self.step_applied, self._get = self._make(
-            tuple(x), tuple(z), float(u), float(r), float(y), d, float(o), int(st))
+            tuple(f(v) for v in x), tuple(f(v) for v in z), f(u), f(r), f(y),
+            None if d is None else tuple(f(v) for v in d), f(o), int(st))
 
     # ------------------------------------------------------------------ state
     def reset(self, z0=None, *, y: float | None = None, u: float | None = None) -> None:
@@ -431,15 +448,17 @@ class LADRCController:
         code computes it) gives ``u``, or the nearest value, is kept (when one step of ``f``
         moves the quotient by more than one unit of ``u``, ``u`` itself may be out of reach).
         """
-        b0 = self._design.b0
+        real = self._real
+        nextafter = math.nextafter if real is float else np.nextafter
+        b0, u = real(self._design.b0), real(u)
         f0 = -(b0 * u)
         best, err = f0, abs((0.0 - f0) / b0 - u)
-        for direction in (-math.inf, math.inf):
+        for direction in (real(-math.inf), real(math.inf)):
             f = f0
             for _ in range(4):
                 if err == 0.0:
                     return best
-                f = math.nextafter(f, direction)
+                f = nextafter(f, direction)
                 e = abs((0.0 - f) / b0 - u)
                 if e < err:
                     best, err = f, e
@@ -510,6 +529,11 @@ class LADRCController:
             changes["b0"] = check_nonzero("b0", b0)
         new = self._design.replace(**changes)
         tau = 1.0 / new.wc if tau is None else check_positive("tau", tau)
+        decay = math.exp(-new.h / tau)
+        if not decay < 1.0:
+            raise ValueError(f"tau must be a finite float > 0 short enough that exp(-h / tau) < 1 "
+                             f"(h = {new.h!r} s), got {tau!r}")
+        self._check_retuned(new)
         zs, xs, u, r, y, d, o, st = self._get()
         old_law = self._law
         v_old = old_law(r, y, d, zs) + o
@@ -518,9 +542,45 @@ class LADRCController:
         f = zs[n] + (self._design.b0 - new.b0) * u
         z_new = list(zs[:n]) + [f]
         x_new = list(xs[:n]) + [f]
-        self._build(new, math.exp(-new.h / tau))
+        self._build(new, decay)
         offset = v_old - self._law(r, y, d, z_new)
         self._install(x_new, z_new, u, r, y, d, offset, st)
+
+    def set_rate_limit(self, rate_limit: float | None) -> None:
+        """Set (or remove: None or +inf) the rate limit; the state is kept.
+
+        Parameters
+        ----------
+        rate_limit : float or None
+            Largest ``|du/dt|`` in control units per second (> 0).
+
+        Raises
+        ------
+        TypeError, ValueError
+            Not None, +inf or a finite float > 0.
+        """
+        if rate_limit is not None and not (isinstance(rate_limit, float) and rate_limit == math.inf):
+            rate_limit = check_positive("rate_limit", rate_limit)
+        else:
+            rate_limit = None
+        state = self._get()
+        self._rate_limit = rate_limit
+        self._build(self._design, self._decay)
+        self._install(*state[1::-1], *state[2:])
+
+    def _check_retuned(self, design: "LADRCDesign") -> None:
+        """Refuse a retuned design whose coefficients are not normal numbers of the state type."""
+        dm = design.discrete_matrices()
+        n = design.order
+        coefs = (("L", design.beta_current.tolist()), ("k", design.k.tolist()),
+                 ("Gamma", dm.Gamma[:n, 0].tolist()), ("b0", [design.b0]))
+        tiny = float(np.finfo(self._real).tiny)
+        big = float(np.finfo(self._real).max)
+        for name, vs in coefs:
+            for v in vs:
+                if not tiny <= abs(v) <= big:
+                    raise ValueError(f"retune: the coefficient {name} = {v!r} of the new design is "
+                                     f"not a normal {np.dtype(self._real).name} number")
 
     @property
     def z(self) -> np.ndarray:

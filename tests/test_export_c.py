@@ -1,5 +1,6 @@
-"""C export: the generated ``double`` code against the Python runtime, ``float`` against a derived
-error bound, the bumpless reset, atomic writes and the ``export`` verb's input checks.
+"""C export: the generated ``double`` code against the Python runtime, ``float`` against its
+bit-exact model and a derived error bound, the bumpless reset and retune, the non-finite-input
+policy, the fast-math guard, atomic writes and the ``export`` verb's input checks.
 
 The generated code is compiled once per module (one shared library holding every variant,
 ``cc -std=c99 -O2 -ffp-contract=off -Wall -Wextra -pedantic -Werror``) and called through ctypes.
@@ -21,6 +22,7 @@ import pytest
 from adrc_design import LADRCDesign
 from adrc_design.cli import main
 from adrc_design.export.c import check_out_dir, check_prefix, generate_c, write_c
+from adrc_design.export.precision import Float32Controller
 from adrc_design.paper import paper_actuator, paper_design, paper_hysteresis, paper_scenario
 
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
@@ -35,6 +37,8 @@ VARIANTS = {
     "paperlim": (PAPER, -1.0, 1.0),
     "o1meas": (LADRCDesign(order=1, b0=2.0, wo=300.0, wc=80.0, h=1e-3, p_on="measured"), -0.5, 2.0),
     "o3": (LADRCDesign(order=3, b0=-5.0, wo=60.0, wc=15.0, h=1e-3), None, 3.0),
+    "o2disc": (LADRCDesign(order=2, b0=30.0, wo=400.0, wc=90.0, h=1e-3,
+                           controller_tuning="discrete"), -2.0, 2.0),
 }
 
 
@@ -50,36 +54,76 @@ def _compile(sources: dict[str, str], out_dir) -> ctypes.CDLL:
 
 
 class _C:
-    """ctypes view of one exported controller (``prefix``, real type, state size)."""
+    """ctypes view of one exported controller, with the runtime's method names."""
 
-    def __init__(self, lib, prefix, real, n_states):
+    def __init__(self, lib, prefix, real, n):
+        N = n + 1
         self.real = real
+        self.n = n
+
+        class Coefs(ctypes.Structure):
+            _fields_ = [("L", real * N), ("K", real * n), ("B0", real), ("G", real * n),
+                        ("decay", real), ("wo", ctypes.c_double), ("wc", ctypes.c_double),
+                        ("b0", ctypes.c_double)]
 
         class State(ctypes.Structure):
-            _fields_ = [("z", real * n_states), ("x", real * n_states), ("u", real)]
+            _fields_ = [("z", real * N), ("x", real * N), ("u", real), ("offset", real),
+                        ("du", real), ("rate_on", ctypes.c_int), ("r", real), ("y", real),
+                        ("d", real * n), ("has_d", ctypes.c_int), ("status", ctypes.c_uint),
+                        ("c", Coefs)]
 
         self.state = State()
-        self._init = getattr(lib, f"{prefix}_init")
-        self._reset = getattr(lib, f"{prefix}_reset")
-        self._step = getattr(lib, f"{prefix}_step")
-        self._reset.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
-        self._step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
-        self._step.restype = ctypes.c_double
-        self._init.argtypes = [ctypes.c_void_p]
+        self.ref = ctypes.byref(self.state)
+        dbl, vp, dp = ctypes.c_double, ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)
+        sig = {"init": ([vp], None), "reset": ([vp, dbl, dbl], ctypes.c_int),
+               "step": ([vp, dbl, dbl], dbl), "step_ff": ([vp, dbl, dbl, dp], dbl),
+               "step_applied": ([vp, dbl, dbl, dbl], dbl),
+               "step_ff_applied": ([vp, dbl, dbl, dp, dbl], dbl),
+               "set_rate_limit": ([vp, dbl], ctypes.c_int),
+               "retune": ([vp, dbl, dbl, dbl], ctypes.c_int),
+               "retune_tau": ([vp, dbl, dbl, dbl, dbl], ctypes.c_int)}
+        self.f = {}
+        for name, (args, res) in sig.items():
+            fn = getattr(lib, f"{prefix}_{name}")
+            fn.argtypes, fn.restype = args, res
+            self.f[name] = fn
         self.init()
 
+    @staticmethod
+    def _d(rd):
+        return None if rd is None else (ctypes.c_double * len(rd))(*rd)
+
     def init(self):
-        self._init(ctypes.byref(self.state))
+        self.f["init"](self.ref)
 
     def reset(self, y, u):
-        self._reset(ctypes.byref(self.state), y, u)
+        return self.f["reset"](self.ref, y, u)
 
-    def step(self, r, y):
-        return self._step(ctypes.byref(self.state), r, y)
+    def step(self, r, y, rd=None):
+        if rd is None:
+            return self.f["step"](self.ref, r, y)
+        return self.f["step_ff"](self.ref, r, y, self._d(rd))
+
+    def step_applied(self, r, y, ua, rd=None):
+        if rd is None:
+            return self.f["step_applied"](self.ref, r, y, ua)
+        return self.f["step_ff_applied"](self.ref, r, y, self._d(rd), ua)
+
+    def set_rate_limit(self, rate):
+        return self.f["set_rate_limit"](self.ref, rate)
+
+    def retune(self, wo, wc, b0, tau=None):
+        if tau is None:
+            return self.f["retune"](self.ref, wo, wc, b0)
+        return self.f["retune_tau"](self.ref, wo, wc, b0, tau)
+
+    @property
+    def status(self):
+        return self.state.status
 
     def run(self, r, y):
-        ref = ctypes.byref(self.state)
-        return np.array([self._step(ref, a, b) for a, b in zip(r.tolist(), y.tolist())])
+        step = self.f["step"]
+        return np.array([step(self.ref, a, b) for a, b in zip(r.tolist(), y.tolist())])
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +141,7 @@ def lib(tmp_path_factory):
 def _controller(lib, name, prec="double"):
     d = VARIANTS[name][0]
     real = ctypes.c_double if prec == "double" else ctypes.c_float
-    return _C(lib, f"{name}_{prec[0]}", real, d.order + 1)
+    return _C(lib, f"{name}_{prec[0]}", real, d.order)
 
 
 def _random_inputs(seed, n=2000, scale=1.0):
@@ -115,6 +159,65 @@ def paper_loop():
                               hysteresis=paper_hysteresis())
 
 
+def _script(design, lo, hi, seed, n_ops=1500, retune_at=(500, 1000)):
+    """Random operations exercising the whole API: plain, feedforward and applied-u samples,
+    non-finite inputs, rate limits on and off, retunes (wo, wc and b0 together) and resets."""
+    rng = np.random.default_rng(seed)
+    n = design.order
+    scale_u = 0.8 * min(abs(v) for v in (lo, hi) if v is not None) if (lo, hi) != (None, None) else 1.0
+    ops = []
+    for k in range(n_ops):
+        r, y = (float(v) for v in rng.uniform(-1, 1, 2) * 1e-2)
+        rd = tuple(float(v) for v in rng.standard_normal(n) * (10.0 * design.wc) ** np.arange(1, n + 1) * 1e-4)
+        if k in retune_at:
+            f = rng.uniform(0.7, 1.4, 3)
+            ops.append(("retune", design.wo * f[0], design.wc * f[1], design.b0 * f[2]))
+        elif k % 211 == 17:
+            ops.append(("rate", float(rng.choice([math.inf, 0.05 * scale_u / design.h]))))
+        elif k % 397 == 50:
+            ops.append(("reset", r, float(rng.uniform(-scale_u, scale_u))))
+        kind = k % 4
+        if k % 53 == 7:  # a non-finite input somewhere
+            bad = [math.nan, math.inf, -math.inf][k % 3]
+            if kind == 0:
+                r = bad
+            elif kind == 1:
+                y = bad
+            elif kind == 2:
+                rd = (bad,) + rd[1:]
+        ua = float(rng.uniform(-scale_u, scale_u)) if kind == 3 else None
+        if k % 53 == 7 and kind == 3:
+            ua = math.nan
+        ops.append(("step", r, y, rd if kind in (1, 2) else None, ua))
+    return ops
+
+
+def _play(ctl, ops, is_c):
+    """Apply a script; returns the u and status of every step."""
+    out = []
+    for op in ops:
+        if op[0] == "retune":
+            if is_c:
+                assert ctl.retune(*op[1:]) == 0
+            else:
+                ctl.retune(wo=op[1], wc=op[2], b0=op[3])
+        elif op[0] == "rate":
+            if is_c:
+                assert ctl.set_rate_limit(op[1]) == 0
+            else:
+                ctl.set_rate_limit(op[1])
+        elif op[0] == "reset":
+            if is_c:
+                assert ctl.reset(op[1], op[2]) == 0
+            else:
+                ctl.reset(y=op[1], u=op[2])
+        else:
+            _, r, y, rd, ua = op
+            u = ctl.step(r, y, rd) if ua is None else ctl.step_applied(r, y, ua, rd)
+            out.append((u, int(ctl.status)))
+    return np.array([o[0] for o in out]), np.array([o[1] for o in out])
+
+
 # ----------------------------------------------------------------------------- generation
 def test_prefix_must_be_a_c_identifier():
     assert check_prefix("adrc") == "adrc" and check_prefix("piezo_x2") == "piezo_x2"
@@ -125,13 +228,17 @@ def test_prefix_must_be_a_c_identifier():
         check_prefix(3)
 
 
-def test_header_records_the_design_and_the_toolkit_version():
+def test_header_records_the_design_the_api_and_the_policies():
     code = generate_c(PAPER, u_min=-1.0, u_max=1.0)
     h = code.header
     for text in ("order n = 2", f"b0 = {PAPER.b0!r}", f"wo = {PAPER.wo!r}", f"wc = {PAPER.wc!r}",
                  f"h = {PAPER.h!r}", "u in [-1.0, 1.0]", "p_on = estimate", "continuous gains",
-                 importlib.metadata.version("adrc-design")):
+                 importlib.metadata.version("adrc-design"), "adrc_step_ff(s, r, y, rd)",
+                 "adrc_step_applied(s, r, y, ua)", "adrc_set_rate_limit(s, rate)",
+                 "adrc_retune(s, wo, wc, b0)", "Non-finite input", "ADRC_NONFINITE_INPUT",
+                 "Bumpless retune", "-ffast-math"):
         assert text in h, text
+    assert "exact discrete gains" in generate_c(VARIANTS["o2disc"][0]).header
     assert set(code.files()) == {"adrc.h", "adrc.c"}
     # no dynamic memory, no header beyond the C library's
     includes = [ln for ln in code.source.splitlines() + h.splitlines() if ln.startswith("#include")]
@@ -141,12 +248,39 @@ def test_header_records_the_design_and_the_toolkit_version():
 
 
 def test_generated_sums_keep_the_runtime_order():
-    """The sympy printer keeps the runtime's left-to-right order (nested parentheses)."""
+    """C and the runtime print the update from the same text builders (left-to-right sums)."""
     src = generate_c(PAPER).source
-    assert "v = ((c_K1*(r - z1) - c_K2*z2) - z3)/c_B0;" in src
-    assert "s->x[0] = ((z1 + c_PHI12*z2) + c_PHI13*z3) + c_G1*v;" in src
+    assert "return (c->K[0] * (r - z0) - c->K[1] * z1 - z2) / c->B0;" in src
+    assert "s->x[0] = z0 + c_PHI12 * z1 + c_PHI13 * z2 + s->c.G[0] * u;" in src
     rt = PAPER.runtime().source
     assert "v = ((19753086419753.082) * (r - z0) - (8888888.888888888) * z1 - z2) / (17800000000.0)" in rt
+
+
+def test_retune_is_printed_from_the_symbolic_core():
+    """The C retune's expressions are the core's closed forms (n = 2: Miklosovic et al. 2006's
+    L_c, the (s + wc)^2 gains, Gamma = [b0 h^2 / 2, b0 h])."""
+    src = generate_c(PAPER).source
+    for text in ("c.L[0] = (double)(d*(beta*(beta + 1) + 1));",
+                 "c.L[1] = (double)(pow(d, 2)*((3.0/2.0)*beta + 3.0/2.0)/h);",
+                 "c.L[2] = (double)(pow(d, 3)/pow(h, 2));", "c.K[0] = (double)(pow(wc, 2));",
+                 "c.K[1] = (double)(2*wc);", "c.G[0] = (double)((1.0/2.0)*b0*pow(h, 2));",
+                 "d = -expm1(-wo * h);"):
+        assert text in src, text
+    disc = generate_c(VARIANTS["o2disc"][0]).source  # Kp = (1 - g)^2 / h^2, Kd = (1 - g)(3 + g) / 2h
+    assert "c.K[0] = (double)(pow(d_gamma, 2)/pow(h, 2));" in disc
+    assert "c.K[1] = (double)(d_gamma*((1.0/2.0)*gam + 3.0/2.0)/h);" in disc
+
+
+@needs_cc
+def test_fast_math_is_refused_unless_allowed(tmp_path):
+    (tmp_path / "adrc.h").write_text(generate_c(PAPER).header)
+    (tmp_path / "adrc.c").write_text(generate_c(PAPER).source)
+    base = [CC, "-std=c99", "-fsyntax-only", str(tmp_path / "adrc.c")]
+    bad = subprocess.run(base + ["-ffast-math"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "must not be compiled with -ffast-math" in bad.stderr
+    ok = subprocess.run(base + ["-ffast-math", "-DADRC_ALLOW_FAST_MATH"], capture_output=True,
+                        text=True)
+    assert ok.returncode == 0, ok.stderr
 
 
 # ----------------------------------------------------------------------------- double
@@ -158,11 +292,65 @@ def test_double_is_bit_identical_to_the_runtime_on_random_inputs(lib, name):
     ctl = d.runtime(u_min=lo, u_max=hi)
     u_py = np.array([ctl.step(a, b) for a, b in zip(r.tolist(), y.tolist())])
     u_c = _controller(lib, name).run(r, y)
-    rel = np.max(np.abs(u_c - u_py)) / np.max(np.abs(u_py))
-    assert rel <= 1e-12
     assert np.array_equal(u_c, u_py)  # bit-identical: same operations in the same order
     if lo is not None or hi is not None:
         assert np.any((u_py == lo) | (u_py == hi))  # the limits were exercised
+
+
+@needs_cc
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_the_whole_api_agrees_with_the_runtime(lib, name):
+    """Feedforward, applied u, rate limit, retune, reset and non-finite inputs on one random
+    script: double equals the runtime bit for bit up to the first retune and to 1e-12 after it
+    (the C computes the new coefficients itself); the status words agree throughout."""
+    d, lo, hi = VARIANTS[name]
+    ops = _script(d, lo, hi, seed=len(name))
+    first = next(i for i, op in enumerate([o for o in ops if o[0] in ("step", "retune")])
+                 if op[0] == "retune")
+    u_py, st_py = _play(d.runtime(u_min=lo, u_max=hi), ops, False)
+    c = _controller(lib, name)
+    u_c, st_c = _play(c, ops, True)
+    assert np.array_equal(u_c[:first], u_py[:first])
+    scale = np.max(np.abs(u_py))
+    assert np.max(np.abs(u_c - u_py)) <= 1e-12 * scale
+    assert np.array_equal(st_c, st_py)
+    seen = set(st_py.tolist())  # every status was exercised
+    assert any(s & 4 for s in seen) and any(s & 2 for s in seen)
+    assert any(s & 1 for s in seen) or (lo, hi) == (None, None)
+
+
+@needs_cc
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_retuned_coefficients_equal_the_runtimes(lib, name):
+    """C computes the coefficients of the new design from the printed closed forms; the
+    runtime's come from the lambdified ones (both from the symbolic core): equal to 1e-12."""
+    d, lo, hi = VARIANTS[name]
+    c = _controller(lib, name)
+    for f in ((1.3, 0.8, 1.1), (0.75, 1.2, 0.9)):
+        new = d.replace(wo=d.wo * f[0], wc=d.wc * f[1], b0=d.b0 * f[2])
+        assert c.retune(new.wo, new.wc, new.b0) == 0
+        want = {"L": new.beta_current, "K": new.k, "G": new.discrete_matrices().Gamma[:d.order, 0]}
+        for key, ref in want.items():
+            np.testing.assert_allclose(list(getattr(c.state.c, key)), ref, rtol=1e-12, atol=0)
+        assert c.state.c.B0 == new.b0 and c.state.c.decay == pytest.approx(math.exp(-new.wc * new.h), rel=1e-15)
+
+
+@needs_cc
+def test_retune_refuses_what_the_runtime_refuses(lib):
+    c = _controller(lib, "paperlim")
+    c.step(1e-4, 0.0)
+    before = bytes(c.state)
+    ctl = PAPER.runtime(u_min=-1.0, u_max=1.0)
+    for wo, wc, b0, tau in ((math.nan, PAPER.wc, PAPER.b0, None), (PAPER.wo, -1.0, PAPER.b0, None),
+                            (PAPER.wo, PAPER.wc, 0.0, None), (PAPER.wo, PAPER.wo * 20, PAPER.b0, None),
+                            (3e8, 1e8, PAPER.b0, None), (PAPER.wo, PAPER.wc, PAPER.b0, 0.0),
+                            (PAPER.wo, PAPER.wc, PAPER.b0, 1e300)):
+        assert c.retune(wo, wc, b0, tau) == -1
+        assert bytes(c.state) == before
+        with pytest.raises(ValueError):
+            ctl.retune(wo=wo, wc=wc, b0=b0, tau=tau)
+    assert c.set_rate_limit(0.0) == -1 and c.set_rate_limit(math.nan) == -1
+    assert c.reset(math.nan, 0.0) == -1 and bytes(c.state) == before
 
 
 @needs_cc
@@ -176,58 +364,91 @@ def test_double_is_bit_identical_on_the_paper_closed_loop(lib, paper_loop):
 
 
 @needs_cc
-def test_init_is_the_zero_state(lib):
+def test_init_is_the_zero_state_of_the_exported_design(lib):
     c = _controller(lib, "paper")
     c.step(0.3, 0.1)
+    c.retune(PAPER.wo, 2 * PAPER.wc, PAPER.b0)
     c.init()
     assert list(c.state.z) == [0.0] * 3 and list(c.state.x) == [0.0] * 3 and c.state.u == 0.0
+    assert list(c.state.c.K) == PAPER.k.tolist() and c.state.offset == 0.0
     assert c.step(0.0, 0.0) == 0.0
 
 
-# ----------------------------------------------------------------------------- bumpless reset
+# ----------------------------------------------------------------------------- bumpless
 @needs_cc
 @pytest.mark.parametrize("name", ["paperlim", "o1meas", "o3"])
-def test_bumpless_reset(lib, name):
-    """reset(y, u): z = x = [y, 0, ..., -b0 u]; zero innovation; the next step(y, y) returns u."""
+@pytest.mark.parametrize("prec", ["double", "float"])
+def test_bumpless_reset(lib, name, prec):
+    """reset(y, u) sets the runtime's rest state (z = x = [y, 0, ..., f], f = -b0 u or the
+    neighbour for which the law gives u): the next step(y, y) returns u, and r = y keeps it."""
     d, lo, hi = VARIANTS[name]
-    N = d.order + 1
-    c = _controller(lib, name)
+    c = _controller(lib, name, prec)
+    ref = (d.runtime if prec == "double" else lambda **kw: Float32Controller(d, **kw))(
+        u_min=lo, u_max=hi)
     rng = np.random.default_rng(5)
     for y, u in zip(rng.uniform(-0.7, 0.7, 20).tolist(), rng.uniform(-0.4, 0.4, 20).tolist()):
         c.run(*_random_inputs(1, 50))  # some history, which the reset must erase
-        c.reset(y, u)
-        assert list(c.state.x) == [y] + [0.0] * (N - 2) + [-(d.b0 * u)]
-        assert list(c.state.z) == list(c.state.x) and c.state.u == u
+        assert c.reset(y, u) == 0
+        ref.reset(y=y, u=u)
+        assert list(c.state.x) == ref.z_pred.tolist() and list(c.state.z) == ref.z.tolist()
         u1 = c.step(y, y)
-        assert c.state.z[0] == y  # zero innovation: the estimate did not move
-        assert abs(u1 - u) <= 4 * np.spacing(abs(u))  # the held control, to a rounding
+        assert u1 == ref.step(y, y)
+        assert c.state.z[0] == c.state.x[0] or prec == "float"
+        if prec == "double":
+            assert abs(u1 - u) <= math.ulp(u)  # the held control, to the last bit
         # holding r = y keeps it: the reset state is the update's fixed point
         us = c.run(np.full(500, y), np.full(500, y))
-        assert np.max(np.abs(us - u)) <= 1e-9 * max(1.0, abs(u))
-        # a reference step adds the proportional term k1 (r - y) / b0 only
-        c.reset(y, u)
-        dr = 0.01 * abs(d.b0 / d.k[0])  # a 0.01 control-unit step, inside the limits
-        u2 = c.step(y + dr, y)
-        assert u2 == pytest.approx(u + d.k[0] * dr / d.b0, rel=1e-9, abs=1e-12)
+        assert np.max(np.abs(us - u1)) <= 1e-9 * max(1.0, abs(u)) * (1 if prec == "double" else 1e4)
 
 
 @needs_cc
-def test_reset_equals_the_runtime_restarted_at_the_rest_state(lib):
-    """C reset(y, u) then any inputs == runtime.reset([y, 0, -b0 u]) then the same inputs, bit for bit;
-    a u beyond the limits is limited first."""
+def test_reset_limits_a_u_beyond_the_limits(lib):
     c = _controller(lib, "paperlim")
-    ctl = PAPER.runtime(u_min=-1.0, u_max=1.0)
-    r, y = _random_inputs(9, 500, 1e-3)
-    for y0, u0 in ((0.2, 0.3), (-0.1, 5.0)):
-        c.reset(y0, u0)
-        ul = min(max(u0, -1.0), 1.0)
-        assert c.state.u == ul
-        ctl.reset([y0, 0.0, -(PAPER.b0 * ul)])
-        u_py = np.array([ctl.step(a, b) for a, b in zip(r.tolist(), y.tolist())])
-        assert np.array_equal(c.run(r, y), u_py)
+    assert c.reset(-0.1, 5.0) == 0 and c.state.u == 1.0
+
+
+@needs_cc
+@pytest.mark.parametrize("prec", ["double", "float"])
+def test_retune_is_bumpless_in_c(lib, prec):
+    """C retune: the estimate kept, the offset the runtime's (to 1e-12 in double; the float
+    model's in float), and the next 50 samples on the paper sine equal the runtime's."""
+    c = _controller(lib, "paper", prec)
+    ref = PAPER.runtime() if prec == "double" else Float32Controller(PAPER)
+    Phi, Gam = PAPER.discrete_matrices().Phi[:2, :2], PAPER.discrete_matrices().Gamma[:2, 0]
+    w = 2 * math.pi * 20e3
+    xp = np.zeros(2)
+    for k in range(2050):
+        if k == 2000:
+            z_before = list(c.state.z)
+            assert c.retune(PAPER.wo, 6e6, PAPER.b0) == 0
+            ref.retune(wc=6e6)
+            assert list(c.state.z) == z_before
+            tol = 1e-12 if prec == "double" else 1e-6
+            assert c.state.offset == pytest.approx(float(ref.offset), rel=tol)
+        r = 0.7 * math.sin(w * k * PAPER.h)
+        u, u_ref = c.step(r, xp[0]), ref.step(r, xp[0])
+        assert u == pytest.approx(u_ref, rel=1e-12 if prec == "double" else 1e-4, abs=1e-12)
+        xp = Phi @ xp + Gam * u
 
 
 # ----------------------------------------------------------------------------- float
+@needs_cc
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_float_equals_its_bit_exact_model(lib, name):
+    """The float C and Float32Controller (the runtime's text on float32) agree bit for bit on
+    the whole API, non-finite inputs included, up to the first retune (whose coefficients each
+    side computes in double: equal to a float rounding after it)."""
+    d, lo, hi = VARIANTS[name]
+    ops = _script(d, lo, hi, seed=7 + len(name))
+    first = next(i for i, op in enumerate([o for o in ops if o[0] in ("step", "retune")])
+                 if op[0] == "retune")
+    u_m, st_m = _play(Float32Controller(d, u_min=lo, u_max=hi), ops, False)
+    u_c, st_c = _play(_controller(lib, name, "float"), ops, True)
+    assert np.array_equal(u_c[:first], u_m[:first]) and np.array_equal(st_c[:first], st_m[:first])
+    assert np.max(np.abs(u_c - u_m)) <= 1e-5 * np.max(np.abs(u_m))
+    assert np.all(np.isfinite(u_c))
+
+
 def _float_bound(design, r, y, u_min, u_max):
     """First-order bound on |u_float(k) - u_double(k)| of the generated float code.
 
@@ -460,3 +681,4 @@ def _main_code(argv):
         return main(argv)
     except SystemExit as exc:  # argparse errors (wrong type, missing, bad choice)
         return exc.code
+

@@ -140,6 +140,9 @@ VARIANTS = [
      SignalRanges(1.0, (50.0,), 30.0)),
     ("o3", LADRCDesign(order=3, b0=-5.0, wo=60.0, wc=15.0, h=1e-3), 48, None, 3.0,
      SignalRanges(1.0, (30.0, 900.0, 5e3), 2e3)),
+    # a reset at 4 of 5 needs f = -10, beyond the given z2 range 1.25 (x 4 headroom)
+    ("o1reset", LADRCDesign(order=1, b0=2.5, wo=200.0, wc=50.0, h=1e-3), 32, -5.0, 5.0,
+     SignalRanges(1.0, (1.25,), 5.5)),
 ]
 PLANS = {name: fixed_point_plan(d, W, rg, u_min=lo, u_max=hi)
          for name, d, W, lo, hi, rg in VARIANTS}
@@ -157,21 +160,22 @@ class _Q:
         N = plan.n_states
 
         class State(ctypes.Structure):
-            _fields_ = [("z", w * N), ("x", w * N), ("u", w)]
+            _fields_ = [("z", w * N), ("x", w * N), ("u", w), ("du", w), ("rate_on", ctypes.c_int),
+                        ("status", ctypes.c_uint)]
 
         self.s = State()
         self.ref = ctypes.byref(self.s)
         self.init = lambda: getattr(lib, f"{name}_init")(self.ref)
-        self._step_q = getattr(lib, f"{name}_step_q")
-        self._step_q.argtypes = [ctypes.c_void_p, w, w]
-        self._step_q.restype = w
-        self._reset_q = getattr(lib, f"{name}_reset_q")
-        self._reset_q.argtypes = [ctypes.c_void_p, w, w]
-        self._step = getattr(lib, f"{name}_step")
-        self._step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
-        self._step.restype = ctypes.c_double
-        self._reset = getattr(lib, f"{name}_reset")
-        self._reset.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+        vp, dbl = ctypes.c_void_p, ctypes.c_double
+        for attr, cname, args, res in (
+                ("_step_q", "step_q", [vp, w, w], w), ("_reset_q", "reset_q", [vp, w, w], None),
+                ("_step_applied_q", "step_applied_q", [vp, w, w, w], w),
+                ("_step", "step", [vp, dbl, dbl], dbl), ("_reset", "reset", [vp, dbl, dbl], ctypes.c_int),
+                ("_step_applied", "step_applied", [vp, dbl, dbl, dbl], dbl),
+                ("_set_rate_limit", "set_rate_limit", [vp, dbl], ctypes.c_int)):
+            fn = getattr(lib, f"{name}_{cname}")
+            fn.argtypes, fn.restype = args, res
+            setattr(self, attr, fn)
         self.N = N
         self.init()
 
@@ -301,3 +305,118 @@ def test_fixed_point_bumpless_reset():
         u1 = m.step(y, y)
         assert m.s["e"] == 0  # zero innovation
         assert abs(u1 - u) <= 4 * fu.lsb + abs(fu.to_float(fu.quantize(u)) - u)
+
+
+# ----------------------------------------------------------------------------- the fuller API
+def _fixed_script(plan, seed, n_ops=1200):
+    """Random double inputs over the whole API: plain and applied-u samples, non-finite inputs,
+    rate limits on and off and resets (within the limits)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = plan.u_limits_float
+    um = 0.8 * min([abs(v) for v in (lo, hi) if v is not None] or [1.0])
+    pos = plan.ranges.position
+    ops = []
+    for k in range(n_ops):
+        r, y = (float(v) for v in rng.uniform(-0.5, 0.5, 2) * pos)
+        if k % 173 == 11:
+            ops.append(("rate", float(rng.choice([math.inf, 0.02 * um / plan.design["h"]]))))
+        if k % 311 == 40:
+            ops.append(("reset", r, float(rng.uniform(-um, um))))
+        if k % 41 == 5:
+            bad = [math.nan, math.inf, -math.inf][k % 3]
+            r, y = (bad, y) if k % 2 else (r, bad)
+        ua = float(rng.uniform(-um, um)) if k % 3 == 2 else None
+        if k % 97 == 8:
+            ua = math.nan
+        ops.append(("step", r, y, ua))
+    return ops
+
+
+@needs_cc
+@pytest.mark.parametrize("name", [v[0] for v in VARIANTS])
+def test_the_whole_api_agrees_with_the_model(qlib, name):
+    """Reset, rate limit, applied u, non-finite inputs: C and the model word for word, status too."""
+    plan = PLANS[name]
+    c = _Q(qlib, name, plan)
+    m = FixedPointController(plan)
+    seen = set()
+    for op in _fixed_script(plan, seed=len(name)):
+        if op[0] == "rate":
+            assert c._set_rate_limit(c.ref, op[1]) == 0
+            m.set_rate_limit(op[1])
+        elif op[0] == "reset":
+            assert c._reset(c.ref, op[1], op[2]) == 0
+            m.reset(op[1], op[2])
+        else:
+            _, r, y, ua = op
+            if ua is None:
+                assert c._step(c.ref, r, y) == m.step(r, y)
+            else:
+                assert c._step_applied(c.ref, r, y, ua) == m.step_applied(r, y, ua)
+            assert c.s.status == m.status
+            seen.add(m.status)
+        assert c.state() == m.state
+    assert any(st & 4 for st in seen) and any(st & 2 for st in seen)
+    assert c._reset(c.ref, math.nan, 0.0) == -1 and c._set_rate_limit(c.ref, -1.0) == -1
+    assert c.state() == m.state
+    with pytest.raises(ValueError):
+        m.reset(math.nan, 0.0)
+
+
+@needs_cc
+def test_reset_of_a_held_control_near_the_limit_returns_it(qlib):
+    """Order 1, b0 = 2.5, u in [-5, 5], ranges 1, 1.25, 5.5, W = 32: reset(y=0, u=4) then
+    step(0, 0) returns 4.0 (f = -10 needs the z2 format widened to |b0| u_max)."""
+    plan = PLANS["o1reset"]
+    assert plan.formats["z2"].max_value >= 2.5 * 5.0
+    assert any("widened" in note for note in plan.notes)
+    m = FixedPointController(plan)
+    m.reset(0.0, 4.0)
+    assert m.step(0.0, 0.0) == 4.0
+    c = _Q(qlib, "o1reset", plan)
+    c._reset(c.ref, 0.0, 4.0)
+    assert c._step(c.ref, 0.0, 0.0) == 4.0
+
+
+@pytest.mark.parametrize("name", ["o1m", "o3", "o1reset", "q24"])
+def test_reset_is_exact(name):
+    """reset(y, u) then step(y, y) returns the word of u itself whenever one step of the f word
+    moves the law at rest by at most one u word (the reset picks the f whose law gives u), and
+    the nearest reachable word otherwise (one f step = |KV_N| 2^-shift u words, derived from
+    the plan; o3's formats give 1.6)."""
+    plan = PLANS[name]
+    m = FixedPointController(plan)
+    fu, fp = plan.formats["u"], plan.signal_format("y")
+    N = plan.n_states
+    spacing = Fraction(abs(plan.coefficients[f"KV{N}"].q)) / Fraction(2) ** plan.law_shift()
+    lo, hi = plan.u_limits_float
+    rng = np.random.default_rng(1)
+    us = rng.uniform(-1.0 if lo is None else lo, 1.0 if hi is None else hi, 300)
+    ys = rng.uniform(-0.5, 0.5, 300) * plan.ranges.position
+    worst = 0
+    for y, u in zip(ys.tolist(), us.tolist()):
+        m.reset(y, u)
+        miss = abs(m.step_q(fp.quantize(y), fp.quantize(y)) - fu.quantize(u))
+        worst = max(worst, miss)
+        # the reachable words round(k spacing) leave gaps of at most ceil(spacing)
+        assert miss <= math.ceil(spacing) // 2
+    assert worst == 0 or spacing > 1
+
+
+@pytest.mark.parametrize("ranges", [SignalRanges(1e300, (1.0, 1.0), 1.0),
+                                    SignalRanges(1e300, (1e300, 1e300), 1e300),
+                                    SignalRanges(1.0, (1.0, 1.0), 1e300)])
+def test_ranges_that_cannot_represent_the_design_are_refused(ranges):
+    """Formats in which a term of the update is identically zero even at 64 bits, or that do not
+    resolve the limits: refused, naming the ranges as the caller names them."""
+    d = LADRCDesign(order=2, b0=3.0, wo=300.0, wc=100.0, h=1e-3)
+    with pytest.raises(ValueError, match="--ranges .*cannot represent the design"):
+        fixed_point_plan(d, 32, ranges, u_min=-1.0, u_max=1.0, names={"ranges": "--ranges"})
+
+
+def test_a_term_lost_only_to_the_word_length_is_a_note():
+    """The paper design at W = 16 loses PHI13 * z3 -> x1 (h^2/2 times the z3 format is below the
+    position LSB); at 64 bits nothing is lost: a note for the precision check, no refusal."""
+    plan = fixed_point_plan(PAPER, 16, PAPER_RANGES, u_min=-1.0, u_max=1.0)
+    assert any("W = 16" in n and "PHI13 * z3 -> x1 rounds to zero" in n for n in plan.notes)
+    assert not any("rounds to zero" in n for n in fixed_point_plan(PAPER, 64, PAPER_RANGES).notes)

@@ -17,6 +17,8 @@ HELP = "write C99 code (PREFIX.h, PREFIX.c) of a discrete LADRC design: double, 
 
 #: largest plant order exported (the symbolic derivation and the code grow with n)
 MAX_ORDER = 6
+#: how the library's parameters are called on this command line
+_NAMES = {"ranges": "--ranges", "u_min": "--u-min", "u_max": "--u-max", "word_bits": "--word-bits"}
 #: at most this many samples in the closed loop that records the default ranges
 _MAX_RANGE_STEPS = 5_000_000
 
@@ -191,7 +193,8 @@ def run(args: argparse.Namespace) -> int:
 
         ranges = (_parse_ranges(args.ranges, design.order) if args.ranges is not None
                   else _paper_ranges(design, u_min, u_max, say))
-        plan = fixed_point_plan(design, W, ranges, u_min=u_min, u_max=u_max, headroom_bits=hb)
+        plan = fixed_point_plan(design, W, ranges, u_min=u_min, u_max=u_max, headroom_bits=hb,
+                                names=_NAMES)
     code = generate_c(design, u_min=u_min, u_max=u_max, prefix=args.prefix,
                       precision=args.precision, plan=plan)
     files = write_c(code, args.out)

@@ -152,29 +152,19 @@ def _float_lit(x: float) -> str:
     return _float32(x).hex() + "f"
 
 
-def _coefficients(design: "LADRCDesign"):
-    """Runtime coefficients and the structure of the ZOH model (from the symbolic core)."""
-    from .fixed import _structure
-
+def _coefficient_values(design: "LADRCDesign") -> dict:
+    """The runtime's coefficients: ``L`` (n+1), ``K`` (n), ``G`` (the n nonzero entries of
+    ``Gamma``), each a list of floats (all from the symbolic core)."""
     n = design.order
-    N = n + 1
     try:
         dm = design.discrete_matrices()
         L, k = design.beta_current, design.k
     except (OverflowError, ZeroDivisionError) as exc:
         raise InvalidParameterError(f"the design's coefficients overflow ({exc}): b0, wo, wc or h "
-                                    "(--b0, --wo, --wc, --h) out of a usable range") from None
-    phi_s, gam_s = _structure(n)
-    vals = {f"L{i + 1}": float(L[i]) for i in range(N)}
-    vals.update({f"K{i + 1}": float(k[i]) for i in range(n)})
-    vals["B0"] = float(design.b0)
-    for i in range(N):
-        for j in range(N):
-            if phi_s[i][j] is None:
-                vals[_phi_name(i, j, N)] = float(dm.Phi[i, j])
-        if gam_s[i] is None:
-            vals[f"G{i + 1}"] = float(dm.Gamma[i, 0])
-    return vals, phi_s, gam_s
+                                    "out of a usable range") from None
+    return {"L": [float(v) for v in L], "K": [float(v) for v in k],
+            "G": [float(dm.Gamma[i, 0]) for i in range(n)], "B0": [float(design.b0)],
+            "PHI": [float(dm.Phi[i, j]) for i in range(n + 1) for j in range(i + 1, n + 1)]}
 
 
 def _phi_name(i: int, j: int, N: int) -> str:
@@ -182,17 +172,19 @@ def _phi_name(i: int, j: int, N: int) -> str:
 
 
 def _check_coefficients(vals: dict, precision: str) -> None:
-    for name, v in vals.items():
-        if not math.isfinite(v) or v == 0.0 or abs(v) < 2.2250738585072014e-308:
-            raise InvalidParameterError(
-                f"coefficient {name} = {v!r} of the design is not a finite, normal double: "
-                "b0, wo, wc or h (--b0, --wo, --wc, --h) out of a usable range")
-        if precision == "float":
-            f = _float32(v)
-            if not math.isfinite(f) or abs(f) < 1.1754943508222875e-38:
+    for group, vs in vals.items():
+        for i, v in enumerate(vs):
+            name = f"{group}{i + 1}" if len(vs) > 1 else group
+            if not math.isfinite(v) or v == 0.0 or abs(v) < 2.2250738585072014e-308:
                 raise InvalidParameterError(
-                    f"coefficient {name} = {v!r} is not a normal float (|c| in [1.2e-38, 3.4e38]): "
-                    "b0, wo, wc or h (--b0, --wo, --wc, --h) out of the range of --precision float")
+                    f"coefficient {name} = {v!r} of the design is not a finite, normal double: "
+                    "b0, wo, wc or h out of a usable range")
+            if precision == "float":
+                f = _float32(v)
+                if not math.isfinite(f) or abs(f) < 1.1754943508222875e-38:
+                    raise InvalidParameterError(
+                        f"coefficient {name} = {v!r} is not a normal float (|c| in [1.2e-38, "
+                        "3.4e38]): b0, wo, wc or h out of the range of precision 'float'")
 
 
 def _design_lines(design: "LADRCDesign", u_min, u_max) -> list[str]:
@@ -201,17 +193,104 @@ def _design_lines(design: "LADRCDesign", u_min, u_max) -> list[str]:
            f"u in [{'-inf' if u_min is None else repr(u_min)}, "
            f"{'+inf' if u_max is None else repr(u_max)}] "
            "(the observer is fed the applied u: the anti-windup of LADRC)")
+    tuning = ("continuous gains (k from (s + wc)^n, used unchanged at h)"
+              if d.controller_tuning == "continuous" else
+              "exact discrete gains (every pole of the sampled ideal loop at exp(-wc h))")
     return [
         f"Design: order n = {d.order}, b0 = {d.b0!r}, wo = {d.wo!r} rad/s, wc = {d.wc!r} rad/s,",
         f"        h = {d.h!r} s ({1.0 / d.h:.6g} Hz), p_on = {d.p_on} "
         f"(P term on {'the estimate z1' if d.p_on == 'estimate' else 'the measured y'})",
-        "Tuning variant: continuous gains (k from (s + wc)^n, used unchanged at h; observer: "
-        "current",
-        f"        estimator with all n+1 poles at exp(-wo h) = {math.exp(-d.wo * d.h):.9g}, "
-        "Miklosovic, Radke & Gao 2006)",
+        f"Tuning variant: {tuning};",
+        f"        observer: current estimator with all n+1 poles at exp(-wo h) = "
+        f"{math.exp(-d.wo * d.h):.9g}",
+        "        (Miklosovic, Radke & Gao 2006)",
         f"        wo*h = {d.wo * d.h:.6g}, wc*h = {d.wc * d.h:.6g}",
         f"Limits: {lim}",
     ]
+
+
+def _finding_lines(finding) -> list[str]:
+    """The precision check's verdict for the header (a written-anyway finding stands out)."""
+    if finding is None:
+        return []
+    if finding.adequate:
+        return ["Precision check: " + finding.summary()]
+    return ["", "PRECISION WARNING (written with --accept-precision-loss): " + finding.summary()]
+
+
+def _fast_math_guard(P: str, p: str) -> list[str]:
+    return [f"#if defined(__FAST_MATH__) && !defined({P}_ALLOW_FAST_MATH)",
+            f'#error "{p}.c must not be compiled with -ffast-math: it removes the non-finite-input '
+            f'check and the IEEE rounding the code relies on (define {P}_ALLOW_FAST_MATH to '
+            'override)"', "#endif"]
+
+
+def _api_lines(p: str, P: str, n: int, real: str, fixed: bool) -> list[str]:
+    lines = [
+        "API (no dynamic memory; one state per controller; not reentrant on one state):",
+        f"    {p}_init(s)                 the exported design, zero state, no rate limit",
+        f"    {p}_reset(s, y, u)          bumpless start on a plant at rest at y holding u "
+        "(u limited);",
+        "                                 returns -1 (state unchanged) for a non-finite y or u",
+        f"    u = {p}_step(s, r, y)        one sample: returns the applied u",
+    ]
+    if not fixed:
+        lines += [
+            f"    u = {p}_step_ff(s, r, y, rd) with the reference derivatives rd[0..{n - 1}] = "
+            f"r', ..., r^({n}):",
+            "                                 u0 = k1 (r - z1) + sum_i k_i (r^(i-1) - z_i) + r^(n) "
+            "(NULL: step)",
+        ]
+    lines += [
+        f"    u = {p}_step_applied(s, r, y, ua)  for an actuator that applied ua (an external",
+        "                                 limiter) since the last sample: the prediction made "
+        "with the",
+        "                                 returned u is corrected, x += Gamma (ua - u), and the "
+        "rate",
+        "                                 limit starts from ua",
+    ]
+    if not fixed:
+        lines.append(f"    u = {p}_step_ff_applied(s, r, y, rd, ua)   both")
+    lines += [
+        f"    {p}_set_rate_limit(s, rate)  |du/dt| <= rate (control units per s; +inf: off); "
+        "-1 if rate",
+        "                                 is not > 0",
+    ]
+    if not fixed:
+        lines += [
+            f"    {p}_retune(s, wo, wc, b0)   new bandwidths / b0, coefficients computed here "
+            "from the",
+            "                                 closed forms of the symbolic core; bumpless (below); "
+            "-1 and",
+            "                                 the state unchanged when a value is out of the "
+            "toolkit's",
+            "                                 documented ranges or a coefficient not a normal "
+            f"{real}",
+            f"    {p}_retune_tau(s, wo, wc, b0, tau)  the same with the offset's decay time tau "
+            "(s)",
+        ]
+    lines += [
+        f"    s->status                   {P}_SATURATED | {P}_RATE_LIMITED | {P}_NONFINITE_INPUT "
+        "of the last sample",
+        "Non-finite input (the same in double, float and fixed point and in the Python runtime):",
+        "    a sample whose r, y, a derivative or ua is NaN or infinite is not used: zero "
+        "innovation",
+        "    (z = x), the last applied u is held (returned and predicted with), status "
+        f"{P}_NONFINITE_INPUT;",
+        "    the state stays finite. Compiling with -ffast-math would remove the check: refused "
+        "(#error).",
+    ]
+    if not fixed:
+        lines += [
+            "Bumpless retune: the estimate z (y, derivatives, f) and the prediction are kept, "
+            "f moves to",
+            "    f + (b0 - b0') u with b0 (the same y^(n) = f + b0 u); the law's change at the "
+            "last sample,",
+            "    delta, is carried as an offset: u(k) = law_new(k) + delta decay^k, decay = "
+            "exp(-h / tau),",
+            "    tau = 1/wc by default: no jump, the new gains act at once.",
+        ]
+    return lines
 
 
 def _update_lines(n: int, p_on: str) -> list[str]:
@@ -222,12 +301,15 @@ def _update_lines(n: int, p_on: str) -> list[str]:
         "Update at each sample (the runtime's order):",
         "    e   = y - x1                         innovation against the prediction",
         f"    z_i = x_i + L_i e,  i = 1..{N}           correct with y(k)",
-        f"    u   = ({law}) / b0",
-        "    u   = min(max(u, u_min), u_max)      limits (NaN is not hidden)",
+        f"    v   = ({law}) / b0 (+ the feedforward terms)",
+        "    v   = v + offset  (offset = offset decay, after a retune)",
+        "    v   = min(max(v, u - du), u + du)    rate limit (when set)",
+        "    u   = min(max(v, u_min), u_max)      limits",
         "    x   = Phi z + Gamma u                predict with the APPLIED u",
         "State: z = corrected estimate [y, y', ..., f], x = prediction for the next sample.",
-        "Bumpless reset(y, u): z = x = [y, 0, ..., 0, -b0 u] with u limited: zero innovation",
-        "    while y holds, and the next step(y, y) returns u (the rest state of the update).",
+        "Bumpless reset(y, u): z = x = [y, 0, ..., 0, f], f = -b0 u (to the last bit, the f",
+        "    for which the law at rest gives u): zero innovation while y holds, and the next",
+        "    step(y, y) returns u (the rest state of the update).",
     ]
 
 
@@ -240,85 +322,101 @@ def _guard(prefix: str) -> str:
 
 
 # ----------------------------------------------------------------------------- double / float
-def _float_update(design, vals, phi_s, gam_s, u_min, u_max, real: str) -> list[str]:
-    """Body of ``step`` printed by sympy's C printer in the runtime's operation order."""
+def _names_used(text: str, names) -> list[str]:
+    return [nm for nm in names if re.search(rf"\b{re.escape(nm)}\b", text)]
+
+
+def _retune_exprs(design: "LADRCDesign") -> dict:
+    """C expressions of the retuned coefficients, printed from the symbolic core's closed forms.
+
+    The same sympy expressions are lambdified into the numbers of :class:`LADRCDesign` (and so
+    of the runtime's ``retune``): ``L_c`` in ``d = 1 - beta``, ``beta``, ``h``
+    (:func:`adrc_design.symbolic.current_gains_func`), ``k`` from ``(s + wc)^n`` or the exact
+    discrete tuning in ``dg = 1 - gamma``, ``gamma``, ``h``, and the input column ``Gamma`` of
+    the ZOH model in ``h``, ``b0``.
+    """
     import sympy as sp
     from sympy.printing.c import ccode
 
+    from .. import symbolic as S
+
     n = design.order
-    N = n + 1
-    S = {name: sp.Symbol(name) for name in
-         ["r", "y", "e", "v"] + [f"x{i}" for i in range(1, N + 1)] + [f"z{i}" for i in range(1, N + 1)]}
-    C = {name: sp.Symbol(f"c_{name}") for name in vals}
+    # C names: `gamma` is a libm name on some systems
+    ren = {S.gamma: sp.Symbol("gam"), S.wc: sp.Symbol("wc"), S.wo: sp.Symbol("wo")}
 
-    def add(a, b):
-        return sp.Add(a, b, evaluate=False)
+    def pr(e):
+        return ccode(sp.sympify(e).subs(ren), standard="c99")
 
-    def mul(*args):
-        return sp.Mul(*args, evaluate=False)
-
-    def neg(a):
-        return sp.Mul(sp.Integer(-1), a, evaluate=False) if not isinstance(a, sp.Mul) else \
-            sp.Mul(sp.Integer(-1), *a.args, evaluate=False)
-
-    def pr(expr):
-        return ccode(expr, order="none")
-
-    out = [f"    {pr(S['e'])} = {pr(add(S['y'], neg(S['x1'])))};"]
-    for i in range(1, N + 1):
-        out.append(f"    z{i} = {pr(add(S[f'x{i}'], mul(C[f'L{i}'], S['e'])))};")
-    p_src = S["y"] if design.p_on == "measured" else S["z1"]
-    law = mul(C["K1"], add(S["r"], neg(p_src)))
-    for i in range(2, N):
-        law = add(law, neg(mul(C[f"K{i}"], S[f"z{i}"])))
-    law = add(law, neg(S[f"z{N}"]))
-    out.append(f"    v = {pr(mul(law, sp.Pow(C['B0'], -1, evaluate=False)))};")
-    if u_max is not None:
-        out.append("    if (v > c_UMAX) v = c_UMAX;")
-    if u_min is not None:
-        out.append("    if (v < c_UMIN) v = c_UMIN;")
-    for i in range(N):
-        expr = None
-        for j in range(N):
-            s = phi_s[i][j]
-            if s == 0:
-                continue
-            t = S[f"z{j + 1}"] if s == 1 else mul(C[_phi_name(i, j, N)], S[f"z{j + 1}"])
-            expr = t if expr is None else add(expr, t)
-        if gam_s[i] is None:
-            t = mul(C[f"G{i + 1}"], S["v"])
-            expr = t if expr is None else add(expr, t)
-        out.append(f"    s->x[{i}] = {pr(expr) if expr is not None else '0'};")
-    for i in range(N):
-        out.append(f"    s->z[{i}] = z{i + 1};")
-    out.append("    s->u = v;")
-    out.append(f"    return {'(double)v' if real == 'float' else 'v'};")
-    return out
+    L = [pr(e) for e in S._factored_expr(n)]
+    if design.controller_tuning == "discrete":
+        K = [pr(S.dg**m * sp.horner(q.as_expr(), wrt=S.gamma) / S.h**e)
+             for m, q, e in S.discrete_controller_gains_factored(n)]
+    else:
+        K = [pr(e) for e in S.controller_gains(n)]
+    _, Gam, _ = S.zoh_model(n)
+    G = [pr(Gam[i, 0]) for i in range(n)]
+    used = set(re.findall(r"\b\w+\b", " ".join(L + K + G)))
+    return {"L": L, "K": K, "G": G, "uses": used}
 
 
-def _generate_float(design, u_min, u_max, prefix: str, precision: str) -> CSource:
+def _float_law_texts(n: int, p_on: str, c: str):
+    """The control law (without and with feedforward) as C text on the coefficients ``c->``."""
+    from .. import symbolic as S
+    from ..runtime import _law_sources
+
+    k_sym, _ = S.gain_symbols(n)
+    if list(S.feedforward_gains(n)) != list(k_sym) + [1]:  # pragma: no cover - a core change
+        raise RuntimeError("the feedforward coefficients are no longer [k1, ..., kn, 1]")
+    zs = [f"z{i}" for i in range(n + 1)]
+    ds = [f"d{j}" for j in range(1, n + 1)]
+    k = [f"{c}K[{i}]" for i in range(n)]
+    return _law_sources(k, f"{c}B0", p_on, k + [None], zs, ds), zs, ds
+
+
+def _generate_float(design, u_min, u_max, prefix: str, precision: str, finding=None) -> CSource:
+    from ..limits import (GAIN_EXPONENT_LIMIT, MAX_WC_OVER_WO, MAX_WO_H, MIN_WC_OVER_WO,
+                          MIN_WO_H)
+    from ..runtime import _sum_source
+    from .fixed import _structure
+
     real = "double" if precision == "double" else "float"
     lit = _double_lit if real == "double" else _float_lit
-    vals, phi_s, gam_s = _coefficients(design)
+    fx = "" if real == "double" else "f"  # libm suffix
+    vals = _coefficient_values(design)
     _check_coefficients(vals, precision)
     n = design.order
     N = n + 1
     P = prefix.upper()
-    head = [f"{prefix}.h - discrete Linear ADRC, generated by adrc-design {_version()} "
+    p = prefix
+    phi_s, gam_s = _structure(n)
+    assert all(gam_s[i] is None for i in range(n)) and gam_s[n] == 0  # Gamma = [.., 0]^T
+    (plain, ff), zs, ds = _float_law_texts(n, design.p_on, "c->")
+    dm = design.discrete_matrices()
+
+    head = [f"{p}.h - discrete Linear ADRC, generated by adrc-design {_version()} "
             "(adrc-design export --lang c)", ""]
     head += _design_lines(design, u_min, u_max)
     if real == "double":
         head += ["Precision: double (IEEE 754 binary64), in the operation order of the Python "
                  "runtime", "        (adrc_design.LADRCController): bit-identical to it when "
                  "compiled without", "        contraction (-ffp-contract=off) and without "
-                 "-ffast-math."]
+                 "-ffast-math (refused: #error)."]
     else:
         head += ["Precision: float (IEEE 754 binary32) coefficients, state and arithmetic "
                  "(inputs and the", "        output converted at the API), in the runtime's "
-                 "operation order; needs FLT_EVAL_METHOD == 0.",
-                 "        The extended state integrates: its rounding adds up over time in "
-                 "open loop (the", "        feedback bounds it in closed loop)."]
-    head += [""] + _update_lines(n, design.p_on)
+                 "operation order; needs FLT_EVAL_METHOD == 0,", "        no contraction "
+                 "(-ffp-contract=off) and no -ffast-math (refused: #error). The extended",
+                 "        state integrates: its rounding adds up over time in open loop (the "
+                 "feedback bounds", "        it in closed loop)."]
+    head += _finding_lines(finding)
+    head += [""] + _api_lines(p, P, n, real, fixed=False) + [""] + _update_lines(n, design.p_on)
+    coef_fields = [f"    {real} L[{N}];    /* observer gains L_c (current estimator) */",
+                   f"    {real} K[{n}];    /* controller gains k1..kn (the feedforward's too) */",
+                   f"    {real} B0;      /* b0 */",
+                   f"    {real} G[{n}];    /* Gamma_1..Gamma_n of the ZOH model (b0 h^(n-i+1) / "
+                   "(n-i+1)!) */",
+                   f"    {real} decay;   /* the retune offset's factor per sample, exp(-h / tau) */",
+                   "    double wo, wc, b0;  /* the design's numbers (changed by retune) */"]
     header = _comment(head) + f"""#ifndef {_guard(prefix)}
 #define {_guard(prefix)}
 
@@ -328,16 +426,38 @@ extern "C" {{
 
 #define {P}_ORDER {n}
 #define {P}_NSTATE {N}
+#define {P}_SATURATED 1u        /* status: u_min/u_max changed the control */
+#define {P}_RATE_LIMITED 2u     /* status: the rate limit changed the control */
+#define {P}_NONFINITE_INPUT 4u  /* status: a NaN/inf input; the sample was held */
 
 typedef struct {{
-    {real} z[{N}];  /* corrected estimate zhat(k-1) = [y, y', ..., f] */
-    {real} x[{N}];  /* prediction x(k) = Phi zhat(k-1) + Gamma u(k-1) */
-    {real} u;     /* last applied (limited) control */
-}} {prefix}_state;
+{chr(10).join(coef_fields)}
+}} {p}_coefs;
 
-void   {prefix}_init({prefix}_state *s);                       /* zero state */
-void   {prefix}_reset({prefix}_state *s, double y, double u);  /* bumpless start */
-double {prefix}_step({prefix}_state *s, double r, double y);   /* one sample: returns the applied u */
+typedef struct {{
+    {real} z[{N}];    /* corrected estimate zhat(k-1) = [y, y', ..., f] */
+    {real} x[{N}];    /* prediction x(k) = Phi zhat(k-1) + Gamma u(k-1) */
+    {real} u;       /* last applied (limited) control */
+    {real} offset;  /* retune offset added to the law, decays by c.decay per sample */
+    {real} du;      /* rate limit per sample (when rate_on) */
+    int rate_on;
+    {real} r, y;    /* the last used sample's inputs (for retune) */
+    {real} d[{n}];    /* its reference derivatives (when has_d) */
+    int has_d;
+    unsigned status;  /* {P}_SATURATED | {P}_RATE_LIMITED | {P}_NONFINITE_INPUT of the last sample */
+    {p}_coefs c;    /* coefficients: the exported design until {p}_retune */
+}} {p}_state;
+
+void   {p}_init({p}_state *s);
+int    {p}_reset({p}_state *s, double y, double u);
+double {p}_step({p}_state *s, double r, double y);
+double {p}_step_ff({p}_state *s, double r, double y, const double *r_derivatives);
+double {p}_step_applied({p}_state *s, double r, double y, double u_applied);
+double {p}_step_ff_applied({p}_state *s, double r, double y, const double *r_derivatives,
+                      double u_applied);
+int    {p}_set_rate_limit({p}_state *s, double rate);
+int    {p}_retune({p}_state *s, double wo, double wc, double b0);
+int    {p}_retune_tau({p}_state *s, double wo, double wc, double b0, double tau);
 
 #ifdef __cplusplus
 }}
@@ -345,33 +465,199 @@ double {prefix}_step({prefix}_state *s, double r, double y);   /* one sample: re
 
 #endif /* {_guard(prefix)} */
 """
-    src = [_comment([f"{prefix}.c - generated by adrc-design {_version()}; see {prefix}.h "
-                     "for the design and the update."]), f'#include "{prefix}.h"', "",
-           "/* coefficients (hexadecimal literals are exact; decimal value in the comment) */"]
-    for name, v in vals.items():
-        src.append(f"static const {real} c_{name} = {lit(v)};  /* {v!r} */")
+    # ---- source
+    src = [_comment([f"{p}.c - generated by adrc-design {_version()}; see {p}.h for the "
+                     "design, the API and the update."]), f'#include "{p}.h"', "#include <math.h>",
+           "", *_fast_math_guard(P, p), ""]
+    src.append(f"static const double c_H = {_double_lit(design.h)};  /* h = {design.h!r} s */")
+    src.append("/* Phi (h only; exact hexadecimal literals, decimal value in the comment) */")
+    for i in range(N):
+        for j in range(N):
+            if phi_s[i][j] is None:
+                v = float(dm.Phi[i, j])
+                src.append(f"static const {real} c_{_phi_name(i, j, N)} = {lit(v)};  /* {v!r} */")
     for name, v in (("UMIN", u_min), ("UMAX", u_max)):
         if v is not None:
             src.append(f"static const {real} c_{name} = {lit(v)};  /* {v!r} */")
-    src += ["", f"void {prefix}_init({prefix}_state *s)", "{", "    int i;",
-            f"    for (i = 0; i < {N}; ++i) {{", "        s->z[i] = 0;", "        s->x[i] = 0;",
-            "    }", "    s->u = 0;", "}", "",
-            f"void {prefix}_reset({prefix}_state *s, double y_in, double u_in)", "{",
-            "    int i;", f"    const {real} y = ({real})y_in;", f"    {real} u = ({real})u_in;"]
-    if u_max is not None:
-        src.append("    if (u > c_UMAX) u = c_UMAX;")
-    if u_min is not None:
-        src.append("    if (u < c_UMIN) u = c_UMIN;")
-    src += [f"    for (i = 0; i < {N}; ++i) {{", "        s->x[i] = 0;", "    }",
-            "    s->x[0] = y;", f"    s->x[{n}] = -(c_B0 * u);  /* f = -b0 u balances the held u */",
+    L, K, G = vals["L"], vals["K"], vals["G"]
+    decay = math.exp(-design.wc * design.h)
+
+    def arr(xs):
+        return "{" + ", ".join(lit(v) for v in xs) + "}"
+
+    src += ["", "/* the exported design's coefficients (decimal values in the header's notes) */",
+            f"static const {p}_coefs c_DESIGN = {{",
+            f"    {arr(L)},", f"    {arr(K)},", f"    {lit(design.b0)},", f"    {arr(G)},",
+            f"    {lit(decay)},",
+            f"    {_double_lit(design.wo)}, {_double_lit(design.wc)}, {_double_lit(design.b0)}",
+            "};", ""]
+    # the law: the runtime's text on the coefficient struct
+    law_names = _names_used(plain + " " + ff, zs)
+    src += [f"static {real} {p}_law(const {p}_coefs *c, {real} r, {real} y, const {real} *z, "
+            f"const {real} *d)", "{"]
+    src += [f"    const {real} {nm} = z[{zs.index(nm)}];" for nm in law_names]
+    if "y" not in re.findall(r"\b\w+\b", plain + ff):
+        src.append("    (void)y;")
+    src += ["    if (d == 0) {", f"        return {plain};", "    }", "    {"]
+    src += [f"        const {real} {nm} = d[{i}];" for i, nm in enumerate(ds)]
+    src += [f"        return {ff};", "    }", "}", ""]
+    # the prediction
+    pred = []
+    for i in range(N):
+        terms = []
+        for j in range(N):
+            if phi_s[i][j] == 0:
+                continue
+            terms.append((None if phi_s[i][j] == 1 else f"c_{_phi_name(i, j, N)}", zs[j]))
+        if gam_s[i] is None:
+            terms.append((f"s->c.G[{i}]", "u"))
+        pred.append(f"    s->x[{i}] = {_sum_source(terms)};")
+    src += [f"static void {p}_predict({p}_state *s)", "{"]
+    src += [f"    const {real} {zs[i]} = s->z[{i}];" for i in range(N)]
+    src += [f"    const {real} u = s->u;", *pred, "}", ""]
+    # the hold of a non-finite sample
+    src += [f"static double {p}_hold({p}_state *s)", "{", "    int i;",
             f"    for (i = 0; i < {N}; ++i) {{", "        s->z[i] = s->x[i];", "    }",
-            "    s->u = u;", "}", "",
-            f"double {prefix}_step({prefix}_state *s, double r_in, double y_in)", "{",
-            f"    const {real} r = ({real})r_in;", f"    const {real} y = ({real})y_in;"]
-    src += [f"    const {real} x{i + 1} = s->x[{i}];" for i in range(N)]
-    src.append(f"    {real} e, v, " + ", ".join(f"z{i + 1}" for i in range(N)) + ";")
-    src += _float_update(design, vals, phi_s, gam_s, u_min, u_max, real)
-    src += ["}", ""]
+            "    if (s->offset != 0) {", "        s->offset = s->offset * s->c.decay;", "    }",
+            f"    {p}_predict(s);", f"    s->status = {P}_NONFINITE_INPUT;",
+            "    return (double)s->u;", "}", ""]
+    # one sample on finite inputs
+    clamp = []
+    if u_max is not None:
+        clamp += ["    if (v > c_UMAX) {", "        v = c_UMAX;", f"        st |= {P}_SATURATED;",
+                  "    }"]
+    if u_min is not None:
+        clamp += ["    if (v < c_UMIN) {", "        v = c_UMIN;", f"        st |= {P}_SATURATED;",
+                  "    }"]
+    src += [f"static double {p}_run({p}_state *s, {real} r, {real} y, const {real} *d)", "{",
+            f"    const {p}_coefs *c = &s->c;"]
+    src += [f"    const {real} x{i} = s->x[{i}];" for i in range(N)]
+    src += [f"    {real} e, v;", "    unsigned st = 0u;", "    int i;", "    e = y - (x0);"]
+    src += [f"    s->z[{i}] = x{i} + c->L[{i}] * e;" for i in range(N)]
+    src += [f"    v = {p}_law(c, r, y, s->z, d);",
+            "    if (s->offset != 0) {", "        s->offset = s->offset * c->decay;",
+            "        v = v + s->offset;", "    }",
+            "    if (s->rate_on) {",
+            "        if (v > s->u + s->du) {", "            v = s->u + s->du;",
+            f"            st = {P}_RATE_LIMITED;",
+            "        } else if (v < s->u - s->du) {", "            v = s->u - s->du;",
+            f"            st = {P}_RATE_LIMITED;", "        }", "    }", *clamp,
+            "    s->u = v;", "    s->r = r;", "    s->y = y;", "    s->has_d = d != 0;",
+            "    if (d != 0) {", f"        for (i = 0; i < {n}; ++i) {{",
+            "            s->d[i] = d[i];", "        }", "    }", "    s->status = st;",
+            f"    {p}_predict(s);", "    return (double)v;", "}", ""]
+    # the holding disturbance of a bumpless reset, as the runtime chooses it
+    FAB, NXT, HUGE = ("fabs", "nextafter", "HUGE_VAL") if real == "double" else \
+        ("fabsf", "nextafterf", "HUGE_VALF")
+    src += [f"/* f with (0 - f) / b0 == u when a {real} allows (the neighbours of -b0 u within 4 "
+            "units in the last place) */",
+            f"static {real} {p}_holding_f({real} b0, {real} u)", "{",
+            f"    const {real} f0 = -(b0 * u);", f"    {real} best = f0, f, e;",
+            f"    {real} err = {FAB}((0 - f0) / b0 - u);", "    int dir, i;",
+            "    for (dir = 0; dir < 2; ++dir) {", "        f = f0;",
+            "        for (i = 0; i < 4; ++i) {", "            if (err == 0) {",
+            "                return best;", "            }",
+            f"            f = {NXT}(f, dir == 0 ? -{HUGE} : {HUGE});",
+            f"            e = {FAB}((0 - f) / b0 - u);",
+            "            if (e < err) {", "                best = f;", "                err = e;",
+            "            }", "        }", "    }", "    return best;", "}", ""]
+    # public API
+    src += [f"void {p}_init({p}_state *s)", "{", "    int i;",
+            f"    for (i = 0; i < {N}; ++i) {{", "        s->z[i] = 0;", "        s->x[i] = 0;",
+            "    }", f"    for (i = 0; i < {n}; ++i) {{", "        s->d[i] = 0;", "    }",
+            "    s->u = 0;", "    s->offset = 0;", "    s->du = 0;", "    s->rate_on = 0;",
+            "    s->r = 0;", "    s->y = 0;", "    s->has_d = 0;", "    s->status = 0u;",
+            "    s->c = c_DESIGN;", "}", ""]
+    rclamp = []
+    if u_max is not None:
+        rclamp.append("    if (uu > c_UMAX) uu = c_UMAX;")
+    if u_min is not None:
+        rclamp.append("    if (uu < c_UMIN) uu = c_UMIN;")
+    src += [f"int {p}_reset({p}_state *s, double y, double u)", "{", "    int i;",
+            f"    {real} uu;", "    if (!(isfinite(y) && isfinite(u))) {", "        return -1;",
+            "    }", f"    uu = ({real})u;", *rclamp,
+            f"    for (i = 0; i < {N}; ++i) {{", "        s->x[i] = 0;", "    }",
+            f"    s->x[0] = ({real})y;", f"    s->x[{n}] = {p}_holding_f(s->c.B0, uu);",
+            f"    for (i = 0; i < {N}; ++i) {{", "        s->z[i] = s->x[i];", "    }",
+            "    s->u = uu;", "    s->offset = 0;", f"    s->r = ({real})y;",
+            f"    s->y = ({real})y;", "    s->has_d = 0;", "    s->status = 0u;",
+            "    return 0;", "}", ""]
+    src += [f"double {p}_step({p}_state *s, double r, double y)", "{",
+            "    if (!(isfinite(r) && isfinite(y))) {", f"        return {p}_hold(s);", "    }",
+            f"    return {p}_run(s, ({real})r, ({real})y, 0);", "}", ""]
+    src += [f"double {p}_step_ff_applied({p}_state *s, double r, double y, "
+            "const double *r_derivatives,", f"                      double u_applied)", "{",
+            f"    {real} d[{n}], e;", "    int i;",
+            "    if (!(isfinite(r) && isfinite(y) && isfinite(u_applied))) {",
+            f"        return {p}_hold(s);", "    }", "    if (r_derivatives != 0) {",
+            f"        for (i = 0; i < {n}; ++i) {{",
+            "            if (!isfinite(r_derivatives[i])) {", f"                return {p}_hold(s);",
+            "            }", f"            d[i] = ({real})r_derivatives[i];", "        }", "    }",
+            "    /* the prediction was made with s->u; the actuator applied u_applied */",
+            f"    e = ({real})u_applied - s->u;"]
+    src += [f"    s->x[{i}] = s->x[{i}] + s->c.G[{i}] * e;" for i in range(n)]
+    src += [f"    s->u = ({real})u_applied;",
+            f"    return {p}_run(s, ({real})r, ({real})y, r_derivatives != 0 ? d : 0);", "}", ""]
+    src += [f"double {p}_step_ff({p}_state *s, double r, double y, const double *r_derivatives)",
+            "{", f"    {real} d[{n}];", "    int i;", "    if (r_derivatives == 0) {",
+            f"        return {p}_step(s, r, y);", "    }",
+            "    if (!(isfinite(r) && isfinite(y))) {", f"        return {p}_hold(s);", "    }",
+            f"    for (i = 0; i < {n}; ++i) {{", "        if (!isfinite(r_derivatives[i])) {",
+            f"            return {p}_hold(s);", "        }",
+            f"        d[i] = ({real})r_derivatives[i];", "    }",
+            f"    return {p}_run(s, ({real})r, ({real})y, d);", "}", ""]
+    src += [f"double {p}_step_applied({p}_state *s, double r, double y, double u_applied)", "{",
+            f"    return {p}_step_ff_applied(s, r, y, 0, u_applied);", "}", ""]
+    src += [f"int {p}_set_rate_limit({p}_state *s, double rate)", "{", f"    {real} du;",
+            "    if (isinf(rate) && rate > 0) {", "        s->rate_on = 0;", "        return 0;",
+            "    }", "    if (!(isfinite(rate) && rate > 0)) {", "        return -1;", "    }",
+            f"    du = ({real})(rate * c_H);", "    if (!(du > 0)) {", "        return -1;", "    }",
+            "    s->du = du;", "    s->rate_on = 1;", "    return 0;", "}", ""]
+    # retune: the symbolic core's closed forms, printed
+    ex = _retune_exprs(design)
+    lim = GAIN_EXPONENT_LIMIT
+    src += [f"int {p}_retune_tau({p}_state *s, double wo, double wc, double b0, double tau)", "{",
+            "    const double h = c_H;", f"    {p}_coefs c;",
+            "    double " + ", ".join(["ratio"] + [v for v in ("d", "beta", "d_gamma", "gam")
+                                               if v in ex["uses"]]) + ";",
+            f"    {real} v_old;", "    int i;",
+            "    if (!(isfinite(wo) && wo > 0 && isfinite(wc) && wc > 0 && isfinite(b0) && b0 != 0"
+            " && isfinite(tau) && tau > 0)) {", "        return -1;", "    }",
+            "    /* the documented ranges of the toolkit (adrc_design.limits) */",
+            "    ratio = wc / wo;",
+            f"    if (!(ratio >= {MIN_WC_OVER_WO!r} && ratio <= {MAX_WC_OVER_WO!r} && "
+            f"wo * h >= {MIN_WO_H!r} && wo * h <= {MAX_WO_H!r})) {{", "        return -1;", "    }",
+            f"    if (fabs({n + 1} * log10(wo)) > {lim!r} || fabs({n} * log10(wc)) > {lim!r} ||",
+            f"        fabs({n} * log10(wc) - log10(fabs(b0))) > {lim!r}) {{",
+            "        return -1;", "    }",
+            ]
+    for v, e in (("d", "-expm1(-wo * h)"), ("beta", "exp(-wo * h)"), ("d_gamma", "-expm1(-wc * h)"),
+                 ("gam", "exp(-wc * h)")):
+        if v in ex["uses"]:
+            src.append(f"    {v} = {e};")
+    src += [f"    c.L[{i}] = ({real})({e});" for i, e in enumerate(ex["L"])]
+    src += [f"    c.K[{i}] = ({real})({e});" for i, e in enumerate(ex["K"])]
+    src += [f"    c.B0 = ({real})b0;"]
+    src += [f"    c.G[{i}] = ({real})({e});" for i, e in enumerate(ex["G"])]
+    src += [f"    c.decay = ({real})exp(-c_H / tau);", "    c.wo = wo;", "    c.wc = wc;",
+            "    c.b0 = b0;",
+            "    /* every coefficient a normal number of this precision */",
+            f"    for (i = 0; i < {N}; ++i) {{", "        if (!isnormal(c.L[i])) {",
+            "            return -1;", "        }", "    }",
+            f"    for (i = 0; i < {n}; ++i) {{",
+            "        if (!isnormal(c.K[i]) || !isnormal(c.G[i])) {", "            return -1;",
+            "        }", "    }", "    if (!isnormal(c.B0) || !(c.decay >= 0 && c.decay < 1)) {",
+            "        return -1;", "    }",
+            "    /* bumpless: keep the estimate (f moves with b0: the same y^(n) = f + b0 u) and",
+            "     * carry the law's change as an offset that decays with tau */",
+            f"    v_old = {p}_law(&s->c, s->r, s->y, s->z, s->has_d ? s->d : 0) + s->offset;",
+            f"    s->z[{n}] = s->z[{n}] + ({real})(s->c.b0 - b0) * s->u;",
+            f"    s->x[{n}] = s->z[{n}];",
+            f"    s->offset = v_old - {p}_law(&c, s->r, s->y, s->z, s->has_d ? s->d : 0);",
+            "    s->c = c;", "    return 0;", "}", ""]
+    src += [f"int {p}_retune({p}_state *s, double wo, double wc, double b0)", "{",
+            "    if (!(isfinite(wc) && wc > 0)) {", "        return -1;", "    }",
+            f"    return {p}_retune_tau(s, wo, wc, b0, 1.0 / wc);", "}", ""]
     return CSource(prefix, precision, header, "\n".join(src))
 
 
@@ -402,7 +688,13 @@ static {prefix}_word {prefix}_sat_in({prefix}_word a)
     return a;
 }}
 
-/* round(x * 2^f) half away from zero (C99 round), saturated; NaN -> 0 */
+static {prefix}_word {prefix}_abs({prefix}_word a)
+{{
+    return a < 0 ? -a : a;
+}}
+
+/* round(x * 2^f) half away from zero (C99 round), saturated (the API holds non-finite
+ * inputs before they get here; a NaN would give 0) */
 static {prefix}_word {prefix}_from_double(double x, int f)
 {{
     const double v = round(ldexp(x, f));
@@ -516,16 +808,18 @@ def _fixed_expr(plan: FixedPointPlan, terms, prefix: str) -> str:
     return expr
 
 
-def _generate_fixed(design, plan: FixedPointPlan, prefix: str) -> CSource:
+def _generate_fixed(design, plan: FixedPointPlan, prefix: str, finding=None) -> CSource:
     n = design.order
     N = n + 1
     W = plan.word_bits
     word, acc_bits, lit = _tier(W)
     P = prefix.upper()
+    p = prefix
+    wd = f"{p}_word"
     u_min, u_max = plan.u_limits_float
     fu = plan.formats["u"]
     fpos = plan.formats["position"]
-    head = [f"{prefix}.h - discrete Linear ADRC in {W}-bit fixed point, generated by adrc-design "
+    head = [f"{p}.h - discrete Linear ADRC in {W}-bit fixed point, generated by adrc-design "
             f"{_version()}", "(adrc-design export --lang c --precision fixed)", ""]
     head += _design_lines(design, u_min, u_max)
     head += [
@@ -534,8 +828,8 @@ def _generate_fixed(design, plan: FixedPointPlan, prefix: str) -> CSource:
         + ";",
         f"        every product is shifted to its target format with {ROUNDING}",
         "        (on the magnitude) and saturated; sums run left to right, each partial sum",
-        f"        saturated; saturation is symmetric, |q| <= 2^{W - 1} - 1; doubles convert with",
-        "        round() (half away from zero), saturated, NaN -> 0.",
+        f"        saturated; saturation is symmetric, |q| <= 2^{W - 1} - 1; finite doubles convert",
+        "        with round() (half away from zero), saturated (non-finite ones: see below).",
         f"Signal formats (value = q * 2^-f), from the ranges ({plan.ranges.source}) with "
         f"{plan.headroom_bits} bits of headroom:",
     ]
@@ -550,9 +844,16 @@ def _generate_fixed(design, plan: FixedPointPlan, prefix: str) -> CSource:
                     f"rel. err. {c.relative_error:.2g}")
     for note in plan.notes:
         head.append(f"Note: {note}")
+    head += _finding_lines(finding)
+    head += [""] + _api_lines(p, P, n, "fixed", fixed=True)
+    head += ["    Words: {p}_step_q(s, r, y), {p}_step_applied_q(s, r, y, ua), {p}_reset_q(s, y, u) "
+             "take and".format(p=p),
+             "    return words in the formats above (r, y: position; u, ua: u); words beyond W "
+             "bits are saturated.",
+             "    Not in fixed point: the reference feedforward and retune (their numbers would "
+             "need formats",
+             "    of their own: export again)."]
     head += [""] + _update_lines(n, design.p_on)
-    head += ["Raw API: PREFIX_step_q / PREFIX_reset_q take and return words in the formats "
-             "above (r, y:", "        position; u: u); inputs beyond the word are saturated."]
     header = _comment(head) + f"""#ifndef {_guard(prefix)}
 #define {_guard(prefix)}
 
@@ -567,20 +868,29 @@ extern "C" {{
 #define {P}_WORD_BITS {W}
 #define {P}_FRAC_POSITION {fpos.frac}  /* r, y, z1 */
 #define {P}_FRAC_U {fu.frac}
-""" + "".join(f"#define {P}_FRAC_Z{i} {plan.formats[f'z{i}'].frac}\n" for i in range(2, N + 1)) + f"""
-typedef {word} {prefix}_word;
+""" + "".join(f"#define {P}_FRAC_Z{i} {plan.formats[f'z{i}'].frac}\n" for i in range(2, N + 1)) + f"""#define {P}_SATURATED 1u        /* status: u_min/u_max changed the control */
+#define {P}_RATE_LIMITED 2u     /* status: the rate limit changed the control */
+#define {P}_NONFINITE_INPUT 4u  /* status: a NaN/inf input; the sample was held */
+
+typedef {word} {wd};
 
 typedef struct {{
-    {prefix}_word z[{N}];  /* corrected estimate zhat(k-1) = [y, y', ..., f] */
-    {prefix}_word x[{N}];  /* prediction x(k) = Phi zhat(k-1) + Gamma u(k-1) */
-    {prefix}_word u;     /* last applied (limited) control */
-}} {prefix}_state;
+    {wd} z[{N}];  /* corrected estimate zhat(k-1) = [y, y', ..., f] */
+    {wd} x[{N}];  /* prediction x(k) = Phi zhat(k-1) + Gamma u(k-1) */
+    {wd} u;     /* last applied (limited) control */
+    {wd} du;    /* rate limit per sample, u format (when rate_on) */
+    int rate_on;
+    unsigned status;  /* {P}_SATURATED | {P}_RATE_LIMITED | {P}_NONFINITE_INPUT of the last sample */
+}} {p}_state;
 
-void   {prefix}_init({prefix}_state *s);                       /* zero state */
-void   {prefix}_reset({prefix}_state *s, double y, double u);  /* bumpless start */
-double {prefix}_step({prefix}_state *s, double r, double y);   /* one sample: returns the applied u */
-void   {prefix}_reset_q({prefix}_state *s, {prefix}_word y, {prefix}_word u);
-{prefix}_word {prefix}_step_q({prefix}_state *s, {prefix}_word r, {prefix}_word y);
+void   {p}_init({p}_state *s);
+int    {p}_reset({p}_state *s, double y, double u);
+double {p}_step({p}_state *s, double r, double y);
+double {p}_step_applied({p}_state *s, double r, double y, double u_applied);
+int    {p}_set_rate_limit({p}_state *s, double rate);
+void   {p}_reset_q({p}_state *s, {wd} y, {wd} u);
+{wd} {p}_step_q({p}_state *s, {wd} r, {wd} y);
+{wd} {p}_step_applied_q({p}_state *s, {wd} r, {wd} y, {wd} u_applied);
 
 #ifdef __cplusplus
 }}
@@ -588,59 +898,115 @@ void   {prefix}_reset_q({prefix}_state *s, {prefix}_word y, {prefix}_word u);
 
 #endif /* {_guard(prefix)} */
 """
-    src = [_comment([f"{prefix}.c - generated by adrc-design {_version()}; see {prefix}.h for "
+    src = [_comment([f"{p}.c - generated by adrc-design {_version()}; see {p}.h for "
                      "the design, the formats and the update."]),
-           f'#include "{prefix}.h"', "#include <math.h>", "",
+           f'#include "{p}.h"', "#include <math.h>", "", *_fast_math_guard(P, p), "",
            _fixed_primitives(prefix, W),
+           f"static const double c_H = {_double_lit(design.h)};  /* h = {design.h!r} s */",
            "/* coefficients: q (value = q * 2^-f) */"]
     for c in plan.coefficients.values():
-        src.append(f"static const {prefix}_word c_{c.name} = {lit}({c.q});  /* f = {c.frac}: "
+        src.append(f"static const {wd} c_{c.name} = {lit}({c.q});  /* f = {c.frac}: "
                    f"{c.value!r} */")
     lo_q, hi_q = plan.u_limits
     for name, q in (("UMIN", lo_q), ("UMAX", hi_q)):
         if q is not None:
-            src.append(f"static const {prefix}_word c_{name} = {lit}({q});  /* "
-                       f"{fu.to_float(q)!r} */")
-    clamp = []
+            src.append(f"static const {wd} c_{name} = {lit}({q});  /* {fu.to_float(q)!r} */")
+    clamp = ["    if (s->rate_on) {",
+             f"        const {wd} hi = {p}_add(s->u, s->du), lo = {p}_add(s->u, -s->du);",
+             f"        if (u > hi) {{", "            u = hi;", f"            st = {P}_RATE_LIMITED;",
+             "        } else if (u < lo) {", "            u = lo;",
+             f"            st = {P}_RATE_LIMITED;", "        }", "    }"]
     if hi_q is not None:
-        clamp.append("    if (u > c_UMAX) u = c_UMAX;")
+        clamp += ["    if (u > c_UMAX) {", "        u = c_UMAX;", f"        st |= {P}_SATURATED;",
+                  "    }"]
     if lo_q is not None:
-        clamp.append("    if (u < c_UMIN) u = c_UMIN;")
-    src += ["", f"void {prefix}_init({prefix}_state *s)", "{", "    int i;",
-            f"    for (i = 0; i < {N}; ++i) {{", "        s->z[i] = 0;", "        s->x[i] = 0;",
-            "    }", "    s->u = 0;", "}", "",
-            f"void {prefix}_reset_q({prefix}_state *s, {prefix}_word y_in, {prefix}_word u_in)",
-            "{", "    int i;", f"    const {prefix}_word y = {prefix}_sat_in(y_in);",
-            f"    {prefix}_word u = {prefix}_sat_in(u_in);"] + clamp + [
-            f"    for (i = 0; i < {N}; ++i) {{", "        s->x[i] = 0;", "    }",
-            "    s->x[0] = y;",
-            f"    s->x[{n}] = {prefix}_mulr(c_NEGB0, u, {plan.reset_shift()});  /* f = -b0 u */",
+        clamp += ["    if (u < c_UMIN) {", "        u = c_UMIN;", f"        st |= {P}_SATURATED;",
+                  "    }"]
+    rlimit = [ln for q, ln in ((hi_q, "    if (u > c_UMAX) u = c_UMAX;"),
+                                (lo_q, "    if (u < c_UMIN) u = c_UMIN;")) if q is not None]
+    # the prediction, from the plan's operations
+    src += ["", f"static void {p}_predict({p}_state *s)", "{"]
+    src += [f"    const {wd} z{i + 1} = s->z[{i}];" for i in range(N)]
+    src += [f"    const {wd} u = s->u;"]
+    for a in plan.predict:
+        src.append(f"    s->x[{int(a.target[1:]) - 1}] = {_fixed_expr(plan, a.terms, prefix)};")
+    src += ["}", "",
+            f"static {wd} {p}_hold({p}_state *s)", "{", "    int i;",
             f"    for (i = 0; i < {N}; ++i) {{", "        s->z[i] = s->x[i];", "    }",
-            "    s->u = u;", "}", "",
-            f"void {prefix}_reset({prefix}_state *s, double y, double u)", "{",
-            f"    {prefix}_reset_q(s, {prefix}_from_double(y, {P}_FRAC_POSITION), "
-            f"{prefix}_from_double(u, {P}_FRAC_U));", "}", "",
-            f"{prefix}_word {prefix}_step_q({prefix}_state *s, {prefix}_word r_in, "
-            f"{prefix}_word y_in)", "{",
-            f"    const {prefix}_word r = {prefix}_sat_in(r_in);",
-            f"    const {prefix}_word y = {prefix}_sat_in(y_in);"]
-    src += [f"    const {prefix}_word x{i + 1} = s->x[{i}];" for i in range(N)]
-    src.append(f"    {prefix}_word e, d, v, u, " + ", ".join(f"z{i + 1}" for i in range(N)) + ";")
-    for a in plan.step:
+            f"    {p}_predict(s);", f"    s->status = {P}_NONFINITE_INPUT;", "    return s->u;",
+            "}", ""]
+    # the reset's f: the word nearest -b0 u for which the law at rest gives u
+    src += [f"static {wd} {p}_holding_f({wd} u)", "{",
+            f"    const {wd} f0 = {p}_mulr(c_NEGB0, u, {plan.reset_shift()});",
+            f"    {wd} best = f0, f, e;",
+            f"    {wd} err = {p}_abs({p}_add({p}_mulr(c_KV{N}, f0, {plan.law_shift()}), -u));",
+            "    int dir, i;", "    for (dir = 0; dir < 2; ++dir) {", "        f = f0;",
+            "        for (i = 0; i < 4; ++i) {", "            if (err == 0) {",
+            "                return best;", "            }",
+            f"            f = {p}_add(f, dir == 0 ? -1 : 1);",
+            f"            e = {p}_abs({p}_add({p}_mulr(c_KV{N}, f, {plan.law_shift()}), -u));",
+            "            if (e < err) {", "                best = f;", "                err = e;",
+            "            }", "        }", "    }", "    return best;", "}", ""]
+    src += [f"void {p}_init({p}_state *s)", "{", "    int i;",
+            f"    for (i = 0; i < {N}; ++i) {{", "        s->z[i] = 0;", "        s->x[i] = 0;",
+            "    }", "    s->u = 0;", "    s->du = 0;", "    s->rate_on = 0;", "    s->status = 0u;",
+            "}", "",
+            f"void {p}_reset_q({p}_state *s, {wd} y_in, {wd} u_in)",
+            "{", "    int i;", f"    const {wd} y = {p}_sat_in(y_in);",
+            f"    {wd} u = {p}_sat_in(u_in);", *rlimit,
+            f"    for (i = 0; i < {N}; ++i) {{", "        s->x[i] = 0;", "    }",
+            "    s->x[0] = y;", f"    s->x[{n}] = {p}_holding_f(u);",
+            f"    for (i = 0; i < {N}; ++i) {{", "        s->z[i] = s->x[i];", "    }",
+            "    s->u = u;", "    s->status = 0u;", "}", "",
+            f"int {p}_reset({p}_state *s, double y, double u)", "{",
+            "    if (!(isfinite(y) && isfinite(u))) {", "        return -1;", "    }",
+            f"    {p}_reset_q(s, {p}_from_double(y, {P}_FRAC_POSITION), "
+            f"{p}_from_double(u, {P}_FRAC_U));", "    return 0;", "}", "",
+            f"{wd} {p}_step_q({p}_state *s, {wd} r_in, {wd} y_in)", "{",
+            f"    const {wd} r = {p}_sat_in(r_in);",
+            f"    const {wd} y = {p}_sat_in(y_in);"]
+    src += [f"    const {wd} x{i + 1} = s->x[{i}];" for i in range(N)]
+    src.append(f"    {wd} e, d, v, u, " + ", ".join(f"z{i + 1}" for i in range(N)) + ";")
+    src.append("    unsigned st = 0u;")
+    for a in plan.step[:-N]:
         if a.clamp is not None:
             src.append("    u = v;")
             src += clamp
             continue
+        src.append(f"    {a.target} = {_fixed_expr(plan, a.terms, prefix)};")
+    src += [f"    s->z[{i}] = z{i + 1};" for i in range(N)]
+    src += ["    s->u = u;", "    s->status = st;", f"    {p}_predict(s);", "    return u;", "}", ""]
+    # the applied control corrects the prediction
+    src += [f"{wd} {p}_step_applied_q({p}_state *s, {wd} r, {wd} y, {wd} u_applied)", "{",
+            f"    const {wd} ua = {p}_sat_in(u_applied);", f"    const {wd} u = s->u;"]
+    xs_used = sorted({t.src for a in plan.applied for t in a.terms if t.src.startswith("x")})
+    src += [f"    const {wd} {x} = s->x[{int(x[1:]) - 1}];" for x in xs_used]
+    src.append(f"    {wd} du;")
+    for a in plan.applied:
         if a.target.startswith("x"):
             src.append(f"    s->x[{int(a.target[1:]) - 1}] = {_fixed_expr(plan, a.terms, prefix)};")
         else:
             src.append(f"    {a.target} = {_fixed_expr(plan, a.terms, prefix)};")
-    src += [f"    s->z[{i}] = z{i + 1};" for i in range(N)]
-    src += ["    s->u = u;", "    return u;", "}", "",
-            f"double {prefix}_step({prefix}_state *s, double r, double y)", "{",
-            f"    return {prefix}_to_double({prefix}_step_q(s, "
-            f"{prefix}_from_double(r, {P}_FRAC_POSITION), {prefix}_from_double(y, {P}_FRAC_POSITION)), "
-            f"{P}_FRAC_U);", "}", ""]
+    src += ["    s->u = ua;", f"    return {p}_step_q(s, r, y);", "}", ""]
+    # doubles
+    src += [f"double {p}_step({p}_state *s, double r, double y)", "{",
+            "    if (!(isfinite(r) && isfinite(y))) {",
+            f"        return {p}_to_double({p}_hold(s), {P}_FRAC_U);", "    }",
+            f"    return {p}_to_double({p}_step_q(s, {p}_from_double(r, {P}_FRAC_POSITION), "
+            f"{p}_from_double(y, {P}_FRAC_POSITION)), {P}_FRAC_U);", "}", "",
+            f"double {p}_step_applied({p}_state *s, double r, double y, double u_applied)", "{",
+            "    if (!(isfinite(r) && isfinite(y) && isfinite(u_applied))) {",
+            f"        return {p}_to_double({p}_hold(s), {P}_FRAC_U);", "    }",
+            f"    return {p}_to_double({p}_step_applied_q(s, {p}_from_double(r, {P}_FRAC_POSITION), "
+            f"{p}_from_double(y, {P}_FRAC_POSITION),",
+            f"                             {p}_from_double(u_applied, {P}_FRAC_U)), {P}_FRAC_U);",
+            "}", "",
+            f"int {p}_set_rate_limit({p}_state *s, double rate)", "{", f"    {wd} q;",
+            "    if (isinf(rate) && rate > 0) {", "        s->rate_on = 0;", "        return 0;",
+            "    }", "    if (!(isfinite(rate) && rate > 0)) {", "        return -1;", "    }",
+            f"    q = {p}_from_double(rate * c_H, {P}_FRAC_U);", "    if (q < 1) {",
+            "        return -1;", "    }", "    s->du = q;", "    s->rate_on = 1;", "    return 0;",
+            "}", ""]
     return CSource(prefix, "fixed", header, "\n".join(src), plan)
 
 

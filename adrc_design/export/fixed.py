@@ -46,6 +46,7 @@ no place in a fixed-point datapath.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -443,7 +444,7 @@ class SignalRanges:
 def _signal_group(sig: str) -> str:
     if sig in ("r", "y", "e", "d", "x1", "z1"):
         return "position"
-    if sig in ("v", "u"):
+    if sig in ("v", "u", "ua", "du"):
         return "u"
     return "z" + sig[1:]  # x_i / z_i
 
@@ -452,8 +453,11 @@ def _signal_group(sig: str) -> str:
 class FixedPointPlan:
     """Everything the integer implementation of one design needs, for one word length.
 
-    Build it with :func:`fixed_point_plan`. ``step`` lists the update of one sample in order,
-    ``reset`` the bumpless restart (``x1 = y``, ``x_i = 0``, ``x{n+1} = -b0 u``).
+    Build it with :func:`fixed_point_plan`. ``step`` lists the update of one sample in order
+    (correction, law, clamp, prediction), ``applied`` the correction of the prediction by an
+    applied control ``ua`` (``du = ua - u``, ``x_i += G_i du``); the bumpless restart sets
+    ``x1 = y``, ``x_i = 0``, ``x{n+1} = f`` with ``f`` the word nearest ``-b0 u`` for which the
+    law at rest gives ``u`` (:meth:`FixedPointController.reset_q`).
 
     Attributes
     ----------
@@ -472,8 +476,10 @@ class FixedPointPlan:
         The limits as words of the ``u`` format.
     u_limits_float : (float or None, float or None)
         The limits as given.
+    applied : tuple of Assign
+        The applied-control correction of the prediction.
     notes : tuple of str
-        Remarks (e.g. a term that rounds to zero at this W).
+        Remarks (e.g. a term that rounds to zero at this W, a widened format).
     """
 
     design: dict
@@ -485,6 +491,7 @@ class FixedPointPlan:
     step: tuple
     u_limits: tuple
     u_limits_float: tuple
+    applied: tuple = field(default=())
     notes: tuple = field(default=())
 
     @property
@@ -515,12 +522,22 @@ class FixedPointPlan:
         """Signals of the update in slot order (inputs, states, intermediates)."""
         N = self.n_states
         return (["r", "y"] + [f"x{i}" for i in range(1, N + 1)] + [f"z{i}" for i in range(1, N + 1)]
-                + ["e", "d", "v", "u"])
+                + ["e", "d", "v", "u", "ua", "du"])
+
+    @property
+    def predict(self) -> tuple:
+        """The prediction ``x = Phi z + Gamma u`` (the last ``n + 1`` operations of ``step``)."""
+        return self.step[-self.n_states:]
 
     def reset_shift(self) -> int:
         """Shift of ``x{n+1} = NEGB0 * u`` in the bumpless reset."""
         c = self.coefficients["NEGB0"]
         return c.frac + self.formats["u"].frac - self.signal_format(f"x{self.n_states}").frac
+
+    def law_shift(self) -> int:
+        """Shift of the law's term ``KV{n+1} * z{n+1}`` (the whole law at the reset state)."""
+        law = next(a for a in self.step if a.target == "v")
+        return law.terms[-1].shift
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary: formats, coefficients (value, word, frac, relative error)."""
@@ -555,7 +572,8 @@ def _structure(order: int):
 
 def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges, *,
                      u_min: float | None = None, u_max: float | None = None,
-                     headroom_bits: int = DEFAULT_HEADROOM_BITS) -> FixedPointPlan:
+                     headroom_bits: int = DEFAULT_HEADROOM_BITS,
+                     names: dict | None = None) -> FixedPointPlan:
     """The integer implementation of a discrete design at word length ``word_bits``.
 
     Parameters
@@ -565,12 +583,18 @@ def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges
     word_bits : int
         W in ``[16, 64]``.
     ranges : SignalRanges
-        Signal magnitudes (e.g. recorded on the paper scenario); the ``u`` range is widened to
-        the limits.
+        Signal magnitudes (e.g. recorded on the paper scenario). The ``u`` range is widened to
+        the limits, and the disturbance estimate's to ``|b0|`` times the largest limit (the
+        ``u`` range without limits) where its format would not hold that: the bumpless reset
+        sets ``f = -b0 u`` for a held ``u`` up to the limits (the law's term ``-f / b0`` then
+        fits ``u``).
     u_min, u_max : float, optional
         Output limits (``u_min < u_max``).
     headroom_bits : int
         Extra integer bits above the ranges, in ``[0, 16]``.
+    names : dict, optional
+        How the caller names ``ranges``, ``u_min`` and ``u_max`` in messages (the command line
+        passes ``--ranges``, ...); default the parameter names.
 
     Returns
     -------
@@ -583,7 +607,10 @@ def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges
     ValueError
         The design is continuous; ``word_bits`` or ``headroom_bits`` out of range; the ranges do
         not match the order; a limit not finite or ``u_min >= u_max``; a coefficient that is not
-        finite.
+        finite; ranges whose formats cannot represent the design even at 64 bits (a term of the
+        update that rounds to zero for every value of its format, limits the ``u`` format does
+        not resolve). At a shorter word the same losses are notes: the precision check judges
+        them.
     """
     from ..design import LADRCDesign
 
@@ -606,14 +633,25 @@ def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges
     if lims[0] is not None and lims[1] is not None and not lims[0] < lims[1]:
         raise ValueError(f"u_min must be < u_max, got u_min={lims[0]}, u_max={lims[1]}")
 
+    opt = {"ranges": "ranges", "u_min": "u_min", "u_max": "u_max"} | dict(names or {})
+    notes = []
     u_range = max([ranges.u] + [abs(v) for v in lims if v is not None])
+    # the reset's f = -b0 u for a held u up to the limits (the u range without limits) must fit
+    # the disturbance estimate's format: widened (with the headroom) only where it does not
+    states = list(ranges.states)
+    held = [abs(v) for v in lims if v is not None]
+    f_reset = abs(design.b0) * (max(held) if held else ranges.u)
+    if f_reset > _format_for_range(states[-1], W, hb).max_value:
+        notes.append(f"the z{N} (disturbance estimate) range is widened from {states[-1]:.4g} to "
+                     f"|b0| |u| = {f_reset:.4g}, which a bumpless reset at the limits needs")
+        states[-1] = f_reset
     formats = {"position": _format_for_range(ranges.position, W, hb)}
-    for i, rng in enumerate(ranges.states):
+    for i, rng in enumerate(states):
         formats[f"z{i + 2}"] = _format_for_range(rng, W, hb)
     formats["u"] = _format_for_range(u_range, W, hb)
     if formats["u"].lsb > ranges.u:
         raise InvalidParameterError(
-            f"the limits u_min={lims[0]}, u_max={lims[1]} (--u-min/--u-max) are so large that the "
+            f"the limits {opt['u_min']}={lims[0]}, {opt['u_max']}={lims[1]} are so large that the "
             f"u format's LSB {formats['u'].lsb:.3g} exceeds the control's range {ranges.u:.3g}: "
             "the controller could only output 0")
 
@@ -622,7 +660,7 @@ def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges
         L, k = design.beta_current, design.k
     except (OverflowError, ZeroDivisionError) as exc:
         raise InvalidParameterError(f"the design's coefficients overflow ({exc}): b0, wo, wc or h "
-                                    "(--b0, --wo, --wc, --h) out of a usable range") from None
+                                    "out of a usable range") from None
     Phi, Gamma = dm.Phi, dm.Gamma[:, 0]
     b0 = design.b0
     phi_s, gam_s = _structure(n)
@@ -645,8 +683,7 @@ def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges
     for name, v in values.items():
         if not (math.isfinite(v) and v != 0.0):
             raise InvalidParameterError(f"coefficient {name} = {v!r} of the design is not a finite "
-                                        "nonzero number: b0, wo, wc or h (--b0, --wo, --wc, --h) "
-                                        "out of a usable range")
+                                        "nonzero number: b0, wo, wc or h out of a usable range")
         f = _coefficient_frac(v, W)
         coefs[name] = Coefficient(name, v, quantize(v, f, W), f)
 
@@ -678,15 +715,46 @@ def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges
         if gam_s[i] is None:
             terms.append(prod("u", f"G{i + 1}", f"x{i + 1}"))
         step.append(Assign(f"x{i + 1}", tuple(terms)))
-    notes = []
-    for a in step:
-        for t in a.terms:
-            if t.coef is not None and t.shift > 2 * W:
-                notes.append(f"{t.coef} * {t.src} -> {a.target} is below the target's LSB for "
-                             f"W = {W} (shift {t.shift}): the term rounds to zero")
-    return FixedPointPlan(design=design.to_dict(), word_bits=W, headroom_bits=hb, ranges=ranges,
+    applied = [Assign("du", (Term("ua"), Term("u", sign=-1)))]
+    applied += [Assign(f"x{i + 1}", (Term(f"x{i + 1}"), prod("du", f"G{i + 1}", f"x{i + 1}")))
+                for i in range(N) if gam_s[i] is None]
+    plan = FixedPointPlan(design=design.to_dict(), word_bits=W, headroom_bits=hb, ranges=ranges,
                           formats=formats, coefficients=coefs, step=tuple(step), u_limits=qlims,
-                          u_limits_float=tuple(lims), notes=tuple(notes))
+                          u_limits_float=tuple(lims), applied=tuple(applied))
+    lost = _losses(plan)
+    if lost and W < WORD_BITS_MAX:
+        wide = fixed_point_plan(design, WORD_BITS_MAX, ranges, u_min=u_min, u_max=u_max,
+                                headroom_bits=hb, names=names)  # raises if 64 bits lose them too
+        del wide
+    elif lost:
+        raise InvalidParameterError(
+            f"{opt['ranges']} ({ranges.source}): the formats cannot represent the design even in "
+            f"64-bit words: {lost[0]}; the ranges must be the magnitudes the signals reach, in "
+            "the units of r, y and u")
+    notes += [f"at W = {W}: {msg}" for msg in lost]
+    return dataclasses.replace(plan, notes=tuple(notes))
+
+
+def _losses(plan: FixedPointPlan) -> list[str]:
+    """What the formats of ``plan`` lose entirely: product terms that round to zero for every
+    value of their source's format, and limits the ``u`` format does not resolve (to 1 %)."""
+    out = []
+    wmax = word_max(plan.word_bits)
+    for a in plan.step + plan.applied:
+        for t in a.terms:
+            if t.coef is None:
+                continue
+            q = abs(plan.coefficients[t.coef].q)
+            if mul_round(q, wmax, t.shift, plan.word_bits) == 0:
+                out.append(f"{t.coef} * {t.src} -> {a.target} rounds to zero for every {t.src} "
+                           f"up to {plan.signal_format(t.src).max_value:.3g} (the {a.target} "
+                           f"format's LSB is {plan.signal_format(a.target).lsb:.3g})")
+    fu = plan.formats["u"]
+    for name, lim in zip(("u_min", "u_max"), plan.u_limits_float):
+        if lim is not None and lim != 0.0 and abs(fu.to_float(fu.quantize(lim)) - lim) > 0.01 * abs(lim):
+            out.append(f"the limit {name} = {lim!r} is not resolved by the u format (LSB "
+                       f"{fu.lsb:.3g})")
+    return out
 
 
 # ----------------------------------------------------------------------------- bit-exact model
@@ -699,9 +767,12 @@ class FixedPointController:
 
     Notes
     -----
-    ``step_q`` / ``reset_q`` work on words (the generated ``PREFIX_step_q`` / ``PREFIX_reset_q``);
-    ``step`` / ``reset`` convert doubles as the generated ``PREFIX_step`` / ``PREFIX_reset`` do.
-    Raw inputs are saturated to the word first, as in C.
+    ``step_q`` / ``step_applied_q`` / ``reset_q`` work on words (the generated ``PREFIX_step_q``
+    ...); ``step`` / ``step_applied`` / ``reset`` take doubles as the generated ``PREFIX_step``
+    ... do: a non-finite input holds the sample (zero innovation, the last applied ``u`` held
+    and predicted with, :attr:`status` ``NONFINITE_INPUT``: the policy of every exported
+    precision and of :class:`~adrc_design.runtime.LADRCController`), finite ones are converted
+    with :func:`quantize` (saturated). Raw words are saturated to ``W`` bits first, as in C.
 
     Examples
     --------
@@ -721,6 +792,7 @@ class FixedPointController:
         self._plan = plan
         self._W = plan.word_bits
         self._c = {k: c.q for k, c in plan.coefficients.items()}
+        self._h = float(plan.design["h"])
         self.init()
 
     @property
@@ -729,13 +801,51 @@ class FixedPointController:
         return self._plan
 
     def init(self) -> None:
-        """Zero state (``PREFIX_init``)."""
+        """Zero state, no rate limit (``PREFIX_init``)."""
         N = self._plan.n_states
         self.s = {f"x{i}": 0 for i in range(1, N + 1)}
         self.s.update({f"z{i}": 0 for i in range(1, N + 1)})
         self.s["u"] = 0
+        self.rate_on = False
+        self.du = 0
+        self.status = 0
+
+    def _run(self, ops) -> None:
+        W = self._W
+        c = self._c
+        s = self.s
+        for a in ops:
+            if a.clamp is not None:
+                s[a.target] = self._clamp(s[a.terms[0].src])
+                continue
+            acc = None
+            for t in a.terms:
+                if t.coef is None:
+                    val = s[t.src] if t.sign > 0 else -s[t.src]
+                else:
+                    val = mul_round(c[t.coef], s[t.src], t.shift, W)
+                acc = val if acc is None else sat_add(acc, val, W)
+            s[a.target] = acc
 
     def _clamp(self, q: int) -> int:
+        """Rate limit (from the last applied ``u``), then the limits; sets :attr:`status`."""
+        W = self._W
+        st = 0
+        if self.rate_on:
+            hi_r, lo_r = sat_add(self.s["u"], self.du, W), sat_add(self.s["u"], -self.du, W)
+            if q > hi_r:
+                q, st = hi_r, 2
+            elif q < lo_r:
+                q, st = lo_r, 2
+        lo, hi = self._plan.u_limits
+        if hi is not None and q > hi:
+            q, st = hi, st | 1
+        if lo is not None and q < lo:
+            q, st = lo, st | 1
+        self.status = st
+        return q
+
+    def _limit(self, q: int) -> int:
         lo, hi = self._plan.u_limits
         if hi is not None and q > hi:
             q = hi
@@ -743,8 +853,34 @@ class FixedPointController:
             q = lo
         return q
 
+    def _holding_f(self, u_q: int) -> int:
+        """The ``f`` word nearest ``-b0 u`` (within 4 LSB) for which the law at rest gives ``u``."""
+        W = self._W
+        c = self._c
+        N = self._plan.n_states
+        kv, shift = c[f"KV{N}"], self._plan.law_shift()
+
+        def err(f):
+            return abs(sat_add(mul_round(kv, f, shift, W), -u_q, W))
+
+        f0 = mul_round(c["NEGB0"], u_q, self._plan.reset_shift(), W)
+        best, e0 = f0, err(f0)
+        for step in (-1, 1):
+            f = f0
+            for _ in range(4):
+                if e0 == 0:
+                    return best
+                f = sat_add(f, step, W)
+                e = err(f)
+                if e < e0:
+                    best, e0 = f, e
+        return best
+
     def reset_q(self, y_q: int, u_q: int) -> None:
-        """Bumpless restart on words: ``x1 = z1 = y``, derivatives 0, ``x{n+1} = z{n+1} = -b0 u``.
+        """Bumpless restart on words: ``x1 = z1 = y``, derivatives 0, ``x{n+1} = z{n+1} = f``.
+
+        ``f`` is the word nearest ``-b0 u`` for which the law at rest gives ``u``: the next
+        ``step_q(y, y)`` returns ``u`` exactly when a word allows (``PREFIX_reset_q``).
 
         Parameters
         ----------
@@ -756,13 +892,13 @@ class FixedPointController:
         W = self._W
         N = self._plan.n_states
         y_q = saturate(int(y_q), W)
-        u_q = self._clamp(saturate(int(u_q), W))
-        f = mul_round(self._c["NEGB0"], u_q, self._plan.reset_shift(), W)
-        vals = [y_q] + [0] * (N - 2) + [f]
+        u_q = self._limit(saturate(int(u_q), W))
+        vals = [y_q] + [0] * (N - 2) + [self._holding_f(u_q)]
         for i in range(1, N + 1):
             self.s[f"x{i}"] = vals[i - 1]
             self.s[f"z{i}"] = vals[i - 1]
         self.s["u"] = u_q
+        self.status = 0
 
     def reset(self, y: float, u: float) -> None:
         """Bumpless restart from doubles (converted as the generated C does).
@@ -773,8 +909,44 @@ class FixedPointController:
             Current output.
         u : float
             Held control.
+
+        Raises
+        ------
+        ValueError
+            ``y`` or ``u`` not finite (the C returns -1 and keeps its state).
         """
+        if not (math.isfinite(y) and math.isfinite(u)):
+            raise ValueError(f"reset needs a finite y and u, got {y!r} and {u!r}")
         self.reset_q(self._plan.signal_format("y").quantize(y), self._plan.formats["u"].quantize(u))
+
+    def set_rate_limit(self, rate: float) -> None:
+        """``|du/dt| <= rate`` (control units per s), ``+inf`` removes it (``PREFIX_set_rate_limit``).
+
+        The limit per sample is the word of ``rate h`` in the u format.
+
+        Raises
+        ------
+        ValueError
+            ``rate`` not > 0, or so small that ``rate h`` rounds to no word (the C returns -1).
+        """
+        if rate == math.inf:
+            self.rate_on = False
+            return
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"rate must be > 0 (or +inf: no limit), got {rate!r}")
+        q = self._plan.formats["u"].quantize(rate * self._h)
+        if q < 1:
+            raise ValueError(f"rate {rate!r}: rate h rounds to no word of the u format")
+        self.du, self.rate_on = q, True
+
+    def hold(self) -> int:
+        """The non-finite-input sample: zero innovation, ``u`` held and predicted with."""
+        N = self._plan.n_states
+        for i in range(1, N + 1):
+            self.s[f"z{i}"] = self.s[f"x{i}"]
+        self._run(self._plan.predict)
+        self.status = 4
+        return self.s["u"]
 
     def step_q(self, r_q: int, y_q: int) -> int:
         """One sample on words.
@@ -790,23 +962,23 @@ class FixedPointController:
             The applied control word.
         """
         W = self._W
-        c = self._c
-        s = self.s
-        s["r"] = saturate(int(r_q), W)
-        s["y"] = saturate(int(y_q), W)
-        for a in self._plan.step:
-            if a.clamp is not None:
-                s[a.target] = self._clamp(s[a.terms[0].src])
-                continue
-            acc = None
-            for t in a.terms:
-                if t.coef is None:
-                    val = s[t.src] if t.sign > 0 else -s[t.src]
-                else:
-                    val = mul_round(c[t.coef], s[t.src], t.shift, W)
-                acc = val if acc is None else sat_add(acc, val, W)
-            s[a.target] = acc
-        return s["u"]
+        self.s["r"] = saturate(int(r_q), W)
+        self.s["y"] = saturate(int(y_q), W)
+        self._run(self._plan.step)
+        return self.s["u"]
+
+    def step_applied_q(self, r_q: int, y_q: int, ua_q: int) -> int:
+        """One sample after the actuator applied ``ua`` (u format) instead of the last ``u``.
+
+        Returns
+        -------
+        int
+            The applied control word.
+        """
+        self.s["ua"] = saturate(int(ua_q), self._W)
+        self._run(self._plan.applied)
+        self.s["u"] = self.s["ua"]
+        return self.step_q(r_q, y_q)
 
     def step(self, r: float, y: float) -> float:
         """One sample from doubles (converted as the generated C does).
@@ -821,9 +993,31 @@ class FixedPointController:
         float
             The applied control.
         """
+        fu = self._plan.formats["u"]
+        if not (math.isfinite(r) and math.isfinite(y)):
+            return fu.to_float(self.hold())
         fp = self._plan.signal_format("r")
-        uq = self.step_q(fp.quantize(r), fp.quantize(y))
-        return self._plan.formats["u"].to_float(uq)
+        return fu.to_float(self.step_q(fp.quantize(r), fp.quantize(y)))
+
+    def step_applied(self, r: float, y: float, u_applied: float) -> float:
+        """:meth:`step_applied_q` from doubles (a non-finite input holds the sample).
+
+        Returns
+        -------
+        float
+            The applied control.
+        """
+        fu = self._plan.formats["u"]
+        if not (math.isfinite(r) and math.isfinite(y) and math.isfinite(u_applied)):
+            return fu.to_float(self.hold())
+        fp = self._plan.signal_format("r")
+        return fu.to_float(self.step_applied_q(fp.quantize(r), fp.quantize(y),
+                                               fu.quantize(u_applied)))
+
+    @property
+    def u(self) -> float:
+        """Last applied control as a double."""
+        return self._plan.formats["u"].to_float(self.s["u"])
 
     @property
     def state(self) -> dict:
@@ -831,4 +1025,3 @@ class FixedPointController:
         N = self._plan.n_states
         keys = [f"x{i}" for i in range(1, N + 1)] + [f"z{i}" for i in range(1, N + 1)] + ["u"]
         return {k: self.s[k] for k in keys}
-

@@ -220,10 +220,15 @@ def _play(ctl, ops, is_c):
 
 # ----------------------------------------------------------------------------- generation
 def test_prefix_must_be_a_c_identifier():
-    assert check_prefix("adrc") == "adrc" and check_prefix("piezo_x2") == "piezo_x2"
-    for bad in ("9a", "a-b", "", "int", "_x", "a b", "x" * 25):
+    for good in ("adrc", "piezo_x2", "is_ok", "Stage1", "x" * 15):
+        assert check_prefix(good) == good
+    for bad in ("9a", "a-b", "", "int", "_x", "a b", "x" * 16, "isfoo", "strxy", "memo", "E2",
+                "EDOM"):
         with pytest.raises(ValueError, match="C identifier"):
             check_prefix(bad)
+    for header in ("stdint", "math", "stdio", "Float", "threads"):  # would shadow <stdint.h>
+        with pytest.raises(ValueError, match="C standard header"):
+            check_prefix(header)
     with pytest.raises(TypeError):
         check_prefix(3)
 
@@ -619,10 +624,57 @@ def test_cli_export_writes_compilable_code(tmp_path, capsys):
 
 def test_cli_export_fixed_with_given_ranges(tmp_path, capsys):
     assert main(["export", "--lang", "c", "--h", "1e-8", "--out", str(tmp_path), "--precision",
-                 "fixed", "--word-bits", "24", "--ranges", "1,1e5,2e10,50", "--quiet"]) == 0
+                 "fixed", "--word-bits", "32", "--ranges", "1,1e5,2e10,50", "--quiet"]) == 0
     hdr = (tmp_path / "adrc.h").read_text()
-    assert "24-bit fixed point" in hdr and "given (--ranges)" in hdr
+    assert "32-bit fixed point" in hdr and "given (--ranges)" in hdr
     assert "round half away from zero" in hdr
+    assert "Precision check: 32-bit fixed point" in hdr and ": adequate." in hdr
+
+
+#: the order-3 design whose poles float cannot hold (b0 = -40, wo = 3000, wc = 800, h = 1e-4)
+ORDER3 = ["--order", "3", "--b0", "-40", "--wo", "3000", "--wc", "800", "--h", "1e-4", "--p-on",
+          "measured", "--u-min", "-2", "--u-max", "3", "--precision", "float"]
+
+
+def test_cli_export_refuses_a_precision_that_cannot_hold_the_design(tmp_path, capsys):
+    """Float moves the order-3 design's observer poles by 4.4 % of wc h (> 1 %): exit 1, one
+    line naming double, nothing written; --accept-precision-loss writes it with the finding."""
+    out = tmp_path / "o"
+    assert main(["export", "--lang", "c", *ORDER3, "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--precision double" in err, err
+    assert "poles moved 4.44 % > 1 %" in err and "the observer's" in err
+    assert not out.exists()
+    assert main(["export", "--lang", "c", *ORDER3, "--out", str(out), "--quiet",
+                 "--accept-precision-loss", "--json"]) == 0
+    import json
+
+    d = json.loads(capsys.readouterr().out)
+    assert d["precision_check"]["adequate"] is False
+    assert d["precision_check"]["smallest_adequate"] == ["double", None]
+    hdr = (out / "adrc.h").read_text()
+    assert "PRECISION WARNING" in hdr and "poles moved 4.44 %" in hdr
+
+
+def test_precision_check_names_the_smallest_adequate_word():
+    """Order 1 (b0 = 2.5, wo = 200, wc = 50, h = 1e-3, u in [-5, 5], ranges 1, 1.25, 5.5): at
+    W = 16 the error figures are 3.3x double's; the smallest word from which on every longer
+    one holds the poles, with figures within 2x, is named."""
+    from adrc_design.export.fixed import SignalRanges, fixed_point_plan
+    from adrc_design.export.precision import check_precision
+
+    d = LADRCDesign(order=1, b0=2.5, wo=200.0, wc=50.0, h=1e-3)
+    rg = SignalRanges(1.0, (1.25,), 5.5)
+    f = check_precision(d, "fixed", plan=fixed_point_plan(d, 16, rg, u_min=-5.0, u_max=5.0))
+    assert not f.adequate and f.error_ratio > 2 and "error figures" in f.failed[-1]
+    kind, W = f.smallest_adequate
+    assert kind == "fixed" and 16 < W <= 20
+    ok = check_precision(d, "fixed", plan=fixed_point_plan(d, W, rg, u_min=-5.0, u_max=5.0),
+                         search=False)
+    assert ok.adequate and ok.error_ratio <= 2 and ok.pole_deviation <= 0.01
+    below = check_precision(d, "fixed", plan=fixed_point_plan(d, W - 1, rg, u_min=-5.0, u_max=5.0),
+                            search=False)
+    assert not below.adequate
 
 
 @pytest.mark.parametrize("argv, option", [
@@ -650,6 +702,13 @@ def test_cli_export_fixed_with_given_ranges(tmp_path, capsys):
     (["--h", "1e-8", "--precision", "fixed", "--ranges", "1,1e5,2e10,50", "--u-max", "1e300"],
      "--u-max"),
     (["--h", "1e-8", "--lang", "rust"], "--lang"),
+    (["--h", "1e-8", "--prefix", "stdint"], "--prefix"),
+    (["--h", "1e-8", "--precision", "fixed", "--ranges", "1e300,1,1,1"], "--ranges"),
+    (["--h", "1e-8", "--precision", "fixed", "--ranges", "1e300,1e300,1e300,1e300", "--u-min", "-1",
+      "--u-max", "1"], "--ranges"),
+    (["--order", "1", "--b0", "2.5", "--wo", "200", "--wc", "50", "--h", "1e-3", "--precision",
+      "fixed"], "--ranges"),
+    (["--h", "1e-8", "--order", "8"], "--order"),
 ])
 def test_cli_export_bad_input_is_one_line_naming_the_option(tmp_path, capsys, argv, option):
     base = ["export"] + ([] if "--lang" in argv else ["--lang", "c"]) + ["--out", str(tmp_path / "o")]

@@ -4,6 +4,12 @@ Writes ``PREFIX.h`` and ``PREFIX.c`` into ``--out`` atomically (a temporary dire
 destination, then renamed into place). ``--out`` is checked before any work. For
 ``--precision fixed`` the Q formats come from the signal ranges of the paper's closed loop run
 with this design (default) or from ``--ranges``, with ``--headroom-bits`` of headroom.
+
+Before writing, the precision is checked (:func:`adrc_design.export.precision.check_precision`:
+the quantized closed-loop poles and the error figures against double on the design's own
+model): a precision that cannot hold the design is refused with exit 1, naming the smallest
+adequate word length or precision; ``--accept-precision-loss`` writes it anyway, with the
+finding in the header.
 """
 
 from __future__ import annotations
@@ -11,12 +17,11 @@ from __future__ import annotations
 import argparse
 import math
 
+from ..limits import MAX_ORDER
+
 __all__ = ["HELP", "add_arguments", "run", "MAX_ORDER"]
 
 HELP = "write C99 code (PREFIX.h, PREFIX.c) of a discrete LADRC design: double, float or fixed point"
-
-#: largest plant order exported (the symbolic derivation and the code grow with n)
-MAX_ORDER = 6
 #: how the library's parameters are called on this command line
 _NAMES = {"ranges": "--ranges", "u_min": "--u-min", "u_max": "--u-max", "word_bits": "--word-bits"}
 #: at most this many samples in the closed loop that records the default ranges
@@ -69,6 +74,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     f.add_argument("--ranges", default=None, metavar="P,Z2,...,U",
                    help="signal ranges instead of the paper's closed loop: position (r, y, z1), "
                         "z2 ... z{n+1}, u (covering the control law's terms), comma-separated, > 0")
+    parser.add_argument("--accept-precision-loss", action="store_true",
+                        help="write the code even when the precision check finds that the "
+                             "precision cannot hold the design (the finding goes in the header)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -110,10 +118,16 @@ def _paper_ranges(design, u_min, u_max, say):
     from ..export.wordlength import record_closed_loop, signal_ranges
     from ..paper import paper_actuator, paper_hysteresis, paper_scenario
 
-    scenario = paper_scenario(h=design.h)
+    why = (f"--precision fixed without --ranges records the signal ranges on the paper "
+           f"scenario's closed loop at --h {design.h!r}")
+    try:
+        scenario = paper_scenario(h=design.h)
+    except ValueError:
+        raise ValueError(f"{why}, which that sample time does not fit (the scenario lasts "
+                         f"{paper_scenario().duration * 1e6:g} us): give --ranges") from None
     if scenario.n_steps > _MAX_RANGE_STEPS or scenario.n_steps < 100:
-        raise ValueError(f"--h {design.h!r} gives {scenario.n_steps} samples of the paper scenario "
-                         "for the default ranges: give --ranges")
+        raise ValueError(f"{why}: {scenario.n_steps} samples, outside 100 ... {_MAX_RANGE_STEPS}: "
+                         "give --ranges")
     say(f"recording signal ranges on the paper's closed loop ({scenario.n_steps} steps)")
     try:
         rec = record_closed_loop(design, scenario=scenario, actuator=paper_actuator(),
@@ -160,7 +174,8 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise ValueError(f"--prefix: {exc}") from None
     if not 1 <= args.order <= MAX_ORDER:
-        raise ValueError(f"--order must be an int in [1, {MAX_ORDER}], got {args.order}")
+        raise ValueError(f"--order must be an int in [1, {MAX_ORDER}] (the toolkit's documented "
+                         f"range), got {args.order}")
     h = _finite("--h", args.h, positive=True)
     b0 = _finite("--b0", args.b0, nonzero=True)
     wo = _finite("--wo", args.wo, positive=True)
@@ -195,11 +210,27 @@ def run(args: argparse.Namespace) -> int:
                   else _paper_ranges(design, u_min, u_max, say))
         plan = fixed_point_plan(design, W, ranges, u_min=u_min, u_max=u_max, headroom_bits=hb,
                                 names=_NAMES)
+    from ..export.precision import InsufficientPrecisionError, check_precision
+
+    finding = check_precision(design, args.precision, plan=plan, u_min=u_min, u_max=u_max,
+                              progress=say)
+    if not finding.adequate:
+        hint = ""
+        if finding.smallest_adequate is not None:
+            kind, Wmin = finding.smallest_adequate
+            hint = (f" (--word-bits {Wmin})" if kind == "fixed" else f" (--precision {kind})")
+        if not args.accept_precision_loss:
+            raise InsufficientPrecisionError(
+                f"the precision cannot hold the design: {finding.summary()}{hint}; nothing "
+                "written (--accept-precision-loss writes it anyway)")
+        print(f"export: warning: written with --accept-precision-loss: {finding.summary()}{hint}",
+              file=sys.stderr, flush=True)
     code = generate_c(design, u_min=u_min, u_max=u_max, prefix=args.prefix,
-                      precision=args.precision, plan=plan)
+                      precision=args.precision, plan=plan, finding=finding)
     files = write_c(code, args.out)
     summary = {"files": [str(p) for p in files], "precision": args.precision,
-               "design": design.to_dict(), "u_limits": [u_min, u_max], "prefix": args.prefix}
+               "design": design.to_dict(), "u_limits": [u_min, u_max], "prefix": args.prefix,
+               "precision_check": finding.to_dict()}
     if plan is not None:
         summary["fixed_point"] = plan.to_dict()
     if args.json:

@@ -66,11 +66,19 @@ _C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if "
     "inline int long register restrict return short signed sizeof static struct switch typedef "
     "union unsigned void volatile while _Bool _Complex _Imaginary".split())
+#: the C standard library's headers (C99 and C11): a PREFIX.h of these names would shadow them
+_C_HEADERS = frozenset(
+    "assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal "
+    "stdarg stdbool stddef stdint stdio stdlib string tgmath time wchar wctype stdalign "
+    "stdatomic stdnoreturn threads uchar".split())
+#: names the C standard reserves for the library's future (C99 7.26): is/to/str/mem/wcs + a
+#: lowercase letter, E + a digit or an uppercase letter
+_C_RESERVED = re.compile(r"^((is|to|str|mem|wcs)[a-z]|E[0-9A-Z])")
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
 def check_prefix(prefix) -> str:
-    """``prefix`` if it is a valid C identifier (not a keyword, not reserved), else ValueError.
+    """``prefix`` if it is a usable C identifier for the files and functions, else ValueError.
 
     Parameters
     ----------
@@ -86,17 +94,24 @@ def check_prefix(prefix) -> str:
     TypeError
         ``prefix`` is not a string.
     ValueError
-        Not an identifier, a C keyword, reserved (leading underscore) or longer than 31
-        characters (C99's guaranteed significant length of external names).
+        Not an identifier, a C keyword, the name of a C standard header (``stdint`` would write
+        a ``stdint.h`` that shadows the system's), reserved (a leading underscore, or a name the
+        standard keeps for the library: ``is``/``to``/``str``/``mem``/``wcs`` followed by a
+        lowercase letter, ``E`` followed by a digit or an uppercase letter) or longer than 15
+        characters (``PREFIX_step_ff_applied`` must fit C99's 31 significant characters).
     """
     if not isinstance(prefix, str):
         raise TypeError(f"prefix must be a string (a C identifier), got {type(prefix).__name__}")
+    if prefix.lower() in _C_HEADERS:
+        raise InvalidParameterError(
+            f"prefix {prefix!r} is the name of a C standard header: {prefix}.h would shadow the "
+            "system's <" + prefix.lower() + ".h>; choose another C identifier")
     if not _IDENT.match(prefix) or prefix in _C_KEYWORDS or prefix.startswith("_") \
-            or len(prefix) > 24:
+            or _C_RESERVED.match(prefix) or len(prefix) > 15:
         raise InvalidParameterError(
             f"prefix must be a C identifier (letters, digits, '_', not starting with a digit or "
-            f"'_', not a keyword, at most 24 characters so that PREFIX_reset_q fits C99's 31), "
-            f"got {prefix!r}")
+            f"'_', not a keyword, not a name C reserves for its library such as is.../str..., "
+            f"at most 15 characters so that PREFIX_step_ff_applied fits C99's 31), got {prefix!r}")
     return prefix
 
 
@@ -211,11 +226,14 @@ def _design_lines(design: "LADRCDesign", u_min, u_max) -> list[str]:
 
 def _finding_lines(finding) -> list[str]:
     """The precision check's verdict for the header (a written-anyway finding stands out)."""
+    import textwrap
+
     if finding is None:
         return []
-    if finding.adequate:
-        return ["Precision check: " + finding.summary()]
-    return ["", "PRECISION WARNING (written with --accept-precision-loss): " + finding.summary()]
+    head = ("Precision check: " if finding.adequate else
+            "PRECISION WARNING (written although the check refused it): ")
+    text = head + finding.summary() + ". Error figures measured on " + finding.loop + "."
+    return ([] if finding.adequate else [""]) + textwrap.wrap(text, 96, subsequent_indent="    ")
 
 
 def _fast_math_guard(P: str, p: str) -> list[str]:
@@ -1013,7 +1031,7 @@ void   {p}_reset_q({p}_state *s, {wd} y, {wd} u);
 # ----------------------------------------------------------------------------- public API
 def generate_c(design: "LADRCDesign", *, u_min: float | None = None, u_max: float | None = None,
                prefix: str = "adrc", precision: str = "double",
-               plan: FixedPointPlan | None = None) -> CSource:
+               plan: FixedPointPlan | None = None, finding=None) -> CSource:
     """C99 header and source of a discrete design.
 
     Parameters
@@ -1028,6 +1046,9 @@ def generate_c(design: "LADRCDesign", *, u_min: float | None = None, u_max: floa
         Arithmetic of the generated code.
     plan : FixedPointPlan, optional
         Required for ``"fixed"`` (:func:`adrc_design.export.fixed.fixed_point_plan`).
+    finding : PrecisionFinding, optional
+        The precision check's verdict (:func:`adrc_design.export.precision.check_precision`),
+        recorded in the header (an inadequate one as a warning).
 
     Returns
     -------
@@ -1062,11 +1083,11 @@ def generate_c(design: "LADRCDesign", *, u_min: float | None = None, u_max: floa
             raise ValueError("plan was made for another design")
         if tuple(plan.u_limits_float) != tuple(lims):
             raise ValueError(f"plan limits {plan.u_limits_float} differ from u_min, u_max {tuple(lims)}")
-        return _generate_fixed(design, plan, prefix)
+        return _generate_fixed(design, plan, prefix, finding)
     if lims[0] is not None and precision == "float" and lims[1] is not None and \
             not _float32(lims[0]) < _float32(lims[1]):
         raise ValueError("u_min and u_max round to the same float")
-    return _generate_float(design, lims[0], lims[1], prefix, precision)
+    return _generate_float(design, lims[0], lims[1], prefix, precision, finding)
 
 
 def check_out_dir(out_dir) -> Path:
@@ -1143,19 +1164,37 @@ def write_c(code: CSource, out_dir) -> list[Path]:
             shutil.rmtree(stage, ignore_errors=True)
 
 
-def export_c(design: "LADRCDesign", out_dir, **kwargs) -> list[Path]:
-    """:func:`generate_c` then :func:`write_c`; returns the written paths.
+def export_c(design: "LADRCDesign", out_dir, *, accept_precision_loss: bool = False, loop=None,
+             **kwargs) -> list[Path]:
+    """Check the precision, :func:`generate_c`, then :func:`write_c`; returns the written paths.
 
     Parameters
     ----------
     design : LADRCDesign
     out_dir : str or os.PathLike
+    accept_precision_loss : bool
+        Write even when the precision cannot hold the design (the finding goes in the header).
+    loop : PrecisionLoop, optional
+        The loop of the precision check (default the design's own model,
+        :class:`~adrc_design.export.precision.ChainLoop`).
     **kwargs
         Keywords of :func:`generate_c`.
 
     Returns
     -------
     list of pathlib.Path
+
+    Raises
+    ------
+    InsufficientPrecisionError
+        The precision cannot hold the design (poles or error figures out of tolerance) and
+        ``accept_precision_loss`` is false; nothing is written.
     """
+    from .precision import InsufficientPrecisionError, check_precision
+
     check_out_dir(out_dir)
-    return write_c(generate_c(design, **kwargs), out_dir)
+    finding = check_precision(design, kwargs.get("precision", "double"), plan=kwargs.get("plan"),
+                              u_min=kwargs.get("u_min"), u_max=kwargs.get("u_max"), loop=loop)
+    if not finding.adequate and not accept_precision_loss:
+        raise InsufficientPrecisionError(finding.summary())
+    return write_c(generate_c(design, finding=finding, **kwargs), out_dir)

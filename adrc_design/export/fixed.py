@@ -47,6 +47,7 @@ no place in a fixed-point datapath.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -556,6 +557,7 @@ class FixedPointPlan:
         }
 
 
+@functools.lru_cache(maxsize=None)
 def _structure(order: int):
     """Structural zeros/ones of the ZOH model from the symbolic core (``sympy`` Integers)."""
     import sympy as sp
@@ -564,10 +566,10 @@ def _structure(order: int):
 
     Phi, Gamma, _ = symbolic.zoh_model(order)
     N = order + 1
-    phi = [[(0 if Phi[i, j] == 0 else (1 if Phi[i, j] == 1 else None)) for j in range(N)]
-           for i in range(N)]
-    gam = [0 if sp.simplify(Gamma[i, 0]) == 0 else None for i in range(N)]
-    return phi, gam
+    phi = tuple(tuple((0 if Phi[i, j] == 0 else (1 if Phi[i, j] == 1 else None)) for j in range(N))
+                for i in range(N))
+    gam = tuple(0 if sp.simplify(Gamma[i, 0]) == 0 else None for i in range(N))
+    return phi, gam  # tuples: the cached result cannot be changed by a caller
 
 
 def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges, *,

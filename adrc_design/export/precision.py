@@ -28,8 +28,9 @@ precision.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any, Callable, Protocol
 
@@ -45,6 +46,11 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "Float32Controller",
     "InsufficientPrecisionError",
+    "implemented_coefficients",
+    "PrecisionLoop",
+    "ChainLoop",
+    "PrecisionFinding",
+    "check_precision",
 ]
 
 #: the largest float32 and the magnitude from which a double rounds to infinity in float32
@@ -120,3 +126,443 @@ class Float32Controller(LADRCController):
 
 class InsufficientPrecisionError(NumericallyUnreliableError):
     """The chosen precision cannot hold the design (poles or error figures out of tolerance)."""
+
+
+# ----------------------------------------------------------------------------- coefficients
+def implemented_coefficients(design: "LADRCDesign", precision: str,
+                             plan: "FixedPointPlan | None" = None) -> dict:
+    """The coefficients each precision implements, as exact fractions (for the poles).
+
+    ``double`` and ``float``: ``L``, ``Phi`` and ``Gamma`` rounded to the type; the law divides
+    by the rounded ``b0``, so its row is ``k_i / b0`` of the rounded values, exactly (the
+    division's own rounding is an operation's, not a coefficient's). ``fixed``: the plan's words.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+    precision : {"double", "float", "fixed"}
+    plan : FixedPointPlan, optional
+        Required for ``"fixed"``.
+
+    Returns
+    -------
+    dict of str to Fraction
+        Keys as :func:`adrc_design.export.wordlength.closed_loop_poles` takes them.
+    """
+    from .fixed import _structure
+
+    if precision == "fixed":
+        return {k: c.exact for k, c in plan.coefficients.items()}
+
+    def q(v):
+        return Fraction(float(_f32(v))) if precision == "float" else Fraction(float(v))
+
+    n = design.order
+    N = n + 1
+    dm = design.discrete_matrices()
+    L, k = design.beta_current, design.k
+    b0 = q(design.b0)
+    out = {f"L{i + 1}": q(L[i]) for i in range(N)}
+    out["KV1"] = q(k[0]) / b0
+    out.update({f"KV{i + 1}": -q(k[i]) / b0 for i in range(1, n)})
+    out[f"KV{N}"] = -1 / b0
+    phi_s, gam_s = _structure(n)
+    for i in range(N):
+        for j in range(N):
+            if phi_s[i][j] is None:
+                out[f"PHI{i + 1}{j + 1}" if N < 10 else f"PHI{i + 1}_{j + 1}"] = q(dm.Phi[i, j])
+        if gam_s[i] is None:
+            out[f"G{i + 1}"] = q(dm.Gamma[i, 0])
+    return out
+
+
+# ----------------------------------------------------------------------------- the loop
+class PrecisionLoop(Protocol):
+    """A closed loop on which a controller's error figures are measured.
+
+    ``run(controller)`` steps a fresh controller (``controller.step(r, y) -> u``, floats) through
+    the loop and returns its error figures, one per window (``inf`` when the loop diverged);
+    ``description`` says what the loop is (shown in the verdict).
+    """
+
+    description: str
+
+    def run(self, controller) -> dict:  # pragma: no cover - a protocol
+        ...
+
+
+class ChainLoop:
+    """The design's own model in closed loop: the ZOH chain of n integrators of gain ``b0``.
+
+    Excitation (stated in :attr:`description`): a reference ``A sin(wc t / 10)`` throughout and
+    an input disturbance ``D (sin(wc t / 4) + step(t >= T/2)) / 2`` (with a constant part that
+    puts the rest point of ``u`` at the middle of one-sided limits). A persistent disturbance
+    makes the double controller's own error persistent (the observer lags it), so the figures
+    compare a quantized controller with a nonzero floor. ``A`` and ``D`` are scaled so that, in
+    the double loop (by superposition: each part alone uses at most half), every signal of the
+    controller stays within ``ranges`` (the fixed-point formats' basis: position, the states and
+    the law's terms) and the applied control within 90 % of the room the limits leave.
+
+    Error figures: the largest ``|y - y_ideal| / A`` in the windows ``tracking`` (from ``T/4``
+    to ``T/2``) and ``disturbance`` (from ``T/2``), ``y_ideal`` the sampled ideal loop (the
+    design's gains on the exact state, the disturbance known).
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Discrete design.
+    u_min, u_max : float, optional
+        The controller's limits.
+    ranges : SignalRanges, optional
+        Signal ranges to fit (fixed point).
+    max_samples : int
+        Longest run; the loop lasts ``80 / wc`` (at least 2000 samples) up to this.
+    """
+
+    def __init__(self, design: "LADRCDesign", *, u_min: float | None = None,
+                 u_max: float | None = None, ranges=None, max_samples: int = 40_000):
+        from .wordlength import signal_ranges
+
+        self.design = design
+        self.u_min, self.u_max = u_min, u_max
+        n = design.order
+        h = design.h
+        N = int(min(max(2000, math.ceil(80.0 / (design.wc * h))), max_samples))
+        self.n_samples = N
+        t = np.arange(N) * h
+        wr, wd = design.wc / 10.0, design.wc / 4.0
+        dm = design.discrete_matrices()
+        self._Phi = np.array(dm.Phi)[:n, :n].tolist()
+        self._Gam = np.array(dm.Gamma)[:n, 0].tolist()
+        shape_r = np.sin(wr * t)
+        shape_d = 0.5 * np.sin(wd * t) + 0.5 * (np.arange(N) >= N // 2)
+        # the rest point of u: 0 when the limits allow it, else the middle of the room
+        lo, hi = u_min, u_max
+        if (lo is None or lo < 0) and (hi is None or hi > 0):
+            uc = 0.0
+            room = min([abs(v) for v in (lo, hi) if v is not None] or [math.inf])
+        elif lo is not None and hi is not None:
+            uc, room = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        else:
+            lim = lo if lo is not None else hi
+            uc, room = 2.0 * lim, abs(lim)
+        free = design.runtime()
+        peaks = {}
+        for key, r, d in (("r", shape_r, 0.0 * shape_r), ("d", 0.0 * shape_r, shape_d)):
+            y, u = self._simulate(free, r, d)
+            if not np.all(np.isfinite(y)):  # pragma: no cover - the design's own model
+                raise NumericallyUnreliableError("the double controller does not hold its own "
+                                                 "model in closed loop")
+            rg = signal_ranges(design, r, y)
+            peaks[key] = ([rg.position, *rg.states, rg.u], float(np.max(np.abs(u))))
+            free.reset()
+        want = None if ranges is None else [ranges.position, *ranges.states, ranges.u]
+        scale = {}
+        for key, (sig, upk) in peaks.items():
+            cands = []
+            if want is not None:
+                cands += [w / (2.0 * p) for w, p in zip(want, sig) if p > 0]
+            if math.isfinite(room) and upk > 0:
+                cands.append(0.45 * room / upk)
+            scale[key] = min(cands) if cands else None
+        if scale["r"] is None:  # no ranges, no limits: unit reference, equal shares of u
+            scale["r"] = 1.0
+            scale["d"] = peaks["r"][1] / peaks["d"][1] if peaks["d"][1] > 0 else 1.0
+        self.amplitude, self.disturbance, self.u_rest = scale["r"], scale["d"], uc
+        self.r = (scale["r"] * shape_r).tolist()
+        self.d = (-uc + scale["d"] * shape_d).tolist()
+        self.y_ideal = self._ideal(self.r)
+        k = np.arange(N)
+        self.windows = {"tracking": (k >= N // 4) & (k < N // 2), "disturbance": k >= N // 2}
+        self.description = (
+            f"the design's model (b0/s^{n} at h) in closed loop, {N} samples: reference "
+            f"{self.amplitude:.3g} sin(wc t/10), input disturbance {self.disturbance:.3g} "
+            "(sin(wc t/4) + a step at half time)/2" + (f" about {-uc:.3g}" if uc else "")
+            + "; figures max |y - y_ideal| / amplitude in the second quarter and the second half")
+
+    def _simulate(self, controller, r, d):
+        Phi, Gam = self._Phi, self._Gam
+        n = len(Gam)
+        x = [0.0] * n
+        ys, us = [], []
+        for rk, dk in zip(list(r), list(d)):
+            y = x[0]
+            ys.append(y)
+            if not math.isfinite(y):  # diverged (a bounded divergence shows in the figures)
+                ys += [math.inf] * (len(r) - len(ys))
+                us += [math.inf] * (len(r) - len(us))
+                break
+            u = controller.step(rk, y)
+            us.append(u)
+            v = u + dk
+            x = [sum(Phi[i][j] * x[j] for j in range(i, n)) + Gam[i] * v for i in range(n)]
+        return np.array(ys), np.array(us)
+
+    def _ideal(self, r) -> np.ndarray:
+        d = self.design
+        k = d.k.tolist()
+        Phi, Gam = self._Phi, self._Gam
+        n = len(Gam)
+        x = [0.0] * n
+        out = []
+        for rk in r:
+            out.append(x[0])
+            u0 = k[0] * (rk - x[0]) - sum(k[i] * x[i] for i in range(1, n))
+            v = u0 / d.b0
+            x = [sum(Phi[i][j] * x[j] for j in range(i, n)) + Gam[i] * v for i in range(n)]
+        return np.array(out)
+
+    def run(self, controller) -> dict:
+        """Error figures of ``controller`` (fresh) in this loop (``inf`` when it diverged).
+
+        Parameters
+        ----------
+        controller
+            Has ``step(r, y) -> u``.
+
+        Returns
+        -------
+        dict of str to float
+        """
+        y, _ = self._simulate(controller, self.r, self.d)
+        e = np.abs(y - self.y_ideal) / self.amplitude
+        return {name: (float(np.max(e[m])) if np.all(np.isfinite(e[m])) else math.inf)
+                for name, m in self.windows.items()}
+
+
+# ----------------------------------------------------------------------------- the verdict
+@dataclass(frozen=True)
+class PrecisionFinding:
+    """What :func:`check_precision` found for one precision.
+
+    Attributes
+    ----------
+    precision : {"double", "float", "fixed"}
+    word_bits : int or None
+        W for ``"fixed"``.
+    pole_deviation : float
+        Largest ``|ln z_q - ln z_d| / (wc h)`` (a fraction; 0.01 = 1 %).
+    worst_pole : {"observer", "controller"}
+        Whose pole moved most.
+    double_pole_deviation : float
+        The same for the double coefficients (the floor of the measure).
+    errors, double_errors : dict of str to float
+        Error figures of the quantized and of the double controller in the loop.
+    error_ratio : float
+        Largest quantized / double figure (1 for ``"double"``).
+    tolerance_poles, tolerance_errors : float
+    adequate : bool
+    failed : tuple of str
+        The criteria not met.
+    smallest_adequate : tuple or None
+        ``("fixed", W)``, ``("double", None)``, ... : the smallest adequate word length (fixed
+        point, searched upward from ``word_bits``) or precision (float: double); ``None`` when
+        the precision is adequate or nothing is.
+    loop : str
+        What the error figures were measured on.
+    """
+
+    precision: str
+    word_bits: int | None
+    pole_deviation: float
+    worst_pole: str
+    double_pole_deviation: float
+    errors: dict
+    double_errors: dict
+    error_ratio: float
+    tolerance_poles: float
+    tolerance_errors: float
+    adequate: bool
+    failed: tuple = ()
+    smallest_adequate: tuple | None = None
+    loop: str = ""
+
+    @property
+    def label(self) -> str:
+        """``"double"``, ``"float"`` or ``"32-bit fixed point"``."""
+        return self.precision if self.word_bits is None else f"{self.word_bits}-bit fixed point"
+
+    def summary(self) -> str:
+        """One sentence: the numbers against the tolerances, and the verdict."""
+        txt = (f"{self.label}: poles within {100 * self.pole_deviation:.3g} % "
+               f"(|ln zq - ln zd| / (wc h), worst: the {self.worst_pole}'s; tolerance "
+               f"{100 * self.tolerance_poles:g} %), error figures {self.error_ratio:.3g}x double's "
+               f"(tolerance {self.tolerance_errors:g}x)")
+        if self.adequate:
+            return txt + ": adequate"
+        txt += ": NOT adequate (" + "; ".join(self.failed) + ")"
+        if self.smallest_adequate is not None:
+            kind, W = self.smallest_adequate
+            txt += "; the smallest adequate " + (f"word length is {W} bits" if kind == "fixed"
+                                                 else f"precision is {kind}")
+        else:
+            txt += "; no word length or precision of the exporter is adequate"
+        return txt
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (non-finite numbers as the strings ``"inf"``/``"nan"``)."""
+        from .wordlength import _json_safe
+
+        return _json_safe({
+            "precision": self.precision, "word_bits": self.word_bits,
+            "pole_deviation": self.pole_deviation, "worst_pole": self.worst_pole,
+            "double_pole_deviation": self.double_pole_deviation, "errors": self.errors,
+            "double_errors": self.double_errors, "error_ratio": self.error_ratio,
+            "tolerance_poles": self.tolerance_poles, "tolerance_errors": self.tolerance_errors,
+            "adequate": self.adequate, "failed": list(self.failed),
+            "smallest_adequate": None if self.smallest_adequate is None else list(self.smallest_adequate),
+            "loop": self.loop,
+        })
+
+
+def _judge(design, precision, plan, loop, double_errors, dev0, tol_p, tol_e, u_min, u_max):
+    from .fixed import FixedPointController
+    from .wordlength import closed_loop_poles, worst_pole
+
+    dev, who = worst_pole(closed_loop_poles(design, implemented_coefficients(design, precision, plan)),
+                          design)
+    if precision == "double":
+        errors, ratio = dict(double_errors), 1.0
+    else:
+        ctl = (Float32Controller(design, u_min=u_min, u_max=u_max) if precision == "float"
+               else FixedPointController(plan))
+        errors = loop.run(ctl)
+        ratios = [errors[k] / v for k, v in double_errors.items() if math.isfinite(v) and v > 0]
+        ratio = max(ratios) if ratios and all(math.isfinite(v) for v in errors.values()) else math.inf
+    failed = []
+    if not dev <= tol_p:
+        failed.append(f"poles moved {100 * dev:.3g} % > {100 * tol_p:g} %")
+    if not ratio <= tol_e:
+        failed.append("the loop diverged" if not math.isfinite(ratio) else
+                      f"error figures {ratio:.3g}x > {tol_e:g}x double's")
+    return PrecisionFinding(
+        precision=precision, word_bits=None if plan is None else plan.word_bits,
+        pole_deviation=dev, worst_pole=who, double_pole_deviation=dev0, errors=errors,
+        double_errors=dict(double_errors), error_ratio=ratio, tolerance_poles=tol_p,
+        tolerance_errors=tol_e, adequate=not failed, failed=tuple(failed), loop=loop.description)
+
+
+class _Reference:
+    """No loop: double is the reference the figures are compared with."""
+
+    description = "no loop (double is the reference of the error figures)"
+
+
+def _smallest_word(design, plan, args, say):
+    """The smallest W above the plan's from which on every word up to 64 has its poles within
+    the tolerance (the deviation is not monotonic in W: a word that passes by rounding luck below
+    one that fails is no safe choice), then the first from there whose figures pass too."""
+    from .fixed import WORD_BITS_MAX, fixed_point_plan
+    from .wordlength import closed_loop_poles, worst_pole
+
+    _, _, _, tol_p, _, u_min, u_max = args
+    plans, ok = {}, {}
+    for W in range(WORD_BITS_MAX, plan.word_bits, -1):
+        plans[W] = fixed_point_plan(design, W, plan.ranges, u_min=u_min, u_max=u_max,
+                                    headroom_bits=plan.headroom_bits)
+        dev, _ = worst_pole(closed_loop_poles(
+            design, implemented_coefficients(design, "fixed", plans[W])), design)
+        ok[W] = dev <= tol_p
+        if not ok[W]:
+            break
+    start = min(W for W in ok if all(ok[V] for V in ok if V >= W)) if ok.get(WORD_BITS_MAX) else None
+    if start is None:
+        return None
+    for W in range(start, WORD_BITS_MAX + 1):
+        f = _judge(design, "fixed", plans[W], *args)
+        say(f"  W = {W}: " + ("adequate" if f.adequate else "; ".join(f.failed)))
+        if f.adequate:
+            return ("fixed", W)
+    return None
+
+
+def check_precision(design: "LADRCDesign", precision: str, *, plan: "FixedPointPlan | None" = None,
+                    u_min: float | None = None, u_max: float | None = None,
+                    loop: PrecisionLoop | Callable | None = None, tolerance_poles: float = 0.01,
+                    tolerance_errors: float = 2.0, search: bool = True,
+                    progress: Callable[[str], None] | None = None) -> PrecisionFinding:
+    """Can ``precision`` hold ``design``? Poles and error figures of the quantized controller.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Discrete design.
+    precision : {"double", "float", "fixed"}
+    plan : FixedPointPlan, optional
+        The fixed-point implementation (required for ``"fixed"``; its limits are used).
+    u_min, u_max : float, optional
+        Output limits (double and float).
+    loop : PrecisionLoop or callable, optional
+        The closed loop of the error figures, or ``loop(design, u_min, u_max, ranges)`` making
+        one; default :class:`ChainLoop` (the design's own model, scaled to the plan's ranges).
+    tolerance_poles : float
+        Largest pole deviation, a fraction (> 0; the word-length study's default 1 %).
+    tolerance_errors : float
+        Largest ratio of an error figure to double's (>= 1).
+    search : bool
+        When not adequate, look for the smallest adequate word length (fixed point: longer
+        words with the same ranges and headroom; the smallest from which on every longer word
+        has its poles within the tolerance, and its figures pass) or precision (float: double).
+    progress : callable, optional
+        Called with one line per stage.
+
+    Returns
+    -------
+    PrecisionFinding
+
+    Raises
+    ------
+    ValueError
+        An unknown precision, a missing or foreign plan, a tolerance out of range.
+    """
+    from .._validation import check_choice, check_real
+    from .fixed import FixedPointPlan
+
+    say = progress or (lambda msg: None)
+    precision = check_choice("precision", precision, ("double", "float", "fixed"))
+    tol_p = check_real("tolerance_poles", tolerance_poles, what="a finite float > 0")
+    tol_e = check_real("tolerance_errors", tolerance_errors, what="a finite float >= 1")
+    if not tol_p > 0 or not tol_e >= 1:
+        raise InvalidParameterError(f"tolerance_poles must be > 0 and tolerance_errors >= 1, got "
+                                    f"{tol_p} and {tol_e}")
+    ranges = None
+    if precision == "fixed":
+        if not isinstance(plan, FixedPointPlan) or plan.design != design.to_dict():
+            raise InvalidParameterError("precision 'fixed' needs the design's FixedPointPlan")
+        u_min, u_max = plan.u_limits_float
+        ranges = plan.ranges
+    if precision == "double":
+        pass
+    elif loop is None:
+        loop = ChainLoop(design, u_min=u_min, u_max=u_max, ranges=ranges)
+    elif not hasattr(loop, "run"):
+        loop = loop(design, u_min, u_max, ranges)
+    from .wordlength import closed_loop_poles, worst_pole
+
+    if precision == "double":  # the reference itself: only its poles can fail
+        loop = _Reference()
+        double = {}
+    else:
+        say(f"precision check: {loop.description}")
+        double = loop.run(design.runtime(u_min=u_min, u_max=u_max))
+
+    dev0, _ = worst_pole(closed_loop_poles(design, implemented_coefficients(design, "double")),
+                         design)
+    args = (loop, double, dev0, tol_p, tol_e, u_min, u_max)
+    found = _judge(design, precision, plan, *args)
+    if found.adequate or not search:
+        say(found.summary())
+        return found
+    say(f"{found.label}: " + "; ".join(found.failed) + "; looking for an adequate one")
+    better = None
+    if precision == "fixed":
+        better = _smallest_word(design, plan, args, say)
+    if better is None and precision in ("fixed", "float"):
+        cand = ["float", "double"] if precision == "fixed" else ["double"]
+        for prec in cand:
+            if _judge(design, prec, None, *args).adequate:
+                better = (prec, None)
+                break
+    found = dataclasses.replace(found, smallest_adequate=better)
+    say(found.summary())
+    return found

@@ -70,9 +70,12 @@ __all__ = [
     "WordLengthStudy",
     "record_closed_loop",
     "signal_ranges",
+    "closed_loop_poles",
     "quantized_closed_loop_poles",
     "designed_poles",
     "pole_deviation",
+    "matched_pole_deviations",
+    "worst_pole",
     "input_sensitivity_filter",
     "wordlength_study",
     "ERROR_WINDOWS",
@@ -261,39 +264,34 @@ def _closed_loop_matrix(design, coef: dict) -> list[list[Fraction]]:
 
 
 def _charpoly(T: list[list[Fraction]]) -> list[Fraction]:
-    """Characteristic polynomial (highest power first), exact (Faddeev-LeVerrier)."""
+    """Characteristic polynomial (highest power first), exact (sympy's DomainMatrix over QQ)."""
+    from sympy import QQ
+    from sympy.polys.matrices import DomainMatrix
+
     n = len(T)
-
-    def mul(A, B):
-        return [[sum(A[i][k] * B[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
-
-    c = [Fraction(1)]
-    Mk = [[Fraction(0)] * n for _ in range(n)]
-    for k in range(1, n + 1):
-        Mk = mul(T, Mk)
-        for i in range(n):
-            Mk[i][i] += c[-1]
-        AM = mul(T, Mk)
-        c.append(-sum(AM[i][i] for i in range(n)) / k)
-    return c
+    M = DomainMatrix([[QQ(v.numerator, v.denominator) for v in row] for row in T], (n, n), QQ)
+    return [Fraction(int(c.numerator), int(c.denominator)) for c in M.charpoly()]
 
 
-def quantized_closed_loop_poles(design: "LADRCDesign", plan: FixedPointPlan | None = None,
-                                dps: int = 40) -> np.ndarray:
-    """Poles of the implemented update in closed loop with the ZOH chain model (``b = b0``).
+def closed_loop_poles(design: "LADRCDesign", coefficients: dict, dps: int | None = None) -> np.ndarray:
+    """Poles of the implemented update with the given coefficient values, in closed loop with the
+    ZOH chain model (``b = b0``).
 
-    The closed-loop matrix is formed exactly from the coefficient words (rational arithmetic),
-    its characteristic polynomial exactly, and its roots with ``mpmath.polyroots`` at ``dps``
-    digits: no double rounding blurs the triple observer pole.
+    The closed-loop matrix is formed exactly from the coefficients (rational arithmetic), its
+    characteristic polynomial exactly, and its roots with ``mpmath.polyroots`` at ``dps``
+    digits: no double rounding blurs the observer's ``n + 1``-fold pole.
 
     Parameters
     ----------
     design : LADRCDesign
-        Discrete design.
-    plan : FixedPointPlan, optional
-        Quantized coefficients; ``None`` uses the designed (double) coefficients.
-    dps : int
-        Decimal digits of the root finding.
+        Discrete design (its ZOH model is the plant).
+    coefficients : dict of str to Fraction
+        ``L1..``, ``KV1..`` (the law's ``k_i / b0`` with signs as in
+        :func:`~adrc_design.export.fixed.fixed_point_plan`), ``PHIij`` (the non-structural
+        entries) and ``G1..G{n}``: the implemented values, exact.
+    dps : int, optional
+        Decimal digits of the root finding (default ``max(40, 8 (n + 1))``: a k-fold root
+        is found to about ``10^(-dps/k)``).
 
     Returns
     -------
@@ -301,16 +299,40 @@ def quantized_closed_loop_poles(design: "LADRCDesign", plan: FixedPointPlan | No
     """
     import mpmath
 
+    if dps is None:
+        dps = max(40, 8 * (design.order + 1))
+    c = _charpoly(_closed_loop_matrix(design, coefficients))
+    with mpmath.workdps(dps):
+        roots = mpmath.polyroots([mpmath.mpf(x.numerator) / x.denominator for x in c],
+                                 maxsteps=400, extraprec=4 * dps)
+        return np.array([complex(r) for r in roots])
+
+
+def quantized_closed_loop_poles(design: "LADRCDesign", plan: FixedPointPlan | None = None,
+                                dps: int | None = None) -> np.ndarray:
+    """Poles of the implemented update in closed loop with the ZOH chain model (``b = b0``).
+
+    :func:`closed_loop_poles` with the coefficient words of ``plan``.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Discrete design.
+    plan : FixedPointPlan, optional
+        Quantized coefficients; ``None`` uses the designed (double) coefficients.
+    dps : int, optional
+        Decimal digits of the root finding.
+
+    Returns
+    -------
+    ndarray of complex, shape (2n + 1,)
+    """
     if plan is None:
         plan = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * design.order, 1.0))
         coef = {k: Fraction(c.value) for k, c in plan.coefficients.items()}
     else:
         coef = {k: c.exact for k, c in plan.coefficients.items()}
-    c = _charpoly(_closed_loop_matrix(design, coef))
-    with mpmath.workdps(dps):
-        roots = mpmath.polyroots([mpmath.mpf(x.numerator) / x.denominator for x in c],
-                                 maxsteps=400, extraprec=10 * dps)
-        return np.array([complex(r) for r in roots])
+    return closed_loop_poles(design, coef, dps)
 
 
 def designed_poles(design: "LADRCDesign") -> np.ndarray:
@@ -329,6 +351,40 @@ def designed_poles(design: "LADRCDesign") -> np.ndarray:
                            np.asarray(design.controller_poles_z, dtype=complex)])
 
 
+def matched_pole_deviations(poles_q, poles_d, wc: float, h: float) -> np.ndarray:
+    """``|ln z_q - ln z_d| / (wc h)`` per designed pole, the poles matched one to one by least
+    total distance (in the order of ``poles_d``; ``inf`` everywhere when a logarithm is not
+    finite).
+
+    Parameters
+    ----------
+    poles_q, poles_d : array_like of complex
+        Implemented and designed z-plane poles (same count).
+    wc, h : float
+        Controller bandwidth and sample time.
+
+    Returns
+    -------
+    ndarray of float
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    zq = np.asarray(poles_q, dtype=complex)
+    zd = np.asarray(poles_d, dtype=complex)
+    if zq.shape != zd.shape:
+        raise ValueError(f"pole counts differ: {zq.shape} and {zd.shape}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sq = np.log(zq)
+        sd = np.log(zd)
+    cost = np.abs(sq[:, None] - sd[None, :])
+    if not np.all(np.isfinite(cost)):
+        return np.full(zd.shape, math.inf)
+    i, j = linear_sum_assignment(cost)
+    out = np.empty(zd.shape)
+    out[j] = cost[i, j] / (wc * h)
+    return out
+
+
 def pole_deviation(poles_q, poles_d, wc: float, h: float) -> float:
     """Largest ``|ln z_q - ln z_d| / (wc h)`` over poles matched one to one (least total distance).
 
@@ -344,20 +400,27 @@ def pole_deviation(poles_q, poles_d, wc: float, h: float) -> float:
     float
         ``inf`` if a pole is at 0 or on the negative real axis' branch cut with no match.
     """
-    from scipy.optimize import linear_sum_assignment
+    return float(np.max(matched_pole_deviations(poles_q, poles_d, wc, h)))
 
-    zq = np.asarray(poles_q, dtype=complex)
-    zd = np.asarray(poles_d, dtype=complex)
-    if zq.shape != zd.shape:
-        raise ValueError(f"pole counts differ: {zq.shape} and {zd.shape}")
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sq = np.log(zq)
-        sd = np.log(zd)
-    cost = np.abs(sq[:, None] - sd[None, :])
-    if not np.all(np.isfinite(cost)):
-        return math.inf
-    i, j = linear_sum_assignment(cost)
-    return float(np.max(cost[i, j]) / (wc * h))
+
+def worst_pole(poles_q, design: "LADRCDesign") -> tuple[float, str]:
+    """The largest deviation from :func:`designed_poles` and whose pole it is.
+
+    Parameters
+    ----------
+    poles_q : array_like of complex
+        Implemented poles (``2n + 1``).
+    design : LADRCDesign
+
+    Returns
+    -------
+    (float, str)
+        The deviation and ``"observer"`` (one of the ``n + 1`` poles at ``exp(-wo h)``) or
+        ``"controller"``.
+    """
+    dev = matched_pole_deviations(poles_q, designed_poles(design), design.wc, design.h)
+    i = int(np.argmax(dev))
+    return float(dev[i]), ("observer" if i <= design.order else "controller")
 
 
 # ----------------------------------------------------------------------------- error figures

@@ -134,7 +134,7 @@ def lib(tmp_path_factory):
     for name, (d, lo, hi) in VARIANTS.items():
         for prec, suffix in (("double", "d"), ("float", "f")):
             srcs.update(generate_c(d, u_min=lo, u_max=hi, prefix=f"{name}_{suffix}",
-                                   precision=prec).files())
+                                   precision=prec, harness=False).files())
     return _compile(srcs, tmp_path_factory.mktemp("cexport"))
 
 
@@ -243,10 +243,11 @@ def test_header_records_the_design_the_api_and_the_policies():
                  "adrc_retune(s, wo, wc, b0)", "Non-finite input", "ADRC_NONFINITE_INPUT",
                  "Bumpless retune", "-ffast-math"):
         assert text in h, text
-    assert "exact discrete gains" in generate_c(VARIANTS["o2disc"][0]).header
-    assert set(code.files()) == {"adrc.h", "adrc.c"}
+    assert "exact discrete gains" in generate_c(VARIANTS["o2disc"][0], harness=False).header
+    assert set(code.files()) == {"adrc.h", "adrc.c", "adrc_vectors.txt", "adrc_main.c", "Makefile"}
     # no dynamic memory, no header beyond the C library's
     includes = [ln for ln in code.source.splitlines() + h.splitlines() if ln.startswith("#include")]
+    assert "#include <stdio.h>" in code.harness["adrc_main.c"]  # only the example uses stdio
     assert all(ln in ('#include "adrc.h"', "#include <stdint.h>", "#include <math.h>")
                for ln in includes)
     assert "malloc" not in code.source
@@ -254,7 +255,7 @@ def test_header_records_the_design_the_api_and_the_policies():
 
 def test_generated_sums_keep_the_runtime_order():
     """C and the runtime print the update from the same text builders (left-to-right sums)."""
-    src = generate_c(PAPER).source
+    src = generate_c(PAPER, harness=False).source
     assert "return (c->K[0] * (r - z0) - c->K[1] * z1 - z2) / c->B0;" in src
     assert "s->x[0] = z0 + c_PHI12 * z1 + c_PHI13 * z2 + s->c.G[0] * u;" in src
     rt = PAPER.runtime().source
@@ -264,22 +265,23 @@ def test_generated_sums_keep_the_runtime_order():
 def test_retune_is_printed_from_the_symbolic_core():
     """The C retune's expressions are the core's closed forms (n = 2: Miklosovic et al. 2006's
     L_c, the (s + wc)^2 gains, Gamma = [b0 h^2 / 2, b0 h])."""
-    src = generate_c(PAPER).source
+    src = generate_c(PAPER, harness=False).source
     for text in ("c.L[0] = (double)(d*(beta*(beta + 1) + 1));",
                  "c.L[1] = (double)(pow(d, 2)*((3.0/2.0)*beta + 3.0/2.0)/h);",
                  "c.L[2] = (double)(pow(d, 3)/pow(h, 2));", "c.K[0] = (double)(pow(wc, 2));",
                  "c.K[1] = (double)(2*wc);", "c.G[0] = (double)((1.0/2.0)*b0*pow(h, 2));",
                  "d = -expm1(-wo * h);"):
         assert text in src, text
-    disc = generate_c(VARIANTS["o2disc"][0]).source  # Kp = (1 - g)^2 / h^2, Kd = (1 - g)(3 + g) / 2h
+    disc = generate_c(VARIANTS["o2disc"][0], harness=False).source  # Kp = (1 - g)^2 / h^2, Kd = (1 - g)(3 + g) / 2h
     assert "c.K[0] = (double)(pow(d_gamma, 2)/pow(h, 2));" in disc
     assert "c.K[1] = (double)(d_gamma*((1.0/2.0)*gam + 3.0/2.0)/h);" in disc
 
 
 @needs_cc
 def test_fast_math_is_refused_unless_allowed(tmp_path):
-    (tmp_path / "adrc.h").write_text(generate_c(PAPER).header)
-    (tmp_path / "adrc.c").write_text(generate_c(PAPER).source)
+    code = generate_c(PAPER, harness=False)
+    (tmp_path / "adrc.h").write_text(code.header)
+    (tmp_path / "adrc.c").write_text(code.source)
     base = [CC, "-std=c99", "-fsyntax-only", str(tmp_path / "adrc.c")]
     bad = subprocess.run(base + ["-ffast-math"], capture_output=True, text=True)
     assert bad.returncode != 0 and "must not be compiled with -ffast-math" in bad.stderr
@@ -580,7 +582,7 @@ def test_float_stays_within_the_derived_bound(lib, paper_loop, name, inputs):
 # ----------------------------------------------------------------------------- files
 def test_write_is_atomic_into_a_new_directory(tmp_path):
     out = tmp_path / "a" / "b"
-    files = write_c(generate_c(PAPER), out)
+    files = write_c(generate_c(PAPER, harness=False), out)
     assert sorted(p.name for p in files) == ["adrc.c", "adrc.h"]
     assert sorted(os.listdir(out)) == ["adrc.c", "adrc.h"]  # no staging directory left
     assert sorted(os.listdir(tmp_path / "a")) == ["b"]
@@ -589,7 +591,7 @@ def test_write_is_atomic_into_a_new_directory(tmp_path):
 def test_write_replaces_files_in_an_existing_directory(tmp_path):
     (tmp_path / "keep.txt").write_text("x")
     (tmp_path / "adrc.c").write_text("old")
-    write_c(generate_c(PAPER), tmp_path)
+    write_c(generate_c(PAPER, harness=False), tmp_path)
     assert sorted(os.listdir(tmp_path)) == ["adrc.c", "adrc.h", "keep.txt"]
     assert (tmp_path / "adrc.c").read_text().startswith("/*")
 
@@ -614,12 +616,50 @@ def test_cli_export_writes_compilable_code(tmp_path, capsys):
 
     d = json.loads(capsys.readouterr().out)
     assert d["precision"] == "double" and d["design"]["h"] == 1e-8
-    assert sorted(os.listdir(out)) == ["piezo.c", "piezo.h"]
+    assert sorted(os.listdir(out)) == ["Makefile", "piezo.c", "piezo.h", "piezo_main.c",
+                                       "piezo_vectors.txt"]
     assert "b0 = 17800000000.0" in (out / "piezo.h").read_text()
     if CC is not None:
         proc = subprocess.run([CC, "-std=c99", "-Wall", "-Werror", "-c", str(out / "piezo.c"), "-o",
                                str(tmp_path / "p.o")], capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
+
+
+#: the order-1 design whose bumpless reset the fixed formats must hold
+ORDER1 = ["--order", "1", "--b0", "2.5", "--wo", "200", "--wc", "50", "--h", "1e-3", "--u-min", "-5",
+          "--u-max", "5"]
+
+
+@needs_cc
+@pytest.mark.parametrize("prec", ["double", "float", "fixed"])
+def test_exported_make_test_passes(tmp_path, prec):
+    """The export folder's harness: `make test` builds PREFIX_main.c with the strict flags and
+    replays the vectors (every entry point, non-finite inputs, refused calls); here each output
+    matches the Python model exactly. A corrupted expectation makes it fail."""
+    if shutil.which("make") is None:
+        pytest.skip("no make on PATH")
+    out = tmp_path / prec
+    extra = ["--ranges", "1,1.25,5.5"] if prec == "fixed" else []
+    assert main(["export", "--lang", "c", *ORDER1, "--precision", prec, *extra, "--out", str(out),
+                 "--prefix", "ctl", "--quiet"]) == 0
+    assert sorted(os.listdir(out)) == ["Makefile", "ctl.c", "ctl.h", "ctl_main.c", "ctl_vectors.txt"]
+    vec = (out / "ctl_vectors.txt").read_text()
+    ops = {ln[0] for ln in vec.splitlines() if ln and ln[0] != "#"}
+    assert ops == ({"t", "S", "A", "R", "Z"} | (set() if prec == "fixed" else {"F", "T"}))
+    assert "nan" in vec and "inf" in vec  # non-finite inputs are replayed
+    proc = subprocess.run(["make", "-C", str(out), "test"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "-std=c99" in proc.stdout and "-Werror" in proc.stdout
+    assert "0 mismatches, largest |u - u_expected| = 0 " in proc.stdout, proc.stdout
+    # the harness can fail: one expected u off by a thousandth
+    lines = vec.splitlines()
+    i = next(i for i, ln in enumerate(lines) if ln.startswith("S ") and "nan" not in ln and "inf" not in ln)
+    f = lines[i].split()
+    f[3] = float.hex(float.fromhex(f[3]) * 1.001 + 1e-3)
+    lines[i] = " ".join(f)
+    (out / "ctl_vectors.txt").write_text("\n".join(lines) + "\n")
+    bad = subprocess.run(["make", "-C", str(out), "test"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "1 mismatches" in bad.stdout
 
 
 def test_cli_export_fixed_with_given_ranges(tmp_path, capsys):

@@ -191,7 +191,8 @@ def qlib(tmp_path_factory):
     d = tmp_path_factory.mktemp("fixed")
     cfiles = []
     for name, des, W, lo, hi, _ in VARIANTS:
-        code = generate_c(des, u_min=lo, u_max=hi, precision="fixed", plan=PLANS[name], prefix=name)
+        code = generate_c(des, u_min=lo, u_max=hi, precision="fixed", plan=PLANS[name], prefix=name,
+                          harness=False)
         for fn, text in code.files().items():
             (d / fn).write_text(text, encoding="utf-8")
         cfiles.append(str(d / f"{name}.c"))

@@ -44,7 +44,7 @@ import os
 import re
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -129,6 +129,9 @@ class CSource:
         Text of ``PREFIX.c``.
     plan : FixedPointPlan or None
         The integer implementation (``precision="fixed"``).
+    harness : dict of str to str
+        The test harness: ``PREFIX_vectors.txt`` (inputs and expected outputs),
+        ``PREFIX_main.c`` (replays them) and ``Makefile`` (``make test``); empty when not made.
     """
 
     prefix: str
@@ -136,10 +139,11 @@ class CSource:
     header: str
     source: str
     plan: FixedPointPlan | None = None
+    harness: dict = field(default_factory=dict)
 
     def files(self) -> dict[str, str]:
         """File name -> text."""
-        return {f"{self.prefix}.h": self.header, f"{self.prefix}.c": self.source}
+        return {f"{self.prefix}.h": self.header, f"{self.prefix}.c": self.source, **self.harness}
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -1028,10 +1032,274 @@ void   {p}_reset_q({p}_state *s, {wd} y, {wd} u);
     return CSource(prefix, "fixed", header, "\n".join(src), plan)
 
 
+# ----------------------------------------------------------------------------- test harness
+def _hex(x: float) -> str:
+    x = float(x)
+    return x.hex() if math.isfinite(x) else ("nan" if x != x else ("inf" if x > 0 else "-inf"))
+
+
+def make_test_vectors(design: "LADRCDesign", precision: str, *, plan: FixedPointPlan | None = None,
+                 u_min: float | None = None, u_max: float | None = None,
+                 n_samples: int = 600) -> tuple[str, float]:
+    """Test vectors of the exported API: inputs and the expected outputs, one operation a line.
+
+    The inputs are a closed loop of the design's own model
+    (:class:`~adrc_design.export.precision.ChainLoop`, scaled to the limits and, for fixed
+    point, the plan's ranges), with every entry point interleaved: feedforward samples (exact
+    derivatives of the reference), applied-u samples, a rate limit set and removed, a retune,
+    a bumpless reset, non-finite inputs and refused calls. The expected outputs come from the
+    Python models: :class:`~adrc_design.runtime.LADRCController` (double),
+    :class:`~adrc_design.export.precision.Float32Controller` (float),
+    :class:`~adrc_design.export.fixed.FixedPointController` (fixed). Numbers are C99
+    hexadecimal floats (exact); ``nan``, ``inf``, ``-inf`` as ``strtod`` reads them.
+
+    Lines: ``t TOL`` (the largest accepted ``|u - u_expected|``), ``S r y u status``,
+    ``F r y d1 .. dn u status``, ``A r y ua u status``, ``R rate ret``, ``T wo wc b0 ret``,
+    ``Z y u ret`` (``ret``: the expected return value, 0 or -1).
+
+    Parameters
+    ----------
+    design : LADRCDesign
+    precision : {"double", "float", "fixed"}
+    plan : FixedPointPlan, optional
+        Required for ``"fixed"``.
+    u_min, u_max : float, optional
+        The limits (for ``"fixed"`` the plan's).
+    n_samples : int
+        Samples in the file.
+
+    Returns
+    -------
+    text : str
+    tolerance : float
+        0 for fixed point (bit-exact), ``1e-12`` (double) or ``1e-5`` (float) times the largest
+        expected ``|u|``: the C's own retune computes its coefficients with the platform's libm.
+    """
+    import numpy as np
+
+    from .fixed import FixedPointController
+    from .precision import ChainLoop, Float32Controller
+
+    n = design.order
+    if precision == "fixed":
+        u_min, u_max = plan.u_limits_float
+        model = FixedPointController(plan)
+    elif precision == "float":
+        model = Float32Controller(design, u_min=u_min, u_max=u_max)
+    else:
+        model = design.runtime(u_min=u_min, u_max=u_max)
+    loop = ChainLoop(design, u_min=u_min, u_max=u_max, ranges=None if plan is None else plan.ranges)
+    y_all, u_all = loop._simulate(design.runtime(u_min=u_min, u_max=u_max), loop.r, loop.d)
+    idx = np.linspace(0, loop.n_samples - 1, n_samples).round().astype(int)
+    A, wr = loop.amplitude, design.wc / 10.0
+    u_scale = max(1e-300, float(np.max(np.abs(u_all))))
+    ff = precision != "fixed"
+    lines, us = [], []
+
+    def call(fn, *args):
+        try:
+            fn(*args)
+            return 0
+        except ValueError:
+            return -1
+
+    def rec(prefix_vals, u):
+        st = int(model.status)
+        us.append(u)
+        lines.append(" ".join(prefix_vals + [_hex(u), str(st)]))
+
+    last_u = 0.0
+    for j, k in enumerate(idx.tolist()):
+        r, y = float(loop.r[k]), float(y_all[k])
+        t = k * design.h
+        if j == n_samples // 5:
+            rate = 0.02 * u_scale / design.h
+            lines.append(f"R {_hex(rate)} {call(model.set_rate_limit, rate)}")
+            lines.append(f"R {_hex(-1.0)} {call(model.set_rate_limit, -1.0)}")
+        if j == 2 * n_samples // 5:
+            lines.append(f"R inf {call(model.set_rate_limit, math.inf)}")
+        if j == n_samples // 2 and ff:
+            new = (design.wo * 1.1, design.wc * 1.25, design.b0 * 0.9)
+            lines.append(f"T {' '.join(_hex(v) for v in new)} "
+                         f"{call(lambda a, b, c: model.retune(wo=a, wc=b, b0=c), *new)}")
+            lines.append(f"T nan {_hex(design.wc)} {_hex(design.b0)} "
+                         f"{call(lambda: model.retune(wo=math.nan))}")
+        if j == 3 * n_samples // 4:
+            u0 = 0.5 * last_u
+            lines.append(f"Z {_hex(y)} {_hex(u0)} "
+                         f"{call(lambda: model.reset(y, u0) if precision == 'fixed' else model.reset(y=y, u=u0))}")
+            lines.append(f"Z nan 0x0p+0 {call(lambda: model.reset(math.nan, 0.0) if precision == 'fixed' else model.reset(y=math.nan, u=0.0))}")
+        if j % 53 == 17:  # a non-finite input
+            r, y = (math.nan, y) if j % 2 else (r, -math.inf if j % 3 else math.inf)
+        if ff and j % 7 == 3:
+            d = [A * wr**i * math.sin(wr * t + i * math.pi / 2) for i in range(1, n + 1)]
+            rec(["F", _hex(r), _hex(y)] + [_hex(v) for v in d], model.step(r, y, d))
+        elif j % 11 == 5:
+            ua = 0.8 * last_u if j % 4 else math.nan
+            rec(["A", _hex(r), _hex(y), _hex(ua)], model.step_applied(r, y, ua))
+        else:
+            rec(["S", _hex(r), _hex(y)], model.step(r, y))
+        last_u = us[-1]
+    scale = max(abs(v) for v in us) if us else 1.0
+    tol = 0.0 if precision == "fixed" else (1e-12 if precision == "double" else 1e-5) * scale
+    src = {"double": "the Python runtime (adrc_design.LADRCController)",
+           "float": "its bit-exact float model (adrc_design.export.precision.Float32Controller)",
+           "fixed": "the bit-exact fixed-point model (adrc_design.export.fixed.FixedPointController)"}
+    head = [f"# test vectors of the exported controller, expected outputs from {src[precision]}",
+            f"# generated by adrc-design {_version()}; inputs: {loop.description}",
+            "# lines: t TOL | S r y u status | F r y d1..dn u status | A r y ua u status | "
+            "R rate ret | T wo wc b0 ret | Z y u ret", f"t {_hex(tol)}"]
+    return "\n".join(head + lines) + "\n", tol
+
+
+def _main_c(prefix: str, precision: str, n: int) -> str:
+    p = prefix
+    ff = precision != "fixed"
+    cases = [
+        "        case 'S':",
+        f"            if (k < 4) return fail(lineno, \"S needs r y u status\");",
+        f"            u = {p}_step(&s, v[0], v[1]);",
+        "            check(&st, lineno, u, v[2], s.status, v[3]);",
+        "            break;",
+        "        case 'A':",
+        f"            if (k < 5) return fail(lineno, \"A needs r y ua u status\");",
+        f"            u = {p}_step_applied(&s, v[0], v[1], v[2]);",
+        "            check(&st, lineno, u, v[3], s.status, v[4]);",
+        "            break;",
+        "        case 'R':",
+        f"            if (k < 2) return fail(lineno, \"R needs rate ret\");",
+        f"            ret(&st, lineno, {p}_set_rate_limit(&s, v[0]), v[1]);",
+        "            break;",
+        "        case 'Z':",
+        f"            if (k < 3) return fail(lineno, \"Z needs y u ret\");",
+        f"            ret(&st, lineno, {p}_reset(&s, v[0], v[1]), v[2]);",
+        "            break;",
+    ]
+    if ff:
+        cases += [
+            "        case 'F':",
+            f"            if (k < {n + 4}) return fail(lineno, \"F needs r y d1..d{n} u status\");",
+            f"            u = {p}_step_ff(&s, v[0], v[1], v + 2);",
+            f"            check(&st, lineno, u, v[{n + 2}], s.status, v[{n + 3}]);",
+            "            break;",
+            "        case 'T':",
+            f"            if (k < 4) return fail(lineno, \"T needs wo wc b0 ret\");",
+            f"            ret(&st, lineno, {p}_retune(&s, v[0], v[1], v[2]), v[3]);",
+            "            break;",
+        ]
+    return f"""/* {p}_main.c - replays {p}_vectors.txt through the exported controller (make test);
+ * generated by adrc-design {_version()}. Exit status 0 when every output, status word and
+ * return value matches (outputs within the file's tolerance t), 1 otherwise. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "{p}.h"
+
+typedef struct {{
+    long samples, mismatches;
+    double tol, worst;
+}} stats;
+
+static int fail(long lineno, const char *what)
+{{
+    fprintf(stderr, "{p}_vectors.txt:%ld: %s\\n", lineno, what);
+    return 2;
+}}
+
+static void check(stats *st, long lineno, double u, double u_exp, unsigned status, double status_exp)
+{{
+    const double d = fabs(u - u_exp);
+    st->samples++;
+    if (d > st->worst) st->worst = d;
+    if (!(d <= st->tol) || status != (unsigned)status_exp) {{
+        if (st->mismatches < 10)
+            printf("line %ld: u = %.17g (expected %.17g), status %u (expected %u)\\n", lineno, u,
+                   u_exp, status, (unsigned)status_exp);
+        st->mismatches++;
+    }}
+}}
+
+static void ret(stats *st, long lineno, int got, double expected)
+{{
+    if (got != (int)expected) {{
+        printf("line %ld: returned %d (expected %d)\\n", lineno, got, (int)expected);
+        st->mismatches++;
+    }}
+}}
+
+int main(int argc, char **argv)
+{{
+    const char *path = argc > 1 ? argv[1] : "{p}_vectors.txt";
+    FILE *f = fopen(path, "r");
+    char line[4096];
+    long lineno = 0;
+    stats st = {{0, 0, 0.0, 0.0}};
+    {p}_state s;
+    if (f == NULL) {{
+        fprintf(stderr, "cannot open %s\\n", path);
+        return 2;
+    }}
+    {p}_init(&s);
+    while (fgets(line, sizeof line, f) != NULL) {{
+        double v[32];
+        int k = 0;
+        char *p = line + 1, *end;
+        double u;
+        lineno++;
+        if (line[0] == '#' || line[0] == '\\n') continue;
+        while (k < 32) {{
+            const double x = strtod(p, &end);
+            if (end == p) break;
+            v[k++] = x;
+            p = end;
+        }}
+        switch (line[0]) {{
+        case 't':
+            if (k < 1) return fail(lineno, "t needs the tolerance");
+            st.tol = v[0];
+            break;
+{chr(10).join(cases)}
+        default:
+            return fail(lineno, "unknown operation");
+        }}
+        (void)u;
+    }}
+    fclose(f);
+    printf("{p}: %ld samples, %ld mismatches, largest |u - u_expected| = %.3g (tolerance %.3g)\\n",
+           st.samples, st.mismatches, st.worst, st.tol);
+    return st.mismatches == 0 && st.samples > 0 ? 0 : 1;
+}}
+"""
+
+
+def _makefile(prefix: str) -> str:
+    p = prefix
+    return f"""# Build and replay the test vectors of {p}: make test (generated by adrc-design {_version()}).
+# The strict flags are the ones the toolkit's tests use; add your own in CFLAGS.
+CC ?= cc
+STRICT_CFLAGS = -std=c99 -O2 -ffp-contract=off -Wall -Wextra -pedantic -Werror
+LDLIBS = -lm
+
+test: {p}_test
+\t./{p}_test {p}_vectors.txt
+
+{p}_test: {p}_main.c {p}.c {p}.h
+\t$(CC) $(STRICT_CFLAGS) $(CFLAGS) -o $@ {p}_main.c {p}.c $(LDLIBS)
+
+clean:
+\trm -f {p}_test
+
+.PHONY: test clean
+"""
+
+
 # ----------------------------------------------------------------------------- public API
 def generate_c(design: "LADRCDesign", *, u_min: float | None = None, u_max: float | None = None,
                prefix: str = "adrc", precision: str = "double",
-               plan: FixedPointPlan | None = None, finding=None) -> CSource:
+               plan: FixedPointPlan | None = None, finding=None,
+               harness: bool = True) -> CSource:
     """C99 header and source of a discrete design.
 
     Parameters
@@ -1049,6 +1317,8 @@ def generate_c(design: "LADRCDesign", *, u_min: float | None = None, u_max: floa
     finding : PrecisionFinding, optional
         The precision check's verdict (:func:`adrc_design.export.precision.check_precision`),
         recorded in the header (an inadequate one as a warning).
+    harness : bool
+        Also make the test harness (:func:`make_test_vectors`, ``PREFIX_main.c``, ``Makefile``).
 
     Returns
     -------
@@ -1083,11 +1353,18 @@ def generate_c(design: "LADRCDesign", *, u_min: float | None = None, u_max: floa
             raise ValueError("plan was made for another design")
         if tuple(plan.u_limits_float) != tuple(lims):
             raise ValueError(f"plan limits {plan.u_limits_float} differ from u_min, u_max {tuple(lims)}")
-        return _generate_fixed(design, plan, prefix, finding)
-    if lims[0] is not None and precision == "float" and lims[1] is not None and \
-            not _float32(lims[0]) < _float32(lims[1]):
-        raise ValueError("u_min and u_max round to the same float")
-    return _generate_float(design, lims[0], lims[1], prefix, precision, finding)
+        code = _generate_fixed(design, plan, prefix, finding)
+    else:
+        if lims[0] is not None and precision == "float" and lims[1] is not None and \
+                not _float32(lims[0]) < _float32(lims[1]):
+            raise ValueError("u_min and u_max round to the same float")
+        code = _generate_float(design, lims[0], lims[1], prefix, precision, finding)
+    if not harness:
+        return code
+    vectors, _ = make_test_vectors(design, precision, plan=plan, u_min=lims[0], u_max=lims[1])
+    return replace(code, harness={f"{prefix}_vectors.txt": vectors,
+                                  f"{prefix}_main.c": _main_c(prefix, precision, design.order),
+                                  "Makefile": _makefile(prefix)})
 
 
 def check_out_dir(out_dir) -> Path:
@@ -1115,7 +1392,7 @@ def check_out_dir(out_dir) -> Path:
 
 
 def write_c(code: CSource, out_dir) -> list[Path]:
-    """Write ``PREFIX.h`` and ``PREFIX.c`` into ``out_dir`` atomically.
+    """Write the files of ``code`` (:meth:`CSource.files`) into ``out_dir`` atomically.
 
     The files are written into a temporary directory beside their destination (the same
     filesystem) and renamed into place: a new ``out_dir`` appears whole, and in an existing one

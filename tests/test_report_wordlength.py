@@ -25,3 +25,7 @@ def test_wordlength_section(tmp_path):
     assert not next(r for r in rows if r["word_bits"] == w - 1)["meets"]
     assert f"<b>{w} bits</b>" in html
     assert (tmp_path / "r" / "figures" / "wordlength-curves.png").exists()
+    # the criterion is stated as the measure it is, and whose pole moved most comes from the rows
+    whose = {r["worst_pole"] for r in rows}
+    assert whose <= {"observer", "controller"} and "ln z<sub>q</sub>" in html
+    assert ("an observer pole at every word length studied" in html) == (whose == {"observer"})

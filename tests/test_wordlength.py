@@ -196,3 +196,21 @@ def test_cli_wordlength_ctrl_c_exits_130(capsys, monkeypatch):
     monkeypatch.setattr(wl, "wordlength_study", interrupted)
     assert main(["wordlength", "--duration", "1e-5"]) == 130
     assert "interrupted" in capsys.readouterr().err
+
+
+def test_worst_pole_names_whose_pole_moved():
+    """With the current estimator the observer and controller poles separate: a law coefficient
+    off by 5 % moves only controller poles, an observer gain off by 1e-6 only observer poles."""
+    from fractions import Fraction
+
+    from adrc_design.export.precision import implemented_coefficients
+    from adrc_design.export.wordlength import closed_loop_poles, worst_pole
+
+    d = LADRCDesign(order=2, b0=3.0, wo=300.0, wc=100.0, h=1e-3)
+    c = implemented_coefficients(d, "double")
+    law = dict(c, KV1=c["KV1"] * Fraction(105, 100))
+    obs = dict(c, L1=c["L1"] * (1 + Fraction(1, 10**6)))
+    dev_law, who_law = worst_pole(closed_loop_poles(d, law), d)
+    dev_obs, who_obs = worst_pole(closed_loop_poles(d, obs), d)
+    assert who_law == "controller" and dev_law > 1e-3
+    assert who_obs == "observer" and dev_obs > 1e-3  # a triple pole: 1e-6 moves it ~1e-2

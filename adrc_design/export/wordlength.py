@@ -8,13 +8,15 @@ case's closed loop, with headroom) and judged three ways:
    coefficients, in closed loop with the ZOH chain of n integrators of gain ``b0`` (the model the
    design assumes; plant and controller state, ``2n + 1`` poles): the characteristic
    polynomial exactly from the coefficient words (rational arithmetic), its roots at 40 digits
-   (``mpmath``), so that no double rounding blurs the triple observer pole. Designed: ``exp(-wo h)`` (n+1 times)
-   and the sampled ideal loop's ``n`` poles (``LADRCDesign.controller_poles_z``). The deviation
-   is the largest ``|ln z_q - ln z_d| / (wc h)`` over the poles, matched one to one by least
-   total distance: the s-plane distance ``|s_q - s_d|`` of a pole in units of the controller
-   bandwidth (a relative bandwidth error). With ``wo h = 0.13`` the observer's triple pole sits
-   at 0.875 and a coefficient error ``delta`` moves it by about ``delta**(1/3)``: that is why
-   the observer needs many bits.
+   or more (``mpmath``), so that no double rounding blurs the observer's multiple pole.
+   Designed: ``exp(-wo h)`` (n+1 times) and the sampled ideal loop's ``n`` poles
+   (``LADRCDesign.controller_poles_z``). The deviation is the largest
+   ``|ln z_q - ln z_d| / (wc h)`` over the poles, matched one to one by least total distance:
+   the s-plane distance ``|s_q - s_d|`` of a pole in units of the **controller** bandwidth
+   (measured against ``wo`` instead it would be ``wo / wc`` times smaller); the 1 % tolerance
+   is on this number. The pole that moves most is the observer's (each row names it,
+   :func:`worst_pole`): with ``wo h = 0.13`` its triple pole sits at 0.875 and a coefficient
+   error ``delta`` moves it by about ``delta**(1/3)``: that is why the observer needs many bits.
 2. **Stability.** Every quantized pole inside the unit circle.
 3. **Error figures.** The case's error figures against the ideal loop (nominal, disturbance,
    max, noise; % of the amplitude). The compiled closed loop (:mod:`sim`) runs the controller
@@ -490,6 +492,8 @@ class WordLengthRow:
         The criteria not met.
     diverged : str or None
         The compiled loop's divergence message.
+    worst_pole : {"observer", "controller"}
+        Whose pole deviates most (:func:`worst_pole`).
     """
 
     word_bits: int
@@ -504,11 +508,13 @@ class WordLengthRow:
     meets: bool
     failed: tuple = ()
     diverged: str | None = None
+    worst_pole: str = "observer"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (non-finite numbers as strings ``"inf"``/``"nan"``)."""
         return _json_safe({
             "word_bits": self.word_bits, "pole_deviation": self.pole_deviation,
+            "worst_pole": self.worst_pole,
             "max_pole_modulus": self.max_pole_modulus, "stable": self.stable,
             "errors_pct": self.errors_pct, "state_quantization_pct": self.state_quantization_pct,
             "combined_pct": self.combined_pct, "error_ratio": self.error_ratio,
@@ -616,10 +622,10 @@ class WordLengthStudy:
 
 
 _METHOD = (
-    "poles: roots (40 digits) of the exact characteristic polynomial of the implemented update "
-    "with the quantized coefficient words in closed loop with the ZOH chain model (b = b0), "
-    "matched to the designed poles; "
-    "deviation max |ln zq - ln zd| / (wc h). Error figures: the compiled closed loop runs the "
+    "poles: roots (40 digits or more) of the exact characteristic polynomial of the implemented "
+    "update with the quantized coefficient words in closed loop with the ZOH chain model "
+    "(b = b0), matched to the designed poles; deviation max |ln zq - ln zd| / (wc h), the s-plane "
+    "distance in units of the controller bandwidth. Error figures: the compiled closed loop runs the "
     "controller with the quantized coefficients in double arithmetic (it cannot run the integer "
     "update); the state quantization is evaluated with the bit-exact integer model in an "
     "open-loop replay of the recorded controller inputs, its control difference du filtered by "
@@ -706,7 +712,8 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
     poles = {}
     for W in Ws:
         zq = quantized_closed_loop_poles(design, plans[W])
-        poles[W] = (pole_deviation(zq, zd, design.wc, design.h), float(np.max(np.abs(zq))))
+        dev, who = worst_pole(zq, design)
+        poles[W] = (dev, float(np.max(np.abs(zq))), who)
 
     say(f"compiled closed loop with quantized coefficients ({len(Ws)} controllers)")
     ctrls = {W: _quantized_controller(design, plans[W], DiscreteLADRC) for W in Ws}
@@ -744,7 +751,7 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
         for k in ERROR_WINDOWS:
             m = masks[k]
             sq[k] = float(100.0 * np.max(np.abs(dy[m])) / scale) if m.any() else math.nan
-        dev, zmax = poles[W]
+        dev, zmax, who = poles[W]
         err = errors[W]
         comb = None if err is None else {k: err[k] + sq[k] for k in ERROR_WINDOWS}
         ratio = math.inf
@@ -768,7 +775,7 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
             word_bits=W, pole_deviation=dev, max_pole_modulus=zmax, stable=zmax < 1.0,
             errors_pct=err, state_quantization_pct=sq, combined_pct=comb, error_ratio=ratio,
             du_max=float(np.max(np.abs(du))), meets=not failed, failed=tuple(failed),
-            diverged=diverged.get(W)))
+            diverged=diverged.get(W), worst_pole=who))
         say(f"W = {W}: pole deviation {100 * dev:.3g} %, error ratio {ratio:.3g}"
             + ("" if not failed else " (" + "; ".join(failed) + ")"))
 
@@ -829,7 +836,7 @@ def _verdict(rows, tol_p, tol_e):
     worst_dev = max(r.pole_deviation for r in suffix)
     worst_ratio = max(r.error_ratio for r in suffix)
     reason = (f"W = {best.word_bits}: poles within {100 * best.pole_deviation:.3g} % of the design "
-              f"(<= {100 * tol_p:g} %), stable (|z| <= {best.max_pole_modulus:.6f}), error figures "
+              f"(|ln zq - ln zd| / (wc h) <= {100 * tol_p:g} %; worst: the {best.worst_pole}'s), stable (|z| <= {best.max_pole_modulus:.6f}), error figures "
               f"within {best.error_ratio:.3g}x of double (<= {tol_e:g}x), and so is every longer "
               f"word (worst {100 * worst_dev:.3g} %, {worst_ratio:.3g}x)")
     if i > 0:

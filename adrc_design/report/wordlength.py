@@ -79,18 +79,28 @@ def build(ctx) -> Section:
     ctx.progress("word length: quantized poles and error figures for W = 16 ... 64")
     study = wordlength_study(d, scenario=scenario, actuator=paper_actuator(),
                              hysteresis=paper_hysteresis(), progress=ctx.progress)
-    rows = [[str(r.word_bits), fmt(100 * r.pole_deviation, 3), "yes" if r.stable else "NO",
-             fmt(r.error_ratio, 3), "yes" if r.meets else ", ".join(r.failed)]
+    rows = [[str(r.word_bits), fmt(100 * r.pole_deviation, 3), r.worst_pole,
+             "yes" if r.stable else "NO", fmt(r.error_ratio, 3),
+             "yes" if r.meets else ", ".join(r.failed)]
             for r in study.rows if r.word_bits <= 40 or r.word_bits % 8 == 0]
+    whose = sorted({r.worst_pole for r in study.rows})
+    worst = (f"{'an' if whose[0] == 'observer' else 'a'} {whose[0]} pole at every word length "
+             "studied" if len(whose) == 1 else
+             "an observer pole at W = " + ", ".join(str(r.word_bits) for r in study.rows
+                                                    if r.worst_pole == "observer")
+             + " and a controller pole at the others")
     verdict = (f"The smallest word length is <b>{study.min_word_bits} bits</b>: "
                if study.min_word_bits is not None else "<b>No word length meets the tolerances</b>: ")
     body = [
         f"<p>{verdict}{esc(study.min_word_bits_reason)}</p>",
-        f"<p>Tolerances: poles within {fmt(100 * study.tolerance_poles, 3)} % of ω_c of the "
-        f"design, error figures within {fmt(study.tolerance_errors, 3)}× of double; Q formats "
+        f"<p>Tolerances: every closed-loop pole within {fmt(100 * study.tolerance_poles, 3)} % "
+        f"of the design, measured as |ln z<sub>q</sub> − ln z<sub>d</sub>| / (ω<sub>c</sub> h) "
+        f"(the s-plane distance in units of ω<sub>c</sub>); the pole that moves most is "
+        f"{esc(worst)}. Error figures within {fmt(study.tolerance_errors, 3)}× of double; Q formats "
         f"from the scenario's signal ranges with {study.headroom_bits} bits of headroom. "
         f"Method: {esc(study.method)}</p>",
-        table(["W", "pole deviation [% of ω_c]", "stable", "error ratio", "meets"], rows),
+        table(["W", "pole deviation [% of ω_c]", "worst pole", "stable", "error ratio", "meets"],
+              rows),
     ]
     figs = (ReportFigure("curves", "Largest closed-loop pole deviation (top) and worst error "
                          "figure relative to double (bottom) against the word length; green: "

@@ -34,7 +34,6 @@ continues from it.
 
 from __future__ import annotations
 
-import enum
 import math
 from typing import TYPE_CHECKING
 
@@ -48,8 +47,9 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["LADRCController", "Status"]
 
 
-class Status(enum.IntFlag):
-    """Status word of the last sample (the exported C's ``PREFIX_SATURATED`` ... have these values).
+class Status:
+    """Bits of the status word of the last sample (the exported C's ``PREFIX_SATURATED`` ... have
+    these values; :attr:`LADRCController.status` is their OR).
 
     Attributes
     ----------
@@ -149,7 +149,7 @@ def _generate_source(Phi, Gamma, H, L, k, b0, p_on, u_min, u_max, c_ff, du_max, 
         "        if o:",
         f"            o = o * {_lit(decay)}",
         *predict,
-        f"        st = {int(Status.NONFINITE_INPUT)}",
+        f"        st = {Status.NONFINITE_INPUT}",
         "        return u",
         "",
         "    def step(r, y, r_derivatives=None):",
@@ -182,15 +182,15 @@ def _generate_source(Phi, Gamma, H, L, k, b0, p_on, u_min, u_max, c_ff, du_max, 
     # run on finite numbers only (non-finite inputs were held above)
     if du_max is not None:
         lines += [f"        if v > u + {_lit(du_max)}:", f"            v = u + {_lit(du_max)}",
-                  f"            sf = {int(Status.RATE_LIMITED)}",
+                  f"            sf = {Status.RATE_LIMITED}",
                   f"        elif v < u - {_lit(du_max)}:", f"            v = u - {_lit(du_max)}",
-                  f"            sf = {int(Status.RATE_LIMITED)}"]
+                  f"            sf = {Status.RATE_LIMITED}"]
     if u_max is not None:
         lines += [f"        if v > {_lit(u_max)}:", f"            v = {_lit(u_max)}",
-                  f"            sf = sf | {int(Status.SATURATED)}"]
+                  f"            sf = sf | {Status.SATURATED}"]
     if u_min is not None:
         lines += [f"        if v < {_lit(u_min)}:", f"            v = {_lit(u_min)}",
-                  f"            sf = sf | {int(Status.SATURATED)}"]
+                  f"            sf = sf | {Status.SATURATED}"]
     lines += ["        u = v", "        rl = r", "        yl = y", "        st = sf", *predict,
               "        return v", ""]
     corr = [f"        {xs[i]} = {xs[i]} + {_lit(Gamma[i][0])} * e" for i in range(N)
@@ -289,13 +289,14 @@ class LADRCController:
 
     A large error saturates; the observer is fed the limited value, the status says so:
 
-    >>> ctl.step(1.0, 0.0), ctl.status
-    (1.0, <Status.SATURATED: 1>)
+    >>> from adrc_design.runtime import Status
+    >>> ctl.step(1.0, 0.0), ctl.status == Status.SATURATED
+    (1.0, True)
 
     A NaN measurement is not used: the last applied control is held.
 
-    >>> ctl.step(1.0, float("nan")), ctl.status
-    (1.0, <Status.NONFINITE_INPUT: 4>)
+    >>> ctl.step(1.0, float("nan")), ctl.status == Status.NONFINITE_INPUT
+    (1.0, True)
 
     With the reference derivatives, the feedforward law (``r'``, ``r''`` for n = 2):
 
@@ -603,9 +604,9 @@ class LADRCController:
         return self._get()[6]
 
     @property
-    def status(self) -> Status:
-        """:class:`Status` of the last sample (0 after :meth:`reset`)."""
-        return Status(self._get()[7])
+    def status(self) -> int:
+        """Status word of the last sample: an OR of the :class:`Status` bits (0 after :meth:`reset`)."""
+        return self._get()[7]
 
     @property
     def design(self) -> "LADRCDesign":

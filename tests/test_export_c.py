@@ -749,6 +749,8 @@ def test_precision_check_names_the_smallest_adequate_word():
     (["--order", "1", "--b0", "2.5", "--wo", "200", "--wc", "50", "--h", "1e-3", "--precision",
       "fixed"], "--ranges"),
     (["--h", "1e-8", "--order", "8"], "--order"),
+    # order 7 is within the documented range: the next check refuses b0
+    (["--h", "1e-3", "--order", "7", "--wo", "100", "--b0", "0"], "--b0"),
 ])
 def test_cli_export_bad_input_is_one_line_naming_the_option(tmp_path, capsys, argv, option):
     base = ["export"] + ([] if "--lang" in argv else ["--lang", "c"]) + ["--out", str(tmp_path / "o")]

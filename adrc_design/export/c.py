@@ -1,40 +1,55 @@
-"""C99 code of a discrete LADRC design: ``PREFIX.h`` and ``PREFIX.c``, no dynamic memory.
+"""C99 code of a discrete LADRC design: ``PREFIX.h`` and ``PREFIX.c``, no dynamic memory, plus a
+test harness (``PREFIX_vectors.txt``, ``PREFIX_main.c``, ``Makefile``: ``make test``).
 
-API (``PREFIX`` defaults to ``adrc``)::
+API (``PREFIX`` defaults to ``adrc``; every header documents its own)::
 
-    typedef struct { ... } adrc_state;                      /* estimate, prediction, last u */
-    void   adrc_init(adrc_state *s);                       /* zero state */
-    void   adrc_reset(adrc_state *s, double y, double u);  /* bumpless start */
-    double adrc_step(adrc_state *s, double r, double y);   /* one sample: returns the applied u */
+    adrc_init(s)                       the exported design, zero state
+    adrc_reset(s, y, u)                bumpless start (returns -1 for a non-finite y or u)
+    u = adrc_step(s, r, y)             one sample: returns the applied u
+    u = adrc_step_ff(s, r, y, rd)      with the reference derivatives (the runtime's feedforward)
+    u = adrc_step_applied(s, r, y, ua) the actuator applied ua: the prediction is corrected
+    adrc_set_rate_limit(s, rate)       |du/dt| <= rate (+inf: off)
+    adrc_retune(s, wo, wc, b0)         new coefficients computed in C, bumpless
+    s->status                          ADRC_SATURATED | ADRC_RATE_LIMITED | ADRC_NONFINITE_INPUT
 
-plus, for ``precision="fixed"``, the same on words: ``adrc_reset_q`` and ``adrc_step_q``.
+``double`` and ``float`` have all of it; ``fixed`` has everything but the feedforward and the
+retune (their numbers would need formats of their own), plus the word API ``adrc_step_q``,
+``adrc_step_applied_q``, ``adrc_reset_q``.
 
 The update is the runtime's (:class:`adrc_design.LADRCController`): correct with ``y(k)``, control
-from the corrected estimate, clamp, predict with the applied ``u`` (Miklosovic, Radke & Gao 2006).
+from the corrected estimate, rate limit and clamp, predict with the applied ``u`` (Miklosovic,
+Radke & Gao 2006); one non-finite-input policy for every precision (the sample is held: zero
+innovation, the last applied ``u`` returned and predicted with, ``NONFINITE_INPUT`` in the status).
+``-ffast-math`` would remove that check and the IEEE rounding the code relies on: the source
+refuses it with ``#error`` unless ``PREFIX_ALLOW_FAST_MATH`` is defined.
 
 Bumpless reset ``reset(y, u)``: the controller takes over a plant held at rest at output ``y``
 by the control ``u`` (limited as ``step`` limits it). It sets the estimate and the prediction to
-``z = x = [y, 0, ..., 0, -b0 u]``: zero innovation at the next sample if ``y`` has not moved
-(``z1 = y``), no motion (derivatives 0), and a total disturbance ``f = -b0 u`` that balances the
-held control (``y^(n) = f + b0 u = 0``). The next ``step(y, y)`` then returns ``u`` up to one
-rounding (exactly in most cases) and holding ``r = y`` keeps it there, because that state is the
-fixed point of the update; a reference ``r != y`` adds only the proportional step
-``k1 (r - y) / b0``.
+``z = x = [y, 0, ..., 0, f]``, ``f = -b0 u`` (the neighbouring number or word for which the law at
+rest gives ``u``, as the runtime chooses it): zero innovation at the next sample if ``y`` has not
+moved, no motion, and a total disturbance that balances the held control. The next
+``step(y, y)`` then returns ``u`` (exactly where the number format allows) and holding ``r = y``
+keeps it there, because that state is the fixed point of the update.
+
+Bumpless retune (double, float): the estimate and the prediction are kept (``f`` moves to
+``f + (b0 - b0') u``), the law's change at the last sample decays as an offset with ``tau = 1/wc``
+(:meth:`adrc_design.LADRCController.retune`).
 
 How the code is printed
 -----------------------
-* ``double`` and ``float``: the update expressions are sympy expressions in named symbols,
-  built unevaluated in the runtime's operation order and printed by sympy's C99 printer
-  (``sympy.printing.c.ccode`` with ``order="none"``, which keeps the argument order and
-  parenthesises nested sums): C then evaluates every sum left to right as the runtime's Python
-  does, and the ``double`` code gives bit-identical results (compiled without floating-point
-  contraction, ``-ffp-contract=off``, and without ``-ffast-math``). Zero entries of the ZOH
-  model are dropped and unit entries not multiplied, as in the runtime. The numbers are named
-  ``static const`` coefficients with hexadecimal literals (exact) rather than printed decimals.
-* ``fixed``: the printer does not serve here: the operations (products rounded by a constant
-  shift with saturation, saturating sums) are not sympy expressions. The code is printed from the
-  :class:`~adrc_design.export.fixed.FixedPointPlan`'s operation list, which the bit-exact
-  Python model interprets too, so that C and model cannot drift apart.
+* ``double`` and ``float``: the update is printed from the runtime's own text builders
+  (:func:`adrc_design.runtime._law_sources`, ``_sum_source``) on the coefficient struct instead
+  of literals: C evaluates every sum left to right as the runtime's Python does, so the
+  ``double`` code gives bit-identical results (compiled without floating-point contraction,
+  ``-ffp-contract=off``), and the ``float`` code those of the same text run on ``numpy.float32``
+  (:class:`~adrc_design.export.precision.Float32Controller`). The retune's coefficients are
+  printed by sympy's C99 printer from the symbolic core's closed forms (the expressions the
+  numeric design lambdifies): ``L_c`` in ``1 - beta`` (``expm1``), ``beta``, ``h``; the gains of
+  ``(s + wc)^n`` or of the exact discrete tuning; ``Gamma`` in ``h``, ``b0``. The exported
+  design's numbers are hexadecimal literals (exact).
+* ``fixed``: the code is printed from the :class:`~adrc_design.export.fixed.FixedPointPlan`'s
+  operation lists, which the bit-exact Python model interprets too, so that C and model cannot
+  drift apart.
 """
 
 from __future__ import annotations
@@ -56,8 +71,8 @@ from .fixed import ROUNDING, FixedPointPlan, word_max
 if TYPE_CHECKING:  # pragma: no cover
     from ..design import LADRCDesign
 
-__all__ = ["PRECISIONS", "CSource", "check_prefix", "check_out_dir", "generate_c", "write_c",
-           "export_c"]
+__all__ = ["PRECISIONS", "CSource", "check_prefix", "check_out_dir", "generate_c",
+           "make_test_vectors", "write_c", "export_c"]
 
 #: allowed values of ``precision``
 PRECISIONS = ("double", "float", "fixed")

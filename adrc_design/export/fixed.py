@@ -575,7 +575,7 @@ def _structure(order: int):
 def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges, *,
                      u_min: float | None = None, u_max: float | None = None,
                      headroom_bits: int = DEFAULT_HEADROOM_BITS,
-                     names: dict | None = None) -> FixedPointPlan:
+                     names: dict | None = None, check: bool = True) -> FixedPointPlan:
     """The integer implementation of a discrete design at word length ``word_bits``.
 
     Parameters
@@ -597,6 +597,9 @@ def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges
     names : dict, optional
         How the caller names ``ranges``, ``u_min`` and ``u_max`` in messages (the command line
         passes ``--ranges``, ...); default the parameter names.
+    check : bool
+        Refuse formats that cannot represent the design (below); ``False`` for a plan used only
+        for its operation list or coefficients (placeholder ranges).
 
     Returns
     -------
@@ -723,7 +726,7 @@ def fixed_point_plan(design: "LADRCDesign", word_bits: int, ranges: SignalRanges
     plan = FixedPointPlan(design=design.to_dict(), word_bits=W, headroom_bits=hb, ranges=ranges,
                           formats=formats, coefficients=coefs, step=tuple(step), u_limits=qlims,
                           u_limits_float=tuple(lims), applied=tuple(applied))
-    lost = _losses(plan)
+    lost = _losses(plan) if check else []
     if lost and W < WORD_BITS_MAX:
         wide = fixed_point_plan(design, WORD_BITS_MAX, ranges, u_min=u_min, u_max=u_max,
                                 headroom_bits=hb, names=names)  # raises if 64 bits lose them too
@@ -926,6 +929,11 @@ class FixedPointController:
 
         The limit per sample is the word of ``rate h`` in the u format.
 
+        Parameters
+        ----------
+        rate : float
+            Largest rate of change in control units per second (> 0), or ``math.inf``.
+
         Raises
         ------
         ValueError
@@ -972,6 +980,14 @@ class FixedPointController:
     def step_applied_q(self, r_q: int, y_q: int, ua_q: int) -> int:
         """One sample after the actuator applied ``ua`` (u format) instead of the last ``u``.
 
+        Parameters
+        ----------
+        r_q, y_q : int
+            Reference and measurement words (position format).
+        ua_q : int
+            The applied control word (u format): the prediction is corrected by
+            ``Gamma (ua - u)`` first and the rate limit starts from it.
+
         Returns
         -------
         int
@@ -1003,6 +1019,13 @@ class FixedPointController:
 
     def step_applied(self, r: float, y: float, u_applied: float) -> float:
         """:meth:`step_applied_q` from doubles (a non-finite input holds the sample).
+
+        Parameters
+        ----------
+        r, y : float
+            Reference and measurement.
+        u_applied : float
+            What the actuator applied since the last sample.
 
         Returns
         -------

@@ -111,7 +111,15 @@ class Float32Controller(LADRCController):
         self.step, self.step_applied = step, step_applied
 
     def retune(self, wo=None, wc=None, b0=None, *, tau=None) -> None:
-        """As :meth:`LADRCController.retune`, refused when ``exp(-h / tau)`` rounds to 1 in float."""
+        """As :meth:`LADRCController.retune`, refused when ``exp(-h / tau)`` rounds to 1 in float.
+
+        Parameters
+        ----------
+        wo, wc, b0 : float, optional
+            New observer / controller bandwidth and gain estimate (default: unchanged).
+        tau : float, optional
+            Decay time of the offset in s (default ``1 / wc``).
+        """
         new_wc = self._design.wc if wc is None else wc
         t = (1.0 / new_wc) if tau is None else tau
         if isinstance(t, (int, float)) and t > 0 and not _f32(math.exp(-self._design.h / t)) < 1:
@@ -188,7 +196,18 @@ class PrecisionLoop(Protocol):
     description: str
 
     def run(self, controller) -> dict:  # pragma: no cover - a protocol
-        ...
+        """Error figures of a fresh ``controller`` in this loop.
+
+        Parameters
+        ----------
+        controller
+            Has ``step(r, y) -> u``.
+
+        Returns
+        -------
+        dict of str to float
+            One figure per window (``inf`` when the loop diverged).
+        """
 
 
 class ChainLoop:

@@ -210,7 +210,7 @@ def signal_ranges(design: "LADRCDesign", r, y, *, u_min: float | None = None,
         raise ValueError("r and y must be finite")
     n = design.order
     probe = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * n, 1.0),
-                             u_min=u_min, u_max=u_max, headroom_bits=0)
+                             u_min=u_min, u_max=u_max, headroom_bits=0, check=False)
     _, mx = _replay_float(probe, r, y, "designed")
     if not all(math.isfinite(v) for v in mx.values()):
         raise ValueError("the controller's signals are not finite on these inputs")
@@ -330,7 +330,8 @@ def quantized_closed_loop_poles(design: "LADRCDesign", plan: FixedPointPlan | No
     ndarray of complex, shape (2n + 1,)
     """
     if plan is None:
-        plan = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * design.order, 1.0))
+        plan = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * design.order, 1.0),
+                                check=False)
         coef = {k: Fraction(c.value) for k, c in plan.coefficients.items()}
     else:
         coef = {k: c.exact for k, c in plan.coefficients.items()}

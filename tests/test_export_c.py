@@ -23,6 +23,7 @@ from adrc_design import LADRCDesign
 from adrc_design.cli import main
 from adrc_design.export.c import check_out_dir, check_prefix, generate_c, write_c
 from adrc_design.export.precision import Float32Controller
+from adrc_design.outputs import MARKER
 from adrc_design.paper import paper_actuator, paper_design, paper_hysteresis, paper_scenario
 
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
@@ -584,15 +585,17 @@ def test_write_is_atomic_into_a_new_directory(tmp_path):
     out = tmp_path / "a" / "b"
     files = write_c(generate_c(PAPER, harness=False), out)
     assert sorted(p.name for p in files) == ["adrc.c", "adrc.h"]
-    assert sorted(os.listdir(out)) == ["adrc.c", "adrc.h"]  # no staging directory left
+    assert sorted(os.listdir(out)) == [MARKER, "adrc.c", "adrc.h"]  # no staging directory left
     assert sorted(os.listdir(tmp_path / "a")) == ["b"]
 
 
 def test_write_replaces_files_in_an_existing_directory(tmp_path):
     (tmp_path / "keep.txt").write_text("x")
     (tmp_path / "adrc.c").write_text("old")
-    write_c(generate_c(PAPER, harness=False), tmp_path)
-    assert sorted(os.listdir(tmp_path)) == ["adrc.c", "adrc.h", "keep.txt"]
+    with pytest.raises(ValueError, match="'adrc.c'.*--force"):  # files it did not write
+        write_c(generate_c(PAPER, harness=False), tmp_path)
+    write_c(generate_c(PAPER, harness=False), tmp_path, force=True)
+    assert sorted(os.listdir(tmp_path)) == [MARKER, "adrc.c", "adrc.h", "keep.txt"]
     assert (tmp_path / "adrc.c").read_text().startswith("/*")
 
 
@@ -616,7 +619,7 @@ def test_cli_export_writes_compilable_code(tmp_path, capsys):
 
     d = json.loads(capsys.readouterr().out)
     assert d["precision"] == "double" and d["design"]["h"] == 1e-8
-    assert sorted(os.listdir(out)) == ["Makefile", "piezo.c", "piezo.h", "piezo_main.c",
+    assert sorted(os.listdir(out)) == [MARKER, "Makefile", "piezo.c", "piezo.h", "piezo_main.c",
                                        "piezo_vectors.txt"]
     assert "b0 = 17800000000.0" in (out / "piezo.h").read_text()
     if CC is not None:
@@ -642,7 +645,8 @@ def test_exported_make_test_passes(tmp_path, prec):
     extra = ["--ranges", "1,1.25,5.5"] if prec == "fixed" else []
     assert main(["export", "--lang", "c", *ORDER1, "--precision", prec, *extra, "--out", str(out),
                  "--prefix", "ctl", "--quiet"]) == 0
-    assert sorted(os.listdir(out)) == ["Makefile", "ctl.c", "ctl.h", "ctl_main.c", "ctl_vectors.txt"]
+    assert sorted(os.listdir(out)) == [MARKER, "Makefile", "ctl.c", "ctl.h", "ctl_main.c",
+                                       "ctl_vectors.txt"]
     vec = (out / "ctl_vectors.txt").read_text()
     ops = {ln[0] for ln in vec.splitlines() if ln and ln[0] != "#"}
     assert ops == ({"t", "S", "A", "R", "Z"} | (set() if prec == "fixed" else {"F", "T"}))

@@ -127,10 +127,13 @@ def _generate_source(Phi, Gamma, H, L, k, b0, p_on, u_min, u_max, c_ff, du_max, 
         f"                raise ValueError('r_derivatives must be a sequence of the {n} reference "
         f"derivatives (r\\', ..., r^({n})) as real numbers, got ' + repr(r_derivatives)) from None",
     ]
-    predict = []
-    for i in range(N):
-        terms = [(Phi[i][j], zs[j]) for j in range(N)] + [(Gamma[i][0], "u")]
-        predict.append(f"        {xs[i]} = {_affine(terms)}")
+    def predict(u_name):  # x = Phi z + Gamma u with the applied control named u_name
+        return [f"        {xs[i]} = "
+                + _affine([(Phi[i][j], zs[j]) for j in range(N)] + [(Gamma[i][0], u_name)])
+                for i in range(N)]
+
+    correct = [f"        e = y - ({_affine([(H[j], xs[j]) for j in range(N)])})"]
+    correct += [f"        {zs[i]} = {xs[i]} + {_lit(L[i])} * e" for i in range(N)]
     lines = [
         "def make(x_init, z_init, u_init, r_init, y_init, d_init, o_init, st_init):",
         f"    {', '.join(xs)}, = x_init",
@@ -148,50 +151,54 @@ def _generate_source(Phi, Gamma, H, L, k, b0, p_on, u_min, u_max, c_ff, du_max, 
         *(f"        {zs[i]} = {xs[i]}" for i in range(N)),
         "        if o:",
         f"            o = o * {_lit(decay)}",
-        *predict,
+        *predict("u"),
         f"        st = {Status.NONFINITE_INPUT}",
         "        return u",
         "",
         "    def step(r, y, r_derivatives=None):",
         f"        nonlocal {cells}",
+        # one test per call: the check and the correction are written out in both branches
         "        if r_derivatives is None:",
-        "            fd = 0.0",
-        "        else:",
-        *unpack,
-        "        try:",
-        "            bad = (r - r) + (y - y) + fd != 0.0",
-        "        except TypeError:",
-        "            raise TypeError('r and y must be real numbers, got ' + type(r).__name__ + "
+        "            try:",
+        "                if (r - r) + (y - y) != 0.0:",
+        "                    return hold()",
+        "            except TypeError:",
+        "                raise TypeError('r and y must be real numbers, got ' + type(r).__name__ + "
         "' and ' + type(y).__name__) from None",
-        "        if bad:",
-        "            return hold()",
-        f"        e = y - ({_affine([(H[j], xs[j]) for j in range(N)])})",
-        *(f"        {zs[i]} = {xs[i]} + {_lit(L[i])} * e" for i in range(N)),
-        "        if r_derivatives is None:",
+        *("    " + ln for ln in correct),
         f"            v = {plain}",
         "            dl = None",
         "        else:",
+        *unpack,
+        "            try:",
+        "                if (r - r) + (y - y) + fd != 0.0:",
+        "                    return hold()",
+        "            except TypeError:",
+        "                raise TypeError('r and y must be real numbers, got ' + type(r).__name__ + "
+        "' and ' + type(y).__name__) from None",
+        *("    " + ln for ln in correct),
         f"            v = {ff}",
         f"            dl = ({', '.join(ds)},)",
         "        if o:",
         f"            o = o * {_lit(decay)}",
         "            v = v + o",
-        "        sf = 0",
+        "        st = 0",
     ]
     # rate limit relative to the last applied u, then the amplitude limits; the comparisons
     # run on finite numbers only (non-finite inputs were held above)
     if du_max is not None:
         lines += [f"        if v > u + {_lit(du_max)}:", f"            v = u + {_lit(du_max)}",
-                  f"            sf = {Status.RATE_LIMITED}",
+                  f"            st = {Status.RATE_LIMITED}",
                   f"        elif v < u - {_lit(du_max)}:", f"            v = u - {_lit(du_max)}",
-                  f"            sf = {Status.RATE_LIMITED}"]
+                  f"            st = {Status.RATE_LIMITED}"]
     if u_max is not None:
         lines += [f"        if v > {_lit(u_max)}:", f"            v = {_lit(u_max)}",
-                  f"            sf = sf | {Status.SATURATED}"]
+                  f"            st = st | {Status.SATURATED}"]
     if u_min is not None:
         lines += [f"        if v < {_lit(u_min)}:", f"            v = {_lit(u_min)}",
-                  f"            sf = sf | {Status.SATURATED}"]
-    lines += ["        u = v", "        rl = r", "        yl = y", "        st = sf", *predict,
+                  f"            st = st | {Status.SATURATED}"]
+    lines += ["        u = v", "        rl = r", "        yl = y",
+              *predict("v"),  # v == u here, a local: faster than the closure cell
               "        return v", ""]
     corr = [f"        {xs[i]} = {xs[i]} + {_lit(Gamma[i][0])} * e" for i in range(N)
             if Gamma[i][0] != 0.0]

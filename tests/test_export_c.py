@@ -787,3 +787,16 @@ def _main_code(argv):
     except SystemExit as exc:  # argparse errors (wrong type, missing, bad choice)
         return exc.code
 
+
+
+def test_the_paper_design_in_float_and_double():
+    """The README's statement: float moves the paper design's observer poles by 1.25 % of
+    wc h (> 1 %) while its error figures match double's (within 10 %); double holds it."""
+    from adrc_design.export.precision import check_precision
+
+    f = check_precision(PAPER, "float", u_min=-1.0, u_max=1.0)
+    assert not f.adequate and round(100 * f.pole_deviation, 2) == 1.25
+    assert f.worst_pole == "observer" and f.error_ratio < 1.1
+    assert f.smallest_adequate == ("double", None)
+    d = check_precision(PAPER, "double", u_min=-1.0, u_max=1.0)
+    assert d.adequate and d.pole_deviation < 1e-4

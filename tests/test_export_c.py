@@ -800,3 +800,38 @@ def test_the_paper_design_in_float_and_double():
     assert f.smallest_adequate == ("double", None)
     d = check_precision(PAPER, "double", u_min=-1.0, u_max=1.0)
     assert d.adequate and d.pole_deviation < 1e-4
+
+
+@needs_cc
+@pytest.mark.parametrize("prec", ["double", "float"])
+def test_feedforward_and_applied_u_in_closed_loop(lib, prec):
+    """The paper design on its model tracking a 20 kHz sine with exact derivatives, behind an
+    external limiter at +-0.3 that the controller learns of through step_ff_applied: C and the
+    runtime (float: its model) in the same closed loop, bit for bit; the limiter really acted."""
+    c = _controller(lib, "paperlim", prec)
+    ref = (PAPER.runtime if prec == "double" else lambda **kw: Float32Controller(PAPER, **kw))(
+        u_min=-1.0, u_max=1.0)
+    dm = PAPER.discrete_matrices()
+    Phi, Gam = dm.Phi[:2, :2], dm.Gamma[:2, 0]
+    w, A = 2 * math.pi * 20e3, 0.7
+    xc, xr = np.zeros(2), np.zeros(2)
+    ua_c = ua_r = 0.0
+    limited = 0
+    for k in range(3000):
+        t = k * PAPER.h
+        r, rd = A * math.sin(w * t), (A * w * math.cos(w * t), -A * w * w * math.sin(w * t))
+        uc = c.step_applied(r, xc[0], ua_c, rd)
+        ur = ref.step_applied(r, xr[0], ua_r, rd)
+        assert uc == ur and c.status == ref.status
+        ua_c, ua_r = min(max(uc, -0.3), 0.3), min(max(ur, -0.3), 0.3)  # the external limiter
+        limited += ua_c != uc
+        xc, xr = Phi @ xc + Gam * ua_c, Phi @ xr + Gam * ua_r
+    assert limited > 100
+
+
+def test_cli_fixed_without_ranges_at_a_foreign_sample_time_names_both_options(capsys, tmp_path):
+    code = _main_code(["export", "--lang", "c", *ORDER1, "--precision", "fixed", "--out",
+                       str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "--ranges" in err and "--h 0.001" in err and "duration must be" not in err

@@ -421,3 +421,16 @@ def test_a_term_lost_only_to_the_word_length_is_a_note():
     plan = fixed_point_plan(PAPER, 16, PAPER_RANGES, u_min=-1.0, u_max=1.0)
     assert any("W = 16" in n and "PHI13 * z3 -> x1 rounds to zero" in n for n in plan.notes)
     assert not any("rounds to zero" in n for n in fixed_point_plan(PAPER, 64, PAPER_RANGES).notes)
+
+
+def test_messages_name_what_the_caller_calls_things():
+    """The library names its own parameters (u_min, ranges) unless the caller passes its names:
+    the word-length study has no --u-min, the export command has."""
+    d = LADRCDesign(order=1, b0=2.0, wo=300.0, wc=80.0, h=1e-3)
+    rg = SignalRanges(1.0, (50.0,), 1e-6)
+    with pytest.raises(ValueError) as exc:
+        fixed_point_plan(d, 16, rg, u_min=-1e6, u_max=1e6)
+    assert "u_min=" in str(exc.value) and "--u-min" not in str(exc.value)
+    with pytest.raises(ValueError, match="--u-min=-1000000.0, --u-max=1000000.0"):
+        fixed_point_plan(d, 16, rg, u_min=-1e6, u_max=1e6, names={"u_min": "--u-min",
+                                                                   "u_max": "--u-max"})

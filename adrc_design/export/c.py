@@ -347,6 +347,29 @@ def _update_lines(n: int, p_on: str) -> list[str]:
     ]
 
 
+def _limits_c(v: str, upper: bool, lower: bool, P: str) -> list[str]:
+    """C of the amplitude limits on ``v`` (``c_UMAX``, ``c_UMIN``), setting the status bit."""
+    out = []
+    for on, op, lim in ((upper, ">", "c_UMAX"), (lower, "<", "c_UMIN")):
+        if on:
+            out += [f"    if ({v} {op} {lim}) {{", f"        {v} = {lim};",
+                    f"        st |= {P}_SATURATED;", "    }"]
+    return out
+
+
+def _holding_f_c(signature: str, typ: str, f0: str, err, nxt: str) -> list[str]:
+    """C of the reset's search (the runtime's ``_holding_disturbance``): from ``f0``, up to 4
+    neighbours each way (``nxt``), the ``f`` whose law at rest misses ``u`` least (``err(f)``)."""
+    return [signature, "{", f"    const {typ} f0 = {f0};", f"    {typ} best = f0, f, e;",
+            f"    {typ} err = {err('f0')};", "    int dir, i;",
+            "    for (dir = 0; dir < 2; ++dir) {", "        f = f0;",
+            "        for (i = 0; i < 4; ++i) {", "            if (err == 0) {",
+            "                return best;", "            }", f"            f = {nxt};",
+            f"            e = {err('f')};", "            if (e < err) {", "                best = f;",
+            "                err = e;", "            }", "        }", "    }", "    return best;",
+            "}", ""]
+
+
 def _comment(lines: list[str]) -> str:
     return "/*\n" + "".join(f" * {ln}".rstrip() + "\n" for ln in lines) + " */\n"
 
@@ -556,13 +579,7 @@ int    {p}_retune_tau({p}_state *s, double wo, double wc, double b0, double tau)
             f"    {p}_predict(s);", f"    s->status = {P}_NONFINITE_INPUT;",
             "    return (double)s->u;", "}", ""]
     # one sample on finite inputs
-    clamp = []
-    if u_max is not None:
-        clamp += ["    if (v > c_UMAX) {", "        v = c_UMAX;", f"        st |= {P}_SATURATED;",
-                  "    }"]
-    if u_min is not None:
-        clamp += ["    if (v < c_UMIN) {", "        v = c_UMIN;", f"        st |= {P}_SATURATED;",
-                  "    }"]
+    clamp = _limits_c("v", u_max is not None, u_min is not None, P)
     src += [f"static double {p}_run({p}_state *s, {real} r, {real} y, const {real} *d)", "{",
             f"    const {p}_coefs *c = &s->c;"]
     src += [f"    const {real} x{i} = s->x[{i}];" for i in range(N)]
@@ -584,17 +601,10 @@ int    {p}_retune_tau({p}_state *s, double wo, double wc, double b0, double tau)
     FAB, NXT, HUGE = ("fabs", "nextafter", "HUGE_VAL") if real == "double" else \
         ("fabsf", "nextafterf", "HUGE_VALF")
     src += [f"/* f with (0 - f) / b0 == u when a {real} allows (the neighbours of -b0 u within 4 "
-            "units in the last place) */",
-            f"static {real} {p}_holding_f({real} b0, {real} u)", "{",
-            f"    const {real} f0 = -(b0 * u);", f"    {real} best = f0, f, e;",
-            f"    {real} err = {FAB}((0 - f0) / b0 - u);", "    int dir, i;",
-            "    for (dir = 0; dir < 2; ++dir) {", "        f = f0;",
-            "        for (i = 0; i < 4; ++i) {", "            if (err == 0) {",
-            "                return best;", "            }",
-            f"            f = {NXT}(f, dir == 0 ? -{HUGE} : {HUGE});",
-            f"            e = {FAB}((0 - f) / b0 - u);",
-            "            if (e < err) {", "                best = f;", "                err = e;",
-            "            }", "        }", "    }", "    return best;", "}", ""]
+            "units in the last place) */"]
+    src += _holding_f_c(f"static {real} {p}_holding_f({real} b0, {real} u)", real,
+                        "-(b0 * u)", lambda f: f"{FAB}((0 - {f}) / b0 - u)",
+                        f"{NXT}(f, dir == 0 ? -{HUGE} : {HUGE})")
     # public API
     src += [f"void {p}_init({p}_state *s)", "{", "    int i;",
             f"    for (i = 0; i < {N}; ++i) {{", "        s->z[i] = 0;", "        s->x[i] = 0;",
@@ -950,12 +960,7 @@ void   {p}_reset_q({p}_state *s, {wd} y, {wd} u);
              f"        if (u > hi) {{", "            u = hi;", f"            st = {P}_RATE_LIMITED;",
              "        } else if (u < lo) {", "            u = lo;",
              f"            st = {P}_RATE_LIMITED;", "        }", "    }"]
-    if hi_q is not None:
-        clamp += ["    if (u > c_UMAX) {", "        u = c_UMAX;", f"        st |= {P}_SATURATED;",
-                  "    }"]
-    if lo_q is not None:
-        clamp += ["    if (u < c_UMIN) {", "        u = c_UMIN;", f"        st |= {P}_SATURATED;",
-                  "    }"]
+    clamp += _limits_c("u", hi_q is not None, lo_q is not None, P)
     rlimit = [ln for q, ln in ((hi_q, "    if (u > c_UMAX) u = c_UMAX;"),
                                 (lo_q, "    if (u < c_UMIN) u = c_UMIN;")) if q is not None]
     # the prediction, from the plan's operations
@@ -970,17 +975,10 @@ void   {p}_reset_q({p}_state *s, {wd} y, {wd} u);
             f"    {p}_predict(s);", f"    s->status = {P}_NONFINITE_INPUT;", "    return s->u;",
             "}", ""]
     # the reset's f: the word nearest -b0 u for which the law at rest gives u
-    src += [f"static {wd} {p}_holding_f({wd} u)", "{",
-            f"    const {wd} f0 = {p}_mulr(c_NEGB0, u, {plan.reset_shift()});",
-            f"    {wd} best = f0, f, e;",
-            f"    {wd} err = {p}_abs({p}_add({p}_mulr(c_KV{N}, f0, {plan.law_shift()}), -u));",
-            "    int dir, i;", "    for (dir = 0; dir < 2; ++dir) {", "        f = f0;",
-            "        for (i = 0; i < 4; ++i) {", "            if (err == 0) {",
-            "                return best;", "            }",
-            f"            f = {p}_add(f, dir == 0 ? -1 : 1);",
-            f"            e = {p}_abs({p}_add({p}_mulr(c_KV{N}, f, {plan.law_shift()}), -u));",
-            "            if (e < err) {", "                best = f;", "                err = e;",
-            "            }", "        }", "    }", "    return best;", "}", ""]
+    src += _holding_f_c(f"static {wd} {p}_holding_f({wd} u)", wd,
+                        f"{p}_mulr(c_NEGB0, u, {plan.reset_shift()})",
+                        lambda f: f"{p}_abs({p}_add({p}_mulr(c_KV{N}, {f}, {plan.law_shift()}), -u))",
+                        f"{p}_add(f, dir == 0 ? -1 : 1)")
     src += [f"void {p}_init({p}_state *s)", "{", "    int i;",
             f"    for (i = 0; i < {N}; ++i) {{", "        s->z[i] = 0;", "        s->x[i] = 0;",
             "    }", "    s->u = 0;", "    s->du = 0;", "    s->rate_on = 0;", "    s->status = 0u;",

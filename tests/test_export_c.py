@@ -753,6 +753,8 @@ def test_precision_check_names_the_smallest_adequate_word():
     (["--order", "1", "--b0", "2.5", "--wo", "200", "--wc", "50", "--h", "1e-3", "--precision",
       "fixed"], "--ranges"),
     (["--h", "1e-8", "--order", "8"], "--order"),
+    # a design whose sampled loop its own model cannot hold (wc h = 1.5 with continuous gains)
+    (["--b0", "1", "--wo", "1000", "--wc", "1000", "--h", "1.5e-3"], "--wc"),
     # order 7 is within the documented range: the next check refuses b0
     (["--h", "1e-3", "--order", "7", "--wo", "100", "--b0", "0"], "--b0"),
 ])

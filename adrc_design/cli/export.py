@@ -214,10 +214,14 @@ def run(args: argparse.Namespace) -> int:
                   else _paper_ranges(design, u_min, u_max, say))
         plan = fixed_point_plan(design, W, ranges, u_min=u_min, u_max=u_max, headroom_bits=hb,
                                 names=_NAMES)
+    from ..errors import InvalidParameterError
     from ..export.precision import InsufficientPrecisionError, check_precision
 
-    finding = check_precision(design, args.precision, plan=plan, u_min=u_min, u_max=u_max,
-                              progress=say)
+    try:
+        finding = check_precision(design, args.precision, plan=plan, u_min=u_min, u_max=u_max,
+                                  progress=say)
+    except InvalidParameterError as exc:  # the design itself (a sampled loop it cannot hold)
+        raise InvalidParameterError(f"--wc, --h: {exc}") from None
     if not finding.adequate:
         hint = ""
         if finding.smallest_adequate is not None:

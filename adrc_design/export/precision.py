@@ -210,6 +210,15 @@ class PrecisionLoop(Protocol):
         """
 
 
+def _check_stable(design) -> None:
+    """Refuse a design whose sampled ideal loop is unstable on its own model (large wc h)."""
+    zmax = float(np.max(np.abs(design.controller_poles_z)))
+    if not zmax < 1.0:
+        raise InvalidParameterError(
+            f"the design does not stabilize its own model: the sampled ideal loop's poles reach "
+            f"|z| = {zmax:.4g} (wc h = {design.wc * design.h:.3g} is too large for its gains)")
+
+
 class ChainLoop:
     """The design's own model in closed loop: the ZOH chain of n integrators of gain ``b0``.
 
@@ -245,6 +254,7 @@ class ChainLoop:
         self.design = design
         self.u_min, self.u_max = u_min, u_max
         n = design.order
+        _check_stable(design)
         h = design.h
         N = int(min(max(2000, math.ceil(80.0 / (design.wc * h))), max_samples))
         self.n_samples = N
@@ -269,9 +279,9 @@ class ChainLoop:
         peaks = {}
         for key, r, d in (("r", shape_r, 0.0 * shape_r), ("d", 0.0 * shape_r, shape_d)):
             y, u = self._simulate(free, r, d)
-            if not np.all(np.isfinite(y)):  # pragma: no cover - the design's own model
+            if not np.all(np.isfinite(y)):  # the observer's poles are stable by design
                 raise NumericallyUnreliableError("the double controller does not hold its own "
-                                                 "model in closed loop")
+                                                 "model in closed loop: no error figures")
             rg = signal_ranges(design, r, y)
             peaks[key] = ([rg.position, *rg.states, rg.u], float(np.max(np.abs(u))))
             free.reset()
@@ -532,7 +542,8 @@ def check_precision(design: "LADRCDesign", precision: str, *, plan: "FixedPointP
     Raises
     ------
     ValueError
-        An unknown precision, a missing or foreign plan, a tolerance out of range.
+        An unknown precision, a missing or foreign plan, a tolerance out of range, or a design
+        that does not stabilize its own model (nothing to implement).
     """
     from .._validation import check_choice, check_real
     from .fixed import FixedPointPlan
@@ -544,6 +555,7 @@ def check_precision(design: "LADRCDesign", precision: str, *, plan: "FixedPointP
     if not tol_p > 0 or not tol_e >= 1:
         raise InvalidParameterError(f"tolerance_poles must be > 0 and tolerance_errors >= 1, got "
                                     f"{tol_p} and {tol_e}")
+    _check_stable(design)
     ranges = None
     if precision == "fixed":
         if not isinstance(plan, FixedPointPlan) or plan.design != design.to_dict():

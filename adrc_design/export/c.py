@@ -341,9 +341,9 @@ def _update_lines(n: int, p_on: str) -> list[str]:
         "    u   = min(max(v, u_min), u_max)      limits",
         "    x   = Phi z + Gamma u                predict with the APPLIED u",
         "State: z = corrected estimate [y, y', ..., f], x = prediction for the next sample.",
-        "Bumpless reset(y, u): z = x = [y, 0, ..., 0, f], f = -b0 u (to the last bit, the f",
-        "    for which the law at rest gives u): zero innovation while y holds, and the next",
-        "    step(y, y) returns u (the rest state of the update).",
+        "Bumpless reset(y, u): z = x = [y, 0, ..., 0, f], f = -b0 u or the neighbouring number",
+        "    for which the law at rest gives u exactly (where one exists): zero innovation while",
+        "    y holds, and the next step(y, y) returns u (the rest state of the update).",
     ]
 
 

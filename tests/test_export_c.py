@@ -279,8 +279,13 @@ def test_retune_is_printed_from_the_symbolic_core():
 
 
 @needs_cc
-def test_fast_math_is_refused_unless_allowed(tmp_path):
-    code = generate_c(PAPER, harness=False)
+@pytest.mark.parametrize("prec", ["double", "float", "fixed"])
+def test_fast_math_is_refused_unless_allowed(tmp_path, prec):
+    from adrc_design.export.fixed import SignalRanges, fixed_point_plan
+
+    plan = fixed_point_plan(PAPER, 32, SignalRanges(0.7, (8.8e4, 1.6e10), 44.0)) \
+        if prec == "fixed" else None
+    code = generate_c(PAPER, precision=prec, plan=plan, harness=False)
     (tmp_path / "adrc.h").write_text(code.header)
     (tmp_path / "adrc.c").write_text(code.source)
     base = [CC, "-std=c99", "-fsyntax-only", str(tmp_path / "adrc.c")]

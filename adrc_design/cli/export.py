@@ -215,7 +215,8 @@ def run(args: argparse.Namespace) -> int:
         plan = fixed_point_plan(design, W, ranges, u_min=u_min, u_max=u_max, headroom_bits=hb,
                                 names=_NAMES)
     from ..errors import InvalidParameterError
-    from ..export.precision import InsufficientPrecisionError, check_precision
+    from ..errors import NumericallyUnreliableError
+    from ..export.precision import check_precision
 
     try:
         finding = check_precision(design, args.precision, plan=plan, u_min=u_min, u_max=u_max,
@@ -228,7 +229,7 @@ def run(args: argparse.Namespace) -> int:
             kind, Wmin = finding.smallest_adequate
             hint = (f" (--word-bits {Wmin})" if kind == "fixed" else f" (--precision {kind})")
         if not args.accept_precision_loss:
-            raise InsufficientPrecisionError(
+            raise NumericallyUnreliableError(
                 f"the precision cannot hold the design: {finding.summary()}{hint}; nothing "
                 "written (--accept-precision-loss writes it anyway)")
         print(f"export: warning: written with --accept-precision-loss: {finding.summary()}{hint}",

@@ -20,7 +20,6 @@ from .fixed import (
 )
 from .precision import (
     Float32Controller,
-    InsufficientPrecisionError,
     PrecisionFinding,
     check_precision,
 )
@@ -33,7 +32,6 @@ __all__ = [
     "make_test_vectors",
     "check_precision",
     "PrecisionFinding",
-    "InsufficientPrecisionError",
     "Float32Controller",
     "FixedPointController",
     "FixedPointPlan",

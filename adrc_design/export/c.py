@@ -1460,15 +1460,16 @@ def export_c(design: "LADRCDesign", out_dir, *, force: bool = False,
 
     Raises
     ------
-    InsufficientPrecisionError
+    NumericallyUnreliableError
         The precision cannot hold the design (poles or error figures out of tolerance) and
         ``accept_precision_loss`` is false; nothing is written.
     """
-    from .precision import InsufficientPrecisionError, check_precision
+    from ..errors import NumericallyUnreliableError
+    from .precision import check_precision
 
     check_out_dir(out_dir, force)
     finding = check_precision(design, kwargs.get("precision", "double"), plan=kwargs.get("plan"),
                               u_min=kwargs.get("u_min"), u_max=kwargs.get("u_max"), loop=loop)
     if not finding.adequate and not accept_precision_loss:
-        raise InsufficientPrecisionError(finding.summary())
+        raise NumericallyUnreliableError(f"the precision cannot hold the design: {finding.summary()}")
     return write_c(generate_c(design, finding=finding, **kwargs), out_dir, force)

@@ -23,7 +23,9 @@ scaled to the signal ranges of the fixed-point formats and to the output limits.
 A precision is adequate when the pole deviation is within ``tolerance_poles`` (1 %, the
 word-length study's default) and every error figure is within ``tolerance_errors`` (2x) of the
 double controller's; :func:`check_precision` also names the smallest adequate word length or
-precision.
+precision. The export refuses an inadequate one with the toolkit's
+:class:`~adrc_design.errors.NumericallyUnreliableError` (the command line's exit 1): the code
+would not compute what the design says.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from typing import TYPE_CHECKING, Any, Callable, Protocol
 
 import numpy as np
 
-from ..errors import InvalidParameterError, NumericallyUnreliableError
+from ..errors import InvalidParameterError
 from ..runtime import LADRCController
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -45,7 +47,6 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "Float32Controller",
-    "InsufficientPrecisionError",
     "implemented_coefficients",
     "PrecisionLoop",
     "ChainLoop",
@@ -130,10 +131,6 @@ class Float32Controller(LADRCController):
     def u(self) -> float:
         """Last applied control (a double, as the C API returns it)."""
         return float(self._get()[2])
-
-
-class InsufficientPrecisionError(NumericallyUnreliableError):
-    """The chosen precision cannot hold the design (poles or error figures out of tolerance)."""
 
 
 # ----------------------------------------------------------------------------- coefficients
@@ -280,6 +277,8 @@ class ChainLoop:
         for key, r, d in (("r", shape_r, 0.0 * shape_r), ("d", 0.0 * shape_r, shape_d)):
             y, u = self._simulate(free, r, d)
             if not np.all(np.isfinite(y)):  # the observer's poles are stable by design
+                from ..errors import NumericallyUnreliableError
+
                 raise NumericallyUnreliableError("the double controller does not hold its own "
                                                  "model in closed loop: no error figures")
             rg = signal_ranges(design, r, y)

@@ -8,13 +8,15 @@ case's closed loop, with headroom) and judged three ways:
    coefficients, in closed loop with the ZOH chain of n integrators of gain ``b0`` (the model the
    design assumes; plant and controller state, ``2n + 1`` poles): the characteristic
    polynomial exactly from the coefficient words (rational arithmetic), its roots at 40 digits
-   (``mpmath``), so that no double rounding blurs the triple observer pole. Designed: ``exp(-wo h)`` (n+1 times)
-   and the sampled ideal loop's ``n`` poles (``LADRCDesign.controller_poles_z``). The deviation
-   is the largest ``|ln z_q - ln z_d| / (wc h)`` over the poles, matched one to one by least
-   total distance: the s-plane distance ``|s_q - s_d|`` of a pole in units of the controller
-   bandwidth (a relative bandwidth error). With ``wo h = 0.13`` the observer's triple pole sits
-   at 0.875 and a coefficient error ``delta`` moves it by about ``delta**(1/3)``: that is why
-   the observer needs many bits.
+   or more (``mpmath``), so that no double rounding blurs the observer's multiple pole.
+   Designed: ``exp(-wo h)`` (n+1 times) and the sampled ideal loop's ``n`` poles
+   (``LADRCDesign.controller_poles_z``). The deviation is the largest
+   ``|ln z_q - ln z_d| / (wc h)`` over the poles, matched one to one by least total distance:
+   the s-plane distance ``|s_q - s_d|`` of a pole in units of the **controller** bandwidth
+   (measured against ``wo`` instead it would be ``wo / wc`` times smaller); the 1 % tolerance
+   is on this number. The pole that moves most is the observer's (each row names it,
+   :func:`worst_pole`): with ``wo h = 0.13`` its triple pole sits at 0.875 and a coefficient
+   error ``delta`` moves it by about ``delta**(1/3)``: that is why the observer needs many bits.
 2. **Stability.** Every quantized pole inside the unit circle.
 3. **Error figures.** The case's error figures against the ideal loop (nominal, disturbance,
    max, noise; % of the amplitude). The compiled closed loop (:mod:`sim`) runs the controller
@@ -70,9 +72,12 @@ __all__ = [
     "WordLengthStudy",
     "record_closed_loop",
     "signal_ranges",
+    "closed_loop_poles",
     "quantized_closed_loop_poles",
     "designed_poles",
     "pole_deviation",
+    "matched_pole_deviations",
+    "worst_pole",
     "input_sensitivity_filter",
     "wordlength_study",
     "ERROR_WINDOWS",
@@ -205,7 +210,7 @@ def signal_ranges(design: "LADRCDesign", r, y, *, u_min: float | None = None,
         raise ValueError("r and y must be finite")
     n = design.order
     probe = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * n, 1.0),
-                             u_min=u_min, u_max=u_max, headroom_bits=0)
+                             u_min=u_min, u_max=u_max, headroom_bits=0, check=False)
     _, mx = _replay_float(probe, r, y, "designed")
     if not all(math.isfinite(v) for v in mx.values()):
         raise ValueError("the controller's signals are not finite on these inputs")
@@ -261,39 +266,34 @@ def _closed_loop_matrix(design, coef: dict) -> list[list[Fraction]]:
 
 
 def _charpoly(T: list[list[Fraction]]) -> list[Fraction]:
-    """Characteristic polynomial (highest power first), exact (Faddeev-LeVerrier)."""
+    """Characteristic polynomial (highest power first), exact (sympy's DomainMatrix over QQ)."""
+    from sympy import QQ
+    from sympy.polys.matrices import DomainMatrix
+
     n = len(T)
-
-    def mul(A, B):
-        return [[sum(A[i][k] * B[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
-
-    c = [Fraction(1)]
-    Mk = [[Fraction(0)] * n for _ in range(n)]
-    for k in range(1, n + 1):
-        Mk = mul(T, Mk)
-        for i in range(n):
-            Mk[i][i] += c[-1]
-        AM = mul(T, Mk)
-        c.append(-sum(AM[i][i] for i in range(n)) / k)
-    return c
+    M = DomainMatrix([[QQ(v.numerator, v.denominator) for v in row] for row in T], (n, n), QQ)
+    return [Fraction(int(c.numerator), int(c.denominator)) for c in M.charpoly()]
 
 
-def quantized_closed_loop_poles(design: "LADRCDesign", plan: FixedPointPlan | None = None,
-                                dps: int = 40) -> np.ndarray:
-    """Poles of the implemented update in closed loop with the ZOH chain model (``b = b0``).
+def closed_loop_poles(design: "LADRCDesign", coefficients: dict, dps: int | None = None) -> np.ndarray:
+    """Poles of the implemented update with the given coefficient values, in closed loop with the
+    ZOH chain model (``b = b0``).
 
-    The closed-loop matrix is formed exactly from the coefficient words (rational arithmetic),
-    its characteristic polynomial exactly, and its roots with ``mpmath.polyroots`` at ``dps``
-    digits: no double rounding blurs the triple observer pole.
+    The closed-loop matrix is formed exactly from the coefficients (rational arithmetic), its
+    characteristic polynomial exactly, and its roots with ``mpmath.polyroots`` at ``dps``
+    digits: no double rounding blurs the observer's ``n + 1``-fold pole.
 
     Parameters
     ----------
     design : LADRCDesign
-        Discrete design.
-    plan : FixedPointPlan, optional
-        Quantized coefficients; ``None`` uses the designed (double) coefficients.
-    dps : int
-        Decimal digits of the root finding.
+        Discrete design (its ZOH model is the plant).
+    coefficients : dict of str to Fraction
+        ``L1..``, ``KV1..`` (the law's ``k_i / b0`` with signs as in
+        :func:`~adrc_design.export.fixed.fixed_point_plan`), ``PHIij`` (the non-structural
+        entries) and ``G1..G{n}``: the implemented values, exact.
+    dps : int, optional
+        Decimal digits of the root finding (default ``max(40, 8 (n + 1))``: a k-fold root
+        is found to about ``10^(-dps/k)``).
 
     Returns
     -------
@@ -301,16 +301,41 @@ def quantized_closed_loop_poles(design: "LADRCDesign", plan: FixedPointPlan | No
     """
     import mpmath
 
+    if dps is None:
+        dps = max(40, 8 * (design.order + 1))
+    c = _charpoly(_closed_loop_matrix(design, coefficients))
+    with mpmath.workdps(dps):
+        roots = mpmath.polyroots([mpmath.mpf(x.numerator) / x.denominator for x in c],
+                                 maxsteps=400, extraprec=4 * dps)
+        return np.array([complex(r) for r in roots])
+
+
+def quantized_closed_loop_poles(design: "LADRCDesign", plan: FixedPointPlan | None = None,
+                                dps: int | None = None) -> np.ndarray:
+    """Poles of the implemented update in closed loop with the ZOH chain model (``b = b0``).
+
+    :func:`closed_loop_poles` with the coefficient words of ``plan``.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Discrete design.
+    plan : FixedPointPlan, optional
+        Quantized coefficients; ``None`` uses the designed (double) coefficients.
+    dps : int, optional
+        Decimal digits of the root finding.
+
+    Returns
+    -------
+    ndarray of complex, shape (2n + 1,)
+    """
     if plan is None:
-        plan = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * design.order, 1.0))
+        plan = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * design.order, 1.0),
+                                check=False)
         coef = {k: Fraction(c.value) for k, c in plan.coefficients.items()}
     else:
         coef = {k: c.exact for k, c in plan.coefficients.items()}
-    c = _charpoly(_closed_loop_matrix(design, coef))
-    with mpmath.workdps(dps):
-        roots = mpmath.polyroots([mpmath.mpf(x.numerator) / x.denominator for x in c],
-                                 maxsteps=400, extraprec=10 * dps)
-        return np.array([complex(r) for r in roots])
+    return closed_loop_poles(design, coef, dps)
 
 
 def designed_poles(design: "LADRCDesign") -> np.ndarray:
@@ -329,6 +354,40 @@ def designed_poles(design: "LADRCDesign") -> np.ndarray:
                            np.asarray(design.controller_poles_z, dtype=complex)])
 
 
+def matched_pole_deviations(poles_q, poles_d, wc: float, h: float) -> np.ndarray:
+    """``|ln z_q - ln z_d| / (wc h)`` per designed pole, the poles matched one to one by least
+    total distance (in the order of ``poles_d``; ``inf`` everywhere when a logarithm is not
+    finite).
+
+    Parameters
+    ----------
+    poles_q, poles_d : array_like of complex
+        Implemented and designed z-plane poles (same count).
+    wc, h : float
+        Controller bandwidth and sample time.
+
+    Returns
+    -------
+    ndarray of float
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    zq = np.asarray(poles_q, dtype=complex)
+    zd = np.asarray(poles_d, dtype=complex)
+    if zq.shape != zd.shape:
+        raise ValueError(f"pole counts differ: {zq.shape} and {zd.shape}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sq = np.log(zq)
+        sd = np.log(zd)
+    cost = np.abs(sq[:, None] - sd[None, :])
+    if not np.all(np.isfinite(cost)):
+        return np.full(zd.shape, math.inf)
+    i, j = linear_sum_assignment(cost)
+    out = np.empty(zd.shape)
+    out[j] = cost[i, j] / (wc * h)
+    return out
+
+
 def pole_deviation(poles_q, poles_d, wc: float, h: float) -> float:
     """Largest ``|ln z_q - ln z_d| / (wc h)`` over poles matched one to one (least total distance).
 
@@ -344,20 +403,27 @@ def pole_deviation(poles_q, poles_d, wc: float, h: float) -> float:
     float
         ``inf`` if a pole is at 0 or on the negative real axis' branch cut with no match.
     """
-    from scipy.optimize import linear_sum_assignment
+    return float(np.max(matched_pole_deviations(poles_q, poles_d, wc, h)))
 
-    zq = np.asarray(poles_q, dtype=complex)
-    zd = np.asarray(poles_d, dtype=complex)
-    if zq.shape != zd.shape:
-        raise ValueError(f"pole counts differ: {zq.shape} and {zd.shape}")
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sq = np.log(zq)
-        sd = np.log(zd)
-    cost = np.abs(sq[:, None] - sd[None, :])
-    if not np.all(np.isfinite(cost)):
-        return math.inf
-    i, j = linear_sum_assignment(cost)
-    return float(np.max(cost[i, j]) / (wc * h))
+
+def worst_pole(poles_q, design: "LADRCDesign") -> tuple[float, str]:
+    """The largest deviation from :func:`designed_poles` and whose pole it is.
+
+    Parameters
+    ----------
+    poles_q : array_like of complex
+        Implemented poles (``2n + 1``).
+    design : LADRCDesign
+
+    Returns
+    -------
+    (float, str)
+        The deviation and ``"observer"`` (one of the ``n + 1`` poles at ``exp(-wo h)``) or
+        ``"controller"``.
+    """
+    dev = matched_pole_deviations(poles_q, designed_poles(design), design.wc, design.h)
+    i = int(np.argmax(dev))
+    return float(dev[i]), ("observer" if i <= design.order else "controller")
 
 
 # ----------------------------------------------------------------------------- error figures
@@ -427,6 +493,8 @@ class WordLengthRow:
         The criteria not met.
     diverged : str or None
         The compiled loop's divergence message.
+    worst_pole : {"observer", "controller"}
+        Whose pole deviates most (:func:`worst_pole`).
     """
 
     word_bits: int
@@ -441,11 +509,13 @@ class WordLengthRow:
     meets: bool
     failed: tuple = ()
     diverged: str | None = None
+    worst_pole: str = "observer"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (non-finite numbers as strings ``"inf"``/``"nan"``)."""
         return _json_safe({
             "word_bits": self.word_bits, "pole_deviation": self.pole_deviation,
+            "worst_pole": self.worst_pole,
             "max_pole_modulus": self.max_pole_modulus, "stable": self.stable,
             "errors_pct": self.errors_pct, "state_quantization_pct": self.state_quantization_pct,
             "combined_pct": self.combined_pct, "error_ratio": self.error_ratio,
@@ -553,10 +623,10 @@ class WordLengthStudy:
 
 
 _METHOD = (
-    "poles: roots (40 digits) of the exact characteristic polynomial of the implemented update "
-    "with the quantized coefficient words in closed loop with the ZOH chain model (b = b0), "
-    "matched to the designed poles; "
-    "deviation max |ln zq - ln zd| / (wc h). Error figures: the compiled closed loop runs the "
+    "poles: roots (40 digits or more) of the exact characteristic polynomial of the implemented "
+    "update with the quantized coefficient words in closed loop with the ZOH chain model "
+    "(b = b0), matched to the designed poles; deviation max |ln zq - ln zd| / (wc h), the s-plane "
+    "distance in units of the controller bandwidth. Error figures: the compiled closed loop runs the "
     "controller with the quantized coefficients in double arithmetic (it cannot run the integer "
     "update); the state quantization is evaluated with the bit-exact integer model in an "
     "open-loop replay of the recorded controller inputs, its control difference du filtered by "
@@ -643,7 +713,8 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
     poles = {}
     for W in Ws:
         zq = quantized_closed_loop_poles(design, plans[W])
-        poles[W] = (pole_deviation(zq, zd, design.wc, design.h), float(np.max(np.abs(zq))))
+        dev, who = worst_pole(zq, design)
+        poles[W] = (dev, float(np.max(np.abs(zq))), who)
 
     say(f"compiled closed loop with quantized coefficients ({len(Ws)} controllers)")
     ctrls = {W: _quantized_controller(design, plans[W], DiscreteLADRC) for W in Ws}
@@ -681,7 +752,7 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
         for k in ERROR_WINDOWS:
             m = masks[k]
             sq[k] = float(100.0 * np.max(np.abs(dy[m])) / scale) if m.any() else math.nan
-        dev, zmax = poles[W]
+        dev, zmax, who = poles[W]
         err = errors[W]
         comb = None if err is None else {k: err[k] + sq[k] for k in ERROR_WINDOWS}
         ratio = math.inf
@@ -705,7 +776,7 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
             word_bits=W, pole_deviation=dev, max_pole_modulus=zmax, stable=zmax < 1.0,
             errors_pct=err, state_quantization_pct=sq, combined_pct=comb, error_ratio=ratio,
             du_max=float(np.max(np.abs(du))), meets=not failed, failed=tuple(failed),
-            diverged=diverged.get(W)))
+            diverged=diverged.get(W), worst_pole=who))
         say(f"W = {W}: pole deviation {100 * dev:.3g} %, error ratio {ratio:.3g}"
             + ("" if not failed else " (" + "; ".join(failed) + ")"))
 
@@ -766,7 +837,7 @@ def _verdict(rows, tol_p, tol_e):
     worst_dev = max(r.pole_deviation for r in suffix)
     worst_ratio = max(r.error_ratio for r in suffix)
     reason = (f"W = {best.word_bits}: poles within {100 * best.pole_deviation:.3g} % of the design "
-              f"(<= {100 * tol_p:g} %), stable (|z| <= {best.max_pole_modulus:.6f}), error figures "
+              f"(|ln zq - ln zd| / (wc h) <= {100 * tol_p:g} %; worst: the {best.worst_pole}'s), stable (|z| <= {best.max_pole_modulus:.6f}), error figures "
               f"within {best.error_ratio:.3g}x of double (<= {tol_e:g}x), and so is every longer "
               f"word (worst {100 * worst_dev:.3g} %, {worst_ratio:.3g}x)")
     if i > 0:

@@ -389,13 +389,15 @@ def test_cli_export_previous_run_force_and_foreign_files(tmp_path, capsys):
     base = ["export", "--lang", "c", "--h", "1e-8", "--quiet", "--out", str(out)]
     assert main(base) == 0
     assert main([*base, "--prefix", "piezo"]) == 0  # its own previous run: replaced whole
-    assert sorted(_tree(out)) == [MARKER, "piezo.c", "piezo.h"]
+    assert sorted(_tree(out)) == [MARKER, "Makefile", "piezo.c", "piezo.h", "piezo_main.c",
+                                  "piezo_vectors.txt"]
     _write(out, {"main.c": "int main(void) { return 0; }\n"})
     capsys.readouterr()
     assert main(base) == 2
     assert "'main.c'" in capsys.readouterr().err
     assert main([*base, "--force"]) == 0  # a firmware tree: its files stay, piezo.* is stale
-    assert sorted(_tree(out)) == [MARKER, "adrc.c", "adrc.h", "main.c"]
+    assert sorted(_tree(out)) == [MARKER, "Makefile", "adrc.c", "adrc.h", "adrc_main.c",
+                                  "adrc_vectors.txt", "main.c"]
 
 
 # ----------------------------------------------------------------------------- concurrency
@@ -462,9 +464,9 @@ def test_concurrent_cli_runs_end_with_one_whole_result(tmp_path):
               str(out)] for i in range(n)]
     assert _fork_all(_cli_writer, [(a, barrier) for a in argvs]) == [0] * n
     names = sorted(_tree(out))
-    assert len(names) == 3 and names[0] == MARKER
-    prefix = names[1].split(".")[0]
-    assert names[1:] == [f"{prefix}.c", f"{prefix}.h"]
+    assert len(names) == 6 and names[:2] == [MARKER, "Makefile"]
+    prefix = names[2].split(".")[0]
+    assert names[2:] == [f"{prefix}.c", f"{prefix}.h", f"{prefix}_main.c", f"{prefix}_vectors.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fw"]
 
 

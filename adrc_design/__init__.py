@@ -7,9 +7,11 @@ first design), sympy when a design first needs numbers and python-control when a
 requested.
 
 Layers: the core (:mod:`~adrc_design.symbolic`, :mod:`~adrc_design.design`,
-:mod:`~adrc_design.runtime`, :mod:`~adrc_design.tuning`, :mod:`~adrc_design.baselines`,
-:mod:`~adrc_design.errors`); the paper as one case study (:mod:`adrc_design.paper`); the
-application (:mod:`adrc_design.config`, :mod:`adrc_design.report`, :mod:`adrc_design.cli`).
+:mod:`~adrc_design.runtime`, :mod:`~adrc_design.baselines`, :mod:`~adrc_design.errors`,
+:mod:`~adrc_design.case`); the generic studies of a case (:mod:`adrc_design.studies`: tuning,
+robustness, populations, figures); the paper as one case (:mod:`adrc_design.paper`, which only
+the application imports); the application (:mod:`adrc_design.config`,
+:mod:`adrc_design.report`, :mod:`adrc_design.cli`).
 """
 
 from importlib import import_module

@@ -1,7 +1,8 @@
 """Generic linear baseline design rules (PI and pole-placed PID) on any LTI plant.
 
-These are the rules the toolkit uses to tune the linear controllers LADRC is compared with; the
-paper case applies them to its actuator (:mod:`adrc_design.paper.baselines`).
+These are the rules the toolkit uses to tune the linear controllers LADRC is compared with; a
+case's baseline rule applies them to its actuator and returns the comparison's controllers as
+one :class:`Baselines` (PI and PID, alone and behind the inverse-hysteresis feedforward).
 
 Tuning rule of the PI (:func:`tune_pi`), on a continuous SISO plant (for the piezo actuator its
 small-signal model :func:`sim.actuator.linearize_ss`) sampled at the controller's ``h``:
@@ -46,6 +47,9 @@ import numpy as np
 from adrc_design._validation import check_positive, check_real
 
 __all__ = [
+    "BASELINE_NAMES",
+    "PI_BASELINES",
+    "Baselines",
     "PITuning",
     "PIDTuning",
     "tune_pi",
@@ -54,6 +58,11 @@ __all__ = [
     "KP_GRID",
     "KI_GRID",
 ]
+
+#: every baseline controller name, in table order
+BASELINE_NAMES = ("pi", "inverse-pi", "pid", "inverse-pid")
+#: the two PI baselines: PI alone and PI with the nominal inverse feedforward
+PI_BASELINES = ("pi", "inverse-pi")
 
 #: default PI search grid (kp in control units per reference unit, ki in 1/s)
 KP_GRID = np.concatenate([[0.0], np.logspace(-2, 3, 41)])
@@ -507,3 +516,93 @@ def pole_placed_pid(pole: float, *, b: float, wn: float, h: float,
     mf["ms"] = float(mf["ms"])
     return PIDTuning(kp=float(kp), ki=float(ki), kd=float(kd), tf=float(tf), h=h, pole=pole,
                      prefilter_bandwidth=prefilter_bandwidth, margins=m, **mf)
+
+
+@dataclass(frozen=True)
+class Baselines:
+    """The baseline controllers of a comparison, built for one LADRC design.
+
+    Rows (:data:`BASELINE_NAMES`): ``"pi"``, PI feedback with no hysteresis model;
+    ``"inverse-pi"``, the model-based paradigm LADRC is compared with: inverse-hysteresis
+    feedforward from the NOMINAL hysteresis model (:class:`sim.controllers.InverseFeedforwardPID`)
+    plus the same PI; ``"pid"`` and ``"inverse-pid"``, the same with the pole-placed PID.
+
+    Attributes
+    ----------
+    pi : PITuning
+        The PI (rows ``"pi"``, ``"inverse-pi"``).
+    pid : PIDTuning
+        The PID (rows ``"pid"``, ``"inverse-pid"``).
+    wc : float
+        The LADRC's controller bandwidth (PID poles, prefilters, ideal loop).
+    hysteresis : sim.hysteresis.PreisachModel or None
+        The NOMINAL model the inverse feedforward inverts.
+    b_nom, wn_nom : float
+        The nominal linear model the feedforward inverts.
+    harmonic : tuple or None
+        The nominal elastic harmonic ``(wz, zz, wp, zp)`` the feedforward inverts.
+    """
+
+    pi: PITuning
+    pid: PIDTuning
+    wc: float
+    hysteresis: Any = field(repr=False, compare=False)
+    b_nom: float
+    wn_nom: float
+    harmonic: tuple | None
+
+    def controller(self, name: str):
+        """The simulation controller of baseline ``name`` (one of :data:`BASELINE_NAMES`).
+
+        Parameters
+        ----------
+        name : {"pi", "inverse-pi", "pid", "inverse-pid"}
+            The baseline: PI or PID feedback, alone or behind the inverse feedforward from
+            the nominal hysteresis and linear model.
+
+        Returns
+        -------
+        sim.controllers.PIDController or sim.controllers.InverseFeedforwardPID
+            A controller for :func:`sim.closed_loop.simulate`; the inverse-feedforward rows
+            use the prefilter bandwidth ``wc``.
+
+        Raises
+        ------
+        ValueError
+            ``name`` is not one of :data:`BASELINE_NAMES`.
+        """
+        if name not in BASELINE_NAMES:
+            raise ValueError(f"baseline must be one of {BASELINE_NAMES}, got {name!r}")
+        fb = self.pi.controller() if name.endswith("pi") else self.pid.controller()
+        if not name.startswith("inverse-"):
+            return fb
+        from sim.controllers import InverseFeedforwardPID
+
+        return InverseFeedforwardPID(fb, b_nom=self.b_nom, wn_nom=self.wn_nom,
+                                     prefilter_bandwidth=self.wc, hysteresis=self.hysteresis,
+                                     harmonic=self.harmonic)
+
+    def controllers(self, names=BASELINE_NAMES) -> dict:
+        """``{name: controller}`` for ``names``, each built by :meth:`controller`.
+
+        Parameters
+        ----------
+        names : iterable of str, optional
+            Baseline names among :data:`BASELINE_NAMES` (default: all four, in table order).
+
+        Returns
+        -------
+        dict
+            Controller per name, in the order of ``names``.
+
+        Raises
+        ------
+        ValueError
+            A name is not one of :data:`BASELINE_NAMES`.
+        """
+        return {n: self.controller(n) for n in names}
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary of both tunings."""
+        return {"pi": self.pi.to_dict(), "pid": self.pid.to_dict(), "wc": self.wc,
+                "pi_baselines": list(PI_BASELINES)}

@@ -33,7 +33,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from adrc_design.paper.population import (
+from adrc_design.paper import paper_case
+from adrc_design.studies.population import (
     DaskEngine,
     LocalEngine,
     PopulationSpec,
@@ -88,7 +89,7 @@ def main(argv=None) -> int:
     log = (lambda *a: print(*a, file=sys.stderr, flush=True))
 
     spec = PopulationSpec(n=args.n, seed=0, duration=args.duration)
-    case = population_case(spec)
+    case = population_case(paper_case(), spec=spec)
     traj = spec.n * len(spec.designs)
     chunks = -(-spec.n // args.chunk)
     log(f"{spec.n} stages x {len(spec.designs)} designs, {case.scenario.n_steps} steps, "

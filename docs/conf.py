@@ -95,11 +95,15 @@ myst_heading_anchors = 3
 #: (title, intro, package prefixes) of the API reference, in page order; a module belongs to the
 #: group of its longest matching prefix (``adrc_design.paper.x`` to the paper case)
 API_GROUPS = [
-    ("Core", ("Symbolic derivation, numeric designs, the runtime controller and the generic "
-              "tuning machinery. Imports neither ``sim`` nor ``analysis`` at module level."),
+    ("Core", ("Symbolic derivation, numeric designs, the runtime controller, the generic "
+              "baseline rules and the Case. Imports neither ``sim`` nor ``analysis`` at module "
+              "level."),
      ("adrc_design",)),
+    ("Studies", ("Generic studies of a Case: simulation, the tuning problem and solver, "
+                 "robustness, populations, time-domain figures. Never import the paper case."),
+     ("adrc_design.studies",)),
     ("The paper case", ("The paper as one case study: its constants, plant, scenario, "
-                        "baselines and results."),
+                        "baselines' rule, results and ``paper_case()``."),
      ("adrc_design.paper",)),
     ("Frequency-domain analysis", ("Loops, margins, sensitivities and figures on "
                                    "python-control systems (imports neither ``adrc_design`` "

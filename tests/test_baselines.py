@@ -6,9 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from adrc_design.baselines import pid_controller_ss, pole_placed_pid, tune_pi
-from adrc_design.paper import paper_actuator, paper_scenario
-from adrc_design.paper.baselines import BASELINE_NAMES, PI_BASELINES, paper_baselines
+from adrc_design.baselines import (
+    BASELINE_NAMES,
+    PI_BASELINES,
+    pid_controller_ss,
+    pole_placed_pid,
+    tune_pi,
+)
+from adrc_design.paper import paper_actuator, paper_case, paper_scenario
 
 B, WN = 1.78e10, 4e5 / 3
 WC, H = 4e7 / 9, 1e-8
@@ -22,7 +27,7 @@ def _piezo():
 
 @pytest.fixture(scope="module")
 def paper_pi():
-    return paper_baselines().pi
+    return paper_case().build_baselines().pi
 
 
 def test_no_pi_reaches_45_degrees_on_the_piezo_plant(paper_pi):
@@ -151,7 +156,7 @@ def test_pid_state_space_matches_the_kernel():
 
 
 def test_baseline_set():
-    bl = paper_baselines()
+    bl = paper_case().build_baselines()
     from sim.controllers import InverseFeedforwardPID, PIDController
 
     assert set(PI_BASELINES) <= set(BASELINE_NAMES)

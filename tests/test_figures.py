@@ -4,14 +4,14 @@ import numpy as np
 import pytest
 
 from adrc_design.paper import paper_design, paper_scenario
-from adrc_design.paper.figures import (
+from adrc_design.paper import paper_actuator, paper_hysteresis
+from adrc_design.studies.figures import (
     plot_error_and_control,
     plot_error_comparison,
     plot_hysteresis_compensation,
     plot_reference,
 )
-from adrc_design.paper.robustness import make_controller
-from adrc_design.paper import paper_actuator, paper_hysteresis
+from adrc_design.studies.simulation import make_controller
 
 DESIGN = paper_design(h=1e-8)
 
@@ -64,7 +64,7 @@ def test_fig5_errors_controls_and_events(run):
     from sim.metrics import ideal_closed_loop
 
     sc, res = run
-    fig = plot_error_and_control(res, sc, DESIGN.wc)
+    fig = plot_error_and_control(res, sc, DESIGN.wc, order=DESIGN.order)
     a, b, c = fig.axes[:3]
     e = 100 * (ideal_closed_loop(res.r, DESIGN.wc, sc.h) - res.y) / 0.7
     np.testing.assert_allclose(a.lines[0].get_ydata(), e)
@@ -92,12 +92,13 @@ def test_axes_handling(run):
     with pytest.raises(ValueError, match="ax must hold 2 axes"):
         plot_hysteresis_compensation(res, ax=axes[0])
     with pytest.raises(ValueError, match="results must not be empty"):
-        plot_error_comparison({}, sc, DESIGN.wc)
+        plot_error_comparison({}, sc, DESIGN.wc, order=DESIGN.order)
 
 
 def test_error_comparison_envelope(run):
     sc, res = run
-    fig = plot_error_comparison({"ladrc": res, "again": res}, sc, DESIGN.wc, block=1e-6)
+    fig = plot_error_comparison({"ladrc": res, "again": res}, sc, DESIGN.wc, order=DESIGN.order,
+                                block=1e-6)
     ax = fig.axes[0]
     steps = [ln for ln in ax.lines if ln.get_label() in ("ladrc", "again")]
     assert len(steps) == 2
@@ -109,3 +110,26 @@ def test_error_comparison_envelope(run):
     m = compute_metrics(res, sc, DESIGN.wc)
     assert env.max() == pytest.approx(m.errors_vs_ideal.max, rel=1e-9)
     assert ax.get_yscale() == "log"
+
+
+def test_figures_speak_of_their_own_scenario(run):
+    """Labels come from the scenario and the order given, not from the paper: the error scale,
+    the ideal loop's order, the segment names only where the reference has them, the control
+    panel scaled to the applied control."""
+    from sim.references import SineReference
+    from sim.scenario import Scenario
+
+    sc, res = run
+    other = sc.replace(error_scale=0.5)
+    fig = plot_error_and_control(res, other, DESIGN.wc, order=3)
+    a, b, c = fig.axes[:3]
+    assert a.get_ylabel() == "(y_ideal − y) / 0.5 [%]" and b.get_ylabel() == "(r − y) / 0.5 [%]"
+    assert "ω_c³/(s+ω_c)³" in a.get_title()
+    peak = float(np.max(np.abs(res.u_applied)))
+    assert c.get_ylim() == pytest.approx((-1.6 * peak, 1.6 * peak))
+    # the paper's reference names its segments, a sine does not
+    assert [t.get_text() for t in plot_reference(sc).axes[0].texts] == ["A", "B", "C", "quiescent"]
+    sine = Scenario(h=1e-6, duration=2e-3, reference=SineReference(amplitude=0.3, frequency=1e3))
+    ax = plot_reference(sine).axes[0]
+    assert list(ax.texts) == []
+    assert "1 kHz" in ax.get_title() and "gaps" not in ax.get_title()

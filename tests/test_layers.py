@@ -2,10 +2,12 @@
 
 Layers (``adrc_design``'s package docstring): the leaves ``sim`` (time domain) and ``analysis``
 (frequency domain) import neither each other nor ``adrc_design``; the core (symbolic, design,
-runtime, errors, validation, tuning machinery, generic baseline rules) imports neither the paper
-case nor the application (config, report, cli), and ``sim``/``analysis`` only inside functions so
-that ``import adrc_design`` stays light; the paper case does not import the application; nothing
-imports the command line. Cross-package imports stand at module top (a module's header shows what
+runtime, errors, validation, generic baseline rules, the Case) imports neither the studies, the
+paper case nor the application (config, report, cli), and ``sim``/``analysis`` only inside
+functions so that ``import adrc_design`` stays light; the generic studies
+(``adrc_design.studies``: tuning, robustness, population, figures) import neither the paper case
+nor the application; the paper case does not import the application; so only the application
+imports the paper; nothing imports the command line. Cross-package imports stand at module top (a module's header shows what
 it depends on), except casadi, matplotlib and the numba-compiled kernels, and except in the
 command line, whose verbs import their implementation when they run so that ``--help`` is fast.
 
@@ -89,14 +91,14 @@ def import_edges(root: Path) -> list[Edge]:
 
 
 def layer(module: str) -> str:
-    """``sim``, ``analysis``, ``core``, ``paper``, ``application`` or ``cli``."""
+    """``sim``, ``analysis``, ``core``, ``studies``, ``paper``, ``application`` or ``cli``."""
     top = module.split(".")[0]
     if top in ("sim", "analysis"):
         return top
     parts = module.split(".")
     sub = parts[1] if len(parts) > 1 else ""
-    if sub == "paper":
-        return "paper"
+    if sub in ("paper", "studies"):
+        return sub
     if sub == "cli":
         return "cli"
     if sub in ("config", "report"):
@@ -107,9 +109,11 @@ def layer(module: str) -> str:
 #: (source layer, target layer) pairs never allowed, lazily or not
 FORBIDDEN = {
     ("sim", "analysis"), ("analysis", "sim"),
-    ("sim", "core"), ("sim", "paper"), ("sim", "application"), ("sim", "cli"),
-    ("analysis", "core"), ("analysis", "paper"), ("analysis", "application"), ("analysis", "cli"),
-    ("core", "paper"), ("core", "application"), ("core", "cli"),
+    ("sim", "core"), ("sim", "studies"), ("sim", "paper"), ("sim", "application"), ("sim", "cli"),
+    ("analysis", "core"), ("analysis", "studies"), ("analysis", "paper"),
+    ("analysis", "application"), ("analysis", "cli"),
+    ("core", "studies"), ("core", "paper"), ("core", "application"), ("core", "cli"),
+    ("studies", "paper"), ("studies", "application"), ("studies", "cli"),
     ("paper", "application"), ("paper", "cli"),
     ("application", "cli"),
 }
@@ -144,12 +148,31 @@ def test_edges_are_found():
     pairs = {(layer(e.source), layer(e.target)) for e in edges}
     assert ("paper", "sim") in pairs and ("application", "paper") in pairs
     assert ("cli", "application") in pairs and ("core", "core") in pairs
+    assert ("studies", "sim") in pairs and ("studies", "core") in pairs
+    assert ("paper", "studies") in pairs and ("application", "studies") in pairs
+
+
+def test_only_the_application_imports_the_paper():
+    """Every import of ``adrc_design.paper`` comes from the paper itself or the application."""
+    importers = {layer(e.source) for e in import_edges(ROOT)
+                 if e.target.startswith("adrc_design.paper")}
+    assert importers and importers <= {"paper", "application", "cli"}, importers
 
 
 @pytest.mark.parametrize("module, line, expected", [
     ("sim/scenario.py", "import analysis\n", "sim -> analysis is forbidden"),
     ("analysis/margins.py", "from adrc_design import LADRCDesign\n", "analysis -> core is forbidden"),
     ("adrc_design/design.py", "from adrc_design.paper import constants\n", "core -> paper is forbidden"),
+    ("adrc_design/case.py", "def _f():\n    from adrc_design.paper import paper_case\n",
+     "core -> paper is forbidden"),
+    ("adrc_design/design.py", "from adrc_design.studies import simulation\n",
+     "core -> studies is forbidden"),
+    ("adrc_design/studies/robustness.py", "from adrc_design.paper import constants\n",
+     "studies -> paper is forbidden"),
+    ("adrc_design/studies/population/spec.py", "from ...paper.baselines import baseline_rule\n",
+     "studies -> paper is forbidden"),
+    ("adrc_design/studies/tuning/cost.py", "from adrc_design.config import Config\n",
+     "studies -> application is forbidden"),
     ("adrc_design/design.py", "import sim.scenario\n", "the core imports sim only inside functions"),
     ("adrc_design/paper/design.py", "from adrc_design.config import Config\n",
      "paper -> application is forbidden"),

@@ -14,8 +14,9 @@ import pytest
 
 from adrc_design.cli import main
 from adrc_design.config import parse_config
-from adrc_design.paper import paper_design
-from adrc_design.paper.population import (
+from adrc_design.paper import paper_case, paper_design
+from adrc_design.studies.simulation import PiezoModel
+from adrc_design.studies.population import (
     COLUMNS,
     Distribution,
     PopulationResult,
@@ -26,19 +27,26 @@ from adrc_design.paper.population import (
     run_population,
     sample_stage,
 )
-from adrc_design.paper.population.engine import (
+from adrc_design.studies.population.engine import (
     DaskEngine,
     LocalEngine,
     check_output,
     read_parts,
 )
-from adrc_design.paper.population.spec import stage_seed_sequence
-from adrc_design.paper.population.study import wilson_interval
+from adrc_design.studies.population.spec import stage_seed_sequence
+from adrc_design.studies.population.study import wilson_interval
 from sim.closed_loop import simulate
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics
 
 DURATION = 30e-6
+#: the paper's case every population here varies
+CASE = paper_case()
+
+
+def _with_actuator(actuator, hysteresis=CASE.model.hysteresis):
+    """The paper's case on another actuator (and hysteresis)."""
+    return CASE.replace(model=PiezoModel(actuator, hysteresis))
 
 
 def _equal_tables(a: dict, b: dict) -> None:
@@ -58,13 +66,13 @@ def shared_case():
     spec = PopulationSpec(n=6, seed=3, duration=DURATION, designs=("ladrc", "pi"),
                           parameters={"wn_scale": 1.0, "harmonic_scale": 1.0,
                                       "harmonic_damping_scale": 1.0})
-    return population_case(spec)
+    return population_case(CASE, spec=spec)
 
 
 @pytest.fixture(scope="module")
 def varied_case():
     spec = PopulationSpec(n=6, seed=11, duration=DURATION, designs=("ladrc",))
-    return population_case(spec)
+    return population_case(CASE, spec=spec)
 
 
 # ----------------------------------------------------------------------------- sampling
@@ -149,9 +157,9 @@ def test_damping_spread_must_keep_the_ratio_below_one():
 
     spec = PopulationSpec(parameters={"harmonic_damping_scale": Distribution.uniform(0.5, 3.0)})
     with pytest.raises(ValueError, match="harmonic_damping_scale can reach 3"):
-        population_case(spec, actuator=paper_actuator(harmonic_pole_damping=0.5),
+        population_case(_with_actuator(paper_actuator(harmonic_pole_damping=0.5)), spec=spec,
                         build_controllers=False)
-    population_case(spec, build_controllers=False)  # the paper's 0.01 stays <= 1
+    population_case(CASE, spec=spec, build_controllers=False)  # the paper's 0.01 stays <= 1
 
 
 # ----------------------------------------------------------------------------- statistics
@@ -272,7 +280,7 @@ def test_output_checks(tmp_path, shared_case):
     run_population(shared_case, out=out, chunk=6)
     with pytest.raises(ValueError, match="already holds a population run"):
         check_output(out, resume=False)
-    other = population_case(shared_case.spec.replace(seed=4), build_controllers=False)
+    other = population_case(CASE, spec=shared_case.spec.replace(seed=4), build_controllers=False)
     with pytest.raises(ValueError, match="another population"):
         check_output(out, resume=True, fingerprint=other.fingerprint)
     with pytest.raises(ValueError, match="holds no population run"):
@@ -320,18 +328,16 @@ def test_population_table_defaults_and_tuned():
 
 
 def test_population_uses_the_configured_plant():
-    from adrc_design.config.population import population_inputs
-
     cfg = parse_config({"plant": {"wn": 1.2e5, "hysteresis": {"density": "none"}},
                         "population": {"n": 2, "designs": ["ladrc"], "duration": DURATION}})
-    inputs = population_inputs(cfg)
-    assert inputs["hysteresis"] is None and inputs["actuator"].wn == 1.2e5
-    assert set(inputs["spec"].varied()) == {"b_scale", "wn_scale", "harmonic_scale",
-                                            "harmonic_damping_scale"}
-    res = run_population(population_case(**inputs)).result
+    case = cfg.case
+    assert case.model.hysteresis is None and case.model.actuator.wn == 1.2e5
+    assert set(case.population.varied()) == {"b_scale", "wn_scale", "harmonic_scale",
+                                             "harmonic_damping_scale"}
+    res = run_population(population_case(case)).result
     assert len(res) == 2 and not res.columns["diverged"].any()
     with pytest.raises(ValueError, match="hysteresis_scale varies but the plant has no hysteresis"):
-        population_case(inputs["spec"].replace(parameters={}), hysteresis=None,
+        population_case(case, spec=case.population.replace(parameters={}),
                         build_controllers=False)
 
 
@@ -436,9 +442,9 @@ def test_report_section_is_optional_and_builds(tmp_path):
 def test_design_mismatch_refused():
     spec = PopulationSpec(n=2, designs=("ladrc", "tuned"))
     with pytest.raises(ValueError, match="no tuned design"):
-        population_case(spec, build_controllers=False)
+        population_case(CASE, spec=spec, build_controllers=False)
     with pytest.raises(ValueError, match="the tuned design must have h"):
-        population_case(spec, tuned=paper_design(h=2e-8), build_controllers=False)
+        population_case(CASE, spec=spec, tuned=paper_design(h=2e-8), build_controllers=False)
 
 
 def test_diverging_rows_are_recorded_and_the_others_kept(shared_case):
@@ -449,7 +455,7 @@ def test_diverging_rows_are_recorded_and_the_others_kept(shared_case):
     design = shared_case.design
     spec = shared_case.spec.replace(designs=("ladrc", "tuned"))
     act = shared_case.actuator.replace(u_max=math.inf)
-    case = population_case(spec, tuned=design.replace(b0=design.b0 / 10), actuator=act)
+    case = population_case(_with_actuator(act), spec=spec, tuned=design.replace(b0=design.b0 / 10))
     res = run_population(case, chunk=6).result
     cols = res.columns
     tuned = cols["design"] == "tuned"
@@ -457,7 +463,7 @@ def test_diverging_rows_are_recorded_and_the_others_kept(shared_case):
     assert set(cols["diverged_signal"][tuned]) <= {"position y", "control u", "controller state"}
     assert np.all((cols["diverged_time"][tuned] > 0) & (cols["diverged_time"][tuned] < DURATION))
     assert np.isnan(cols["nominal_vs_ideal_pct"][tuned]).all()
-    alone = run_population(population_case(spec.replace(designs=("ladrc",)), actuator=act),
+    alone = run_population(population_case(_with_actuator(act), spec=spec.replace(designs=("ladrc",))),
                            chunk=6).result
     assert np.array_equal(cols["nominal_vs_ideal_pct"][~tuned], alone.columns["nominal_vs_ideal_pct"])
     st = res.statistics()["tuned"]

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from adrc_design.cli import main
-from adrc_design.paper.population import (
+from adrc_design.paper import paper_case
+from adrc_design.studies.population import (
     PopulationSpec,
     parse_engine,
     population_case,
@@ -21,7 +22,8 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def case():
-    return population_case(PopulationSpec(n=8, seed=5, duration=30e-6, designs=("ladrc", "pi")))
+    return population_case(paper_case(),
+                           spec=PopulationSpec(n=8, seed=5, duration=30e-6, designs=("ladrc", "pi")))
 
 
 def _same(a, b):
@@ -52,7 +54,7 @@ def test_running_scheduler_on_loopback(tmp_path, capsys):
         remote = json.loads(capsys.readouterr().out)
         # Ctrl-C during a Dask run: the pending chunks are cancelled, the finished ones kept
         spec = PopulationSpec(n=6, seed=2, duration=30e-6, designs=("ladrc",))
-        case = population_case(spec)
+        case = population_case(paper_case(), spec=spec)
         engine = parse_engine(cluster.scheduler_address)
 
         def stop(done, total):

@@ -71,7 +71,7 @@ def test_margin_table(paper_margins):
 
 @pytest.mark.slow
 def test_error_figures_of_the_paper_scenario():
-    from adrc_design.paper.results import gap_spike_pct
+    from adrc_design.studies.simulation import gap_spike_pct
     from sim.closed_loop import simulate
     from sim.controllers import DiscreteLADRC
     from sim.metrics import compute_metrics

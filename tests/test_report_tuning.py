@@ -6,6 +6,7 @@ import pytest
 
 from adrc_design.cli import main
 from adrc_design.config import ConfigError, parse_config
+from adrc_design.studies.tuning import tuning_problem
 
 
 @pytest.mark.slow
@@ -65,8 +66,7 @@ def test_bad_tune_tables_name_the_key(toml, key):
 def test_tune_table_builds_the_problem_it_describes():
     cfg = parse_config({"tune": {"weights": {"noise": 0.0}, "limits": {"ms": 1.8},
                                  "box": {"wc": [1e6, 1e7]}}})
-    t = cfg.table("tune")
-    problem = t.problem(cfg.design, plant=cfg.plant.lti(cfg.design))
+    problem = tuning_problem(cfg.case)
     assert problem.weights["noise"] == 0.0 and problem.weights["tracking"] == 1.0
     assert [c.limit for c in problem.constraints if c.name == "ms"] == [1.8]
     assert problem.box.wc == (1e6, 1e7)
@@ -76,8 +76,7 @@ def test_tune_table_builds_the_problem_it_describes():
 def test_tune_table_limits_and_feedforward():
     cfg = parse_config({"tune": {"feedforward": "td", "td_bandwidth": 3e7,
                                  "limits": {"u_max": 3.0, "saturated_fraction": 0.0}}})
-    t = cfg.table("tune")
-    problem = t.problem(cfg.design, plant=cfg.plant.lti(cfg.design))
+    problem = tuning_problem(cfg.case)
     lim = {c.name: c.limit for c in problem.constraints}
     assert lim["u_peak"] == 3.0 and lim["saturated_fraction"] == 0.0
     # with feedforward the default weights tune for the error against r
@@ -85,8 +84,7 @@ def test_tune_table_limits_and_feedforward():
     assert problem.terms.feedforward == "td" and problem.terms.td_bandwidth == 3e7
     # the yardstick of the compensation term is the reference design's ideal loop
     assert problem.terms.ideal_wc == cfg.design.wc
-    bad = parse_config({"tune": {"feedforward": "td", "td_bandwidth": 1e9}})
     with pytest.raises(ConfigError, match=r"tune\.td_bandwidth \* design\.h must be in"):
-        bad.table("tune").problem(bad.design)
+        parse_config({"tune": {"feedforward": "td", "td_bandwidth": 1e9}})
     # the CLI's --feedforward overrides the table
-    assert t.problem(cfg.design, plant=cfg.plant.lti(cfg.design), feedforward="none").terms.feedforward is None
+    assert tuning_problem(cfg.case, feedforward="none").terms.feedforward is None

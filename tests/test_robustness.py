@@ -9,20 +9,18 @@ import math
 import numpy as np
 import pytest
 
-from adrc_design.paper import paper_actuator, paper_design, paper_scenario
-from adrc_design.paper.robustness import (
-    CONTROLLER_NAMES,
-    RobustnessStudy,
-    make_controller,
-    robustness_study,
-)
+from adrc_design.case import Case
+from adrc_design.paper import paper_actuator, paper_case, paper_design, paper_scenario
+from adrc_design.paper.constants import ROBUSTNESS_SWEEPS
+from adrc_design.studies.robustness import RobustnessStudy, robustness_study
+from adrc_design.studies.simulation import CONTROLLER_NAMES, PiezoModel, make_controller
 
 FIGS = ("nominal", "disturbance", "max", "noise")
 
 
 @pytest.fixture(scope="module")
 def study():
-    return robustness_study(controllers=("ladrc", "pi", "inverse-pi", "inverse-pid"),
+    return robustness_study(paper_case(), controllers=("ladrc", "pi", "inverse-pi", "inverse-pid"),
                             sweeps={"hysteresis_scale": (1.2,), "b_scale": (0.7, 1.3)})
 
 
@@ -92,10 +90,10 @@ def test_divergence_is_recorded_not_fatal():
     """b/b0 = 10 lies beyond the paper design's stable interval (0.216 ... 4.35 at h = 10 ns):
     without the amplifier limit that row diverges, the nominal one does not; the study records
     the time and signal of the diverging row and keeps the others."""
-    d = paper_design(h=1e-8)
-    st = robustness_study(d, controllers=("ladrc",), sweeps={"b_scale": (10.0,)},
-                          scenario=paper_scenario(duration=30e-6),
-                          actuator=paper_actuator(u_max=math.inf))
+    case = paper_case()
+    case = case.replace(scenario=paper_scenario(duration=30e-6),
+                        model=PiezoModel(paper_actuator(u_max=math.inf), case.model.hysteresis))
+    st = robustness_study(case, controllers=("ladrc",), sweeps={"b_scale": (10.0,)})
     bad = st.run("ladrc", "b_scale", 10.0)
     good = st.run("ladrc", "b_scale", 1.0)
     assert bad.metrics is None and "diverged" in bad.diverged and " us" in bad.diverged
@@ -106,14 +104,31 @@ def test_divergence_is_recorded_not_fatal():
 
 
 def test_bad_input():
+    case = paper_case()
     with pytest.raises(ValueError, match="controllers must be from"):
-        robustness_study(controllers=("lqr",))
+        robustness_study(case, controllers=("lqr",), sweeps=ROBUSTNESS_SWEEPS)
     with pytest.raises(ValueError, match="sweep parameter"):
-        robustness_study(controllers=("ladrc",), sweeps={"temperature": (1.0,)})
+        robustness_study(case, controllers=("ladrc",), sweeps={"temperature": (1.0,)})
     with pytest.raises(ValueError, match="hysteresis_scale must be > 0"):
-        robustness_study(controllers=("ladrc",), sweeps={"hysteresis_scale": (0.0,)})
-    with pytest.raises(ValueError, match="discrete design"):
-        robustness_study(paper_design(), controllers=("ladrc",))
+        robustness_study(case, controllers=("ladrc",), sweeps={"hysteresis_scale": (0.0,)})
+    with pytest.raises(ValueError, match="sweeps must not be empty"):
+        robustness_study(case, controllers=("ladrc",), sweeps={})
+    with pytest.raises(TypeError, match="case must be an adrc_design.case.Case"):
+        robustness_study(paper_design(h=1e-8), controllers=("ladrc",), sweeps=ROBUSTNESS_SWEEPS)
     with pytest.raises(ValueError, match="controller must be one of"):
         make_controller("lqr", paper_design(h=1e-8))
+    with pytest.raises(ValueError, match="is a baseline: pass the case's baselines"):
+        make_controller("pi", paper_design(h=1e-8))
     assert CONTROLLER_NAMES[0] == "ladrc"
+
+
+def test_the_study_needs_what_it_simulates():
+    """No fallback to the paper's objects: a case without a time-domain model or without a
+    baseline rule is refused, naming what is missing."""
+    case = paper_case()
+    bare = Case(design=case.design, scenario=case.scenario, name="bare")
+    with pytest.raises(ValueError, match="'bare' has no time-domain model"):
+        robustness_study(bare, controllers=("ladrc",), sweeps={"b_scale": (1.1,)})
+    no_rule = bare.replace(model=case.model)
+    with pytest.raises(ValueError, match="'bare' has no baselines"):
+        robustness_study(no_rule, controllers=("ladrc", "pi"), sweeps={"b_scale": (1.1,)})

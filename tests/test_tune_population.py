@@ -8,7 +8,8 @@ import pytest
 
 from adrc_design.cli import main
 from adrc_design.config import parse_config
-from adrc_design.paper.population.spec import sample_stage
+from adrc_design.studies.population.spec import sample_stage
+from adrc_design.studies.tuning import tuning_problem
 from sim.closed_loop import simulate
 from sim.controllers import DiscreteLADRC
 
@@ -17,13 +18,13 @@ def test_population_ensemble_is_the_sampled_stages():
     cfg = parse_config({"scenario": {"duration": 2e-5, "robustness": False},
                         "population": {"wn_scale": {"dist": "uniform", "low": 0.8,
                                                     "high": 1.2}}})
-    problem = cfg.tuning_problem(robust=True, population=3)
+    spec = cfg.case.population.replace(n=3)
+    problem = tuning_problem(cfg.case, robust=True, population=spec)
     cost = problem.terms
-    spec = cfg.table("population").spec.replace(n=3)
     stages = [sample_stage(spec, i) for i in range(3)]
     assert cost.plants == tuple(s.plant_variation() for s in stages)
     assert cost.seeds == tuple(s.noise_seed for s in stages)
-    assert len({a.wn for a in cost.actuators}) == 3  # every stage its own resonance
+    assert len({m.actuator.wn for m in cost.models}) == 3  # every stage its own resonance
     assert "population (3 sampled stages" in problem.description
     # the cost's tracking term of the reference design equals an independent simulation of
     # each stage on its own actuator, averaged (aggregate "mean")
@@ -33,9 +34,12 @@ def test_population_ensemble_is_the_sampled_stages():
     mask = sc.window_masks()["nominal"]
     ctrl = cost.controller(cost.design(wo, wc, b0))
     vals = []
-    for st, act in zip(stages, cost.actuators):
-        res = simulate(ctrl, scenario=sc, actuator=act, hysteresis=cost.hysteresis,
-                       plant=st.plant_variation(), seed=st.noise_seed)
+    nominal = cfg.case.model
+    for st, m in zip(stages, cost.models):
+        assert m.actuator == st.actuator(nominal.actuator) and m.hysteresis is nominal.hysteresis
+        res = simulate(ctrl, scenario=sc, actuator=st.actuator(nominal.actuator),
+                       hysteresis=nominal.hysteresis, plant=st.plant_variation(),
+                       seed=st.noise_seed)
         vals.append(np.mean((res.r - res.y)[mask] ** 2) / sc.amplitude ** 2)
     assert terms["tracking"][0] == pytest.approx(np.mean(vals), rel=1e-12)
 

@@ -14,16 +14,23 @@ import numpy as np
 import pytest
 
 from adrc_design.cli.tune import _failure, _table
-from adrc_design.paper import paper_actuator, paper_design, paper_hysteresis, paper_scenario
-from adrc_design.paper.tuning import (
+from adrc_design.paper import (
+    paper_actuator,
+    paper_case,
+    paper_design,
+    paper_hysteresis,
+    paper_scenario,
+)
+from adrc_design.studies.tuning import (
     RobustnessLimits,
     ScenarioCost,
     TunedPoint,
+    TuningSpec,
     compare_designs,
-    paper_problem,
     reported_point,
+    tune,
+    tuning_problem,
 )
-from adrc_design.tuning import tune
 from sim.closed_loop import PlantVariation, simulate
 from sim.controllers import DiscreteLADRC
 from sim.metrics import ideal_closed_loop
@@ -37,8 +44,15 @@ def short():
                           feedback_noise_windows=((80e-6, 90e-6),))
 
 
+def _case(short, **tuning):
+    """The paper's case on the short scenario (with a tuning spec of these fields)."""
+    case = paper_case().replace(scenario=short)
+    return case.replace(tuning=TuningSpec(**tuning)) if tuning else case
+
+
 def test_compensation_is_measured_against_one_fixed_ideal_loop(short):
-    cost = ScenarioCost(scenario=short, ideal_wc=PAPER.wc)
+    cost = ScenarioCost(case=_case(short))
+    assert cost.ideal_wc == PAPER.wc  # the reference design's, for every design
     wcs = np.array([PAPER.wc, 1.5 * PAPER.wc])
     t = cost(np.full(2, PAPER.wo), wcs, np.full(2, PAPER.b0))
     y_ref = ideal_closed_loop(short.reference_samples(), PAPER.wc, short.h, 2)
@@ -56,7 +70,7 @@ def test_compensation_is_measured_against_one_fixed_ideal_loop(short):
 
 def test_time_domain_values_take_the_worst_member_and_reuse_the_simulation(short):
     plants = (PlantVariation(), PlantVariation(b_scale=0.7))
-    cost = ScenarioCost(scenario=short, plants=plants, seeds=(0, 1))
+    cost = ScenarioCost(case=_case(short), plants=plants, seeds=(0, 1))
     t = cost(np.array([PAPER.wo]), np.array([PAPER.wc]), np.array([PAPER.b0]))
     peaks = []
     for p, seed in zip(plants, (0, 1)):
@@ -72,7 +86,7 @@ def test_time_domain_values_take_the_worst_member_and_reuse_the_simulation(short
 
 
 def test_peak_u_and_saturation_are_constraints(short):
-    problem = paper_problem(scenario=short, limits=RobustnessLimits(u_max=0.5))
+    problem = tuning_problem(_case(short, limits={"u_max": 0.5}))
     names = [c.name for c in problem.constraints]
     assert names[-2:] == ["u_peak", "saturated_fraction"]
     cv = {c.name: c for c in problem.evaluate_constraints(*problem.reference)}
@@ -86,12 +100,12 @@ def test_peak_u_and_saturation_are_constraints(short):
 
 
 def test_feedforward_problem_tunes_for_the_error_against_r(short):
-    problem = paper_problem(scenario=short, feedforward="exact")
+    problem = tuning_problem(_case(short), feedforward="exact")
     assert problem.weights["compensation"] == 0.0 and problem.weights["tracking"] == 1.0
     t = problem.reference_terms()
     # with exact derivatives the designed lag is gone: the error against r is of the size of
     # the compensation error, far below the lag of the loop without feedforward
-    lag = paper_problem(scenario=short).reference_terms()["tracking"]
+    lag = tuning_problem(_case(short)).reference_terms()["tracking"]
     assert t["tracking"] < 1e-4 * lag and t["compensation"] < 1e-4 * lag
     assert "feedforward exact" in problem.description
 
@@ -102,7 +116,7 @@ def _stub(success, starts):
 
 
 def test_reported_point_of_a_run_stopped_early(short):
-    problem = paper_problem(scenario=short)
+    problem = tuning_problem(_case(short))
     ref = problem.reference_cost
     th = np.array([0.1, -0.05])
     starts = [SimpleNamespace(theta=np.zeros(2), cost=ref * 1.1, feasible=True,
@@ -120,11 +134,11 @@ def test_reported_point_of_a_run_stopped_early(short):
 
 
 def test_a_failed_tune_says_what_failed(short):
-    problem = paper_problem(scenario=short, limits=RobustnessLimits(phase_margin_deg=89.0))
+    problem = tuning_problem(_case(short, limits={"phase_margin_deg": 89.0}))
     res = tune(problem, grid=2, n_spread=0, max_iter=3)
     assert not res.success and reported_point(problem, res) is None
     out = {**res.to_dict(), "converged": False}
-    text = _table(out)
+    text = _table(out, _case(short))
     assert text == _failure(out)
     assert text.startswith("tuning failed: no start converged to a feasible design")
     assert "phase_margin_deg" in text  # the heuristic's violated constraint is named
@@ -132,7 +146,7 @@ def test_a_failed_tune_says_what_failed(short):
 
 
 def test_compare_designs_lists_every_figure_against_one_yardstick(short):
-    problem = paper_problem(scenario=short)
+    problem = tuning_problem(_case(short))
     pt = TunedPoint(PAPER.wo * 1.5, PAPER.wc, PAPER.b0, 1.0, 2.2, True, "Solve_Succeeded")
     cmp = compare_designs(problem, pt)
     d = cmp.to_dict()

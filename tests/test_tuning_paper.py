@@ -6,15 +6,17 @@ import numpy as np
 import pytest
 
 from adrc_design.cli import main
-from adrc_design.paper import paper_design, paper_scenario
-from adrc_design.paper.tuning import (
-    RobustnessLimits,
+from adrc_design.paper import paper_case, paper_design, paper_scenario
+from adrc_design.studies.simulation import PiezoModel
+from adrc_design.studies.tuning import (
+    Box,
     ScenarioCost,
+    TuningSpec,
     held_out_check,
     margin_constraints,
-    paper_problem,
+    tune,
+    tuning_problem,
 )
-from adrc_design.tuning import Box, tune
 
 PAPER = paper_design(h=1e-8)
 
@@ -26,10 +28,15 @@ def short_scenario():
                           feedback_noise_windows=((80e-6, 90e-6),))
 
 
-def test_cost_terms_follow_the_closed_form_tracking_lag(short_scenario):
+@pytest.fixture(scope="module")
+def short_case(short_scenario):
+    return paper_case().replace(scenario=short_scenario)
+
+
+def test_cost_terms_follow_the_closed_form_tracking_lag(short_case):
     # tracking error of the ideal loop wc^2/(s+wc)^2 at 20 kHz is ~ 2 w / wc of the amplitude
     # (first-order lag expansion), so its mean square scales as 1/wc^2: doubling wc quarters it.
-    cost = ScenarioCost(scenario=short_scenario)
+    cost = ScenarioCost(case=short_case)
     t = cost(np.array([PAPER.wo, 2 * PAPER.wo]), np.array([PAPER.wc, 2 * PAPER.wc]),
              np.array([PAPER.b0, PAPER.b0]))
     assert t["tracking"][1] / t["tracking"][0] == pytest.approx(0.25, rel=0.1)
@@ -42,11 +49,11 @@ def test_cost_terms_follow_the_closed_form_tracking_lag(short_scenario):
     assert t["compensation"][1] == pytest.approx(0.25 * t["tracking"][0], rel=0.2)
 
 
-def test_diverging_designs_get_infinite_cost_instead_of_aborting(short_scenario):
+def test_diverging_designs_get_infinite_cost_instead_of_aborting(short_case):
     # b0 of the wrong sign: b/b0 = -1 lies outside every stable interval. The amplifier
     # saturation keeps x bounded, but the controller output runs to ~4e3 control units, far
     # beyond the bound set here (the paper's design stays below 4, paper section IV.B).
-    cost = ScenarioCost(scenario=short_scenario, u_bound=100.0)
+    cost = ScenarioCost(case=short_case, u_bound=100.0)
     t = cost(np.array([PAPER.wo, PAPER.wo]), np.array([PAPER.wc, PAPER.wc]),
              np.array([PAPER.b0, -PAPER.b0]))
     assert np.isfinite(t["tracking"][0])
@@ -65,16 +72,17 @@ def test_constraints_come_from_the_margins_of_the_discrete_design():
 
 
 @pytest.mark.slow
-def test_linear_plant_tuner_matches_an_independent_grid(short_scenario):
+def test_linear_plant_tuner_matches_an_independent_grid(short_case):
     """Hysteresis off: the tuner's optimum is at least as good as a fine grid evaluated here."""
-    cost = ScenarioCost(scenario=short_scenario, hysteresis=None)
+    linear = short_case.replace(model=PiezoModel(short_case.model.actuator, None))
+    cost = ScenarioCost(case=linear)
     ref = (PAPER.wo, PAPER.wc, PAPER.b0)
     box = Box(wo=(ref[0] / 2, ref[0] * 2), wc=(ref[1] / 2, ref[1] * 2))
     from analysis import ideal_plant
 
-    problem = paper_problem(scenario=short_scenario, box=box, plant=ideal_plant(PAPER.b0, 2),
-                            weights={"tracking": 1.0, "compensation": 1.0, "noise": 0.0,
-                                     "effort": 0.0})
+    spec = TuningSpec(box={"wo": box.wo, "wc": box.wc},
+                      weights={"tracking": 1.0, "compensation": 1.0, "noise": 0.0, "effort": 0.0})
+    problem = tuning_problem(short_case.replace(plant=ideal_plant(PAPER.b0, 2), tuning=spec))
     freq = margin_constraints(ideal_plant(PAPER.b0, 2), order=2, h=1e-8)
 
     def values(wo, wc, b0):  # the margins and this cost's own time-domain values
@@ -100,8 +108,8 @@ def test_linear_plant_tuner_matches_an_independent_grid(short_scenario):
     assert abs(np.log(res.wc / WC[best])) <= 2 * step
 
 
-def test_infeasible_limits_are_reported_as_failure(short_scenario):
-    problem = paper_problem(scenario=short_scenario, limits=RobustnessLimits(phase_margin_deg=89.0))
+def test_infeasible_limits_are_reported_as_failure(short_case):
+    problem = tuning_problem(short_case.replace(tuning=TuningSpec(limits={"phase_margin_deg": 89.0})))
     res = tune(problem, grid=3, n_spread=0, max_iter=10)
     assert not res.success
     assert res.wo is None and res.constraints == ()
@@ -109,17 +117,18 @@ def test_infeasible_limits_are_reported_as_failure(short_scenario):
     assert res.infeasible and res.to_dict()["infeasible"] is True
 
 
-def test_reproducible_for_a_fixed_seed(short_scenario):
+def test_reproducible_for_a_fixed_seed(short_case):
     kw = dict(grid=None, n_spread=0, seed=1, max_iter=3)
-    a = tune(paper_problem(scenario=short_scenario, seed=3), **kw)
-    b = tune(paper_problem(scenario=short_scenario, seed=3), **kw)
+    seeded = short_case.replace(tuning=TuningSpec(seed=3))
+    a = tune(tuning_problem(seeded), **kw)
+    b = tune(tuning_problem(seeded), **kw)
     sa, sb = a.starts[0], b.starts[0]
     assert sa.status == sb.status and np.array_equal(sa.theta, sb.theta) and sa.cost == sb.cost
     assert (a.wo, a.wc, a.cost) == (b.wo, b.wc, b.cost) or not (a.success or b.success)
 
 
-def test_held_out_ensemble_must_not_repeat_the_cost_ensemble(short_scenario):
-    problem = paper_problem(scenario=short_scenario, robust=True)
+def test_held_out_ensemble_must_not_repeat_the_cost_ensemble(short_case):
+    problem = tuning_problem(short_case, robust=True)
     res = tune(problem, grid=None, n_spread=0, max_iter=3)
     plants, seeds = problem.terms.plants[:2], problem.terms.seeds[:2]
     if res.success:

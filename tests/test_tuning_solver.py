@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from adrc_design.tuning import (
+from adrc_design.studies.tuning import (
     Box,
     Constraint,
     TuningProblem,

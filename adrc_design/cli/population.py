@@ -87,8 +87,9 @@ def _text(summary: dict) -> str:
             s = st[f]
             lines.append(f"  {f:<28}{_num(s['p50']):>11}{_num(s['p95']):>11}"
                          f"{_num(s['p99']):>11}{_num(s['max']):>11}")
-    lines += ["", ("Errors in % of the amplitude (the paper's /0.7); vs ideal: the compensation error "
-              "against wc^2/(s+wc)^2 r; a diverged stage counts as inf.")]
+    lines += ["", ("Errors in % of the error scale (the reference amplitude unless "
+                   "[scenario] error_scale); vs ideal: the compensation error against "
+                   "wc^n/(s+wc)^n r; a diverged stage counts as inf.")]
     if summary.get("out"):
         lines.append(f"table: {summary['out']}/parts/*.parquet; summary: {summary['out']}/summary.json")
     return "\n".join(lines)
@@ -101,14 +102,13 @@ def run(args) -> int:
     from pathlib import Path
 
     from adrc_design.config import default_config, load_config
-    from adrc_design.config.population import population_inputs
-    from adrc_design.paper.population import (
+    from adrc_design.studies.population import (
         parse_engine,
         population_case,
         run_population,
     )
-    from adrc_design.paper.population.engine import check_memory, check_output
-    from adrc_design.paper.population.spec import MAX_N
+    from adrc_design.studies.population.engine import check_memory, check_output
+    from adrc_design.studies.population.spec import MAX_N
     from analysis import json_safe
 
     if args.n is not None and not 1 <= args.n <= MAX_N:
@@ -127,13 +127,12 @@ def run(args) -> int:
 
     cfg = default_config() if args.config is None else load_config(args.config)
     pc = cfg.table("population")
-    inputs = population_inputs(cfg)
     changes = {k: v for k, v in (("n", args.n), ("seed", args.seed),
                                  ("duration", args.duration)) if v is not None}
-    inputs["spec"] = inputs["spec"].replace(**changes)
+    spec = cfg.case.population.replace(**changes)
     chunk = pc.chunk if args.chunk is None else args.chunk
     # every check before any work: inputs, memory bound, output directory, scheduler
-    probe = population_case(**inputs, build_controllers=False)
+    probe = population_case(cfg.case, spec=spec, tuned=pc.tuned, build_controllers=False)
     check_memory(probe.spec, probe.scenario.n_steps)
     if args.out is not None:
         check_output(args.out, resume=args.resume, fingerprint=probe.fingerprint)
@@ -145,7 +144,7 @@ def run(args) -> int:
 
     if any(d != "ladrc" and d != "tuned" for d in probe.spec.designs):
         say("tuning the baselines on the piezo small-signal model")
-    case = population_case(**inputs)
+    case = population_case(cfg.case, spec=spec, tuned=pc.tuned)
     res = run_population(case, engine=engine, out=args.out, resume=args.resume, chunk=chunk,
                          progress=say)
     summary = res.result.summary()

@@ -1,8 +1,8 @@
 """``adrc-design simulate``: the paper's demonstration in the time domain, one controller.
 
-Runs the paper scenario (:func:`adrc_design.paper.paper_scenario`, h = 10 ns, 500 µs) on the Preisach
-piezo actuator with the LADRC (paper tuning unless ``--wo/--wc/--b0``) or a baseline, on the
-nominal or a drifted plant, and prints the paper's error figures (errors / 0.7 in %) against
+Runs the paper's case (:func:`adrc_design.paper.paper_case`: its scenario, h = 10 ns, 500 µs, on
+the Preisach piezo actuator) with the LADRC (paper tuning unless ``--wo/--wc/--b0``) or a
+baseline, on the nominal or a drifted plant, and prints the paper's error figures (errors / 0.7 in %) against
 the ideal closed loop ``wc^2/(s + wc)^2 r`` and against ``r``, with the paper's values beside.
 
 ``--feedforward exact|preview|td`` adds the reference feedforward
@@ -85,10 +85,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
-def _design(args):
-    from adrc_design.paper import constants, paper_design
-
-    paper = paper_design(h=constants.H)
+def _design(args, paper):
+    """The LADRC design of the options (``paper``: the paper's case's design)."""
     wo = paper.wo if args.wo is None else args.wo
     wc = (wo / 3.0 if args.wo is not None else paper.wc) if args.wc is None else args.wc
     b0 = paper.b0 if args.b0 is None else args.b0
@@ -209,12 +207,12 @@ def _write_out(out_dir, res, scenario, design, summary) -> list:
 
     import numpy as np
 
-    from adrc_design.paper.figures import (
+    from adrc_design.outputs import atomic_dir
+    from adrc_design.studies.figures import (
         plot_error_and_control,
         plot_hysteresis_compensation,
         plot_reference,
     )
-    from adrc_design.outputs import atomic_dir
 
     out = Path(out_dir)
     figs = {
@@ -240,11 +238,11 @@ def run(args) -> int:
 
     from analysis import json_safe
 
-    from adrc_design.paper.results import PAPER_VALUES, gap_spike_pct, paper_comparison
-    from adrc_design.paper.robustness import make_controller
-    from sim.closed_loop import SimulationDivergedError, simulate
+    from adrc_design.paper import paper_case
+    from adrc_design.paper.results import PAPER_VALUES, paper_comparison
+    from adrc_design.studies.simulation import gap_spike_pct, make_controller, simulate_one
+    from sim.closed_loop import SimulationDivergedError
     from sim.metrics import compute_metrics
-    from adrc_design.paper import paper_actuator, paper_hysteresis, paper_scenario
 
     if args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
@@ -254,10 +252,12 @@ def run(args) -> int:
         from adrc_design.outputs import check_output_dir
 
         check_output_dir(args.out, "--out")  # before any work
-    design = _design(args)
+    case = paper_case()
+    design = _design(args, case.design)
     ffo = _feedforward(args, design)
     plant = _plant(args)
-    scenario = paper_scenario(h=design.h, seed=args.seed)
+    case = case.with_design(design)
+    scenario = case.scenario.replace(seed=args.seed)
 
     def say(msg):
         if not args.quiet:
@@ -265,10 +265,8 @@ def run(args) -> int:
 
     baselines = None
     if args.controller != "ladrc":
-        from adrc_design.paper.baselines import paper_baselines
-
         say("tuning the baselines on the piezo small-signal model")
-        baselines = paper_baselines(design)
+        baselines = case.build_baselines()
     if ffo["source"] != "none":
         from sim.controllers import DiscreteLADRC
 
@@ -293,10 +291,9 @@ def run(args) -> int:
     try:
         # the ideal loop a sampled loop reproduces: interpolated reference (continuous gains)
         # or the reference held over each sample (exact discrete gains)
-        res = simulate(controller, scenario=scenario, actuator=paper_actuator(),
-                       hysteresis=paper_hysteresis(), plant=plant, ideal_wc=float(design.wc),
-                       ideal_order=design.order,
-                       ideal_hold="zoh" if design.controller_tuning == "discrete" else "foh")
+        res = simulate_one(case.model, controller, scenario=scenario, plant=plant,
+                           ideal_wc=float(design.wc), ideal_order=design.order,
+                           ideal_hold="zoh" if design.controller_tuning == "discrete" else "foh")
     except SimulationDivergedError as exc:
         print(f"adrc-design simulate: error: {exc}", file=sys.stderr)
         if args.json:

@@ -1,9 +1,10 @@
-"""``adrc-design tune``: tune ω_o/ω_c with casadi against the simulated paper scenario.
+"""``adrc-design tune``: tune ω_o/ω_c with casadi against the case's simulated scenario.
 
-The cost (:mod:`adrc_design.paper.tuning`) measures the compensation term against ONE fixed
-yardstick, the ideal loop of the reference design; it constrains the margins, the peak ``|u|``
-(``[tune.limits] u_max``, default 4) and the saturated fraction (default 1 %). The output lists,
-heuristic against tuned, every paper figure against ``r`` and against that yardstick, ``|u|``
+The case is the paper's, or ``--config``'s. The cost (:mod:`adrc_design.studies.tuning`)
+measures the compensation term against ONE fixed yardstick, the ideal loop of the reference
+design; it constrains the margins, the peak ``|u|`` (``[tune.limits] u_max``, default 4) and
+the saturated fraction (default 1 %). The output lists,
+heuristic against tuned, every error figure against ``r`` and against that yardstick, ``|u|``
 max, Ms, the phase margin and the stable ``b/b0`` interval, with ``figure_factors`` =
 heuristic / tuned per figure. ``improvement_ratio`` is a ratio of normalized costs (see
 ``improvement_ratio_note``).
@@ -98,21 +99,23 @@ def _fmt(v) -> str:
     return f"{v:.4g}" if isinstance(v, float) and math.isfinite(v) else str(v)
 
 
-def _table(res: dict) -> str:
+def _table(res: dict, case) -> str:
     if res["wo"] is None:
         return _failure(res)
     h = res["heuristic"]
+    # the reference design is the paper's tuning only in the paper's case
+    ref = "paper" if case.is_paper else "design"
     flag = "" if res["converged"] else "  (NOT CONVERGED: best feasible point of a run stopped early)"
     lines = [f"solver status        {res['solver_status']}{flag}",
              f"tuned   wo = {res['wo']:.6g} rad/s   wc = {res['wc']:.6g} rad/s   "
              f"b0 = {res['b0']:.6g}   (k = wo/wc = {res['k_ratio']:.3f})",
-             f"paper   wo = {h['wo']:.6g} rad/s   wc = {h['wc']:.6g} rad/s   b0 = {h['b0']:.6g}",
+             f"{ref:<8}wo = {h['wo']:.6g} rad/s   wc = {h['wc']:.6g} rad/s   b0 = {h['b0']:.6g}",
              f"normalized cost {res['cost']:.4g} vs heuristic {res['heuristic_cost']:.4g}: "
              f"improvement ratio {res['improvement_ratio']:.3g} (a ratio of normalized costs)",
              ""]
     cmp = res["comparison"]
     fac = res["figure_factors"]
-    lines.append(f"{'figure [% of 0.7]':<28}{'heuristic':>16}{'tuned':>16}{'factor':>9}")
+    lines.append(f"{'figure [% of ' + format(case.scenario.error_scale, 'g') + ']':<28}{'heuristic':>16}{'tuned':>16}{'factor':>9}")
     for block, label in (("errors_vs_reference_pct", "vs r"), ("errors_vs_ideal_pct", "vs fixed ideal")):
         for k in ("nominal", "disturbance", "max", "noise"):
             lines.append(f"{label + ', ' + k:<28}{_fmt(cmp['heuristic'][block][k]):>16}"
@@ -150,8 +153,13 @@ def run(args) -> int:
     from analysis import json_safe
 
     from adrc_design.config import default_config, load_config
-    from adrc_design.paper.tuning import compare_designs, held_out_check, reported_point
-    from adrc_design.tuning import tune
+    from adrc_design.studies.tuning import (
+        compare_designs,
+        held_out_check,
+        reported_point,
+        tune,
+        tuning_problem,
+    )
 
     from adrc_design.outputs import atomic_dir, check_output_dir
 
@@ -164,16 +172,16 @@ def run(args) -> int:
             raise ValueError(f"--population must be an int in [1, 256] stages (each costs one "
                              f"simulation per design tried), got {args.population}")
     cfg = load_config(args.config) if args.config else default_config()
-    tcfg = cfg.table("tune")
+    case = cfg.case
+    tcfg = case.tuning
     show = _progress(args.quiet)
-    design = cfg.design
     if args.controller_tuning is not None:
-        if design.h is None:
+        if cfg.design.h is None:
             raise ValueError("--controller-tuning needs a discrete [design] (h, s)")
-        design = design.replace(controller_tuning=args.controller_tuning)
-    problem = cfg.tuning_problem(design, robust=True if args.robust else None,
-                                 feedforward=args.feedforward, population=args.population)
-    plant = cfg.plant.lti(design)
+        case = case.with_design(case.design.replace(controller_tuning=args.controller_tuning))
+    problem = tuning_problem(
+        case, robust=True if args.robust else None, feedforward=args.feedforward,
+        population=None if args.population is None else case.population.replace(n=args.population))
     show(problem.description)
     result = tune(problem, n_spread=tcfg.starts, grid=tcfg.grid or None, seed=tcfg.seed,
                   max_iter=tcfg.max_iter, progress=show)
@@ -193,7 +201,7 @@ def run(args) -> int:
         out["at_bounds"] = []
     if point is not None:
         show("heuristic against tuned: the paper's figures")
-        comparison = compare_designs(problem, point, plant=plant)
+        comparison = compare_designs(problem, point)
         out["comparison"] = comparison.to_dict()
         out["figure_factors"] = comparison.figure_factors
         out["u_max"] = comparison.tuned.u_max
@@ -219,7 +227,7 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(out, allow_nan=False))
     else:
-        print(_table(out))
+        print(_table(out, case))
     if point is None:
         print(f"adrc-design tune: error: {_failure(out).splitlines()[0]}", file=sys.stderr)
     return 0 if point is not None else 1

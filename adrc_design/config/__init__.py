@@ -1,8 +1,9 @@
-"""A *case* from TOML: the design, the plant, the scenario and the tuning problem.
+"""A *case* from TOML: the design, the plant, the scenario, the tuning and population specs.
 
-A case is what the application (``report``, ``simulate``, ``tune``) works on. The toolkit's
-built-in case is the paper's (:mod:`adrc_design.paper`): :func:`default_config` returns it, and a
-TOML file describes another. The file has one table per concern; every table is optional and
+A case (:class:`adrc_design.case.Case`, :attr:`Config.case`) is what the application
+(``report``, ``simulate``, ``tune``, ``population``) works on. The toolkit's built-in case is the
+paper's (:func:`adrc_design.paper.paper_case`): :func:`default_config` describes it, and a TOML
+file describes another. The file has one table per concern; every table is optional and
 an absent one takes the built-in case's values::
 
     [design]                 # the LADRC design (defaults: the paper's tuning at h = 10 ns)
@@ -55,6 +56,7 @@ returning a :class:`PlantConfig`). The readers of :mod:`adrc_design.config._fiel
 from __future__ import annotations
 
 import contextvars
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -79,7 +81,8 @@ from adrc_design.paper import constants as paper_constants
 from adrc_design.paper.design import paper_design
 from adrc_design.paper.plant import paper_actuator
 
-from ._fields import check_keys, get_bool, get_number, get_number_list, get_str
+from ._case import build_case
+from ._fields import DEFAULT_H, check_keys, get_bool, get_number, get_number_list, get_str
 from .population import parse_population
 from .scenario import parse_scenario
 from .tune import parse_tune
@@ -115,8 +118,6 @@ __all__ = [
     "PLANT_KINDS",
 ]
 
-#: the sample time of a case whose [design] gives none (the built-in case's)
-DEFAULT_H = paper_constants.H
 #: plant used when [plant] is absent or has no ``kind``: the built-in actuator, linearized
 DEFAULT_PLANT_KIND = "piezo"
 
@@ -234,6 +235,8 @@ class Config:
         Every parsed table by name (including tables registered by other modules).
     source : str or None
         The file it was read from.
+    given : tuple of str
+        The tables the file has (the others take the built-in case's values).
     """
 
     design: Any
@@ -241,64 +244,25 @@ class Config:
     analysis: AnalysisConfig
     tables: dict = field(hash=False, repr=False)
     source: str | None = None
+    given: tuple = ()
 
-    def sampled(self, design=None):
-        """The case's design and scenario at one sample time, for the time domain.
+    @functools.cached_property
+    def case(self):
+        """The case this configuration describes (built once).
 
-        A continuous design runs its discrete implementation at the scenario's ``h`` (the
-        built-in case's 10 ns unless ``[design] h`` is given); the scenario follows the
-        design's ``h``.
-
-        Parameters
-        ----------
-        design : LADRCDesign, optional
-            Default the case's.
-
-        Returns
-        -------
-        tuple
-            ``(design, scenario)``: a discrete :class:`LADRCDesign` and a
-            :class:`sim.scenario.Scenario` with the same ``h``.
-        """
-        d = self.design if design is None else design
-        scfg = self.table("scenario")
-        if d.h is None:
-            d = d.replace(h=scfg.h)
-        scenario = scfg.scenario()
-        if abs(scenario.h - d.h) > 1e-12 * d.h:
-            scenario = scenario.replace(h=d.h)
-        return d, scenario
-
-    def tuning_problem(self, design=None, *, robust: bool | None = None,
-                       feedforward: str | None = None, population: int | None = None):
-        """The ``[tune]`` problem of this case: its scenario, actuator, hysteresis and plant.
-
-        Parameters
-        ----------
-        design : LADRCDesign, optional
-            The reference design (default the case's; a continuous one is sampled at the
-            scenario's ``h``).
-        robust : bool, optional
-            Overrides ``[tune] robust``.
-        feedforward : str, optional
-            Overrides ``[tune] feedforward``.
-        population : int, optional
-            Tune over the first ``population`` stages of the ``[population]`` table's
-            distributions (seed and distributions from the table, the count from here).
+        Its design is ``[design]`` (a continuous one sampled at :data:`DEFAULT_H`: the case
+        owns one sample time), its scenario ``[scenario]`` at that ``h``, its analysis plant
+        ``[plant]``, its time-domain model the plant's (``kind = "piezo"`` or a measured
+        plant's ``[plant.simulation]``; otherwise the built-in actuator, with a note saying
+        so), its baselines the PI/PID rule on that model, its tuning spec ``[tune]`` and its
+        population ``[population]``. It is the paper's case (``is_paper``) when the file has
+        none of ``[design]``, ``[plant]``, ``[scenario]``.
 
         Returns
         -------
-        adrc_design.tuning.TuningProblem
+        adrc_design.case.Case
         """
-        d, scenario = self.sampled(design)
-        frd = {k: self.plant.params[k] for k in ("unstable_plant_poles", "plant_integrators")
-               if k in self.plant.params}
-        return self.table("tune").problem(
-            d, plant=self.plant.lti(d), scenario=scenario, robust=robust, feedforward=feedforward,
-            actuator=self.plant.actuator(), hysteresis=self.plant.hysteresis(),
-            frd_options=frd or None,
-            population=None if population is None else
-            self.table("population").spec.replace(n=int(population)))
+        return build_case(self.tables, source=self.source, given=self.given)
 
     def table(self, name: str):
         """The parsed object of table ``name`` (defaults when the file did not have it)."""
@@ -724,7 +688,7 @@ def parse_config(data: Mapping, source: str | None = None, *, base_dir=None) -> 
     finally:
         _BASE_DIR.reset(token)
     return Config(design=parsed["design"], plant=parsed["plant"], analysis=parsed["analysis"],
-                  tables=parsed, source=source)
+                  tables=parsed, source=source, given=tuple(data))
 
 
 def load_config(path) -> Config:

@@ -6,8 +6,13 @@ import math
 from collections.abc import Mapping
 
 from adrc_design.errors import ConfigError
+from adrc_design.paper import constants as _paper
 
-__all__ = ["check_keys", "get_number", "get_str", "get_bool", "get_number_list"]
+__all__ = ["DEFAULT_H", "check_keys", "get_number", "get_str", "get_bool", "get_number_list"]
+
+#: the sample time of a case whose [design] gives none (the built-in case's): a continuous
+#: design's time domain runs its discrete implementation at this h
+DEFAULT_H = _paper.H
 
 
 def _key(path: str, key: str) -> str:

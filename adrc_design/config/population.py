@@ -19,17 +19,17 @@
     high = 1.4                    # resampling (draws outside are drawn again)
 
     # the other parameters: hysteresis_shift, b_scale, wn_scale, harmonic_scale,
-    # harmonic_damping_scale (adrc_design.paper.population.spec.PARAMETERS)
+    # harmonic_damping_scale (adrc_design.studies.population.spec.PARAMETERS)
 
     [population.spec]             # the specification of the yield (upper limits)
-    nominal_max_pct = 0.05        # keys: adrc_design.paper.population.spec.LIMIT_KEYS
+    nominal_max_pct = 0.05        # keys: adrc_design.studies.population.spec.LIMIT_KEYS
 
     [population.tuned]            # the "tuned" design (e.g. from adrc-design tune)
     wo = 1.2e7                    # rad/s
     wc = 4.0e6                    # rad/s (default wo / 3)
     b0 = 1.78e10                  # default [design] b0
 
-Absent parameters take the defaults of :data:`adrc_design.paper.population.spec.DEFAULT_PARAMETERS`
+Absent parameters take the defaults of :data:`adrc_design.studies.population.spec.DEFAULT_PARAMETERS`
 (the harmonic ones are fixed at 1 when ``[plant]`` has no elastic harmonic, the hysteresis ones
 at their nominal values when it has no hysteresis). The plant's time-domain model is
 ``[plant]``'s (the piezo kind, or a measured plant's ``[plant.simulation]``), else the built-in
@@ -43,11 +43,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from adrc_design.case import Case
 from adrc_design.errors import ConfigError
-from adrc_design.paper import constants as paper_constants
-from adrc_design.paper.plant import paper_actuator, paper_hysteresis
-from adrc_design.paper.population.engine import DEFAULT_CHUNK
-from adrc_design.paper.population.spec import (
+from adrc_design.paper.baselines import baseline_rule
+from adrc_design.studies.population.engine import DEFAULT_CHUNK
+from adrc_design.studies.population.spec import (
     DEFAULT_DESIGNS,
     DEFAULT_N,
     DESIGN_NAMES,
@@ -59,9 +59,10 @@ from adrc_design.paper.population.spec import (
     population_case,
 )
 
+from ._case import case_design, time_domain_model
 from ._fields import check_keys, get_number
 
-__all__ = ["PopulationConfig", "parse_population", "population_inputs"]
+__all__ = ["PopulationConfig", "parse_population"]
 
 _KEYS = ("n", "seed", "designs", "noise_seed", "duration", "chunk", "spec", "tuned", *PARAMETERS)
 _HARMONIC = ("harmonic_scale", "harmonic_damping_scale")
@@ -90,33 +91,6 @@ class PopulationConfig:
         """JSON-ready."""
         return {**self.spec.to_dict(), "chunk": self.chunk,
                 "tuned": None if self.tuned is None else self.tuned.to_dict()}
-
-
-def _time_domain(parsed: dict):
-    """(discrete design, actuator, hysteresis, scenario) of the case's time-domain model.
-
-    The plant's own time-domain model when it has one (``kind = "piezo"``, or a measured plant's
-    ``[plant.simulation]``; its hysteresis may be None), else the built-in case's actuator and
-    Preisach density. A continuous design runs at the default sample time.
-    """
-    design, actuator, hysteresis = _plant_model(parsed)
-    scenario = parsed["scenario"].scenario()
-    if abs(scenario.h - design.h) > 1e-12 * design.h:
-        scenario = scenario.replace(h=design.h)
-    return design, actuator, hysteresis, scenario
-
-
-def _plant_model(parsed: dict):
-    """(discrete design, actuator, hysteresis) without the scenario (see :func:`_time_domain`)."""
-    design = parsed["design"]
-    if design.h is None:
-        design = design.replace(h=paper_constants.H)  # the config's DEFAULT_H
-    sim_model = getattr(parsed.get("plant"), "simulation", None)
-    if sim_model is not None:
-        actuator, hysteresis = sim_model
-    else:
-        actuator, hysteresis = paper_actuator(), paper_hysteresis()
-    return design, actuator, hysteresis
 
 
 def _distribution(value, path: str) -> Distribution:
@@ -179,10 +153,9 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
     # an absent table is checked against the plant and the scenario when a population runs,
     # so that it never makes an otherwise valid case fail
     given = bool(table)
-    if given:
-        design, actuator, hysteresis, scenario = _time_domain(parsed)
-    else:
-        design, actuator, hysteresis = _plant_model(parsed)
+    design = case_design(parsed)
+    model, _ = time_domain_model(parsed)
+    actuator, hysteresis = model.actuator, model.hysteresis
     params = {}
     for name in PARAMETERS:
         if name in table:
@@ -214,27 +187,9 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
         spec = PopulationSpec(n=n, seed=seed, parameters=params, designs=tuple(designs),
                               noise_seed=noise, duration=duration, limits=limits)
         if given:  # the checks that need the plant and the scenario (damping <= 1, samples)
-            population_case(spec, design, tuned=tuned, actuator=actuator, hysteresis=hysteresis,
-                            scenario=scenario, build_controllers=False)
+            case = Case(design=design, scenario=parsed["scenario"].scenario(), model=model,
+                        baselines=baseline_rule)
+            population_case(case, spec=spec, tuned=tuned, build_controllers=False)
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"[{path}]: {exc}") from None
     return PopulationConfig(spec=spec, chunk=chunk, tuned=tuned)
-
-
-def population_inputs(config) -> dict:
-    """The keyword arguments of :func:`population_case` for a parsed configuration.
-
-    Parameters
-    ----------
-    config : adrc_design.config.Config
-        The case (its ``[design]``, ``[plant]``, ``[scenario]`` and ``[population]``).
-
-    Returns
-    -------
-    dict
-        ``spec, design, tuned, actuator, hysteresis, scenario``.
-    """
-    pc = config.table("population")
-    design, actuator, hysteresis, scenario = _time_domain(config.tables)
-    return {"spec": pc.spec, "design": design, "tuned": pc.tuned, "actuator": actuator,
-            "hysteresis": hysteresis, "scenario": scenario}

@@ -66,7 +66,7 @@ from adrc_design.measured import load_scenario_file
 from adrc_design.paper import constants as C
 from adrc_design.paper.scenario import PaperReference
 
-from ._fields import check_keys, get_bool, get_number, get_number_list, get_str
+from ._fields import DEFAULT_H, check_keys, get_bool, get_number, get_number_list, get_str
 
 __all__ = ["ScenarioConfig", "parse_scenario", "REPORT_SWEEPS", "SCENARIO_KINDS",
            "MAX_SCENARIO_STEPS"]
@@ -126,7 +126,7 @@ class ScenarioConfig:
                                                             "frequency": C.FREQUENCY},
                                    compare=False, hash=False)
     duration: float = C.DURATION
-    h: float = C.H
+    h: float = DEFAULT_H
     seed: int = 0
     noise_amplitude: float = C.NOISE_AMPLITUDE
     noise_distribution: str = C.NOISE_DISTRIBUTION
@@ -294,7 +294,8 @@ def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     kind = get_str(table, "kind", path, "paper", choices=tuple(SCENARIO_KINDS))
     check_keys(table, (*_COMMON, *SCENARIO_KINDS[kind]), path)
     design = parsed["design"]
-    h = float(design.h) if design.h is not None else C.H
+    # the design owns the sample time (a continuous one runs at the default h)
+    h = float(design.h) if design.h is not None else DEFAULT_H
     ref, params, source, file_events, file_duration = _reference(kind, table, path, h)
     paper = kind == "paper"
     default_duration = C.DURATION if paper else file_duration

@@ -17,13 +17,13 @@
     td_bandwidth = 4.0e7      # rad/s, feedforward = "td" only (default 3 wo of [design])
     lookahead = 1             # samples, feedforward = "preview" only (default ceil(n/2))
 
-    [tune.weights]            # cost-term weights (adrc_design.paper.tuning.DEFAULT_WEIGHTS)
+    [tune.weights]            # cost-term weights (adrc_design.studies.tuning.DEFAULT_WEIGHTS)
     tracking = 1.0
     compensation = 1.0
     noise = 0.2
     effort = 0.0
 
-    [tune.limits]             # constraint limits (adrc_design.paper.tuning.RobustnessLimits)
+    [tune.limits]             # constraint limits (adrc_design.studies.tuning.RobustnessLimits)
     phase_margin_deg = 30.0
     gain_margin_db = 6.0
     ms = 2.0
@@ -36,132 +36,35 @@
     wo = [4.4e6, 4.0e7]
     wc = [1.5e6, 1.3e7]
     b0 = [1.2e10, 2.3e10]     # only with tune_b0 = true
+
+The table is the case's :class:`~adrc_design.studies.tuning.TuningSpec`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
 
 from adrc_design.errors import ConfigError
-from adrc_design.paper.tuning import (
+from adrc_design.studies.tuning.cost import (
     DEFAULT_WEIGHTS,
+    FEEDFORWARD_CHOICES,
     FEEDFORWARD_WEIGHTS,
     RobustnessLimits,
-    paper_problem,
+    TuningSpec,
 )
-from adrc_design.tuning import Box
 
-from ._fields import check_keys, get_bool, get_number, get_number_list, get_str
+from ._fields import DEFAULT_H, check_keys, get_bool, get_number, get_number_list, get_str
 
 #: largest grid-check size per axis: 33^2 = 1,089 simulated designs (about 10 s nominal)
 MAX_GRID = 33
 #: largest number of spread starts and of IPOPT iterations
 MAX_STARTS, MAX_ITER = 32, 10_000
 
-__all__ = ["TuneConfig", "parse_tune"]
+__all__ = ["parse_tune"]
 
 _WEIGHT_KEYS = ("tracking", "compensation", "noise", "effort")
 _LIMIT_KEYS = ("phase_margin_deg", "gain_margin_db", "ms", "control_noise", "wo_h", "u_max",
                "saturated_fraction")
-_FEEDFORWARD = ("none", "exact", "preview", "td")
-
-
-@dataclass(frozen=True)
-class TuneConfig:
-    """Validated ``[tune]`` table (see the module docstring for the keys).
-
-    Attributes
-    ----------
-    robust, aggregate, tune_b0, seed, grid, starts, max_iter, pareto
-        As the keys of the module docstring.
-    feedforward : str
-        ``"none"``, ``"exact"``, ``"preview"`` or ``"td"``.
-    td_bandwidth : float or None
-        Tracking-differentiator bandwidth (rad/s); None: 3 wo of the design.
-    lookahead : int or None
-        Preview samples; None: ceil(n/2).
-    weights, limits, box : dict
-        The sub-tables (only the keys given).
-    """
-
-    robust: bool = False
-    aggregate: str = "mean"
-    tune_b0: bool = False
-    seed: int = 0
-    grid: int = 9
-    starts: int = 3
-    max_iter: int = 60
-    pareto: tuple = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
-    feedforward: str = "none"
-    td_bandwidth: float | None = None
-    lookahead: int | None = None
-    weights: dict = field(default_factory=dict)
-    limits: dict = field(default_factory=dict)
-    box: dict = field(default_factory=dict)
-
-    def to_dict(self) -> dict:
-        """JSON-safe form."""
-        return asdict(self)
-
-    def problem(self, design, plant=None, scenario=None, *, robust: bool | None = None,
-                feedforward: str | None = None, actuator=None, hysteresis=None,
-                frd_options: dict | None = None, population=None):
-        """Build the :class:`~adrc_design.tuning.TuningProblem` of this table.
-
-        Parameters
-        ----------
-        design : LADRCDesign
-            The reference design (``[design]``; default the paper heuristic).
-        plant : python-control LTI, optional
-            Plant of the frequency-domain constraints.
-        scenario : sim.scenario.Scenario, optional
-            Default: the paper's.
-        robust : bool, optional
-            Overrides ``robust`` (the CLI's ``--robust``).
-        feedforward : str, optional
-            Overrides ``feedforward`` (the CLI's ``--feedforward``).
-        actuator : sim.actuator.PiezoParameters, optional
-            The case's actuator (default the paper's).
-        hysteresis : sim.hysteresis.PreisachModel, optional
-            The case's hysteresis (default the paper's).
-        frd_options : dict, optional
-            Nyquist options of a measured plant.
-        population : PopulationSpec, optional
-            Tune over a sampled population's stages (overrides ``robust``).
-
-        Returns
-        -------
-        adrc_design.tuning.TuningProblem
-        """
-        if design.h is None:
-            raise ConfigError("tune needs a discrete design: design.h must be a sample time (s)")
-        box = None
-        if self.box:
-            f = 3.0
-            box = Box(wo=self.box.get("wo", (design.wo / f, design.wo * f)),
-                      wc=self.box.get("wc", (design.wc / f, design.wc * f)),
-                      b0=self.box.get("b0", (design.b0 * 0.7, design.b0 * 1.3)) if self.tune_b0 else None)
-        ff = self.feedforward if feedforward is None else feedforward
-        if ff not in _FEEDFORWARD:
-            raise ConfigError(f"feedforward must be one of {list(_FEEDFORWARD)}, got {ff!r}")
-        if ff == "td" and self.td_bandwidth is not None:
-            from adrc_design.limits import MAX_WO_H, MIN_WO_H
-
-            if not MIN_WO_H <= self.td_bandwidth * design.h <= MAX_WO_H:
-                raise ConfigError(f"tune.td_bandwidth * design.h must be in [{MIN_WO_H:g}, "
-                                  f"{MAX_WO_H:g}], got {self.td_bandwidth * design.h:.3g}")
-        base = DEFAULT_WEIGHTS if ff == "none" else FEEDFORWARD_WEIGHTS
-        return paper_problem(
-            robust=self.robust if robust is None else robust,
-            weights={**base, **self.weights},
-            limits=RobustnessLimits(**self.limits), box=box, tune_b0=self.tune_b0,
-            scenario=scenario, reference=design, plant=plant, seed=self.seed,
-            aggregate=self.aggregate, feedforward=ff,
-            td_bandwidth=self.td_bandwidth if ff == "td" else None,
-            lookahead=self.lookahead if ff == "preview" else None, actuator=actuator,
-            hysteresis=hysteresis, frd_options=frd_options, population=population)
-
 
 
 def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
@@ -174,11 +77,11 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     path : str
         Its key path (``"tune"``).
     parsed : dict
-        Tables parsed before it (unused).
+        Tables parsed before it (``design``: the sample time a ``td_bandwidth`` is checked at).
 
     Returns
     -------
-    TuneConfig
+    adrc_design.studies.tuning.TuningSpec
 
     Raises
     ------
@@ -188,7 +91,7 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     check_keys(table, ("robust", "aggregate", "tune_b0", "seed", "grid", "starts", "max_iter",
                        "pareto", "feedforward", "td_bandwidth", "lookahead", "weights", "limits",
                        "box"), path)
-    pareto = get_number_list(table, "pareto", path, TuneConfig.pareto, min_len=2)
+    pareto = get_number_list(table, "pareto", path, TuningSpec.pareto, min_len=2)
     if any(w <= 0 for w in pareto):
         raise ConfigError(f"{path}.pareto weights must be > 0, got {list(pareto)}")
     weights_t = table.get("weights", {})
@@ -209,11 +112,20 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     tune_b0 = get_bool(table, "tune_b0", path, False)
     if "b0" in box and not tune_b0:
         raise ConfigError(f"{path}.box.b0 needs {path}.tune_b0 = true")
-    feedforward = get_str(table, "feedforward", path, "none", choices=_FEEDFORWARD)
+    feedforward = get_str(table, "feedforward", path, "none", choices=FEEDFORWARD_CHOICES)
     td_bandwidth = (get_number(table, "td_bandwidth", path, None, positive=True)
                     if "td_bandwidth" in table else None)
     if td_bandwidth is not None and feedforward != "td":
         raise ConfigError(f"{path}.td_bandwidth needs {path}.feedforward = \"td\"")
+    if td_bandwidth is not None:
+        from adrc_design.limits import MAX_WO_H, MIN_WO_H
+
+        # the sample time of the case's time domain: the design's (its default when continuous)
+        h = parsed["design"].h
+        h = DEFAULT_H if h is None else h
+        if not MIN_WO_H <= td_bandwidth * h <= MAX_WO_H:
+            raise ConfigError(f"{path}.td_bandwidth * design.h must be in [{MIN_WO_H:g}, "
+                              f"{MAX_WO_H:g}], got {td_bandwidth * h:.3g}")
     lookahead = (get_number(table, "lookahead", path, None, integer=True, minimum=1)
                  if "lookahead" in table else None)
     if lookahead is not None and feedforward != "preview":
@@ -223,7 +135,15 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     if grid == 1 or grid > MAX_GRID:
         raise ConfigError(f"{path}.grid must be 0 (no grid check) or in [2, {MAX_GRID}] (grid^2 "
                           f"simulated designs), got {grid}")
-    cfg = TuneConfig(
+    # validate the limits and weights first, so a bad value is reported with its key path
+    try:
+        RobustnessLimits(**limits)
+    except ValueError as exc:
+        raise ConfigError(f"{path}.limits: {exc}") from None
+    base = DEFAULT_WEIGHTS if feedforward == "none" else FEEDFORWARD_WEIGHTS
+    if weights and not any(v > 0 for v in {**base, **weights}.values()):
+        raise ConfigError(f"{path}.weights: at least one weight must be > 0")
+    return TuningSpec(
         robust=get_bool(table, "robust", path, False),
         aggregate=get_str(table, "aggregate", path, "mean", choices=("mean", "max")),
         tune_b0=tune_b0,
@@ -235,15 +155,6 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
                           MAX_ITER, f"{path}.max_iter"),
         pareto=tuple(pareto), feedforward=feedforward, td_bandwidth=td_bandwidth,
         lookahead=lookahead, weights=weights, limits=limits, box=box)
-    # validate the limits and weights now, so a bad value is reported with its key path
-    try:
-        RobustnessLimits(**limits)
-    except ValueError as exc:
-        raise ConfigError(f"{path}.limits: {exc}") from None
-    base = DEFAULT_WEIGHTS if feedforward == "none" else FEEDFORWARD_WEIGHTS
-    if weights and not any(v > 0 for v in {**base, **weights}.values()):
-        raise ConfigError(f"{path}.weights: at least one weight must be > 0")
-    return cfg
 
 
 def _at_most(value: int, limit: int, name: str) -> int:

@@ -1,4 +1,4 @@
-"""The paper as one case study: its constants, design, actuator and scenario.
+"""The paper as one case: its constants, design, actuator, scenario, baselines and results.
 
 "An active disturbance rejection control solution for hysteresis compensation": nanometre
 positioning with a hysteretic piezo actuator, hysteresis treated as a disturbance estimated by a
@@ -9,20 +9,31 @@ case from them:
 * :mod:`~adrc_design.paper.design` - the paper's tuning (:func:`paper_design`);
 * :mod:`~adrc_design.paper.plant` - the actuator and its Preisach hysteresis;
 * :mod:`~adrc_design.paper.scenario` - the reference of Fig. 3, events, noise, error windows;
-* :mod:`~adrc_design.paper.baselines` - PI and PID baselines with and without inverse feedforward;
-* :mod:`~adrc_design.paper.robustness` - the drift study;
-* :mod:`~adrc_design.paper.figures` - Fig. 3-5 and the comparison figure;
+* :mod:`~adrc_design.paper.baselines` - the rule of the PI and PID baselines;
 * :mod:`~adrc_design.paper.results` - the paper's reported figures and the comparison with ours;
-* :mod:`~adrc_design.paper.tuning` - the tuning problem on the simulated scenario;
-* :mod:`~adrc_design.paper.population` - population studies over sampled stages (local or Dask).
+* :mod:`~adrc_design.paper.case` - all of it as one :class:`~adrc_design.case.Case`
+  (:func:`paper_case`), what every study takes.
 
-Importing this package loads the design, actuator and scenario modules only.
+The studies themselves are generic (:mod:`adrc_design.studies`). Only the application (config,
+report, command line) imports this package. Importing it loads the design, actuator and scenario
+modules; :func:`paper_case` loads on first use.
 """
+
+from importlib import import_module
 
 from . import constants
 from .design import paper_design
 from .plant import paper_actuator, paper_hysteresis
 from .scenario import PaperReference, paper_scenario
 
-__all__ = ["constants", "paper_design", "paper_actuator", "paper_hysteresis", "PaperReference",
-           "paper_scenario"]
+__all__ = ["constants", "paper_case", "paper_design", "paper_actuator", "paper_hysteresis",
+           "PaperReference", "paper_scenario"]
+
+
+def __getattr__(name):
+    # paper_case imports the studies (the simulation, the tuner's spec): loaded on first use
+    if name == "paper_case":
+        value = import_module(f"{__name__}.case").paper_case
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -3,8 +3,8 @@
 The paper "An active disturbance rejection control solution for hysteresis
 compensation" demonstrates LADRC on a quasilinear piezo actuator with a
 Preisach operator. Everything else in :mod:`adrc_design.paper` builds the case from these
-constants; the generic code (:mod:`adrc_design` core, :mod:`sim`, :mod:`analysis`) has no paper
-number as a default.
+constants; the generic code (:mod:`adrc_design` core and studies, :mod:`sim`, :mod:`analysis`)
+has no paper number as a default.
 
 Sources: "paper" = a value stated in the paper (section in brackets); "ours" = our documented
 choice where the paper is silent (its actuator coefficients are in a thesis we do not have).
@@ -21,7 +21,7 @@ __all__ = [
     "AMPLITUDE", "FREQUENCY", "DURATION", "REFERENCE_GAPS",
     "INPUT_DISTURBANCE", "NOISE_AMPLITUDE", "NOISE_DISTRIBUTION", "REFERENCE_NOISE_WINDOWS",
     "FEEDBACK_NOISE_WINDOWS", "DISTURBANCE_WINDOW", "BOUNDARY_GUARD",
-    "ROBUSTNESS_SWEEPS", "REPORT_SWEEPS", "ROBUST_ENSEMBLE", "HELD_OUT_ENSEMBLE",
+    "ROBUSTNESS_SWEEPS", "REPORT_SWEEPS",
     "PAPER_VALUES",
 ]
 
@@ -97,15 +97,6 @@ REPORT_SWEEPS = {
     "hysteresis_shift": (-0.05, 0.05),
     "b_scale": (0.7, 1.3),
 }
-#: plant variations of the robust tuning cost: nominal, density x0.8 / x1.2, loop shift +-0.05,
-#: b x0.7 / x1.3, density x1.2 with b x0.8 (field dicts of sim.closed_loop.PlantVariation)
-ROBUST_ENSEMBLE = ({}, {"hysteresis_scale": 0.8}, {"hysteresis_scale": 1.2},
-                   {"hysteresis_shift": 0.05}, {"hysteresis_shift": -0.05},
-                   {"b_scale": 0.7}, {"b_scale": 1.3}, {"hysteresis_scale": 1.2, "b_scale": 0.8})
-#: variations NOT in ROBUST_ENSEMBLE, for the held-out re-evaluation of a tuned design
-HELD_OUT_ENSEMBLE = ({"hysteresis_scale": 0.9}, {"hysteresis_scale": 1.15, "hysteresis_shift": 0.03},
-                     {"b_scale": 0.85}, {"b_scale": 1.2, "hysteresis_scale": 1.1},
-                     {"hysteresis_shift": -0.02, "b_scale": 1.1}, {})
 
 # ---------------------------------------------------------------- the paper's results [paper IV.B]
 #: error figures the paper reports, % of the amplitude (errors / 0.7)

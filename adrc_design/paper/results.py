@@ -20,7 +20,8 @@ the reference ``r - y`` is dominated by the designed tracking lag ``2 w / wc`` o
 loop at 20 kHz, ~5.6 %, which no controller of this bandwidth removes), so they are compared with
 ``errors_vs_ideal``. The paper's max is "for only a sample period" at the one-sample reference
 gaps: a spike in ``r - y`` that neither the ideal loop nor the plant follows; it is compared
-with :func:`gap_spike_pct`, the height of that one-sample spike above its neighbours.
+with :func:`adrc_design.studies.simulation.gap_spike_pct`, the height of that one-sample spike
+above its neighbours.
 
 With reference feedforward (``u0 = sum_i k_i (r^(i-1) - z_i) + r^(n)``, exact or previewed
 derivatives) the ideal loop is the reference itself: the designed lag is gone and the figures
@@ -32,12 +33,9 @@ held sample, and the loop follows the trajectory, not the hold, so ``r - y`` jum
 
 from __future__ import annotations
 
-import numpy as np
-
 from .constants import PAPER_VALUES
 
-__all__ = ["PAPER_VALUES", "gap_spike_pct", "paper_comparison", "FIGURE_SOURCES",
-           "FIGURE_SOURCES_FEEDFORWARD"]
+__all__ = ["PAPER_VALUES", "paper_comparison", "FIGURE_SOURCES", "FIGURE_SOURCES_FEEDFORWARD"]
 
 #: which of our figures each paper figure is compared with
 FIGURE_SOURCES = {
@@ -56,38 +54,6 @@ FIGURE_SOURCES_FEEDFORWARD = {
 }
 
 
-def gap_spike_pct(result, scenario) -> float:
-    """Height of the one-sample spike of ``r - y`` at the reference gaps, in % of 0.7.
-
-    Parameters
-    ----------
-    result : sim.closed_loop.SimulationResult
-        The run.
-    scenario : sim.scenario.Scenario
-        Its scenario (boundaries, ``h``, ``error_scale``).
-
-    Returns
-    -------
-    float
-        The spike in % of ``scenario.error_scale``.
-
-    At every segment boundary ``k`` (``k > 0``) with ``reference_gaps`` on, the spike is
-    ``|e(k) - (e(k-1) + e(k+1)) / 2|`` with ``e = r - y``: the one-sample departure from the
-    smooth error. With the paper's reference moving at its peak slope ``a w`` at 50 us it is
-    ``a w h`` (8.8e-4, 0.126 % of 0.7). NaN when the scenario has no gaps inside the run.
-    """
-    if not scenario.reference_gaps:
-        return float("nan")
-    e = np.asarray(result.r) - np.asarray(result.y)
-    best = float("nan")
-    for tb in scenario.boundaries:
-        k = int(round(tb / scenario.h))
-        if 0 < k < e.size - 1:
-            s = abs(e[k] - 0.5 * (e[k - 1] + e[k + 1]))
-            best = s if not best == best else max(best, s)  # NaN-safe max
-    return 100.0 * best / scenario.error_scale
-
-
 def paper_comparison(metrics, spike_pct: float, feedforward: bool = False) -> dict:
     """Our figures beside the paper's, with the ratio ours / paper.
 
@@ -96,7 +62,7 @@ def paper_comparison(metrics, spike_pct: float, feedforward: bool = False) -> di
     metrics : sim.metrics.Metrics
         Figures of the run.
     spike_pct : float
-        :func:`gap_spike_pct` of the run.
+        :func:`adrc_design.studies.simulation.gap_spike_pct` of the run.
     feedforward : bool, optional
         The run used reference feedforward: compare the figures against ``r``
         (:data:`FIGURE_SOURCES_FEEDFORWARD`) instead of the compensation error and the gap

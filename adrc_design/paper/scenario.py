@@ -79,6 +79,9 @@ class PaperReference:
     amplitude: float = C.AMPLITUDE
     frequency: float = C.FREQUENCY
 
+    #: names of the segments starting at :attr:`boundaries` (figures label them)
+    segment_names = ("A", "B", "C", "quiescent")
+
     def __post_init__(self) -> None:
         for name in ("amplitude", "frequency"):
             v = getattr(self, name)

@@ -131,7 +131,7 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
             print(f"report: {msg}", file=sys.stderr, flush=True)
 
     ctx = ReportContext(config=config, design=config.design, plant=config.plant.lti(config.design),
-                        out_dir=out, progress=progress)
+                        out_dir=out, progress=progress, case=config.case)
     built = []
     for k in keys:
         progress(f"section {k!r} ...")

@@ -76,6 +76,8 @@ class ReportContext:
         Results shared between sections (``"<section>.<name>"`` keys).
     progress : callable
         ``progress(message)`` prints a progress line on stderr.
+    case : adrc_design.case.Case
+        ``config.case``: what the time-domain, tuning and population sections study.
     """
 
     config: Any
@@ -84,3 +86,4 @@ class ReportContext:
     out_dir: Path
     cache: dict = field(default_factory=dict, repr=False, compare=False)
     progress: Callable[[str], None] = field(default=lambda msg: None, repr=False, compare=False)
+    case: Any = field(default=None, repr=False, compare=False)

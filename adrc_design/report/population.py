@@ -2,7 +2,7 @@
 
 Built only on request (it simulates ``n`` stages times the designs): the ``[population]`` table
 of the configuration (:mod:`adrc_design.config.population`) run in this process by
-:func:`adrc_design.paper.population.run_population`. It shows the distributions, the yield of
+:func:`adrc_design.studies.population.run_population`. It shows the distributions, the yield of
 each design against ``[population.spec]`` with its 95 % interval, the percentiles of the error
 figures, their empirical CDFs (:meth:`PopulationResult.plot_ecdf`), the case design's figure
 against each varied parameter and the parameters of the worst stages.
@@ -10,11 +10,10 @@ against each varied parameter and the parameters of the worst stages.
 
 from __future__ import annotations
 
-from adrc_design.config.population import population_inputs
-from adrc_design.paper.population import PARAMETERS, population_case, run_population
-from adrc_design.paper.population.spec import LIMIT_KEYS
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
+from adrc_design.studies.population import PARAMETERS, population_case, run_population
+from adrc_design.studies.population.spec import LIMIT_KEYS
 
 __all__ = ["build"]
 
@@ -35,21 +34,21 @@ def build(ctx) -> Section:
     Section
     """
     pc = ctx.config.table("population")
-    inputs = population_inputs(ctx.config)
-    spec = inputs["spec"]
+    spec = ctx.case.population
     ctx.progress(f"population: {spec.n} stages x {len(spec.designs)} designs")
-    case = population_case(**inputs)
+    case = population_case(ctx.case, tuned=pc.tuned)
     run = run_population(case, chunk=pc.chunk, progress=lambda m: ctx.progress(f"population: {m}"))
     res = run.result
     stats, yields = res.statistics(), res.yield_()
+    n = str(case.order).translate(str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹"))
     body = [
         (f"<p>{spec.n} stages drawn with seed {spec.seed} (stage i from "
         "numpy.random.SeedSequence(seed).spawn(n)[i]); every design keeps its tuning and model "
         "(the inverse feedforward its nominal Preisach model, b and ω_n) and runs on every stage "
         f"with the stage's noise; scenario {case.scenario.duration * 1e6:g} µs "
         f"({case.scenario.n_steps} samples); {run.seconds:.1f} s in process. Errors in % of "
-        f"{case.scenario.error_scale:g} (the paper's /0.7) against the ideal loop "
-        "ω_c²/(s+ω_c)² r; a diverged stage counts as infinite.</p>"),
+        f"{case.scenario.error_scale:g} against the ideal loop "
+        f"ω_c{n}/(s+ω_c){n} r; a diverged stage counts as infinite.</p>"),
         table(["parameter", "distribution (truncated by resampling)"],
               [[PARAMETERS[k].label, d.describe()] for k, d in spec.parameters.items()]),
     ]

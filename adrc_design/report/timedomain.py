@@ -2,20 +2,20 @@
 
 What it shows, and where each piece comes from:
 
-* the paper's Fig. 3 (reference, :func:`adrc_design.paper.figures.plot_reference`), Fig. 4 (the
-  actuator's internal loop ``v -> x`` and the closed-loop map ``r -> y`` of the LADRC run,
-  :func:`adrc_design.paper.figures.plot_hysteresis_compensation`) and Fig. 5 (errors and control
-  effort with the events, :func:`adrc_design.paper.figures.plot_error_and_control`), all from
-  :func:`sim.closed_loop.simulate_batch` of the configured design (discretized at the
-  default ``h`` if continuous) on the Preisach piezo actuator (:mod:`sim.actuator`; its linear
-  parameters from ``[plant]`` when ``kind = "piezo"``) and the ``[scenario]``;
+* the paper's Fig. 3 (reference, :func:`adrc_design.studies.figures.plot_reference`), Fig. 4
+  (the actuator's internal loop ``v -> x`` and the closed-loop map ``r -> y`` of the LADRC run,
+  :func:`adrc_design.studies.figures.plot_hysteresis_compensation`) and Fig. 5 (errors and
+  control effort with the events, :func:`adrc_design.studies.figures.plot_error_and_control`),
+  all from the simulation of the case (:attr:`adrc_design.config.Config.case`: the configured
+  design, discretized at the default ``h`` if continuous, on its time-domain model and
+  ``[scenario]``);
 * the paper's reported figures beside ours (:mod:`adrc_design.paper.results`);
 * the comparison table: LADRC, the PI baselines (PI by the rule of
   :mod:`adrc_design.baselines`, nominal inverse-hysteresis feedforward + the same PI) and the
   pole-placed PID variants, on the nominal plant and under +20 % hysteresis drift
   (:class:`sim.closed_loop.PlantVariation`), with the error envelopes over time
-  (:func:`adrc_design.paper.figures.plot_error_comparison`);
-* the robustness study (:func:`adrc_design.paper.robustness.robustness_study`) on the modest grid of
+  (:func:`adrc_design.studies.figures.plot_error_comparison`);
+* the robustness study (:func:`adrc_design.studies.robustness.robustness_study`) on the modest grid of
   ``[scenario]`` (every controller keeps its tuning and model).
 """
 
@@ -23,22 +23,28 @@ from __future__ import annotations
 
 import math
 
-from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate, simulate_batch
+from sim.closed_loop import PlantVariation, SimulationDivergedError
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics, compute_metrics_batch
 
 from adrc_design.design import TD_BANDWIDTH_RATIO
-from adrc_design.paper import paper_actuator, paper_hysteresis
-from adrc_design.paper.baselines import paper_baselines
-from adrc_design.paper.figures import (
+from adrc_design.paper.results import PAPER_VALUES, paper_comparison
+from adrc_design.report._base import ReportFigure, Section
+from adrc_design.studies.figures import (
     plot_error_and_control,
     plot_error_comparison,
     plot_hysteresis_compensation,
     plot_reference,
 )
-from adrc_design.paper.results import PAPER_VALUES, gap_spike_pct, paper_comparison
-from adrc_design.paper.robustness import CONTROLLER_NAMES, make_controller, robustness_study
-from adrc_design.report._base import ReportFigure, Section
+from adrc_design.studies.robustness import robustness_study
+from adrc_design.studies.simulation import (
+    CONTROLLER_NAMES,
+    PiezoModel,
+    gap_spike_pct,
+    make_controller,
+    simulate_one,
+    simulate_rows,
+)
 from adrc_design.report._html import esc, fmt, table
 
 __all__ = ["build", "DRIFT"]
@@ -49,22 +55,20 @@ DRIFT = 1.2
 _FIGS = ("nominal", "disturbance", "max", "noise")
 
 
-def _simulate_all(names, ctrls, plants, scenario, actuator, hysteresis, wc, order):
+def _simulate_all(names, ctrls, plants, scenario, model, wc, order):
     """Per controller: (BatchResult or None, [Metrics], error message or None)."""
     out = {}
     for name in names:
-        try:
-            res = simulate_batch([ctrls[name]] * len(plants), scenario=scenario,
-                                 actuator=actuator, hysteresis=hysteresis, plants=plants,
-                                 ideal_wc=wc, ideal_order=order)
-        except SimulationDivergedError as exc:
-            out[name] = (None, None, str(exc))
+        rec = simulate_rows(model, [ctrls[name]] * len(plants), scenario=scenario,
+                            plants=plants, ideal_wc=wc, ideal_order=order)
+        if rec.diverged:
+            out[name] = (None, None, str(rec.diverged[min(rec.diverged)]))
             continue
-        out[name] = (res, compute_metrics_batch(res, scenario), None)
+        out[name] = (rec.result, compute_metrics_batch(rec.result, scenario), None)
     return out
 
 
-def _error_budget(design, scenario, actuator, hysteresis, simulated=None) -> dict:
+def _error_budget(design, scenario, model, simulated=None) -> dict:
     """The LADRC's nominal compensation figure with each disturbance source switched off in turn.
 
     Returns ``{label: figure or None}`` (None when that run diverged), figures in % of the
@@ -74,6 +78,7 @@ def _error_budget(design, scenario, actuator, hysteresis, simulated=None) -> dic
     ``simulated``: the Metrics of the run as simulated, when the caller already has them.
     """
     wc, order = float(design.wc), int(design.order)
+    actuator, hysteresis = model.actuator, model.hysteresis
     runs = {
         "as simulated": (design, scenario, actuator, hysteresis),
         "hysteresis off": (design, scenario, actuator, None),
@@ -90,8 +95,8 @@ def _error_budget(design, scenario, actuator, hysteresis, simulated=None) -> dic
             out[label] = simulated.errors_vs_ideal.nominal
             continue
         try:
-            res = simulate(DiscreteLADRC.from_design(d), scenario=sc, actuator=act,
-                           hysteresis=hyst, ideal_wc=wc, ideal_order=order)
+            res = simulate_one(PiezoModel(act, hyst), DiscreteLADRC.from_design(d), scenario=sc,
+                               ideal_wc=wc, ideal_order=order)
         except SimulationDivergedError:
             out[label] = None
             continue
@@ -180,7 +185,7 @@ def _findings(comp: dict) -> str:
     return " ".join(out)
 
 
-def _feedforward_runs(design, scenario, actuator, hysteresis, plain=None) -> dict:
+def _feedforward_runs(design, scenario, model, plain=None) -> dict:
     """The LADRC with each reference-feedforward source the scenario allows: ``{source: Metrics
     or error message}``. ``exact`` needs analytic derivatives (a DifferentiableReference);
     ``preview`` differentiates the known trajectory; ``td`` is causal (bandwidth
@@ -197,8 +202,8 @@ def _feedforward_runs(design, scenario, actuator, hysteresis, plain=None) -> dic
         kw = {"td_bandwidth": TD_BANDWIDTH_RATIO * float(design.wo)} if src == "td" else {}
         try:
             ctrl = DiscreteLADRC.from_design(design, None if src == "none" else src, **kw)
-            res = simulate(ctrl, scenario=scenario, actuator=actuator, hysteresis=hysteresis,
-                           ideal_wc=float(design.wc), ideal_order=int(design.order))
+            res = simulate_one(model, ctrl, scenario=scenario, ideal_wc=float(design.wc),
+                               ideal_order=int(design.order))
             out[src] = compute_metrics(res, scenario)
         except (SimulationDivergedError, ValueError) as exc:
             out[src] = str(exc)
@@ -237,24 +242,21 @@ def _paper_comparison(summary, metrics, spike, scenario, awh, budget) -> list:
 def build(ctx) -> Section:
     """Build the time-domain section (see the module docstring)."""
     notes = []
-    d, scenario = ctx.config.sampled(ctx.design)
+    case = ctx.case
+    d, scenario, model = case.design, case.scenario, case.model
     if ctx.design.h is None:
         notes.append(f"The configured design is continuous; the simulation runs its discrete "
                      f"(current-estimator) implementation at h = {d.h:g} s.")
     plant_cfg = ctx.config.plant
-    actuator, hysteresis = plant_cfg.actuator(), plant_cfg.hysteresis()
+    actuator, hysteresis = model.actuator, model.hysteresis
     if plant_cfg.kind == "piezo" and plant_cfg.params.get("hysteresis_slope", 0.0) != 0.0:
         notes.append("[plant] hysteresis_slope only shapes the linearization; the "
                      "simulation uses the Preisach operator itself.")
-    if actuator is None:
-        actuator, hysteresis = paper_actuator(), paper_hysteresis()
-        notes.append(f"The configured plant ({plant_cfg.description}) has no time-domain model "
-                     "(give one in [plant.simulation]); the simulation runs the paper's Preisach "
-                     "piezo actuator.")
-    elif hysteresis is None:
+    notes += list(case.notes)
+    if not case.notes and hysteresis is None:
         notes.append("The configured actuator has no hysteresis: x = v in the simulation.")
     scfg = ctx.config.table("scenario")
-    paper_case = scfg.kind == "paper"
+    on_paper_scenario = scfg.kind == "paper"
     wc, order = float(d.wc), int(d.order)
 
     names = CONTROLLER_NAMES if order == 2 else ("ladrc",)
@@ -264,7 +266,7 @@ def build(ctx) -> Section:
     if order == 2:
         ctx.progress("time domain: tuning the baselines on the piezo small-signal model")
         try:
-            baselines = paper_baselines(d, actuator=actuator, hysteresis=hysteresis)
+            baselines = case.build_baselines()
             ctx.cache["timedomain.baselines"] = baselines
         except ValueError as exc:
             # a design the baseline rules cannot follow (e.g. too slow a sample time) is a
@@ -278,17 +280,17 @@ def build(ctx) -> Section:
     ctrls = {n: make_controller(n, d, baselines) for n in names}
     plants = [PlantVariation(), PlantVariation(hysteresis_scale=DRIFT)]
     ctx.progress(f"time domain: {len(names)} controllers, nominal and +20 % drifted plant")
-    runs = _simulate_all(names, ctrls, plants, scenario, actuator, hysteresis, wc, order)
+    runs = _simulate_all(names, ctrls, plants, scenario, model, wc, order)
     ctx.cache["timedomain.runs"] = runs
 
     figs = []
-    if paper_case:
+    if on_paper_scenario:
         figs.append(ReportFigure(
             "fig3-reference", f"Paper Fig. 3: the test reference (amplitude {scenario.amplitude:g}, "
             f"{scenario.reference.frequency / 1e3:g} kHz; A: ramp-up from rest, B: decaying "
             "oscillation tracing nested minor loops, C: sin⁴ excursion, then quiescent). Dotted: "
             "segment boundaries, where the paper's reference has one-sample gaps.",
-            "adrc_design.paper.figures.plot_reference(adrc_design.paper.paper_scenario(...))",
+            "adrc_design.studies.figures.plot_reference(case.scenario)",
             plot_reference(scenario)))
     summary = {"scenario": scfg.to_dict(), "design": {"wo": float(d.wo), "wc": wc,
                                                       "b0": float(d.b0), "h": float(d.h)},
@@ -333,14 +335,14 @@ def build(ctx) -> Section:
     ctx.progress("time domain: error budget (each disturbance source off in turn)")
     # the nominal-plant row of the comparison batch is the plain LADRC run (batch rows equal
     # one-by-one runs): reuse it instead of simulating it twice more
-    budget = _error_budget(d, scenario, actuator, hysteresis, simulated=lad_m[0])
+    budget = _error_budget(d, scenario, model, simulated=lad_m[0])
     summary["error_budget_nominal_pct"] = budget
     spike = gap_spike_pct(lad, scenario)
     summary["ladrc"] = {**lad_m[0].to_dict(), "reference_gap_spike_pct": spike}
-    if paper_case:
+    if on_paper_scenario:
         body += _paper_comparison(summary, lad_m[0], spike, scenario, awh, budget)
     ctx.progress("time domain: the LADRC with reference feedforward")
-    ff = _feedforward_runs(d, scenario, actuator, hysteresis, plain=lad_m[0])
+    ff = _feedforward_runs(d, scenario, model, plain=lad_m[0])
     summary["feedforward"] = {k: (v.to_dict() if not isinstance(v, str) else {"failed": v})
                               for k, v in ff.items()}
     ff_rows = []
@@ -376,7 +378,7 @@ def build(ctx) -> Section:
                 "—" if v is None or not budget["as simulated"] else
                 fmt(v / budget["as simulated"], 3)] for k, v in budget.items()]),
     ]
-    if not paper_case:
+    if not on_paper_scenario:
         figs.append(ReportFigure(
             "response", f"The {scfg.kind} reference r and the LADRC's output y (top), its "
             "control u before and after the amplifier limit (bottom).",
@@ -386,18 +388,18 @@ def build(ctx) -> Section:
             "fig4-hysteresis", "Paper Fig. 4: (a) the hysteresis inside the actuator, position x "
             "against the internal elongation v along the LADRC run; (b) the closed-loop map from r "
             "to y, nearly linear (what remains is the designed phase lag of the ideal loop).",
-            "adrc_design.paper.figures.plot_hysteresis_compensation("
+            "adrc_design.studies.figures.plot_hysteresis_compensation("
             "simulate(DiscreteLADRC.from_design(design)))",
             plot_hysteresis_compensation(lad)))
     levels = sorted({abs(v) for _, v in scenario.input_disturbance if v})
     figs.append(ReportFigure(
-        "fig5-error-control", ("Paper Fig. 5: " if paper_case else "")
+        "fig5-error-control", ("Paper Fig. 5: " if on_paper_scenario else "")
         + "compensation error (against the ideal loop), tracking error (against r) and control "
         "effort of the LADRC; red dashed: input disturbance steps"
         + (f" ±{', '.join(f'{v:g}' for v in levels)}" if levels else "")
         + "; shaded: reference (blue) and feedback (orange) noise windows; dotted: reference "
         "boundaries.",
-        "adrc_design.paper.figures.plot_error_and_control(result, scenario, wc)",
+        "adrc_design.studies.figures.plot_error_and_control(result, scenario, wc, order=n)",
         plot_error_and_control(lad, scenario, wc, order=order)))
 
     # -------------------------------------------------------------- comparison
@@ -451,7 +453,8 @@ def build(ctx) -> Section:
         figs.append(ReportFigure(
             "comparison-errors", "Compensation error of each controller over time (peak per "
             "0.5 µs, log scale), nominal plant, same noise.",
-            "adrc_design.paper.figures.plot_error_comparison({name: simulate(controller)}, scenario, wc)",
+            "adrc_design.studies.figures.plot_error_comparison({name: simulate(controller)}, "
+            "scenario, wc, order=n)",
             plot_error_comparison(traj, scenario, wc, order=order)))
 
     # -------------------------------------------------------------- robustness
@@ -460,9 +463,7 @@ def build(ctx) -> Section:
     elif scfg.robustness:
         ctx.progress("time domain: robustness study")
         alive = tuple(n for n in names if comp[n].get("diverged") is None)
-        study = robustness_study(d, controllers=alive,
-                                 sweeps=scfg.sweeps(), scenario=scenario, actuator=actuator,
-                                 hysteresis=hysteresis, baselines=baselines,
+        study = robustness_study(case, controllers=alive, sweeps=scfg.sweeps(),
                                  progress=ctx.progress)
         ctx.cache["timedomain.robustness"] = study
         summary["robustness"] = study.to_dict()
@@ -481,7 +482,7 @@ def build(ctx) -> Section:
         figs.append(ReportFigure(
             "robustness", "Each error figure against each drift parameter for every controller "
             "(log scale; dotted: the nominal plant).",
-            "adrc_design.paper.robustness.robustness_study(design, sweeps=[scenario] grid).plot()",
+            "adrc_design.studies.robustness.robustness_study(case, sweeps=[scenario] grid).plot()",
             study.plot()))
     summary["alerts"] = alerts
     return Section(title="Time-domain demonstration", html="\n".join(body),

@@ -1,12 +1,12 @@
 """Report section "Automatic tuning" (``adrc-design report --tune``).
 
-Runs :func:`adrc_design.tuning.tune` on the problem of the configuration's ``[tune]`` table
-(the paper scenario simulated on the Preisach actuator, constraints from :mod:`analysis` on
-the report's plant and from the simulations: peak ``|u|`` and saturated fraction), re-checks the
-answer on held-out plant variations, sweeps the Pareto front of compensation error against
-noise-induced control activity, and compares the paper heuristic with the tuned design in every
-paper figure, against ``r`` and against ONE fixed yardstick (the reference design's ideal
-loop), with ``|u|`` max, Ms, the phase margin and the stable ``b/b0`` interval. A run stopped
+Runs :func:`adrc_design.studies.tuning.tune` on the tuning problem of the case
+(:func:`adrc_design.studies.tuning.tuning_problem`: its scenario simulated on its time-domain
+model, its ``[tune]`` spec, constraints from :mod:`analysis` on its plant and from the
+simulations: peak ``|u|`` and saturated fraction), re-checks the answer on held-out plant
+variations, sweeps the Pareto front of compensation error against noise-induced control
+activity, and compares the heuristic (the case's design) with the tuned design in every error
+figure, against ``r`` and against ONE fixed yardstick (the reference design's ideal loop), with ``|u|`` max, Ms, the phase margin and the stable ``b/b0`` interval. A run stopped
 early that found a feasible point better than the heuristic reports it, flagged as not
 converged; a failed run says what failed.
 """
@@ -16,10 +16,16 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from adrc_design.paper.tuning import compare_designs, held_out_check, reported_point
 from adrc_design.report._base import ReportFigure, Section
-from adrc_design.tuning import pareto_front, tune
 from adrc_design.report._html import esc, fmt, table
+from adrc_design.studies.tuning import (
+    compare_designs,
+    held_out_check,
+    pareto_front,
+    reported_point,
+    tune,
+    tuning_problem,
+)
 
 __all__ = ["build"]
 
@@ -36,17 +42,17 @@ def _path_figure(result, problem, point):
     return fig
 
 
-def _time_figure(t, e_h, e_t, u_h, u_t, label):
+def _time_figure(t, e_h, e_t, u_h, u_t, label, scale, heuristic):
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(8, 5.2), layout="constrained")
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     us = t * 1e6
-    ax1.plot(us, 100 * e_h / 0.7, lw=0.6, label="paper heuristic")
-    ax1.plot(us, 100 * e_t / 0.7, lw=0.6, label="tuned")
+    ax1.plot(us, 100 * e_h / scale, lw=0.6, label=heuristic)
+    ax1.plot(us, 100 * e_t / scale, lw=0.6, label="tuned")
     ax1.set_ylabel(label)
     ax1.legend(loc="upper right", fontsize="small")
-    ax2.plot(us, u_h, lw=0.5, label="paper heuristic")
+    ax2.plot(us, u_h, lw=0.5, label=heuristic)
     ax2.plot(us, u_t, lw=0.5, label="tuned")
     ax2.set_ylabel("u [control units]")
     ax2.set_xlabel("t [µs]")
@@ -88,8 +94,9 @@ def build(ctx) -> Section:
     -------
     Section
     """
-    tcfg = ctx.config.table("tune")
-    problem = ctx.config.tuning_problem()
+    case = ctx.case
+    tcfg = case.tuning
+    problem = tuning_problem(case)
     ctx.progress(f"tuning: {problem.description}")
     res = tune(problem, n_spread=tcfg.starts, grid=tcfg.grid or 9, seed=tcfg.seed,
                max_iter=tcfg.max_iter, progress=ctx.progress)
@@ -102,7 +109,7 @@ def build(ctx) -> Section:
         return Section(title="Automatic tuning", html=_failure_html(res, problem), summary=summary)
 
     ctx.progress("tuning: heuristic against tuned, figure by figure")
-    cmp = compare_designs(problem, point, plant=ctx.plant)
+    cmp = compare_designs(problem, point)
     summary["comparison"] = cmp.to_dict()
     summary["figure_factors"] = cmp.figure_factors
     ctx.progress("tuning: held-out variations")
@@ -145,6 +152,9 @@ def build(ctx) -> Section:
              ["stable b/b0", " … ".join(fmt(v) for v in h.b_ratio_stable or ()) or "–",
               " … ".join(fmt(v) for v in t.b_ratio_stable or ()) or "–", ""]]
     g = res.grid
+    # the reference design is the paper's heuristic only in the paper's case
+    heuristic = "paper heuristic" if case.is_paper else "heuristic (the case's design)"
+    scale = case.scenario.error_scale
     status = (f"Solver status {esc(res.solver_status)}" if res.success else
               f"<b>Not converged</b> (solver status {esc(point.status)}): the reported design is "
               "the best feasible point of a run stopped early, better than the heuristic but not "
@@ -172,30 +182,31 @@ def build(ctx) -> Section:
         "What limits the optimum: active constraints "
         f"{esc(', '.join(res.active_constraints) or 'none')}; decision variables on the edge of "
         f"the box {esc(', '.join(res.at_bounds) or 'none')}.</p>",
-        table(["", "paper heuristic", "tuned", "factor (heuristic / tuned)"], rows),
+        table(["", heuristic, "tuned", "factor (heuristic / tuned)"], rows),
     ]
     tr = cmp.traces
     e = tr["y_ideal"] - tr["y"][0], tr["y_ideal"] - tr["y"][1]
-    src = "adrc_design.tuning.tune(adrc_design.paper.tuning.paper_problem(...))"
+    src = "adrc_design.studies.tuning.tune(adrc_design.studies.tuning.tuning_problem(case))"
     figs = [
         ReportFigure("landscape", "Cost over the (ω_c, ω_o) grid of the grid check (hatched: a "
-                     "constraint violated), the paper heuristic, the best grid point, the tuned "
+                     f"constraint violated), the {heuristic}, the best grid point, the tuned "
                      "design and the path of the chosen IPOPT start.",
                      f"GridResult.plot of {src}", _path_figure(res, problem, point)),
     ]
     if front is not None:
-        pareto_fig = front.plot(xlabel="compensation error: mean (y_ideal - y)² / 0.7²",
+        pareto_fig = front.plot(xlabel=f"compensation error: mean (y_ideal - y)² / {scale:g}²",
                                 ylabel="noise: variance of u in the noise windows").figure
         figs.append(ReportFigure("pareto", "Pareto front of compensation error against "
                                  "noise-induced control activity (weight of the noise term "
-                                 "swept, annotated) with the paper heuristic.",
-                                 "adrc_design.tuning.pareto_front(problem, 'compensation', "
+                                 f"swept, annotated) with the {heuristic}.",
+                                 "adrc_design.studies.tuning.pareto_front(problem, 'compensation', "
                                  "'noise', weights)", pareto_fig))
     figs.append(ReportFigure(
-        "time", "Error against the fixed yardstick (y_ideal - y, / 0.7, the same ideal loop for "
-        "both) and control of the paper heuristic and the tuned design on the paper scenario.",
-        "adrc_design.paper.tuning.compare_designs(problem, point)",
+        "time", f"Error against the fixed yardstick (y_ideal - y, / {scale:g}, the same ideal loop "
+        f"for both) and control of the {heuristic} and the tuned design on the "
+        f"{esc(ctx.config.table('scenario').kind)} scenario.",
+        "adrc_design.studies.tuning.compare_designs(problem, point)",
         _time_figure(tr["t"], e[0], e[1], tr["u"][0], tr["u"][1],
-                     "error vs fixed ideal loop / 0.7 [%]")))
+                     f"error vs fixed ideal loop / {scale:g} [%]", scale, heuristic)))
     return Section(title="Automatic tuning", html="\n".join(body), figures=tuple(figs),
                    summary=summary)

@@ -75,7 +75,7 @@ def build(ctx) -> Section:
     -------
     adrc_design.report.Section
     """
-    d, scenario = ctx.config.sampled(ctx.design)
+    d, scenario = ctx.case.design, ctx.case.scenario
     ctx.progress("word length: quantized poles and error figures for W = 16 ... 64")
     study = wordlength_study(d, scenario=scenario, actuator=paper_actuator(),
                              hysteresis=paper_hysteresis(), progress=ctx.progress)

@@ -1,4 +1,5 @@
-"""Figures of the paper's demonstration (its Fig. 3, 4 and 5) and of the controller comparison.
+"""Time-domain figures of a case's run (the paper's Fig. 3, 4 and 5 for any case) and of the
+controller comparison.
 
 Every function takes ``ax=None`` (then it makes a new :class:`matplotlib.figure.Figure`, never
 pyplot state) and returns the figure; nothing calls ``plt.show()``. matplotlib is imported
@@ -14,11 +15,11 @@ inside the functions only.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim.metrics import ideal_closed_loop
-
-from .scenario import paper_scenario
 
 __all__ = [
     "plot_reference",
@@ -126,36 +127,53 @@ def _event_handles(ax, scenario):
     return handles, labels
 
 
-def plot_reference(scenario=None, ax=None):
-    """Fig. 3: the test reference of the scenario (default the paper's).
+_SUPERSCRIPT = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _ideal_loop(order: int) -> str:
+    """``ω_cⁿ/(s+ω_c)ⁿ`` with the order as a superscript."""
+    n = str(int(order)).translate(_SUPERSCRIPT)
+    return f"ω_c{n}/(s+ω_c){n}"
+
+
+def plot_reference(scenario, ax=None):
+    """Fig. 3: the test reference of a scenario, its segment boundaries dotted.
+
+    Segments are named when the reference names them (a ``segment_names`` attribute, one name
+    per boundary); the title gives the amplitude, the frequency of a periodic reference and
+    whether the boundaries hold one-sample gaps.
 
     Parameters
     ----------
-    scenario : sim.scenario.Scenario, optional
+    scenario : sim.scenario.Scenario
+        The scenario whose reference samples are drawn.
     ax : Axes, optional
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    sc = paper_scenario() if scenario is None else scenario
+    sc = scenario
     fig, (a,) = _axes(ax, 1, figsize=(8.0, 3.2))
     t = sc.time() * 1e6
-    a.plot(t, sc.reference_samples(), lw=0.9, color="k")
+    r = sc.reference_samples()
+    a.plot(t, r, lw=0.9, color="k")
     for tb in sc.boundaries:
         a.axvline(tb * 1e6, color="0.5", ls=":", lw=0.8)
-    # A ramp-up, B decaying (nested minor loops), C sin^4 excursion, then quiescent
-    names = ("A", "B", "C", "quiescent")
+    names = tuple(getattr(sc.reference, "segment_names", ()))
     bounds = list(sc.boundaries) + [sc.duration]
     for name, lo, hi in zip(names, bounds[:-1], bounds[1:]):
         a.text(0.5 * (lo + hi) * 1e6, 0.95, name, ha="center", va="top", fontsize="small",
                transform=a.get_xaxis_transform())
-    a.set_ylim(-1.05, 1.05)
+    peak = float(np.max(np.abs(r))) if r.size else 0.0
+    a.set_ylim(*((-1.05, 1.05) if peak <= 1.0 else (-1.05 * peak, 1.05 * peak)))
     a.set_xlim(0, sc.duration * 1e6)
     a.set_xlabel("t [µs]")
     a.set_ylabel("reference r [ref. units]")
-    a.set_title(f"reference: amplitude {sc.amplitude:g}, {sc.reference.frequency / 1e3:g} kHz; "
-                "dotted: segment boundaries (one-sample gaps)", fontsize="medium")
+    freq = getattr(sc.reference, "frequency", None)
+    what = f"amplitude {sc.amplitude:g}" + (f", {freq / 1e3:g} kHz" if freq is not None else "")
+    gaps = " (one-sample gaps)" if sc.reference_gaps else ""
+    a.set_title(f"reference: {what}; dotted: segment boundaries{gaps}", fontsize="medium")
     a.grid(True, alpha=0.3)
     return fig
 
@@ -200,12 +218,12 @@ def plot_hysteresis_compensation(result, ax=None, *, until=None):
     return fig
 
 
-def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int = 2,
-                           u_limits=(-1.6, 1.6)):
+def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int,
+                           u_limits="auto"):
     """Fig. 5: errors and control effort over time, events marked.
 
     Three panels: the compensation error ``y_ideal - y`` and the tracking error ``r - y``
-    (both in % of the scenario's ``error_scale``, the paper's /0.7) and the controller output
+    (both in % of the scenario's ``error_scale``) and the controller output
     ``u`` with the applied (saturated) control.
 
     Parameters
@@ -218,8 +236,10 @@ def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int =
     ax : three Axes, optional
     order : int
         Order ``n`` of the ideal loop.
-    u_limits : pair of float or None
-        y-limits of the control panel (None: automatic).
+    u_limits : "auto", pair of float or None
+        y-limits of the control panel: ``"auto"`` (default) 1.6 times the largest applied
+        control (the amplifier's range when it saturates, so that the spikes of ``u`` beyond
+        it are cut), a pair, or None (matplotlib's).
 
     Returns
     -------
@@ -232,17 +252,21 @@ def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int =
     y_id = (result.y_ideal if getattr(result, "y_ideal", None) is not None
             else ideal_closed_loop(result.r, wc, scenario.h, order))
     a.plot(t, scale * (y_id - result.y), lw=0.5, color="tab:blue")
-    a.set_ylabel("(y_ideal − y) / 0.7 [%]")
-    a.set_title(f"compensation error against the ideal loop ω_c²/(s+ω_c)² r "
+    es = f"{scenario.error_scale:g}"
+    a.set_ylabel(f"(y_ideal − y) / {es} [%]")
+    a.set_title(f"compensation error against the ideal loop {_ideal_loop(order)} r "
                 f"({result.controller})", fontsize="medium")
     b.plot(t, scale * (result.r - result.y), lw=0.5, color="tab:purple")
-    b.set_ylabel("(r − y) / 0.7 [%]")
+    b.set_ylabel(f"(r − y) / {es} [%]")
     b.set_title("tracking error against the reference (the designed lag dominates)",
                 fontsize="medium")
     c.plot(t, result.u, lw=0.5, color="k", label="controller output u")
     c.plot(t, result.u_applied, lw=0.5, color="tab:green", alpha=0.8, label="applied (±u_max)")
     c.set_ylabel("control [units]")
     c.set_xlabel("t [µs]")
+    if isinstance(u_limits, str) and u_limits == "auto":
+        peak = float(np.max(np.abs(result.u_applied))) if np.size(result.u_applied) else 0.0
+        u_limits = (-1.6 * peak, 1.6 * peak) if math.isfinite(peak) and peak > 0 else None
     if u_limits is not None:
         c.set_ylim(*u_limits)
     for ax_ in (a, b, c):
@@ -259,9 +283,10 @@ def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int =
     return fig
 
 
-def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int = 2,
+def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int,
                           block: float = 0.5e-6):
-    """Envelope of ``|y_ideal - y|`` (% of 0.7, log scale) over time for several controllers.
+    """Envelope of ``|y_ideal - y|`` (% of the error scale, log scale) over time for several
+    controllers.
 
     The envelope is the peak over consecutive blocks of ``block`` seconds (the error of the
     baselines oscillates at the loop's resonance; its peaks are what the figures report).
@@ -302,7 +327,7 @@ def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int =
     n_ctrl = len(results)
     mark_events(a, scenario, label=True)
     a.set_xlabel("t [µs]")
-    a.set_ylabel("|y_ideal − y| / 0.7 [%]")
+    a.set_ylabel(f"|y_ideal − y| / {scenario.error_scale:g} [%]")
     a.set_xlim(0, scenario.duration * 1e6)
     handles, labels = _event_handles(a, scenario)
     # below the axes: inside, the key hid the low-error curves; the events are keyed too

@@ -1,29 +1,29 @@
-"""Robustness of LADRC and the baselines to hysteresis drift and ``b`` mismatch (paper case).
+"""Robustness of LADRC and the baselines to hysteresis drift and ``b`` mismatch.
 
-The paper's central claim is that LADRC keeps working when the hysteresis changes, with no
-recalibration, while model-based compensation must be recalibrated. The study runs the paper
-scenario on plants that deviate from the nominal one (:class:`sim.closed_loop.PlantVariation`)
-while every controller keeps what it was given:
+The claim under test: LADRC keeps working when the hysteresis changes, with no recalibration,
+while model-based compensation must be recalibrated. The study runs a case's scenario on plants
+that deviate from its nominal model (:class:`sim.closed_loop.PlantVariation`) while every
+controller keeps what it was given:
 
 * the LADRC keeps its tuning (``b0``, ``wo``, ``wc``);
 * the PI / PID keep their gains;
 * the inverse feedforward keeps its NOMINAL Preisach model and nominal ``b``, ``wn``.
 
-Three one-parameter sweeps (each through the nominal plant):
+One-parameter sweeps (each through the nominal plant), e.g.:
 
 ``hysteresis_scale``
-    Preisach density scaled by 0.8 ... 1.2 (loop height -20 % ... +20 %).
+    Preisach density scaled (0.8 ... 1.2: loop height -20 % ... +20 %).
 ``hysteresis_shift``
-    The loop shifted along the input by -0.1 ... +0.1 reference units
-    (``P_c[v] = P[v - c]``; an offset the nominal inverse does not know).
+    The loop shifted along the input (reference units; ``P_c[v] = P[v - c]``, an offset the
+    nominal inverse does not know).
 ``b_scale``
-    The actuator gain ``b = K/m`` scaled by 0.7 ... 1.3 (``b0`` unchanged: ±30 % mismatch).
+    The actuator gain ``b = K/m`` scaled (``b0`` unchanged: 0.7 ... 1.3 is ±30 % mismatch).
 
-Every controller runs as one batch per kind (:func:`sim.closed_loop.simulate_batch`, numba
-threads over the rows) with the same noise seed; figures are those of :mod:`sim.metrics`
-(compensation error against the ideal loop ``wc^2/(s + wc)^2 r`` by default, in % of 0.7).
-A row whose simulation diverges is recorded as diverged (time and signal), not dropped
-silently. Progress goes to stderr; Ctrl-C stops between batch chunks.
+Every controller runs as one batch per kind (:func:`~adrc_design.studies.simulation.simulate_rows`,
+numba threads over the rows) with the same noise seed; figures are those of :mod:`sim.metrics`
+(compensation error against the ideal loop ``wc^n/(s + wc)^n r`` by default, in % of the
+scenario's error scale). A row whose simulation diverges is recorded as diverged (time and
+signal), not dropped silently. Progress goes to stderr; Ctrl-C stops between batch chunks.
 """
 
 from __future__ import annotations
@@ -35,31 +35,23 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate_batch
-from sim.controllers import DiscreteLADRC
+from sim.closed_loop import PlantVariation
 from sim.metrics import compute_metrics_batch
 
-from . import constants as C
-from .baselines import BASELINE_NAMES, Baselines, paper_baselines
-from .design import paper_design
-from .plant import paper_actuator, paper_hysteresis
-from .scenario import paper_scenario
+from adrc_design.case import Case
+
+from .simulation import CONTROLLER_NAMES, make_controller, simulate_rows
 
 __all__ = [
-    "CONTROLLER_NAMES",
     "STUDY_CONTROLLERS",
     "SWEEP_LABELS",
-    "DEFAULT_SWEEPS",
     "METRIC_NAMES",
     "StudyRun",
     "RobustnessStudy",
-    "make_controller",
     "run_controllers",
     "robustness_study",
 ]
 
-#: every controller the time-domain tools know, in table order
-CONTROLLER_NAMES = ("ladrc",) + BASELINE_NAMES
 #: the three controllers of the study: LADRC and the two PI baselines
 STUDY_CONTROLLERS = ("ladrc", "pi", "inverse-pi")
 #: axis labels of the sweep parameters
@@ -68,33 +60,9 @@ SWEEP_LABELS = {
     "hysteresis_shift": "hysteresis shift (ref. units)",
     "b_scale": "b / b_nominal",
 }
-#: the full study grid (the report uses a smaller one)
-DEFAULT_SWEEPS = C.ROBUSTNESS_SWEEPS
 #: error figures (sim.metrics windows) plus control figures a study records
 METRIC_NAMES = ("nominal", "disturbance", "max", "noise", "u_max", "u_rms")
 _NOMINAL_VALUE = {"hysteresis_scale": 1.0, "hysteresis_shift": 0.0, "b_scale": 1.0}
-
-
-def make_controller(name: str, design, baselines: Baselines | None = None):
-    """The simulation controller ``name`` (one of :data:`CONTROLLER_NAMES`) for a design.
-
-    Parameters
-    ----------
-    name : str
-        ``"ladrc"`` or a baseline name.
-    design : LADRCDesign
-        Discrete design (``h`` set); the baselines use its ``h`` and ``wc``.
-    baselines : Baselines, optional
-        Default :func:`adrc_design.paper.baselines.paper_baselines` for the design.
-    """
-    if name not in CONTROLLER_NAMES:
-        raise ValueError(f"controller must be one of {CONTROLLER_NAMES}, got {name!r}")
-    if design.h is None:
-        raise ValueError("the time-domain simulation needs a discrete design (design.h > 0)")
-    if name == "ladrc":
-        return DiscreteLADRC.from_design(design)
-    bl = paper_baselines(design) if baselines is None else baselines
-    return bl.controller(name)
 
 
 def _progress_fn(progress) -> Callable[[str], None]:
@@ -105,8 +73,8 @@ def _progress_fn(progress) -> Callable[[str], None]:
     return lambda msg: None
 
 
-def run_controllers(controllers, plants, *, scenario, wc: float, order: int = 2, actuator=None,
-                    hysteresis=None, seed: int | None = None, progress=False):
+def run_controllers(controllers, plants, *, scenario, model, wc: float, order: int,
+                    seed: int | None = None, progress=False):
     """Simulate each controller on each plant; per row the Metrics or the divergence.
 
     Parameters
@@ -115,16 +83,14 @@ def run_controllers(controllers, plants, *, scenario, wc: float, order: int = 2,
         ``{name: sim controller}``.
     plants : sequence of PlantVariation
     scenario : sim.scenario.Scenario
+    model : PiezoModel
+        The nominal time-domain model the variations apply to.
     wc : float
         Bandwidth of the ideal loop of the error figures.
     order : int
         Order of the ideal loop.
-    actuator : sim.actuator.PiezoParameters, optional
-        The true actuator (default the paper's).
-    hysteresis : sim.hysteresis.PreisachModel, optional
-        The true hysteresis (default the paper's).
     seed : int, optional
-        Noise seed (all rows the same).
+        Noise seed (all rows the same; default the scenario's).
     progress : bool or callable
 
     Returns
@@ -133,29 +99,20 @@ def run_controllers(controllers, plants, *, scenario, wc: float, order: int = 2,
         ``{(name, plant_index): Metrics or SimulationDivergedError}``.
     """
     say = _progress_fn(progress)
-    actuator = paper_actuator() if actuator is None else actuator
-    hysteresis = paper_hysteresis() if hysteresis is None else hysteresis
     plants = list(plants)
     out: dict = {}
     for name, ctrl in controllers.items():
-        todo = list(range(len(plants)))
-        say(f"{name}: {len(todo)} plant variation(s)")
-        while todo:
-            try:
-                res = simulate_batch([ctrl] * len(todo), scenario=scenario, actuator=actuator,
-                                     hysteresis=hysteresis, plants=[plants[i] for i in todo],
-                                     seeds=None if seed is None else [seed] * len(todo),
-                                     chunk=16, ideal_wc=wc, ideal_order=order)
-            except SimulationDivergedError as exc:
-                # record the diverging row and rerun the others
-                bad = todo.pop(exc.row)
-                out[(name, bad)] = exc
-                say(f"{name}: plant {plants[bad]} diverged at t = {exc.time * 1e6:.3f} us "
-                    f"({exc.signal})")
-                continue
-            for i, m in zip(todo, compute_metrics_batch(res, scenario)):
+        say(f"{name}: {len(plants)} plant variation(s)")
+        rec = simulate_rows(model, [ctrl] * len(plants), scenario=scenario, plants=plants,
+                            seeds=None if seed is None else [seed], chunk=16, ideal_wc=wc,
+                            ideal_order=order)
+        for i, exc in sorted(rec.diverged.items()):
+            out[(name, i)] = exc
+            say(f"{name}: plant {plants[i]} diverged at t = {exc.time * 1e6:.3f} us "
+                f"({exc.signal})")
+        if rec.result is not None:
+            for i, m in zip(rec.rows, compute_metrics_batch(rec.result, scenario)):
                 out[(name, i)] = m
-            todo = []
     return out
 
 
@@ -191,7 +148,7 @@ class StudyRun:
         ----------
         name : str
             One of :data:`METRIC_NAMES`: an error window (``"nominal"``, ``"disturbance"``,
-            ``"max"``, ``"noise"``) in % of the error scale 0.7, or ``"u_max"``/``"u_rms"``
+            ``"max"``, ``"noise"``) in % of the scenario's error scale, or ``"u_max"``/``"u_rms"``
             of the controller output in control units.
         against : {"ideal", "reference"}, optional
             Error against the ideal loop (default) or against the reference ``r``; ignored
@@ -227,14 +184,17 @@ class RobustnessStudy:
         Noise seed.
     baselines : dict
         Summary of the baseline tunings.
+    error_scale : float
+        The scenario's error scale (the error figures are in % of it).
     """
 
     controllers: tuple
     sweeps: tuple
     runs: tuple = field(repr=False)
-    wc: float = C.WC
-    seed: int = 0
+    wc: float
+    seed: int
     baselines: dict = field(default_factory=dict, repr=False)
+    error_scale: float = 1.0
 
     def run(self, controller: str, parameter: str, value: float) -> StudyRun:
         """The run of ``controller`` at ``parameter = value``.
@@ -275,7 +235,7 @@ class RobustnessStudy:
             The swept :class:`PlantVariation` field.
         metric : str, optional
             One of :data:`METRIC_NAMES` (default ``"nominal"``): an error window of
-            :mod:`sim.metrics` in % of the error scale 0.7, or ``"u_max"``/``"u_rms"`` in
+            :mod:`sim.metrics` in % of the scenario's error scale, or ``"u_max"``/``"u_rms"`` in
             control units.
         against : {"ideal", "reference"}, optional
             Error against the ideal loop ``wc^2/(s + wc)^2 r`` (default, the compensation
@@ -321,7 +281,7 @@ class RobustnessStudy:
             The sweep point.
         metric : str, optional
             One of :data:`METRIC_NAMES` (default ``"nominal"``): an error window of
-            :mod:`sim.metrics` in % of the error scale 0.7, or ``"u_max"``/``"u_rms"`` in
+            :mod:`sim.metrics` in % of the scenario's error scale, or ``"u_max"``/``"u_rms"`` in
             control units.
 
         Returns
@@ -345,7 +305,7 @@ class RobustnessStudy:
         ----------
         metric : str, optional
             One of :data:`METRIC_NAMES` (default ``"nominal"``): an error window of
-            :mod:`sim.metrics` in % of the error scale 0.7, or ``"u_max"``/``"u_rms"`` in
+            :mod:`sim.metrics` in % of the scenario's error scale, or ``"u_max"``/``"u_rms"`` in
             control units.
         against : {"ideal", "reference"}, optional
             Error against the ideal loop ``wc^2/(s + wc)^2 r`` (default, the compensation
@@ -378,7 +338,7 @@ class RobustnessStudy:
         ----------
         metric : str, optional
             One of :data:`METRIC_NAMES` (default ``"nominal"``): an error window of
-            :mod:`sim.metrics` in % of the error scale 0.7, or ``"u_max"``/``"u_rms"`` in
+            :mod:`sim.metrics` in % of the scenario's error scale, or ``"u_max"``/``"u_rms"`` in
             control units.
         against : {"ideal", "reference"}, optional
             Error against the ideal loop ``wc^2/(s + wc)^2 r`` (default, the compensation
@@ -467,34 +427,27 @@ class RobustnessStudy:
         else:
             axes[0, -1].legend(handles, labels, fontsize="small", loc="upper left",
                                bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
-        fig.suptitle("compensation error / 0.7 (vs ideal loop) against plant drift; "
+        fig.suptitle(f"compensation error / {self.error_scale:g} (vs ideal loop) against plant drift; "
                      "controllers keep their tuning and model", fontsize="medium")
         return fig
 
 
-def robustness_study(design=None, *, controllers=STUDY_CONTROLLERS, sweeps=None, scenario=None,
-                     actuator=None, hysteresis=None, baselines: Baselines | None = None,
+def robustness_study(case: Case, *, sweeps, controllers=STUDY_CONTROLLERS,
                      seed: int | None = None, progress=False) -> RobustnessStudy:
-    """Run the robustness study (see the module docstring).
+    """Run the robustness study of a case (see the module docstring).
 
     Parameters
     ----------
-    design : LADRCDesign, optional
-        Discrete LADRC design (default the paper's at h = 10 ns).
+    case : adrc_design.case.Case
+        Its discrete design (the LADRC; the baselines are built for it by the case's rule),
+        scenario and time-domain model (the drifts are applied to it; the inverse feedforward
+        keeps the nominal one).
+    sweeps : dict
+        ``{parameter: values}`` with parameters from :data:`SWEEP_LABELS`; the nominal value
+        is added to every sweep.
     controllers : sequence of str
-        From :data:`CONTROLLER_NAMES` (default :data:`STUDY_CONTROLLERS`).
-    sweeps : dict, optional
-        ``{parameter: values}`` with parameters from :data:`SWEEP_LABELS` (default
-        :data:`DEFAULT_SWEEPS`).
-    scenario : sim.scenario.Scenario, optional
-        Default the paper scenario at ``design.h``.
-    actuator : sim.actuator.PiezoParameters, optional
-        The nominal actuator (default the paper's).
-    hysteresis : sim.hysteresis.PreisachModel, optional
-        The nominal hysteresis (default :func:`adrc_design.paper.plant.paper_hysteresis`);
-        the plant's drifts are applied to it, the inverse feedforward keeps it unchanged.
-    baselines : Baselines, optional
-        Default :func:`adrc_design.paper.baselines.paper_baselines` for the design and actuator.
+        From :data:`~adrc_design.studies.simulation.CONTROLLER_NAMES` (default
+        :data:`STUDY_CONTROLLERS`).
     seed : int, optional
         Noise seed (default the scenario's).
     progress : bool or callable
@@ -503,17 +456,23 @@ def robustness_study(design=None, *, controllers=STUDY_CONTROLLERS, sweeps=None,
     Returns
     -------
     RobustnessStudy
+
+    Raises
+    ------
+    ValueError
+        Empty or unknown controllers or sweeps, a case without a time-domain model, or
+        baselines asked of a case without a baseline rule.
     """
-    design = paper_design(h=C.H) if design is None else design
-    if design.h is None:
-        raise ValueError("robustness_study needs a discrete design (design.h > 0)")
+    if not isinstance(case, Case):
+        raise TypeError(f"case must be an adrc_design.case.Case, got {type(case).__name__}")
+    design, scenario, model = case.design, case.scenario, case.require_model()
     controllers = tuple(controllers)
     if not controllers:
         raise ValueError("controllers must not be empty")
     for c in controllers:
         if c not in CONTROLLER_NAMES:
             raise ValueError(f"controllers must be from {CONTROLLER_NAMES}, got {c!r}")
-    sweeps = dict(DEFAULT_SWEEPS if sweeps is None else sweeps)
+    sweeps = dict(sweeps)
     if not sweeps:
         raise ValueError("sweeps must not be empty")
     norm_sweeps = []
@@ -529,13 +488,7 @@ def robustness_study(design=None, *, controllers=STUDY_CONTROLLERS, sweeps=None,
         for v in vals:
             PlantVariation(**{parameter: v})  # validates (scale > 0, finite)
         norm_sweeps.append((parameter, vals))
-    scenario = paper_scenario(h=float(design.h)) if scenario is None else scenario
-    actuator = paper_actuator() if actuator is None else actuator
-    if abs(scenario.h - design.h) > 1e-12 * design.h:
-        raise ValueError(f"scenario.h = {scenario.h!r} differs from design.h = {design.h!r}")
-    hysteresis = paper_hysteresis() if hysteresis is None else hysteresis
-    if baselines is None and any(c != "ladrc" for c in controllers):
-        baselines = paper_baselines(design, actuator=actuator, hysteresis=hysteresis)
+    baselines = (case.build_baselines() if any(c != "ladrc" for c in controllers) else None)
 
     # unique plants (the nominal plant is shared by the sweeps)
     points = [(p, v) for p, vals in norm_sweeps for v in vals]
@@ -548,9 +501,8 @@ def robustness_study(design=None, *, controllers=STUDY_CONTROLLERS, sweeps=None,
     ctrls = {c: make_controller(c, design, baselines) for c in controllers}
     say = _progress_fn(progress)
     say(f"{len(controllers)} controller(s) x {len(plants)} plant variation(s)")
-    res = run_controllers(ctrls, plants, scenario=scenario, wc=float(design.wc),
-                          order=int(design.order), actuator=actuator, hysteresis=hysteresis,
-                          seed=seed, progress=progress)
+    res = run_controllers(ctrls, plants, scenario=scenario, model=model, wc=float(design.wc),
+                          order=int(design.order), seed=seed, progress=progress)
     runs = []
     for c in controllers:
         for p, v in points:
@@ -563,4 +515,5 @@ def robustness_study(design=None, *, controllers=STUDY_CONTROLLERS, sweeps=None,
     return RobustnessStudy(controllers=controllers, sweeps=tuple(norm_sweeps), runs=tuple(runs),
                            wc=float(design.wc),
                            seed=int(scenario.seed if seed is None else seed),
-                           baselines={} if baselines is None else baselines.to_dict())
+                           baselines={} if baselines is None else baselines.to_dict(),
+                           error_scale=float(scenario.error_scale))

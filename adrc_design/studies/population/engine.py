@@ -1,11 +1,11 @@
 """Running a population: chunks of stages in process or on Dask, Parquet part files, resume.
 
 Work is split into chunks of consecutive stages. :func:`simulate_stages` runs one chunk: it
-draws the stages (:func:`~adrc_design.paper.population.spec.sample_stage`), groups those that
-share an actuator (the resonance and harmonic factors) and calls
-:func:`sim.closed_loop.simulate_batch` once per group and controller kind, in sub-batches
-bounded in memory (:data:`MAX_ROWS_BYTES`). A row that diverges is recorded (time, signal)
-and the other rows of its batch are run again without it. Every row equals its one-by-one run,
+draws the stages (:func:`~adrc_design.studies.population.spec.sample_stage`), groups those that
+share an actuator (the resonance and harmonic factors) and simulates each group and
+controller kind as one batch (:func:`~adrc_design.studies.simulation.simulate_rows`), in
+sub-batches bounded in memory (:data:`MAX_ROWS_BYTES`). A row that diverges is recorded (time,
+signal); the other rows of its batch are kept. Every row equals its one-by-one run,
 so the table does not depend on the engine, the workers or the chunk size.
 
 Engines (:func:`parse_engine`):
@@ -39,10 +39,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.closed_loop import SimulationDivergedError, simulate_batch
 from sim.controllers import DiscreteLADRC
 from sim.metrics import WINDOW_NAMES, compute_metrics_batch, ideal_closed_loop
 
+from ..simulation import simulate_rows
 from .spec import FIGURES, PARAMETERS, PopulationCase, PopulationSpec, sample_stage
 from .study import COLUMNS, PopulationResult, concat_columns
 
@@ -128,26 +128,23 @@ class _Traces:
     ideal_wc: np.ndarray
 
 
-def _run_rows(case: PopulationCase, actuator, rows: list, out: list) -> None:
-    """Simulate ``rows`` [(stage, design)] on one actuator; a diverging row is recorded alone."""
-    todo = list(rows)
-    while todo:
-        try:
-            res = simulate_batch(
-                [case.controllers[d] for _, d in todo], scenario=case.scenario,
-                actuator=actuator, hysteresis=case.hysteresis,
-                plants=[s.plant_variation() for s, _ in todo],
-                seeds=[s.noise_seed for s, _ in todo], chunk=len(todo))
-        except SimulationDivergedError as exc:
-            stage, design = todo.pop(exc.row)
-            out.append(_record(stage, design, exc=exc))
-            continue
-        wcs = np.array([case.ideal_wc[d] for _, d in todo])
-        traces = _Traces(y=res.y, r=res.r, u=res.u, u_applied=res.u_applied, ideal_wc=wcs,
-                         y_ideal=np.stack([_ideal(case.scenario, float(w), case.order) for w in wcs]))
-        for (stage, design), m in zip(todo, compute_metrics_batch(traces, case.scenario)):
-            out.append(_record(stage, design, metrics=m))
-        todo = []
+def _run_rows(case: PopulationCase, model, rows: list, out: list) -> None:
+    """Simulate ``rows`` [(stage, design)] on one model; a diverging row is recorded alone."""
+    rec = simulate_rows(model, [case.controllers[d] for _, d in rows], scenario=case.scenario,
+                        plants=[s.plant_variation() for s, _ in rows],
+                        seeds=[s.noise_seed for s, _ in rows], chunk=len(rows))
+    for i, exc in rec.diverged.items():
+        stage, design = rows[i]
+        out.append(_record(stage, design, exc=exc))
+    if rec.result is None:
+        return
+    kept = [rows[i] for i in rec.rows]
+    res = rec.result
+    wcs = np.array([case.ideal_wc[d] for _, d in kept])
+    traces = _Traces(y=res.y, r=res.r, u=res.u, u_applied=res.u_applied, ideal_wc=wcs,
+                     y_ideal=np.stack([_ideal(case.scenario, float(w), case.order) for w in wcs]))
+    for (stage, design), m in zip(kept, compute_metrics_batch(traces, case.scenario)):
+        out.append(_record(stage, design, metrics=m))
 
 
 def simulate_stages(case: PopulationCase, start: int, stop: int, *,
@@ -157,7 +154,7 @@ def simulate_stages(case: PopulationCase, start: int, stop: int, *,
     Parameters
     ----------
     case : PopulationCase
-        The case (:func:`~adrc_design.paper.population.spec.population_case`).
+        The case (:func:`~adrc_design.studies.population.spec.population_case`).
     start, stop : int
         Stage range, ``0 <= start < stop <= case.spec.n``.
     threads : int, optional
@@ -166,7 +163,7 @@ def simulate_stages(case: PopulationCase, start: int, stop: int, *,
     Returns
     -------
     dict of str to numpy.ndarray
-        The chunk's table (:data:`~adrc_design.paper.population.study.COLUMNS`), rows sorted
+        The chunk's table (:data:`~adrc_design.studies.population.study.COLUMNS`), rows sorted
         by stage, then design.
     """
     n = case.spec.n
@@ -186,11 +183,11 @@ def simulate_stages(case: PopulationCase, start: int, stop: int, *,
     per_call = _rows_per_call(case.scenario.n_steps)
     records: list = []
     for members in groups.values():
-        actuator = members[0].actuator(case.actuator)
+        model = members[0].model(case.model)
         for names in (ladrc, pid):
             rows = [(s, d) for s in members for d in names]
             for i in range(0, len(rows), per_call):
-                _run_rows(case, actuator, rows[i:i + per_call], records)
+                _run_rows(case, model, rows[i:i + per_call], records)
     return concat_columns([_columns(records)], case.spec)
 
 

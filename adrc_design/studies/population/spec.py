@@ -30,8 +30,7 @@ more into a generator for the parameters (drawn in the order of :data:`PARAMETER
 stage's noise seed. Stage ``i`` is therefore a function of ``(seed, i)`` only: independent of
 ``n``, of the chunking and of the machine that draws it.
 
-The default distributions (:data:`DEFAULT_PARAMETERS`) are our choice for a production spread,
-not the paper's (it studies one actuator): density ``+-10 %`` (lognormal, within 0.7-1.4),
+The default distributions (:data:`DEFAULT_PARAMETERS`) are our choice for a production spread: density ``+-10 %`` (lognormal, within 0.7-1.4),
 loop shift ``N(0, 0.03)`` within ``+-0.1``, ``b`` ``+-10 %`` within 0.7-1.3, resonance and
 harmonic frequencies ``N(1, 0.03)`` within 0.9-1.1, harmonic damping ``+-30 %`` (lognormal,
 within 0.5-2).
@@ -48,18 +47,16 @@ from typing import Any
 
 import numpy as np
 
-from adrc_design.design import LADRCDesign
 from sim.actuator import PiezoParameters
 from sim.closed_loop import PlantVariation
 from sim.controllers import DiscreteLADRC
-from sim.hysteresis import PreisachModel
 from sim.scenario import Scenario
 
-from .. import constants as C
-from ..baselines import BASELINE_NAMES, paper_baselines
-from ..design import paper_design
-from ..plant import paper_actuator, paper_hysteresis
-from ..scenario import paper_scenario
+from adrc_design.baselines import BASELINE_NAMES
+from adrc_design.case import Case
+from adrc_design.design import LADRCDesign
+
+from ..simulation import PiezoModel
 
 __all__ = [
     "DEFAULT_DESIGNS",
@@ -563,7 +560,7 @@ class PopulationSpec:
         ``"per-stage"`` (default): every stage its own noise seed, drawn from its seed
         sequence; an integer >= 0: every stage the same noise (isolates the plant spread).
     duration : float, optional
-        Simulated time in s (default: the scenario's, the paper's 500 us).
+        Simulated time in s (default: the scenario's).
     limits : mapping of str to float, optional
         The specification for the yield (:data:`LIMIT_KEYS`),
         default ``{"nominal_max_pct": 0.05}``.
@@ -729,6 +726,21 @@ class StageParameters:
                 harmonic_pole_damping=nominal.harmonic_pole_damping * self.harmonic_damping_scale)
         return nominal.replace(**changes)
 
+    def model(self, nominal: PiezoModel) -> PiezoModel:
+        """The stage's time-domain model: ``nominal`` on the stage's :meth:`actuator` (the
+        hysteresis drift and ``b`` act through :meth:`plant_variation`).
+
+        Parameters
+        ----------
+        nominal : PiezoModel
+            The case's model.
+
+        Returns
+        -------
+        PiezoModel
+        """
+        return nominal.with_actuator(self.actuator(nominal.actuator))
+
     def to_dict(self) -> dict:
         """Plain dict of the fields.
 
@@ -802,11 +814,9 @@ class PopulationCase:
         The case's discrete LADRC design (row ``"ladrc"``; the baselines are built for it).
     tuned : LADRCDesign or None
         The tuned design (row ``"tuned"``).
-    actuator : sim.actuator.PiezoParameters
-        The nominal actuator (the stages scale it).
-    hysteresis : sim.hysteresis.PreisachModel or None
-        The nominal Preisach model (the stages scale and shift it; the inverse feedforward
-        keeps it); None for a plant without hysteresis.
+    model : PiezoModel
+        The nominal time-domain model (the stages scale its actuator and drift its hysteresis;
+        the inverse feedforward keeps it); its hysteresis None for a plant without.
     scenario : sim.scenario.Scenario
         The scenario, with the population's duration.
     controllers : dict
@@ -824,16 +834,22 @@ class PopulationCase:
     spec: PopulationSpec
     design: Any
     tuned: Any
-    actuator: PiezoParameters
-    hysteresis: Any = field(repr=False)
+    model: PiezoModel = field(repr=False)
     scenario: Scenario
     controllers: dict = field(repr=False)
     ideal_wc: dict
     order: int
     fingerprint: str
 
+    @property
+    def actuator(self) -> PiezoParameters:
+        """The nominal actuator (the model's)."""
+        return self.model.actuator
 
-_DEFAULT = object()  # stands for the paper's hysteresis (None means: no hysteresis)
+    @property
+    def hysteresis(self):
+        """The nominal hysteresis (the model's; None: none)."""
+        return self.model.hysteresis
 
 
 def _fingerprint(spec, design, tuned, actuator, hysteresis, scenario) -> str:
@@ -850,27 +866,20 @@ def _fingerprint(spec, design, tuned, actuator, hysteresis, scenario) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
-def population_case(spec: PopulationSpec, design: LADRCDesign | None = None, *,
-                    tuned: LADRCDesign | None = None, actuator: PiezoParameters | None = None,
-                    hysteresis: PreisachModel | None | object = _DEFAULT,
-                    scenario: Scenario | None = None, build_controllers: bool = True) -> PopulationCase:
-    """Assemble and check the case a population runs on.
+def population_case(case: Case, *, spec: PopulationSpec | None = None,
+                    tuned: LADRCDesign | None = None,
+                    build_controllers: bool = True) -> PopulationCase:
+    """Assemble and check what a population of a case runs on.
 
     Parameters
     ----------
-    spec : PopulationSpec
-        The population.
-    design : LADRCDesign, optional
-        Discrete LADRC design (default the paper's at h = 10 ns).
+    case : adrc_design.case.Case
+        Its discrete design (row ``"ladrc"``; the baselines are built for it by the case's
+        rule), time-domain model (the stages vary it) and scenario.
+    spec : PopulationSpec, optional
+        The population (default the case's, ``case.population``).
     tuned : LADRCDesign, optional
         A tuned design (needed when ``spec.designs`` has ``"tuned"``); same ``h`` and order.
-    actuator : sim.actuator.PiezoParameters, optional
-        Nominal actuator (default the paper's).
-    hysteresis : sim.hysteresis.PreisachModel or None, optional
-        Nominal Preisach model (default the paper's); None: a plant without hysteresis (the
-        hysteresis parameters must then be fixed at 1 and 0).
-    scenario : sim.scenario.Scenario, optional
-        Default the paper's scenario at ``design.h``; ``spec.duration`` replaces its duration.
     build_controllers : bool
         Build the controllers (tuning the baselines takes about a second); ``False`` only
         checks the inputs and computes the fingerprint.
@@ -882,20 +891,30 @@ def population_case(spec: PopulationSpec, design: LADRCDesign | None = None, *,
     Raises
     ------
     ValueError
-        A continuous design, a tuned design missing or of another ``h``/order, baselines
-        for a design of order other than 2, a duration that is not a whole number of
-        samples, a harmonic spread on an actuator without harmonic, or a damping spread that
-        can push a damping ratio above 1.
+        No population spec, a case without a time-domain model, a tuned design missing or of
+        another ``h``/order, baselines for a design of order other than 2 or for a case
+        without a baseline rule, a duration that is not a whole number of samples, a
+        hysteresis spread on a model without hysteresis, a harmonic spread on an actuator
+        without harmonic, or a damping spread that can push a damping ratio above 1.
     """
+    if not isinstance(case, Case):
+        raise TypeError(f"case must be an adrc_design.case.Case, got {type(case).__name__}")
+    spec = case.population if spec is None else spec
+    if spec is None:
+        raise ValueError(f"the case {case.name!r} defines no population: pass spec")
     if not isinstance(spec, PopulationSpec):
         raise TypeError("spec must be a PopulationSpec")
-    design = paper_design(h=C.H) if design is None else design
-    if design.h is None:
-        raise ValueError("a population needs a discrete design (design.h > 0)")
+    design, scenario = case.design, case.scenario
+    model = case.require_model()
+    if not isinstance(model, PiezoModel):
+        raise TypeError("a population varies a PiezoModel (the case's time-domain model), got "
+                        f"{type(model).__name__}")
+    actuator, hysteresis = model.actuator, model.hysteresis
     if "tuned" in spec.designs and tuned is None:
         raise ValueError("designs has 'tuned' but no tuned design was given")
     if tuned is not None:
-        if tuned.h is None or abs(tuned.h - design.h) > 1e-12 * design.h:
+        # the case's design owns h: the tuned design is a design of the same case
+        if tuned.h != design.h:
             raise ValueError(f"the tuned design must have h = {design.h!r}, got {tuned.h!r}")
         if tuned.order != design.order:
             raise ValueError(f"the tuned design must have order {design.order}, got {tuned.order}")
@@ -903,19 +922,15 @@ def population_case(spec: PopulationSpec, design: LADRCDesign | None = None, *,
     if baseline_rows and design.order != 2:
         raise ValueError(f"the baselines ({', '.join(baseline_rows)}) are built for the "
                          f"second-order actuator; the design has order {design.order}")
-    actuator = paper_actuator() if actuator is None else actuator
-    if not isinstance(actuator, PiezoParameters):
-        raise TypeError("actuator must be a sim.actuator.PiezoParameters")
-    hysteresis = paper_hysteresis() if hysteresis is _DEFAULT else hysteresis
+    if baseline_rows and case.baselines is None:
+        raise ValueError(f"the case {case.name!r} has no baselines for the rows "
+                         f"{', '.join(baseline_rows)}")
     if hysteresis is None:
         for name, nominal in (("hysteresis_scale", 1.0), ("hysteresis_shift", 0.0)):
             d = spec.parameters[name]
             if not (d.kind == "fixed" and d.loc == nominal):
                 raise ValueError(f"{name} varies but the plant has no hysteresis: set "
                                  f"{name} = {nominal:g}")
-    scenario = paper_scenario(h=float(design.h)) if scenario is None else scenario
-    if abs(scenario.h - design.h) > 1e-12 * design.h:
-        raise ValueError(f"scenario.h = {scenario.h!r} differs from design.h = {design.h!r}")
     if spec.duration is not None:
         try:
             scenario = scenario.replace(duration=spec.duration)
@@ -937,7 +952,7 @@ def population_case(spec: PopulationSpec, design: LADRCDesign | None = None, *,
     fp = _fingerprint(spec, design, tuned, actuator, hysteresis, scenario)
     ctrls, wcs = {}, {}
     if build_controllers:
-        bl = paper_baselines(design, actuator=actuator, hysteresis=hysteresis) if baseline_rows else None
+        bl = case.build_baselines() if baseline_rows else None
         for name in spec.designs:
             if name == "ladrc":
                 ctrls[name] = DiscreteLADRC.from_design(design)
@@ -947,6 +962,6 @@ def population_case(spec: PopulationSpec, design: LADRCDesign | None = None, *,
                 ctrls[name] = bl.controller(name)
     for name in spec.designs:
         wcs[name] = float(tuned.wc if name == "tuned" else design.wc)
-    return PopulationCase(spec=spec, design=design, tuned=tuned, actuator=actuator,
-                          hysteresis=hysteresis, scenario=scenario, controllers=ctrls,
-                          ideal_wc=wcs, order=int(design.order), fingerprint=fp)
+    return PopulationCase(spec=spec, design=design, tuned=tuned, model=model,
+                          scenario=scenario, controllers=ctrls, ideal_wc=wcs,
+                          order=int(design.order), fingerprint=fp)

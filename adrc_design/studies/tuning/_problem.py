@@ -1,8 +1,8 @@
 """Problem description of an LADRC tuning run: box, cost terms, weights and constraints.
 
 The tuner works on a vector θ of logarithms of the tuned quantities relative to a
-reference design (the paper heuristic by default), θ = log(q / q_ref), so that all
-decision variables are O(1) whatever the scale of ω_o (1e7 rad/s in the paper).
+reference design (the case's design), θ = log(q / q_ref), so that all
+decision variables are O(1) whatever the scale of ω_o (1e7 rad/s for a nanopositioner).
 
 A cost is a weighted sum of *terms* (tracking error, compensation error, control
 effort, noise-induced control activity, ...), each divided by its value at the
@@ -188,7 +188,7 @@ class TuningProblem:
         Search box.
     reference : (float, float, float)
         Reference design ``(wo, wc, b0)``: the normalization point of θ and of every
-        term (the paper heuristic for the built-in scenario). Must lie in the box.
+        term (the case's design for a case's problem). Must lie in the box.
     constraints : sequence of Constraint
         Inequalities on the values returned by ``constraints_fn``.
     constraints_fn : ConstraintsFunction or None

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from adrc_design.tuning._problem import ConstraintValue, TuningProblem
+from ._problem import ConstraintValue, TuningProblem
 
 __all__ = [
     "GridResult",
@@ -240,7 +240,7 @@ class GridResult:
         if path is not None and len(path[0]):
             ax.plot(path[1], path[0], "w.-", lw=0.8, ms=3, alpha=0.8, label="optimizer path")
         if reference is not None:
-            ax.plot(reference[1], reference[0], "w^", ms=9, label="paper heuristic")
+            ax.plot(reference[1], reference[0], "w^", ms=9, label="reference design")
         if tuned is not None:
             ax.plot(tuned[1], tuned[0], "r*", ms=12, label="tuned")
         if self.any_feasible:
@@ -650,7 +650,7 @@ class ParetoFront:
         ax.plot(self.x[ok], self.y[ok], "o-", label="tuned (weight sweep)")
         for w, x, y in zip(self.weights[ok], self.x[ok], self.y[ok]):
             ax.annotate(f"{w:.2g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        ax.plot([self.reference_x], [self.reference_y], "k^", ms=9, label="paper heuristic")
+        ax.plot([self.reference_x], [self.reference_y], "k^", ms=9, label="reference design")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(xlabel or self.x_term)

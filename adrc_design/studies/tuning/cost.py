@@ -1,4 +1,4 @@
-"""The built-in tuning problem: the paper scenario simulated on the Preisach actuator.
+"""The tuning problem of a case: its scenario simulated on its time-domain model.
 
 Cost terms (each a mean square, smooth in the bandwidths, computed on the windows of
 :meth:`sim.scenario.Scenario.windows`; lower is better):
@@ -21,14 +21,14 @@ Reported besides (not weighted): ``u_peak``, the largest ``|u|`` of the controll
 over the run (worst ensemble member), and ``saturated_fraction``, the fraction of samples in
 which the amplifier clips (worst member).
 
-Constraints (frequency domain, :mod:`analysis`, on the actuator's small-signal model at
-the design's sample time) with defaults a practitioner accepts: phase margin >= 30°, both
+Constraints (frequency domain, :mod:`analysis`, on the case's analysis plant at the
+design's sample time) with defaults a practitioner accepts: phase margin >= 30°, both
 gain margins beyond ±6 dB, Ms <= 2, the peak of ``|C S|`` below the value that turns the
 scenario's sensor noise into 5 % of the actuator range, and ω_o h <= 0.25 (the discrete
 observer's poles exp(-ω_o h) >= 0.78; Miklosovic, Radke & Gao 2006 keep ω_o h well below 1);
-and in the time domain, from the same simulations: ``u_peak <= 4`` control units (the
-paper's "< 4 control units at the discontinuities") and ``saturated_fraction <= 0.01``.
-The paper heuristic (ω_o = 4e7/3, ω_c = ω_o/3) satisfies them all, with Ms close to 2.
+and in the time domain, from the same simulations: ``u_peak <= 4`` control units (a
+controller output four times the amplifier's unit range at the reference discontinuities)
+and ``saturated_fraction <= 0.01``.
 
 The cost is a ratio: every weighted term is divided by its value at the reference design,
 so the reference costs ``sum(weights)`` and ``improvement_ratio = reference cost / tuned
@@ -36,7 +36,7 @@ cost`` is a ratio of normalized costs (2.2 / 0.55 = 4 means the weighted, normal
 shrank fourfold on average), not a ratio of any one error figure: :func:`compare_designs`
 gives those, figure by figure.
 
-With reference feedforward (``feedforward`` of :func:`paper_problem`) the designed lag is
+With reference feedforward (``feedforward`` of :func:`tuning_problem`) the designed lag is
 gone and the tune is for the error against ``r``: default weights
 :data:`FEEDFORWARD_WEIGHTS` (tracking 1, compensation 0).
 """
@@ -52,22 +52,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analysis import loops, margins
-from sim.actuator import linearize_ss
-from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate_batch
+from sim.closed_loop import PlantVariation
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics_batch, ideal_closed_loop
 
-from adrc_design.design import LADRCDesign
+from adrc_design.case import Case
+from adrc_design.design import TD_BANDWIDTH_RATIO, LADRCDesign
 from adrc_design.specdesign import is_frd, plant_margins
-from adrc_design.tuning import Box, Constraint, TuningProblem
 
-from . import constants as C
-from .design import paper_design
-from .plant import paper_actuator, paper_hysteresis
-from .scenario import PaperReference, paper_scenario
+from ..simulation import simulate_rows
+from ._problem import Box, Constraint, TuningProblem
 
 __all__ = [
+    "FEEDFORWARD_CHOICES",
     "RobustnessLimits",
+    "TuningSpec",
     "ScenarioCost",
     "DEFAULT_WEIGHTS",
     "FEEDFORWARD_WEIGHTS",
@@ -80,7 +79,7 @@ __all__ = [
     "robust_ensemble",
     "held_out_ensemble",
     "margin_constraints",
-    "paper_problem",
+    "tuning_problem",
     "HeldOutCheck",
     "held_out_check",
     "TunedPoint",
@@ -122,7 +121,7 @@ class RobustnessLimits:
         Ceiling of ω_o h for the discrete observer.
     u_max : float
         Ceiling of the peak ``|u|`` of the controller output over the scenario, control units
-        (default 4: the paper's bound at the discontinuities), > 0.
+        (default 4), > 0.
     saturated_fraction : float
         Ceiling of the fraction of samples in which the amplifier saturates, in [0, 1]
         (default 0.01).
@@ -257,6 +256,17 @@ def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate",
     return values
 
 
+#: the drift ensemble of the robust cost (ours): nominal, density x0.8 / x1.2, loop shift +-0.05,
+#: b x0.7 / x1.3, density x1.2 with b x0.8 (field dicts of sim.closed_loop.PlantVariation)
+ROBUST_ENSEMBLE = ({}, {"hysteresis_scale": 0.8}, {"hysteresis_scale": 1.2},
+                   {"hysteresis_shift": 0.05}, {"hysteresis_shift": -0.05},
+                   {"b_scale": 0.7}, {"b_scale": 1.3}, {"hysteresis_scale": 1.2, "b_scale": 0.8})
+#: variations NOT in ROBUST_ENSEMBLE, for the held-out re-evaluation of a tuned design
+HELD_OUT_ENSEMBLE = ({"hysteresis_scale": 0.9}, {"hysteresis_scale": 1.15, "hysteresis_shift": 0.03},
+                     {"b_scale": 0.85}, {"b_scale": 1.2, "hysteresis_scale": 1.1},
+                     {"hysteresis_shift": -0.02, "b_scale": 1.1}, {})
+
+
 def nominal_ensemble(seed: int = 0):
     """The nominal plant with one noise seed.
 
@@ -274,7 +284,7 @@ def nominal_ensemble(seed: int = 0):
 
 
 def robust_ensemble(seed: int = 0):
-    """Plant variations for the robust cost (:data:`constants.ROBUST_ENSEMBLE`), each with a seed.
+    """Plant variations for the robust cost (:data:`ROBUST_ENSEMBLE`), each with a seed.
 
     Eight members: nominal; density x0.8 and x1.2; loop shifted by ±0.05; b x0.7 and x1.3;
     density x1.2 with b x0.8. Each with its own noise seed (``seed`` .. ``seed + 7``).
@@ -289,7 +299,7 @@ def robust_ensemble(seed: int = 0):
     tuple
         ``(plants, seeds)``.
     """
-    plants = tuple(PlantVariation(**v) for v in C.ROBUST_ENSEMBLE)
+    plants = tuple(PlantVariation(**v) for v in ROBUST_ENSEMBLE)
     return plants, tuple(int(seed) + i for i in range(len(plants)))
 
 
@@ -306,45 +316,152 @@ def held_out_ensemble(seed: int = 1000):
     tuple
         ``(plants, seeds)``.
     """
-    plants = tuple(PlantVariation(**v) for v in C.HELD_OUT_ENSEMBLE)
+    plants = tuple(PlantVariation(**v) for v in HELD_OUT_ENSEMBLE)
     return plants, tuple(int(seed) + i for i in range(len(plants)))
+
+
+#: reference feedforward choices of a tune (``"none"``: without)
+FEEDFORWARD_CHOICES = ("none", "exact", "preview", "td")
+
+
+@dataclass(frozen=True)
+class TuningSpec:
+    """What a case's tune optimizes, under which limits, and how the solver searches.
+
+    Parameters
+    ----------
+    robust : bool
+        Average the cost over :func:`robust_ensemble` instead of the nominal plant.
+    aggregate : {"mean", "max"}
+        Ensemble aggregation in robust mode.
+    tune_b0 : bool
+        Make b0 a decision variable too.
+    seed : int
+        Noise seed of the cost (robust ensembles use ``seed`` .. ``seed + 7``) and of the
+        solver's spread starts.
+    grid : int
+        Grid-check size per axis (0: none).
+    starts : int
+        Spread starts of the multi-start solver.
+    max_iter : int
+        IPOPT iterations per start.
+    pareto : tuple of float
+        Noise weights of the Pareto sweep.
+    feedforward : {"none", "exact", "preview", "td"}
+        Reference feedforward of every design tried.
+    td_bandwidth : float, optional
+        Tracking-differentiator bandwidth in rad/s (``feedforward="td"``; default
+        :data:`adrc_design.design.TD_BANDWIDTH_RATIO` ω_o of the reference design).
+    lookahead : int, optional
+        Preview samples (``feedforward="preview"``).
+    weights : dict
+        Term weights that differ from the defaults (:data:`DEFAULT_WEIGHTS`, or
+        :data:`FEEDFORWARD_WEIGHTS` with feedforward).
+    limits : dict
+        :class:`RobustnessLimits` fields that differ from its defaults.
+    box : dict
+        ``wo``, ``wc``, ``b0`` ranges ``(low, high)`` that differ from the default box (a factor
+        3 around the reference design, b0 within ±30 %).
+    """
+
+    robust: bool = False
+    aggregate: str = "mean"
+    tune_b0: bool = False
+    seed: int = 0
+    grid: int = 9
+    starts: int = 3
+    max_iter: int = 60
+    pareto: tuple = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+    feedforward: str = "none"
+    td_bandwidth: float | None = None
+    lookahead: int | None = None
+    weights: dict = field(default_factory=dict)
+    limits: dict = field(default_factory=dict)
+    box: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.aggregate not in ("mean", "max"):
+            raise ValueError(f"aggregate must be 'mean' or 'max', got {self.aggregate!r}")
+        if self.feedforward not in FEEDFORWARD_CHOICES:
+            raise ValueError(f"feedforward must be one of {list(FEEDFORWARD_CHOICES)}, got "
+                             f"{self.feedforward!r}")
+        unknown = set(self.weights) - set(TERM_NAMES)
+        if unknown:
+            raise ValueError(f"unknown weight(s) {sorted(unknown)} (known: {', '.join(TERM_NAMES)})")
+        unknown = set(self.box) - {"wo", "wc", "b0"}
+        if unknown:
+            raise ValueError(f"unknown box range(s) {sorted(unknown)} (known: wo, wc, b0)")
+        self.robustness_limits()  # validates the limits
+
+    def robustness_limits(self) -> RobustnessLimits:
+        """The constraint limits (:attr:`limits` over the defaults).
+
+        Returns
+        -------
+        RobustnessLimits
+        """
+        return RobustnessLimits(**self.limits)
+
+    def weights_for(self, feedforward: str) -> dict:
+        """The full weights with ``feedforward`` (``"none"`` or a source).
+
+        Parameters
+        ----------
+        feedforward : str
+            One of :data:`FEEDFORWARD_CHOICES`.
+
+        Returns
+        -------
+        dict
+        """
+        base = DEFAULT_WEIGHTS if feedforward == "none" else FEEDFORWARD_WEIGHTS
+        return {**base, **self.weights}
+
+    def box_for(self, design: LADRCDesign) -> Box:
+        """The search box around a reference design (:attr:`box` over the default).
+
+        Parameters
+        ----------
+        design : LADRCDesign
+            The reference design.
+
+        Returns
+        -------
+        Box
+        """
+        f = 3.0
+        b0 = self.box.get("b0", (design.b0 * 0.7, design.b0 * 1.3)) if self.tune_b0 else None
+        return Box(wo=self.box.get("wo", (design.wo / f, design.wo * f)),
+                   wc=self.box.get("wc", (design.wc / f, design.wc * f)), b0=b0)
+
+    def to_dict(self) -> dict:
+        """JSON-safe form (the ``[tune]`` keys)."""
+        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)
 class ScenarioCost:
-    """Cost terms of LADRC designs on a scenario, simulated as one batch (a TermsFunction).
+    """Cost terms of LADRC designs on a case's scenario, simulated as one batch (a TermsFunction).
 
     Parameters
     ----------
-    scenario : sim.scenario.Scenario
-        The scenario every design is simulated on.
-    order : int
-        LADRC order (the ideal closed loop has the same order).
-    p_on : {"estimate", "measured"}
-        Where the P term acts.
+    case : adrc_design.case.Case
+        The scenario, the time-domain model and the reference design (its order, P-term
+        variant, controller tuning and sample time are those of every design tried; its ``wc``
+        is the ONE ideal loop the compensation term is measured against, for every design).
     plants, seeds : sequence
         The ensemble every design is simulated on (same length, or length 1 each).
     aggregate : {"mean", "max"}
         How the ensemble's terms are combined (average or worst case); ``u_peak`` and
         ``saturated_fraction`` always take the worst member.
-    actuator : sim.actuator.PiezoParameters, optional
-        The true actuator (default the paper's).
-    hysteresis : optional
-        The true plant's Preisach model (default the paper actuator's).
-    actuators : tuple of sim.actuator.PiezoParameters, optional
-        One actuator per ensemble member (a sampled population: every stage's own resonance and
-        harmonic); empty (default): every member uses ``actuator``.
+    models : tuple, optional
+        One time-domain model per ensemble member (a sampled population: every stage's own
+        resonance and harmonic); empty (default): every member runs on ``case.model``.
     chunk : int
-        Trajectories per simulated batch (bounds memory: 5 signals x 50,000 samples each).
+        Trajectories per simulated batch (bounds memory: 5 signals x the run's samples each).
     u_bound : float
         A trajectory whose controller output exceeds this (control units) counts as diverged
         and gets an infinite cost (:class:`sim.closed_loop.SimulationDivergedError`).
-    ideal_wc : float, optional
-        Bandwidth of the ONE ideal loop the compensation term is measured against, for every
-        design (default: the paper heuristic's ω_c; :func:`paper_problem` passes the
-        reference design's).
-    controller_tuning : {"continuous", "discrete"}
-        Controller gains of every design (:class:`adrc_design.LADRCDesign`).
     feedforward : {None, "exact", "preview", "td"}
         Reference feedforward of every design (None: without).
     td_bandwidth : float, optional
@@ -353,19 +470,13 @@ class ScenarioCost:
         Preview samples (``feedforward="preview"``).
     """
 
-    scenario: object
-    order: int = 2
-    p_on: str = "estimate"
+    case: Case
     plants: tuple = ()
     seeds: tuple = (0,)
     aggregate: str = "mean"
-    actuator: object = None
-    hysteresis: object = None
-    actuators: tuple = ()
+    models: tuple = ()
     chunk: int = 64
     u_bound: float = 1e9
-    ideal_wc: float | None = None
-    controller_tuning: str = "continuous"
     feedforward: str | None = None
     td_bandwidth: float | None = None
     lookahead: int | None = None
@@ -374,6 +485,9 @@ class ScenarioCost:
     _time_domain: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
+        if not isinstance(self.case, Case):
+            raise TypeError(f"case must be an adrc_design.case.Case, got {type(self.case).__name__}")
+        self.case.require_model()
         if self.aggregate not in ("mean", "max"):
             raise ValueError(f"aggregate must be 'mean' or 'max', got {self.aggregate!r}")
         if self.feedforward == "none":
@@ -385,22 +499,12 @@ class ScenarioCost:
             raise ValueError("feedforward='td' needs td_bandwidth (rad/s, > 0)")
         if not self.plants:
             object.__setattr__(self, "plants", (PlantVariation(),))
-        if self.actuator is None:
-            object.__setattr__(self, "actuator", paper_actuator())
-        if self.hysteresis is None:
-            object.__setattr__(self, "hysteresis", paper_hysteresis())
-        if self.ideal_wc is None:
-            object.__setattr__(self, "ideal_wc", float(C.WC))
-        wc = float(self.ideal_wc)
-        if not (math.isfinite(wc) and wc > 0):
-            raise ValueError(f"ideal_wc must be finite and > 0 (rad/s), got {self.ideal_wc!r}")
-        object.__setattr__(self, "ideal_wc", wc)
         object.__setattr__(self, "plants", tuple(self.plants))
-        object.__setattr__(self, "actuators", tuple(self.actuators))
-        if self.actuators and len(self.actuators) != max(len(self.plants), len(self.seeds)):
-            raise ValueError("actuators must have one entry per ensemble member "
+        object.__setattr__(self, "models", tuple(self.models))
+        if self.models and len(self.models) != max(len(self.plants), len(self.seeds)):
+            raise ValueError("models must have one entry per ensemble member "
                              f"({max(len(self.plants), len(self.seeds))}), got "
-                             f"{len(self.actuators)}")
+                             f"{len(self.models)}")
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
         n = max(len(self.plants), len(self.seeds))
         if {len(self.plants), len(self.seeds)} - {1, n}:
@@ -411,6 +515,37 @@ class ScenarioCost:
             track=masks["nominal"], comp=masks["nominal"] | masks["disturbance"],
             # one mask per noise window: the variance is taken within each window
             noise=[(t >= a) & (t < b) for a, b in self.scenario.windows()["noise"]])
+
+    @property
+    def scenario(self):
+        """The scenario every design is simulated on (the case's)."""
+        return self.case.scenario
+
+    @property
+    def model(self):
+        """The nominal time-domain model (the case's)."""
+        return self.case.model
+
+    @property
+    def order(self) -> int:
+        """LADRC order of every design (the reference design's; also the ideal loop's)."""
+        return int(self.case.design.order)
+
+    @property
+    def p_on(self) -> str:
+        """Where the P term acts in every design (the reference design's)."""
+        return self.case.design.p_on
+
+    @property
+    def controller_tuning(self) -> str:
+        """Controller gains of every design (the reference design's)."""
+        return self.case.design.controller_tuning
+
+    @property
+    def ideal_wc(self) -> float:
+        """Bandwidth of the ONE ideal loop the compensation term is measured against: the
+        reference design's ω_c, for every design."""
+        return float(self.case.design.wc)
 
     @property
     def ensemble_size(self) -> int:
@@ -442,7 +577,8 @@ class ScenarioCost:
         return self._ideal["y"]
 
     def design(self, wo: float, wc: float, b0: float) -> LADRCDesign:
-        """The design this cost simulates for ``(wo, wc, b0)``.
+        """The design this cost simulates for ``(wo, wc, b0)``: the reference design with
+        these bandwidths and gain estimate (same order, P term, tuning and ``h``).
 
         Parameters
         ----------
@@ -455,9 +591,7 @@ class ScenarioCost:
         -------
         LADRCDesign
         """
-        return LADRCDesign(order=self.order, b0=float(b0), wo=float(wo), wc=float(wc),
-                           h=self.scenario.h, p_on=self.p_on,
-                           controller_tuning=self.controller_tuning)
+        return self.case.design.replace(b0=float(b0), wo=float(wo), wc=float(wc))
 
     def controller(self, design: LADRCDesign) -> DiscreteLADRC:
         """The simulated controller of a design (with this cost's feedforward).
@@ -465,7 +599,7 @@ class ScenarioCost:
         Parameters
         ----------
         design : LADRCDesign
-            A discrete design at the scenario's ``h``.
+            A discrete design at the case's ``h``.
 
         Returns
         -------
@@ -480,38 +614,28 @@ class ScenarioCost:
         seeds = self.seeds * n if len(self.seeds) == 1 else self.seeds
         return plants, seeds
 
-    def _simulate(self, ctrls, plants, seeds, acts=None):
+    def _simulate(self, ctrls, plants, seeds, models=None):
         """Simulate rows; a diverged row gets NaN outputs instead of aborting the batch.
 
-        ``acts`` gives each row's actuator (a sampled population); rows sharing one run as one
-        batch, and the outputs come back in row order.
+        ``models`` gives each row's time-domain model (a sampled population); rows sharing
+        one run as one batch, and the outputs come back in row order.
         """
-        if acts is not None:
-            T = self.scenario.n_steps
-            out = [np.empty((len(ctrls), T)) for _ in range(3)]
-            groups: dict = {}
-            for k, a in enumerate(acts):
-                groups.setdefault(a, []).append(k)
-            for a, rows in groups.items():
-                sub = _ScenarioCostView(self, a)
-                res = sub._simulate([ctrls[k] for k in rows], [plants[k] for k in rows],
-                                    [seeds[k] for k in rows])
-                for dst, src in zip(out, res):
-                    dst[rows] = src
-            return tuple(out)
-        try:
-            res = simulate_batch(ctrls, scenario=self.scenario, actuator=self.actuator,
-                                 hysteresis=self.hysteresis, plants=plants, seeds=seeds,
-                                 chunk=self.chunk, u_bound=self.u_bound)
-            return res.y, res.u, res.u_applied
-        except SimulationDivergedError:
-            if len(ctrls) == 1:
-                T = self.scenario.n_steps
-                return (np.full((1, T), np.nan),) * 3
-            mid = len(ctrls) // 2
-            a = self._simulate(ctrls[:mid], plants[:mid], seeds[:mid])
-            b = self._simulate(ctrls[mid:], plants[mid:], seeds[mid:])
-            return tuple(np.vstack([x, y]) for x, y in zip(a, b))
+        T = self.scenario.n_steps
+        models = [self.model] * len(ctrls) if models is None else list(models)
+        out = [np.full((len(ctrls), T), np.nan) for _ in range(3)]
+        groups: dict = {}
+        for k, m in enumerate(models):
+            groups.setdefault(m.key, (m, []))[1].append(k)
+        for model, rows in groups.values():
+            rec = simulate_rows(model, [ctrls[k] for k in rows], scenario=self.scenario,
+                                plants=[plants[k] for k in rows], seeds=[seeds[k] for k in rows],
+                                chunk=self.chunk, u_bound=self.u_bound)
+            if rec.result is None:
+                continue
+            kept = [rows[i] for i in rec.rows]
+            for dst, src in zip(out, (rec.result.y, rec.result.u, rec.result.u_applied)):
+                dst[kept] = src
+        return tuple(out)
 
     def time_domain_values(self, wo: float, wc: float, b0: float) -> dict[str, float]:
         """``u_peak`` and ``saturated_fraction`` of one design (worst ensemble member).
@@ -554,7 +678,7 @@ class ScenarioCost:
             part = rows[start:start + step]
             y, u, ua = self._simulate([ctrl_of[i] for i, _ in part], [plants[j] for _, j in part],
                                       [seeds[j] for _, j in part],
-                                      [self.actuators[j] for _, j in part] if self.actuators
+                                      [self.models[j] for _, j in part] if self.models
                                       else None)
             for (i, j), yi, ui, uai in zip(part, y, u, ua):
                 e_r = r - yi
@@ -586,118 +710,97 @@ def _design_key(wo, wc, b0) -> tuple:
     return tuple(float(f"{float(v):.13g}") for v in (wo, wc, b0))
 
 
-def paper_problem(*, robust: bool = False, weights: dict | None = None,
-                  limits: RobustnessLimits | None = None, box: Box | None = None,
-                  tune_b0: bool = False, scenario=None, reference: LADRCDesign | None = None,
-                  plant=None, seed: int = 0, aggregate: str = "mean",
-                  plants: Sequence | None = None, seeds: Sequence[int] | None = None,
-                  feedforward: str | None = None, td_bandwidth: float | None = None,
-                  lookahead: int | None = None, actuator=None, hysteresis=None,
-                  frd_options: dict | None = None, population=None) -> TuningProblem:
-    """The tuning problem of the built-in paper scenario.
+def tuning_problem(case: Case, *, robust: bool | None = None, feedforward: str | None = None,
+                   population=None, plants: Sequence | None = None,
+                   seeds: Sequence[int] | None = None) -> TuningProblem:
+    """The tuning problem of a case: its scenario simulated on its model, its tuning spec.
 
     Parameters
     ----------
-    robust : bool
-        Average the cost over :func:`robust_ensemble` (hysteresis drift, b mismatch, seeds)
-        instead of the nominal plant.
-    weights : dict, optional
-        Term weights (default :data:`DEFAULT_WEIGHTS`; :data:`FEEDFORWARD_WEIGHTS` with
-        feedforward).
-    limits : RobustnessLimits, optional
-        Constraint limits (default :class:`RobustnessLimits`).
-    box : Box, optional
-        Default: ω_o and ω_c within a factor 3 of the paper heuristic (b0 within ±30 % of
-        the data-sheet value when ``tune_b0``).
-    tune_b0 : bool
-        Make b0 a decision variable too.
-    scenario : sim.scenario.Scenario, optional
-        Default: the paper's.
-    reference : LADRCDesign, optional
-        The reference design: normalization point of the cost (it costs ``sum(weights)``),
-        the fixed yardstick of the compensation term (its ideal loop), centre of the default
-        box, and source of the order, P-term variant, controller tuning and (fixed) b0.
-        Default: the paper heuristic :func:`adrc_design.paper.paper_design`.
-    plant : python-control LTI, optional
-        Plant of the frequency-domain constraints (default: the actuator's small-signal
-        model, :func:`sim.actuator.linearize_ss`).
-    seed : int
-        Noise seed of the cost (robust ensembles use ``seed`` .. ``seed + 7``).
-    aggregate : {"mean", "max"}
-        Ensemble aggregation in robust mode.
-    plants, seeds : sequence, optional
-        An explicit ensemble (overrides ``robust``).
-    feedforward : {None, "none", "exact", "preview", "td"}
-        Reference feedforward of every design (the loop, hence the margins, is unchanged).
-    td_bandwidth : float, optional
-        Tracking-differentiator bandwidth in rad/s (``feedforward="td"``; default 3 ω_o of
-        the reference design).
-    lookahead : int, optional
-        Preview samples (``feedforward="preview"``).
-    actuator : sim.actuator.PiezoParameters, optional
-        The case's true actuator (default the paper's).
-    hysteresis : sim.hysteresis.PreisachModel, optional
-        The case's true hysteresis (default the paper's).
-    frd_options : dict, optional
-        Nyquist options of a measured ``plant`` (see :func:`margin_constraints`).
+    case : adrc_design.case.Case
+        The case. Its design is the reference design: normalization point of the cost (it
+        costs ``sum(weights)``), the fixed yardstick of the compensation term (its ideal loop),
+        centre of the default box, and source of the order, P-term variant, controller tuning
+        and (unless tuned) b0. Its plant carries the frequency-domain constraints
+        (``case.plant_options`` the Nyquist counts of a measured one), its ``tuning``
+        (:class:`TuningSpec`; None: the defaults) the weights, limits, box and ensemble.
+    robust : bool, optional
+        Overrides ``case.tuning.robust``: average the cost over :func:`robust_ensemble`
+        (hysteresis drift, b mismatch, seeds) instead of the nominal plant.
+    feedforward : {"none", "exact", "preview", "td"}, optional
+        Overrides ``case.tuning.feedforward`` (the loop, hence the margins, is unchanged).
     population : PopulationSpec, optional
-        Tune over the stages of a sampled population (every stage's drift, actuator and noise
-        seed, as :func:`adrc_design.paper.population.spec.sample_stage` draws them; overrides
+        Tune over the stages of a sampled population (every stage's drift, model and noise
+        seed, as :func:`adrc_design.studies.population.spec.sample_stage` draws them; overrides
         ``robust``, ``plants`` and ``seeds``).
+    plants, seeds : sequence, optional
+        An explicit ensemble (overrides ``robust``; ``seeds`` default: the spec's seed).
 
     Returns
     -------
     TuningProblem
-    """
-    scenario = paper_scenario() if scenario is None else scenario
-    ref = paper_design() if reference is None else reference
-    if not isinstance(ref, LADRCDesign):
-        raise TypeError(f"reference must be an LADRCDesign, got {type(ref).__name__}")
-    order, p_on = ref.order, ref.p_on
-    ff = None if feedforward in (None, "none") else feedforward
-    if ff == "td" and td_bandwidth is None:
-        td_bandwidth = 3.0 * ref.wo
-    if box is None:
-        box = Box(wo=(ref.wo / 3, ref.wo * 3), wc=(ref.wc / 3, ref.wc * 3),
-                  b0=(ref.b0 * 0.7, ref.b0 * 1.3) if tune_b0 else None)
-    actuators = ()
-    if population is not None:
-        from .population.spec import sample_stage
 
-        nominal = paper_actuator() if actuator is None else actuator
+    Raises
+    ------
+    TypeError
+        ``case`` is not a :class:`~adrc_design.case.Case`.
+    ValueError
+        The case has no analysis plant or no time-domain model, or a bad option.
+    """
+    if not isinstance(case, Case):
+        raise TypeError(f"case must be an adrc_design.case.Case, got {type(case).__name__}")
+    if case.plant is None:
+        raise ValueError(f"the case {case.name!r} has no analysis plant for the tuner's "
+                         "frequency-domain constraints")
+    spec = TuningSpec() if case.tuning is None else case.tuning
+    ref = case.design
+    order, p_on = ref.order, ref.p_on
+    ff_name = spec.feedforward if feedforward is None else feedforward
+    if ff_name not in FEEDFORWARD_CHOICES:
+        raise ValueError(f"feedforward must be one of {list(FEEDFORWARD_CHOICES)}, got {ff_name!r}")
+    ff = None if ff_name == "none" else ff_name
+    td_bandwidth = spec.td_bandwidth if ff == "td" else None
+    if ff == "td" and td_bandwidth is None:
+        td_bandwidth = TD_BANDWIDTH_RATIO * ref.wo
+    lookahead = spec.lookahead if ff == "preview" else None
+    models = ()
+    if population is not None:
+        from ..population.spec import sample_stage
+
+        nominal = case.require_model()
         stages = [sample_stage(population, i) for i in range(population.n)]
         plants = tuple(st.plant_variation() for st in stages)
         seeds = tuple(st.noise_seed for st in stages)
-        actuators = tuple(st.actuator(nominal) for st in stages)
+        models = tuple(st.model(nominal) for st in stages)
     elif plants is None:
-        plants, seeds = robust_ensemble(seed) if robust else nominal_ensemble(seed)
+        use_robust = spec.robust if robust is None else robust
+        plants, seeds = robust_ensemble(spec.seed) if use_robust else nominal_ensemble(spec.seed)
     elif seeds is None:
-        seeds = (seed,)
-    cost = ScenarioCost(actuators=actuators, scenario=scenario, order=order, p_on=p_on, plants=tuple(plants),
-                        seeds=tuple(seeds), aggregate=aggregate, ideal_wc=ref.wc,
-                        controller_tuning=ref.controller_tuning, feedforward=ff,
-                        td_bandwidth=td_bandwidth, lookahead=lookahead, actuator=actuator,
-                        hysteresis=hysteresis)
-    limits = RobustnessLimits() if limits is None else limits
-    plant = linearize_ss(paper_actuator()) if plant is None else plant
-    freq = margin_constraints(plant, order=order, h=scenario.h, p_on=p_on,
-                              controller_tuning=ref.controller_tuning, frd_options=frd_options)
+        seeds = (spec.seed,)
+    cost = ScenarioCost(case=case, plants=tuple(plants), seeds=tuple(seeds),
+                        aggregate=spec.aggregate, models=models, feedforward=ff,
+                        td_bandwidth=td_bandwidth, lookahead=lookahead)
+    limits = spec.robustness_limits()
+    scenario = case.scenario
+    freq = margin_constraints(case.plant, order=order, h=case.h, p_on=p_on,
+                              controller_tuning=ref.controller_tuning,
+                              frd_options=dict(case.plant_options) or None)
 
     def values(wo: float, wc: float, b0: float) -> dict:
         # frequency domain from the margins, time domain from the cost's own simulations
         return {**freq(wo, wc, b0), **cost.time_domain_values(wo, wc, b0)}
 
+    aggregate = spec.aggregate
     mode = f"robust ({cost.ensemble_size} variations, {aggregate})" if cost.ensemble_size > 1 else "nominal"
     if population is not None:
         mode = f"population ({population.n} sampled stages, seed {population.seed}, {aggregate})"
     extra = "" if ff is None else f", feedforward {ff}"
     if ref.controller_tuning == "discrete":
         extra += ", exact discrete controller gains"
-    default_w = DEFAULT_WEIGHTS if ff is None else FEEDFORWARD_WEIGHTS
     return TuningProblem(
         terms=cost,
-        weights=dict(default_w if weights is None else weights),
-        box=box,
+        weights=spec.weights_for(ff_name),
+        box=spec.box_for(ref),
         reference=(ref.wo, ref.wc, ref.b0),
         constraints=limits.constraints(scenario.noise_amplitude),
         constraints_fn=values,
@@ -750,7 +853,7 @@ def held_out_check(problem: TuningProblem, result, *, plants: Sequence | None = 
     Parameters
     ----------
     problem : TuningProblem
-        A problem built by :func:`paper_problem` (its cost is a :class:`ScenarioCost`).
+        A problem built by :func:`tuning_problem` (its cost is a :class:`ScenarioCost`).
     result : TuningResult or TunedPoint
         A successful tuning of ``problem``, or the point :func:`reported_point` chose.
     plants, seeds : sequence, optional
@@ -827,7 +930,7 @@ def reported_point(problem: TuningProblem, result) -> TunedPoint | None:
     problem : TuningProblem
         The tuned problem.
     result : TuningResult
-        The outcome of :func:`adrc_design.tuning.tune`.
+        The outcome of :func:`adrc_design.studies.tuning.tune`.
 
     Returns
     -------
@@ -851,7 +954,7 @@ FIGURES = ("nominal", "disturbance", "max", "noise")
 
 @dataclass(frozen=True)
 class DesignFigures:
-    """The paper's figures and the robustness numbers of one design on the tune's scenario.
+    """The error figures and the robustness numbers of one design on the tune's scenario.
 
     Attributes
     ----------
@@ -932,23 +1035,21 @@ def _ratio(a: float, b: float) -> float:
     return a / b if (math.isfinite(a) and math.isfinite(b) and b > 0) else math.nan
 
 
-def compare_designs(problem: TuningProblem, point, *, plant=None) -> TuningComparison:
-    """The paper's figures of the reference (heuristic) design and of a tuned point.
+def compare_designs(problem: TuningProblem, point) -> TuningComparison:
+    """The error figures of the reference (heuristic) design and of a tuned point.
 
     Both are simulated on the problem's scenario with the nominal plant and the cost's first
     noise seed, with the cost's feedforward and controller tuning; the ``errors_vs_ideal``
     figures of BOTH are measured against the same fixed yardstick (the reference design's
     ideal loop, :meth:`ScenarioCost.yardstick`), the ``errors_vs_reference`` against ``r``.
-    The margins come from :func:`analysis.margins` on ``plant``.
+    The margins come from :func:`analysis.margins` on the case's analysis plant.
 
     Parameters
     ----------
     problem : TuningProblem
-        A problem built by :func:`paper_problem`.
+        A problem built by :func:`tuning_problem`.
     point : TunedPoint or TuningResult
         The tuned design (``wo``, ``wc``, ``b0`` attributes).
-    plant : python-control LTI, optional
-        Plant of the margins (default: the actuator's small-signal model).
 
     Returns
     -------
@@ -958,16 +1059,20 @@ def compare_designs(problem: TuningProblem, point, *, plant=None) -> TuningCompa
     ------
     TypeError
         The problem's cost is not a :class:`ScenarioCost`.
+    sim.closed_loop.SimulationDivergedError
+        One of the two designs diverges on the nominal plant.
     """
     cost = problem.terms
     if not isinstance(cost, ScenarioCost):
         raise TypeError("compare_designs needs a problem whose terms are a ScenarioCost")
-    plant = linearize_ss(paper_actuator()) if plant is None else plant
+    plant, options = cost.case.plant, cost.case.plant_options
     sc = cost.scenario
     designs = [cost.design(*problem.reference), cost.design(point.wo, point.wc, point.b0)]
-    batch = simulate_batch([cost.controller(d) for d in designs], scenario=sc,
-                           actuator=cost.actuator, hysteresis=cost.hysteresis,
-                           plants=[PlantVariation()], seeds=[cost.seeds[0]], u_bound=cost.u_bound)
+    rec = simulate_rows(cost.model, [cost.controller(d) for d in designs], scenario=sc,
+                        plants=[PlantVariation()], seeds=[cost.seeds[0]], u_bound=cost.u_bound)
+    if rec.diverged:
+        raise next(iter(rec.diverged.values()))
+    batch = rec.result
     yard = cost.yardstick()
     batch = dataclasses.replace(batch, y_ideal=np.vstack([yard, yard]),
                                 ideal_wc=np.full(2, cost.ideal_wc))
@@ -977,7 +1082,7 @@ def compare_designs(problem: TuningProblem, point, *, plant=None) -> TuningCompa
         if is_frd(plant):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # the report's margins carry the cautions
-                mg = plant_margins(d, plant)
+                mg = plant_margins(d, plant, **options)
         else:
             mg = margins(loops(d.controller_ss(), plant, frequency_scale=d.wc),
                          points_per_decade=100)
@@ -1006,22 +1111,7 @@ def compare_designs(problem: TuningProblem, point, *, plant=None) -> TuningCompa
 
 
 def _scenario_name(scenario) -> str:
-    """How a problem's description names its scenario."""
+    """How a problem's description names its scenario: after its reference's kind."""
     ref = getattr(scenario, "reference", None)
-    if isinstance(ref, PaperReference):
-        return "paper scenario"
     return f"{type(ref).__name__.removesuffix('Reference').lower() or 'custom'} scenario"
 
-
-class _ScenarioCostView:
-    """The simulation part of a :class:`ScenarioCost` with another actuator (one population
-    member's)."""
-
-    def __init__(self, cost, actuator):
-        self._cost, self.actuator = cost, actuator
-
-    def __getattr__(self, name):
-        return getattr(self._cost, name)
-
-    def _simulate(self, ctrls, plants, seeds):
-        return ScenarioCost._simulate(self, ctrls, plants, seeds)

@@ -966,7 +966,7 @@ def reference_maps(design: LADRCDesign, plant, feedforward: str = "none", *,
     if design.is_discrete:
         if not P.dt:
             P = control.c2d(P, h, "zoh")
-        elif abs(P.dt - h) > 1e-12 * h:
+        elif P.dt != h:  # where the plant meets the design: one sample time, exactly
             raise ValueError(f"plant sample time {P.dt!r} differs from the design's h = {h!r}")
     elif P.dt:
         raise ValueError("a continuous design needs a continuous plant (dt = 0)")

@@ -59,7 +59,7 @@ def test_paper_case(paper):
     assert paper.name == "paper" and paper.is_paper
     assert paper.design.to_dict() == paper_design(h=1e-8).to_dict()
     assert repr(paper.scenario) == repr(paper_scenario())
-    assert paper.model.hysteresis is not None and paper.model.u_max == 1.0
+    assert paper.model.hysteresis is not None and paper.model.actuator.u_max == 1.0
     bl = paper.build_baselines()
     # the rule builds the baselines for the case's design and model
     assert bl.wc == paper.design.wc and bl.hysteresis is paper.model.hysteresis

@@ -15,7 +15,6 @@ import pytest
 from adrc_design.cli import main
 from adrc_design.config import parse_config
 from adrc_design.paper import paper_case, paper_design
-from adrc_design.studies.simulation import PiezoModel
 from adrc_design.studies.population import (
     COLUMNS,
     Distribution,
@@ -46,7 +45,7 @@ CASE = paper_case()
 
 def _with_actuator(actuator, hysteresis=CASE.model.hysteresis):
     """The paper's case on another actuator (and hysteresis)."""
-    return CASE.replace(model=PiezoModel(actuator, hysteresis))
+    return CASE.replace(model=CASE.model.replace(actuator=actuator, hysteresis=hysteresis))
 
 
 def _equal_tables(a: dict, b: dict) -> None:

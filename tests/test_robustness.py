@@ -13,7 +13,7 @@ from adrc_design.case import Case
 from adrc_design.paper import paper_actuator, paper_case, paper_design, paper_scenario
 from adrc_design.paper.constants import ROBUSTNESS_SWEEPS
 from adrc_design.studies.robustness import RobustnessStudy, robustness_study
-from adrc_design.studies.simulation import CONTROLLER_NAMES, PiezoModel, make_controller
+from adrc_design.studies.simulation import CONTROLLER_NAMES, make_controller
 
 FIGS = ("nominal", "disturbance", "max", "noise")
 
@@ -92,7 +92,7 @@ def test_divergence_is_recorded_not_fatal():
     the time and signal of the diverging row and keeps the others."""
     case = paper_case()
     case = case.replace(scenario=paper_scenario(duration=30e-6),
-                        model=PiezoModel(paper_actuator(u_max=math.inf), case.model.hysteresis))
+                        model=case.model.replace(actuator=paper_actuator(u_max=math.inf)))
     st = robustness_study(case, controllers=("ladrc",), sweeps={"b_scale": (10.0,)})
     bad = st.run("ladrc", "b_scale", 10.0)
     good = st.run("ladrc", "b_scale", 1.0)

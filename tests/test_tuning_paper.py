@@ -7,7 +7,6 @@ import pytest
 
 from adrc_design.cli import main
 from adrc_design.paper import paper_case, paper_design, paper_scenario
-from adrc_design.studies.simulation import PiezoModel
 from adrc_design.studies.tuning import (
     Box,
     ScenarioCost,
@@ -74,7 +73,7 @@ def test_constraints_come_from_the_margins_of_the_discrete_design():
 @pytest.mark.slow
 def test_linear_plant_tuner_matches_an_independent_grid(short_case):
     """Hysteresis off: the tuner's optimum is at least as good as a fine grid evaluated here."""
-    linear = short_case.replace(model=PiezoModel(short_case.model.actuator, None))
+    linear = short_case.replace(model=short_case.model.replace(hysteresis=None))
     cost = ScenarioCost(case=linear)
     ref = (PAPER.wo, PAPER.wc, PAPER.b0)
     box = Box(wo=(ref[0] / 2, ref[0] * 2), wc=(ref[1] / 2, ref[1] * 2))

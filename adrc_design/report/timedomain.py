@@ -39,7 +39,6 @@ from adrc_design.studies.figures import (
 from adrc_design.studies.robustness import robustness_study
 from adrc_design.studies.simulation import (
     CONTROLLER_NAMES,
-    PiezoModel,
     gap_spike_pct,
     make_controller,
     simulate_one,
@@ -95,8 +94,9 @@ def _error_budget(design, scenario, model, simulated=None) -> dict:
             out[label] = simulated.errors_vs_ideal.nominal
             continue
         try:
-            res = simulate_one(PiezoModel(act, hyst), DiscreteLADRC.from_design(d), scenario=sc,
-                               ideal_wc=wc, ideal_order=order)
+            res = simulate_one(model.replace(actuator=act, hysteresis=hyst),
+                               DiscreteLADRC.from_design(d), scenario=sc, ideal_wc=wc,
+                               ideal_order=order)
         except SimulationDivergedError:
             out[label] = None
             continue

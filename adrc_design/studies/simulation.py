@@ -61,28 +61,22 @@ class PiezoModel:
             raise TypeError(f"actuator must be a sim.actuator.PiezoParameters, got "
                             f"{type(self.actuator).__name__}")
 
-    @property
-    def u_max(self) -> float:
-        """The amplifier limit in control units."""
-        return float(self.actuator.u_max)
-
-    @property
-    def key(self) -> tuple:
-        """What identifies the model within one study (rows sharing it run as one batch)."""
-        return (self.actuator, id(self.hysteresis))
-
-    def with_actuator(self, actuator: PiezoParameters) -> PiezoModel:
-        """The same hysteresis on another actuator (a sampled stage's).
+    def replace(self, **changes: Any) -> PiezoModel:
+        """A copy with ``changes`` (``actuator``, ``hysteresis``) applied.
 
         Parameters
         ----------
-        actuator : sim.actuator.PiezoParameters
+        **changes
+            New field values.
 
         Returns
         -------
         PiezoModel
         """
-        return PiezoModel(actuator, self.hysteresis)
+        unknown = set(changes) - {"actuator", "hysteresis"}
+        if unknown:
+            raise TypeError(f"unknown PiezoModel field(s): {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
 
 
 def _model(model) -> PiezoModel:

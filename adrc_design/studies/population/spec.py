@@ -30,10 +30,10 @@ more into a generator for the parameters (drawn in the order of :data:`PARAMETER
 stage's noise seed. Stage ``i`` is therefore a function of ``(seed, i)`` only: independent of
 ``n``, of the chunking and of the machine that draws it.
 
-The default distributions (:data:`DEFAULT_PARAMETERS`) are our choice for a production spread: density ``+-10 %`` (lognormal, within 0.7-1.4),
-loop shift ``N(0, 0.03)`` within ``+-0.1``, ``b`` ``+-10 %`` within 0.7-1.3, resonance and
-harmonic frequencies ``N(1, 0.03)`` within 0.9-1.1, harmonic damping ``+-30 %`` (lognormal,
-within 0.5-2).
+The default distributions (:data:`DEFAULT_PARAMETERS`) are our choice for a production spread:
+density ``+-10 %`` (lognormal, within 0.7-1.4), loop shift ``N(0, 0.03)`` within ``+-0.1``,
+``b`` ``+-10 %`` within 0.7-1.3, resonance and harmonic frequencies ``N(1, 0.03)`` within
+0.9-1.1, harmonic damping ``+-30 %`` (lognormal, within 0.5-2).
 """
 
 from __future__ import annotations
@@ -739,7 +739,7 @@ class StageParameters:
         -------
         PiezoModel
         """
-        return nominal.with_actuator(self.actuator(nominal.actuator))
+        return nominal.replace(actuator=self.actuator(nominal.actuator))
 
     def to_dict(self) -> dict:
         """Plain dict of the fields.

@@ -1,8 +1,8 @@
 """The result of a population run: the per-trajectory table, statistics, yield and ECDF plots.
 
 One row per (stage, design): the stage's parameters and noise seed, every error figure of
-:mod:`sim.metrics` against the ideal loop and against ``r`` (% of the amplitude, the paper's
-/0.7), the control figures, and whether (when, which signal) the run diverged.
+:mod:`sim.metrics` against the ideal loop and against ``r`` (% of the scenario's error scale),
+the control figures, and whether (when, which signal) the run diverged.
 
 Statistics (:meth:`PopulationResult.statistics`): per design and figure the percentiles p50,
 p95, p99 and the maximum over ALL stages, a diverged stage counting as ``+inf`` (a manufacturer

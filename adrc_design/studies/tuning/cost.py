@@ -625,7 +625,7 @@ class ScenarioCost:
         out = [np.full((len(ctrls), T), np.nan) for _ in range(3)]
         groups: dict = {}
         for k, m in enumerate(models):
-            groups.setdefault(m.key, (m, []))[1].append(k)
+            groups.setdefault((m.actuator, id(m.hysteresis)), (m, []))[1].append(k)
         for model, rows in groups.values():
             rec = simulate_rows(model, [ctrls[k] for k in rows], scenario=self.scenario,
                                 plants=[plants[k] for k in rows], seeds=[seeds[k] for k in rows],

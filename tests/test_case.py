@@ -65,6 +65,9 @@ def test_paper_case(paper):
     assert bl.wc == paper.design.wc and bl.hysteresis is paper.model.hysteresis
     assert bl.b_nom == paper.model.actuator.b
     assert paper_case(h=2e-8).scenario.h == 2e-8
+    d = paper.to_dict()
+    assert d["name"] == "paper" and d["is_paper"] is True and d["h"] == 1e-8
+    assert d["design"] == paper.design.to_dict() and d["notes"] == []
 
 
 def _response(plant, w):

@@ -65,6 +65,8 @@ from ._problem import Box, Constraint, TuningProblem
 
 __all__ = [
     "FEEDFORWARD_CHOICES",
+    "ROBUST_ENSEMBLE",
+    "HELD_OUT_ENSEMBLE",
     "RobustnessLimits",
     "TuningSpec",
     "ScenarioCost",

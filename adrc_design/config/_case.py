@@ -40,21 +40,17 @@ def time_domain_model(parsed: dict) -> tuple:
     return PiezoModel(paper_actuator(), paper_hysteresis()), (note,)
 
 
-def build_case(parsed: dict, *, source: str | None = None, given=(), population=None) -> Case:
+def build_case(parsed: dict, *, source: str | None = None, given=()) -> Case:
     """The case of the parsed tables.
 
     Parameters
     ----------
     parsed : dict
-        The tables parsed so far (``design``, ``plant``, ``scenario``; ``tune`` and
-        ``population`` when parsed).
+        The parsed tables (``design``, ``plant``, ``scenario``, ``tune``, ``population``).
     source : str, optional
         The file the tables come from (names the case).
     given : iterable of str
         The tables the file has (none of :data:`STAGE_TABLES`: the paper's case).
-    population : PopulationSpec, optional
-        Overrides the ``[population]`` table's spec (the table's own check passes its spec
-        before the table exists).
 
     Returns
     -------
@@ -65,8 +61,7 @@ def build_case(parsed: dict, *, source: str | None = None, given=(), population=
     plant_cfg = parsed["plant"]
     scenario = parsed["scenario"].scenario()
     is_paper = not any(t in given for t in STAGE_TABLES)
-    if population is None and "population" in parsed:
-        population = parsed["population"].spec
+    population = parsed["population"].spec if "population" in parsed else None
     options = {k: plant_cfg.params[k] for k in ("unstable_plant_poles", "plant_integrators")
                if k in plant_cfg.params}
     name = Path(source).stem if source else ("paper" if is_paper else "case")

@@ -38,10 +38,9 @@ class Case:
     plant : control.LTI or control.FrequencyResponseData, optional
         The plant the loop is analysed on (margins, the tuner's frequency-domain constraints);
         None: the case has no frequency-domain model.
-    model : object, optional
-        The time-domain model of the plant the simulations run on (today
-        :class:`adrc_design.studies.simulation.PiezoModel`); None: the case has none, and every
-        simulation of it says so.
+    model : sim.models.LTIModel or sim.models.PiezoModel, optional
+        The time-domain model of the plant the simulations run on; None: the case has none, and
+        every simulation of it says so.
     baselines : callable, optional
         The rule that builds the comparison's baseline controllers: ``baselines(case)`` returns
         an :class:`adrc_design.baselines.Baselines` for ``case.design`` on ``case.model``.

@@ -116,8 +116,7 @@ def test_no_generic_entry_point_has_a_default_case():
              (robustness.run_controllers, "model"), (cost.tuning_problem, "case"),
              (cost.ScenarioCost, "case"), (spec.population_case, "case"),
              (engine.simulate_stages, "case"), (engine.run_population, "case"),
-             (simulation.simulate_rows, "model"), (simulation.simulate_rows, "scenario"),
-             (simulation.simulate_one, "model"), (figures.plot_reference, "scenario"),
+             (simulation.make_controller, "design"), (figures.plot_reference, "scenario"),
              (figures.plot_error_and_control, "order"), (figures.plot_error_comparison, "order")]
     for fn, name in entry:
         p = inspect.signature(fn).parameters[name]

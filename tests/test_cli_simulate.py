@@ -9,6 +9,7 @@ import pytest
 from adrc_design.cli import main
 from adrc_design.paper import paper_design, paper_scenario
 from adrc_design.paper import paper_actuator, paper_hysteresis
+from sim.models import PiezoModel
 
 KEYS = ("nominal", "disturbance", "max", "noise")
 
@@ -37,7 +38,9 @@ def test_json_default_is_the_paper_run(capsys):
     design = paper_design(h=1e-8)
     assert d["design"]["wo"] == pytest.approx(design.wo)
     assert d["design"]["wc"] == pytest.approx(design.wc)
-    m = compute_metrics(simulate(DiscreteLADRC.from_design(design), actuator=paper_actuator(), hysteresis=paper_hysteresis(), scenario=paper_scenario()), paper_scenario(), design.wc)
+    m = compute_metrics(simulate(DiscreteLADRC.from_design(design), scenario=paper_scenario(),
+                                 model=PiezoModel(paper_actuator(), paper_hysteresis())),
+                        paper_scenario(), design.wc)
     assert d["errors_vs_ideal_pct"]["nominal"] == pytest.approx(m.errors_vs_ideal.nominal,
                                                                 rel=1e-12)
     assert d["u_rms"] == pytest.approx(m.u_rms, rel=1e-12)

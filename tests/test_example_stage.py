@@ -19,6 +19,7 @@ from adrc_design.config import ConfigError, load_config, parse_config
 from adrc_design.identify import identify_forc, identify_frd, identify_step
 from adrc_design.measured import load_forc, load_frd, load_step
 from adrc_design.report.frequency import design_margins
+from sim.models import PiezoModel
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "your-stage"
@@ -73,8 +74,8 @@ def test_example_time_domain_pieces_run():
     sc = cfg.table("scenario").scenario().replace(duration=4e-4, input_disturbance=(),
                                                   feedback_noise_windows=())
     d = cfg.design
-    r = simulate(DiscreteLADRC.from_design(d), scenario=sc, actuator=cfg.plant.actuator(),
-                 hysteresis=cfg.plant.hysteresis(), ideal_wc=d.wc)
+    r = simulate(DiscreteLADRC.from_design(d), scenario=sc,
+                 model=PiezoModel(cfg.plant.actuator(), cfg.plant.hysteresis()), ideal_wc=d.wc)
     m = compute_metrics(r, sc)
     assert np.max(np.abs(r.y)) == pytest.approx(0.5, rel=0.02)
     assert m.errors_vs_ideal.nominal < 0.05  # % of the amplitude, away from the turnarounds

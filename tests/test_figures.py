@@ -12,6 +12,7 @@ from adrc_design.studies.figures import (
     plot_reference,
 )
 from adrc_design.studies.simulation import make_controller
+from sim.models import PiezoModel
 
 DESIGN = paper_design(h=1e-8)
 
@@ -21,7 +22,8 @@ def run():
     from sim.closed_loop import simulate
 
     sc = paper_scenario()
-    return sc, simulate(make_controller("ladrc", DESIGN), scenario=sc, actuator=paper_actuator(), hysteresis=paper_hysteresis())
+    return sc, simulate(make_controller("ladrc", DESIGN), scenario=sc,
+                        model=PiezoModel(paper_actuator(), paper_hysteresis()))
 
 
 def _linear_residual(u, y):

@@ -17,6 +17,7 @@ import pytest
 
 from adrc_design.paper import paper_actuator, paper_design, paper_hysteresis, paper_scenario
 from analysis import ideal_plant, loops, margins
+from sim.models import PiezoModel
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
 
@@ -78,8 +79,8 @@ def test_error_figures_of_the_paper_scenario():
 
     d = paper_design(h=1e-8)
     sc = paper_scenario()
-    res = simulate(DiscreteLADRC.from_design(d), scenario=sc, actuator=paper_actuator(),
-                   hysteresis=paper_hysteresis())
+    res = simulate(DiscreteLADRC.from_design(d), scenario=sc,
+                   model=PiezoModel(paper_actuator(), paper_hysteresis()))
     m = compute_metrics(res, sc, d.wc, order=d.order)
     for fig in ("nominal", "disturbance", "noise"):
         assert _same(_numbers(_row(fig)[0])[0], getattr(m.errors_vs_ideal, fig)), fig
@@ -96,8 +97,8 @@ def test_feedforward_table():
     d = paper_design(h=1e-8)
     sc = paper_scenario()
     for label, source in (("no feedforward", None), ("exact (analytic derivatives)", "exact")):
-        res = simulate(DiscreteLADRC.from_design(d, source), scenario=sc, actuator=paper_actuator(),
-                       hysteresis=paper_hysteresis(), ideal_wc=d.wc)
+        res = simulate(DiscreteLADRC.from_design(d, source), scenario=sc,
+                       model=PiezoModel(paper_actuator(), paper_hysteresis()), ideal_wc=d.wc)
         m = compute_metrics(res, sc)
         cells = _row(label)
         for i, fig in enumerate(("nominal", "disturbance", "max", "noise")):

@@ -10,6 +10,7 @@ from adrc_design.paper import paper_design
 from adrc_design.report import SECTIONS, build_report
 from adrc_design.paper import paper_actuator
 from adrc_design.paper import paper_hysteresis
+from sim.models import PiezoModel
 
 SHORT = {"duration": 100e-6, "hysteresis_scales": [1.2], "hysteresis_shifts": [0.05],
          "b_scales": [1.3]}
@@ -110,7 +111,8 @@ def test_section_short_scenario(tmp_path):
     s = json.loads(res.summary_json.read_text())["timedomain"]
     sc = cfg.table("scenario").scenario()
     d = paper_design(h=1e-8)
-    m = compute_metrics(simulate(DiscreteLADRC.from_design(d), scenario=sc, actuator=paper_actuator(), hysteresis=paper_hysteresis()), sc, d.wc)
+    m = compute_metrics(simulate(DiscreteLADRC.from_design(d), scenario=sc,
+                                 model=PiezoModel(paper_actuator(), paper_hysteresis())), sc, d.wc)
     assert s["ladrc"]["errors_vs_ideal_pct"]["nominal"] == pytest.approx(
         m.errors_vs_ideal.nominal, rel=1e-12)
     # the noise windows (300-425 us) lie outside a 100 us run: reported as not measured

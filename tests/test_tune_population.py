@@ -11,7 +11,7 @@ from adrc_design.config import parse_config
 from adrc_design.studies.population.spec import sample_stage
 from adrc_design.studies.tuning import tuning_problem
 from sim.closed_loop import simulate
-from sim.controllers import DiscreteLADRC
+from sim.models import PiezoModel
 
 
 def test_population_ensemble_is_the_sampled_stages():
@@ -37,9 +37,9 @@ def test_population_ensemble_is_the_sampled_stages():
     nominal = cfg.case.model
     for st, m in zip(stages, cost.models):
         assert m.actuator == st.actuator(nominal.actuator) and m.hysteresis is nominal.hysteresis
-        res = simulate(ctrl, scenario=sc, actuator=st.actuator(nominal.actuator),
-                       hysteresis=nominal.hysteresis, plant=st.plant_variation(),
-                       seed=st.noise_seed)
+        res = simulate(ctrl, scenario=sc,
+                       model=PiezoModel(st.actuator(nominal.actuator), nominal.hysteresis),
+                       plant=st.plant_variation(), seed=st.noise_seed)
         vals.append(np.mean((res.r - res.y)[mask] ** 2) / sc.amplitude ** 2)
     assert terms["tracking"][0] == pytest.approx(np.mean(vals), rel=1e-12)
 

@@ -34,6 +34,7 @@ from adrc_design.studies.tuning import (
 from sim.closed_loop import PlantVariation, simulate
 from sim.controllers import DiscreteLADRC
 from sim.metrics import ideal_closed_loop
+from sim.models import PiezoModel
 
 PAPER = paper_design(h=1e-8)
 
@@ -59,7 +60,7 @@ def test_compensation_is_measured_against_one_fixed_ideal_loop(short):
     mask = short.window_masks()["nominal"] | short.window_masks()["disturbance"]
     for i, wc in enumerate(wcs):
         res = simulate(DiscreteLADRC.from_design(PAPER.replace(wc=float(wc))), scenario=short,
-                       actuator=paper_actuator(), hysteresis=paper_hysteresis())
+                       model=PiezoModel(paper_actuator(), paper_hysteresis()))
         want = np.mean((y_ref - res.y)[mask] ** 2) / 0.7**2
         assert t["compensation"][i] == pytest.approx(want, rel=1e-12)
         # the time-domain values: peak |u| and the saturated fraction of the same run
@@ -74,8 +75,8 @@ def test_time_domain_values_take_the_worst_member_and_reuse_the_simulation(short
     t = cost(np.array([PAPER.wo]), np.array([PAPER.wc]), np.array([PAPER.b0]))
     peaks = []
     for p, seed in zip(plants, (0, 1)):
-        res = simulate(DiscreteLADRC.from_design(PAPER), scenario=short, actuator=paper_actuator(),
-                       hysteresis=paper_hysteresis(), plant=p, seed=seed)
+        res = simulate(DiscreteLADRC.from_design(PAPER), scenario=short,
+                       model=PiezoModel(paper_actuator(), paper_hysteresis()), plant=p, seed=seed)
         peaks.append(np.max(np.abs(res.u)))
     assert t["u_peak"][0] == pytest.approx(max(peaks), rel=1e-15)
     vals = cost.time_domain_values(PAPER.wo, PAPER.wc, PAPER.b0)
@@ -156,7 +157,7 @@ def test_compare_designs_lists_every_figure_against_one_yardstick(short):
         assert d[who]["ms"] > 1 and d[who]["b_ratio_stable"][0] < 1 < d[who]["b_ratio_stable"][1]
     # both measured against the heuristic's ideal loop: recompute the tuned nominal figure
     res = simulate(DiscreteLADRC.from_design(PAPER.replace(wo=pt.wo)), scenario=short,
-                   actuator=paper_actuator(), hysteresis=paper_hysteresis())
+                   model=PiezoModel(paper_actuator(), paper_hysteresis()))
     y_ref = ideal_closed_loop(short.reference_samples(), PAPER.wc, short.h, 2)
     nominal = short.window_masks()["nominal"]
     want = 100 * np.max(np.abs(y_ref - res.y)[nominal]) / 0.7

@@ -243,8 +243,8 @@ def run(args) -> int:
 
     from adrc_design.paper import paper_case
     from adrc_design.paper.results import PAPER_VALUES, paper_comparison
-    from adrc_design.studies.simulation import gap_spike_pct, make_controller, simulate_one
-    from sim.closed_loop import SimulationDivergedError
+    from adrc_design.studies.simulation import gap_spike_pct, make_controller
+    from sim.closed_loop import SimulationDivergedError, simulate
     from sim.metrics import compute_metrics
 
     if args.seed < 0:
@@ -296,9 +296,9 @@ def run(args) -> int:
     try:
         # the ideal loop a sampled loop reproduces: interpolated reference (continuous gains)
         # or the reference held over each sample (exact discrete gains)
-        res = simulate_one(case.model, controller, scenario=scenario, plant=plant,
-                           ideal_wc=float(design.wc), ideal_order=design.order,
-                           ideal_hold="zoh" if design.controller_tuning == "discrete" else "foh")
+        res = simulate(controller, scenario=scenario, model=case.model, plant=plant,
+                       ideal_wc=float(design.wc), ideal_order=design.order,
+                       ideal_hold="zoh" if design.controller_tuning == "discrete" else "foh")
     except SimulationDivergedError as exc:
         print(f"adrc-design simulate: error: {exc}", file=sys.stderr)
         if args.json:

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from sim.models import PiezoModel
+
 from adrc_design.case import Case
 from adrc_design.paper.baselines import baseline_rule
 from adrc_design.paper.plant import paper_actuator, paper_hysteresis
-from adrc_design.studies.simulation import PiezoModel
 
 from ._fields import DEFAULT_H
 

@@ -73,7 +73,7 @@ def baseline_rule(case) -> Baselines:
     ----------
     case : adrc_design.case.Case
         A case whose time-domain model is an
-        :class:`adrc_design.studies.simulation.PiezoModel`.
+        :class:`sim.models.PiezoModel`.
 
     Returns
     -------

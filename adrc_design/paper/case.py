@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from sim.actuator import linearize_ss
+from sim.models import PiezoModel
 
 from adrc_design.case import Case
 from adrc_design.studies.population.spec import DEFAULT_DESIGNS, DEFAULT_N, PopulationSpec
-from adrc_design.studies.simulation import PiezoModel
 from adrc_design.studies.tuning.cost import TuningSpec
 
 from . import constants as C

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 
-from sim.closed_loop import PlantVariation, SimulationDivergedError
+from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate, simulate_batch
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics, compute_metrics_batch
 
@@ -41,8 +41,6 @@ from adrc_design.studies.simulation import (
     CONTROLLER_NAMES,
     gap_spike_pct,
     make_controller,
-    simulate_one,
-    simulate_rows,
 )
 from adrc_design.report._html import esc, fmt, table
 
@@ -58,12 +56,13 @@ def _simulate_all(names, ctrls, plants, scenario, model, wc, order):
     """Per controller: (BatchResult or None, [Metrics], error message or None)."""
     out = {}
     for name in names:
-        rec = simulate_rows(model, [ctrls[name]] * len(plants), scenario=scenario,
-                            plants=plants, ideal_wc=wc, ideal_order=order)
-        if rec.diverged:
-            out[name] = (None, None, str(rec.diverged[min(rec.diverged)]))
+        res = simulate_batch([ctrls[name]] * len(plants), scenario=scenario, model=model,
+                             plants=plants, ideal_wc=wc, ideal_order=order,
+                             on_divergence="record")
+        if res.diverged.any():
+            out[name] = (None, None, str(next(e for e in res.divergence if e is not None)))
             continue
-        out[name] = (rec.result, compute_metrics_batch(rec.result, scenario), None)
+        out[name] = (res, compute_metrics_batch(res, scenario), None)
     return out
 
 
@@ -94,9 +93,9 @@ def _error_budget(design, scenario, model, simulated=None) -> dict:
             out[label] = simulated.errors_vs_ideal.nominal
             continue
         try:
-            res = simulate_one(model.replace(actuator=act, hysteresis=hyst),
-                               DiscreteLADRC.from_design(d), scenario=sc, ideal_wc=wc,
-                               ideal_order=order)
+            res = simulate(DiscreteLADRC.from_design(d), scenario=sc,
+                           model=model.replace(actuator=act, hysteresis=hyst), ideal_wc=wc,
+                           ideal_order=order)
         except SimulationDivergedError:
             out[label] = None
             continue
@@ -202,8 +201,8 @@ def _feedforward_runs(design, scenario, model, plain=None) -> dict:
         kw = {"td_bandwidth": TD_BANDWIDTH_RATIO * float(design.wo)} if src == "td" else {}
         try:
             ctrl = DiscreteLADRC.from_design(design, None if src == "none" else src, **kw)
-            res = simulate_one(model, ctrl, scenario=scenario, ideal_wc=float(design.wc),
-                               ideal_order=int(design.order))
+            res = simulate(ctrl, scenario=scenario, model=model, ideal_wc=float(design.wc),
+                           ideal_order=int(design.order))
             out[src] = compute_metrics(res, scenario)
         except (SimulationDivergedError, ValueError) as exc:
             out[src] = str(exc)

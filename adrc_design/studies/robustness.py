@@ -19,8 +19,8 @@ One-parameter sweeps (each through the nominal plant), e.g.:
 ``b_scale``
     The actuator gain ``b = K/m`` scaled (``b0`` unchanged: 0.7 ... 1.3 is ±30 % mismatch).
 
-Every controller runs as one batch per kind (:func:`~adrc_design.studies.simulation.simulate_rows`,
-numba threads over the rows) with the same noise seed; figures are those of :mod:`sim.metrics`
+Every controller runs as one batch per kind (:func:`sim.closed_loop.simulate_batch` on the
+case's model, numba threads over the rows) with the same noise seed; figures are those of :mod:`sim.metrics`
 (compensation error against the ideal loop ``wc^n/(s + wc)^n r`` by default, in % of the
 scenario's error scale). A row whose simulation diverges is recorded as diverged (time and
 signal), not dropped silently. Progress goes to stderr; Ctrl-C stops between batch chunks.
@@ -35,12 +35,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sim.closed_loop import PlantVariation
+from sim.closed_loop import PlantVariation, simulate_batch
 from sim.metrics import compute_metrics_batch
 
 from adrc_design.case import Case
 
-from .simulation import CONTROLLER_NAMES, make_controller, simulate_rows
+from .simulation import CONTROLLER_NAMES, make_controller
 
 __all__ = [
     "STUDY_CONTROLLERS",
@@ -83,7 +83,7 @@ def run_controllers(controllers, plants, *, scenario, model, wc: float, order: i
         ``{name: sim controller}``.
     plants : sequence of PlantVariation
     scenario : sim.scenario.Scenario
-    model : PiezoModel
+    model : sim.models.LTIModel or sim.models.PiezoModel
         The nominal time-domain model the variations apply to.
     wc : float
         Bandwidth of the ideal loop of the error figures.
@@ -103,16 +103,17 @@ def run_controllers(controllers, plants, *, scenario, model, wc: float, order: i
     out: dict = {}
     for name, ctrl in controllers.items():
         say(f"{name}: {len(plants)} plant variation(s)")
-        rec = simulate_rows(model, [ctrl] * len(plants), scenario=scenario, plants=plants,
-                            seeds=None if seed is None else [seed], chunk=16, ideal_wc=wc,
-                            ideal_order=order)
-        for i, exc in sorted(rec.diverged.items()):
+        res = simulate_batch([ctrl] * len(plants), scenario=scenario, model=model, plants=plants,
+                             seeds=None if seed is None else [seed], chunk=16, ideal_wc=wc,
+                             ideal_order=order, on_divergence="record")
+        for i, m in enumerate(compute_metrics_batch(res, scenario)):
+            exc = res.divergence[i]
+            if exc is None:
+                out[(name, i)] = m
+                continue
             out[(name, i)] = exc
             say(f"{name}: plant {plants[i]} diverged at t = {exc.time * 1e6:.3f} us "
                 f"({exc.signal})")
-        if rec.result is not None:
-            for i, m in zip(rec.rows, compute_metrics_batch(rec.result, scenario)):
-                out[(name, i)] = m
     return out
 
 

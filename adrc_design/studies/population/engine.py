@@ -3,9 +3,9 @@
 Work is split into chunks of consecutive stages. :func:`simulate_stages` runs one chunk: it
 draws the stages (:func:`~adrc_design.studies.population.spec.sample_stage`), groups those that
 share an actuator (the resonance and harmonic factors) and simulates each group and
-controller kind as one batch (:func:`~adrc_design.studies.simulation.simulate_rows`), in
-sub-batches bounded in memory (:data:`MAX_ROWS_BYTES`). A row that diverges is recorded (time,
-signal); the other rows of its batch are kept. Every row equals its one-by-one run,
+controller kind as one batch (:func:`sim.closed_loop.simulate_batch`), in sub-batches bounded
+in memory (:data:`MAX_ROWS_BYTES`). A row that diverges is recorded (time, signal); the other
+rows of its batch are kept (``on_divergence="record"``). Every row equals its one-by-one run,
 so the table does not depend on the engine, the workers or the chunk size.
 
 Engines (:func:`parse_engine`):
@@ -39,10 +39,10 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.closed_loop import simulate_batch
 from sim.controllers import DiscreteLADRC
 from sim.metrics import WINDOW_NAMES, compute_metrics_batch, ideal_closed_loop
 
-from ..simulation import simulate_rows
 from .spec import FIGURES, PARAMETERS, PopulationCase, PopulationSpec, sample_stage
 from .study import COLUMNS, PopulationResult, concat_columns
 
@@ -130,21 +130,17 @@ class _Traces:
 
 def _run_rows(case: PopulationCase, model, rows: list, out: list) -> None:
     """Simulate ``rows`` [(stage, design)] on one model; a diverging row is recorded alone."""
-    rec = simulate_rows(model, [case.controllers[d] for _, d in rows], scenario=case.scenario,
-                        plants=[s.plant_variation() for s, _ in rows],
-                        seeds=[s.noise_seed for s, _ in rows], chunk=len(rows))
-    for i, exc in rec.diverged.items():
-        stage, design = rows[i]
-        out.append(_record(stage, design, exc=exc))
-    if rec.result is None:
-        return
-    kept = [rows[i] for i in rec.rows]
-    res = rec.result
-    wcs = np.array([case.ideal_wc[d] for _, d in kept])
+    res = simulate_batch([case.controllers[d] for _, d in rows], scenario=case.scenario,
+                         model=model, plants=[s.plant_variation() for s, _ in rows],
+                         seeds=[s.noise_seed for s, _ in rows], chunk=len(rows),
+                         on_divergence="record")
+    wcs = np.array([case.ideal_wc[d] for _, d in rows])
     traces = _Traces(y=res.y, r=res.r, u=res.u, u_applied=res.u_applied, ideal_wc=wcs,
                      y_ideal=np.stack([_ideal(case.scenario, float(w), case.order) for w in wcs]))
-    for (stage, design), m in zip(kept, compute_metrics_batch(traces, case.scenario)):
-        out.append(_record(stage, design, metrics=m))
+    for (stage, design), m, exc in zip(rows, compute_metrics_batch(traces, case.scenario),
+                                       res.divergence):
+        out.append(_record(stage, design, exc=exc) if exc is not None
+                   else _record(stage, design, metrics=m))
 
 
 def simulate_stages(case: PopulationCase, start: int, stop: int, *,

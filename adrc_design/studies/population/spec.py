@@ -50,13 +50,12 @@ import numpy as np
 from sim.actuator import PiezoParameters
 from sim.closed_loop import PlantVariation
 from sim.controllers import DiscreteLADRC
+from sim.models import PiezoModel
 from sim.scenario import Scenario
 
 from adrc_design.baselines import BASELINE_NAMES
 from adrc_design.case import Case
 from adrc_design.design import LADRCDesign
-
-from ..simulation import PiezoModel
 
 __all__ = [
     "DEFAULT_DESIGNS",
@@ -732,7 +731,7 @@ class StageParameters:
 
         Parameters
         ----------
-        nominal : PiezoModel
+        nominal : sim.models.PiezoModel
             The case's model.
 
         Returns
@@ -814,7 +813,7 @@ class PopulationCase:
         The case's discrete LADRC design (row ``"ladrc"``; the baselines are built for it).
     tuned : LADRCDesign or None
         The tuned design (row ``"tuned"``).
-    model : PiezoModel
+    model : sim.models.PiezoModel
         The nominal time-domain model (the stages scale its actuator and drift its hysteresis;
         the inverse feedforward keeps it); its hysteresis None for a plant without.
     scenario : sim.scenario.Scenario

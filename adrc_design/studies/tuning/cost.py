@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analysis import loops, margins
-from sim.closed_loop import PlantVariation
+from sim.closed_loop import PlantVariation, simulate_batch
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics_batch, ideal_closed_loop
 
@@ -60,7 +60,6 @@ from adrc_design.case import Case
 from adrc_design.design import TD_BANDWIDTH_RATIO, LADRCDesign
 from adrc_design.specdesign import is_frd, plant_margins
 
-from ..simulation import simulate_rows
 from ._problem import Box, Constraint, TuningProblem
 
 __all__ = [
@@ -619,25 +618,17 @@ class ScenarioCost:
     def _simulate(self, ctrls, plants, seeds, models=None):
         """Simulate rows; a diverged row gets NaN outputs instead of aborting the batch.
 
-        ``models`` gives each row's time-domain model (a sampled population); rows sharing
-        one run as one batch, and the outputs come back in row order.
+        ``models`` gives each row's time-domain model (a sampled population; default the
+        case's for every row).
         """
-        T = self.scenario.n_steps
-        models = [self.model] * len(ctrls) if models is None else list(models)
-        out = [np.full((len(ctrls), T), np.nan) for _ in range(3)]
-        groups: dict = {}
-        for k, m in enumerate(models):
-            groups.setdefault((m.actuator, id(m.hysteresis)), (m, []))[1].append(k)
-        for model, rows in groups.values():
-            rec = simulate_rows(model, [ctrls[k] for k in rows], scenario=self.scenario,
-                                plants=[plants[k] for k in rows], seeds=[seeds[k] for k in rows],
-                                chunk=self.chunk, u_bound=self.u_bound)
-            if rec.result is None:
-                continue
-            kept = [rows[i] for i in rec.rows]
-            for dst, src in zip(out, (rec.result.y, rec.result.u, rec.result.u_applied)):
-                dst[kept] = src
-        return tuple(out)
+        res = simulate_batch(ctrls, scenario=self.scenario,
+                             model=self.model if models is None else list(models),
+                             plants=plants, seeds=seeds, chunk=self.chunk, u_bound=self.u_bound,
+                             on_divergence="record")
+        out = tuple(np.array(a, dtype=float) for a in (res.y, res.u, res.u_applied))
+        for a in out:
+            a[res.diverged] = np.nan  # the whole row: a diverged design costs infinity
+        return out
 
     def time_domain_values(self, wo: float, wc: float, b0: float) -> dict[str, float]:
         """``u_peak`` and ``saturated_fraction`` of one design (worst ensemble member).
@@ -1070,11 +1061,8 @@ def compare_designs(problem: TuningProblem, point) -> TuningComparison:
     plant, options = cost.case.plant, cost.case.plant_options
     sc = cost.scenario
     designs = [cost.design(*problem.reference), cost.design(point.wo, point.wc, point.b0)]
-    rec = simulate_rows(cost.model, [cost.controller(d) for d in designs], scenario=sc,
-                        plants=[PlantVariation()], seeds=[cost.seeds[0]], u_bound=cost.u_bound)
-    if rec.diverged:
-        raise next(iter(rec.diverged.values()))
-    batch = rec.result
+    batch = simulate_batch([cost.controller(d) for d in designs], scenario=sc, model=cost.model,
+                           plants=[PlantVariation()], seeds=[cost.seeds[0]], u_bound=cost.u_bound)
     yard = cost.yardstick()
     batch = dataclasses.replace(batch, y_ideal=np.vstack([yard, yard]),
                                 ideal_wc=np.full(2, cost.ideal_wc))

@@ -15,6 +15,20 @@ wrote: ``--wo``, ``design.wo``) instead of overflowing, hanging or returning wro
   lag it (the usual rule is wo = 3 ... 10 wc; Gao 2003).
 * **gains**: ``wo^(n+1)``, ``wc^n`` and ``wc^n / b0`` within 1e-250 ... 1e250. Every derived
   number must stay a finite, normal double with room for the products the analysis forms.
+* **a plant's transfer function**: denominator degree at most :data:`MAX_TF_DEGREE` (20).
+  Polynomial coefficients in double precision do not determine the roots of a higher degree
+  (Wilkinson's polynomial of degree 20 is the classic example: a relative change of 1e-10 in
+  one coefficient moves its roots into the complex plane), so the closed-loop verdict of such a
+  plant cannot be decided; and the analysis' cost grows as the cube of the states. A plant of
+  higher order is given as a measured frequency response instead.
+* **preview lookahead**: 1 ... :data:`MAX_LOOKAHEAD` (32) samples. The central differences of
+  order n need ``ceil(n / 2)`` samples; longer stencils add delay to the reference path and
+  their exact weights cost seconds to derive beyond.
+* **Preisach thresholds**: at most :data:`MAX_PREISACH_THRESHOLDS` (400), whether configured or
+  identified from FORCs: the operator updates ``N (N + 1) / 2`` relays (80,200) every sample.
+
+Every refusal prints the value the caller gave (:func:`shown`) with enough digits to tell it
+from the limit it breaks.
 """
 
 from __future__ import annotations
@@ -30,7 +44,12 @@ __all__ = [
     "MIN_WC_OVER_WO",
     "MAX_WC_OVER_WO",
     "GAIN_EXPONENT_LIMIT",
+    "MAX_TF_DEGREE",
+    "MAX_LOOKAHEAD",
+    "MAX_PREISACH_THRESHOLDS",
     "check_design_numbers",
+    "check_tf_degree",
+    "shown",
 ]
 
 #: largest plant order the toolkit designs for
@@ -43,6 +62,75 @@ MIN_WC_OVER_WO = 1e-3
 MAX_WC_OVER_WO = 10.0
 #: decimal exponent bound of the derived gains
 GAIN_EXPONENT_LIMIT = 250.0
+#: highest denominator degree of a plant given as a transfer function
+MAX_TF_DEGREE = 20
+#: longest preview (samples) of the central-difference feedforward
+MAX_LOOKAHEAD = 32
+#: most relay thresholds of a Preisach operator
+MAX_PREISACH_THRESHOLDS = 400
+
+
+def shown(value, *limits, digits: int = 3) -> str:
+    """``value`` as a refusal prints it: distinguishable from every limit it is compared to.
+
+    Parameters
+    ----------
+    value : int or float
+        The caller's value.
+    *limits : float
+        The limits the message prints beside it (``:g``).
+    digits : int, optional
+        Significant digits to start from.
+
+    Returns
+    -------
+    str
+        ``f"{value:.{d}g}"`` with the fewest digits ``d >= digits`` that print differently from
+        every limit (up to 17, the round trip of a double); an integer of more than 20 digits
+        as its first 12 digits and its length.
+
+    Examples
+    --------
+    >>> shown(9.99999e-16, 1e-15)
+    '9.99999e-16'
+    >>> shown(2.5, 2.0)
+    '2.5'
+    """
+    if isinstance(value, int) and not isinstance(value, bool):
+        text = str(value)
+        return text if len(text) <= 20 else f"{text[:12]}... ({len(text.lstrip('-'))} digits)"
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        return repr(value)
+    for d in range(digits, 18):
+        text = f"{v:.{d}g}"
+        if v in limits or all(text != f"{lim:.{d}g}" for lim in limits):
+            return text
+    return repr(v)
+
+
+def check_tf_degree(num_len: int, den_len: int, num_name: str, den_name: str) -> None:
+    """Refuse a transfer function of more than :data:`MAX_TF_DEGREE` before any work.
+
+    Parameters
+    ----------
+    num_len, den_len : int
+        Numbers of coefficients of the numerator and the denominator.
+    num_name, den_name : str
+        How the caller names them (``"--plant-tf NUM"``, ``"plant.den"``).
+
+    Raises
+    ------
+    InvalidParameterError
+        The denominator's (or the numerator's) degree is above :data:`MAX_TF_DEGREE`.
+    """
+    for name, n in ((den_name, den_len), (num_name, num_len)):
+        if n - 1 > MAX_TF_DEGREE:
+            raise InvalidParameterError(
+                f"{name} has {n:,} coefficients (degree {n - 1:,}): a transfer function of "
+                f"degree at most {MAX_TF_DEGREE} is analysed (its coefficients do not determine "
+                "the roots of a higher degree; give a measured frequency response instead)")
 
 
 def _name(names: dict, key: str) -> str:
@@ -78,13 +166,13 @@ def check_design_numbers(order: int, b0: float, wo: float, wc: float, h: float |
     if order > MAX_ORDER:
         raise InvalidParameterError(
             f"{_name(names, 'order')} must be an int in [1, {MAX_ORDER}] (the symbolic "
-            f"derivation and the stability verdict do not scale beyond), got {order}")
+            f"derivation and the stability verdict do not scale beyond), got {shown(order)}")
     ratio = wc / wo
     if not MIN_WC_OVER_WO <= ratio <= MAX_WC_OVER_WO:
         raise InvalidParameterError(
             f"{_name(names, 'wc')} / {_name(names, 'wo')} must be in [{MIN_WC_OVER_WO:g}, "
             f"{MAX_WC_OVER_WO:g}] (k = wo/wc between 0.1 and 1000), got "
-            f"{ratio:.3g} (wc = {wc:.6g}, wo = {wo:.6g})")
+            f"{shown(ratio, MIN_WC_OVER_WO, MAX_WC_OVER_WO)} (wc = {wc:.6g}, wo = {wo:.6g})")
     lim = GAIN_EXPONENT_LIMIT
     for what, given, log10 in (
             (f"wo^{order + 1}", f"{_name(names, 'wo')} = {wo:.6g}", (order + 1) * math.log10(wo)),
@@ -92,8 +180,10 @@ def check_design_numbers(order: int, b0: float, wo: float, wc: float, h: float |
             (f"wc^{order} / |b0|", f"{_name(names, 'wc')} = {wc:.6g} and {_name(names, 'b0')} = "
              f"{b0:.6g}", order * math.log10(wc) - math.log10(abs(b0)))):
         if not -lim <= log10 <= lim:
+            exp = (f"1e{log10:.0f}" if abs(round(log10)) != lim
+                   else f"10^{shown(log10, lim, -lim, digits=4)}")
             raise InvalidParameterError(
-                f"{given} make the gain {what} = 1e{log10:.0f}, outside 1e-{lim:.0f} ... "
+                f"{given} make the gain {what} = {exp}, outside 1e-{lim:.0f} ... "
                 f"1e{lim:.0f} (every gain must be a finite double)")
     if h is not None:
         x = wo * h
@@ -101,4 +191,4 @@ def check_design_numbers(order: int, b0: float, wo: float, wc: float, h: float |
             raise InvalidParameterError(
                 f"{_name(names, 'wo')} * {_name(names, 'h')} must be in [{MIN_WO_H:g}, "
                 f"{MAX_WO_H:g}] (observer poles exp(-wo h) between 0.14 and 1 - 1e-15), got "
-                f"{x:.3g} (wo = {wo:.6g} rad/s, h = {h:.6g} s)")
+                f"{shown(x, MIN_WO_H, MAX_WO_H)} (wo = {wo:.6g} rad/s, h = {h:.6g} s)")

@@ -35,24 +35,39 @@ Scenario (reference) file (:func:`load_scenario_file`): ``t`` (s, uniformly spac
 ``r`` (reference units) and optionally ``d_in`` (input disturbance, control units) and ``d_out``
 (output disturbance, reference units).
 
+Limits
+------
+Only a regular file is read (a FIFO, a device or a directory is refused at once), of at most
+:data:`adrc_design.inputs.MAX_DATA_BYTES` (64 MiB), and its data rows are counted before any
+cell is parsed: at most :data:`analysis.reliability.MAX_FRD_POINTS` (100,000) rows of a
+frequency response, :data:`MAX_STEP_POINTS` (1,000,000) of a step response,
+:data:`MAX_FORC_POINTS` of FORCs (every curve on a grid of
+:data:`adrc_design.limits.MAX_PREISACH_THRESHOLDS` thresholds, which also bounds the grid) and
+:data:`MAX_SCENARIO_POINTS` of a scenario. A cell is a plain decimal number: ``1_000`` and
+other Python literals are not.
+
 Errors
 ------
 A malformed file raises :class:`MeasuredDataError` (a ``ValueError``) whose one-line message
-names the file, the row (the line number in the file, counting from 1) and the column: a
-missing column, a non-numeric, NaN or infinite cell, unsorted or duplicate frequencies or
-times, a negative or zero frequency, a gap in a scenario's time column, or fewer rows than
+starts with the file's name and names the row (the line number in the file, counting from 1)
+and the column: a file that is not a regular file or is too large, too many rows, a missing
+column, a non-numeric, NaN or infinite cell, unsorted or duplicate frequencies or times, a
+negative or zero frequency, a gap in a scenario's time column, or fewer rows than
 :data:`MIN_FRD_POINTS` / :data:`MIN_STEP_POINTS` / :data:`MIN_SCENARIO_POINTS`.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import re
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from .errors import InvalidParameterError
+from .inputs import MAX_DATA_BYTES, InputFileError, read_input_file
+from .limits import MAX_PREISACH_THRESHOLDS
 
 __all__ = [
     "MeasuredDataError",
@@ -69,6 +84,9 @@ __all__ = [
     "MIN_STEP_POINTS",
     "MIN_SCENARIO_POINTS",
     "TIME_STEP_RTOL",
+    "MAX_STEP_POINTS",
+    "MAX_FORC_POINTS",
+    "MAX_SCENARIO_POINTS",
 ]
 
 #: fewest rows of a frequency-response file (the Nyquist closure needs 4 measured points)
@@ -77,18 +95,37 @@ MIN_FRD_POINTS = 4
 MIN_STEP_POINTS = 8
 #: fewest rows of a scenario file
 MIN_SCENARIO_POINTS = 2
+#: most rows of a step-response file
+MAX_STEP_POINTS = 1_000_000
+#: most rows of a FORC file: every curve of the largest grid the toolkit identifies
+#: (:data:`adrc_design.limits.MAX_PREISACH_THRESHOLDS` thresholds N: N (N + 3) / 2 points)
+MAX_FORC_POINTS = MAX_PREISACH_THRESHOLDS * (MAX_PREISACH_THRESHOLDS + 3) // 2
+#: most rows of a scenario file (the longest scenario the configuration takes, in samples)
+MAX_SCENARIO_POINTS = 20_000_000
 #: a scenario file's time steps may differ from their median by this fraction (print round-off);
 #: a larger step is a gap
 TIME_STEP_RTOL = 1e-3
 
 
-class MeasuredDataError(InvalidParameterError):
+class MeasuredDataError(InputFileError):
     """A measured-data file is malformed; the message names the file, row and column."""
 
 
+#: a CSV number: ASCII decimal with an optional exponent, or inf / nan (refused as not finite)
+_CSV_NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf(?:inity)?|nan)",
+                         re.IGNORECASE | re.ASCII)
+
+
 # --------------------------------------------------------------------------------------
-def read_csv_columns(path, required, optional=(), *, alternatives=()):
+def read_csv_columns(path, required, optional=(), *, alternatives=(), max_rows=None,
+                     what="a data file"):
     """Read named numeric columns of a CSV file.
+
+    The file is read by :func:`adrc_design.inputs.read_input_file` (a regular file of at most
+    :data:`~adrc_design.inputs.MAX_DATA_BYTES`), and its data rows are counted against
+    ``max_rows`` before any cell is parsed. A cell is a plain decimal number (``1.5``,
+    ``-2e-3``; ``inf`` and ``nan`` are read and refused as not finite): Python's other
+    literals (``1_000``, non-ASCII digits) are not CSV numbers.
 
     Parameters
     ----------
@@ -101,6 +138,10 @@ def read_csv_columns(path, required, optional=(), *, alternatives=()):
     alternatives : sequence of sequence of str, optional
         Groups of which exactly one column must be present (e.g. ``("freq_hz",
         "omega_rad_s")``); the first present one is read.
+    max_rows : int, optional
+        The most data rows the file may have (default: no count limit besides the size).
+    what : str, optional
+        What the file holds, for the row-limit message (``"a frequency response"``).
 
     Returns
     -------
@@ -112,38 +153,44 @@ def read_csv_columns(path, required, optional=(), *, alternatives=()):
     Raises
     ------
     MeasuredDataError
-        The file cannot be read, has no header, lacks a column, or a cell that is read is
-        empty, not a number, NaN or infinite (naming the file, line and column).
+        The file cannot be read (not a regular file, too large), has no header, has more
+        than ``max_rows`` data rows, lacks a column, or a cell that is read is empty, not a
+        number, NaN or infinite (naming the file, line and column).
     """
-    p = Path(path)
-    name = str(p)
+    name = os.fspath(path)
     try:
-        text = p.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise MeasuredDataError(f"{name}: cannot read the file ({exc.strerror})") from None
+        raw_bytes = read_input_file(name, max_bytes=MAX_DATA_BYTES, what="a data file")
+    except InputFileError as exc:
+        raise MeasuredDataError(str(exc), name) from None
+    try:
+        text = raw_bytes.decode("utf-8-sig")
     except UnicodeDecodeError:
-        raise MeasuredDataError(f"{name}: not a UTF-8 text file") from None
+        raise MeasuredDataError(f"{name}: not a UTF-8 text file", name) from None
+    del raw_bytes
     header = None
     rows, lines = [], []
     for lineno, raw in enumerate(text.splitlines(), start=1):
         s = raw.strip()
         if not s or s.startswith("#"):
             continue
-        cells = [c.strip() for c in s.split(",")]
         if header is None:
-            header = [c.strip('"').strip("'") for c in cells]
+            header = [c.strip().strip('"').strip("'") for c in s.split(",")]
             header_line = lineno
             continue
-        rows.append(cells)
+        if max_rows is not None and len(rows) >= max_rows:
+            raise MeasuredDataError(f"{name}: more than {max_rows:,} data rows (line {lineno}); "
+                                    f"{what} has at most {max_rows:,}", name)
+        rows.append(s)
         lines.append(lineno)
+    del text
     if header is None:
         raise MeasuredDataError(f"{name}: no header row (expected column names such as "
-                                f"{', '.join(required) or ', '.join(alternatives[0])})")
+                                f"{', '.join(required) or ', '.join(alternatives[0])})", name)
     index = {}
     for i, col in enumerate(header):
         if col in index:
             raise MeasuredDataError(f"{name}, line {header_line}: column {col!r} appears twice "
-                                    "in the header")
+                                    "in the header", name)
         index[col] = i
     wanted = list(required)
     for group in alternatives:
@@ -151,32 +198,34 @@ def read_csv_columns(path, required, optional=(), *, alternatives=()):
         if not present:
             raise MeasuredDataError(f"{name}, line {header_line}: missing column: one of "
                                     f"{', '.join(map(repr, group))} is needed (header: "
-                                    f"{', '.join(header)})")
+                                    f"{', '.join(header)})", name)
         if len(present) > 1:
             raise MeasuredDataError(f"{name}, line {header_line}: columns "
                                     f"{', '.join(map(repr, present))} are alternatives: give "
-                                    "one of them")
+                                    "one of them", name)
         wanted.append(present[0])
     for col in required:
         if col not in index:
             raise MeasuredDataError(f"{name}, line {header_line}: missing column {col!r} "
-                                    f"(header: {', '.join(header)})")
+                                    f"(header: {', '.join(header)})", name)
     wanted += [c for c in optional if c in index]
     out = {c: np.empty(len(rows)) for c in wanted}
-    for r, (cells, lineno) in enumerate(zip(rows, lines)):
+    number = _CSV_NUMBER.fullmatch
+    for r, (row, lineno) in enumerate(zip(rows, lines)):
+        cells = row.split(",")
         for c in wanted:
             j = index[c]
-            cell = cells[j] if j < len(cells) else ""
+            cell = cells[j].strip() if j < len(cells) else ""
             if cell == "":
-                raise MeasuredDataError(f"{name}, line {lineno}, column {c!r}: empty cell")
-            try:
-                v = float(cell)
-            except ValueError:
+                raise MeasuredDataError(f"{name}, line {lineno}, column {c!r}: empty cell", name)
+            if number(cell) is None:
+                why = (" (digit separators are not CSV numbers)" if "_" in cell else "")
                 raise MeasuredDataError(f"{name}, line {lineno}, column {c!r}: not a number: "
-                                        f"{cell!r}") from None
+                                        f"{cell!r}{why}", name)
+            v = float(cell)
             if not math.isfinite(v):
                 raise MeasuredDataError(f"{name}, line {lineno}, column {c!r}: {cell!r} is not "
-                                        "finite")
+                                        "finite", name)
             out[c][r] = v
     return out, np.asarray(lines, dtype=int)
 
@@ -304,9 +353,12 @@ def load_frd(path) -> MeasuredFRD:
         response, or fewer than :data:`MIN_FRD_POINTS` rows; the message names the file, line
         and column.
     """
-    name = str(path)
+    from analysis.reliability import MAX_FRD_POINTS
+
+    name = os.fspath(path)
     cols, lines = read_csv_columns(path, (), ("re", "im", "mag", "mag_db", "phase_deg"),
-                                   alternatives=(("freq_hz", "omega_rad_s"),))
+                                   alternatives=(("freq_hz", "omega_rad_s"),),
+                                   max_rows=MAX_FRD_POINTS, what="a frequency response")
     _check_rows(name, lines.size, MIN_FRD_POINTS, "a frequency response")
     if "freq_hz" in cols:
         fcol, unit, w = "freq_hz", "Hz", 2 * math.pi * cols["freq_hz"]
@@ -439,8 +491,9 @@ def load_step(path) -> StepResponse:
         A missing column, a bad cell, times not strictly increasing, or fewer than
         :data:`MIN_STEP_POINTS` rows (naming the file, line and column).
     """
-    name = str(path)
-    cols, lines = read_csv_columns(path, ("t", "u", "y"))
+    name = os.fspath(path)
+    cols, lines = read_csv_columns(path, ("t", "u", "y"), max_rows=MAX_STEP_POINTS,
+                                   what="a step response")
     _check_rows(name, lines.size, MIN_STEP_POINTS, "a step response")
     _check_increasing(name, cols["t"], lines, "t", "time", "s")
     return StepResponse(t=cols["t"], u=cols["u"], y=cols["y"], source=name, lines=lines)
@@ -532,8 +585,10 @@ def load_forc(path) -> ForcMeasurement:
         grid of inputs, a curve lacking a grid point below its reversal input, or fewer than
         two curves (naming the file and line, or the curve).
     """
-    name = str(path)
-    cols, lines = read_csv_columns(path, ("alpha", "beta", "y"))
+    name = os.fspath(path)
+    cols, lines = read_csv_columns(path, ("alpha", "beta", "y"), max_rows=MAX_FORC_POINTS,
+                                   what=f"a FORC file (at most {MAX_PREISACH_THRESHOLDS} "
+                                        "thresholds)")
     a, b, y = cols["alpha"], cols["beta"], cols["y"]
     if lines.size < 5:
         raise MeasuredDataError(f"{name}: {lines.size} data row(s); FORCs need at least two "
@@ -553,6 +608,11 @@ def load_forc(path) -> ForcMeasurement:
     if n < 2:
         raise MeasuredDataError(f"{name}: the beta column has {grid.size} distinct value(s); "
                                 "FORCs need a grid of at least 3 inputs")
+    if n > MAX_PREISACH_THRESHOLDS:  # before the (n, n + 1) table is allocated
+        raise MeasuredDataError(f"{name}: the beta column has {grid.size:,} distinct values, a "
+                                f"grid of {n:,} thresholds; at most {MAX_PREISACH_THRESHOLDS} "
+                                "thresholds are identified (the largest Preisach operator the "
+                                "simulation takes)")
     f = np.full((n, n + 1), np.nan)
     seen = {}
     for k in range(lines.size):
@@ -644,8 +704,9 @@ def load_scenario_file(path) -> ScenarioFile:
         than :data:`TIME_STEP_RTOL` away from the median step), or fewer than
         :data:`MIN_SCENARIO_POINTS` rows (naming the file, line and column).
     """
-    name = str(path)
-    cols, lines = read_csv_columns(path, ("t", "r"), ("d_in", "d_out"))
+    name = os.fspath(path)
+    cols, lines = read_csv_columns(path, ("t", "r"), ("d_in", "d_out"),
+                                   max_rows=MAX_SCENARIO_POINTS, what="a scenario file")
     _check_rows(name, lines.size, MIN_SCENARIO_POINTS, "a scenario")
     t = cols["t"]
     _check_increasing(name, t, lines, "t", "time", "s")

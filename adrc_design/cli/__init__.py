@@ -134,7 +134,10 @@ def build_parser() -> argparse.ArgumentParser:
         mod = importlib.import_module(modname)
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        # the options naming input files: a refusal of the file names the option (main)
+        files = tuple((a.dest, a.option_strings[0]) for a in p._actions
+                      if a.metavar == "FILE" and a.option_strings)
+        p.set_defaults(_run=mod.run, _file_options=files)
     return parser
 
 
@@ -154,12 +157,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     interrupts = _Interrupts()
     command = "adrc-design"
+    args = None
     try:
-        with interrupts:
+        with interrupts, _GuardedStdout():
             # the verbs' imports run inside the handler too: a Ctrl-C there is an interrupt
             args = build_parser().parse_args(argv)
             command = f"adrc-design {args.command}"
             status = int(args._run(args) or 0)
+            # a stdout that cannot take the output (a full disk, /dev/full) fails here at the
+            # latest, while the error can still be reported
+            sys.stdout.flush()
         if interrupts.count:
             raise KeyboardInterrupt
         return status
@@ -167,20 +174,95 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
-        # the reader closed the pipe (`adrc-design margins | head`): its choice, not an error;
-        # point stdout at devnull so that the interpreter's final flush stays quiet
-        import os
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        # the reader closed the pipe (`adrc-design margins | head`): its choice, not an error
+        _silence_stdout()
         return 0
+    except _StdoutFailed as exc:
+        err = exc.__cause__
+        print(f"{command}: error: cannot write the output to stdout "
+              f"({getattr(err, 'strerror', None) or err})", file=sys.stderr)
+        _silence_stdout()
+        return EXIT_FAILURE
     except Exception as exc:
         code = next((c for cls, c in _exit_codes() if isinstance(exc, cls)), None)
         if code is None:
             raise
         # one line, naming the parameter (the library's messages do)
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        msg = _with_file_option(msg, args)
         print(f"{command}: error: {msg}", file=sys.stderr)
         return code
+
+
+def _with_file_option(msg: str, args) -> str:
+    """A message that starts with a file given on the command line, preceded by its option
+    (``--plant-frd data.csv, line 3, ...``): the readers name the file, the verb its option."""
+    import os
+
+    for dest, option in getattr(args, "_file_options", ()):
+        value = getattr(args, dest, None)
+        if not isinstance(value, str) or not value:
+            continue
+        for name in dict.fromkeys((value, os.path.normpath(value))):
+            if msg.startswith(name) and msg[len(name):len(name) + 1] in (" ", ",", ":"):
+                return f"{option} {msg}"
+    return msg
+
+
+class _StdoutFailed(Exception):
+    """Writing to stdout failed (its OSError is the cause)."""
+
+
+class _Stream:
+    """stdout as the verbs see it: a failed write (a full disk, /dev/full) raises
+    :class:`_StdoutFailed`, which :func:`main` reports in one line; a closed pipe stays a
+    ``BrokenPipeError``."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise _StdoutFailed from exc
+
+    def flush(self):
+        try:
+            return self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise _StdoutFailed from exc
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+class _GuardedStdout:
+    """Installs :class:`_Stream` over ``sys.stdout`` for the verb's run."""
+
+    def __enter__(self):
+        self._old = sys.stdout
+        if sys.stdout is not None:
+            sys.stdout = _Stream(sys.stdout)
+        return self
+
+    def __exit__(self, *exc):
+        sys.stdout = self._old
+        return False
+
+
+def _silence_stdout() -> None:
+    """Point stdout at devnull so that the interpreter's final flush stays quiet."""
+    import os
+
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # not a file descriptor (captured output)
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

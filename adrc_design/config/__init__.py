@@ -58,6 +58,7 @@ from __future__ import annotations
 import contextvars
 import functools
 import math
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,13 +77,22 @@ from sim.hysteresis import PreisachModel
 from adrc_design.design import LADRCDesign
 from adrc_design.errors import ConfigError
 from adrc_design.identify import identify_forc, identify_frd
+from adrc_design.inputs import MAX_CONFIG_BYTES, InputFileError, read_input_file
 from adrc_design.measured import load_forc, load_frd
 from adrc_design.paper import constants as paper_constants
 from adrc_design.paper.design import paper_design
 from adrc_design.paper.plant import paper_actuator
 
 from ._case import build_case
-from ._fields import DEFAULT_H, check_keys, get_bool, get_number, get_number_list, get_str
+from ._fields import (
+    DEFAULT_H,
+    check_integer_size,
+    check_keys,
+    get_bool,
+    get_number,
+    get_number_list,
+    get_str,
+)
 from .population import parse_population
 from .scenario import parse_scenario
 from .tune import parse_tune
@@ -668,6 +678,7 @@ def parse_config(data: Mapping, source: str | None = None, *, base_dir=None) -> 
     where = f" in {source}" if source else ""
     if not isinstance(data, Mapping):
         raise ConfigError(f"configuration must be a table of tables{where}")
+    _check_document(data, where)
     for name, val in data.items():
         if name not in TABLES:
             raise ConfigError(
@@ -694,21 +705,87 @@ def parse_config(data: Mapping, source: str | None = None, *, base_dir=None) -> 
 def load_config(path) -> Config:
     """Read and validate a TOML configuration file.
 
+    The file is read by :func:`adrc_design.inputs.read_input_file`: a regular file of at most
+    :data:`~adrc_design.inputs.MAX_CONFIG_BYTES` (a FIFO, a device or a directory is refused
+    at once). A number the file writes but a double cannot hold (``1e400``, ``1e-400``), an
+    integer beyond 64 bits and tables or arrays nested deeper than :data:`MAX_NESTING` are
+    refused naming their key path, before any table is parsed.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+
+    Returns
+    -------
+    Config
+
     Raises
     ------
     ConfigError
-        Missing or unreadable file, TOML syntax error, or invalid content.
+        Missing, unreadable, oversized or not a regular file (the message starts with the
+        file's name), TOML syntax error, or invalid content.
     """
-    p = Path(path)
+    name = os.fspath(path)
     try:
-        text = p.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"cannot read config file {str(p)!r}: {exc.strerror}") from None
+        text = read_input_file(name, max_bytes=MAX_CONFIG_BYTES, what="a case file")
+    except InputFileError as exc:
+        raise ConfigError(str(exc)) from None
     try:
-        data = tomllib.loads(text.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"config file {str(p)!r} is not valid TOML: {exc}") from None
-    return parse_config(data, source=str(p))
+        data = tomllib.loads(text.decode("utf-8"), parse_float=_toml_float)
+    except UnicodeDecodeError:
+        raise ConfigError(f"{name}: not valid TOML (not UTF-8 text)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{name}: not valid TOML ({exc})") from None
+    except RecursionError:
+        # the parser recurses per level: far deeper than MAX_NESTING, refused the same way
+        raise ConfigError(f"{name}: arrays or tables nested deeper than {MAX_NESTING} levels"
+                          ) from None
+    return parse_config(data, source=name)
+
+
+#: deepest nesting of tables and arrays in a case file (the format's own deepest values, the
+#: pairs of [scenario] events and [plant.simulation.hysteresis] keys, lie 3 levels down)
+MAX_NESTING = 16
+
+
+@dataclass(frozen=True)
+class _Unrepresentable:
+    """A TOML float literal a double cannot hold; refused with its key path."""
+
+    text: str
+    what: str
+
+
+def _toml_float(text: str):
+    v = float(text)
+    digits = text.lower().split("e")[0]
+    if math.isinf(v) and "inf" not in text:
+        return _Unrepresentable(text, "overflows a double (the largest is 1.8e308)")
+    if v == 0 and any(c in "123456789" for c in digits):
+        return _Unrepresentable(text, "underflows a double to 0 (the smallest is 4.9e-324)")
+    return v
+
+
+def _check_document(obj, where: str, path: str = "", depth: int = 0) -> None:
+    """Refuse what no table parser could hold, naming the key path: nesting deeper than
+    :data:`MAX_NESTING`, integers beyond 64 bits, floats a double cannot hold (in the
+    document's order; the recursion stops at :data:`MAX_NESTING`)."""
+    if depth > MAX_NESTING:
+        raise ConfigError(f"{path}: arrays or tables nested deeper than {MAX_NESTING} levels"
+                          f"{where}")
+    table = isinstance(obj, Mapping)
+    for k, v in (obj.items() if table else enumerate(obj)):
+        sub = (f"{path}.{k}" if path else str(k)) if table else f"{path}[{k}]"
+        if isinstance(v, (Mapping, list)):
+            _check_document(v, where, sub, depth + 1)
+        elif isinstance(v, _Unrepresentable):
+            raise ConfigError(f"{sub} = {v.text} {v.what}{where}")
+        elif isinstance(v, int) and not isinstance(v, bool):
+            try:
+                check_integer_size(sub, v)
+            except ConfigError as exc:
+                raise ConfigError(f"{exc}{where}") from None
 
 
 def default_config() -> Config:

@@ -51,6 +51,7 @@ handing out a number.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -58,6 +59,7 @@ import numpy as np
 
 from ._validation import check_int
 from .errors import AdrcDesignError, InvalidParameterError
+from .limits import MAX_ORDER as _LIMITS_MAX_ORDER
 from .measured import ForcMeasurement, MeasuredFRD, StepResponse
 
 __all__ = [
@@ -84,6 +86,10 @@ __all__ = [
     "STEP_CORRECTION_TARGET",
     "STEP_UNCERTAINTY_BOUND",
     "STEP_RESIDUAL_BOUND",
+    "DEAD_TIME_NOISE_FACTOR",
+    "DEAD_TIME_SHARE",
+    "DEAD_TIME_LEVEL",
+    "DEAD_TIME_SCAN",
     "FORC_RESIDUAL_BOUND",
     "FORC_NEGATIVE_BOUND",
     "NNLS_MAX_THRESHOLDS",
@@ -119,6 +125,14 @@ STEP_CORRECTION_TARGET = 0.1
 STEP_UNCERTAINTY_BOUND = 0.1
 #: largest RMS residual of the step fit, relative to the largest ``|y - y0|`` in the window
 STEP_RESIDUAL_BOUND = 0.05
+#: the output is at rest while within this many standard deviations of its noise before the
+#: input changes (the dead-time check of :func:`identify_step`)
+DEAD_TIME_NOISE_FACTOR = 5.0
+#: a dead time is reported when it is at least this share of the time the output takes to
+#: reach :data:`DEAD_TIME_LEVEL` of its largest excursion
+DEAD_TIME_SHARE = 0.05
+#: the level (fraction of the largest excursion) the dead-time check times the rise to
+DEAD_TIME_LEVEL = 0.05
 #: largest RMS FORC residual relative to the output span that is trusted
 FORC_RESIDUAL_BOUND = 0.02
 #: largest fraction of the density's mass that may be negative (and set to zero) when the grid
@@ -126,8 +140,9 @@ FORC_RESIDUAL_BOUND = 0.02
 FORC_NEGATIVE_BOUND = 0.05
 #: largest grid fitted by non-negative least squares (its matrix has N (N + 1) / 2 columns)
 NNLS_MAX_THRESHOLDS = 60
-#: largest order identified
-MAX_ORDER = 8
+#: largest order identified: the largest the toolkit designs for
+#: (:data:`adrc_design.limits.MAX_ORDER`)
+MAX_ORDER = _LIMITS_MAX_ORDER
 
 
 class UntrustedIdentificationError(AdrcDesignError):
@@ -572,6 +587,9 @@ class StepIdentification(_Trust):
         The file the data came from.
     window_given : bool
         Whether the window was given.
+    dead_time_s : float or None
+        The dead time the response shows when the fit cannot be trusted and the output stays
+        at rest after the input changes (beyond ``delay``), else None: give it as ``delay``.
     """
 
     order: int
@@ -588,6 +606,7 @@ class StepIdentification(_Trust):
     reasons: tuple = ()
     source: str | None = None
     window_given: bool = False
+    dead_time_s: float | None = None
 
     what = "the identification from the step response"
 
@@ -604,6 +623,7 @@ class StepIdentification(_Trust):
                 "residual_bound": STEP_RESIDUAL_BOUND, "b_uncertainty": self.b_uncertainty,
                 "delay_s": self.delay_s, "correction": self.correction,
                 "input_change": self.input_change, "slope": self.slope,
+                "dead_time_s": self.dead_time_s,
                 "trusted": self.trusted, "reasons": list(self.reasons)}
 
 
@@ -650,12 +670,79 @@ def identify_step(step, *, order: int | None = None, window=None, delay: float =
     ValueError
         ``order`` out of range, ``window`` not ``start < end``, ``delay`` negative, the input
         never changes or the output never moves.
+
+    Notes
+    -----
+    An untrusted fit whose output stays at rest after the input changes (a dead time the
+    series does not model, :func:`_dead_time`) is fitted again with delays from half to twice
+    that estimate (:data:`DEAD_TIME_SCAN` of them, then refined); when one of those fits is
+    trusted, the one reason names that delay (``dead_time_s``; the fit's other failures
+    follow from the dead time), else the first reason gives the estimate. The result returned
+    is always the fit with the given ``delay``, untrusted.
     """
     data = _as_step(step)
     order = _check_order(order)
     delay = float(delay)
     if not (math.isfinite(delay) and delay >= 0):
         raise InvalidParameterError(f"delay must be finite and >= 0 (s), got {delay!r}")
+    res = _identify_step(data, order, window, delay, fit_delay)
+    if res.trusted or res.dead_time_s is None:
+        return res
+    d0 = res.dead_time_s
+    best = _best_delay(lambda d: _identify_step(data, order, window, delay + d, fit_delay),
+                       d0)
+    if best is None:
+        return res
+    d, fit = best
+    why = (f"the output stays at rest for about {delay + d:.3g} s after the input changes: a "
+           "dead time the early-time series does not model; with it as the delay the fit is "
+           f"trusted (n = {fit.order}, b = {fit.b:.4g})")
+    # the other reasons describe a fit over the dead time: this one replaces them
+    return dataclasses.replace(res, reasons=(why,), dead_time_s=delay + d)
+
+
+#: delays tried (then refined) when a step response shows a dead time
+DEAD_TIME_SCAN = 31
+
+
+def _best_delay(fit_at, d0):
+    """``(d, fit)``: a delay in ``[d0 / 2, 2 d0]`` whose fit is trusted (the smallest residual
+    of the scan, among the trusted fits when there are any, refined), or None."""
+    from scipy.optimize import minimize_scalar
+
+    grid = np.linspace(0.5 * d0, 2.0 * d0, DEAD_TIME_SCAN)
+
+    def cost(r):
+        return r.residual if r.residual is not None and math.isfinite(r.residual) else math.inf
+
+    seen = {}
+
+    def fit(d):
+        d = float(d)
+        if d not in seen:
+            seen[d] = fit_at(d)
+        return seen[d]
+
+    fits = [fit(d) for d in grid]
+    costs = np.array([cost(r) if r.trusted else math.inf for r in fits])
+    if not np.isfinite(costs).any():
+        costs = np.array([cost(r) for r in fits])
+    i = int(np.argmin(costs))
+    if not math.isfinite(costs[i]):
+        return None
+    step = grid[1] - grid[0]
+    minimize_scalar(lambda d: cost(fit(d)), bounds=(max(grid[i] - step, 0.0), grid[i] + step),
+                    method="bounded", options={"xatol": 1e-3 * step, "maxiter": 20})
+    trusted = [(cost(r), d) for d, r in seen.items() if r.trusted]
+    if not trusted:
+        return None
+    d = min(trusted)[1]
+    return d, seen[d]
+
+
+def _identify_step(data, order, window, delay, fit_delay) -> StepIdentification:
+    """:func:`identify_step` on checked arguments, with the dead-time estimate of an untrusted
+    fit (:func:`_dead_time`)."""
     t, u, y = np.asarray(data.t), np.asarray(data.u), np.asarray(data.y)
     name = data.source or "step response"
     du_all = u - u[0]
@@ -741,9 +828,11 @@ def identify_step(step, *, order: int | None = None, window=None, delay: float =
         main = abs(b * cols[ib][end])
         corr = float(abs(sum(coef[j] * cols[j][end] for j in range(ib + 1, len(cols))))
                      / max(main, 1e-300))
+        peak = float(np.max(np.abs(dy[sel])))
+        # an output still at rest in the whole window (a dead time) fits nothing
+        residual = float(np.sqrt(np.mean(r * r))) / peak if peak > 0 else math.inf
         return {"b": b, "unc": float(2.0 * se[ib] / abs(b)) if b != 0 else math.inf,
-                "corr": corr, "residual": float(np.sqrt(np.mean(r * r))
-                                                / np.max(np.abs(dy[sel]))),
+                "corr": corr, "residual": residual,
                 "delay": float(-coef[0] / b) if fit_delay and b != 0 and n >= 2 else None,
                 "window": (float(a), float(e))}, pts
 
@@ -766,12 +855,14 @@ def identify_step(step, *, order: int | None = None, window=None, delay: float =
         w_end = w1 if window is not None else t_max
         reasons.append(f"{points} sample(s) in the window {t0 if window is None else w0:.6g} to "
                        f"{w_end:.6g} s, a fit needs at least {MIN_WINDOW_POINTS}")
+        dead = _dead_time(t, y, k0, t0, dy, dmax, n, reasons)
         return StepIdentification(order=n, b=None, window_s=(t0 if window is None else w0,
                                                              w_end),
                                   points=points, residual=None, b_uncertainty=None,
                                   delay_s=None, correction=None, input_change=scale_u,
                                   slope=slope, trusted=False, reasons=tuple(reasons),
-                                  source=data.source, window_given=window is not None)
+                                  source=data.source, window_given=window is not None,
+                                  dead_time_s=dead)
     if best["residual"] > STEP_RESIDUAL_BOUND:
         reasons.append(f"the fit residual {best['residual']:.3g} exceeds the bound "
                        f"{STEP_RESIDUAL_BOUND:g}")
@@ -782,12 +873,47 @@ def identify_step(step, *, order: int | None = None, window=None, delay: float =
     if window is not None and best["corr"] > 2 * STEP_CORRECTION_TARGET:
         reasons.append(f"the higher-order terms carry {100 * best['corr']:.0f} % of the response "
                        "at the window's end: the window is too long for the early-time series")
+    dead = _dead_time(t, y, k0, t0, dy, dmax, n, reasons) if reasons else None
     return StepIdentification(order=n, b=best["b"], window_s=best["window"], points=points,
                               residual=best["residual"], b_uncertainty=best["unc"],
                               delay_s=best["delay"] if fit_delay else (delay or None),
                               correction=best["corr"], input_change=scale_u, slope=slope,
                               trusted=not reasons, reasons=tuple(reasons), source=data.source,
-                              window_given=window is not None)
+                              window_given=window is not None, dead_time_s=dead)
+
+
+def _dead_time(t, y, k0, t0, dy, dmax, n, reasons):
+    """The dead time an untrusted step response shows, or None; its reason goes first.
+
+    The output is at rest while within :data:`DEAD_TIME_NOISE_FACTOR` standard deviations of
+    the samples before the input changes (at least 1e-6 of its largest excursion). For
+    ``y ~ c (t - t0 - D)^n`` the times ``t_q`` it leaves that band ``theta`` and ``t_b`` it
+    reaches the level ``L`` (:data:`DEAD_TIME_LEVEL` of the excursion) satisfy
+    ``t_q - D = (theta / L)^(1/n) (t_b - D)``, which gives ``D``; it is reported when it is at
+    least :data:`DEAD_TIME_SHARE` of ``t_b`` and three samples. A larger assumed order gives a
+    smaller ``D``: the estimate errs towards no dead time.
+    """
+    pre = y[:k0]
+    sigma = float(np.std(pre)) if pre.size >= 5 else 0.0
+    theta = max(DEAD_TIME_NOISE_FACTOR * sigma, 1e-6 * dmax)
+    level = max(10.0 * theta, DEAD_TIME_LEVEL * dmax)
+    if not level < dmax:
+        return None
+    after = t >= t0
+    left = np.nonzero(after & (np.abs(dy) > theta))[0]
+    reach = np.nonzero(after & (np.abs(dy) >= level))[0]
+    if not (left.size and reach.size):
+        return None
+    tq, tb = float(t[left[0]]) - t0, float(t[reach[0]]) - t0
+    rho = (theta / level) ** (1.0 / n)
+    d = (tq - rho * tb) / (1.0 - rho)
+    dt = float(np.median(np.diff(t)))
+    if not d >= max(3.0 * dt, DEAD_TIME_SHARE * tb):
+        return None
+    reasons.insert(0, f"the output stays at rest for about {d:.3g} s after the input changes at "
+                      f"{t0:.6g} s: a dead time the early-time series does not model (give it "
+                      "as the delay)")
+    return float(d)
 
 
 # --------------------------------------------------------------------------------------
@@ -919,9 +1045,13 @@ def identify_forc(forc) -> ForcIdentification:
                            f"for this grid (grids of up to {NNLS_MAX_THRESHOLDS} thresholds "
                            "are fitted instead)")
     model = PreisachModel(data.thresholds, weights)
-    # the model's curves at the measured points, from the relay states (see above)
-    up = (kk[None, :] <= ii[:, None]) & (ll[None, :] < jj[:, None])
-    fit = np.where(up, 1.0, -1.0) @ weights[kk, ll]
+    # the model's curves at the measured points, from the relay states (see above): the up
+    # relays' weight is a 2-D prefix sum, so no (points x relays) matrix is formed
+    wl = np.zeros((n, n))
+    wl[kk, ll] = weights[kk, ll]
+    cum = np.cumsum(np.cumsum(wl, axis=0), axis=1)
+    up_weight = np.where(jj > 0, cum[ii, np.maximum(jj - 1, 0)], 0.0)
+    fit = 2.0 * up_weight - float(wl.sum())
     span = float(np.max(meas[ii, jj]) - np.min(meas[ii, jj]))
     residual = float(np.sqrt(np.mean((fit - meas[ii, jj]) ** 2)) / span) if span > 0 else 0.0
     if residual > FORC_RESIDUAL_BOUND:

@@ -223,6 +223,62 @@ def test_forc_noisy_asymmetric_density():
     assert not bad.trusted and any("misses the curves" in x for x in bad.reasons)
 
 
+def test_forc_residual_is_the_simulated_curves_and_needs_no_relay_matrix():
+    """The residual (computed from 2-D prefix sums of the weights) equals the RMS difference to
+    the identified model's own curves simulated point by point; and the memory stays that of
+    the N x N weights: the (points x relays) matrix of N = 150 would take 2 GB."""
+    import tracemalloc
+
+    true = PreisachModel.gaussian(**{**ASYM, "n": 40})
+    d = np.linspace(-1.0, 1.0, 21)
+    meas = _measure(true, d, 2e-3)
+    r = identify_forc(ForcMeasurement(inputs=d, outputs=meas))
+    fit = _measure(r.model, d, 0.0)
+    ok = np.isfinite(meas)
+    span = np.max(meas[ok]) - np.min(meas[ok])
+    assert r.residual == pytest.approx(np.sqrt(np.mean((fit[ok] - meas[ok]) ** 2)) / span,
+                                       rel=1e-9)
+    from sim.hysteresis import measure_forc
+
+    big = measure_forc(PreisachModel.gaussian(n=150, s_center=0.2))
+    forc = ForcMeasurement(inputs=big.descent_inputs, outputs=big.outputs)
+    tracemalloc.start()
+    try:
+        res = identify_forc(forc)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert res.trusted and res.residual < 1e-12
+    assert peak < 50e6, f"{peak / 1e6:.0f} MB"
+
+
+def _delayed_step(sys, delay, noise, dt=1e-7):
+    s = _step(sys, dt=dt, noise=0.0)
+    k = int(round(delay / dt))
+    y = np.concatenate([np.full(k, s.y[0]), s.y[:-k]])
+    scale = np.max(np.abs(s.y - s.y[0]))
+    y = y + noise * scale * np.random.default_rng(3).standard_normal(y.size)
+    return StepResponse(t=s.t, u=s.u, y=y)
+
+
+@pytest.mark.parametrize("delay, noise", [(2e-6, 1e-4), (1e-5, 0.0)])
+def test_step_with_a_dead_time_names_it(stage_ss, delay, noise):
+    """A dead time the series does not model is named (with the delay that makes the fit
+    hold), not blamed on the window or the noise; that delay given, b is the stage's."""
+    s = _delayed_step(stage_ss, delay, noise)
+    r = identify_step(s)
+    assert not r.trusted and len(r.reasons) == 1 and "dead time" in r.reasons[0], r.reasons
+    assert r.dead_time_s == pytest.approx(delay, rel=0.05)
+    again = identify_step(s, delay=r.dead_time_s)
+    assert again.trusted and again.order == 2 and abs(again.b / B_HF - 1) < 0.05
+
+
+def test_step_without_dead_time_names_none(stage_ss):
+    noisy = identify_step(_step(stage_ss, noise=3e-2))
+    assert not noisy.trusted and noisy.dead_time_s is None
+    assert not any("dead time" in x for x in noisy.reasons)
+
+
 # --------------------------------------------------------------------------- the verb
 def _write_frd(path, data):
     with open(path, "w") as fh:
@@ -291,3 +347,15 @@ def test_cli_identify_malformed_file_names_line_and_column(capsys, tmp_path):
     (tmp_path / "bad_forc.csv").write_text("alpha,beta,y\n0,0,1\n0,-1,x\n")
     code, _, err = _cli(capsys, "--forc", str(tmp_path / "bad_forc.csv"))
     assert code == 2 and "line 3, column 'y': not a number" in err
+
+
+def test_cli_identify_step_dead_time_suggests_delay(capsys, tmp_path, stage_ss):
+    s = _delayed_step(stage_ss, 2e-6, 1e-4)
+    (tmp_path / "step.csv").write_text("t,u,y\n" + "\n".join(
+        f"{a:.17g},{b:.17g},{c:.17g}" for a, b, c in zip(s.t, s.u, s.y)))
+    code, _, err = _cli(capsys, "--step", str(tmp_path / "step.csv"))
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert code == 1 and len(lines) == 1, lines  # no numpy warning before it
+    assert "dead time" in lines[0]
+    given = float(lines[0].split("(give --delay ")[1].rstrip(")"))
+    assert given == pytest.approx(2e-6, rel=0.05)

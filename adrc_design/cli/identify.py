@@ -58,8 +58,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _check(args) -> None:
     """Refuse bad options before any work (one-line ValueErrors)."""
-    if args.order is not None and not 1 <= args.order <= 8:
-        raise ValueError(f"--order must be an integer in [1, 8], got {args.order}")
+    from adrc_design.limits import MAX_ORDER, shown
+
+    if args.order is not None and not 1 <= args.order <= MAX_ORDER:
+        raise ValueError(f"--order must be an integer in [1, {MAX_ORDER}], got "
+                         f"{shown(args.order)}")
     if args.band is not None:
         if args.frd is None:
             raise ValueError("--band applies to --frd only")
@@ -164,7 +167,10 @@ def run(args) -> int:
     else:
         print(_text(res))
     if not res.trusted:
+        hint = ""
+        if getattr(res, "dead_time_s", None) is not None:
+            hint = f" (give --delay {res.dead_time_s:.3g})"
         print(f"adrc-design identify: error: {res.what} cannot be trusted: "
-              f"{'; '.join(res.reasons)}", file=sys.stderr)
+              f"{'; '.join(res.reasons)}{hint}", file=sys.stderr)
         return 1
     return 0

@@ -61,8 +61,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from ._validation import check_int
-from .design import LADRCDesign
+from ._validation import check_choice, check_int, check_nonzero
+from .design import P_ON_VARIANTS, LADRCDesign
 from .errors import AdrcDesignError, InvalidParameterError
 from .limits import (
     GAIN_EXPONENT_LIMIT,
@@ -1121,8 +1121,9 @@ def design_to_spec(plant, *, b0: float, order: int = 2, target: str, value: floa
             raise InvalidParameterError(f"{nm(key)} must be finite and > 0, got {v!r}")
     free = "wo" if wc is not None else "wc"
     kk = 3.0 if (k is None and wo is None and wc is None) else (None if k is None else float(k))
-    # the fixed parameters (b0, h, p_on) on a dummy design; the ranges below name the rest
-    LADRCDesign(order=order, b0=b0, wo=1.0, wc=1.0 / 3.0, h=None, p_on=p_on)
+    # the fixed parameters on their own (the gains' range with b0 is the scan range's, below)
+    b0 = check_nonzero(nm("b0"), b0)
+    check_choice("p_on", p_on, P_ON_VARIANTS)
     if h is not None and not (isinstance(h, (int, float, np.floating)) and math.isfinite(h)
                               and h > 0):
         raise InvalidParameterError(f"{nm('h')} must be finite and > 0 s, got {h!r}")

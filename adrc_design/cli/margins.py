@@ -9,8 +9,8 @@ import sys
 
 import numpy as np
 
-__all__ = ["HELP", "add_arguments", "run", "parse_coefficients", "check_plant_counts", "plant_text",
-           "undecided_reason"]
+__all__ = ["HELP", "add_arguments", "run", "parse_coefficients", "tf_coefficients",
+           "check_plant_counts", "plant_text", "undecided_reason"]
 
 HELP = "Stability margins and noise gain of an LADRC design (the paper's tuning by default)."
 
@@ -109,6 +109,66 @@ def parse_coefficients(text: str, name: str) -> list[float]:
     return out
 
 
+def tf_coefficients(num_text: str, den_text: str, name: str = "--plant-tf"):
+    """The checked coefficients of ``--plant-tf NUM DEN`` (leading zeros of NUM dropped).
+
+    The degree is bounded (:func:`adrc_design.limits.check_tf_degree`) before any number is
+    converted; the plant must be proper, with a non-zero leading denominator coefficient, a
+    numerator not all zeros, and coefficients whose ratios to that leading one are finite.
+
+    Parameters
+    ----------
+    num_text, den_text : str
+        Comma-separated coefficients, highest power first.
+    name : str, optional
+        The option, for messages.
+
+    Returns
+    -------
+    num, den : list of float
+
+    Raises
+    ------
+    ValueError
+        Naming ``name NUM`` or ``name DEN``.
+    """
+    from adrc_design.limits import check_tf_degree
+
+    check_tf_degree(str(num_text).count(",") + 1, str(den_text).count(",") + 1,
+                    f"{name} NUM", f"{name} DEN")
+    num = parse_coefficients(num_text, f"{name} NUM")
+    den = parse_coefficients(den_text, f"{name} DEN")
+    if den[0] == 0:
+        raise ValueError(f"{name} DEN: the leading coefficient must be non-zero")
+    if all(c == 0 for c in num):
+        raise ValueError(f"{name} NUM must not be all zeros")
+    while num and num[0] == 0:
+        num = num[1:]
+    if len(num) > len(den):
+        raise ValueError(f"{name}: the plant must be proper (len NUM <= len DEN)")
+    with np.errstate(over="ignore"):
+        ratios = np.array(num + den) / den[0]
+    if not np.all(np.isfinite(ratios)):
+        i = int(np.nonzero(~np.isfinite(ratios))[0][0])
+        part, v = ("NUM", num[i]) if i < len(num) else ("DEN", den[i - len(num)])
+        raise ValueError(f"{name}: {part} coefficient {v:g} over the leading DEN coefficient "
+                         f"{den[0]:g} overflows a double (scale NUM and DEN)")
+    return num, den
+
+
+def _check_loop_gain(num, den, design) -> None:
+    """``--plant-tf`` within six decades of ``b0 / s^n`` at ``wc``, the rule of ``--b``."""
+    s = 1j * design.wc
+    with np.errstate(all="ignore"):
+        p = np.polyval(np.array(num) / den[0], s) / np.polyval(np.array(den) / den[0], s)
+        ratio = abs(p) * design.wc ** design.order / abs(design.b0)
+    if not (math.isfinite(ratio) and 1e-6 <= ratio <= 1e6):
+        shown = f"{ratio:.3g}" if math.isfinite(ratio) else "not a finite double"
+        raise ValueError(f"--plant-tf: the plant's gain at wc = {design.wc:.6g} rad/s must be "
+                         f"within 1e-6 ... 1e6 times the design's b0 / wc^{design.order} (the "
+                         f"loop gain, as for --b), got {shown} times (--b0 = {design.b0:.6g})")
+
+
 def check_plant_counts(args) -> None:
     """Refuse bad ``--unstable-plant-poles`` / ``--plant-integrators`` before any work.
 
@@ -153,16 +213,9 @@ def _plant(args, design):
         data = load_frd(args.plant_frd)
         return data, "measured " + data.describe()
     if args.plant_tf is not None:
-        num = parse_coefficients(args.plant_tf[0], "--plant-tf NUM")
-        den = parse_coefficients(args.plant_tf[1], "--plant-tf DEN")
-        if den[0] == 0:
-            raise ValueError("--plant-tf DEN: the leading coefficient must be non-zero")
-        if all(c == 0 for c in num):
-            raise ValueError("--plant-tf NUM must not be all zeros")
-        while num and num[0] == 0:
-            num = num[1:]
-        if len(num) > len(den):
-            raise ValueError("--plant-tf: the plant must be proper (len NUM <= len DEN)")
+        num, den = tf_coefficients(*args.plant_tf)
+        if design is not None:
+            _check_loop_gain(num, den, design)
         return control.tf(num, den), f"tf({num}, {den})"
     b = design.b0 if args.b is None else args.b
     if not (math.isfinite(b) and b != 0):

@@ -78,6 +78,7 @@ from adrc_design.design import LADRCDesign
 from adrc_design.errors import ConfigError
 from adrc_design.identify import identify_forc, identify_frd
 from adrc_design.inputs import MAX_CONFIG_BYTES, InputFileError, read_input_file
+from adrc_design.limits import MAX_ORDER, MAX_PREISACH_THRESHOLDS, MAX_TF_DEGREE, check_tf_degree
 from adrc_design.measured import load_forc, load_frd
 from adrc_design.paper import constants as paper_constants
 from adrc_design.paper.design import paper_design
@@ -362,8 +363,13 @@ def parse_plant_ideal(table: Mapping, path: str, parsed: dict) -> PlantConfig:
 def parse_plant_tf(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     """``kind = "tf"``: ``num``, ``den`` coefficient lists (highest power first), proper."""
     check_keys(table, ("kind", "num", "den"), path)
-    num = get_number_list(table, "num", path)
-    den = get_number_list(table, "den", path)
+    try:  # the degree before any entry is read
+        check_tf_degree(*(len(v) if isinstance(v := table.get(k), list) else 1
+                          for k in ("num", "den")), f"{path}.num", f"{path}.den")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    num = get_number_list(table, "num", path, max_len=MAX_TF_DEGREE + 1)
+    den = get_number_list(table, "den", path, max_len=MAX_TF_DEGREE + 1)
     if den[0] == 0:
         raise ConfigError(f"{path}.den[0] (leading coefficient) must be non-zero")
     if all(c == 0 for c in num):
@@ -475,8 +481,9 @@ def parse_hysteresis(table: Mapping, path: str):
     for k in allowed:
         if k == "n":
             vals[k] = get_number(table, k, path, int(d["n"]), integer=True, minimum=1)
-            if vals[k] > 400:
-                raise ConfigError(f"{path}.n must be at most 400 thresholds, got {vals[k]}")
+            if vals[k] > MAX_PREISACH_THRESHOLDS:
+                raise ConfigError(f"{path}.n must be at most {MAX_PREISACH_THRESHOLDS} "
+                                  f"thresholds, got {vals[k]}")
         else:
             vals[k] = get_number(table, k, path, float(d[k]))
     try:
@@ -575,8 +582,8 @@ def parse_plant_frd(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     upp = get_number(table, "unstable_plant_poles", path, 0, integer=True, minimum=0)
     pint = get_number(table, "plant_integrators", path, 0, integer=True, minimum=0)
     order = get_number(table, "order", path, None, integer=True, minimum=1)
-    if order is not None and order > 8:
-        raise ConfigError(f"{path}.order must be in [1, 8], got {order}")
+    if order is not None and order > MAX_ORDER:
+        raise ConfigError(f"{path}.order must be in [1, {MAX_ORDER}], got {order}")
     band = get_number_list(table, "band", path, None, min_len=2)
     if band is not None and (len(band) != 2 or not 0 < band[0] < band[1]):
         raise ConfigError(f"{path}.band must be [lo, hi] with 0 < lo < hi (rad/s), got "

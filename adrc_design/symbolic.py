@@ -58,6 +58,7 @@ from collections.abc import Callable
 import sympy as sp
 
 from ._validation import check_choice, check_int
+from .limits import MAX_LOOKAHEAD
 
 __all__ = [
     "P_ON_VARIANTS",
@@ -995,7 +996,8 @@ def central_difference_weights(order: int, lookahead: int) -> tuple[tuple[sp.Rat
     TypeError
         ``order`` or ``lookahead`` is not an int.
     ValueError
-        ``order < 1`` or ``2 lookahead < order``.
+        ``order < 1``, ``2 lookahead < order`` or ``lookahead`` above
+        :data:`adrc_design.limits.MAX_LOOKAHEAD`.
 
     Examples
     --------
@@ -1004,7 +1006,8 @@ def central_difference_weights(order: int, lookahead: int) -> tuple[tuple[sp.Rat
     ((-1/2, 0, 1/2), (1, -2, 1))
     """
     _check_n(order)
-    p = check_int("lookahead", lookahead, minimum=1)
+    # bounded before sympy's cost (quadratic in the stencil) and any conversion
+    p = check_int("lookahead", lookahead, minimum=1, maximum=MAX_LOOKAHEAD)
     if 2 * p < order:
         raise ValueError(f"lookahead must be >= ceil(order / 2) = {-(-order // 2)} samples for "
                          f"derivatives up to order {order}, got {p}")

@@ -126,9 +126,13 @@ def _feedforward(args, design) -> dict:
                              f"{wd * design.h:.3g} (--td-bandwidth {wd:g} rad/s, h = {design.h:g} s)")
     p = None
     if src == "preview":
-        p = -(-design.order // 2) if args.lookahead is None else args.lookahead
-        if p < -(-design.order // 2):
-            raise ValueError(f"--lookahead must be an integer >= ceil(n/2) = {-(-design.order // 2)}, got {p}")
+        from adrc_design.limits import MAX_LOOKAHEAD, shown
+
+        lo = -(-design.order // 2)
+        p = lo if args.lookahead is None else args.lookahead
+        if not lo <= p <= MAX_LOOKAHEAD:
+            raise ValueError(f"--lookahead must be an integer in [ceil(n/2) = {lo}, "
+                             f"{MAX_LOOKAHEAD}] samples, got {shown(p)}")
     return {"source": src, "td_bandwidth": wd, "lookahead": p}
 
 

@@ -118,16 +118,18 @@ def parse_tune(table: Mapping, path: str, parsed: dict) -> TuneConfig:
     if td_bandwidth is not None and feedforward != "td":
         raise ConfigError(f"{path}.td_bandwidth needs {path}.feedforward = \"td\"")
     if td_bandwidth is not None:
-        from adrc_design.limits import MAX_WO_H, MIN_WO_H
+        from adrc_design.limits import MAX_WO_H, MIN_WO_H, shown
 
         # the sample time of the case's time domain: the design's (its default when continuous)
         h = parsed["design"].h
         h = DEFAULT_H if h is None else h
         if not MIN_WO_H <= td_bandwidth * h <= MAX_WO_H:
             raise ConfigError(f"{path}.td_bandwidth * design.h must be in [{MIN_WO_H:g}, "
-                              f"{MAX_WO_H:g}], got {td_bandwidth * h:.3g}")
-    lookahead = (get_number(table, "lookahead", path, None, integer=True, minimum=1)
-                 if "lookahead" in table else None)
+                              f"{MAX_WO_H:g}], got {shown(td_bandwidth * h, MIN_WO_H, MAX_WO_H)}")
+    from adrc_design.limits import MAX_LOOKAHEAD
+
+    lookahead = (get_number(table, "lookahead", path, None, integer=True, minimum=1,
+                            maximum=MAX_LOOKAHEAD) if "lookahead" in table else None)
     if lookahead is not None and feedforward != "preview":
         raise ConfigError(f"{path}.lookahead needs {path}.feedforward = \"preview\"")
     grid = get_number(table, "grid", path, 9, integer=True, minimum=0)

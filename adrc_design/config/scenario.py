@@ -8,7 +8,7 @@
     amplitude = 0.7                 # paper: reference amplitude, (0, 1]
     frequency = 20e3                # paper: Hz
     reference_gaps = true           # one-sample gaps at the reference's boundaries
-    noise_amplitude = 1e-6          # reference units, >= 0
+    noise_amplitude = 1e-6          # reference units, 0 ... the amplitude (or error_scale)
     seed = 0                        # noise seed, integer >= 0
     robustness = true               # run the robustness study in the report
     hysteresis_scales = [0.8, 1.2]  # the report's (modest) study grid; 1 / 0 / 1 are added
@@ -33,7 +33,8 @@ The reference kinds and their keys (:mod:`sim.references`; times in s, frequenci
 
 Events, noise and error windows (every kind; the paper kind defaults to the paper's, the others
 to none): ``input_disturbance`` and ``output_disturbance`` (lists of ``[time, level]`` pairs: the
-level holds from each time on), ``noise_amplitude``, ``noise_distribution`` (``"uniform"`` or
+level holds from each time on; every time the file writes lies within the run),
+``noise_amplitude`` (at most the error scale), ``noise_distribution`` (``"uniform"`` or
 ``"gaussian"``), ``reference_noise_windows`` and ``feedback_noise_windows`` (lists of
 ``[start, end]``), ``disturbance_window`` (s after each disturbance event), ``boundary_guard``
 (s after each reference boundary left out of the nominal window), ``error_scale`` (divisor of
@@ -62,6 +63,7 @@ from sim.references import (
 from sim.scenario import Scenario
 
 from adrc_design.errors import ConfigError
+from adrc_design.limits import shown
 from adrc_design.measured import load_scenario_file
 from adrc_design.paper import constants as C
 from adrc_design.paper.scenario import PaperReference
@@ -324,6 +326,12 @@ def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     d_in = _pairs(table, "input_disturbance", path, C.INPUT_DISTURBANCE if paper else (),
                   "time, level")
     d_out = _pairs(table, "output_disturbance", path, (), "time, level")
+    for key, events in (("input_disturbance", d_in), ("output_disturbance", d_out)):
+        late = [i for i, (t, _) in enumerate(events) if t >= duration]
+        if key in table and late:  # the events the file writes act within the run
+            i = late[0]
+            raise ConfigError(f"{path}.{key}[{i}] at t = {events[i][0]:g} s lies beyond the "
+                              f"run ({path}.duration = {duration:g} s): it would never act")
     if file_events:
         for col, key in (("d_in", "input_disturbance"), ("d_out", "output_disturbance")):
             if col in file_events:
@@ -340,6 +348,12 @@ def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     guard = get_number(table, "boundary_guard", path, C.BOUNDARY_GUARD if paper else 0.0,
                        minimum=0.0)
     escale = get_number(table, "error_scale", path, None, positive=True)
+    scale = float(ref.amplitude) if escale is None else escale
+    if scale > 0 and noise > scale:
+        # sensor noise beyond the signal it measures leaves nothing to track
+        which = f"{path}.error_scale" if escale is not None else "the reference's amplitude"
+        raise ConfigError(f"{path}.noise_amplitude must be at most {which} = {scale:g}, got "
+                          f"{shown(noise, scale)}")
     gaps = get_bool(table, "reference_gaps", path, C.REFERENCE_GAPS if paper else False)
     scales = get_number_list(table, "hysteresis_scales", path, REPORT_SWEEPS["hysteresis_scale"])
     if any(v <= 0 for v in scales):

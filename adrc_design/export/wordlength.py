@@ -52,6 +52,7 @@ import numpy as np
 
 from .._validation import check_int, check_real
 from ..errors import InvalidParameterError
+from ..limits import shown
 from .fixed import (
     DEFAULT_HEADROOM_BITS,
     WORD_BITS_MAX,
@@ -763,13 +764,13 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
             ratio = max(ratios) if ratios and not bad else math.inf
         failed = []
         if not dev <= tol_p:
-            failed.append(f"pole deviation {100 * dev:.3g} % > {100 * tol_p:g} %")
+            failed.append(f"pole deviation {shown(100 * dev, 100 * tol_p)} % > {100 * tol_p:g} %")
         if not zmax < 1.0:
             failed.append(f"unstable (|z| = {zmax:.6f})")
         if W in diverged:
             failed.append("the compiled loop diverged")
         elif not ratio <= tol_e:
-            failed.append(f"error figures {ratio:.3g}x double > {tol_e:g}x")
+            failed.append(f"error figures {shown(ratio, tol_e)}x double > {tol_e:g}x")
         if not np.all(np.isfinite(du)):
             failed.append("the integer replay is not finite")
         rows.append(WordLengthRow(

@@ -85,6 +85,8 @@ __all__ = [
     "MIN_SCENARIO_POINTS",
     "TIME_STEP_RTOL",
     "MAX_STEP_POINTS",
+    "FRD_FREQUENCY_RANGE",
+    "MAX_STEP_SPAN",
     "MAX_FORC_POINTS",
     "MAX_SCENARIO_POINTS",
 ]
@@ -95,6 +97,12 @@ MIN_FRD_POINTS = 4
 MIN_STEP_POINTS = 8
 #: fewest rows of a scenario file
 MIN_SCENARIO_POINTS = 2
+#: measured frequencies lie within this range (rad/s): from a period of 200,000 years to a
+#: femtosecond's, so every power w^n the identification and the analysis form stays a double
+FRD_FREQUENCY_RANGE = (1e-12, 1e15)
+#: a step response's times span at most this (s, 30 years): the repeated integrals of the
+#: input grow as the span to the power n + 2
+MAX_STEP_SPAN = 1e9
 #: most rows of a step-response file
 MAX_STEP_POINTS = 1_000_000
 #: most rows of a FORC file: every curve of the largest grid the toolkit identifies
@@ -288,6 +296,14 @@ class MeasuredFRD:
             raise MeasuredDataError(f"{name}: frequencies must be > 0")
         if np.any(np.diff(w) <= 0):
             raise MeasuredDataError(f"{name}: frequencies must be strictly increasing")
+        lo, hi = FRD_FREQUENCY_RANGE
+        out = np.nonzero((w < lo) | (w > hi))[0]
+        if out.size:
+            i = int(out[0])
+            lines = np.asarray(self.lines).ravel()
+            at = f", line {int(lines[i])}" if lines.size == w.size else ""
+            raise MeasuredDataError(f"{name}{at}: frequency {w[i]:.6g} rad/s outside "
+                                    f"{lo:g} ... {hi:g} rad/s (the range of a measurement)")
         if np.any(P == 0):
             raise MeasuredDataError(f"{name}: the response must be non-zero (its logarithm is "
                                     "interpolated)")
@@ -370,7 +386,13 @@ def load_frd(path) -> MeasuredFRD:
         kind = "negative" if w[i] < 0 else "zero"
         raise MeasuredDataError(f"{name}, line {lines[i]}, column {fcol!r}: {kind} frequency "
                                 f"{cols[fcol][i]:.9g} {unit} (frequencies must be > 0)")
-    # in the file's own unit: a file in Hz is quoted in Hz
+    lo, hi = FRD_FREQUENCY_RANGE
+    out = np.nonzero((w < lo) | (w > hi))[0]
+    if out.size:  # in the file's own unit: a file in Hz is quoted in Hz
+        i, k = int(out[0]), (2 * math.pi if unit == "Hz" else 1.0)
+        raise MeasuredDataError(f"{name}, line {lines[i]}, column {fcol!r}: frequency "
+                                f"{cols[fcol][i]:.6g} {unit} outside {lo / k:.3g} ... "
+                                f"{hi / k:.3g} {unit} (the range of a measurement)", name)
     _check_increasing(name, cols[fcol], lines, fcol, "frequency", unit)
     if np.any(np.diff(w) <= 0):  # distinct in the file, equal after the conversion
         i = int(np.nonzero(np.diff(w) <= 0)[0][0]) + 1
@@ -460,6 +482,10 @@ class StepResponse:
             raise MeasuredDataError(f"{name}: t, u and y must be finite")
         if np.any(np.diff(arrs[0]) <= 0):
             raise MeasuredDataError(f"{name}: t must be strictly increasing")
+        span = float(arrs[0][-1] - arrs[0][0])
+        if not span <= MAX_STEP_SPAN:
+            raise MeasuredDataError(f"{name}: the times span {span:.6g} s, more than "
+                                    f"{MAX_STEP_SPAN:g} s")
         for a, v in zip(("t", "u", "y"), arrs):
             v.flags.writeable = False
             object.__setattr__(self, a, v)

@@ -140,10 +140,10 @@ def _positive(name, v, *, allow_none=True):
 
 def _check(args):
     """Refuse bad options before any work; (target, value, constraints)."""
-    from adrc_design.limits import MAX_ORDER
+    from adrc_design.limits import MAX_ORDER, shown
     from adrc_design.specdesign import DesignConstraints
 
-    from .margins import check_plant_counts
+    from .margins import check_extra_delay, check_plant_counts
 
     target = next(name for name, *_ in _TARGETS if getattr(args, name) is not None)
     value = getattr(args, target)
@@ -161,25 +161,20 @@ def _check(args):
     if args.b0 is not None and not (math.isfinite(args.b0) and args.b0 != 0):
         raise ValueError(f"--b0 must be finite and non-zero, got {args.b0}")
     if args.order is not None and not 1 <= args.order <= MAX_ORDER:
-        raise ValueError(f"--order must be an integer in [1, {MAX_ORDER}], got {args.order}")
+        raise ValueError(f"--order must be an integer in [1, {MAX_ORDER}], got "
+                         f"{shown(args.order)}")
     if args.range is not None:
         lo, hi = args.range
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
             raise ValueError(f"--range must satisfy 0 < LO < HI (rad/s), got {lo:g} {hi:g}")
     if args.scan_points is not None and not 4 <= args.scan_points <= 400:
-        raise ValueError(f"--scan-points must be an integer in [4, 400], got {args.scan_points}")
-    if not 0 <= args.extra_delay <= 10**6:
-        raise ValueError(f"--extra-delay must be an integer in [0, 1000000], got "
-                         f"{args.extra_delay}")
+        raise ValueError(f"--scan-points must be an integer in [4, 400], got "
+                         f"{shown(args.scan_points)}")
+    check_extra_delay(args.extra_delay)
     if args.extra_delay and args.h is None and args.config is None:
         raise ValueError("--extra-delay needs a discrete design (give --h)")
-    if args.config is None:
-        check_plant_counts(args)
-    else:
-        for o, v in (("--unstable-plant-poles", args.unstable_plant_poles),
-                     ("--plant-integrators", args.plant_integrators)):
-            if not 0 <= v <= 256:
-                raise ValueError(f"{o} must be an integer in [0, 256], got {v}")
+    # a case file's plant may be measured: its counts are bounded, not refused
+    check_plant_counts(args, measured=args.config is not None or None)
     cons = DesignConstraints.from_options(
         _NAMES, max_ms=args.max_ms, min_phase_margin_deg=args.min_phase_margin,
         min_gain_margin_db=args.min_gain_margin, max_noise_gain=args.max_noise_gain,

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 __all__ = ["HELP", "add_arguments", "run", "parse_coefficients", "tf_coefficients",
-           "check_plant_counts", "plant_text", "undecided_reason"]
+           "check_plant_counts", "check_extra_delay", "plant_text", "undecided_reason"]
 
 HELP = "Stability margins and noise gain of an LADRC design (the paper's tuning by default)."
 
@@ -157,19 +157,21 @@ def tf_coefficients(num_text: str, den_text: str, name: str = "--plant-tf"):
 
 
 def _check_loop_gain(num, den, design) -> None:
-    """``--plant-tf`` within six decades of ``b0 / s^n`` at ``wc``, the rule of ``--b``."""
-    s = 1j * design.wc
+    """``--plant-tf`` within twelve decades of ``b0 / s^n`` about ``wc`` (the loop gain there):
+    beyond, no margin means anything and the normalized analysis under- or overflows. The
+    largest ratio at ``wc / 2, wc, 2 wc`` counts (a notch at ``wc`` alone is no mismatch)."""
+    s = 1j * design.wc * np.array([0.5, 1.0, 2.0])
     with np.errstate(all="ignore"):
         p = np.polyval(np.array(num) / den[0], s) / np.polyval(np.array(den) / den[0], s)
-        ratio = abs(p) * design.wc ** design.order / abs(design.b0)
-    if not (math.isfinite(ratio) and 1e-6 <= ratio <= 1e6):
+        ratio = float(np.max(np.abs(p) * np.abs(s) ** design.order)) / abs(design.b0)
+    if not (math.isfinite(ratio) and 1e-12 <= ratio <= 1e12):
         shown = f"{ratio:.3g}" if math.isfinite(ratio) else "not a finite double"
-        raise ValueError(f"--plant-tf: the plant's gain at wc = {design.wc:.6g} rad/s must be "
-                         f"within 1e-6 ... 1e6 times the design's b0 / wc^{design.order} (the "
-                         f"loop gain, as for --b), got {shown} times (--b0 = {design.b0:.6g})")
+        raise ValueError(f"--plant-tf: the plant's gain about wc = {design.wc:.6g} rad/s must be "
+                         f"within 1e-12 ... 1e12 times b0 / s^{design.order} (the loop gain), "
+                         f"got {shown} times (--b0 = {design.b0:.6g})")
 
 
-def check_plant_counts(args) -> None:
+def check_plant_counts(args, measured=None) -> None:
     """Refuse bad ``--unstable-plant-poles`` / ``--plant-integrators`` before any work.
 
     Both are bounded (:data:`analysis.reliability.MAX_UNSTABLE_PLANT_POLES`,
@@ -179,6 +181,9 @@ def check_plant_counts(args) -> None:
     ----------
     args : argparse.Namespace
         With ``unstable_plant_poles``, ``plant_integrators`` and ``plant_frd``.
+    measured : bool, optional
+        Whether the plant may be measured (default: ``--plant-frd`` given); a count given for
+        a plant that is not is refused.
 
     Returns
     -------
@@ -191,15 +196,36 @@ def check_plant_counts(args) -> None:
     """
     from analysis.reliability import MAX_PLANT_INTEGRATORS, MAX_UNSTABLE_PLANT_POLES
 
+    from adrc_design.limits import shown
+
+    if measured is None:
+        measured = getattr(args, "plant_frd", None) is not None
     for opt, v, top in (("--unstable-plant-poles", args.unstable_plant_poles,
                          MAX_UNSTABLE_PLANT_POLES),
                         ("--plant-integrators", args.plant_integrators, MAX_PLANT_INTEGRATORS)):
         if not 0 <= v <= top:
-            shown = str(v) if len(str(v)) <= 20 else f"{str(v)[:12]}... ({len(str(v))} digits)"
-            raise ValueError(f"{opt} must be an integer in [0, {top}], got {shown}")
-        if v and getattr(args, "plant_frd", None) is None:
+            raise ValueError(f"{opt} must be an integer in [0, {top}], got {shown(v)}")
+        if v and not measured:
             raise ValueError(f"{opt} applies to a measured plant (--plant-frd) only: a model's "
                              "poles are known")
+
+
+def check_extra_delay(value) -> None:
+    """``--extra-delay`` in ``[0, MAX_STATES]`` before any work (each sample is one state of
+    the analysed loop; the analysis refines the bound with the loop's own states).
+
+    Raises
+    ------
+    ValueError
+        Naming ``--extra-delay``.
+    """
+    from analysis.reliability import MAX_STATES
+
+    from adrc_design.limits import shown
+
+    if not 0 <= value <= MAX_STATES:
+        raise ValueError(f"--extra-delay must be an integer in [0, {MAX_STATES}] samples (each "
+                         f"is one state of the analysed loop), got {shown(value)}")
 
 
 def _plant(args, design):
@@ -423,8 +449,7 @@ def run(args) -> int:
     _check_tracking_options(args)
     design = design_from_options(order=args.order, b0=args.b0, wo=args.wo, wc=args.wc, h=args.h,
                                  p_on=args.p_on, controller_tuning=args.controller_tuning)
-    if args.extra_delay < 0:
-        raise ValueError(f"--extra-delay must be an integer >= 0, got {args.extra_delay}")
+    check_extra_delay(args.extra_delay)
     if args.extra_delay and args.h is None:
         raise ValueError("--extra-delay needs a discrete design (give --h)")
     check_plant_counts(args)
@@ -433,9 +458,15 @@ def run(args) -> int:
     with warnings.catch_warnings():
         # the measured-range cautions are printed as notes, once
         warnings.simplefilter("ignore")
-        m = plant_margins(design, plant, extra_delay=args.extra_delay,
-                          unstable_plant_poles=args.unstable_plant_poles,
-                          plant_integrators=args.plant_integrators)
+        try:
+            m = plant_margins(design, plant, extra_delay=args.extra_delay,
+                              unstable_plant_poles=args.unstable_plant_poles,
+                              plant_integrators=args.plant_integrators)
+        except ValueError as exc:
+            # the loop's own bound of the delay: say it with the option
+            if str(exc).startswith("extra_delay "):
+                raise ValueError(f"--{str(exc).replace('_', '-', 1)}") from None
+            raise
     notes = _notes(m, design, plant)
     gain = None
     if getattr(args, "plant_frd", None) is not None:

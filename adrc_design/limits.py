@@ -21,6 +21,10 @@ wrote: ``--wo``, ``design.wo``) instead of overflowing, hanging or returning wro
   one coefficient moves its roots into the complex plane), so the closed-loop verdict of such a
   plant cannot be decided; and the analysis' cost grows as the cube of the states. A plant of
   higher order is given as a measured frequency response instead.
+* **frequencies**: :data:`FREQUENCY_RANGE`, 1e-12 ... 1e15 rad/s, for a measured frequency
+  response and the poles and zeros of a transfer function: from a period of 200,000 years to
+  one of a femtosecond, so every power w^n the identification and the analysis form stays a
+  double (a pole below the range is an integrator: write it as 0).
 * **preview lookahead**: 1 ... :data:`MAX_LOOKAHEAD` (32) samples. The central differences of
   order n need ``ceil(n / 2)`` samples; longer stencils add delay to the reference path and
   their exact weights cost seconds to derive beyond.
@@ -45,10 +49,12 @@ __all__ = [
     "MAX_WC_OVER_WO",
     "GAIN_EXPONENT_LIMIT",
     "MAX_TF_DEGREE",
+    "FREQUENCY_RANGE",
     "MAX_LOOKAHEAD",
     "MAX_PREISACH_THRESHOLDS",
     "check_design_numbers",
     "check_tf_degree",
+    "check_tf_coefficients",
     "shown",
 ]
 
@@ -64,6 +70,8 @@ MAX_WC_OVER_WO = 10.0
 GAIN_EXPONENT_LIMIT = 250.0
 #: highest denominator degree of a plant given as a transfer function
 MAX_TF_DEGREE = 20
+#: the frequencies (rad/s) of a measured response and of a transfer function's roots
+FREQUENCY_RANGE = (1e-12, 1e15)
 #: longest preview (samples) of the central-difference feedforward
 MAX_LOOKAHEAD = 32
 #: most relay thresholds of a Preisach operator
@@ -131,6 +139,44 @@ def check_tf_degree(num_len: int, den_len: int, num_name: str, den_name: str) ->
                 f"{name} has {n:,} coefficients (degree {n - 1:,}): a transfer function of "
                 f"degree at most {MAX_TF_DEGREE} is analysed (its coefficients do not determine "
                 "the roots of a higher degree; give a measured frequency response instead)")
+
+
+def check_tf_coefficients(num, den, num_name: str, den_name: str) -> None:
+    """Refuse coefficients the analysis cannot normalize: ratios to the leading denominator
+    coefficient that overflow, and roots outside :data:`FREQUENCY_RANGE` (zero roots, pure
+    integrators or differentiators, are fine).
+
+    Parameters
+    ----------
+    num, den : sequence of float
+        Finite coefficients, highest power first; ``den[0] != 0``.
+    num_name, den_name : str
+        How the caller names them.
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming the coefficient list.
+    """
+    import numpy as np
+
+    num, den = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+    with np.errstate(all="ignore"):
+        for name, c in ((num_name, num), (den_name, den)):
+            bad = np.nonzero(~np.isfinite(c / den[0]))[0]
+            if bad.size:
+                raise InvalidParameterError(
+                    f"{name}: coefficient {c[bad[0]]:g} over the leading denominator "
+                    f"coefficient {den[0]:g} overflows a double (scale both)")
+        lo, hi = FREQUENCY_RANGE
+        for name, c in ((den_name, den), (num_name, num)):
+            r = np.abs(np.roots(c))
+            bad = r[(r != 0) & ~((r >= lo) & (r <= hi))]
+            if bad.size:
+                raise InvalidParameterError(
+                    f"{name} has a root at {bad[0]:.3g} rad/s, outside {lo:g} ... {hi:g} rad/s "
+                    "(a root far below it is an integrator or differentiator: give its "
+                    "coefficient as 0)")
 
 
 def _name(names: dict, key: str) -> str:

@@ -39,7 +39,8 @@ Limits
 ------
 Only a regular file is read (a FIFO, a device or a directory is refused at once), of at most
 :data:`adrc_design.inputs.MAX_DATA_BYTES` (64 MiB), and its data rows are counted before any
-cell is parsed: at most :data:`analysis.reliability.MAX_FRD_POINTS` (100,000) rows of a
+cell is parsed: frequencies lie in :data:`adrc_design.limits.FREQUENCY_RANGE`; at most
+:data:`analysis.reliability.MAX_FRD_POINTS` (100,000) rows of a
 frequency response, :data:`MAX_STEP_POINTS` (1,000,000) of a step response,
 :data:`MAX_FORC_POINTS` of FORCs (every curve on a grid of
 :data:`adrc_design.limits.MAX_PREISACH_THRESHOLDS` thresholds, which also bounds the grid) and
@@ -67,7 +68,7 @@ import numpy as np
 
 from .errors import InvalidParameterError
 from .inputs import MAX_DATA_BYTES, InputFileError, read_input_file
-from .limits import MAX_PREISACH_THRESHOLDS
+from .limits import FREQUENCY_RANGE, MAX_PREISACH_THRESHOLDS
 
 __all__ = [
     "MeasuredDataError",
@@ -85,7 +86,6 @@ __all__ = [
     "MIN_SCENARIO_POINTS",
     "TIME_STEP_RTOL",
     "MAX_STEP_POINTS",
-    "FRD_FREQUENCY_RANGE",
     "MAX_STEP_SPAN",
     "MAX_FORC_POINTS",
     "MAX_SCENARIO_POINTS",
@@ -97,9 +97,6 @@ MIN_FRD_POINTS = 4
 MIN_STEP_POINTS = 8
 #: fewest rows of a scenario file
 MIN_SCENARIO_POINTS = 2
-#: measured frequencies lie within this range (rad/s): from a period of 200,000 years to a
-#: femtosecond's, so every power w^n the identification and the analysis form stays a double
-FRD_FREQUENCY_RANGE = (1e-12, 1e15)
 #: a step response's times span at most this (s, 30 years): the repeated integrals of the
 #: input grow as the span to the power n + 2
 MAX_STEP_SPAN = 1e9
@@ -296,7 +293,7 @@ class MeasuredFRD:
             raise MeasuredDataError(f"{name}: frequencies must be > 0")
         if np.any(np.diff(w) <= 0):
             raise MeasuredDataError(f"{name}: frequencies must be strictly increasing")
-        lo, hi = FRD_FREQUENCY_RANGE
+        lo, hi = FREQUENCY_RANGE
         out = np.nonzero((w < lo) | (w > hi))[0]
         if out.size:
             i = int(out[0])
@@ -386,7 +383,7 @@ def load_frd(path) -> MeasuredFRD:
         kind = "negative" if w[i] < 0 else "zero"
         raise MeasuredDataError(f"{name}, line {lines[i]}, column {fcol!r}: {kind} frequency "
                                 f"{cols[fcol][i]:.9g} {unit} (frequencies must be > 0)")
-    lo, hi = FRD_FREQUENCY_RANGE
+    lo, hi = FREQUENCY_RANGE
     out = np.nonzero((w < lo) | (w > hi))[0]
     if out.size:  # in the file's own unit: a file in Hz is quoted in Hz
         i, k = int(out[0]), (2 * math.pi if unit == "Hz" else 1.0)

@@ -113,8 +113,8 @@ def tf_coefficients(num_text: str, den_text: str, name: str = "--plant-tf"):
     """The checked coefficients of ``--plant-tf NUM DEN`` (leading zeros of NUM dropped).
 
     The degree is bounded (:func:`adrc_design.limits.check_tf_degree`) before any number is
-    converted; the plant must be proper, with a non-zero leading denominator coefficient, a
-    numerator not all zeros, and coefficients whose ratios to that leading one are finite.
+    converted; the plant must be proper, with a non-zero leading denominator coefficient and a
+    numerator not all zeros, and pass :func:`adrc_design.limits.check_tf_coefficients`.
 
     Parameters
     ----------
@@ -132,7 +132,7 @@ def tf_coefficients(num_text: str, den_text: str, name: str = "--plant-tf"):
     ValueError
         Naming ``name NUM`` or ``name DEN``.
     """
-    from adrc_design.limits import check_tf_degree
+    from adrc_design.limits import check_tf_coefficients, check_tf_degree
 
     check_tf_degree(str(num_text).count(",") + 1, str(den_text).count(",") + 1,
                     f"{name} NUM", f"{name} DEN")
@@ -146,13 +146,7 @@ def tf_coefficients(num_text: str, den_text: str, name: str = "--plant-tf"):
         num = num[1:]
     if len(num) > len(den):
         raise ValueError(f"{name}: the plant must be proper (len NUM <= len DEN)")
-    with np.errstate(over="ignore"):
-        ratios = np.array(num + den) / den[0]
-    if not np.all(np.isfinite(ratios)):
-        i = int(np.nonzero(~np.isfinite(ratios))[0][0])
-        part, v = ("NUM", num[i]) if i < len(num) else ("DEN", den[i - len(num)])
-        raise ValueError(f"{name}: {part} coefficient {v:g} over the leading DEN coefficient "
-                         f"{den[0]:g} overflows a double (scale NUM and DEN)")
+    check_tf_coefficients(num, den, f"{name} NUM", f"{name} DEN")
     return num, den
 
 

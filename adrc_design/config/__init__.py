@@ -78,7 +78,13 @@ from adrc_design.design import LADRCDesign
 from adrc_design.errors import ConfigError
 from adrc_design.identify import identify_forc, identify_frd
 from adrc_design.inputs import MAX_CONFIG_BYTES, InputFileError, read_input_file
-from adrc_design.limits import MAX_ORDER, MAX_PREISACH_THRESHOLDS, MAX_TF_DEGREE, check_tf_degree
+from adrc_design.limits import (
+    MAX_ORDER,
+    MAX_PREISACH_THRESHOLDS,
+    MAX_TF_DEGREE,
+    check_tf_coefficients,
+    check_tf_degree,
+)
 from adrc_design.measured import load_forc, load_frd
 from adrc_design.paper import constants as paper_constants
 from adrc_design.paper.design import paper_design
@@ -380,6 +386,10 @@ def parse_plant_tf(table: Mapping, path: str, parsed: dict) -> PlantConfig:
             f"{path}: the plant must be proper (len(num) without leading zeros = {nn} > "
             f"len(den) = {len(den)})"
         )
+    try:
+        check_tf_coefficients(num[len(num) - nn:], den, f"{path}.num", f"{path}.den")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
     return PlantConfig(
         kind="tf",
         params={"num": list(num), "den": list(den)},

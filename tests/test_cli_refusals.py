@@ -83,3 +83,35 @@ def test_gains_notes_fast_sampling_like_margins(capsys):
     assert any("wo*h = 1.5 > 1" in n for n in notes)
     assert main(["gains", "--h", "1e-8", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["notes"] == []
+
+
+def test_ctrl_c_in_a_callback_and_the_error_it_leaves_end_in_one_line(capsys, monkeypatch):
+    """A KeyboardInterrupt raised inside a weakref callback (where matplotlib's figure saving
+    met a Ctrl-C) is not printed as 'Exception ignored ... Traceback'; the error the library
+    raises after swallowing it ('Invalid bounding box') is not reported as invalid input: the
+    run ends with 130 and the one line 'interrupted'."""
+    import sys
+    import weakref
+
+    import adrc_design.cli.gains as gains
+
+    class Thing:
+        pass
+
+    def run(args):
+        def callback(_):
+            raise KeyboardInterrupt  # as the SIGINT handler does inside the callback
+
+        t = Thing()
+        ref = weakref.ref(t, callback)  # noqa: F841 - the callback runs when t dies
+        del t
+        raise ValueError("Invalid bounding box")
+
+    monkeypatch.setattr(gains, "run", run)
+    hook = sys.unraisablehook
+    assert main(["gains"]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["adrc-design gains: interrupted"], err
+    # the hook that dropped it stays for the process's shutdown; other unraisables still print
+    assert sys.unraisablehook is not hook
+    monkeypatch.setattr(sys, "unraisablehook", hook)

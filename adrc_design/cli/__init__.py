@@ -90,11 +90,20 @@ def _version() -> str:
 
 class _Interrupts:
     """Counts SIGINTs itself: a Ctrl-C that arrives while a library swallows KeyboardInterrupt
-    (numba does while it loads its cache) still ends the run with status 130."""
+    (numba does while it loads its cache) still ends the run with status 130.
+
+    A KeyboardInterrupt raised where Python cannot propagate it (a weakref callback or a
+    finalizer, e.g. matplotlib's while figures are saved) would be printed as "Exception
+    ignored in ..." with its traceback: the unraisable hook drops those (the interrupt is
+    counted, and the run ends with the one line of :func:`main`) and passes every other
+    unraisable exception on. It stays in place for the process once an interrupt was counted,
+    since the interpreter's shutdown may still run such callbacks.
+    """
 
     def __init__(self):
         self.count = 0
         self._old = None
+        self._old_hook = None
 
     def __enter__(self):
         import signal
@@ -102,17 +111,27 @@ class _Interrupts:
 
         if threading.current_thread() is threading.main_thread():
             self._old = signal.signal(signal.SIGINT, self._handler)
+            self._old_hook = sys.unraisablehook
+            sys.unraisablehook = self._unraisable
         return self
 
     def _handler(self, signum, frame):
         self.count += 1
         raise KeyboardInterrupt
 
+    def _unraisable(self, info):
+        if info.exc_type is not None and issubclass(info.exc_type, KeyboardInterrupt):
+            self.count = max(self.count, 1)
+            return
+        (self._old_hook or sys.__unraisablehook__)(info)
+
     def __exit__(self, *exc):
         import signal
 
         if self._old is not None:
             signal.signal(signal.SIGINT, self._old)
+            if not self.count and sys.unraisablehook == self._unraisable:
+                sys.unraisablehook = self._old_hook
         return False
 
 
@@ -184,6 +203,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         _silence_stdout()
         return EXIT_FAILURE
     except Exception as exc:
+        if interrupts.count:
+            # a Ctrl-C a library swallowed, and the error it left behind ("Invalid bounding
+            # box" from matplotlib): the user interrupted, whatever followed
+            print(f"{command}: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         code = next((c for cls, c in _exit_codes() if isinstance(exc, cls)), None)
         if code is None:
             raise

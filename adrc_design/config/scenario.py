@@ -351,9 +351,14 @@ def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     scale = float(ref.amplitude) if escale is None else escale
     if scale > 0 and noise > scale:
         # sensor noise beyond the signal it measures leaves nothing to track
-        which = f"{path}.error_scale" if escale is not None else "the reference's amplitude"
-        raise ConfigError(f"{path}.noise_amplitude must be at most {which} = {scale:g}, got "
-                          f"{shown(noise, scale)}")
+        which = (f"{path}.error_scale" if escale is not None else f"{path}.amplitude"
+                 if "amplitude" in table else "the reference's amplitude")
+        if "noise_amplitude" in table:
+            raise ConfigError(f"{path}.noise_amplitude must be at most {which} = {scale:g}, "
+                              f"got {shown(noise, scale)}")
+        raise ConfigError(f"{which} = {shown(scale, noise)} is below the default "
+                          f"noise_amplitude {noise:g}: the noise must not exceed the signal "
+                          f"(give {path}.noise_amplitude)")
     gaps = get_bool(table, "reference_gaps", path, C.REFERENCE_GAPS if paper else False)
     scales = get_number_list(table, "hysteresis_scales", path, REPORT_SWEEPS["hysteresis_scale"])
     if any(v <= 0 for v in scales):

@@ -131,8 +131,8 @@ def _feedforward(args, design) -> dict:
         lo = -(-design.order // 2)
         p = lo if args.lookahead is None else args.lookahead
         if not lo <= p <= MAX_LOOKAHEAD:
-            raise ValueError(f"--lookahead must be an integer in [ceil(n/2) = {lo}, "
-                             f"{MAX_LOOKAHEAD}] samples, got {shown(p)}")
+            raise ValueError(f"--lookahead must be an integer >= ceil(n/2) = {lo} and <= "
+                             f"{MAX_LOOKAHEAD} samples, got {shown(p)}")
     return {"source": src, "td_bandwidth": wd, "lookahead": p}
 
 

@@ -31,6 +31,13 @@ MAX_DATA_BYTES = 64 * 2**20
 class InputFileError(InvalidParameterError):
     """A file cannot be read as input; the message starts with the file's name.
 
+    Parameters
+    ----------
+    message : str
+        One line, starting with the file's name.
+    path : str or os.PathLike, optional
+        The file.
+
     Attributes
     ----------
     path : str or None

@@ -113,7 +113,15 @@ TIME_STEP_RTOL = 1e-3
 
 
 class MeasuredDataError(InputFileError):
-    """A measured-data file is malformed; the message names the file, row and column."""
+    """A measured-data file is malformed; the message names the file, row and column.
+
+    Parameters
+    ----------
+    message : str
+        One line, starting with the file's name (or the data's).
+    path : str or os.PathLike, optional
+        The file, when the data were read from one.
+    """
 
 
 #: a CSV number: ASCII decimal with an optional exponent, or inf / nan (refused as not finite)

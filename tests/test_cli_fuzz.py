@@ -16,6 +16,7 @@ import contextlib
 import io
 import os
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -64,14 +65,21 @@ REFUSAL_SECONDS = 2.0
 
 
 def _run(argv):
+    """``(code, stderr, seconds)``; the warnings the run raised are appended to stderr as
+    the command line would print them (``file:line: Category: message``)."""
     out, err = io.StringIO(), io.StringIO()
     t0 = time.perf_counter()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    with warnings.catch_warnings(record=True) as caught, contextlib.redirect_stdout(out), \
+            contextlib.redirect_stderr(err):
+        warnings.simplefilter("default")
         try:
             code = main(argv)
         except SystemExit as exc:  # argparse's own exit (usage errors, --help)
             code = exc.code
-    return code, err.getvalue(), time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    shown = "".join(f"{w.filename}:{w.lineno}: {w.category.__name__}: {w.message}\n"
+                    for w in caught)
+    return code, shown + err.getvalue(), seconds
 
 
 def _answer(argv):
@@ -87,9 +95,10 @@ def _check(argv, code, err, seconds):
     where = f"adrc-design {' '.join(argv)!s}"
     assert "Traceback" not in err, where + "\n" + err
     assert code in (0, 1, 2, 130), f"{where}: exit {code}\n{err}"
-    if code == 2:
+    if code in (1, 2):  # one line, and no warning before it
         lines = [ln for ln in err.splitlines() if ln.strip()]
         assert len(lines) == 1, f"{where}: {lines}"
+    if code == 2:
         assert seconds < REFUSAL_SECONDS, f"{where}: refused after {seconds:.1f} s"
 
 

@@ -223,6 +223,20 @@ def test_files_of_odd_kinds_refused_at_once(argv, kind, odd_files, tmp_path, wat
     assert "regular file" in line or "more than the" in line
 
 
+@pytest.mark.parametrize("toml, key", [
+    ('[plant]\nkind = "frd"\nfile = "{f}"\n', "plant.file"),
+    ('[scenario]\nkind = "file"\nfile = "{f}"\n', "scenario.file"),
+    ('[plant.hysteresis]\nforc_file = "{f}"\n', "plant.hysteresis.forc_file"),
+])
+@pytest.mark.parametrize("kind", ["fifo", "device", "folder"])
+def test_files_a_case_names_refused_at_once(toml, key, kind, odd_files, tmp_path, watchdog):
+    path, words = odd_files[kind]
+    cfg = tmp_path / "case.toml"
+    cfg.write_text(toml.format(f=path))
+    _refused(["report", "--quiet", "--config", str(cfg), "--out", str(tmp_path / "o")], key,
+             words, "not a regular file")
+
+
 def test_row_limits_checked_before_parsing(tmp_path, monkeypatch):
     """More rows than a kind of file may have: refused from the count, naming the option, the
     limit and the line where it was passed; cells beyond the limit are never parsed."""

@@ -59,6 +59,7 @@ import contextvars
 import functools
 import math
 import os
+import stat
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -77,7 +78,7 @@ from sim.hysteresis import PreisachModel
 from adrc_design.design import LADRCDesign
 from adrc_design.errors import ConfigError
 from adrc_design.identify import identify_forc, identify_frd
-from adrc_design.inputs import MAX_CONFIG_BYTES, InputFileError, read_input_file
+from adrc_design.inputs import MAX_CONFIG_BYTES, InputFileError, file_kind, read_input_file
 from adrc_design.limits import (
     MAX_ORDER,
     MAX_PREISACH_THRESHOLDS,
@@ -428,15 +429,20 @@ def resolve_path(table: Mapping, key: str, path: str) -> Path:
     Raises
     ------
     ConfigError
-        Missing key, not a string, or no such file.
+        Missing key, not a string, no such file, or not a regular file (a FIFO, a device, a
+        directory).
     """
     name = get_str(table, key, path)
     p = Path(name).expanduser()
     if not p.is_absolute():
         base = _BASE_DIR.get()
         p = (Path(base) if base is not None else Path.cwd()) / p
-    if not p.is_file():
-        raise ConfigError(f"{path}.{key}: no such file {str(p)!r}")
+    try:
+        mode = os.stat(p).st_mode
+    except OSError:
+        raise ConfigError(f"{path}.{key}: no such file {str(p)!r}") from None
+    if not stat.S_ISREG(mode):  # a FIFO would block, a device never end
+        raise ConfigError(f"{path}.{key}: {str(p)!r} is {file_kind(mode)}, not a regular file")
     return p
 
 

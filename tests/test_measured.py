@@ -4,6 +4,7 @@ file, the line and the column."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -178,3 +179,61 @@ def test_scenario_file(tmp_path):
         load_scenario_file(_write(tmp_path, "g.csv", gap))
     with pytest.raises(MeasuredDataError, match="missing column 'r'"):
         load_scenario_file(_write(tmp_path, "m.csv", "t,x\n0,1\n1,2\n"))
+
+
+# --- what is read at all: regular files, sizes, plain numbers, physical ranges ----------------
+@pytest.mark.parametrize("cell, ok", [
+    ("1", True), ("-2.5", True), ("+3.", True), (".5e-3", True), ("1E+7", True),
+    ("1_000", False), ("0x10", False), ("1e", False), ("\u0661\u0662", False), ("1,5", None),
+    ("nan", "finite"), ("-inf", "finite"), ("Infinity", "finite"),
+])
+def test_csv_cells_are_plain_decimal_numbers(tmp_path, cell, ok):
+    """float() reads '1_000' and Arabic-Indic digits; a CSV number is ASCII decimal only."""
+    if ok is None:  # a comma is a cell separator: the cell is '1' and the row gains a cell
+        return
+    rows = "".join(f"{f},1,0\n" for f in (2, 3, 4))
+    p = _write(tmp_path, "c.csv", f"omega_rad_s,re,im\n1,{cell},0\n{rows}")
+    if ok is True:
+        assert load_frd(p).response[0] == float(cell)
+        return
+    with pytest.raises(MeasuredDataError, match="line 2, column 're'") as exc:
+        load_frd(p)
+    assert ("not finite" if ok == "finite" else "not a number") in str(exc.value)
+    assert exc.value.path == str(p)
+
+
+def test_input_files_are_regular_and_bounded(tmp_path):
+    import os
+
+    from adrc_design.inputs import InputFileError, read_input_file
+
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for path, words in ((fifo, "is a FIFO (named pipe)"), (tmp_path, "is a directory"),
+                        ("/dev/zero", "is a character device")):
+        with pytest.raises(InputFileError, match=re.escape(words)):  # at once: no open to block
+            read_input_file(path, max_bytes=10)
+    big = _write(tmp_path, "big.csv", "x" * 11)
+    with pytest.raises(InputFileError, match="is 11 bytes, more than the 10 bytes"):
+        read_input_file(big, max_bytes=10)
+    assert read_input_file(big, max_bytes=11) == b"x" * 11
+    with pytest.raises(MeasuredDataError, match="is a FIFO"):
+        load_frd(fifo)
+
+
+def test_frequencies_and_times_within_physical_ranges(tmp_path):
+    from adrc_design.limits import FREQUENCY_RANGE
+
+    rows = "".join(f"{f},1,0\n" for f in (1e14, 2e14, 3e14))
+    p = _write(tmp_path, "hz.csv", f"freq_hz,re,im\n1e-14,1,0\n{rows}")
+    lo_hz = FREQUENCY_RANGE[0] / (2 * math.pi)
+    with pytest.raises(MeasuredDataError, match=rf"line 2, column 'freq_hz': frequency 1e-14 Hz "
+                                                rf"outside {lo_hz:.3g} \.\.\. "):
+        load_frd(p)  # quoted in the file's unit
+    with pytest.raises(MeasuredDataError, match="outside 1e-12 ... 1e"):
+        MeasuredFRD(omega=[1e-13, 1, 2, 3], response=[1, 1, 1, 1])
+    from adrc_design.measured import MAX_STEP_SPAN, StepResponse
+
+    t = np.linspace(0.0, 2 * MAX_STEP_SPAN, 10)
+    with pytest.raises(MeasuredDataError, match="the times span 2e\\+09 s, more than 1e\\+09 s"):
+        StepResponse(t=t, u=np.ones(10), y=t)

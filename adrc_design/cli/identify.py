@@ -5,9 +5,11 @@ One of ``--frd FILE`` (frequency response), ``--step FILE`` (step or impulse res
 :mod:`adrc_design.measured`, the methods those of :mod:`adrc_design.identify`.
 
 Exit status: 0 with a trusted result; 1 when the identification cannot be trusted (one line on
-stderr says why; with ``--json`` the object on stdout has ``"trusted": false``, the reasons and
-``"b": null``, the fitted value under ``"b_fit"``); 2 for invalid input, a malformed file
-included (one line naming the file, the line and the column).
+stderr says why, and for a step response whose output stays at rest after the input changes
+names the ``--delay`` with which the fit holds; with ``--json`` the object on stdout has
+``"trusted": false``, the reasons and ``"b": null``, the fitted value under ``"b_fit"``); 2 for
+invalid input, a malformed file included (one line naming the option, the file, the line and
+the column).
 """
 
 from __future__ import annotations

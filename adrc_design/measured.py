@@ -59,6 +59,7 @@ negative or zero frequency, a gap in a scenario's time column, or fewer rows tha
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import re
@@ -182,7 +183,9 @@ def read_csv_columns(path, required, optional=(), *, alternatives=(), max_rows=N
     del raw_bytes
     header = None
     rows, lines = [], []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    # lines one at a time (universal newlines): a file of many short rows is refused by the
+    # count without a list of all its lines
+    for lineno, raw in enumerate(io.StringIO(text, newline=None), start=1):
         s = raw.strip()
         if not s or s.startswith("#"):
             continue

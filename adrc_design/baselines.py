@@ -32,6 +32,13 @@ placed at ``(s + wc)^3`` on the nominal plant ``b / (s^2 + wn^2)``
 ``1 / (10 wc)`` and the reference prefilter ``wc^2 / (s + wc)^2`` (the LADRC's ideal loop): a
 linear controller at the LADRC's bandwidth that knows the plant model.
 
+Which rows a case has depends on its time-domain model (:class:`Baselines` lists the others
+in ``absent`` with the reason): on any LTI plant (:func:`lti_baselines`,
+:func:`lti_baseline_rule`) the PI by :func:`tune_pi` on the plant and the PID placed on the
+plant when it is ``b / (s^2 + a1 s + a0)``, else on the LADRC's own model ``b0 / s^2``; no
+inverse-feedforward rows (the toolkit's inverse feedforward inverts the quasilinear piezo). The
+piezo actuator's rule, with the inverse rows, is the paper's (:mod:`adrc_design.paper.baselines`).
+
 The core imports :mod:`analysis` and :mod:`sim` only inside these functions, so that
 ``import adrc_design`` stays light.
 """
@@ -55,6 +62,8 @@ __all__ = [
     "tune_pi",
     "pole_placed_pid",
     "pid_controller_ss",
+    "lti_baselines",
+    "lti_baseline_rule",
     "KP_GRID",
     "KI_GRID",
 ]
@@ -381,8 +390,10 @@ def tune_pi(plant, *, h: float, phase_margin_deg: float = 45.0,
     stable = decay > 0
     n_stable = int(stable.sum())
     if n_stable == 0:
-        raise ValueError("no PI on the grid stabilizes the plant (closed-loop poles from the "
-                         "discrete loop); widen kp_grid / ki_grid")
+        raise ValueError(f"no PI among the {KP.size} candidate gains (kp in "
+                         f"[{kp_grid.min():g}, {kp_grid.max():g}], ki in [{ki_grid.min():g}, "
+                         f"{ki_grid.max():g}] 1/s) stabilizes the plant (closed-loop poles of "
+                         "the discrete loop)")
 
     def pm_of(kp, ki):
         return margins(loops(pid_controller_ss(kp, ki, h), plant))
@@ -459,38 +470,53 @@ def tune_pi(plant, *, h: float, phase_margin_deg: float = 45.0,
 
 
 # ----------------------------------------------------------------------------- PID rule
-def pole_placed_pid(pole: float, *, b: float, wn: float, h: float,
+def pole_placed_pid(pole: float, *, b: float, wn: float, h: float, a1: float = 0.0,
                     filter_ratio: float = 10.0, prefilter_bandwidth: float | None = "pole",
                     plant=None) -> PIDTuning:
     """A 2-DOF PID placing the nominal closed loop at ``(s + pole)^3`` (module docstring).
+
+    On the nominal plant ``b / (s^2 + a1 s + wn^2)`` the PID's characteristic polynomial is
+    ``s^3 + (a1 + b kd) s^2 + (wn^2 + b kp) s + b ki``; matching ``(s + pole)^3`` gives
+    ``kd = (3 pole - a1) / b``, ``kp = (3 pole^2 - wn^2) / b``, ``ki = pole^3 / b`` (the
+    derivative filter and the sampling move the poles slightly; the margins are computed on
+    ``plant``).
 
     Parameters
     ----------
     pole : float
         Triple pole location (rad/s), > 0; the comparison uses the LADRC's ``wc``.
-    b, wn : float
-        Nominal plant ``b / (s^2 + wn^2)`` (data-sheet gain and primary resonance).
+    b : float
+        High-frequency gain of the nominal plant, > 0.
+    wn : float
+        Undamped natural frequency of the nominal plant (rad/s), >= 0 (0: ``b / s^2`` when
+        ``a1 = 0``); for the piezo the data-sheet primary resonance.
     h : float
         Sample time (s).
+    a1 : float, optional
+        Damping coefficient of the nominal plant (1/s), >= 0 (default 0: undamped).
     filter_ratio : float
         Derivative-filter time constant ``tf = 1 / (filter_ratio * pole)``, > 0.
     prefilter_bandwidth : float, None or "pole"
         Reference prefilter ``wf^2/(s+wf)^2``: ``"pole"`` (default) uses ``wf = pole``; None:
         no prefilter (1-DOF, derivative on the measurement).
     plant : python-control LTI, optional
-        Plant for the margins (default ``b / (s^2 + wn^2)``).
+        Plant for the margins (default the nominal ``b / (s^2 + a1 s + wn^2)``).
 
     Raises
     ------
     ValueError
-        Non-positive numbers, or a pole so slow that ``kp`` would be negative
-        (``3 pole^2 < wn^2``).
+        Non-positive ``pole``, ``b``, ``h`` or ``filter_ratio``, negative ``wn`` or ``a1``, or
+        a pole so slow that ``kp`` or ``kd`` would be negative (``3 pole^2 < wn^2`` or
+        ``3 pole < a1``).
     """
     from analysis import loops, margins
 
     pole = check_positive("pole", pole)
     b = check_positive("b", b)
-    wn = check_positive("wn", wn)
+    wn = check_real("wn", wn)
+    a1 = check_real("a1", a1)
+    if wn < 0 or a1 < 0:
+        raise ValueError(f"wn and a1 must be >= 0, got wn = {wn!r}, a1 = {a1!r}")
     h = check_positive("h", h)
     filter_ratio = check_positive("filter_ratio", filter_ratio)
     if isinstance(prefilter_bandwidth, str):
@@ -504,13 +530,16 @@ def pole_placed_pid(pole: float, *, b: float, wn: float, h: float,
     if kp < 0:
         raise ValueError(f"pole must be >= wn/sqrt(3) = {wn / math.sqrt(3):.6g} rad/s so that "
                          f"kp >= 0, got {pole:.6g}")
+    kd = (3.0 * pole - a1) / b
+    if kd < 0:
+        raise ValueError(f"pole must be >= a1/3 = {a1 / 3:.6g} rad/s so that kd >= 0, got "
+                         f"{pole:.6g}")
     ki = pole**3 / b
-    kd = 3.0 * pole / b
     tf = 1.0 / (filter_ratio * pole)
     if plant is None:
         import control
 
-        plant = control.tf([b], [1.0, 0.0, wn**2])
+        plant = control.tf([b], [1.0, a1, wn**2])
     m = margins(loops(pid_controller_ss(kp, ki, h, kd, tf, prefilter_bandwidth), plant))
     mf = _margin_fields(m)
     mf["ms"] = float(mf["ms"])
@@ -520,39 +549,71 @@ def pole_placed_pid(pole: float, *, b: float, wn: float, h: float,
 
 @dataclass(frozen=True)
 class Baselines:
-    """The baseline controllers of a comparison, built for one LADRC design.
+    """The baseline controllers of a comparison, built for one LADRC design on one case.
 
     Rows (:data:`BASELINE_NAMES`): ``"pi"``, PI feedback with no hysteresis model;
     ``"inverse-pi"``, the model-based paradigm LADRC is compared with: inverse-hysteresis
     feedforward from the NOMINAL hysteresis model (:class:`sim.controllers.InverseFeedforwardPID`)
-    plus the same PI; ``"pid"`` and ``"inverse-pid"``, the same with the pole-placed PID.
+    plus the same PI; ``"pid"`` and ``"inverse-pid"``, the same with the pole-placed PID. A
+    case has the rows its rule could build (:attr:`names`); the others are in :attr:`absent`
+    with the reason.
 
     Attributes
     ----------
-    pi : PITuning
-        The PI (rows ``"pi"``, ``"inverse-pi"``).
-    pid : PIDTuning
-        The PID (rows ``"pid"``, ``"inverse-pid"``).
+    pi : PITuning or None
+        The PI (rows ``"pi"``, ``"inverse-pi"``); None when the rule found none.
+    pid : PIDTuning or None
+        The PID (rows ``"pid"``, ``"inverse-pid"``); None when the rule could not place one.
     wc : float
         The LADRC's controller bandwidth (PID poles, prefilters, ideal loop).
     hysteresis : sim.hysteresis.PreisachModel or None
         The NOMINAL model the inverse feedforward inverts.
-    b_nom, wn_nom : float
-        The nominal linear model the feedforward inverts.
+    b_nom, wn_nom : float or None
+        The nominal linear model the feedforward inverts (None: no inverse feedforward).
     harmonic : tuple or None
         The nominal elastic harmonic ``(wz, zz, wp, zp)`` the feedforward inverts.
+    absent : dict
+        ``{name: reason}`` for the rows of :data:`BASELINE_NAMES` this case does not have.
+    basis : str
+        What the rules were tuned on (one phrase for reports; empty: not stated).
+    pid_model : str
+        The nominal model the PID was placed on (one phrase; empty: not stated).
     """
 
-    pi: PITuning
-    pid: PIDTuning
+    pi: PITuning | None
+    pid: PIDTuning | None
     wc: float
-    hysteresis: Any = field(repr=False, compare=False)
-    b_nom: float
-    wn_nom: float
-    harmonic: tuple | None
+    hysteresis: Any = field(default=None, repr=False, compare=False)
+    b_nom: float | None = None
+    wn_nom: float | None = None
+    harmonic: tuple | None = None
+    absent: dict = field(default_factory=dict, compare=False)
+    basis: str = ""
+    pid_model: str = ""
+
+    def __post_init__(self) -> None:
+        absent = {n: str(r) for n, r in dict(self.absent).items()}
+        for n in absent:
+            if n not in BASELINE_NAMES:
+                raise ValueError(f"absent names must be from {BASELINE_NAMES}, got {n!r}")
+        # a row its parts cannot build is absent, with a reason
+        for n in BASELINE_NAMES:
+            if n in absent:
+                continue
+            fb = self.pi if n.endswith("pi") else self.pid
+            if fb is None:
+                absent[n] = f"no {'PI' if n.endswith('pi') else 'PID'} for this case"
+            elif n.startswith("inverse-") and self.b_nom is None:
+                absent[n] = "no nominal model for an inverse feedforward"
+        object.__setattr__(self, "absent", absent)
+
+    @property
+    def names(self) -> tuple:
+        """The rows this case has, in the order of :data:`BASELINE_NAMES`."""
+        return tuple(n for n in BASELINE_NAMES if n not in self.absent)
 
     def controller(self, name: str):
-        """The simulation controller of baseline ``name`` (one of :data:`BASELINE_NAMES`).
+        """The simulation controller of baseline ``name`` (one of :attr:`names`).
 
         Parameters
         ----------
@@ -569,10 +630,14 @@ class Baselines:
         Raises
         ------
         ValueError
-            ``name`` is not one of :data:`BASELINE_NAMES`.
+            ``name`` is not one of :data:`BASELINE_NAMES`, or this case does not have it
+            (the message gives the reason).
         """
         if name not in BASELINE_NAMES:
             raise ValueError(f"baseline must be one of {BASELINE_NAMES}, got {name!r}")
+        if name in self.absent:
+            raise ValueError(f"baseline {name!r} does not exist for this case: "
+                             f"{self.absent[name]}")
         fb = self.pi.controller() if name.endswith("pi") else self.pid.controller()
         if not name.startswith("inverse-"):
             return fb
@@ -582,13 +647,13 @@ class Baselines:
                                      prefilter_bandwidth=self.wc, hysteresis=self.hysteresis,
                                      harmonic=self.harmonic)
 
-    def controllers(self, names=BASELINE_NAMES) -> dict:
+    def controllers(self, names=None) -> dict:
         """``{name: controller}`` for ``names``, each built by :meth:`controller`.
 
         Parameters
         ----------
         names : iterable of str, optional
-            Baseline names among :data:`BASELINE_NAMES` (default: all four, in table order).
+            Baseline names among :attr:`names` (default: all of them, in table order).
 
         Returns
         -------
@@ -598,11 +663,171 @@ class Baselines:
         Raises
         ------
         ValueError
-            A name is not one of :data:`BASELINE_NAMES`.
+            A name is not one of :data:`BASELINE_NAMES` or not a row of this case.
         """
-        return {n: self.controller(n) for n in names}
+        return {n: self.controller(n) for n in (self.names if names is None else names)}
 
     def to_dict(self) -> dict:
-        """JSON-ready summary of both tunings."""
-        return {"pi": self.pi.to_dict(), "pid": self.pid.to_dict(), "wc": self.wc,
-                "pi_baselines": list(PI_BASELINES)}
+        """JSON-ready summary of both tunings (``absent``, ``basis``, ``pid_model`` only when
+        set)."""
+        out = {"pi": None if self.pi is None else self.pi.to_dict(),
+               "pid": None if self.pid is None else self.pid.to_dict(), "wc": self.wc,
+               "pi_baselines": list(PI_BASELINES)}
+        for k in ("absent", "basis", "pid_model"):
+            if getattr(self, k):
+                out[k] = getattr(self, k)
+        return out
+
+
+# ----------------------------------------------------------------------------- LTI rule
+def _second_order(A, B, C, D, wc: float):
+    """``(b, a1, a0)`` when ``C (sI - A)^-1 B + D`` is ``b / (s^2 + a1 s + a0)``, else None."""
+    if A.shape != (2, 2) or D != 0:
+        return None
+    cb, cab = float(C @ B), float(C @ A @ B)
+    # a zero beyond 1e9 wc is no zero at the loop's frequencies
+    if cab == 0 or abs(cb) * wc > 1e-9 * abs(cab):
+        return None
+    return cab, float(-np.trace(A)) + 0.0, float(np.linalg.det(A)) + 0.0
+
+
+_PI_CACHE: dict = {}
+
+
+def _pi_on(plant_key, plant, h):
+    key = (plant_key, h)
+    if key not in _PI_CACHE:
+        if len(_PI_CACHE) > 16:
+            _PI_CACHE.clear()
+        try:
+            _PI_CACHE[key] = tune_pi(plant, h=h)
+        except ValueError as exc:
+            _PI_CACHE[key] = exc
+    return _PI_CACHE[key]
+
+
+def lti_baselines(design, *, A, B, C, D=0.0, hysteresis=None) -> Baselines:
+    """The baselines of an LADRC design on an LTI plant ``(A, B, C, D)`` (no inverse rows).
+
+    * ``"pi"``: :func:`tune_pi` on the plant (absent when no candidate PI stabilizes it, or
+      the plant is not strictly proper);
+    * ``"pid"``: :func:`pole_placed_pid` at ``(s + wc)^3``, on the plant itself when it is
+      ``b / (s^2 + a1 s + a0)`` (``a1, a0 >= 0``), else on the design's own model
+      ``b0 / s^2`` (a second-order design: the LADRC's knowledge of the plant); absent for a
+      design of another order on another plant, and when the placed PID does not stabilize
+      the plant (margins on the plant itself);
+    * ``"inverse-pi"``, ``"inverse-pid"``: absent. The toolkit's inverse feedforward
+      (:class:`sim.controllers.InverseFeedforwardPID`) inverts the quasilinear piezo model
+      ``x = (I + P)[v]``; an LTI plant has none (or, with an input hysteresis ``v = H[u]``, one
+      it does not invert).
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Discrete design (``h``, ``wc``, ``b0``, ``order``).
+    A, B, C : array_like
+        The plant's continuous state space (``B`` a column, ``C`` a row).
+    D : float, optional
+        Direct feedthrough.
+    hysteresis : object, optional
+        The plant's input hysteresis, if any (only named in the reason of the inverse rows).
+
+    Returns
+    -------
+    Baselines
+
+    Raises
+    ------
+    ValueError
+        A continuous design.
+    """
+    import control
+
+    if design.h is None:
+        raise ValueError("the baselines are sampled controllers: the design needs h > 0")
+    h, wc = float(design.h), float(design.wc)
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = np.asarray(B, dtype=float).reshape(-1)
+    C = np.asarray(C, dtype=float).reshape(-1)
+    D = float(D)
+    plant = control.ss(A, B[:, None], C[None, :], [[D]], inputs="u", outputs="y")
+    absent = {}
+    so = _second_order(A, B, C, D, wc)
+    if so is not None and so[0] > 0 and so[1] <= 0:
+        # Routh on s^3 + a1 s^2 + (a0 + b kp) s + b ki: no PI stabilizes an undamped b/(s^2 + a0)
+        absent["pi"] = absent["inverse-pi"] = (
+            "no PI stabilizes this plant: on b/(s² + a0) without damping the closed loop "
+            "s³ + (a0 + b kp) s + b ki has no s² term (Routh)")
+        pi = None
+    else:
+        pi = _pi_on((A.tobytes(), B.tobytes(), C.tobytes(), D), plant, h)
+        if isinstance(pi, Exception):
+            absent["pi"] = absent["inverse-pi"] = str(pi)
+            pi = None
+    pid, pid_model = None, ""
+    if so is not None and so[0] > 0 and so[1] >= 0 and so[2] >= 0:
+        b, a1, a0 = so
+        place = dict(b=b, wn=math.sqrt(a0), a1=a1)
+        pid_model = ("the plant itself (" + (f"b/s², b = {b:.4g}" if a1 == 0 and a0 == 0 else
+                                             f"b/(s² + a1 s + a0), b = {b:.4g}, a1 = {a1:.4g} "
+                                             f"1/s, a0 = {a0:.4g} 1/s²") + ")")
+    elif int(design.order) == 2 and float(design.b0) > 0:
+        place = dict(b=float(design.b0), wn=0.0)
+        pid_model = (f"the LADRC's own model b0/s² (b0 = {float(design.b0):.4g}; the plant is "
+                     "not of the form b/(s² + a1 s + a0))")
+    else:
+        place = None
+        why = ("the design's b0 is negative" if int(design.order) == 2 else
+               f"the plant is not b/(s² + a1 s + a0) and the design's model b0/s^{design.order} "
+               "is not of order 2")
+        absent["pid"] = absent["inverse-pid"] = ("the pole-placed PID needs a second-order "
+                                                 f"model to place (s + ω_c)³ on: {why}")
+    if place is not None:
+        try:
+            pid = pole_placed_pid(wc, h=h, plant=plant, **place)
+        except ValueError as exc:
+            absent["pid"] = absent["inverse-pid"] = f"the pole-placed PID cannot be placed: {exc}"
+        else:
+            if not pid.closed_loop_stable:
+                absent["pid"] = absent["inverse-pid"] = (
+                    f"the PID placed at (s + ω_c)³ on {pid_model} does not stabilize the plant "
+                    "(closed-loop poles of the sampled loop)")
+                pid = None
+    inv = ("the model has no hysteresis to invert" if hysteresis is None else
+           "the toolkit's inverse-hysteresis feedforward inverts the piezo's quasilinear model "
+           "x = (I + P)[v]; it has no inverse of this model's input hysteresis v = H[u]")
+    for n in ("inverse-pi", "inverse-pid"):
+        absent.setdefault(n, inv)
+    return Baselines(pi=pi, pid=pid, wc=wc, absent=absent,
+                     basis="the plant's linear model (its state space, sampled at the design's h)",
+                     pid_model=pid_model)
+
+
+def lti_baseline_rule(case) -> Baselines:
+    """The baseline rule of a case whose time-domain model is a :class:`sim.models.LTIModel`.
+
+    :func:`lti_baselines` of the case's design on the model's linear part (its hysteresis,
+    delay and limits are what the baselines meet in the simulation, not what they are tuned
+    on).
+
+    Parameters
+    ----------
+    case : adrc_design.case.Case
+
+    Returns
+    -------
+    Baselines
+
+    Raises
+    ------
+    ValueError
+        The case has no time-domain model.
+    TypeError
+        Its model is not an LTI model.
+    """
+    model = case.require_model()
+    if not all(hasattr(model, k) for k in ("A", "B", "C", "D")):
+        raise TypeError(f"lti_baseline_rule needs an LTI model, got {type(model).__name__}")
+    hyst = model.hysteresis
+    return lti_baselines(case.design, A=model.A, B=model.B, C=model.C, D=model.D,
+                         hysteresis=hyst[0] if isinstance(hyst, tuple) else hyst)

@@ -62,6 +62,9 @@ class Case:
     notes : tuple of str
         What the application must tell a reader about the case (e.g. where its time-domain
         model comes from).
+    model_missing : str
+        When ``model`` is None: why the case has none and what would give it one (one
+        sentence; :meth:`require_model` says it).
 
     Raises
     ------
@@ -84,6 +87,7 @@ class Case:
     is_paper: bool = False
     plant_options: Mapping = field(default_factory=dict)
     notes: tuple = ()
+    model_missing: str = ""
 
     def __post_init__(self) -> None:
         if not isinstance(self.design, LADRCDesign):
@@ -103,7 +107,7 @@ class Case:
                              "scenario at design.h)")
         if self.baselines is not None and not callable(self.baselines):
             raise TypeError("baselines must be a callable rule baselines(case) -> Baselines")
-        for name in ("name", "description"):
+        for name in ("name", "description", "model_missing"):
             if not isinstance(getattr(self, name), str):
                 raise TypeError(f"{name} must be a string, got {getattr(self, name)!r}")
         if not self.name:
@@ -196,7 +200,7 @@ class Case:
         """
         if self.model is None:
             raise ValueError(f"the case {self.name!r} has no time-domain model of its plant: "
-                             "nothing to simulate")
+                             + (self.model_missing or "nothing to simulate"))
         return self.model
 
     def to_dict(self) -> dict:

@@ -100,7 +100,8 @@ def test_pi_rule_bad_input():
     with pytest.raises(ValueError, match="h must be"):
         tune_pi(_piezo(), h=0.0)
     # a grid where no PI stabilizes (pure integrators of tiny gain are unstable here)
-    with pytest.raises(ValueError, match="no PI on the grid stabilizes"):
+    with pytest.raises(ValueError, match=r"no PI among the 2 candidate gains \(kp in \[0, 0\], "
+                                         r"ki in \[1, 10\] 1/s\) stabilizes"):
         tune_pi(_piezo(), h=H, kp_grid=[0.0], ki_grid=[1.0, 10.0])
 
 

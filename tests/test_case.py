@@ -101,9 +101,36 @@ def test_a_configured_case_is_its_own(tmp_path):
     assert case.name == "stage" and not case.is_paper
     # a continuous design runs its discrete implementation at the default sample time
     assert case.design.h == case.scenario.h == DEFAULT_H
-    # a tf plant has no time-domain model yet: the case says so instead of hiding it
-    assert len(case.notes) == 1 and "no time-domain model" in case.notes[0]
+    # a tf plant simulates its own transfer function (not the paper's actuator), and its
+    # baselines are the generic rule's on it
+    from adrc_design.baselines import lti_baseline_rule
+    from sim.models import LTIModel
+
+    assert isinstance(case.model, LTIModel) and case.notes == () and case.model_missing == ""
+    assert case.baselines is lti_baseline_rule
+    m = case.model
+    for w in (1e4, 1.3e5, 1e6):
+        s = 1j * w
+        g = complex(m.C @ np.linalg.solve(s * np.eye(m.order) - m.A, m.B)) + m.D
+        assert g == pytest.approx(1.78e10 / (s * s + 1.78e10), rel=1e-12)
     assert parse_config({"scenario": {"seed": 3}}).case.is_paper is False
+
+
+def test_a_measured_case_without_a_model_says_what_to_add(tmp_path):
+    """Measured data have no time-domain model: no substitute, one sentence naming the table."""
+    import shutil
+    from pathlib import Path
+
+    shutil.copy(Path(__file__).resolve().parents[1] / "examples" / "your-stage" / "frd.csv",
+                tmp_path / "frd.csv")
+    case = parse_config({"plant": {"kind": "frd", "file": "frd.csv"}}, base_dir=tmp_path).case
+    assert case.model is None and case.baselines is None
+    assert "[plant.simulation]" in case.model_missing and 'model = "identified"' in \
+        case.model_missing
+    assert len(case.notes) == 1 and case.notes[0].startswith("No time-domain model")
+    with pytest.raises(ValueError, match=r"has no time-domain model of its plant: its plant is "
+                                         r"measured data .*add \[plant\.simulation\]"):
+        case.require_model()
 
 
 def test_no_generic_entry_point_has_a_default_case():

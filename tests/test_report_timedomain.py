@@ -129,7 +129,8 @@ def test_section_short_scenario(tmp_path):
                      "timedomain-fig5-error-control.png", "timedomain-comparison-errors.png",
                      "timedomain-robustness.png"]
     html = res.index_html.read_text()
-    assert "Findings." in html and "not measured" in html
+    assert "Findings." in html
+    assert "Not measured: the noise figure (its window lies outside the run)" in html
 
 
 def test_section_without_robustness_continuous_design_ideal_plant(tmp_path):
@@ -140,8 +141,22 @@ def test_section_without_robustness_continuous_design_ideal_plant(tmp_path):
     assert "robustness" not in s
     assert s["design"]["h"] == 1e-8
     assert any("continuous" in n for n in s["notes"])
-    assert any("has no time-domain model" in n for n in s["notes"])
-    assert len(res.figure_files) == 4
+    # the ideal plant simulates b/s^2 itself (not the paper's actuator): an LTI model without
+    # hysteresis, so no hysteresis figure, no inverse rows, and no PI (Routh: no s^2 term)
+    assert s["model"]["kind"] == "lti" and s["model"]["order"] == 2 and "actuator" not in s
+    assert s["model"]["hysteresis"] is None
+    assert list(s["comparison"]) == ["ladrc", "pid"]
+    assert "Routh" in s["baselines"]["absent"]["pi"]
+    assert "no hysteresis to invert" in s["baselines"]["absent"]["inverse-pid"]
+    assert s["baselines"]["pid_model"].startswith("the plant itself (b/s²")
+    # b = b0 on b0/s^2: what is left of the compensation error is the sampling's (h / 10
+    # removes most of it)
+    budget = s["error_budget_nominal_pct"]
+    assert set(budget) == {"as simulated", "sampled 10x faster (h / 10)"}
+    assert budget["sampled 10x faster (h / 10)"] < 0.5 * budget["as simulated"]
+    assert [p.name for p in res.figure_files] == [
+        "timedomain-fig3-reference.png", "timedomain-fig5-error-control.png",
+        "timedomain-comparison-errors.png"]
 
 
 @pytest.mark.slow
@@ -163,6 +178,9 @@ def test_section_third_order_design_runs_ladrc_only(tmp_path):
                         "scenario": {**SHORT, "robustness": False}})
     res = build_report(cfg, tmp_path / "r", sections=["timedomain"], quiet=True)
     s = json.loads(res.summary_json.read_text())["timedomain"]
-    assert list(s["comparison"]) == ["ladrc"] and s["baselines"] == {}
-    assert any("order 3" in n for n in s["notes"])
+    assert list(s["comparison"]) == ["ladrc"]
+    # every baseline is absent, each with the reason, and the notes say so
+    assert s["baselines"]["pi"] is None and s["baselines"]["pid"] is None
+    assert all("order 3" in why for why in s["baselines"]["absent"].values())
+    assert any("No baseline exists" in n and "order 3" in n for n in s["notes"])
     assert s["ladrc"]["wc"] == 4e6

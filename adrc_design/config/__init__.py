@@ -68,10 +68,13 @@ try:  # Python >= 3.11
 except ImportError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
+import numpy as np
+
 from analysis import ideal_plant
-from analysis.reliability import MAX_STATES
+from analysis.reliability import MAX_STATES as MAX_ANALYSIS_STATES
 from sim.actuator import PiezoParameters, linearize_ss
-from sim.hysteresis import PreisachModel
+from sim.hysteresis import PrandtlIshlinskii, PreisachModel
+from sim.models import MAX_DELAY, MAX_STATES, LTIModel, PiezoModel
 
 from adrc_design.design import LADRCDesign
 from adrc_design.errors import ConfigError
@@ -99,9 +102,12 @@ __all__ = [
     "parse_plant",
     "parse_plant_ideal",
     "parse_plant_tf",
+    "parse_plant_ss",
     "parse_plant_piezo",
     "parse_plant_frd",
     "parse_hysteresis",
+    "parse_input_hysteresis",
+    "parse_lti_simulation",
     "resolve_path",
     "parse_analysis",
     "check_keys",
@@ -157,9 +163,12 @@ class PlantConfig:
         Called as ``builder(params, design) -> LTI``.
     description : str
         One line for reports.
-    simulation : tuple or None
-        ``(PiezoParameters, PreisachModel or None)``: the time-domain model of the plant (the
-        piezo kind, or a measured plant's ``[plant.simulation]``); None when it has none.
+    simulation : sim.models.PiezoModel, sim.models.LTIModel or None
+        The time-domain model of the plant: the piezo kind's, the plant itself for the
+        ``tf``, ``ss`` and ``ideal`` kinds (with ``[plant.simulation]``'s hysteresis, delay
+        and limits), a measured plant's ``[plant.simulation]``; None when it has none.
+    simulation_missing : str
+        When ``simulation`` is None: why, and what to add to the file (one sentence).
     extras : dict
         Objects behind ``params`` (e.g. ``"measured"``: the
         :class:`~adrc_design.measured.MeasuredFRD`, ``"identification"``: its
@@ -171,26 +180,29 @@ class PlantConfig:
     params: dict = field(hash=False)
     builder: Callable = field(repr=False, compare=False)
     description: str
-    simulation: tuple | None = field(default=None, repr=False, compare=False)
+    simulation: Any = field(default=None, repr=False, compare=False)
     extras: dict = field(default_factory=dict, repr=False, compare=False, hash=False)
+    simulation_missing: str = field(default="", repr=False, compare=False)
 
     def actuator(self):
-        """The time-domain actuator (:class:`sim.actuator.PiezoParameters`), or None.
+        """The time-domain piezo actuator (:class:`sim.actuator.PiezoParameters`), or None.
 
         Returns
         -------
         sim.actuator.PiezoParameters or None
+            None when the time-domain model is not a piezo (or there is none).
         """
-        return None if self.simulation is None else self.simulation[0]
+        return getattr(self.simulation, "actuator", None)
 
     def hysteresis(self):
-        """The time-domain Preisach operator, or None (none configured, or no model).
+        """The time-domain hysteresis operator, or None (none configured, or no model).
 
         Returns
         -------
-        sim.hysteresis.PreisachModel or None
+        sim.hysteresis.PreisachModel, sim.hysteresis.PrandtlIshlinskii or None
         """
-        return None if self.simulation is None else self.simulation[1]
+        hyst = getattr(self.simulation, "hysteresis", None)
+        return hyst[0] if isinstance(hyst, tuple) else hyst
 
     def lti(self, design):
         """The plant as a python-control LTI system (input ``u``, output ``y``).
@@ -336,22 +348,36 @@ def parse_plant(table: Mapping, path: str, parsed: dict) -> PlantConfig:
 
 
 def parse_plant_ideal(table: Mapping, path: str, parsed: dict) -> PlantConfig:
-    """``kind = "ideal"``: ``b / s^order``; b defaults to design.b0, order to design.order."""
-    check_keys(table, ("kind", "b", "order"), path)
+    """``kind = "ideal"``: ``b / s^order``; b defaults to design.b0, order to design.order.
+
+    The time-domain model is the same chain of integrators (:meth:`sim.models.LTIModel.ideal`),
+    with the options of ``[plant.simulation]`` (:func:`parse_lti_simulation`).
+    """
+    check_keys(table, ("kind", "b", "order", "simulation"), path)
     design = parsed["design"]
     b = get_number(table, "b", path, float(design.b0), nonzero=True)
     order = get_number(table, "order", path, int(design.order), integer=True, minimum=1)
+    params = {"b": b, "order": order}
+    sim = _lti_plant_model(table, path, params, order,
+                           lambda **o: LTIModel.ideal(b, order, **o))
     return PlantConfig(
         kind="ideal",
-        params={"b": b, "order": order},
+        params=params,
         builder=_build_ideal,
-        description=f"ideal plant b/s^{order}, b = {b:.6g} (b/b0 = {b / design.b0:.6g})",
+        description=f"ideal plant b/s^{order}, b = {b:.6g} (b/b0 = {b / design.b0:.6g})"
+                    + sim["description"],
+        **sim["fields"],
     )
 
 
 def parse_plant_tf(table: Mapping, path: str, parsed: dict) -> PlantConfig:
-    """``kind = "tf"``: ``num``, ``den`` coefficient lists (highest power first), proper."""
-    check_keys(table, ("kind", "num", "den"), path)
+    """``kind = "tf"``: ``num``, ``den`` coefficient lists (highest power first), proper.
+
+    The time-domain model is the transfer function itself (:meth:`sim.models.LTIModel.from_tf`,
+    exact ZOH; 1 to :data:`sim.models.MAX_STATES` poles), with the options of
+    ``[plant.simulation]`` (:func:`parse_lti_simulation`).
+    """
+    check_keys(table, ("kind", "num", "den", "simulation"), path)
     num = get_number_list(table, "num", path)
     den = get_number_list(table, "den", path)
     if den[0] == 0:
@@ -364,11 +390,87 @@ def parse_plant_tf(table: Mapping, path: str, parsed: dict) -> PlantConfig:
             f"{path}: the plant must be proper (len(num) without leading zeros = {nn} > "
             f"len(den) = {len(den)})"
         )
+    params = {"num": list(num), "den": list(den)}
+    sim = _lti_plant_model(table, path, params, len(den) - 1,
+                           lambda **o: LTIModel.from_tf(num, den, **o))
     return PlantConfig(
         kind="tf",
-        params={"num": list(num), "den": list(den)},
+        params=params,
         builder=_build_tf,
-        description=f"transfer function num = {list(num)}, den = {list(den)}",
+        description=f"transfer function num = {list(num)}, den = {list(den)}" + sim["description"],
+        **sim["fields"],
+    )
+
+
+def _matrix(table: Mapping, key: str, path: str) -> list:
+    """A list of lists of finite numbers (rows of equal length) as a list of row lists."""
+    name = f"{path}.{key}"
+    if key not in table:
+        raise ConfigError(f"missing key {name!r}")
+    v = table[key]
+    if not isinstance(v, list) or not v or not all(isinstance(r, list) and r for r in v):
+        raise ConfigError(f"{name} must be a non-empty list of rows (lists of numbers), got {v!r}")
+    rows = [list(_row(r, f"{name}[{i}]")) for i, r in enumerate(v)]
+    if any(len(r) != len(rows[0]) for r in rows):
+        raise ConfigError(f"{name}: every row must have the same length, got "
+                          f"{[len(r) for r in rows]}")
+    return rows
+
+
+def _row(r, name: str) -> tuple:
+    out = []
+    for j, x in enumerate(r):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise ConfigError(f"{name}[{j}] must be a finite number, got {x!r}")
+        out.append(float(x))
+    return tuple(out)
+
+
+def parse_plant_ss(table: Mapping, path: str, parsed: dict) -> PlantConfig:
+    """``kind = "ss"``: a continuous state space ``x' = A x + B u``, ``y = C x + D u``.
+
+    Keys ``A`` (n rows of n numbers), ``B`` (n numbers, or n rows of one), ``C`` (n numbers,
+    or one row of n), ``D`` (a number, default 0); ``1 <= n <= 256`` (the analysis' bound). The
+    time-domain model is the same system (:class:`sim.models.LTIModel`, exact ZOH; at most
+    :data:`sim.models.MAX_STATES` states) with the options of ``[plant.simulation]``
+    (:func:`parse_lti_simulation`).
+    """
+    check_keys(table, ("kind", "A", "B", "C", "D", "simulation"), path)
+    A = _matrix(table, "A", path)
+    n = len(A)
+    if len(A[0]) != n:
+        raise ConfigError(f"{path}.A must be square (n rows of n numbers), got {n} rows of "
+                          f"{len(A[0])}")
+    if n > MAX_ANALYSIS_STATES:
+        raise ConfigError(f"{path}.A must have at most {MAX_ANALYSIS_STATES} states, got {n}")
+
+    def vector(key):
+        v = table.get(key)
+        if isinstance(v, list) and v and all(isinstance(x, list) for x in v):
+            m = _matrix(table, key, path)
+            flat = [x for r in m for x in r]
+            ok = (len(m) == n and len(m[0]) == 1) if key == "B" else (len(m) == 1 and len(m[0]) == n)
+        else:
+            flat = list(get_number_list(table, key, path))
+            ok = len(flat) == n
+        if not ok:
+            raise ConfigError(f"{path}.{key} must have {n} entries to match {path}.A "
+                              f"({'a column' if key == 'B' else 'a row'}), got {v!r}")
+        return flat
+
+    B, C = vector("B"), vector("C")
+    D = get_number(table, "D", path, 0.0)
+    if not any(B) or not any(C):
+        raise ConfigError(f"{path}: B and C must not be all zeros (the plant would have no "
+                          "input or no output)")
+    params = {"A": A, "B": B, "C": C, "D": D}
+    sim = _lti_plant_model(table, path, params, n, lambda **o: LTIModel(A, B, C, D, **o))
+    return PlantConfig(
+        kind="ss",
+        params=params,
+        builder=_build_ss,
+        description=f"state space of {n} state{'s' if n > 1 else ''}" + sim["description"],
+        **sim["fields"],
     )
 
 
@@ -414,7 +516,8 @@ def resolve_path(table: Mapping, key: str, path: str) -> Path:
     return p
 
 
-def parse_hysteresis(table: Mapping, path: str):
+def parse_hysteresis(table: Mapping, path: str, *, defaults: Mapping | None = None,
+                     extra_allowed=()):
     """``[plant.hysteresis]``: the Preisach operator of a piezo plant's time-domain model.
 
     Parameters
@@ -423,6 +526,11 @@ def parse_hysteresis(table: Mapping, path: str):
         The decoded table (absent: the built-in case's Gaussian density).
     path : str
         Its key path (``"plant.hysteresis"``).
+    defaults : mapping, optional
+        The values of absent Gaussian / uniform keys (default: the built-in piezo's density,
+        :data:`adrc_design.paper.constants.HYSTERESIS`).
+    extra_allowed : tuple of str
+        Further keys the caller reads itself (e.g. ``operator``).
 
     Returns
     -------
@@ -442,7 +550,7 @@ def parse_hysteresis(table: Mapping, path: str):
     if not isinstance(table, Mapping):
         raise ConfigError(f"{path} must be a table ([{path}])")
     if "forc_file" in table:
-        check_keys(table, ("forc_file",), path)
+        check_keys(table, ("forc_file", *extra_allowed), path)
         f = resolve_path(table, "forc_file", path)
         try:
             ident = identify_forc(load_forc(f))
@@ -452,15 +560,15 @@ def parse_hysteresis(table: Mapping, path: str):
             raise ConfigError(f"{path}.forc_file: {ident.what} cannot be trusted: "
                               f"{'; '.join(ident.reasons)}")
         return ident.model, {"forc_file": str(f), **ident.to_dict()}, ident
-    check_keys(table, ("density", *_GAUSSIAN_KEYS), path)
+    check_keys(table, ("density", *_GAUSSIAN_KEYS, *extra_allowed), path)
     density = get_str(table, "density", path, "gaussian", choices=("gaussian", "uniform", "none"))
     if density == "none":
-        if len(table) > 1:
+        if len(set(table) - set(extra_allowed)) > 1:
             raise ConfigError(f"{path}: density = \"none\" takes no other keys")
         return None, {"density": "none"}, None
-    d = paper_constants.HYSTERESIS
+    d = paper_constants.HYSTERESIS if defaults is None else defaults
     allowed = _GAUSSIAN_KEYS if density == "gaussian" else ("n", "u_min", "u_max", "saturation")
-    check_keys(table, ("density", *allowed), path)
+    check_keys(table, ("density", *allowed, *extra_allowed), path)
     vals = {}
     for k in allowed:
         if k == "n":
@@ -477,30 +585,50 @@ def parse_hysteresis(table: Mapping, path: str):
     return model, {"density": density, **vals}, None
 
 
-def _piezo_numbers(table: Mapping, path: str, extra_allowed=()) -> tuple[dict, str]:
-    """The linear parameters of a piezo table (shared by kind = "piezo" and
-    [plant.simulation])."""
+def _piezo_numbers(table: Mapping, path: str, extra_allowed=(), *,
+                   measured: bool = False) -> tuple[dict, str]:
+    """The linear parameters of a piezo table (shared by kind = "piezo" and a measured plant's
+    [plant.simulation]).
+
+    ``measured``: a measured stage's table, whose numbers are the user's: ``b`` and ``wn``
+    required, the four harmonic numbers required unless ``elastic_harmonic = false``, no
+    amplifier limit unless ``u_max`` is given (the piezo kind defaults every number to the
+    built-in actuator's)."""
     check_keys(table, (*extra_allowed, *_PIEZO_NUMBERS, "elastic_harmonic", "hysteresis_slope",
                        "u_max", "hysteresis"), path)
     defaults = paper_actuator()
-    params = {k: get_number(table, k, path, float(getattr(defaults, k)), positive=True)
-              for k in _PIEZO_NUMBERS}
-    for k in ("harmonic_zero_damping", "harmonic_pole_damping"):
-        if params[k] > 1:
-            raise ConfigError(f"{path}.{k} must be in (0, 1], got {params[k]!r}")
     eh = table.get("elastic_harmonic", True)
     if not isinstance(eh, bool):
         raise ConfigError(f"{path}.elastic_harmonic must be true or false, got {eh!r}")
+    # the keys given are checked first, then the missing ones named
+    params = {k: get_number(table, k, path, float(getattr(defaults, k)), positive=True)
+              for k in _PIEZO_NUMBERS if k in table or not measured}
+    if measured:
+        need = _PIEZO_NUMBERS if eh else ("b", "wn")
+        missing = [k for k in need if k not in table]
+        if missing:
+            raise ConfigError(f"missing key{'s' if len(missing) > 1 else ''} "
+                              f"{', '.join(repr(f'{path}.{k}') for k in missing)} (a measured "
+                              "stage's piezo model takes its numbers from the file"
+                              + (", or elastic_harmonic = false" if eh and "b" not in missing
+                                 and "wn" not in missing else "") + ")")
+        # no harmonic: its numbers are not used (the actuator's defaults fill the fields)
+        params.update({k: float(getattr(defaults, k)) for k in _PIEZO_NUMBERS if k not in params})
+    for k in ("harmonic_zero_damping", "harmonic_pole_damping"):
+        if params[k] > 1:
+            raise ConfigError(f"{path}.{k} must be in (0, 1], got {params[k]!r}")
+    params = {k: params[k] for k in _PIEZO_NUMBERS}
     params["elastic_harmonic"] = eh
     slope = get_number(table, "hysteresis_slope", path, 0.0)
     if slope <= -1:
         raise ConfigError(f"{path}.hysteresis_slope must be > -1, got {slope!r}")
     params["hysteresis_slope"] = slope
-    um = table.get("u_max", float(defaults.u_max))
+    um_default = math.inf if measured else float(defaults.u_max)
+    um = table.get("u_max", um_default)
     if isinstance(um, float) and um == math.inf:
         params["u_max"] = math.inf
     else:
-        params["u_max"] = get_number(table, "u_max", path, float(defaults.u_max), positive=True)
+        params["u_max"] = get_number(table, "u_max", path, um_default, positive=True)
     harm = (f"elastic harmonic zero {params['harmonic_zero']:.4g} / pole "
             f"{params['harmonic_pole']:.4g} rad/s" if eh else "no elastic harmonic")
     amp = ("no amplifier limit" if params["u_max"] == math.inf
@@ -508,13 +636,229 @@ def _piezo_numbers(table: Mapping, path: str, extra_allowed=()) -> tuple[dict, s
     return params, (f"primary resonance {params['wn']:.6g} rad/s, {harm}, {amp}")
 
 
-def _piezo_simulation(table: Mapping, path: str, params: dict):
-    model, hparams, ident = parse_hysteresis(table.get("hysteresis", {}), f"{path}.hysteresis")
+def _piezo_simulation(table: Mapping, path: str, params: dict, *, measured: bool = False):
+    """``(PiezoModel, hysteresis params, FORC identification or None)`` of a piezo table."""
+    if measured and "hysteresis" not in table:
+        model, hparams, ident = None, {"density": "none"}, None
+    else:
+        model, hparams, ident = parse_hysteresis(table.get("hysteresis", {}),
+                                                 f"{path}.hysteresis")
     try:
         act = piezo_parameters(params)
     except ValueError as exc:
         raise ConfigError(f"[{path}]: {exc}") from None
-    return (act, model), hparams, ident
+    return PiezoModel(act, model), hparams, ident
+
+
+# --- the time-domain model of an LTI plant: [plant.simulation] -------------------------------
+#: keys of [plant.simulation] for an LTI model (the tf, ss and ideal kinds; a measured plant's
+#: model = "identified" adds "model" and "damping")
+LTI_SIMULATION_KEYS = ("delay", "u_min", "u_max", "hysteresis")
+#: input-hysteresis operators of [plant.simulation.hysteresis]
+HYSTERESIS_OPERATORS = ("preisach", "prandtl-ishlinskii")
+#: the most plays of a Prandtl-Ishlinskii input hysteresis (the bound of the Preisach grid)
+MAX_PLAYS = 400
+
+
+def _limit(table: Mapping, key: str, path: str, default: float) -> float:
+    """An amplifier limit: a finite number, or inf / -inf for none."""
+    v = table.get(key, default)
+    if isinstance(v, float) and math.isinf(v):
+        return v
+    return get_number(table, key, path, default)
+
+
+def _library_gaussian_defaults() -> dict:
+    """The defaults of :meth:`sim.hysteresis.PreisachModel.gaussian` (an LTI plant's density)."""
+    import inspect
+
+    return {k: p.default for k, p in
+            inspect.signature(PreisachModel.gaussian).parameters.items()
+            if p.default is not inspect.Parameter.empty}
+
+
+def parse_input_hysteresis(table: Mapping, path: str):
+    """``[plant.simulation.hysteresis]``: the input hysteresis ``v = H[u]`` of an LTI model.
+
+    ``operator = "preisach"`` (default): the keys of :func:`parse_hysteresis` (``density``
+    gaussian / uniform / none with its numbers, defaults those of
+    :meth:`sim.hysteresis.PreisachModel.gaussian` / ``uniform``: input range [-1, 1], output
+    within +-saturation; or ``forc_file``), the operator alone: ``v = P[u]``, started
+    demagnetized. ``operator = "prandtl-ishlinskii"``: ``radii`` (1 to :data:`MAX_PLAYS`
+    strictly increasing numbers >= 0, input units), ``weights`` (as many, the loading curve
+    strictly increasing) and ``a0`` (> 0, default 1): ``v = a0 u + sum_i w_i p_{r_i}[u]``,
+    started virgin (:class:`sim.hysteresis.PrandtlIshlinskii`).
+
+    Returns
+    -------
+    operator : PreisachModel, PrandtlIshlinskii or None
+    params : dict
+        JSON-safe description.
+    identification : ForcIdentification or None
+
+    Raises
+    ------
+    ConfigError
+        Unknown keys or bad values, naming the key path.
+    """
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{path} must be a table ([{path}])")
+    op = get_str(table, "operator", path, "preisach", choices=HYSTERESIS_OPERATORS)
+    if op == "preisach":
+        model, params, ident = parse_hysteresis(table, path, defaults=_library_gaussian_defaults(),
+                                                extra_allowed=("operator",))
+        return model, ({"operator": op, **params} if model is not None else params), ident
+    check_keys(table, ("operator", "radii", "weights", "a0"), path)
+    radii = get_number_list(table, "radii", path)
+    weights = get_number_list(table, "weights", path)
+    if len(radii) > MAX_PLAYS:
+        raise ConfigError(f"{path}.radii must have at most {MAX_PLAYS} plays, got {len(radii)}")
+    if len(weights) != len(radii):
+        raise ConfigError(f"{path}.weights must have one weight per radius ({len(radii)}), got "
+                          f"{len(weights)}")
+    a0 = get_number(table, "a0", path, 1.0, positive=True)
+    try:
+        model = PrandtlIshlinskii(radii, weights, a0)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"[{path}]: {exc}") from None
+    return model, {"operator": op, "radii": list(radii), "weights": list(weights), "a0": a0}, None
+
+
+def parse_lti_simulation(table: Mapping, path: str, extra_allowed=()) -> tuple:
+    """``[plant.simulation]`` of an LTI plant: what the simulation adds to the linear part.
+
+    Keys (all optional): ``delay`` (input delay in samples of the design's ``h``, an integer
+    in [0, :data:`sim.models.MAX_DELAY`]), ``u_min`` and ``u_max`` (the amplifier's limits in
+    control units, ``u_min < u_max``, either may be -inf / inf; default none: -inf, inf) and
+    the sub-table ``[plant.simulation.hysteresis]`` (:func:`parse_input_hysteresis`; default
+    none). The chain of one sample: ``u_a = clip(u, u_min, u_max)``, delayed, plus the
+    scenario's input disturbance, through the hysteresis, into the linear part (exact ZOH;
+    :class:`sim.models.LTIModel`).
+
+    Returns
+    -------
+    options : dict
+        Keyword options of :class:`sim.models.LTIModel`.
+    params : dict
+        JSON-safe description.
+    description : str
+        What the options add ("" when none).
+    identification : ForcIdentification or None
+    """
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{path} must be a table ([{path}])")
+    check_keys(table, (*extra_allowed, *LTI_SIMULATION_KEYS), path)
+    delay = get_number(table, "delay", path, 0, integer=True, minimum=0)
+    if delay > MAX_DELAY:
+        raise ConfigError(f"{path}.delay must be an integer in [0, {MAX_DELAY}] samples, got "
+                          f"{delay}")
+    lo = _limit(table, "u_min", path, -math.inf)
+    hi = _limit(table, "u_max", path, math.inf)
+    if not lo < hi:
+        raise ConfigError(f"{path}.u_min must be < {path}.u_max (control units; -inf / inf for "
+                          f"none), got u_min = {lo!r}, u_max = {hi!r}")
+    hyst, hparams, ident = (parse_input_hysteresis(table["hysteresis"], f"{path}.hysteresis")
+                            if "hysteresis" in table else (None, {"density": "none"}, None))
+    options = {"delay": delay, "u_min": lo, "u_max": hi, "hysteresis": hyst}
+    params = {"delay": delay, "u_min": lo, "u_max": hi, "hysteresis": hparams}
+    parts = []
+    if hyst is not None:
+        what = ("Prandtl-Ishlinskii" if isinstance(hyst, PrandtlIshlinskii) else
+                "Preisach (identified from " + hparams["forc_file"] + ")" if "forc_file" in hparams
+                else f"{hparams['density']} Preisach")
+        parts.append(f"{what} input hysteresis")
+    if delay:
+        parts.append(f"input delay {delay} sample{'s' if delay > 1 else ''}")
+    if math.isfinite(lo) or math.isfinite(hi):
+        parts.append(f"amplifier limits [{lo:g}, {hi:g}]")
+    return options, params, ", ".join(parts), ident
+
+
+def _lti_plant_model(table: Mapping, path: str, params: dict, n_states: int, make) -> dict:
+    """The time-domain model of a tf / ss / ideal plant: the plant with [plant.simulation].
+
+    Returns ``{"fields": PlantConfig keyword fields, "description": " ; time domain: ..."}`` and
+    writes ``params["simulation"]`` when the table is given.
+    """
+    given = "simulation" in table
+    spath = f"{path}.simulation"
+    options, sparams, sdesc, ident = parse_lti_simulation(table.get("simulation", {}), spath)
+    if not 1 <= n_states <= MAX_STATES:
+        why = ("a static plant (no poles) has no dynamics to simulate" if n_states < 1 else
+               f"the plant has {n_states} states; the time-domain model takes 1 to {MAX_STATES} "
+               f"(give a reduced model of at most {MAX_STATES} states as kind = \"ss\" or "
+               "\"tf\" to simulate it)")
+        if given:
+            raise ConfigError(f"{spath}: {why}")
+        return {"fields": {"simulation_missing": why},
+                "description": "; no time-domain model"}
+    try:
+        model = make(**options)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"[{path}]: {exc}") from None
+    if given:
+        params["simulation"] = sparams
+    extras = {} if ident is None else {"forc": ident}
+    return {"fields": {"simulation": model, "extras": extras},
+            "description": f"; time domain: {sdesc}" if sdesc else ""}
+
+
+def _identified_model(ident, table: Mapping, path: str, options: dict):
+    """The identified ``b / s^n`` with its modes, as an LTI model (model = "identified").
+
+    ``P(s) = b prod_a (s^2 + 2 z w_a s + w_a^2) / (s^k prod_r (s^2 + 2 z w_r s + w_r^2))``
+    over the identification's antiresonances ``w_a`` and resonances ``w_r``, one damping ratio
+    ``z`` (``damping``: the data's grid does not resolve it), ``k = n - 2 (R - A)`` integrators:
+    high-frequency asymptote ``b / s^n``. Realized as a chain of sections (each section's
+    resonance paired with an antiresonance when there is one), not a companion form.
+    """
+    if not ident.trusted or ident.b is None:
+        raise ConfigError(f"{path}.model = \"identified\": {ident.what} cannot be used: "
+                          + "; ".join(ident.reasons))
+    z = get_number(table, "damping", path, positive=True)
+    if z > 1:
+        raise ConfigError(f"{path}.damping must be in (0, 1], got {z!r}")
+    res = sorted(float(w) for w in ident.resonances_rad_s)
+    anti = sorted(float(w) for w in ident.antiresonances_rad_s)
+    n = int(ident.order)
+    k = n - 2 * (len(res) - len(anti))
+    if k < 0:
+        raise ConfigError(f"{path}.model = \"identified\": {len(res)} resonances and "
+                          f"{len(anti)} antiresonances cannot make a plant of relative degree "
+                          f"{n} (the identified order)")
+    states = k + 2 * len(res)
+    if states > MAX_STATES:
+        raise ConfigError(f"{path}.model = \"identified\": the identified plant has {states} "
+                          f"states; the time-domain model takes at most {MAX_STATES}")
+    sections = []  # (A, B, C, D) of each factor, in series
+    for i, wr in enumerate(res):
+        A = np.array([[0.0, 1.0], [-wr * wr, -2 * z * wr]])
+        if i < len(anti):
+            wa = anti[i]
+            # (s^2 + 2 z wa s + wa^2) / (s^2 + 2 z wr s + wr^2) = 1 + (c1 s + c0) / (...)
+            sections.append((A, np.array([0.0, 1.0]),
+                             np.array([wa * wa - wr * wr, 2 * z * (wa - wr)]), 1.0))
+        else:
+            sections.append((A, np.array([0.0, 1.0]), np.array([1.0, 0.0]), 0.0))
+    sections += [(np.zeros((1, 1)), np.ones(1), np.ones(1), 0.0)] * k
+    A, B, C, D = sections[0]
+    for A2, B2, C2, D2 in sections[1:]:
+        # u -> (A, B, C, D) -> (A2, B2, C2, D2)
+        n1 = A.shape[0]
+        An = np.zeros((n1 + A2.shape[0],) * 2)
+        An[:n1, :n1], An[n1:, n1:], An[n1:, :n1] = A, A2, np.outer(B2, C)
+        B = np.concatenate([B, B2 * D])
+        C = np.concatenate([C * D2, C2])
+        A, D = An, D * D2
+    try:
+        model = LTIModel(A, ident.b * B, C, ident.b * D, **options)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"[{path}]: {exc}") from None
+    modes = ", ".join(f"{w:.4g}" for w in res) or "none"
+    zeros = ", ".join(f"{w:.4g}" for w in anti) or "none"
+    desc = (f"the identified b/s^{n} (b = {ident.b:.6g}) with its resonances {modes} and "
+            f"antiresonances {zeros} rad/s, damping ratio {z:g} (assumed)")
+    return model, desc, z
 
 
 def parse_plant_piezo(table: Mapping, path: str, parsed: dict) -> PlantConfig:
@@ -526,6 +870,7 @@ def parse_plant_piezo(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     (bool), ``hysteresis_slope`` (local slope ``dP/dv > -1`` of the Preisach operator; 0 is
     the exact infinitesimal-amplitude plant), ``u_max`` (the amplifier limit, time domain only)
     and the sub-table ``[plant.hysteresis]`` (:func:`parse_hysteresis`; time domain only).
+    The time-domain model is the quasilinear actuator itself (:class:`sim.models.PiezoModel`).
     """
     params, desc = _piezo_numbers(table, path, ("kind",))
     sim_model, hparams, ident = _piezo_simulation(table, path, params)
@@ -545,15 +890,31 @@ def parse_plant_piezo(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     )
 
 
+#: what a measured plant's [plant.simulation] can be
+MEASURED_MODELS = ("piezo", "identified")
+
+
 def parse_plant_frd(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     """``kind = "frd"``: a measured frequency response (CSV, :func:`adrc_design.measured.load_frd`).
 
     Keys: ``file`` (relative to the TOML file's folder), ``unstable_plant_poles`` and
     ``plant_integrators`` (for the Nyquist criterion, default 0), ``order`` and ``band`` (a
     list ``[lo, hi]`` in rad/s) of the identification shown beside the data
-    (:func:`adrc_design.identify.identify_frd`), and the optional sub-table
-    ``[plant.simulation]``: a piezo table (the keys of ``kind = "piezo"``, with its own
-    ``[plant.simulation.hysteresis]``) giving the time-domain model of the measured stage.
+    (:func:`adrc_design.identify.identify_frd`).
+
+    Measured data have no time-domain model of their own: the time-domain parts (simulation,
+    baselines, robustness, tuning) need the sub-table ``[plant.simulation]``, with
+    ``model =``
+
+    * ``"piezo"`` (the default): a quasilinear piezo model of the stage, the keys of
+      ``kind = "piezo"`` with the user's numbers (``b``, ``wn`` required, the four harmonic
+      numbers unless ``elastic_harmonic = false``, ``u_max`` default none) and its own
+      ``[plant.simulation.hysteresis]`` (default none);
+    * ``"identified"``: the identification's ``b / s^n`` with its resonances and
+      antiresonances, each mode of damping ratio ``damping`` (required, in (0, 1]: the data's
+      grid does not resolve it), with the LTI options ``delay``, ``u_min``, ``u_max`` and
+      ``[plant.simulation.hysteresis]`` (:func:`parse_lti_simulation`). Only when asked for:
+      the identification is a fit, not the stage.
     """
     check_keys(table, ("kind", "file", "unstable_plant_poles", "plant_integrators", "order",
                        "band", "simulation"), path)
@@ -577,24 +938,39 @@ def parse_plant_frd(table: Mapping, path: str, parsed: dict) -> PlantConfig:
               "unstable_plant_poles": upp, "plant_integrators": pint,
               "identification": ident.to_dict()}
     sim_model, extras = None, {"measured": data, "identification": ident}
-    sim_desc = ""
+    sim_desc, missing = "", ""
+    spath = f"{path}.simulation"
     if "simulation" in table:
         st = table["simulation"]
         if not isinstance(st, Mapping):
-            raise ConfigError(f"{path}.simulation must be a table ([{path}.simulation])")
-        sp, sdesc = _piezo_numbers(st, f"{path}.simulation")
-        sim_model, hparams, fident = _piezo_simulation(st, f"{path}.simulation", sp)
-        sp["hysteresis"] = hparams
-        params["simulation"] = sp
+            raise ConfigError(f"{spath} must be a table ([{spath}])")
+        kind = get_str(st, "model", spath, "piezo", choices=MEASURED_MODELS)
+        if kind == "piezo":
+            sp, sdesc = _piezo_numbers(st, spath, ("model",), measured=True)
+            sim_model, hparams, fident = _piezo_simulation(st, spath, sp, measured=True)
+            sp["hysteresis"] = hparams
+            sim_desc = f"; time domain: piezo model b = {sp['b']:.6g}, {sdesc}"
+        else:
+            check_keys(st, ("model", "damping", *LTI_SIMULATION_KEYS), spath)
+            options, sp, odesc, fident = parse_lti_simulation(
+                {k: v for k, v in st.items() if k not in ("model", "damping")}, spath)
+            sim_model, idesc, z = _identified_model(ident, st, spath, options)
+            sp = {"damping": z, **sp}
+            sim_desc = f"; time domain: {idesc}" + (f", {odesc}" if odesc else "")
+        params["simulation"] = {"model": kind, **sp}
         if fident is not None:
             extras["forc"] = fident
-        sim_desc = f"; time domain: piezo model b = {sp['b']:.6g}, {sdesc}"
+    else:
+        missing = ("its plant is measured data (kind = \"frd\"), which has no time-domain "
+                   f"model: add [{spath}], a piezo model of the stage (model = \"piezo\" with "
+                   "b, wn, ...) or model = \"identified\" with damping = ... (the "
+                   "identification's b/s^n with its modes)")
     idtxt = (f"identified n = {ident.order}, b = {ident.b:.6g}" if ident.trusted
              else "identification not trusted: " + "; ".join(ident.reasons))
     return PlantConfig(
         kind="frd", params=params, builder=_build_frd,
         description=f"measured frequency response {data.describe()} ({idtxt}){sim_desc}",
-        simulation=sim_model, extras=extras)
+        simulation=sim_model, extras=extras, simulation_missing=missing)
 
 
 def piezo_parameters(params: Mapping) -> PiezoParameters:
@@ -633,13 +1009,22 @@ def _build_tf(params, design):
     return control.tf(params["num"], params["den"], inputs="u", outputs="y")
 
 
+def _build_ss(params, design):
+    import control
+
+    n = len(params["A"])
+    return control.ss(params["A"], np.reshape(params["B"], (n, 1)),
+                      np.reshape(params["C"], (1, n)), [[params["D"]]], inputs="u",
+                      outputs="y")
+
+
 def parse_analysis(table: Mapping, path: str, parsed: dict) -> AnalysisConfig:
     """``[analysis]``: extra_delay (samples, integer >= 0; discrete designs only)."""
     check_keys(table, ("extra_delay",), path)
     delay = get_number(table, "extra_delay", path, 0, integer=True, minimum=0)
     # each delay sample is one state of the analysed loop (analysis bounds the states)
-    if delay > MAX_STATES:
-        raise ConfigError(f"{path}.extra_delay must be an int in [0, {MAX_STATES}] samples, "
+    if delay > MAX_ANALYSIS_STATES:
+        raise ConfigError(f"{path}.extra_delay must be an int in [0, {MAX_ANALYSIS_STATES}] samples, "
                           f"got {delay}")
     if delay and parsed["design"].h is None:
         raise ConfigError(f"{path}.extra_delay needs a discrete design (design.h > 0)")
@@ -735,6 +1120,7 @@ TABLES: dict[str, Callable] = {
 PLANT_KINDS: dict[str, Callable] = {
     "ideal": parse_plant_ideal,
     "tf": parse_plant_tf,
+    "ss": parse_plant_ss,
     "piezo": parse_plant_piezo,
     "frd": parse_plant_frd,
 }

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sim.models import PiezoModel
+from sim.models import LTIModel, PiezoModel
 
+from adrc_design.baselines import lti_baseline_rule
 from adrc_design.case import Case
-from adrc_design.paper.baselines import baseline_rule
-from adrc_design.paper.plant import paper_actuator, paper_hysteresis
+from adrc_design.paper.baselines import baseline_rule as piezo_baseline_rule
 
 from ._fields import DEFAULT_H
 
-__all__ = ["case_design", "time_domain_model", "build_case"]
+__all__ = ["case_design", "time_domain_model", "baseline_rule_for", "build_case"]
 
 #: the tables that describe the stage, its design and its scenario: without any of them in the
 #: file, the case is the paper's
@@ -26,19 +26,34 @@ def case_design(parsed: dict):
 
 
 def time_domain_model(parsed: dict) -> tuple:
-    """``(model, notes)``: the plant's own time-domain model, or the paper's actuator.
+    """``(model, notes)``: the plant's own time-domain model (None when it has none).
 
-    The plant's model when it has one (``kind = "piezo"``, or a measured plant's
-    ``[plant.simulation]``; its hysteresis may be None); else the built-in case's actuator and
-    Preisach density, with a note that says so.
+    The model of ``[plant]`` (:attr:`adrc_design.config.PlantConfig.simulation`: the piezo
+    kind's actuator, the tf / ss / ideal plant itself with ``[plant.simulation]``, a measured
+    plant's ``[plant.simulation]``). Without one, ``notes`` holds the sentence that says why
+    and what to add; nothing is substituted.
     """
     plant = parsed.get("plant")
-    sim_model = getattr(plant, "simulation", None)
-    if sim_model is not None:
-        return PiezoModel(*sim_model), ()
-    note = (f"The configured plant ({plant.description}) has no time-domain model (give one in "
-            "[plant.simulation]); the simulation runs the paper's Preisach piezo actuator.")
-    return PiezoModel(paper_actuator(), paper_hysteresis()), (note,)
+    model = getattr(plant, "simulation", None)
+    if model is not None:
+        return model, ()
+    why = getattr(plant, "simulation_missing", "") or "the plant has no time-domain model"
+    return None, (f"No time-domain model: {why}.",)
+
+
+def baseline_rule_for(model):
+    """The baseline rule that fits a time-domain model (None: no model, no baselines).
+
+    A :class:`sim.models.PiezoModel`: the piezo rule (PI, pole-placed PID and the inverse
+    feedforward of the nominal actuator, :mod:`adrc_design.paper.baselines`); an
+    :class:`sim.models.LTIModel`: the generic rule on its linear part
+    (:func:`adrc_design.baselines.lti_baseline_rule`).
+    """
+    if isinstance(model, PiezoModel):
+        return piezo_baseline_rule
+    if isinstance(model, LTIModel):
+        return lti_baseline_rule
+    return None
 
 
 def build_case(parsed: dict, *, source: str | None = None, given=()) -> Case:
@@ -66,8 +81,11 @@ def build_case(parsed: dict, *, source: str | None = None, given=()) -> Case:
     options = {k: plant_cfg.params[k] for k in ("unstable_plant_poles", "plant_integrators")
                if k in plant_cfg.params}
     name = Path(source).stem if source else ("paper" if is_paper else "case")
+    missing = "" if model is not None else (plant_cfg.simulation_missing
+                                            or "the plant has no time-domain model")
     return Case(design=design, scenario=scenario, plant=plant_cfg.lti(design), model=model,
-                baselines=baseline_rule, tuning=parsed.get("tune"), population=population,
+                baselines=baseline_rule_for(model), tuning=parsed.get("tune"),
+                population=population,
                 name=name, description=f"{plant_cfg.description}; {parsed['scenario'].kind} "
                                        "scenario",
-                is_paper=is_paper, plant_options=options, notes=notes)
+                is_paper=is_paper, plant_options=options, notes=notes, model_missing=missing)

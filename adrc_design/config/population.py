@@ -155,12 +155,13 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
     given = bool(table)
     design = case_design(parsed)
     model, _ = time_domain_model(parsed)
-    actuator, hysteresis = model.actuator, model.hysteresis
+    # (case-any) the model may be an LTI model or None now: only a piezo has an actuator
+    actuator, hysteresis = getattr(model, "actuator", None), getattr(model, "hysteresis", None)
     params = {}
     for name in PARAMETERS:
         if name in table:
             params[name] = _distribution(table[name], f"{path}.{name}")
-        elif name in _HARMONIC and not actuator.elastic_harmonic:
+        elif name in _HARMONIC and (actuator is None or not actuator.elastic_harmonic):
             params[name] = Distribution.fixed(1.0)  # nothing to vary: the plant has no harmonic
         elif name in _HYSTERESIS and hysteresis is None:
             params[name] = Distribution.fixed(_HYSTERESIS[name])  # nor hysteresis

@@ -14,6 +14,15 @@
     hysteresis_scales = [0.8, 1.2]  # the report's (modest) study grid; 1 / 0 / 1 are added
     hysteresis_shifts = [-0.05, 0.05]
     b_scales = [0.7, 1.3]
+    delays = [2, 4]                 # input delays in samples (an LTI model's; default its
+                                    # delay +-1 when it has one, else not swept)
+    limit_scales = [0.8, 1.2]       # amplifier limits scaled (a limited model; default these
+                                    # for an LTI model with [plant.simulation] limits)
+
+The robustness grid is what the plant's time-domain model has: the hysteresis rows only with a
+hysteresis (listed scales of a model without one are left out, and the report says so), the
+``b`` rows always, the delay and limit rows as above; ``delays`` need an LTI model (the piezo
+has no delay), ``limit_scales`` a model with amplifier limits, else :class:`ConfigError`.
 
 The reference kinds and their keys (:mod:`sim.references`; times in s, frequencies in Hz):
 
@@ -59,6 +68,7 @@ from sim.references import (
     TriangleReference,
     sampled_events,
 )
+from sim.models import MAX_DELAY
 from sim.scenario import Scenario
 
 from adrc_design.errors import ConfigError
@@ -91,7 +101,8 @@ SCENARIO_KINDS = {
 _COMMON = ("kind", "duration", "reference_gaps", "noise_amplitude", "noise_distribution", "seed",
            "input_disturbance", "output_disturbance", "reference_noise_windows",
            "feedback_noise_windows", "disturbance_window", "boundary_guard", "error_scale",
-           "robustness", "hysteresis_scales", "hysteresis_shifts", "b_scales")
+           "robustness", "hysteresis_scales", "hysteresis_shifts", "b_scales", "delays",
+           "limit_scales")
 
 
 @dataclass(frozen=True)
@@ -116,6 +127,10 @@ class ScenarioConfig:
         Run the report's robustness study.
     hysteresis_scales, hysteresis_shifts, b_scales : tuple of float
         Its grid.
+    delays : tuple of int or None
+        Input delays (samples) of the grid; None: the model's default.
+    limit_scales : tuple of float or None
+        Amplifier-limit scales of the grid; None: the model's default.
     source : str or None
         The scenario file of ``kind = "file"``.
     """
@@ -143,6 +158,8 @@ class ScenarioConfig:
     hysteresis_shifts: tuple = REPORT_SWEEPS["hysteresis_shift"]
     b_scales: tuple = REPORT_SWEEPS["b_scale"]
     source: str | None = None
+    delays: tuple | None = None
+    limit_scales: tuple | None = None
 
     @property
     def amplitude(self) -> float:
@@ -195,7 +212,11 @@ class ScenarioConfig:
                 "robustness": self.robustness, "source": self.source,
                 "hysteresis_scales": list(self.hysteresis_scales),
                 "hysteresis_shifts": list(self.hysteresis_shifts),
-                "b_scales": list(self.b_scales)}
+                "b_scales": list(self.b_scales),
+                # the model-dependent grids only when the file lists them
+                **({} if self.delays is None else {"delays": list(self.delays)}),
+                **({} if self.limit_scales is None else
+                   {"limit_scales": list(self.limit_scales)})}
 
 
 def _pairs(table, key, path, default, what):
@@ -287,6 +308,33 @@ def _reference(kind, table, path, h):
         raise ConfigError(f"[{path}] kind = \"{kind}\": {exc}") from None
 
 
+def _model_sweeps(table, path, plant):
+    """``(delays, limit_scales)`` of the grid, checked against the plant's model."""
+    model = getattr(plant, "simulation", None)
+    delays = lscales = None
+    if "delays" in table:
+        v = table["delays"]
+        if (not isinstance(v, list) or not v
+                or any(isinstance(x, bool) or not isinstance(x, int) for x in v)):
+            raise ConfigError(f"{path}.delays must be a list of integers (samples), got {v!r}")
+        if any(not 0 <= x <= MAX_DELAY for x in v):
+            raise ConfigError(f"{path}.delays must be in [0, {MAX_DELAY}] samples, got {v!r}")
+        if not hasattr(model, "delay"):
+            raise ConfigError(f"{path}.delays: the plant's time-domain model has no input "
+                              "delay to vary (an LTI plant's [plant.simulation] has one)")
+        delays = tuple(v)
+    if "limit_scales" in table:
+        lscales = get_number_list(table, "limit_scales", path)
+        if any(x <= 0 for x in lscales):
+            raise ConfigError(f"{path}.limit_scales must all be > 0, got {list(lscales)}")
+        lo = getattr(model, "u_min", None)
+        hi = getattr(model, "u_max", getattr(getattr(model, "actuator", None), "u_max", None))
+        if hi is None or not (math.isfinite(hi) or (lo is not None and math.isfinite(lo))):
+            raise ConfigError(f"{path}.limit_scales: the plant's time-domain model has no "
+                              "amplifier limits to vary")
+    return delays, lscales
+
+
 def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     """``[scenario]``: validate (key paths in messages) and build a :class:`ScenarioConfig`."""
     if not isinstance(table, Mapping):
@@ -348,6 +396,7 @@ def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
     bsc = get_number_list(table, "b_scales", path, REPORT_SWEEPS["b_scale"])
     if any(v <= 0 for v in bsc):
         raise ConfigError(f"{path}.b_scales must all be > 0, got {list(bsc)}")
+    delays, lscales = _model_sweeps(table, path, parsed.get("plant"))
     cfg = ScenarioConfig(kind=kind, reference=ref, reference_params=params, duration=duration,
                          h=h, seed=seed, noise_amplitude=noise, noise_distribution=dist,
                          reference_noise_windows=rnw, feedback_noise_windows=fnw,
@@ -356,7 +405,8 @@ def parse_scenario(table: Mapping, path: str, parsed: dict) -> ScenarioConfig:
                          reference_gaps=gaps, robustness=get_bool(table, "robustness", path,
                                                                   True),
                          hysteresis_scales=tuple(scales), hysteresis_shifts=tuple(shifts),
-                         b_scales=tuple(bsc), source=source)
+                         b_scales=tuple(bsc), source=source, delays=delays,
+                         limit_scales=lscales)
     try:
         cfg.scenario()  # the generic checks (events, windows) with their messages
     except (ValueError, TypeError) as exc:

@@ -1,4 +1,5 @@
-"""The paper case's baseline rule: PI and pole-placed PID, with and without inverse feedforward.
+"""The piezo actuator's baseline rule (the paper's): PI and pole-placed PID, with and without
+inverse feedforward.
 
 The comparison asks for baselines that see the same noise, saturation and disturbances as the
 LADRC (:class:`adrc_design.baselines.Baselines`):
@@ -10,6 +11,7 @@ LADRC (:class:`adrc_design.baselines.Baselines`):
 
 ``"pid"`` and ``"inverse-pid"`` are stronger linear rows: a 2-DOF PID placed at ``(s + wc)^3``
 (:func:`adrc_design.baselines.pole_placed_pid`), alone and with the same inverse feedforward.
+The rule applies to a second-order design; the inverse rows need a hysteresis to invert.
 """
 
 from __future__ import annotations
@@ -18,7 +20,14 @@ import functools
 
 from sim.actuator import PiezoParameters, linearize_ss
 
-from adrc_design.baselines import Baselines, PIDTuning, PITuning, pole_placed_pid, tune_pi
+from adrc_design.baselines import (
+    BASELINE_NAMES,
+    Baselines,
+    PIDTuning,
+    PITuning,
+    pole_placed_pid,
+    tune_pi,
+)
 
 __all__ = ["piezo_baselines", "baseline_rule"]
 
@@ -39,11 +48,13 @@ def piezo_baselines(design, *, actuator: PiezoParameters, hysteresis) -> Baselin
         The nominal actuator: the PI is tuned on its small-signal model, the PID placed on its
         ``b``, ``wn`` and the feedforward inverts it.
     hysteresis : sim.hysteresis.PreisachModel or None
-        The nominal hysteresis model the inverse feedforward inverts.
+        The nominal hysteresis model the inverse feedforward inverts (None: no inverse rows).
 
     Returns
     -------
     Baselines
+        Every row for a second-order design (the inverse rows only with a hysteresis); none
+        for a design of another order (the rows are in ``absent``, with the reason).
 
     Raises
     ------
@@ -57,17 +68,24 @@ def piezo_baselines(design, *, actuator: PiezoParameters, hysteresis) -> Baselin
     if design.h is None:
         raise ValueError("the baselines are sampled controllers: the design needs h > 0")
     h = float(design.h)
+    if int(design.order) != 2:
+        why = ("the piezo baselines are built for a second-order design (the actuator's "
+               f"b/(s² + ω_n²)); this design has order {design.order}")
+        return Baselines(pi=None, pid=None, wc=float(design.wc),
+                         absent={n: why for n in BASELINE_NAMES})
     pi = _pi_cached(actuator, h)
     pid: PIDTuning = pole_placed_pid(float(design.wc), b=actuator.b, wn=actuator.wn, h=h,
                                      plant=linearize_ss(actuator))
     harmonic = ((actuator.harmonic_zero, actuator.harmonic_zero_damping, actuator.harmonic_pole,
                  actuator.harmonic_pole_damping) if actuator.elastic_harmonic else None)
+    absent = ({} if hysteresis is not None else
+              {n: "the model has no hysteresis to invert" for n in ("inverse-pi", "inverse-pid")})
     return Baselines(pi=pi, pid=pid, wc=float(design.wc), hysteresis=hysteresis,
-                     b_nom=actuator.b, wn_nom=actuator.wn, harmonic=harmonic)
+                     b_nom=actuator.b, wn_nom=actuator.wn, harmonic=harmonic, absent=absent)
 
 
 def baseline_rule(case) -> Baselines:
-    """The rule a case built on a piezo model uses: :func:`piezo_baselines` of its design and model.
+    """The rule of a case built on a piezo model: :func:`piezo_baselines` of its design and model.
 
     Parameters
     ----------

@@ -1,22 +1,30 @@
-"""Report section "Time-domain demonstration": the paper's scenario, baselines and robustness.
+"""Report section "Time-domain demonstration": the case's scenario, baselines and robustness.
 
-What it shows, and where each piece comes from:
+Everything is simulated on the case's own time-domain model (:attr:`adrc_design.case.Case.model`:
+the quasilinear piezo, or an LTI plant with its input hysteresis, delay and limits) under its
+design (discretized at the default ``h`` if continuous) and its ``[scenario]``; every sentence
+is computed from that case's numbers, and the paper is named only for the paper's case
+(:attr:`adrc_design.case.Case.is_paper`). What it shows, and where each piece comes from:
 
-* the paper's Fig. 3 (reference, :func:`adrc_design.studies.figures.plot_reference`), Fig. 4
-  (the actuator's internal loop ``v -> x`` and the closed-loop map ``r -> y`` of the LADRC run,
-  :func:`adrc_design.studies.figures.plot_hysteresis_compensation`) and Fig. 5 (errors and
-  control effort with the events, :func:`adrc_design.studies.figures.plot_error_and_control`),
-  all from the simulation of the case (:attr:`adrc_design.config.Config.case`: the configured
-  design, discretized at the default ``h`` if continuous, on its time-domain model and
-  ``[scenario]``);
-* the paper's reported figures beside ours (:mod:`adrc_design.paper.results`);
-* the comparison table: LADRC, the PI baselines (PI by the rule of
-  :mod:`adrc_design.baselines`, nominal inverse-hysteresis feedforward + the same PI) and the
-  pole-placed PID variants, on the nominal plant and under +20 % hysteresis drift
-  (:class:`sim.closed_loop.PlantVariation`), with the error envelopes over time
+* the reference (:func:`adrc_design.studies.figures.plot_reference`, the paper's Fig. 3 for its
+  case) or the run itself, the hysteresis loop of the model when it has one and the closed-loop
+  map ``r -> y`` (:func:`adrc_design.studies.figures.plot_hysteresis_compensation`), errors and
+  control effort with the events (:func:`adrc_design.studies.figures.plot_error_and_control`);
+* for the paper's case, the paper's reported figures beside ours
+  (:mod:`adrc_design.paper.results`);
+* an error budget: the LADRC's nominal figure with each error source the case has switched off
+  in turn (the model's hysteresis, delay, amplifier limits; the piezo's spring and elastic
+  harmonic; the scenario's disturbances and noise), and sampled ten times faster;
+* the comparison table: LADRC and the baselines the case's rule builds
+  (:meth:`adrc_design.case.Case.build_baselines`; the absent ones are named with the reason),
+  on the nominal plant and a drifted one (+20 % hysteresis where the model has hysteresis,
+  else +30 % gain), with the error envelopes over time
   (:func:`adrc_design.studies.figures.plot_error_comparison`);
-* the robustness study (:func:`adrc_design.studies.robustness.robustness_study`) on the modest grid of
-  ``[scenario]`` (every controller keeps its tuning and model).
+* the robustness study (:func:`adrc_design.studies.robustness.robustness_study`) on the grid of
+  ``[scenario]`` restricted to what the model has (:func:`report_sweeps`).
+
+A case without a time-domain model (measured data without ``[plant.simulation]``) gets one
+sentence naming what to add, and nothing simulated.
 """
 
 from __future__ import annotations
@@ -26,30 +34,68 @@ import math
 from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate, simulate_batch
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics, compute_metrics_batch
+from sim.references import StepsReference
 
 from adrc_design.design import TD_BANDWIDTH_RATIO
 from adrc_design.paper.results import PAPER_VALUES, paper_comparison
 from adrc_design.report._base import ReportFigure, Section
+from adrc_design.report._html import esc, fmt, table
 from adrc_design.studies.figures import (
     plot_error_and_control,
     plot_error_comparison,
     plot_hysteresis_compensation,
     plot_reference,
 )
-from adrc_design.studies.robustness import robustness_study
+from adrc_design.studies.robustness import SWEEP_LABELS, robustness_study
 from adrc_design.studies.simulation import (
-    CONTROLLER_NAMES,
     gap_spike_pct,
+    hysteresis_input,
     make_controller,
+    model_traits,
 )
-from adrc_design.report._html import esc, fmt, table
 
-__all__ = ["build", "DRIFT"]
+__all__ = ["build", "DRIFT", "B_DRIFT", "BUDGET_THRESHOLD", "report_sweeps"]
 
 #: the hysteresis drift of the comparison table (+20 %)
 DRIFT = 1.2
+#: the gain drift of the comparison table for a model without hysteresis (+30 %)
+B_DRIFT = 1.3
+#: an error source whose removal changes the nominal figure by less than this fraction is
+#: named in a sentence instead of a row of the error budget
+BUDGET_THRESHOLD = 0.01
+#: the delay grid around a model's delay d (samples), and the limit scales, when [scenario]
+#: lists none
+DELAY_STEPS = (-1, 1)
+LIMIT_SCALES = (0.8, 1.2)
 
 _FIGS = ("nominal", "disturbance", "max", "noise")
+_TITLE = "Time-domain demonstration"
+
+
+def _t(seconds: float) -> str:
+    """A time with a readable unit (ns, µs, ms, s)."""
+    a = abs(seconds)
+    for unit, f in (("s", 1.0), ("ms", 1e3), ("µs", 1e6), ("ns", 1e9)):
+        if a >= 1.0 / f or unit == "ns":
+            return f"{seconds * f:g} {unit}"
+    return f"{seconds:g} s"  # pragma: no cover
+
+
+def _steps(events) -> list:
+    """``[(time, change)]`` of a piecewise-constant disturbance's events (level from 0)."""
+    out, prev = [], 0.0
+    for t, level in events:
+        out.append((t, level - prev))
+        prev = level
+    return out
+
+
+def _events_text(events, what: str) -> str:
+    """"input disturbance: +0.5 at 20 µs, −0.5 at 40 µs" from the events (levels held)."""
+    if not events:
+        return ""
+    return (f"{what} steps " + ", ".join(f"{d:+g} at {_t(t)}" for t, d in _steps(events)
+                                         if d != 0))
 
 
 def _simulate_all(names, ctrls, plants, scenario, model, wc, order):
@@ -66,44 +112,77 @@ def _simulate_all(names, ctrls, plants, scenario, model, wc, order):
     return out
 
 
-def _error_budget(design, scenario, model, simulated=None) -> dict:
-    """The LADRC's nominal compensation figure with each disturbance source switched off in turn.
+def _budget_runs(design, scenario, model, traits) -> dict:
+    """``{label: (design, scenario, model)}``: the case with each error source it has off."""
+    runs = {}
+    if traits.hysteresis is not None:
+        runs["hysteresis off"] = (design, scenario, model.replace(hysteresis=None))
+    if traits.kind == "piezo":
+        act = model.actuator
+        runs["spring (and with it the hysteresis force) off"] = (
+            design, scenario, model.replace(actuator=act.replace(wn=1e-6 * act.wn)))
+        if act.elastic_harmonic:
+            runs["elastic harmonic off"] = (
+                design, scenario, model.replace(actuator=act.replace(elastic_harmonic=False)))
+    else:
+        if traits.delay:
+            runs["input delay off"] = (design, scenario, model.replace(delay=0))
+        if traits.limited:
+            runs["amplifier limits off"] = (design, scenario,
+                                            model.replace(u_min=-math.inf, u_max=math.inf))
+    # the scenario's sources: the events keep their times (so do the error windows)
+    dist = [(k, e) for k, e in (("input", scenario.input_disturbance),
+                                ("output", scenario.output_disturbance)) if any(v for _, v in e)]
+    if dist:
+        off = {f"{k}_disturbance": tuple((t, 0.0) for t, _ in e) for k, e in dist}
+        runs[" and ".join(k for k, _ in dist) + " disturbance off"] = (
+            design, scenario.replace(**off), model)
+    if scenario.noise_amplitude > 0 and (scenario.reference_noise_windows
+                                         or scenario.feedback_noise_windows):
+        runs["noise off"] = (design, scenario.replace(noise_amplitude=0.0), model)
+    fast = model.replace(delay=10 * traits.delay) if traits.delay else model
+    runs[_SAMPLING] = (design.replace(h=design.h / 10),
+                                           scenario.replace(h=scenario.h / 10), fast)
+    return runs
 
-    Returns ``{label: figure or None}`` (None when that run diverged), figures in % of the
-    scenario's error scale: as simulated; hysteresis off (``x = v``); linear spring off (the
-    stiffness ``wn^2`` made negligible, which also removes the hysteresis force ``wn^2 P``);
-    elastic harmonic off; sampled 10 times faster (same continuous design at ``h / 10``).
-    ``simulated``: the Metrics of the run as simulated, when the caller already has them.
+
+def _error_budget(design, scenario, model, traits, simulated=None) -> tuple[dict, dict]:
+    """The LADRC's nominal compensation figure with each error source switched off in turn.
+
+    Returns ``(budget, negligible)``: ``{label: figure or None}`` (None when that run
+    diverged) of the runs that change the figure by at least :data:`BUDGET_THRESHOLD` (and
+    "as simulated" first), and ``{label: figure}`` of those that change it less. Figures in %
+    of the scenario's error scale; the runs are :func:`_budget_runs`. ``simulated``: the
+    Metrics of the run as simulated, when the caller already has them.
     """
     wc, order = float(design.wc), int(design.order)
-    actuator, hysteresis = model.actuator, model.hysteresis
-    runs = {
-        "as simulated": (design, scenario, actuator, hysteresis),
-        "hysteresis off": (design, scenario, actuator, None),
-        "spring (and with it the hysteresis force) off": (
-            design, scenario, actuator.replace(wn=1e-6 * actuator.wn), hysteresis),
-        "elastic harmonic off": (design, scenario, actuator.replace(elastic_harmonic=False),
-                                 hysteresis),
-        "sampled 10x faster (h / 10)": (design.replace(h=design.h / 10),
-                                        scenario.replace(h=scenario.h / 10), actuator, hysteresis),
-    }
-    out = {}
-    for label, (d, sc, act, hyst) in runs.items():
-        if label == "as simulated" and simulated is not None:
-            out[label] = simulated.errors_vs_ideal.nominal
-            continue
+    if simulated is not None:
+        base = simulated.errors_vs_ideal.nominal
+    else:
+        base = compute_metrics(simulate(DiscreteLADRC.from_design(design), scenario=scenario,
+                                        model=model, ideal_wc=wc, ideal_order=order),
+                               scenario).errors_vs_ideal.nominal
+    out, small = {"as simulated": base}, {}
+    for label, (d, sc, m) in _budget_runs(design, scenario, model, traits).items():
         try:
-            res = simulate(DiscreteLADRC.from_design(d), scenario=sc,
-                           model=model.replace(actuator=act, hysteresis=hyst), ideal_wc=wc,
+            res = simulate(DiscreteLADRC.from_design(d), scenario=sc, model=m, ideal_wc=wc,
                            ideal_order=order)
         except SimulationDivergedError:
             out[label] = None
             continue
-        out[label] = compute_metrics(res, sc).errors_vs_ideal.nominal
-    return out
+        v = compute_metrics(res, sc).errors_vs_ideal.nominal
+        if (math.isfinite(base) and base > 0 and math.isfinite(v)
+                and abs(v / base - 1) < BUDGET_THRESHOLD):
+            small[label] = v
+        else:
+            out[label] = v
+    return out, small
 
 
-def _budget_sentence(budget: dict) -> str:
+_SAMPLING = "sampled 10x faster (h / 10)"
+
+
+def _budget_sentence(budget: dict, order: int | None = None) -> str:
     """What sets the nominal figure, read from :func:`_error_budget`."""
     base = budget.get("as simulated")
     if base is None or not math.isfinite(base) or base <= 0:
@@ -112,6 +191,12 @@ def _budget_sentence(budget: dict) -> str:
                if k != "as simulated" and v is not None and math.isfinite(v)}
     if not changes:
         return ""
+    if order is not None and set(changes) == {_SAMPLING}:
+        # nothing to switch off: the figure is the linear loop's own departure from the ideal
+        return (f"No error source of this case changes the nominal figure {fmt(base, 3)} % by "
+                f"{100 * BUDGET_THRESHOLD:g} % or more: it is the linear loop's own departure "
+                f"from the ideal loop, what the observer leaves of the plant's difference from "
+                f"b0/s^{order} (sampled ten times faster: {fmt(budget[_SAMPLING], 3)} %).")
     lowest = min(changes, key=changes.get)
     parts = [f"{k}: {fmt(v * base, 3)} % (×{fmt(v, 3)})" for k, v in changes.items()]
     verdict = (f"the largest share comes from what '{lowest}' removes"
@@ -122,9 +207,9 @@ def _budget_sentence(budget: dict) -> str:
 
 
 def _differences(cmp: dict, scenario, budget: dict) -> str:
-    """Which figures differ from the paper's by more than 30 %, and what the numbers say why."""
-    steps = [abs(b - a) for (_, a), (_, b) in zip(((0.0, 0.0),) + scenario.input_disturbance,
-                                                 scenario.input_disturbance)]
+    """Which figures differ from the paper's by more than 30 %, and what the numbers say why
+    (the paper's case only)."""
+    steps = [abs(d) for _, d in _steps(scenario.input_disturbance)]
     why = {
         "nominal": (_budget_sentence(budget) or "see the error budget")
                    + " (the paper's measured Preisach weights are not available; ours are a "
@@ -149,24 +234,72 @@ def _differences(cmp: dict, scenario, budget: dict) -> str:
     return "Figures more than 30 % from the paper's: " + "; ".join(parts) + "."
 
 
-def _findings(comp: dict) -> str:
-    """Sentences on the comparison, computed from its numbers."""
+def _unmeasured(scenario, metrics) -> str:
+    """Which figures of a run are not measured, and why (from the scenario's windows)."""
+    why = {}
+    for k, events, windows in (
+            ("disturbance", scenario.input_disturbance + scenario.output_disturbance, None),
+            ("noise", None, scenario.reference_noise_windows + scenario.feedback_noise_windows)):
+        v = getattr(metrics.errors_vs_ideal, k)
+        if v is not None and math.isfinite(v):
+            continue
+        if events is not None:
+            why[k] = ("the scenario has no disturbance step" if not events else
+                      "its window lies outside the run")
+        else:
+            why[k] = ("the scenario has no noise window" if not windows else
+                      "its window lies outside the run")
+    if not why:
+        return ""
+    return ("Not measured: " + "; ".join(f"the {k} figure ({w})" for k, w in why.items())
+            + ".")
+
+
+def _window_note(scenario) -> str:
+    """What the nominal window holds when it is not plain tracking (a steps reference)."""
+    if isinstance(scenario.reference, StepsReference):
+        return (" (measured in the nominal window, which for a steps reference holds the "
+                "responses to the reference steps: each controller's rise, overshoot and "
+                "ringing after them)")
+    return ""
+
+
+def _findings(comp: dict, case, traits, baselines, drift: dict) -> str:
+    """Sentences on the comparison, computed from its numbers and the case."""
     def nom(name, plant="nominal_plant", fig="nominal"):
         return comp[name][plant]["errors_vs_ideal_pct"][fig]
 
     ok = [n for n in comp if "diverged" not in comp[n]]
     if "ladrc" not in ok:
         return ""
+    d = case.design
+    lad = ("the paper-tuned LADRC" if case.is_paper else
+           f"this case's LADRC (ω_o = {fmt(float(d.wo), 4)}, ω_c = {fmt(float(d.wc), 4)} rad/s)")
     out = []
     pis = [n for n in ("pi", "inverse-pi") if n in ok]
-    if pis:
+    if pis and math.isfinite(nom("ladrc")) and nom("ladrc") > 0:
         worst = min(nom(n) / nom("ladrc") for n in pis)
-        out.append(f"LADRC's nominal compensation error is {worst:.3g}× smaller than the best of "
-                   f"the PI baselines ({', '.join(pis)}): a PI cannot damp the "
-                   "undamped primary resonance, with or without the inverse.")
-    lad_drift = nom("ladrc", "drifted_plant") / nom("ladrc")
-    out.append(f"Under +{100 * (DRIFT - 1):.0f} % hysteresis drift LADRC's nominal error changes "
-               f"by a factor {lad_drift:.3g} (no recalibration).")
+        if math.isfinite(worst):
+            size = (f"{worst:.3g}× smaller than" if worst >= 1 else
+                    f"{1 / worst:.3g}× larger than")
+            head = (f"LADRC's nominal compensation error is {size} the best of the PI baselines "
+                    f"({', '.join(pis)}){_window_note(case.scenario)}")
+            pi = baselines.pi
+            if traits.kind == "piezo" and not pi.feasible:
+                why = ("a PI cannot damp the undamped primary resonance"
+                       + (", with or without the inverse" if "inverse-pi" in pis else ""))
+            elif not pi.feasible:
+                why = (f"no PI reaches a phase margin of {pi.phase_margin_target_deg:g}° on this "
+                       "plant (the rule's fallback is the most damped stable PI)")
+            else:
+                why = (f"the PI's crossover is {fmt(pi.crossover_rad_s, 3)} rad/s at a phase "
+                       f"margin of {fmt(pi.phase_margin_deg, 3)}°, against the LADRC's "
+                       f"ω_c = {fmt(float(d.wc), 3)} rad/s")
+            out.append(f"{head}: {why}.")
+    if math.isfinite(nom("ladrc")) and nom("ladrc") > 0:
+        lad_drift = nom("ladrc", "drifted_plant") / nom("ladrc")
+        out.append(f"Under {drift['text']} LADRC's nominal error changes by a factor "
+                   f"{lad_drift:.3g} (no recalibration).")
     if "inverse-pid" in ok:
         r0 = nom("inverse-pid") / nom("ladrc")
         r1 = nom("inverse-pid", "drifted_plant") / nom("inverse-pid")
@@ -179,8 +312,14 @@ def _findings(comp: dict) -> str:
     if "pid" in ok:
         rd = nom("pid", fig="disturbance") / nom("ladrc", fig="disturbance")
         if rd < 1:
-            out.append(f"The pole-placed PID, which knows b and ω_n, rejects the input steps "
-                       f"better than the paper-tuned LADRC ({rd:.3g}× its disturbance figure).")
+            knows = ("which knows b and ω_n" if traits.kind == "piezo" else
+                     "placed on " + baselines.pid_model.split(" (")[0])
+            which = ("input steps" if case.scenario.input_disturbance
+                     and not case.scenario.output_disturbance else
+                     "output steps" if not case.scenario.input_disturbance else
+                     "disturbance steps")
+            out.append(f"The pole-placed PID, {knows}, rejects the {which} better than {lad} "
+                       f"({rd:.3g}× its disturbance figure).")
     return " ".join(out)
 
 
@@ -210,7 +349,7 @@ def _feedforward_runs(design, scenario, model, plain=None) -> dict:
 
 
 def _paper_comparison(summary, metrics, spike, scenario, awh, budget) -> list:
-    """The paper's figures beside ours (the paper scenario only): HTML parts."""
+    """The paper's figures beside ours (the paper's case only): HTML parts."""
     cmp = paper_comparison(metrics, spike)
     summary["paper_comparison"] = cmp
     rows = []
@@ -238,6 +377,49 @@ def _paper_comparison(summary, metrics, spike, scenario, awh, budget) -> list:
     ]
 
 
+def report_sweeps(scfg, traits) -> tuple[dict, list]:
+    """The robustness grid of ``[scenario]`` restricted to what the model has.
+
+    ``hysteresis_scale`` and ``hysteresis_shift`` only with a hysteresis; ``b_scale`` always;
+    ``delay`` for an LTI model with a delay (its own ``±1`` sample by default) or when
+    ``[scenario]`` lists ``delays``; ``limit_scale`` for an LTI model whose
+    ``[plant.simulation]`` sets limits (``0.8, 1.2`` by default) or when ``[scenario]`` lists
+    ``limit_scales`` for a limited model.
+
+    Returns
+    -------
+    sweeps : dict
+        ``{parameter: values}`` for :func:`adrc_design.studies.robustness.robustness_study`.
+    left_out : list of str
+        What the model does not have, one phrase each (for the report).
+    """
+    base = scfg.sweeps()
+    sweeps, left = {}, []
+    for p in traits.drift_parameters():
+        sweeps[p] = base[p]
+    if traits.hysteresis is None:
+        left.append("no hysteresis rows: the model has no hysteresis")
+    delays = getattr(scfg, "delays", None)
+    if delays is not None:
+        sweeps["delay"] = delays
+    elif traits.kind == "lti" and traits.delay:
+        sweeps["delay"] = tuple(traits.delay + s for s in DELAY_STEPS if traits.delay + s >= 0)
+    limits = getattr(scfg, "limit_scales", None)
+    if limits is not None:
+        sweeps["limit_scale"] = limits
+    elif traits.kind == "lti" and traits.limited:
+        sweeps["limit_scale"] = LIMIT_SCALES
+    return sweeps, left
+
+
+def _no_model(case, notes) -> Section:
+    why = case.model_missing or "the plant has no time-domain model"
+    body = [f"<p>{esc(n)}</p>" for n in notes if not n.startswith("No time-domain model")]
+    body.append(f"<p class='bad'>Nothing is simulated: {esc(why)}.</p>")
+    return Section(title=_TITLE, html="\n".join(body),
+                   summary={"skipped": why, "notes": notes})
+
+
 def build(ctx) -> Section:
     """Build the time-domain section (see the module docstring)."""
     notes = []
@@ -247,98 +429,132 @@ def build(ctx) -> Section:
         notes.append(f"The configured design is continuous; the simulation runs its discrete "
                      f"(current-estimator) implementation at h = {d.h:g} s.")
     plant_cfg = ctx.config.plant
-    actuator, hysteresis = model.actuator, model.hysteresis
     if plant_cfg.kind == "piezo" and plant_cfg.params.get("hysteresis_slope", 0.0) != 0.0:
         notes.append("[plant] hysteresis_slope only shapes the linearization; the "
                      "simulation uses the Preisach operator itself.")
     notes += list(case.notes)
-    if not case.notes and hysteresis is None:
+    if model is None:
+        return _no_model(case, notes)
+    traits = model_traits(model)
+    if traits.kind == "piezo" and not case.notes and traits.hysteresis is None:
         notes.append("The configured actuator has no hysteresis: x = v in the simulation.")
     scfg = ctx.config.table("scenario")
-    on_paper_scenario = scfg.kind == "paper"
+    paper = case.is_paper
     wc, order = float(d.wc), int(d.order)
 
-    names = CONTROLLER_NAMES if order == 2 else ("ladrc",)
-    if hysteresis is None:  # nothing for an inverse to invert
-        names = tuple(n for n in names if not n.startswith("inverse-"))
-    baselines = None
-    if order == 2:
-        ctx.progress("time domain: tuning the baselines on the piezo small-signal model")
+    # the baselines the case's rule builds (the others are named with their reason)
+    baselines, names = None, ("ladrc",)
+    if case.baselines is not None:
+        ctx.progress("time domain: tuning the baselines on the case's plant model")
         try:
             baselines = case.build_baselines()
             ctx.cache["timedomain.baselines"] = baselines
+            names = ("ladrc",) + baselines.names
         except ValueError as exc:
             # a design the baseline rules cannot follow (e.g. too slow a sample time) is a
             # finding about the baselines, not a reason to lose the report
-            names = ("ladrc",)
             notes.append(f"The baselines could not be built for this design ({exc}); only the "
                          "LADRC is simulated.")
     else:
-        notes.append("The baselines are built for the second-order actuator; with a design of "
-                     f"order {order} only the LADRC is simulated.")
+        notes.append("The case has no baseline rule: only the LADRC is simulated.")
+    if baselines is not None and not baselines.names:
+        reasons = sorted(set(baselines.absent.values()))
+        notes.append("No baseline exists for this case (" + "; ".join(reasons)
+                     + "): only the LADRC is simulated.")
     ctrls = {n: make_controller(n, d, baselines) for n in names}
-    plants = [PlantVariation(), PlantVariation(hysteresis_scale=DRIFT)]
-    ctx.progress(f"time domain: {len(names)} controllers, nominal and +20 % drifted plant")
+    if traits.hysteresis is not None:
+        drift = {"plant": PlantVariation(hysteresis_scale=DRIFT), "value": DRIFT,
+                 "text": f"+{100 * (DRIFT - 1):.0f} % hysteresis drift",
+                 "column": f"nominal at {DRIFT:g}× density"}
+    else:
+        drift = {"plant": PlantVariation(b_scale=B_DRIFT), "value": B_DRIFT,
+                 "text": f"+{100 * (B_DRIFT - 1):.0f} % plant gain (b/b_nominal = {B_DRIFT:g})",
+                 "column": f"nominal at {B_DRIFT:g}× b"}
+    plants = [PlantVariation(), drift["plant"]]
+    ctx.progress(f"time domain: {len(names)} controllers, nominal and drifted plant")
     runs = _simulate_all(names, ctrls, plants, scenario, model, wc, order)
     ctx.cache["timedomain.runs"] = runs
 
     figs = []
-    if on_paper_scenario:
+    # the reference of kind "paper" has segments worth a figure of their own; the others are
+    # shown with the output they produce
+    segmented = scfg.kind == "paper"
+    if segmented:
         figs.append(ReportFigure(
-            "fig3-reference", f"Paper Fig. 3: the test reference (amplitude {scenario.amplitude:g}, "
+            "fig3-reference", ("Paper Fig. 3: the test reference" if paper else
+                               "The reference (kind \"paper\")")
+            + f" (amplitude {scenario.amplitude:g}, "
             f"{scenario.reference.frequency / 1e3:g} kHz; A: ramp-up from rest, B: decaying "
             "oscillation tracing nested minor loops, C: sin⁴ excursion, then quiescent). Dotted: "
-            "segment boundaries, where the paper's reference has one-sample gaps.",
-            "adrc_design.studies.figures.plot_reference(case.scenario)",
+            "segment boundaries" + (", with one-sample gaps" if scenario.reference_gaps else "")
+            + ".", "adrc_design.studies.figures.plot_reference(case.scenario)",
             plot_reference(scenario)))
     summary = {"scenario": scfg.to_dict(), "design": {"wo": float(d.wo), "wc": wc,
-                                                      "b0": float(d.b0), "h": float(d.h)},
-               "actuator": {k: getattr(actuator, k) for k in (
-                   "b", "wn", "harmonic_zero", "harmonic_zero_damping", "harmonic_pole",
-                   "harmonic_pole_damping", "u_max", "elastic_harmonic")},
-               "baselines": {} if baselines is None else baselines.to_dict(), "notes": notes}
+                                                      "b0": float(d.b0), "h": float(d.h)}}
+    if traits.kind == "piezo":
+        act = model.actuator
+        summary["actuator"] = {k: getattr(act, k) for k in (
+            "b", "wn", "harmonic_zero", "harmonic_zero_damping", "harmonic_pole",
+            "harmonic_pole_damping", "u_max", "elastic_harmonic")}
+    else:
+        summary["model"] = {"kind": "lti", "order": traits.order,
+                            "hysteresis": traits.hysteresis_name or None,
+                            "delay_samples": traits.delay, "u_min": traits.u_min,
+                            "u_max": traits.u_max}
+    summary["baselines"] = {} if baselines is None else baselines.to_dict()
+    summary["notes"] = notes
+    if traits.hysteresis is None and traits.kind == "lti" and not paper:
+        summary["drift"] = {"b_scale": B_DRIFT}
     body = [f"<p>{esc(n)}</p>" for n in notes]
-    steps = ", ".join(f"{t * 1e6:g}" for t, _ in scenario.input_disturbance)
+    events = "; ".join(e for e in (
+        _events_text(scenario.input_disturbance, "input disturbance"),
+        _events_text(scenario.output_disturbance, "output disturbance")) if e) or \
+        "no disturbance steps"
     # the one-sample gap error where r moves at its peak slope, in % of error_scale
     rate = getattr(scenario.reference, "peak_rate", None)
     if rate is None and hasattr(scenario.reference, "frequency"):
         rate = scenario.amplitude * 2 * math.pi * scenario.reference.frequency
     awh = 100 * rate * scenario.h / scenario.error_scale if rate is not None else math.nan
-    harm = "elastic harmonic in series, " if actuator.elastic_harmonic else ""
-    hyst = "Preisach " if hysteresis is not None else "hysteresis-free "
+    noise = (f"noise ±{scenario.noise_amplitude:g} in the shaded windows"
+             if scenario.noise_amplitude > 0 and (scenario.reference_noise_windows
+                                                 or scenario.feedback_noise_windows)
+             else "no noise")
+    scale_is = ("the reference amplitude" if scenario.error_scale == scenario.amplitude
+                else "the scenario's error_scale")
+    plant_text = (traits.describe(d.h).replace("m x'' + k v = F", "paper eq. 2: m x'' + k v = F")
+                  if paper else traits.describe(d.h))
     body.append(
-        f"<p>Simulation: the quasilinear {hyst}piezo actuator (paper eq. 2, {harm}amplifier "
-        f"saturation ±{actuator.u_max:g}) under the discrete LADRC "
+        f"<p>Simulation: {esc(plant_text)} under the discrete LADRC "
         f"(ω_o = {esc(fmt(float(d.wo), 5))}, ω_c = {esc(fmt(wc, 5))} rad/s, "
         f"b0 = {esc(fmt(float(d.b0), 5))}, h = {esc(fmt(float(d.h), 3))} s)"
-        f"{' and the baselines' if baselines is not None else ''}, on "
-        f"the {esc(scfg.kind)} scenario of {scenario.duration * 1e6:g} µs ({scenario.n_steps} "
-        f"samples; input disturbance steps at {steps or 'none'} µs, "
-        f"noise ±{scenario.noise_amplitude:g} in the shaded windows, seed "
-        f"{scenario.seed}). Errors are in % of {scenario.error_scale:g} (the reference amplitude), "
-        f"against the ideal loop ω_c²/(s+ω_c)² r (the compensation error) and against r.</p>")
+        f"{' and the baselines' if len(names) > 1 else ''}, on "
+        f"the {esc(scfg.kind)} scenario of {esc(_t(scenario.duration))} ({scenario.n_steps} "
+        f"samples; {esc(events)}; {esc(noise)}, seed {scenario.seed}). Errors are in % of "
+        f"{scenario.error_scale:g} ({scale_is}), against the ideal loop "
+        f"ω_c^{order}/(s+ω_c)^{order} r (the compensation error) and against r.</p>")
 
     lad_res, lad_m, lad_err = runs["ladrc"]
     if lad_res is None:
         body.append(f"<p class='bad'>The LADRC run diverged: {esc(lad_err)}</p>")
-        return Section(title="Time-domain demonstration", html="\n".join(body),
+        return Section(title=_TITLE, html="\n".join(body),
                        figures=tuple(figs), summary={**summary, "ladrc_diverged": lad_err},
                        alerts=(f"the LADRC simulation diverged: {lad_err}",))
     alerts = []
     sat = lad_m[0].saturated_fraction
-    if sat > 0.01:
+    if traits.limited and sat > 0.01:
         alerts.append(f"the amplifier saturates {fmt(100 * sat, 3)} % of the time in the LADRC run "
-                      f"(|u| up to {fmt(lad_m[0].u_max, 3)} against the limit "
-                      f"±{actuator.u_max:g}): the error figures measure saturation, not the design")
+                      f"(|u| up to {fmt(lad_m[0].u_max, 3)} against the limits "
+                      f"{traits.limits_text()}): the error figures measure saturation, not the "
+                      "design")
     lad = lad_res.trajectory(0)
-    ctx.progress("time domain: error budget (each disturbance source off in turn)")
+    ctx.progress("time domain: error budget (each error source off in turn)")
     # the nominal-plant row of the comparison batch is the plain LADRC run (batch rows equal
     # one-by-one runs): reuse it instead of simulating it twice more
-    budget = _error_budget(d, scenario, model, simulated=lad_m[0])
+    budget, negligible = _error_budget(d, scenario, model, traits, simulated=lad_m[0])
     summary["error_budget_nominal_pct"] = budget
     spike = gap_spike_pct(lad, scenario)
     summary["ladrc"] = {**lad_m[0].to_dict(), "reference_gap_spike_pct": spike}
-    if on_paper_scenario:
+    if paper:
         body += _paper_comparison(summary, lad_m[0], spike, scenario, awh, budget)
     ctx.progress("time domain: the LADRC with reference feedforward")
     ff = _feedforward_runs(d, scenario, model, plain=lad_m[0])
@@ -355,7 +571,7 @@ def build(ctx) -> Section:
                if not isinstance(m, str) and k != "none") if len(ff) > 1 else None
     plain = ff.get("none")
     ff_sentence = ""
-    if best is not None and not isinstance(plain, str):
+    if best is not None and not isinstance(plain, str) and best[0] > 0:
         ff_sentence = (f"Against r, the nominal error is {fmt(plain.errors_vs_reference.nominal, 3)} % "
                        f"without feedforward (the designed lag of the ideal loop) and "
                        f"{fmt(best[0], 3)} % with {best[1]} feedforward "
@@ -364,40 +580,62 @@ def build(ctx) -> Section:
         "<h3>Tracking the reference itself: feedforward</h3>",
         "<p>The same LADRC with the reference feedforward u0 = Σ k_i (r^(i−1) − z_i) + r^(n): "
         "exact (the reference's analytic derivatives), preview (differences of the known "
-        "trajectory), td (a causal tracking differentiator at 3 ω_o). Feedforward leaves the "
-        "loop L and every margin unchanged. " + esc(ff_sentence) + "</p>",
+        f"trajectory), td (a causal tracking differentiator at {TD_BANDWIDTH_RATIO:g} ω_o). "
+        "Feedforward leaves the loop L and every margin unchanged. " + esc(ff_sentence) + "</p>",
         table(["feedforward"] + [f"{k} vs r [%]" for k in _FIGS]
               + ["nominal vs ideal loop [%]", "max |u|"], ff_rows),
     ]
+    small = ""
+    if negligible:
+        small = (" Switching off " + " or ".join(k.removesuffix(" off") for k in negligible)
+                 + f" changes it by less than {100 * BUDGET_THRESHOLD:g} % ("
+                 + ", ".join(f"{fmt(v, 4)} %" for v in negligible.values()) + "): not listed.")
     body += [
-        "<p>Error budget: the LADRC's nominal compensation figure with each disturbance source "
-        "switched off in turn (same design, scenario and noise):</p>",
+        "<p>Error budget: the LADRC's nominal compensation figure with each error source this "
+        "case has switched off in turn (same design, scenario and noise)." + esc(small)
+        + "</p>",
         table(["run", f"nominal, % of {scenario.error_scale:g}", "÷ as simulated"],
               [[k, "diverged" if v is None else fmt(v, 3),
                 "—" if v is None or not budget["as simulated"] else
                 fmt(v / budget["as simulated"], 3)] for k, v in budget.items()]),
+        f"<p>{esc(_budget_sentence(budget, order))}</p>" if not paper else "",
     ]
-    if not on_paper_scenario:
+    if not segmented:
         figs.append(ReportFigure(
             "response", f"The {scfg.kind} reference r and the LADRC's output y (top), its "
-            "control u before and after the amplifier limit (bottom).",
+            + ("control u before and after the amplifier limits (bottom)." if traits.limited
+               else "control u (bottom; no amplifier limit)."),
             "sim.closed_loop.SimulationResult.plot()", lad.plot()))
-    if hysteresis is not None:
+    if traits.hysteresis is not None:
+        if traits.kind == "piezo":
+            what = ("(a) the hysteresis inside the actuator, position x against the internal "
+                    "elongation v along the LADRC run")
+            fig4 = plot_hysteresis_compensation(lad)
+        else:
+            what = (f"(a) the plant's {traits.hysteresis_name} input hysteresis, its output v "
+                    "against its input (the applied control"
+                    + (", delayed" if traits.delay else "") + ", plus the input disturbance) "
+                    "along the LADRC run")
+            fig4 = plot_hysteresis_compensation(lad, hysteresis_input=hysteresis_input(
+                lad, scenario))
         figs.append(ReportFigure(
-            "fig4-hysteresis", "Paper Fig. 4: (a) the hysteresis inside the actuator, position x "
-            "against the internal elongation v along the LADRC run; (b) the closed-loop map from r "
-            "to y, nearly linear (what remains is the designed phase lag of the ideal loop).",
+            "fig4-hysteresis", ("Paper Fig. 4: " if paper else "") + what
+            + "; (b) the closed-loop map from r to y (a straight line but for the designed "
+            "phase lag of the ideal loop and what the compensation leaves).",
             "adrc_design.studies.figures.plot_hysteresis_compensation("
-            "simulate(DiscreteLADRC.from_design(design)))",
-            plot_hysteresis_compensation(lad)))
-    levels = sorted({abs(v) for _, v in scenario.input_disturbance if v})
+            "simulate(DiscreteLADRC.from_design(design)))", fig4))
+    marks = "; ".join(e for e in (
+        _events_text(scenario.input_disturbance, "red dashed: input disturbance"),
+        _events_text(scenario.output_disturbance, "red dashed: output disturbance")) if e)
+    noise_marks = ("; shaded: reference (blue) and feedback (orange) noise windows"
+                   if scenario.noise_amplitude > 0 and (scenario.reference_noise_windows
+                                                       or scenario.feedback_noise_windows)
+                   else "")
     figs.append(ReportFigure(
-        "fig5-error-control", ("Paper Fig. 5: " if on_paper_scenario else "")
+        "fig5-error-control", ("Paper Fig. 5: " if paper else "")
         + "compensation error (against the ideal loop), tracking error (against r) and control "
-        "effort of the LADRC; red dashed: input disturbance steps"
-        + (f" ±{', '.join(f'{v:g}' for v in levels)}" if levels else "")
-        + "; shaded: reference (blue) and feedback (orange) noise windows; dotted: reference "
-        "boundaries.",
+        "effort of the LADRC" + (f"; {marks}" if marks else "") + noise_marks
+        + ("; dotted: reference boundaries" if scenario.boundaries else "") + ".",
         "adrc_design.studies.figures.plot_error_and_control(result, scenario, wc, order=n)",
         plot_error_and_control(lad, scenario, wc, order=order)))
 
@@ -413,7 +651,7 @@ def build(ctx) -> Section:
         m0, m1 = ms
         traj[name] = res.trajectory(0)
         comp[name] = {"nominal_plant": m0.to_dict(), "drifted_plant": m1.to_dict(),
-                      "drift": DRIFT}
+                      "drift": drift["value"]}
         comp_rows.append([name] + [fmt(getattr(m0.errors_vs_ideal, k), 3) for k in _FIGS]
                          + [fmt(m1.errors_vs_ideal.nominal, 3),
                             fmt(m1.errors_vs_ideal.nominal / m0.errors_vs_ideal.nominal, 3),
@@ -421,68 +659,106 @@ def build(ctx) -> Section:
                             fmt(100 * m0.saturated_fraction, 2)])
     summary["comparison"] = comp
     ctx.cache["timedomain.comparison"] = comp
-    findings = _findings(comp)
+    findings = _findings(comp, case, traits, baselines, drift)
     summary["findings"] = findings
     body.append("<h3>LADRC against the baselines</h3>")
-    if baselines is not None:
-        pi, pid = baselines.pi, baselines.pid
-        body.append(
-            "<p>Baselines (every one sees the same noise, saturation and disturbances): "
-            "<b>pi</b> and <b>inverse-pi</b> are the two PI baselines: PI feedback with no hysteresis "
-            "model, tuned on the piezo small-signal model by the rule of adrc_design.baselines "
-            "(largest bandwidth with phase margin ≥ 45°, else the most damped stable PI), and "
-            "the model-based paradigm the paper argues against, inverse-hysteresis feedforward "
-            "from the "
-            "NOMINAL Preisach model plus the same PI. " + esc(pi.describe()) + " A stronger linear "
-            f"baseline, <b>pid</b>: a 2-DOF PID placed at (s + ω_c)³ on b/(s² + ω_n²) with a "
-            f"1/(10 ω_c) derivative filter and the prefilter ω_c²/(s + ω_c)² (phase margin "
-            f"{fmt(pid.phase_margin_deg, 3)}°, Ms = {fmt(pid.ms, 3)} on the piezo model), and "
-            "<b>inverse-pid</b>, the same with the nominal inverse feedforward.</p>")
+    body.append("<p>" + esc(_baselines_text(baselines, traits)) + "</p>")
     body += [
-        table(["controller", "nominal", "disturbance", "max", "noise",
-               f"nominal at {DRIFT:g}× density", "drift ratio", "max |u|", "rms u",
-               "saturated [%]"], comp_rows),
+        table(["controller", "nominal", "disturbance", "max", "noise", drift["column"],
+               "drift ratio", "max |u|", "rms u", "saturated [%]"], comp_rows),
         f"<p>Errors against the ideal loop, % of {scenario.error_scale:g}; 'drift ratio' is the "
-        "nominal figure under "
-        f"+{100 * (DRIFT - 1):.0f} % hysteresis drift over the nominal one (the controllers keep "
-        "their tuning, the feedforward its nominal model).</p>",
+        f"nominal figure under {drift['text']} over the nominal one (the controllers keep "
+        "their tuning" + (", the feedforward its nominal model" if any(
+            n.startswith("inverse-") for n in names) else "") + ").</p>",
         f"<p><b>Findings.</b> {esc(findings)}</p>",
     ]
+    unmeasured = _unmeasured(scenario, lad_m[0])
+    if unmeasured:
+        body.insert(-1, f"<p>{esc(unmeasured)}</p>")
     if traj:
+        # about a thousand blocks over the run (0.5 µs for the paper's 500 µs), at least a sample
+        block = max(scenario.h, scenario.duration / 1000)
+        nb = max(1, int(round(block / scenario.h)))
         figs.append(ReportFigure(
             "comparison-errors", "Compensation error of each controller over time (peak per "
-            "0.5 µs, log scale), nominal plant, same noise.",
+            + (f"{_t(nb * scenario.h)}" if nb > 1 else f"sample of {_t(scenario.h)}")
+            + ", log scale), nominal plant, same noise.",
             "adrc_design.studies.figures.plot_error_comparison({name: simulate(controller)}, "
-            "scenario, wc, order=n)",
-            plot_error_comparison(traj, scenario, wc, order=order)))
+            "scenario, wc, order=n, block=duration / 1000)",
+            plot_error_comparison(traj, scenario, wc, order=order, block=block)))
 
     # -------------------------------------------------------------- robustness
-    if scfg.robustness and hysteresis is None:
-        body.append("<p>Robustness study skipped: the actuator has no hysteresis to drift.</p>")
-    elif scfg.robustness:
+    if scfg.robustness:
+        sweeps, left_out = report_sweeps(scfg, traits)
         ctx.progress("time domain: robustness study")
         alive = tuple(n for n in names if comp[n].get("diverged") is None)
-        study = robustness_study(case, controllers=alive, sweeps=scfg.sweeps(),
-                                 progress=ctx.progress)
+        study = robustness_study(case, controllers=alive, sweeps=sweeps, progress=ctx.progress)
         ctx.cache["timedomain.robustness"] = study
         summary["robustness"] = study.to_dict()
         header, rows = study.table("nominal")
         hd, rd = study.table("disturbance")
+        swept = ", ".join(SWEEP_LABELS[p] for p in sweeps)
+        keeps = ["LADRC: b0, ω_o, ω_c", "PI/PID: gains"]
+        if any(n.startswith("inverse-") for n in alive):
+            keeps.append("inverse feedforward: the nominal Preisach model, b and ω_n")
+        title = ("hysteresis drift and b mismatch" if traits.hysteresis is not None
+                 else "b mismatch") + (", delay" if "delay" in sweeps else "") + \
+            (", amplifier limits" if "limit_scale" in sweeps else "")
         body += [
-            "<h3>Robustness: hysteresis drift and b mismatch</h3>",
-            "<p>Each controller keeps its tuning (LADRC: b0, ω_o, ω_c; PI/PID: gains; inverse "
-            "feedforward: the nominal Preisach model, b and ω_n) while the plant's Preisach "
-            "density is scaled, its loop shifted along the input, or its gain b changed.</p>",
+            f"<h3>Robustness: {esc(title)}</h3>",
+            f"<p>Each controller keeps its tuning ({esc('; '.join(keeps))}) while the plant "
+            f"drifts, one parameter at a time: {esc(swept)}"
+            + (f" ({esc('; '.join(left_out))})" if left_out else "") + ".</p>",
             f"<p>Nominal-window compensation error [% of {scenario.error_scale:g}]:</p>",
             table(header, rows),
-            f"<p>Disturbance-window compensation error [% of {scenario.error_scale:g}]:</p>",
-            table(hd, rd),
         ]
+        if scenario.windows()["disturbance"]:
+            body += [f"<p>Disturbance-window compensation error [% of "
+                     f"{scenario.error_scale:g}]:</p>", table(hd, rd)]
         figs.append(ReportFigure(
             "robustness", "Each error figure against each drift parameter for every controller "
             "(log scale; dotted: the nominal plant).",
             "adrc_design.studies.robustness.robustness_study(case, sweeps=[scenario] grid).plot()",
             study.plot()))
     summary["alerts"] = alerts
-    return Section(title="Time-domain demonstration", html="\n".join(body),
+    return Section(title=_TITLE, html="\n".join(b for b in body if b),
                    figures=tuple(figs), summary=summary, alerts=tuple(alerts))
+
+
+def _baselines_text(baselines, traits) -> str:
+    """Which baselines this case has, how each was tuned, and why the others are absent."""
+    if baselines is None:
+        return "No baselines: the LADRC alone."
+    parts = ["Baselines (every one sees the same noise, saturation and disturbances)."]
+    pi, pid = baselines.pi, baselines.pid
+    on = "the piezo small-signal model" if traits.kind == "piezo" else (
+        baselines.basis or "the plant's linear model")
+    if pi is not None:
+        parts.append(f"pi: PI feedback with no hysteresis model, tuned on {on} by the rule of "
+                     "adrc_design.baselines (largest bandwidth with phase margin ≥ 45°, else the "
+                     f"most damped stable PI). {pi.describe()}")
+        if "inverse-pi" in baselines.names:
+            parts.append("inverse-pi: inverse-hysteresis feedforward from the NOMINAL Preisach "
+                         "model (the model-based paradigm LADRC is compared with) plus the same "
+                         "PI.")
+    if pid is not None:
+        placed = ("b/(s² + ω_n²), the actuator's data-sheet gain and primary resonance"
+                  if traits.kind == "piezo" else baselines.pid_model)
+        parts.append(f"pid: a 2-DOF PID placed at (s + ω_c)³ on {placed}, with a 1/(10 ω_c) "
+                     "derivative filter and the prefilter ω_c²/(s + ω_c)² (phase margin "
+                     f"{fmt(pid.phase_margin_deg, 3)}°, Ms = {fmt(pid.ms, 3)} on the plant's "
+                     "model).")
+        if "inverse-pid" in baselines.names:
+            parts.append("inverse-pid: the same PID with the nominal inverse feedforward.")
+    by_reason: dict = {}
+    for n, why in baselines.absent.items():
+        by_reason.setdefault(why, []).append(n)
+    for why, ns in by_reason.items():
+        parts.append(f"Not in this comparison: {', '.join(ns)} ({why}).")
+    if not baselines.names:
+        parts.append("(The rule's PI candidates are fixed; adrc_design.baselines.tune_pi "
+                     "takes other grids from Python.)")
+    elif "pi" in baselines.absent and "no PI among" in baselines.absent["pi"]:
+        parts.append("(The rule's PI candidates are fixed; adrc_design.baselines.tune_pi "
+                     "takes other grids from Python.)")
+    return " ".join(parts)

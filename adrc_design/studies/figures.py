@@ -6,8 +6,9 @@ pyplot state) and returns the figure; nothing calls ``plt.show()``. matplotlib i
 inside the functions only.
 
 * :func:`plot_reference` - Fig. 3, the test reference (segments and one-sample gaps marked);
-* :func:`plot_hysteresis_compensation` - Fig. 4: (a) the internal hysteresis loop ``v -> x`` of
-  the actuator along the closed-loop run, (b) the nearly linear closed-loop map ``r -> y``;
+* :func:`plot_hysteresis_compensation` - Fig. 4: (a) the hysteresis loop along the closed-loop
+  run (the piezo's internal ``v -> x``, or a plant's input hysteresis ``u_in -> v``), (b) the
+  nearly linear closed-loop map ``r -> y``;
 * :func:`plot_error_and_control` - Fig. 5: error and control effort over time with the events
   marked (input disturbances, noise windows, reference gaps);
 * :func:`plot_error_comparison` - the compensation error of several controllers over time.
@@ -178,8 +179,13 @@ def plot_reference(scenario, ax=None):
     return fig
 
 
-def plot_hysteresis_compensation(result, ax=None, *, until=None):
-    """Fig. 4: (a) the actuator's internal loop ``x`` against ``v``; (b) ``y`` against ``r``.
+def plot_hysteresis_compensation(result, ax=None, *, until=None, hysteresis_input=None):
+    """Fig. 4: (a) the plant's hysteresis loop along the run; (b) ``y`` against ``r``.
+
+    Panel (a) is the piezo's internal loop, position ``x`` against its elongation ``v``
+    (``x = (I + P)[v]``), or, given ``hysteresis_input``, an input hysteresis ``v = H[u_in]``:
+    the hysteresis output ``v`` against its input (a Hammerstein model's, see
+    :func:`adrc_design.studies.simulation.hysteresis_input`).
 
     Parameters
     ----------
@@ -188,6 +194,9 @@ def plot_hysteresis_compensation(result, ax=None, *, until=None):
     ax : pair of Axes, optional
     until : float, optional
         Plot only ``t < until`` (s); default the whole run.
+    hysteresis_input : array_like, optional
+        The input of an input hysteresis at every sample (shape of ``result.t``); default
+        None: the piezo's loop ``x`` against ``v``.
 
     Returns
     -------
@@ -195,14 +204,24 @@ def plot_hysteresis_compensation(result, ax=None, *, until=None):
     """
     fig, (a, b) = _axes(ax, 2, ncols=2, figsize=(9.0, 4.0))
     m = slice(None) if until is None else result.t < until
-    v, x, r, y = result.v[m], result.x[m], result.r[m], result.y[m]
-    a.plot(v, x, lw=0.7, color="tab:blue")
+    r, y = result.r[m], result.y[m]
+    if hysteresis_input is None:
+        xa, ya = result.v[m], result.x[m]
+        guide, xlabel, ylabel = "x = v (no hysteresis)", "internal elongation v", \
+            "position x = (I + P)[v]"
+        title = "(a) hysteresis inside the actuator"
+    else:
+        xa, ya = np.asarray(hysteresis_input, dtype=float)[m], result.v[m]
+        guide, xlabel, ylabel = "v = u_in", "hysteresis input u_in (applied control, delayed, " \
+            "+ input disturbance)", "hysteresis output v = H[u_in]"
+        title = "(a) input hysteresis of the plant"
+    a.plot(xa, ya, lw=0.7, color="tab:blue")
     # the guide spans the loop in both directions (x exceeds v where the hysteresis adds)
-    lim = 1.05 * max(np.max(np.abs(v)), np.max(np.abs(x)), 1e-12)
-    a.plot([-lim, lim], [-lim, lim], ls=":", color="0.5", lw=0.8, label="x = v (no hysteresis)")
-    a.set_xlabel("internal elongation v")
-    a.set_ylabel("position x = (I + P)[v]")
-    a.set_title("(a) hysteresis inside the actuator", fontsize="medium")
+    lim = 1.05 * max(np.max(np.abs(xa)), np.max(np.abs(ya)), 1e-12)
+    a.plot([-lim, lim], [-lim, lim], ls=":", color="0.5", lw=0.8, label=guide)
+    a.set_xlabel(xlabel)
+    a.set_ylabel(ylabel)
+    a.set_title(title, fontsize="medium")
     a.legend(fontsize="small", loc="upper left")
     a.grid(True, alpha=0.3)
     b.plot(r, y, lw=0.7, color="tab:green")

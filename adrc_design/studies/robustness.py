@@ -18,6 +18,13 @@ One-parameter sweeps (each through the nominal plant), e.g.:
     nominal inverse does not know).
 ``b_scale``
     The actuator gain ``b = K/m`` scaled (``b0`` unchanged: 0.7 ... 1.3 is ±30 % mismatch).
+``delay``
+    An LTI model's input delay, in samples (the model's own delay is the nominal point).
+``limit_scale``
+    The amplifier limits scaled (``u_min`` and ``u_max`` times the value; a limited model).
+
+The first three are :class:`sim.closed_loop.PlantVariation` fields; the last two change the
+model itself (one model per row of the batch).
 
 Every controller runs as one batch per kind (:func:`sim.closed_loop.simulate_batch` on the
 case's model, numba threads over the rows) with the same noise seed; figures are those of :mod:`sim.metrics`
@@ -59,10 +66,15 @@ SWEEP_LABELS = {
     "hysteresis_scale": "hysteresis density scale",
     "hysteresis_shift": "hysteresis shift (ref. units)",
     "b_scale": "b / b_nominal",
+    "delay": "input delay [samples]",
+    "limit_scale": "amplifier limits × scale",
 }
+#: the sweep parameters that change the model (the others are PlantVariation fields)
+MODEL_SWEEPS = ("delay", "limit_scale")
 #: error figures (sim.metrics windows) plus control figures a study records
 METRIC_NAMES = ("nominal", "disturbance", "max", "noise", "u_max", "u_rms")
-_NOMINAL_VALUE = {"hysteresis_scale": 1.0, "hysteresis_shift": 0.0, "b_scale": 1.0}
+_NOMINAL_VALUE = {"hysteresis_scale": 1.0, "hysteresis_shift": 0.0, "b_scale": 1.0,
+                  "limit_scale": 1.0}
 
 
 def _progress_fn(progress) -> Callable[[str], None]:
@@ -83,8 +95,8 @@ def run_controllers(controllers, plants, *, scenario, model, wc: float, order: i
         ``{name: sim controller}``.
     plants : sequence of PlantVariation
     scenario : sim.scenario.Scenario
-    model : sim.models.LTIModel or sim.models.PiezoModel
-        The nominal time-domain model the variations apply to.
+    model : sim.models.LTIModel or sim.models.PiezoModel, or a sequence of them
+        The nominal time-domain model the variations apply to, or one model per plant.
     wc : float
         Bandwidth of the ideal loop of the error figures.
     order : int
@@ -100,6 +112,10 @@ def run_controllers(controllers, plants, *, scenario, model, wc: float, order: i
     """
     say = _progress_fn(progress)
     plants = list(plants)
+    if isinstance(model, (list, tuple)):
+        model = list(model)
+        if len(model) != len(plants):
+            raise ValueError(f"model: one per plant ({len(plants)}), got {len(model)}")
     out: dict = {}
     for name, ctrl in controllers.items():
         say(f"{name}: {len(plants)} plant variation(s)")
@@ -187,6 +203,8 @@ class RobustnessStudy:
         Summary of the baseline tunings.
     error_scale : float
         The scenario's error scale (the error figures are in % of it).
+    nominal : dict
+        The nominal value of each swept parameter (the model's own delay for ``delay``).
     """
 
     controllers: tuple
@@ -196,6 +214,7 @@ class RobustnessStudy:
     seed: int
     baselines: dict = field(default_factory=dict, repr=False)
     error_scale: float = 1.0
+    nominal: dict = field(default_factory=lambda: dict(_NOMINAL_VALUE), repr=False)
 
     def run(self, controller: str, parameter: str, value: float) -> StudyRun:
         """The run of ``controller`` at ``parameter = value``.
@@ -269,8 +288,9 @@ class RobustnessStudy:
                     metric: str = "nominal") -> float:
         """Ratio of a figure at ``parameter = value`` to its nominal value.
 
-        The nominal point is ``hysteresis_scale = 1``, ``hysteresis_shift = 0`` or
-        ``b_scale = 1``; the error figures are taken against the ideal loop.
+        The nominal point is ``hysteresis_scale = 1``, ``hysteresis_shift = 0``,
+        ``b_scale = 1``, ``limit_scale = 1`` or the model's own delay (:attr:`nominal`); the
+        error figures are taken against the ideal loop.
 
         Parameters
         ----------
@@ -296,7 +316,7 @@ class RobustnessStudy:
         KeyError
             The study lacks the run at ``value`` or at the nominal point.
         """
-        nominal = self.run(controller, parameter, _NOMINAL_VALUE[parameter]).figure(metric)
+        nominal = self.run(controller, parameter, self.nominal[parameter]).figure(metric)
         return self.run(controller, parameter, value).figure(metric) / nominal
 
     def table(self, metric: str = "nominal", against: str = "ideal"):
@@ -412,7 +432,7 @@ class RobustnessStudy:
                                "x", color="r", ms=7)
                 if metric not in ("u_max", "u_rms"):
                     a.set_yscale("log")
-                a.axvline(_NOMINAL_VALUE[parameter], color="0.6", lw=0.6, ls=":")
+                a.axvline(self.nominal[parameter], color="0.6", lw=0.6, ls=":")
                 a.grid(True, which="both", alpha=0.3)
                 if i == 0:
                     a.set_title(metric if metric.startswith("u_") else f"{metric} error [%]",
@@ -431,6 +451,34 @@ class RobustnessStudy:
         fig.suptitle(f"compensation error / {self.error_scale:g} (vs ideal loop) against plant drift; "
                      "controllers keep their tuning and model", fontsize="medium")
         return fig
+
+
+def _key(parameter: str, value: float, nominal: dict) -> tuple:
+    """One key per distinct plant: every nominal point is the same plant."""
+    return ("nominal",) if value == nominal[parameter] else (parameter, value)
+
+
+def _variant(model, parameter: str, value: float):
+    """``(PlantVariation, model)`` of one sweep point (the model changed for MODEL_SWEEPS)."""
+    if parameter not in MODEL_SWEEPS:
+        return PlantVariation(**{parameter: value}), model  # validates (scale > 0, finite)
+    if parameter == "delay":
+        if not hasattr(model, "delay"):
+            raise ValueError(f"a delay sweep needs a model with an input delay (an LTI model), "
+                             f"got {type(model).__name__}")
+        if not (math.isfinite(value) and value >= 0 and value == int(value)):
+            raise ValueError(f"delay values must be whole numbers of samples >= 0, got {value!r}")
+        return PlantVariation(), model.replace(delay=int(value))
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"limit_scale values must be finite and > 0, got {value!r}")
+    if hasattr(model, "actuator"):
+        act = model.actuator
+        if not math.isfinite(act.u_max):
+            raise ValueError("a limit_scale sweep needs a model with amplifier limits")
+        return PlantVariation(), model.replace(actuator=act.replace(u_max=act.u_max * value))
+    if not (math.isfinite(model.u_min) or math.isfinite(model.u_max)):
+        raise ValueError("a limit_scale sweep needs a model with amplifier limits")
+    return PlantVariation(), model.replace(u_min=model.u_min * value, u_max=model.u_max * value)
 
 
 def robustness_study(case: Case, *, sweeps, controllers=STUDY_CONTROLLERS,
@@ -476,6 +524,8 @@ def robustness_study(case: Case, *, sweeps, controllers=STUDY_CONTROLLERS,
     sweeps = dict(sweeps)
     if not sweeps:
         raise ValueError("sweeps must not be empty")
+    nominal = dict(_NOMINAL_VALUE)
+    nominal["delay"] = int(getattr(model, "delay", 0))
     norm_sweeps = []
     for parameter, values in sweeps.items():
         if parameter not in SWEEP_LABELS:
@@ -485,36 +535,43 @@ def robustness_study(case: Case, *, sweeps, controllers=STUDY_CONTROLLERS,
         if not vals:
             raise ValueError(f"sweeps[{parameter!r}] must not be empty")
         # every sweep passes through the nominal plant (the degradation reference)
-        vals = tuple(sorted(set(vals) | {_NOMINAL_VALUE[parameter]}))
+        vals = tuple(sorted(set(vals) | {nominal[parameter]}))
         for v in vals:
-            PlantVariation(**{parameter: v})  # validates (scale > 0, finite)
+            _variant(model, parameter, v)  # validates (scale > 0, finite, a model that has it)
+        if parameter == "delay":
+            vals = tuple(int(v) for v in vals)
         norm_sweeps.append((parameter, vals))
     baselines = (case.build_baselines() if any(c != "ladrc" for c in controllers) else None)
 
     # unique plants (the nominal plant is shared by the sweeps)
     points = [(p, v) for p, vals in norm_sweeps for v in vals]
-    plants, index = [], {}
+    plants, models, index = [], [], {}
     for p, v in points:
-        pv = PlantVariation(**{p: v})
-        if pv not in index:
-            index[pv] = len(plants)
+        key = _key(p, v, nominal)
+        if key not in index:
+            index[key] = len(plants)
+            pv, m = _variant(model, p, v)
             plants.append(pv)
+            models.append(m)
     ctrls = {c: make_controller(c, design, baselines) for c in controllers}
     say = _progress_fn(progress)
     say(f"{len(controllers)} controller(s) x {len(plants)} plant variation(s)")
-    res = run_controllers(ctrls, plants, scenario=scenario, model=model, wc=float(design.wc),
-                          order=int(design.order), seed=seed, progress=progress)
+    res = run_controllers(ctrls, plants, scenario=scenario,
+                          model=models if any(m is not model for m in models) else model,
+                          wc=float(design.wc), order=int(design.order), seed=seed,
+                          progress=progress)
     runs = []
     for c in controllers:
         for p, v in points:
-            pv = PlantVariation(**{p: v})
-            r = res[(c, index[pv])]
+            i = index[_key(p, v, nominal)]
+            r = res[(c, i)]
             if isinstance(r, Exception):
-                runs.append(StudyRun(c, p, v, pv, None, str(r)))
+                runs.append(StudyRun(c, p, v, plants[i], None, str(r)))
             else:
-                runs.append(StudyRun(c, p, v, pv, r))
+                runs.append(StudyRun(c, p, v, plants[i], r))
     return RobustnessStudy(controllers=controllers, sweeps=tuple(norm_sweeps), runs=tuple(runs),
                            wc=float(design.wc),
                            seed=int(scenario.seed if seed is None else seed),
                            baselines={} if baselines is None else baselines.to_dict(),
-                           error_scale=float(scenario.error_scale))
+                           error_scale=float(scenario.error_scale),
+                           nominal={p: nominal[p] for p, _ in norm_sweeps})

@@ -91,7 +91,12 @@ def save_figures(built, out_dir, *, dpi: int = 110):
 def render_page(config, built, embedded, alerts=()) -> str:
     """The complete ``index.html``; ``alerts`` are ``(title, text)`` pairs shown first."""
     now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    src = esc(config.source) if config.source else "built-in defaults (the paper's design)"
+    if config.source:
+        src = esc(config.source)
+    elif config.case.is_paper:
+        src = "built-in defaults (the paper's design)"
+    else:
+        src = "tables given without a file (the others at their built-in defaults)"
     nav = "".join(f'<li><a href="#{esc(k)}">{esc(sec.title)}</a></li>' for k, sec in built)
     parts = [
         "<!DOCTYPE html>",

@@ -50,6 +50,11 @@ def _axes(ax, n: int, **new_kw):
     return axes[0].figure, axes
 
 
+def _run_boundaries(scenario) -> tuple:
+    """The reference's boundaries inside the run (a periodic reference lists more)."""
+    return tuple(t for t in scenario.boundaries if t <= scenario.duration)
+
+
 def mark_events(ax, scenario, *, label: bool = True) -> None:
     """Mark a scenario's events on a time axis in µs.
 
@@ -85,7 +90,7 @@ def mark_events(ax, scenario, *, label: bool = True) -> None:
     for t, level in scenario.input_disturbance:
         ax.axvline(t * us, color="tab:red", ls="--", lw=0.8,
                    label=lab("d", "input disturbance step"))
-    for t in scenario.boundaries:
+    for t in _run_boundaries(scenario):
         ax.axvline(t * us, color="0.5", ls=":", lw=0.8,
                    label=lab("gap", "segment boundary / reference gap" if scenario.reference_gaps
                              else "segment boundary"))
@@ -159,10 +164,10 @@ def plot_reference(scenario, ax=None):
     t = sc.time() * 1e6
     r = sc.reference_samples()
     a.plot(t, r, lw=0.9, color="k")
-    for tb in sc.boundaries:
+    for tb in _run_boundaries(sc):
         a.axvline(tb * 1e6, color="0.5", ls=":", lw=0.8)
     names = tuple(getattr(sc.reference, "segment_names", ()))
-    bounds = list(sc.boundaries) + [sc.duration]
+    bounds = list(_run_boundaries(sc)) + [sc.duration]
     for name, lo, hi in zip(names, bounds[:-1], bounds[1:]):
         a.text(0.5 * (lo + hi) * 1e6, 0.95, name, ha="center", va="top", fontsize="small",
                transform=a.get_xaxis_transform())

@@ -151,6 +151,10 @@ def test_simulate_config_refusals(tmp_path, capsys):
     shutil_copy_frd(tmp_path)
     tf = write_case(tmp_path / "tf.toml", {"design": DESIGN, "plant": {
         "kind": "tf", "num": NUM, "den": DEN}, "scenario": SCENARIO})
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[design\nwo = 1\n")
+    unknown = write_case(tmp_path / "unknown.toml", {"plant": {
+        "kind": "tf", "num": NUM, "den": DEN, "simulation": {"gain": 1.0}}})
     frd = write_case(tmp_path / "frd.toml", {"plant": {"kind": "frd", "file": "frd.csv"},
                                              "scenario": {**SCENARIO, "duration": 1e-4}})
     cases = [
@@ -161,6 +165,9 @@ def test_simulate_config_refusals(tmp_path, capsys):
          "--controller inverse-pi: the case 'tf' has no such baseline: the model has no "
          "hysteresis to invert"),
         (["--config", str(tmp_path / "nope.toml")], "cannot read config file"),
+        (["--config", str(tmp_path)], "cannot read config file"),
+        (["--config", str(bad)], "is not valid TOML"),
+        (["--config", str(unknown)], "unknown key 'plant.simulation.gain'"),
     ]
     for argv, match in cases:
         code = main(["simulate", "--quiet", *argv])

@@ -15,23 +15,48 @@ an absent one takes the built-in case's values::
     p_on = "estimate"        # or "measured"
     controller_tuning = "continuous"   # or "discrete": every sampled controller pole at exp(-wc h)
 
-    [plant]                  # the plant the loop is analysed on
+    [plant]                  # the plant the loop is analysed on, and simulated on
     kind = "piezo"           # default: the piezo actuator's small-signal model
                              # (sim.actuator.linearize_ss); keys b, wn, hysteresis_slope,
                              # elastic_harmonic, harmonic_zero[_damping], harmonic_pole[_damping],
-                             # u_max (amplifier limit, control units; inf: none)
+                             # u_max (amplifier limit, control units; inf: none); simulated as
+                             # the quasilinear actuator with [plant.hysteresis]
     # kind = "ideal"         # b / s^order: keys b (default b0), order (default design.order)
     # kind = "tf"            # keys num, den: coefficients, highest power first
+    # kind = "ss"            # keys A (n rows), B (n numbers), C (n numbers), D (default 0)
     # kind = "frd"           # a measured frequency response: file (CSV), unstable_plant_poles,
                              # plant_integrators (Nyquist criterion), order and band of the
-                             # identification shown beside it; [plant.simulation] optional
-                             # (a piezo table: the time-domain model of the measured stage)
+                             # identification shown beside it
 
     [plant.hysteresis]       # the piezo's Preisach operator (time domain); default the
     density = "gaussian"     # built-in case's: keys n, u_min, u_max, r_center, r_width, s_center,
                              # s_width, saturation (sim.hysteresis.PreisachModel.gaussian);
                              # "uniform" (n, u_min, u_max, saturation) or "none"
     # forc_file = "forc.csv" # or identified from FORCs (adrc_design.identify.identify_forc)
+
+Every case simulates its own plant, never a substitute. The ``ideal``, ``tf`` and ``ss`` kinds
+are simulated as themselves (:class:`sim.models.LTIModel`, exact zero-order hold, 1 to 8
+states; a larger plant has no time-domain model and the time-domain parts say so), with the
+optional (:func:`parse_lti_simulation`)::
+
+    [plant.simulation]
+    delay = 0                # input delay, samples of design.h, integer in [0, 1048576]
+    u_min = -1.0             # amplifier limits, control units, u_min < u_max; default
+    u_max = 1.0              # none (-inf, inf); asymmetric allowed
+
+    [plant.simulation.hysteresis]   # input hysteresis v = H[u] ahead of the plant
+    operator = "preisach"    # the keys of [plant.hysteresis] (defaults: those of
+                             # PreisachModel.gaussian, input range [-1, 1]), or forc_file;
+    # operator = "prandtl-ishlinskii"   # radii (1 to 400, increasing, >= 0), weights (as many),
+                             # a0 (> 0, default 1): v = a0 u + sum_i w_i p_ri[u]
+
+A measured plant (``kind = "frd"``) has no time-domain model of its own: without
+``[plant.simulation]`` nothing is simulated (the report and ``simulate`` say what to add).
+With it (:func:`parse_plant_frd`): ``model = "piezo"`` (default), a piezo model of the stage
+with the user's numbers (``b``, ``wn``, the harmonic's four unless ``elastic_harmonic =
+false``, ``u_max``; ``[plant.simulation.hysteresis]``), or ``model = "identified"`` with
+``damping`` (in (0, 1], every mode's) and the keys above: the identification's ``b / s^n``
+with its resonances and antiresonances.
 
 File names are read relative to the folder of the TOML file (of the working directory for a
 table parsed without a file).
@@ -264,11 +289,14 @@ class Config:
 
         Its design is ``[design]`` (a continuous one sampled at :data:`DEFAULT_H`: the case
         owns one sample time), its scenario ``[scenario]`` at that ``h``, its analysis plant
-        ``[plant]``, its time-domain model the plant's (``kind = "piezo"`` or a measured
-        plant's ``[plant.simulation]``; otherwise the built-in actuator, with a note saying
-        so), its baselines the PI/PID rule on that model, its tuning spec ``[tune]`` and its
-        population ``[population]``. It is the paper's case (``is_paper``) when the file has
-        none of ``[design]``, ``[plant]``, ``[scenario]``.
+        ``[plant]``, its time-domain model the plant's own (:attr:`PlantConfig.simulation`;
+        None for measured data without ``[plant.simulation]``, with
+        :attr:`~adrc_design.case.Case.model_missing` and a note saying what to add), its
+        baselines the rule that fits that model (the piezo rule of
+        :mod:`adrc_design.paper.baselines` for a piezo, :func:`adrc_design.baselines.lti_baseline_rule`
+        for an LTI model), its tuning spec ``[tune]`` and its population ``[population]``. It
+        is the paper's case (``is_paper``) when the file has none of ``[design]``,
+        ``[plant]``, ``[scenario]``.
 
         Returns
         -------

@@ -317,3 +317,80 @@ def test_model_sweeps_of_the_scenario():
                       "scenario": {"delays": [0, 2], "limit_scales": [0.5]}})
     sc = c.table("scenario")
     assert sc.delays == (0, 2) and sc.limit_scales == (0.5,)
+
+
+# ----------------------------------------------------------------------------- what a case has
+def _lti_case(sim=None, scenario=None):
+    plant = {"kind": "tf", "num": [c / 100 for c in NUM], "den": DEN}
+    if sim is not None:
+        plant["simulation"] = sim
+    return parse_config({"design": {**DESIGN, "b0": 2e7}, "plant": plant,
+                         "scenario": {**SCENARIO, "duration": 1e-3, **(scenario or {})}})
+
+
+def test_error_budget_switches_off_only_what_the_case_has():
+    from adrc_design.paper import paper_case
+    from adrc_design.report.timedomain import _budget_runs
+    from adrc_design.studies.simulation import model_traits
+
+    def runs(case):
+        return _budget_runs(case.design, case.scenario, case.model, model_traits(case.model))
+
+    full = _lti_case({"delay": 2, "u_min": -2.0, "u_max": 2.0,
+                      "hysteresis": {"n": 20, "u_min": -2.0, "u_max": 2.0}}).case
+    r = runs(full)
+    assert list(r) == ["hysteresis off", "input delay off", "amplifier limits off",
+                       "input disturbance off", "noise off", "sampled 10x faster (h / 10)"]
+    assert r["hysteresis off"][2].hysteresis is None and r["input delay off"][2].delay == 0
+    assert math.isinf(r["amplifier limits off"][2].u_max)
+    # the events keep their times (the error windows do not move), their levels are zero
+    sc = r["input disturbance off"][1]
+    assert sc.input_disturbance == ((1.5e-3, 0.0),) and sc.windows() == full.scenario.windows()
+    assert r["noise off"][1].noise_amplitude == 0
+    # ten times faster sampling keeps the delay in seconds
+    d, sc10, m10 = r["sampled 10x faster (h / 10)"]
+    assert d.h == sc10.h == H / 10 and m10.delay == 20
+    # a plain transfer function under a plain sine: only the sampling to vary
+    bare = _lti_case(scenario={"input_disturbance": [], "feedback_noise_windows": [],
+                               "noise_amplitude": 0.0}).case
+    assert list(runs(bare)) == ["sampled 10x faster (h / 10)"]
+    # the piezo: its spring and elastic harmonic (and its hysteresis), the scenario's sources
+    assert list(runs(paper_case())) == [
+        "hysteresis off", "spring (and with it the hysteresis force) off", "elastic harmonic off",
+        "input disturbance off", "noise off", "sampled 10x faster (h / 10)"]
+
+
+def test_robustness_grid_follows_the_model():
+    """No hysteresis rows without hysteresis; b always; the delay and the limits of an LTI
+    model around its own values; each model row is the model changed (a direct run agrees)."""
+    from sim.closed_loop import simulate
+    from sim.controllers import DiscreteLADRC
+    from sim.metrics import compute_metrics
+
+    from adrc_design.report.timedomain import report_sweeps
+    from adrc_design.studies.robustness import robustness_study
+    from adrc_design.studies.simulation import model_traits
+
+    cfg = _lti_case({"delay": 2, "u_min": -2.0, "u_max": 1.5})
+    case = cfg.case
+    sweeps, left = report_sweeps(cfg.table("scenario"), model_traits(case.model))
+    assert sweeps == {"b_scale": (0.7, 1.3), "delay": (1, 3), "limit_scale": (0.8, 1.2)}
+    assert left == ["no hysteresis rows: the model has no hysteresis"]
+    study = robustness_study(case, sweeps=sweeps, controllers=("ladrc",))
+    assert [p for p, _ in study.sweeps] == ["b_scale", "delay", "limit_scale"]
+    assert dict(study.sweeps)["delay"] == (1, 2, 3) and study.nominal["delay"] == 2
+    sc = case.scenario
+    for model, (p, v) in ((case.model.replace(delay=3), ("delay", 3)),
+                          (case.model.replace(u_min=-1.6, u_max=1.2), ("limit_scale", 0.8))):
+        direct = compute_metrics(simulate(DiscreteLADRC.from_design(case.design), scenario=sc,
+                                          model=model, ideal_wc=DESIGN["wc"]), sc)
+        assert study.run("ladrc", p, v).figure("nominal") == pytest.approx(
+            direct.errors_vs_ideal.nominal, rel=1e-12)
+    # the nominal point of every sweep is the same run
+    assert study.degradation("ladrc", "delay", 2) == 1.0
+    assert study.run("ladrc", "delay", 2).figure("nominal") == \
+        study.run("ladrc", "b_scale", 1.0).figure("nominal")
+    # listed delays on a model of no delay, and a piezo's listed limit scales, are honoured
+    piezo = parse_config({"scenario": {"limit_scales": [0.9]}})
+    sw, _ = report_sweeps(piezo.table("scenario"), model_traits(piezo.case.model))
+    assert sw["limit_scale"] == (0.9,) and "delay" not in sw and "hysteresis_scale" in sw

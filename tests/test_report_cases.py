@@ -182,9 +182,12 @@ def test_a_measured_case_without_a_model_says_so_and_simulates_nothing(tmp_path)
     cfg = parse_config({"plant": {"kind": "frd", "file": "frd.csv"},
                         "scenario": {"kind": "sine", "amplitude": 0.3, "frequency": 1e3,
                                      "duration": 1e-4}}, base_dir=tmp_path)
-    res = build_report(cfg, tmp_path / "r", sections=["timedomain"], quiet=True)
-    td = json.loads(res.summary_json.read_text())["timedomain"]
+    res = build_report(cfg, tmp_path / "r", sections=["timedomain", "tuning"], quiet=True)
+    summary = json.loads(res.summary_json.read_text())
+    td = summary["timedomain"]
     assert "[plant.simulation]" in td["skipped"] and res.figure_files == ()
+    # nor is it tuned (the tuner simulates the case): the same reason
+    assert summary["tuning"]["skipped"] == td["skipped"]
     text = _text(res.index_html.read_text(), "timedomain")
     assert text.count("Nothing is simulated") == 1 and 'model = "identified"' in text
     assert "paper" not in text.lower()

@@ -438,20 +438,12 @@ def _matrix(table: Mapping, key: str, path: str) -> list:
     v = table[key]
     if not isinstance(v, list) or not v or not all(isinstance(r, list) and r for r in v):
         raise ConfigError(f"{name} must be a non-empty list of rows (lists of numbers), got {v!r}")
-    rows = [list(_row(r, f"{name}[{i}]")) for i, r in enumerate(v)]
+    rows = [list(get_number_list({f"{key}[{i}]": r}, f"{key}[{i}]", path))
+            for i, r in enumerate(v)]
     if any(len(r) != len(rows[0]) for r in rows):
         raise ConfigError(f"{name}: every row must have the same length, got "
                           f"{[len(r) for r in rows]}")
     return rows
-
-
-def _row(r, name: str) -> tuple:
-    out = []
-    for j, x in enumerate(r):
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise ConfigError(f"{name}[{j}] must be a finite number, got {x!r}")
-        out.append(float(x))
-    return tuple(out)
 
 
 def parse_plant_ss(table: Mapping, path: str, parsed: dict) -> PlantConfig:

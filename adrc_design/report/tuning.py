@@ -13,8 +13,10 @@ converged; a failed run says what failed.
 
 from __future__ import annotations
 
-
+import math
 from dataclasses import replace
+
+import numpy as np
 
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
@@ -56,7 +58,10 @@ def _time_figure(t, e_h, e_t, u_h, u_t, label, scale, heuristic):
     ax2.plot(us, u_t, lw=0.5, label="tuned")
     ax2.set_ylabel("u [control units]")
     ax2.set_xlabel("t [µs]")
-    ax2.set_ylim(-4.5, 4.5)
+    # the control's own range (the plant's units), with room for the legend
+    peak = max(float(np.max(np.abs(u_h), initial=0.0)), float(np.max(np.abs(u_t), initial=0.0)))
+    if math.isfinite(peak) and peak > 0:
+        ax2.set_ylim(-1.15 * peak, 1.15 * peak)
     return fig
 
 
@@ -96,6 +101,10 @@ def build(ctx) -> Section:
     """
     case = ctx.case
     tcfg = case.tuning
+    if case.model is None:
+        why = case.model_missing or "the plant has no time-domain model"
+        return Section(title="Automatic tuning", html=f"<p class='bad'>Not tuned: the tuner "
+                       f"simulates the case, and {esc(why)}.</p>", summary={"skipped": why})
     problem = tuning_problem(case)
     ctx.progress(f"tuning: {problem.description}")
     res = tune(problem, n_spread=tcfg.starts, grid=tcfg.grid or 9, seed=tcfg.seed,

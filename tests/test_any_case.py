@@ -394,3 +394,21 @@ def test_robustness_grid_follows_the_model():
     piezo = parse_config({"scenario": {"limit_scales": [0.9]}})
     sw, _ = report_sweeps(piezo.table("scenario"), model_traits(piezo.case.model))
     assert sw["limit_scale"] == (0.9,) and "delay" not in sw and "hysteresis_scale" in sw
+
+
+def test_robustness_study_refuses_what_the_case_lacks():
+    from adrc_design.studies.robustness import robustness_study
+
+    case = _lti_case().case
+    with pytest.raises(ValueError, match="a hysteresis_scale sweep needs a model with hysteresis"):
+        robustness_study(case, sweeps={"hysteresis_scale": (1.2,)}, controllers=("ladrc",))
+    with pytest.raises(ValueError, match="a delay sweep needs a model with an input delay|"
+                                         "limit_scale sweep needs a model with amplifier limits"):
+        robustness_study(case, sweeps={"limit_scale": (1.2,)}, controllers=("ladrc",))
+    with pytest.raises(ValueError, match="baseline 'inverse-pi' does not exist for this case: "
+                                         "the model has no hysteresis to invert"):
+        robustness_study(case, sweeps={"b_scale": (1.2,)}, controllers=("ladrc", "inverse-pi"))
+    # the default controllers are the study's that the case has
+    study = robustness_study(case.replace(scenario=case.scenario.replace(duration=2e-4)),
+                             sweeps={"b_scale": (1.2,)})
+    assert study.controllers == ("ladrc", "pi")

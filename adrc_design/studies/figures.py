@@ -242,6 +242,15 @@ def plot_hysteresis_compensation(result, ax=None, *, until=None, hysteresis_inpu
     return fig
 
 
+def _applied_label(result) -> str:
+    """The legend of the applied control: the amplifier limits of the run."""
+    lo = float(np.min(getattr(result, "u_min", -np.inf)))
+    hi = float(np.max(getattr(result, "u_max", np.inf)))
+    if not (math.isfinite(lo) or math.isfinite(hi)):
+        return "applied (no amplifier limit)"
+    return "applied (±u_max)" if lo == -hi else f"applied (limits [{lo:g}, {hi:g}])"
+
+
 def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int,
                            u_limits="auto"):
     """Fig. 5: errors and control effort over time, events marked.
@@ -285,7 +294,8 @@ def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int,
     b.set_title("tracking error against the reference (the designed lag dominates)",
                 fontsize="medium")
     c.plot(t, result.u, lw=0.5, color="k", label="controller output u")
-    c.plot(t, result.u_applied, lw=0.5, color="tab:green", alpha=0.8, label="applied (±u_max)")
+    c.plot(t, result.u_applied, lw=0.5, color="tab:green", alpha=0.8,
+           label=_applied_label(result))
     c.set_ylabel("control [units]")
     c.set_xlabel("t [µs]")
     if isinstance(u_limits, str) and u_limits == "auto":

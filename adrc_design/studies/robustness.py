@@ -461,6 +461,9 @@ def _key(parameter: str, value: float, nominal: dict) -> tuple:
 def _variant(model, parameter: str, value: float):
     """``(PlantVariation, model)`` of one sweep point (the model changed for MODEL_SWEEPS)."""
     if parameter not in MODEL_SWEEPS:
+        if parameter.startswith("hysteresis_") and getattr(model, "hysteresis", None) is None:
+            raise ValueError(f"a {parameter} sweep needs a model with hysteresis; the case's "
+                             "has none")
         return PlantVariation(**{parameter: value}), model  # validates (scale > 0, finite)
     if parameter == "delay":
         if not hasattr(model, "delay"):
@@ -481,7 +484,7 @@ def _variant(model, parameter: str, value: float):
     return PlantVariation(), model.replace(u_min=model.u_min * value, u_max=model.u_max * value)
 
 
-def robustness_study(case: Case, *, sweeps, controllers=STUDY_CONTROLLERS,
+def robustness_study(case: Case, *, sweeps, controllers=None,
                      seed: int | None = None, progress=False) -> RobustnessStudy:
     """Run the robustness study of a case (see the module docstring).
 
@@ -495,8 +498,9 @@ def robustness_study(case: Case, *, sweeps, controllers=STUDY_CONTROLLERS,
         ``{parameter: values}`` with parameters from :data:`SWEEP_LABELS`; the nominal value
         is added to every sweep.
     controllers : sequence of str
-        From :data:`~adrc_design.studies.simulation.CONTROLLER_NAMES` (default
-        :data:`STUDY_CONTROLLERS`).
+        From :data:`~adrc_design.studies.simulation.CONTROLLER_NAMES`; each must exist for
+        the case (a baseline its rule does not build is refused, with the reason). Default:
+        :data:`STUDY_CONTROLLERS` that the case has (the LADRC alone without baselines).
     seed : int, optional
         Noise seed (default the scenario's).
     progress : bool or callable
@@ -515,6 +519,9 @@ def robustness_study(case: Case, *, sweeps, controllers=STUDY_CONTROLLERS,
     if not isinstance(case, Case):
         raise TypeError(f"case must be an adrc_design.case.Case, got {type(case).__name__}")
     design, scenario, model = case.design, case.scenario, case.require_model()
+    if controllers is None:
+        have = case.build_baselines().names if case.baselines is not None else ()
+        controllers = tuple(c for c in STUDY_CONTROLLERS if c == "ladrc" or c in have)
     controllers = tuple(controllers)
     if not controllers:
         raise ValueError("controllers must not be empty")

@@ -627,10 +627,10 @@ def build(ctx) -> Section:
     marks = "; ".join(e for e in (
         _events_text(scenario.input_disturbance, "red dashed: input disturbance"),
         _events_text(scenario.output_disturbance, "red dashed: output disturbance")) if e)
-    noise_marks = ("; shaded: reference (blue) and feedback (orange) noise windows"
-                   if scenario.noise_amplitude > 0 and (scenario.reference_noise_windows
-                                                       or scenario.feedback_noise_windows)
-                   else "")
+    kinds = [k for k, w in (("reference (blue)", scenario.reference_noise_windows),
+                            ("feedback (orange)", scenario.feedback_noise_windows)) if w]
+    noise_marks = (f"; shaded: {' and '.join(kinds)} noise windows"
+                   if scenario.noise_amplitude > 0 and kinds else "")
     figs.append(ReportFigure(
         "fig5-error-control", ("Paper Fig. 5: " if paper else "")
         + "compensation error (against the ideal loop), tracking error (against r) and control "

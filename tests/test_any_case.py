@@ -301,6 +301,8 @@ def test_measured_plant_models(tmp_path):
         assert g == pytest.approx(ident.b * quad(wa[0], s) / (quad(wr[0], s) * quad(wr[1], s)),
                                   rel=1e-9)
     assert "identified b/s^2" in c.plant.description
+    # the case says what its time domain runs on
+    assert any("identification's model" in n and "0.02 assumed" in n for n in c.case.notes)
 
 
 def test_model_sweeps_of_the_scenario():

@@ -81,6 +81,12 @@ def build_case(parsed: dict, *, source: str | None = None, given=()) -> Case:
     options = {k: plant_cfg.params[k] for k in ("unstable_plant_poles", "plant_integrators")
                if k in plant_cfg.params}
     name = Path(source).stem if source else ("paper" if is_paper else "case")
+    sim = plant_cfg.params.get("simulation") if isinstance(plant_cfg.params, dict) else None
+    if isinstance(sim, dict) and sim.get("model") == "identified":
+        # a fit, not the stage: the reader must know what the time domain runs on
+        notes = notes + (f"The time domain runs the identification's model of the measured "
+                         f"data (b/s^n with the modes found in it, damping ratio "
+                         f"{sim['damping']:g} assumed), not the stage itself.",)
     missing = "" if model is not None else (plant_cfg.simulation_missing
                                             or "the plant has no time-domain model")
     return Case(design=design, scenario=scenario, plant=plant_cfg.lti(design), model=model,

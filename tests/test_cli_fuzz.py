@@ -180,6 +180,7 @@ FILE_OPTIONS = [
     ["report", "--config", "FILE", "--quiet", "--out", "OUT"],
     ["tune", "--config", "FILE"],
     ["population", "--config", "FILE", "--n", "2", "--quiet"],
+    ["simulate", "--config", "FILE", "--quiet"],
 ]
 
 

@@ -37,16 +37,22 @@ class InputFileError(InvalidParameterError):
         One line, starting with the file's name.
     path : str or os.PathLike, optional
         The file.
+    reason : str, optional
+        The message without the file's name (``"is a FIFO (named pipe), ..."``), for a caller
+        that says it its own way.
 
     Attributes
     ----------
     path : str or None
         The file's name as the caller gave it.
+    reason : str or None
+        As given.
     """
 
-    def __init__(self, message: str, path=None):
+    def __init__(self, message: str, path=None, reason: str | None = None):
         super().__init__(message)
         self.path = None if path is None else os.fspath(path)
+        self.reason = reason
 
 
 def file_kind(mode: int) -> str:
@@ -103,14 +109,14 @@ def read_input_file(path, *, max_bytes: int, what: str = "an input file") -> byt
     try:
         st = os.stat(name)
     except OSError as exc:
-        raise InputFileError(f"{name}: cannot read the file ({exc.strerror})", name) from None
+        raise _unreadable(name, exc) from None
     _check_stat(name, st, max_bytes, what)
     # non-blocking: a FIFO put in the file's place since the check opens at once (and is refused)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
         fd = os.open(name, flags)
     except OSError as exc:
-        raise InputFileError(f"{name}: cannot read the file ({exc.strerror})", name) from None
+        raise _unreadable(name, exc) from None
     try:
         _check_stat(name, os.fstat(fd), max_bytes, what)
         chunks, total = [], 0
@@ -121,19 +127,27 @@ def read_input_file(path, *, max_bytes: int, what: str = "an input file") -> byt
             chunks.append(chunk)
             total += len(chunk)
     except OSError as exc:
-        raise InputFileError(f"{name}: cannot read the file ({exc.strerror})", name) from None
+        raise _unreadable(name, exc) from None
     finally:
         os.close(fd)
     if total > max_bytes:  # it grew while read
-        raise InputFileError(f"{name} is larger than the {_size(max_bytes)} {what} may have",
-                             name)
+        raise _refused(name, f"is larger than the {_size(max_bytes)} {what} may have")
     return b"".join(chunks)
+
+
+def _refused(name: str, reason: str) -> InputFileError:
+    return InputFileError(f"{name} {reason}", name, reason)
+
+
+def _unreadable(name: str, exc: OSError) -> InputFileError:
+    reason = f"cannot read the file ({exc.strerror})"
+    return InputFileError(f"{name}: {reason}", name, reason)
 
 
 def _check_stat(name: str, st, max_bytes: int, what: str) -> None:
     if not stat.S_ISREG(st.st_mode):
-        raise InputFileError(f"{name} is {file_kind(st.st_mode)}, not a regular file (only a "
-                             "regular file is read)", name)
+        raise _refused(name, f"is {file_kind(st.st_mode)}, not a regular file (only a regular "
+                             "file is read)")
     if st.st_size > max_bytes:
-        raise InputFileError(f"{name} is {_size(st.st_size)}, more than the {_size(max_bytes)} "
-                             f"{what} may have", name)
+        raise _refused(name, f"is {_size(st.st_size)}, more than the {_size(max_bytes)} {what} "
+                             "may have")

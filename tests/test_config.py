@@ -85,7 +85,7 @@ def test_errors_name_the_key(data, match):
 
 
 def test_file_errors(tmp_path):
-    with pytest.raises(ConfigError, match="missing.toml: cannot read the file"):
+    with pytest.raises(ConfigError, match="cannot read config file"):
         load_config(tmp_path / "missing.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("[design\nwo = 1")

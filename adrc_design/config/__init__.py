@@ -1158,13 +1158,15 @@ def load_config(path) -> Config:
     try:
         text = read_input_file(name, max_bytes=MAX_CONFIG_BYTES, what="a case file")
     except InputFileError as exc:
-        raise ConfigError(str(exc)) from None
+        why = exc.reason.replace("cannot read the file", "cannot read config file", 1)
+        why = why if why.startswith("cannot") else f"cannot read config file: it {why}"
+        raise ConfigError(f"{name}: {why}") from None
     try:
         data = tomllib.loads(text.decode("utf-8"), parse_float=_toml_float)
     except UnicodeDecodeError:
-        raise ConfigError(f"{name}: not valid TOML (not UTF-8 text)") from None
+        raise ConfigError(f"{name} is not valid TOML (not UTF-8 text)") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{name}: not valid TOML ({exc})") from None
+        raise ConfigError(f"{name} is not valid TOML ({exc})") from None
     except RecursionError:
         # the parser recurses per level: far deeper than MAX_NESTING, refused the same way
         raise ConfigError(f"{name}: arrays or tables nested deeper than {MAX_NESTING} levels"

@@ -156,7 +156,8 @@ def test_simulate_config_refusals(tmp_path, capsys):
     unknown = write_case(tmp_path / "unknown.toml", {"plant": {
         "kind": "tf", "num": NUM, "den": DEN, "simulation": {"gain": 1.0}}})
     frd = write_case(tmp_path / "frd.toml", {"plant": {"kind": "frd", "file": "frd.csv"},
-                                             "scenario": {**SCENARIO, "duration": 1e-4}})
+                                             "scenario": {**SCENARIO, "duration": 1e-4,
+                                                          "input_disturbance": []}})
     cases = [
         (["--config", str(frd)], "add [plant.simulation]"),
         (["--config", str(tf), "--hysteresis-scale", "1.2"],
@@ -327,7 +328,8 @@ def _lti_case(sim=None, scenario=None):
     if sim is not None:
         plant["simulation"] = sim
     return parse_config({"design": {**DESIGN, "b0": 2e7}, "plant": plant,
-                         "scenario": {**SCENARIO, "duration": 1e-3, **(scenario or {})}})
+                         "scenario": {**SCENARIO, "duration": 1e-3,
+                                      "input_disturbance": [[5e-4, -0.002]], **(scenario or {})}})
 
 
 def test_error_budget_switches_off_only_what_the_case_has():
@@ -347,7 +349,7 @@ def test_error_budget_switches_off_only_what_the_case_has():
     assert math.isinf(r["amplifier limits off"][2].u_max)
     # the events keep their times (the error windows do not move), their levels are zero
     sc = r["input disturbance off"][1]
-    assert sc.input_disturbance == ((1.5e-3, 0.0),) and sc.windows() == full.scenario.windows()
+    assert sc.input_disturbance == ((5e-4, 0.0),) and sc.windows() == full.scenario.windows()
     assert r["noise off"][1].noise_amplitude == 0
     # ten times faster sampling keeps the delay in seconds
     d, sc10, m10 = r["sampled 10x faster (h / 10)"]

@@ -24,7 +24,7 @@ from adrc_design.cli import main
 from adrc_design.export.c import check_out_dir, check_prefix, generate_c, write_c
 from adrc_design.export.precision import Float32Controller
 from adrc_design.outputs import MARKER
-from adrc_design.paper import paper_actuator, paper_design, paper_hysteresis, paper_scenario
+from adrc_design.paper import paper_case, paper_design, paper_scenario
 
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
 needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc, gcc, clang) on PATH")
@@ -153,11 +153,9 @@ def _random_inputs(seed, n=2000, scale=1.0):
 @pytest.fixture(scope="module")
 def paper_loop():
     """r, y seen by the controller in 40 us of the paper's closed loop (disturbance step at 20 us)."""
-    from adrc_design.export.wordlength import record_closed_loop
+    from adrc_design.studies.wordlength import record_closed_loop
 
-    sc = paper_scenario(duration=40e-6)
-    return record_closed_loop(PAPER, scenario=sc, actuator=paper_actuator(),
-                              hysteresis=paper_hysteresis())
+    return record_closed_loop(paper_case().replace(scenario=paper_scenario(duration=40e-6)))
 
 
 def _script(design, lo, hi, seed, n_ops=1500, retune_at=(500, 1000)):

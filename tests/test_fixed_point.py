@@ -29,8 +29,9 @@ from adrc_design.export.fixed import (
     quantize,
     word_max,
 )
-from adrc_design.export.wordlength import _replay_fixed, record_closed_loop, signal_ranges
-from adrc_design.paper import paper_actuator, paper_design, paper_hysteresis, paper_scenario
+from adrc_design.export.fixed import replay_fixed, signal_ranges
+from adrc_design.paper import paper_case, paper_design, paper_scenario
+from adrc_design.studies.wordlength import record_closed_loop
 
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
 needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc, gcc, clang) on PATH")
@@ -206,8 +207,7 @@ def qlib(tmp_path_factory):
 @pytest.fixture(scope="module")
 def paper_inputs():
     sc = paper_scenario(duration=30e-6)
-    rec = record_closed_loop(PAPER, scenario=sc, actuator=paper_actuator(),
-                             hysteresis=paper_hysteresis())
+    rec = record_closed_loop(paper_case().replace(scenario=sc))
     return rec.r, rec.y
 
 
@@ -266,7 +266,7 @@ def test_compiled_replay_equals_the_model(paper_inputs):
     for name in ("q16", "q32", "q64", "o1m", "o3"):
         plan = PLANS[name]
         m = FixedPointController(plan)
-        uq = _replay_fixed(plan, r, y)
+        uq = replay_fixed(plan, r, y)
         fp = plan.signal_format("r")
         assert uq.tolist() == [m.step_q(fp.quantize(a), fp.quantize(b))
                                for a, b in zip(r.tolist(), y.tolist())], name

@@ -167,6 +167,9 @@ def test_only_the_application_imports_the_paper():
      "core -> paper is forbidden"),
     ("adrc_design/design.py", "from adrc_design.studies import simulation\n",
      "core -> studies is forbidden"),
+    # the export's precision check takes a case's loop as an argument, never imports it
+    ("adrc_design/export/precision.py", "def _f():\n    from ..studies.wordlength import CaseLoop\n",
+     "core -> studies is forbidden"),
     ("adrc_design/studies/robustness.py", "from adrc_design.paper import constants\n",
      "studies -> paper is forbidden"),
     ("adrc_design/studies/population/spec.py", "from ...paper.baselines import baseline_rule\n",

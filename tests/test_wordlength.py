@@ -13,15 +13,9 @@ import pytest
 from adrc_design import LADRCDesign
 from adrc_design.cli import main
 from adrc_design.export.fixed import SignalRanges, fixed_point_plan
-from adrc_design.export.wordlength import (
-    ERROR_WINDOWS,
-    designed_poles,
-    input_sensitivity_filter,
-    pole_deviation,
-    quantized_closed_loop_poles,
-    wordlength_study,
-)
-from adrc_design.paper import paper_actuator, paper_design, paper_hysteresis, paper_scenario
+from adrc_design.export.precision import designed_poles, pole_deviation, quantized_closed_loop_poles
+from adrc_design.paper import paper_actuator, paper_case, paper_design, paper_scenario
+from adrc_design.studies.wordlength import ERROR_WINDOWS, input_sensitivity_filter, wordlength_study
 
 PAPER = paper_design(h=1e-8)
 RANGES = SignalRanges(0.7, (8.8e4, 1.6e10), 44.0)
@@ -110,8 +104,7 @@ def test_input_sensitivity_filter_equals_the_loop_with_an_input_disturbance():
 
 @pytest.fixture(scope="module")
 def study():
-    return wordlength_study(PAPER, scenario=paper_scenario(duration=30e-6),
-                            actuator=paper_actuator(), hysteresis=paper_hysteresis(),
+    return wordlength_study(paper_case().replace(scenario=paper_scenario(duration=30e-6)),
                             word_bits=(16, 20, 24, 28, 32, 40, 64))
 
 
@@ -137,15 +130,18 @@ def test_study_rows_and_verdict(study):
 
 
 def test_study_rejects_bad_input():
-    kw = dict(scenario=paper_scenario(duration=1e-6), actuator=paper_actuator(), hysteresis=None)
+    from sim.models import PiezoModel
+
+    case = paper_case().replace(scenario=paper_scenario(duration=1e-6),
+                                model=PiezoModel(paper_actuator(), None))
     with pytest.raises(ValueError, match="tolerance_poles"):
-        wordlength_study(PAPER, tolerance_poles=0.0, **kw)
+        wordlength_study(case, tolerance_poles=0.0)
     with pytest.raises(ValueError, match="tolerance_errors"):
-        wordlength_study(PAPER, tolerance_errors=0.5, **kw)
+        wordlength_study(case, tolerance_errors=0.5)
     with pytest.raises(ValueError, match="word_bits"):
-        wordlength_study(PAPER, word_bits=(8, 16), **kw)
-    with pytest.raises(ValueError, match="h"):
-        wordlength_study(paper_design(h=2e-8), **kw)
+        wordlength_study(case, word_bits=(8, 16))
+    with pytest.raises(ValueError, match="h"):  # the case refuses a design of another h
+        wordlength_study(case.replace(design=paper_design(h=2e-8)))
 
 
 def test_cli_wordlength_json(capsys):
@@ -188,7 +184,7 @@ def test_cli_wordlength_bad_input(capsys, argv, option):
 
 
 def test_cli_wordlength_ctrl_c_exits_130(capsys, monkeypatch):
-    import adrc_design.export.wordlength as wl
+    import adrc_design.studies.wordlength as wl
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
@@ -204,7 +200,7 @@ def test_worst_pole_names_whose_pole_moved():
     from fractions import Fraction
 
     from adrc_design.export.precision import implemented_coefficients
-    from adrc_design.export.wordlength import closed_loop_poles, worst_pole
+    from adrc_design.export.precision import closed_loop_poles, worst_pole
 
     d = LADRCDesign(order=2, b0=3.0, wo=300.0, wc=100.0, h=1e-3)
     c = implemented_coefficients(d, "double")

@@ -26,13 +26,22 @@ def encode(plan, coefficient_values: str = "quantized"):
     Parameters
     ----------
     plan : FixedPointPlan
-    coefficient_values : {"quantized", "designed"}
-        Coefficient values used by :func:`replay_float`.
+    coefficient_values : {"quantized", "designed"} or mapping of str to float
+        Coefficient values used by :func:`replay_float`: the plan's words, the designed
+        values, or a value for every coefficient the update multiplies by.
 
     Returns
     -------
     dict of str to ndarray or int
     """
+    if not isinstance(coefficient_values, str):
+        missing = {t.coef for a in plan.step for t in a.terms if t.coef is not None} - set(
+            coefficient_values)
+        if missing:
+            raise ValueError(f"coefficient values missing for {sorted(missing)}")
+    elif coefficient_values not in ("quantized", "designed"):
+        raise ValueError(f"coefficient_values must be 'quantized', 'designed' or a mapping, "
+                         f"got {coefficient_values!r}")
     sigs = plan.signals()
     slot = {s: i for i, s in enumerate(sigs)}
     op_target, op_kind, op_start, op_end = [], [], [], []
@@ -54,7 +63,9 @@ def encode(plan, coefficient_values: str = "quantized"):
                 t_kind.append(1)
                 t_sign.append(1)
                 t_q.append(c.q)
-                t_val.append(c.quantized if coefficient_values == "quantized" else c.value)
+                t_val.append(c.quantized if coefficient_values == "quantized" else
+                             c.value if coefficient_values == "designed" else
+                             float(coefficient_values[t.coef]))
                 t_shift.append(t.shift)
         op_end.append(len(t_src))
     lo, hi = plan.u_limits

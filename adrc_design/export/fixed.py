@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 
 from .._validation import check_int, check_real
 from ..errors import InvalidParameterError
@@ -80,6 +81,9 @@ __all__ = [
     "mul_round",
     "quantize",
     "to_float",
+    "signal_ranges",
+    "replay_fixed",
+    "replay_double",
 ]
 
 #: allowed word lengths
@@ -1050,3 +1054,121 @@ class FixedPointController:
         N = self._plan.n_states
         keys = [f"x{i}" for i in range(1, N + 1)] + [f"z{i}" for i in range(1, N + 1)] + ["u"]
         return {k: self.s[k] for k in keys}
+
+
+# ----------------------------------------------------------------------------- replays
+def replay_double(plan: FixedPointPlan, r, y, coefficients="quantized"):
+    """The plan's update in double arithmetic on recorded inputs (compiled; open loop).
+
+    The operation list of ``plan`` (the integer update's, limits included) runs from zero state
+    on ``r``, ``y`` with real coefficients and no rounding of the signals: the twin of the
+    integer update that differs from it by the signal quantization only (with the quantized
+    coefficients), or the designed controller (with the designed ones).
+
+    Parameters
+    ----------
+    plan : FixedPointPlan
+    r, y : array_like
+        Reference and measurement as the controller sees them (same length).
+    coefficients : {"quantized", "designed"} or mapping of str to float
+        The coefficient values: the plan's words, the designed values, or one value per
+        coefficient name of the plan (e.g. another precision's).
+
+    Returns
+    -------
+    u : ndarray
+        The control at every sample.
+    peaks : dict of str to float
+        The largest magnitude of every signal (and partial sum computed into it).
+    """
+    from . import _kernels as K
+
+    enc = K.encode(plan, coefficients)
+    r = np.ascontiguousarray(r, dtype=float)
+    y = np.ascontiguousarray(y, dtype=float)
+    u = np.empty(r.shape[0])
+    mx = np.zeros(enc["n_slots"])
+    K.replay_float(enc["op_target"], enc["op_kind"], enc["op_start"], enc["op_end"],
+                   enc["t_src"], enc["t_kind"], enc["t_sign"], enc["t_val"], enc["n_slots"],
+                   enc["slot_r"], enc["slot_y"], enc["slot_u"], enc["has_lo"], enc["has_hi"],
+                   enc["lo_f"], enc["hi_f"], r, y, u, mx)
+    return u, dict(zip(plan.signals(), mx.tolist()))
+
+
+def replay_fixed(plan: FixedPointPlan, r, y) -> np.ndarray:
+    """The bit-exact integer update of ``plan`` on recorded inputs (compiled; open loop).
+
+    Word for word :class:`FixedPointController` (``step``) from its initial state.
+
+    Parameters
+    ----------
+    plan : FixedPointPlan
+    r, y : array_like
+        Reference and measurement as the controller sees them (same length).
+
+    Returns
+    -------
+    ndarray of int64
+        The control word at every sample (``u = q * 2**-plan.formats["u"].frac``).
+    """
+    from . import _kernels as K
+
+    enc = K.encode(plan)
+    r = np.ascontiguousarray(r, dtype=float)
+    y = np.ascontiguousarray(y, dtype=float)
+    uq = np.empty(r.shape[0], dtype=np.int64)
+    K.replay_fixed(enc["op_target"], enc["op_kind"], enc["op_start"], enc["op_end"],
+                   enc["t_src"], enc["t_kind"], enc["t_sign"], enc["t_q"], enc["t_shift"],
+                   enc["n_slots"], enc["slot_r"], enc["slot_y"], enc["slot_u"], enc["wmax"],
+                   enc["frac_in"], enc["has_lo"], enc["has_hi"], enc["lo_q"], enc["hi_q"],
+                   r, y, uq)
+    return uq
+
+
+def signal_ranges(design: "LADRCDesign", r, y, *, u_min: float | None = None,
+                  u_max: float | None = None, source: str = "recorded") -> SignalRanges:
+    """Largest magnitudes of the controller's signals on recorded inputs ``r``, ``y``.
+
+    The update (the operation list of :func:`fixed_point_plan`, designed coefficients, double
+    arithmetic) runs from zero state on the inputs; the position range covers ``r``, ``y``,
+    ``e``, ``d`` and ``z1``/``x1``, each state range ``z_i``/``x_i``, the ``u`` range the control
+    before the limits; each range also covers the terms and partial sums of the sums computed
+    into that format (in the control law, ``k2 z2 / b0`` is far larger than ``u``).
+
+    Parameters
+    ----------
+    design : LADRCDesign
+    r, y : array_like
+        Reference and measurement as the controller sees them.
+    u_min, u_max : float, optional
+        The controller's limits.
+    source : str
+        Description kept in the result.
+
+    Returns
+    -------
+    SignalRanges
+
+    Raises
+    ------
+    ValueError
+        ``r`` and ``y`` differ in length, are empty or not finite, or the replay is not finite.
+    """
+    r = np.asarray(r, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if r.ndim != 1 or r.shape != y.shape or r.size == 0:
+        raise ValueError(f"r and y must be 1-D of one nonzero length, got {r.shape} and {y.shape}")
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(y))):
+        raise ValueError("r and y must be finite")
+    n = design.order
+    probe = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * n, 1.0),
+                             u_min=u_min, u_max=u_max, headroom_bits=0, check=False)
+    _, mx = replay_double(probe, r, y, "designed")
+    if not all(math.isfinite(v) for v in mx.values()):
+        raise ValueError("the controller's signals are not finite on these inputs")
+    N = n + 1
+    pos = max(mx[s] for s in ("r", "y", "e", "d", "x1", "z1"))
+    states = tuple(max(mx[f"x{i}"], mx[f"z{i}"]) for i in range(2, N + 1))
+    tiny = 1e-300
+    return SignalRanges(max(pos, tiny), tuple(max(v, tiny) for v in states),
+                        max(mx["v"], mx["u"], tiny), source=source)

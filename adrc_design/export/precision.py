@@ -4,7 +4,7 @@ The exported controller computes in ``double``, ``float`` or a ``W``-bit fixed p
 can go wrong when the arithmetic is coarser than the design needs, and the check measures both:
 
 1. **Poles.** The coefficients rounded to the precision move the closed-loop poles. The measure
-   is the word-length study's (:func:`adrc_design.export.wordlength.pole_deviation`): the
+   is :func:`pole_deviation`, the word-length study's too: the
    largest ``|ln z_q - ln z_d| / (wc h)`` over the poles of the implemented update in closed loop
    with the design's own model (the ZOH chain of n integrators of gain ``b0``), computed from
    the exact rational value of every rounded coefficient (the observer's ``n + 1``-fold pole at
@@ -18,7 +18,8 @@ can go wrong when the arithmetic is coarser than the design needs, and the check
 The loop is an argument (:class:`PrecisionLoop`): :class:`ChainLoop` is the design's own model
 with a persistent excitation (a reference sine and an input disturbance with a sine and a step)
 scaled to the signal ranges of the fixed-point formats and to the output limits. Another loop
-(a case's plant) plugs in through the same two members.
+plugs in through the same two members: :class:`adrc_design.studies.wordlength.CaseLoop` is a
+case's own closed loop (its plant model and scenario).
 
 A precision is adequate when the pole deviation is within ``tolerance_poles`` (1 %, the
 word-length study's default) and every error figure is within ``tolerance_errors`` (2x) of the
@@ -40,14 +41,28 @@ import numpy as np
 
 from ..errors import InvalidParameterError
 from ..runtime import LADRCController
+from .fixed import (
+    WORD_BITS_MAX,
+    FixedPointController,
+    FixedPointPlan,
+    SignalRanges,
+    _structure,
+    fixed_point_plan,
+    signal_ranges,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..design import LADRCDesign
-    from .fixed import FixedPointPlan
 
 __all__ = [
     "Float32Controller",
     "implemented_coefficients",
+    "closed_loop_poles",
+    "quantized_closed_loop_poles",
+    "designed_poles",
+    "matched_pole_deviations",
+    "pole_deviation",
+    "worst_pole",
     "PrecisionLoop",
     "ChainLoop",
     "PrecisionFinding",
@@ -152,10 +167,8 @@ def implemented_coefficients(design: "LADRCDesign", precision: str,
     Returns
     -------
     dict of str to Fraction
-        Keys as :func:`adrc_design.export.wordlength.closed_loop_poles` takes them.
+        Keys as :func:`closed_loop_poles` takes them.
     """
-    from .fixed import _structure
-
     if precision == "fixed":
         return {k: c.exact for k, c in plan.coefficients.items()}
 
@@ -179,6 +192,210 @@ def implemented_coefficients(design: "LADRCDesign", precision: str,
         if gam_s[i] is None:
             out[f"G{i + 1}"] = q(dm.Gamma[i, 0])
     return out
+
+
+# ----------------------------------------------------------------------------- poles
+def _closed_loop_matrix(design, coef: dict) -> list[list[Fraction]]:
+    """Closed loop (plant chain + implemented controller), exact: every entry a Fraction."""
+    n = design.order
+    N = n + 1
+    dm = design.discrete_matrices()
+    phi_s, gam_s = _structure(n)
+    F = Fraction
+    Phi = [[F(float(dm.Phi[i, j])) for j in range(N)] for i in range(N)]
+    Gam = [F(float(dm.Gamma[i, 0])) for i in range(N)]
+    L = [F(coef[f"L{i + 1}"]) for i in range(N)]
+    KV = [F(coef[f"KV{i + 1}"]) for i in range(N)]
+    Phiq = [[(F(phi_s[i][j]) if phi_s[i][j] is not None else
+              F(coef[f"PHI{i + 1}{j + 1}" if N < 10 else f"PHI{i + 1}_{j + 1}"]))
+             for j in range(N)] for i in range(N)]
+    Gq = [F(0) if gam_s[i] is not None else F(coef[f"G{i + 1}"]) for i in range(N)]
+    # z = M x + L y,  M = I - L e1^T;  u = Kz z + Ky y (reference 0)
+    M = [[F(int(i == j)) - (L[i] if j == 0 else 0) for j in range(N)] for i in range(N)]
+    if design.p_on == "measured":
+        Kz = [F(0)] + KV[1:]
+        Ky = -KV[0]
+    else:
+        Kz = [-KV[0]] + KV[1:]
+        Ky = F(0)
+    Ux = [sum(Kz[i] * M[i][j] for i in range(N)) for j in range(N)]  # u = Ux x + Uy y
+    Uy = sum(Kz[i] * L[i] for i in range(N)) + Ky
+    dim = n + N
+    T = [[F(0)] * dim for _ in range(dim)]
+    # plant p (n states, y = p1): p+ = Phi_p p + Gamma_p u
+    for i in range(n):
+        for j in range(n):
+            T[i][j] = Phi[i][j]
+        T[i][0] += Gam[i] * Uy
+        for j in range(N):
+            T[i][n + j] += Gam[i] * Ux[j]
+    # controller prediction: x+ = Phiq z + Gq u
+    for i in range(N):
+        for j in range(N):
+            T[n + i][n + j] = sum(Phiq[i][a] * M[a][j] for a in range(N)) + Gq[i] * Ux[j]
+        T[n + i][0] = sum(Phiq[i][a] * L[a] for a in range(N)) + Gq[i] * Uy
+    return T
+
+
+def _charpoly(T: list[list[Fraction]]) -> list[Fraction]:
+    """Characteristic polynomial (highest power first), exact (sympy's DomainMatrix over QQ)."""
+    from sympy import QQ
+    from sympy.polys.matrices import DomainMatrix
+
+    n = len(T)
+    M = DomainMatrix([[QQ(v.numerator, v.denominator) for v in row] for row in T], (n, n), QQ)
+    return [Fraction(int(c.numerator), int(c.denominator)) for c in M.charpoly()]
+
+
+def closed_loop_poles(design: "LADRCDesign", coefficients: dict, dps: int | None = None) -> np.ndarray:
+    """Poles of the implemented update with the given coefficient values, in closed loop with the
+    ZOH chain model (``b = b0``).
+
+    The closed-loop matrix is formed exactly from the coefficients (rational arithmetic), its
+    characteristic polynomial exactly, and its roots with ``mpmath.polyroots`` at ``dps``
+    digits: no double rounding blurs the observer's ``n + 1``-fold pole.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Discrete design (its ZOH model is the plant).
+    coefficients : dict of str to Fraction
+        ``L1..``, ``KV1..`` (the law's ``k_i / b0`` with signs as in
+        :func:`~adrc_design.export.fixed.fixed_point_plan`), ``PHIij`` (the non-structural
+        entries) and ``G1..G{n}``: the implemented values, exact.
+    dps : int, optional
+        Decimal digits of the root finding (default ``max(40, 8 (n + 1))``: a k-fold root
+        is found to about ``10^(-dps/k)``).
+
+    Returns
+    -------
+    ndarray of complex, shape (2n + 1,)
+    """
+    import mpmath
+
+    if dps is None:
+        dps = max(40, 8 * (design.order + 1))
+    c = _charpoly(_closed_loop_matrix(design, coefficients))
+    with mpmath.workdps(dps):
+        roots = mpmath.polyroots([mpmath.mpf(x.numerator) / x.denominator for x in c],
+                                 maxsteps=400, extraprec=4 * dps)
+        return np.array([complex(r) for r in roots])
+
+
+def quantized_closed_loop_poles(design: "LADRCDesign", plan: FixedPointPlan | None = None,
+                                dps: int | None = None) -> np.ndarray:
+    """Poles of the implemented update in closed loop with the ZOH chain model (``b = b0``).
+
+    :func:`closed_loop_poles` with the coefficient words of ``plan``.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Discrete design.
+    plan : FixedPointPlan, optional
+        Quantized coefficients; ``None`` uses the designed (double) coefficients.
+    dps : int, optional
+        Decimal digits of the root finding.
+
+    Returns
+    -------
+    ndarray of complex, shape (2n + 1,)
+    """
+    if plan is None:
+        plan = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * design.order, 1.0),
+                                check=False)
+        coef = {k: Fraction(c.value) for k, c in plan.coefficients.items()}
+    else:
+        coef = {k: c.exact for k, c in plan.coefficients.items()}
+    return closed_loop_poles(design, coef, dps)
+
+
+def designed_poles(design: "LADRCDesign") -> np.ndarray:
+    """Designed closed-loop poles: ``exp(-wo h)`` (n+1 times) and ``controller_poles_z``.
+
+    Parameters
+    ----------
+    design : LADRCDesign
+        Discrete design.
+
+    Returns
+    -------
+    ndarray of complex, shape (2n + 1,)
+    """
+    return np.concatenate([np.asarray(design.observer_poles_z, dtype=complex),
+                           np.asarray(design.controller_poles_z, dtype=complex)])
+
+
+def matched_pole_deviations(poles_q, poles_d, wc: float, h: float) -> np.ndarray:
+    """``|ln z_q - ln z_d| / (wc h)`` per designed pole, the poles matched one to one by least
+    total distance (in the order of ``poles_d``; ``inf`` everywhere when a logarithm is not
+    finite).
+
+    Parameters
+    ----------
+    poles_q, poles_d : array_like of complex
+        Implemented and designed z-plane poles (same count).
+    wc, h : float
+        Controller bandwidth and sample time.
+
+    Returns
+    -------
+    ndarray of float
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    zq = np.asarray(poles_q, dtype=complex)
+    zd = np.asarray(poles_d, dtype=complex)
+    if zq.shape != zd.shape:
+        raise ValueError(f"pole counts differ: {zq.shape} and {zd.shape}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sq = np.log(zq)
+        sd = np.log(zd)
+    cost = np.abs(sq[:, None] - sd[None, :])
+    if not np.all(np.isfinite(cost)):
+        return np.full(zd.shape, math.inf)
+    i, j = linear_sum_assignment(cost)
+    out = np.empty(zd.shape)
+    out[j] = cost[i, j] / (wc * h)
+    return out
+
+
+def pole_deviation(poles_q, poles_d, wc: float, h: float) -> float:
+    """Largest ``|ln z_q - ln z_d| / (wc h)`` over poles matched one to one (least total distance).
+
+    Parameters
+    ----------
+    poles_q, poles_d : array_like of complex
+        Implemented and designed z-plane poles (same count).
+    wc, h : float
+        Controller bandwidth and sample time.
+
+    Returns
+    -------
+    float
+        ``inf`` if a pole is at 0 or on the negative real axis' branch cut with no match.
+    """
+    return float(np.max(matched_pole_deviations(poles_q, poles_d, wc, h)))
+
+
+def worst_pole(poles_q, design: "LADRCDesign") -> tuple[float, str]:
+    """The largest deviation from :func:`designed_poles` and whose pole it is.
+
+    Parameters
+    ----------
+    poles_q : array_like of complex
+        Implemented poles (``2n + 1``).
+    design : LADRCDesign
+
+    Returns
+    -------
+    (float, str)
+        The deviation and ``"observer"`` (one of the ``n + 1`` poles at ``exp(-wo h)``) or
+        ``"controller"``.
+    """
+    dev = matched_pole_deviations(poles_q, designed_poles(design), design.wc, design.h)
+    i = int(np.argmax(dev))
+    return float(dev[i]), ("observer" if i <= design.order else "controller")
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -246,8 +463,6 @@ class ChainLoop:
 
     def __init__(self, design: "LADRCDesign", *, u_min: float | None = None,
                  u_max: float | None = None, ranges=None, max_samples: int = 40_000):
-        from .wordlength import signal_ranges
-
         self.design = design
         self.u_min, self.u_max = u_min, u_max
         n = design.order
@@ -359,6 +574,16 @@ class ChainLoop:
 
 
 # ----------------------------------------------------------------------------- the verdict
+def _json_safe(x):
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
+    return x
+
+
 @dataclass(frozen=True)
 class PrecisionFinding:
     """What :func:`check_precision` found for one precision.
@@ -429,8 +654,6 @@ class PrecisionFinding:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (non-finite numbers as the strings ``"inf"``/``"nan"``)."""
-        from .wordlength import _json_safe
-
         return _json_safe({
             "precision": self.precision, "word_bits": self.word_bits,
             "pole_deviation": self.pole_deviation, "worst_pole": self.worst_pole,
@@ -444,9 +667,6 @@ class PrecisionFinding:
 
 
 def _judge(design, precision, plan, loop, double_errors, dev0, tol_p, tol_e, u_min, u_max):
-    from .fixed import FixedPointController
-    from .wordlength import closed_loop_poles, worst_pole
-
     dev, who = worst_pole(closed_loop_poles(design, implemented_coefficients(design, precision, plan)),
                           design)
     if precision == "double":
@@ -480,9 +700,6 @@ def _smallest_word(design, plan, args, say):
     """The smallest W above the plan's from which on every word up to 64 has its poles within
     the tolerance (the deviation is not monotonic in W: a word that passes by rounding luck below
     one that fails is no safe choice), then the first from there whose figures pass too."""
-    from .fixed import WORD_BITS_MAX, fixed_point_plan
-    from .wordlength import closed_loop_poles, worst_pole
-
     _, _, _, tol_p, _, u_min, u_max = args
     plans, ok = {}, {}
     for W in range(WORD_BITS_MAX, plan.word_bits, -1):
@@ -545,7 +762,6 @@ def check_precision(design: "LADRCDesign", precision: str, *, plan: "FixedPointP
         that does not stabilize its own model (nothing to implement).
     """
     from .._validation import check_choice, check_real
-    from .fixed import FixedPointPlan
 
     say = progress or (lambda msg: None)
     precision = check_choice("precision", precision, ("double", "float", "fixed"))
@@ -567,8 +783,6 @@ def check_precision(design: "LADRCDesign", precision: str, *, plan: "FixedPointP
         loop = ChainLoop(design, u_min=u_min, u_max=u_max, ranges=ranges)
     elif not hasattr(loop, "run"):
         loop = loop(design, u_min, u_max, ranges)
-    from .wordlength import closed_loop_poles, worst_pole
-
     if precision == "double":  # the reference itself: only its poles can fail
         loop = _Reference()
         double = {}

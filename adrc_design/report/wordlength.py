@@ -1,7 +1,7 @@
 """Report section "Fixed-point word length": how many bits keep the implemented loop the designed one.
 
-Runs :func:`adrc_design.export.wordlength.wordlength_study` on the case's discrete design and
-scenario (the paper's actuator and hysteresis): for every word length the quantized closed-loop
+Runs :func:`adrc_design.studies.wordlength.wordlength_study` on the report's case (its discrete
+design, scenario and time-domain model, the model's amplifier limits): for every word length the quantized closed-loop
 poles (their largest distance from the designed ones in units of ω_c), stability, and the error
 figures of the quantized controller against double; the smallest word from which every longer
 one meets both tolerances. Built on request (``adrc-design report --wordlength``).
@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from adrc_design.export.wordlength import wordlength_study
-from adrc_design.paper import paper_actuator, paper_hysteresis
+from adrc_design.studies.wordlength import wordlength_study
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
 
@@ -75,10 +74,8 @@ def build(ctx) -> Section:
     -------
     adrc_design.report.Section
     """
-    d, scenario = ctx.case.design, ctx.case.scenario
     ctx.progress("word length: quantized poles and error figures for W = 16 ... 64")
-    study = wordlength_study(d, scenario=scenario, actuator=paper_actuator(),
-                             hysteresis=paper_hysteresis(), progress=ctx.progress)
+    study = wordlength_study(ctx.case, progress=ctx.progress)
     rows = [[str(r.word_bits), fmt(100 * r.pole_deviation, 3), r.worst_pole,
              "yes" if r.stable else "NO", fmt(r.error_ratio, 3),
              "yes" if r.meets else ", ".join(r.failed)]
@@ -105,7 +102,7 @@ def build(ctx) -> Section:
     figs = (ReportFigure("curves", "Largest closed-loop pole deviation (top) and worst error "
                          "figure relative to double (bottom) against the word length; green: "
                          "the smallest word length that meets both from there on.",
-                         "adrc_design.export.wordlength.wordlength_study(design, ...)",
+                         "adrc_design.studies.wordlength.wordlength_study(case)",
                          plot_wordlength(study)),)
     return Section(title="Fixed-point word length", html="\n".join(body), figures=figs,
                    summary=study.to_dict())

@@ -6,6 +6,8 @@
   constraints, the casadi/IPOPT solver, the comparison of a tuned design with the reference);
 * :mod:`~adrc_design.studies.robustness` - every controller on drifted plants, keeping its tuning;
 * :mod:`~adrc_design.studies.population` - populations of sampled stages (local or Dask);
+* :mod:`~adrc_design.studies.wordlength` - how many bits: the fixed-point word-length study on
+  the case's closed loop, and that loop as the export's precision check;
 * :mod:`~adrc_design.studies.figures` - time-domain figures of a run (reference, hysteresis
   loop, errors and control with the events, the controllers' error envelopes).
 

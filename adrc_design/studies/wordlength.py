@@ -1,33 +1,37 @@
-"""How many bits? The word-length study of a fixed-point LADRC on a case's scenario.
+"""How many bits? The word-length study of a fixed-point LADRC on a case.
 
-For every word length W (16 ... 64 by default) the design is quantized with
+For every word length W (16 ... 64 by default) the case's design is quantized with
 :func:`~adrc_design.export.fixed.fixed_point_plan` (Q formats from the signal ranges of the
-case's closed loop, with headroom) and judged three ways:
+case's closed loop, with headroom; output limits: the amplifier limits of the case's model) and
+judged three ways:
 
 1. **Poles.** The eigenvalues of the implemented update equations with the quantized
    coefficients, in closed loop with the ZOH chain of n integrators of gain ``b0`` (the model the
    design assumes; plant and controller state, ``2n + 1`` poles): the characteristic
    polynomial exactly from the coefficient words (rational arithmetic), its roots at 40 digits
-   or more (``mpmath``), so that no double rounding blurs the observer's multiple pole.
+   or more (``mpmath``), so that no double rounding blurs the observer's multiple pole
+   (:func:`adrc_design.export.precision.closed_loop_poles`).
    Designed: ``exp(-wo h)`` (n+1 times) and the sampled ideal loop's ``n`` poles
    (``LADRCDesign.controller_poles_z``). The deviation is the largest
    ``|ln z_q - ln z_d| / (wc h)`` over the poles, matched one to one by least total distance:
    the s-plane distance ``|s_q - s_d|`` of a pole in units of the **controller** bandwidth
    (measured against ``wo`` instead it would be ``wo / wc`` times smaller); the 1 % tolerance
-   is on this number. The pole that moves most is the observer's (each row names it,
-   :func:`worst_pole`): with ``wo h = 0.13`` its triple pole sits at 0.875 and a coefficient
-   error ``delta`` moves it by about ``delta**(1/3)``: that is why the observer needs many bits.
+   is on this number. The pole that moves most is usually the observer's (each row names it,
+   :func:`~adrc_design.export.precision.worst_pole`): with ``wo h = 0.13`` its triple pole sits
+   at 0.875 and a coefficient error ``delta`` moves it by about ``delta**(1/3)``: that is why
+   the observer needs many bits.
 2. **Stability.** Every quantized pole inside the unit circle.
 3. **Error figures.** The case's error figures against the ideal loop (nominal, disturbance,
-   max, noise; % of the amplitude). The compiled closed loop (:mod:`sim`) runs the controller
-   with the *quantized coefficients* in double arithmetic; it cannot run the integer update, so
-   the *state quantization* (rounding of every product, saturation) is evaluated with the
-   bit-exact integer model in an open-loop replay of the recorded controller inputs: the
-   difference ``du`` between the integer and the double update (same quantized coefficients, same
-   inputs) acts in a linear loop exactly as an input disturbance, so its effect on the output is
-   ``du`` filtered by the loop's input sensitivity ``P S`` (design model, no saturation). The
-   figure of a window is bounded by the sum of both parts (triangle inequality), which is
-   compared with the double controller's figure.
+   max, noise; % of the scenario's error scale) on the case's own closed loop
+   (:class:`CaseLoop`: its time-domain model and scenario). The compiled closed loop
+   (:mod:`sim`) runs the controller with the *quantized coefficients* in double arithmetic; it
+   cannot run the integer update, so the *state quantization* (rounding of every product,
+   saturation) is evaluated with the bit-exact integer model in an open-loop replay of the
+   recorded controller inputs: the difference ``du`` between the integer and the double update
+   (same quantized coefficients, same inputs) acts in a linear loop exactly as an input
+   disturbance, so its effect on the output is ``du`` filtered by the loop's input sensitivity
+   ``P S`` (design model, no saturation). The figure of a window is bounded by the sum of both
+   parts (triangle inequality), which is compared with the double controller's figure.
 
 ``min_word_bits`` is the smallest W from which on every word length studied has its poles
 within ``tolerance_poles`` (1 %), a stable loop and every error figure within
@@ -35,52 +39,68 @@ within ``tolerance_poles`` (1 %), a stable loop and every error figure within
 (each W rounds the coefficients differently), and a word that passes by rounding luck below one
 that fails is no safe choice; such words are named in a note.
 
-Layering: this module is core code; it imports :mod:`sim` inside functions only, and it does not
-import the paper case: the caller hands the case's scenario, actuator and hysteresis in (the
-command line passes the paper's).
+:class:`CaseLoop` is also the loop the export's precision check
+(:func:`adrc_design.export.precision.check_precision`) can run on: the same figures for one
+``float`` or fixed-point controller. The pole measure and the signal ranges are the core's
+(:mod:`adrc_design.export`); this module adds the case.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from fractions import Fraction
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
-from .._validation import check_int, check_real
-from ..errors import InvalidParameterError
-from .fixed import (
+from sim.closed_loop import SimulationDivergedError, simulate, simulate_batch
+from sim.controllers import DiscreteLADRC
+from sim.metrics import compute_metrics, compute_metrics_batch
+from sim.models import LTIModel, PiezoModel
+
+from adrc_design._validation import check_int, check_real
+from adrc_design.errors import InvalidParameterError
+from adrc_design.export.fixed import (
     DEFAULT_HEADROOM_BITS,
     WORD_BITS_MAX,
     WORD_BITS_MIN,
+    FixedPointController,
     FixedPointPlan,
     SignalRanges,
     _structure,
     check_word_bits,
     fixed_point_plan,
+    replay_double,
+    replay_fixed,
+    signal_ranges,
 )
+from adrc_design.export.precision import (
+    Float32Controller,
+    _json_safe,
+    designed_poles,
+    implemented_coefficients,
+    pole_deviation,
+    quantized_closed_loop_poles,
+    worst_pole,
+)
+from adrc_design.runtime import LADRCController
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..design import LADRCDesign
+    from adrc_design.case import Case
+    from adrc_design.design import LADRCDesign
 
 __all__ = [
+    "ERROR_WINDOWS",
     "RecordedLoop",
+    "record_closed_loop",
+    "amplifier_limits",
+    "input_sensitivity_filter",
+    "CaseLoop",
     "WordLengthRow",
     "WordLengthStudy",
-    "record_closed_loop",
-    "signal_ranges",
-    "closed_loop_poles",
-    "quantized_closed_loop_poles",
-    "designed_poles",
-    "pole_deviation",
-    "matched_pole_deviations",
-    "worst_pole",
-    "input_sensitivity_filter",
     "wordlength_study",
-    "ERROR_WINDOWS",
 ]
 
 #: the error windows compared (figures against the ideal loop)
@@ -113,16 +133,34 @@ class RecordedLoop:
     scenario: Any
 
 
-def record_closed_loop(design: "LADRCDesign", *, scenario, actuator, hysteresis) -> RecordedLoop:
-    """Run the compiled closed loop with the (double) design and record its controller's inputs.
+def amplifier_limits(model) -> tuple[float | None, float | None]:
+    """The limits a time-domain model puts on the applied control (``None``: none that side).
 
     Parameters
     ----------
-    design : LADRCDesign
-        Discrete, with ``h == scenario.h``.
-    scenario : sim.scenario.Scenario
-    actuator : sim.actuator.PiezoParameters
-    hysteresis : PreisachModel or None
+    model : sim.models.LTIModel or sim.models.PiezoModel
+
+    Returns
+    -------
+    (float or None, float or None)
+    """
+    if isinstance(model, PiezoModel):
+        lo, hi = -float(model.actuator.u_max), float(model.actuator.u_max)
+    elif isinstance(model, LTIModel):
+        lo, hi = float(model.u_min), float(model.u_max)
+    else:
+        raise TypeError(f"model must be a sim.models LTIModel or PiezoModel, got "
+                        f"{type(model).__name__}")
+    return (lo if math.isfinite(lo) else None), (hi if math.isfinite(hi) else None)
+
+
+def record_closed_loop(case: "Case") -> RecordedLoop:
+    """Run the case's compiled closed loop with its (double) design; record the controller's inputs.
+
+    Parameters
+    ----------
+    case : Case
+        Its design, scenario and time-domain model.
 
     Returns
     -------
@@ -130,300 +168,17 @@ def record_closed_loop(design: "LADRCDesign", *, scenario, actuator, hysteresis)
 
     Raises
     ------
+    ValueError
+        The case has no time-domain model.
     sim.closed_loop.SimulationDivergedError
-        The design does not stabilize the case's plant.
+        The design does not stabilize the case's model.
     """
-    from sim.closed_loop import simulate
-    from sim.controllers import DiscreteLADRC
-
-    res = simulate(DiscreteLADRC.from_design(design), scenario=scenario, actuator=actuator,
-                   hysteresis=hysteresis)
+    scenario = case.scenario
+    res = simulate(DiscreteLADRC.from_design(case.design), scenario=scenario,
+                   model=case.require_model())
     n_ref, n_fb = scenario.noise(scenario.seed)
     return RecordedLoop(t=res.t, r=np.asarray(res.r) + n_ref, y=np.asarray(res.y) + n_fb,
                         u=np.asarray(res.u_applied), result=res, scenario=scenario)
-
-
-def _replay_float(plan: FixedPointPlan, r, y, coefficient_values: str):
-    from . import _kernels as K
-
-    enc = K.encode(plan, coefficient_values)
-    r = np.ascontiguousarray(r, dtype=float)
-    y = np.ascontiguousarray(y, dtype=float)
-    u = np.empty(r.shape[0])
-    mx = np.zeros(enc["n_slots"])
-    K.replay_float(enc["op_target"], enc["op_kind"], enc["op_start"], enc["op_end"],
-                   enc["t_src"], enc["t_kind"], enc["t_sign"], enc["t_val"], enc["n_slots"],
-                   enc["slot_r"], enc["slot_y"], enc["slot_u"], enc["has_lo"], enc["has_hi"],
-                   enc["lo_f"], enc["hi_f"], r, y, u, mx)
-    return u, dict(zip(plan.signals(), mx.tolist()))
-
-
-def _replay_fixed(plan: FixedPointPlan, r, y) -> np.ndarray:
-    from . import _kernels as K
-
-    enc = K.encode(plan)
-    r = np.ascontiguousarray(r, dtype=float)
-    y = np.ascontiguousarray(y, dtype=float)
-    uq = np.empty(r.shape[0], dtype=np.int64)
-    K.replay_fixed(enc["op_target"], enc["op_kind"], enc["op_start"], enc["op_end"],
-                   enc["t_src"], enc["t_kind"], enc["t_sign"], enc["t_q"], enc["t_shift"],
-                   enc["n_slots"], enc["slot_r"], enc["slot_y"], enc["slot_u"], enc["wmax"],
-                   enc["frac_in"], enc["has_lo"], enc["has_hi"], enc["lo_q"], enc["hi_q"],
-                   r, y, uq)
-    return uq
-
-
-def signal_ranges(design: "LADRCDesign", r, y, *, u_min: float | None = None,
-                  u_max: float | None = None, source: str = "recorded") -> SignalRanges:
-    """Largest magnitudes of the controller's signals on recorded inputs ``r``, ``y``.
-
-    The update (the operation list of :func:`fixed_point_plan`, designed coefficients, double
-    arithmetic) runs from zero state on the inputs; the position range covers ``r``, ``y``,
-    ``e``, ``d`` and ``z1``/``x1``, each state range ``z_i``/``x_i``, the ``u`` range the control
-    before the limits; each range also covers the terms and partial sums of the sums computed
-    into that format (in the control law, ``k2 z2 / b0`` is far larger than ``u``).
-
-    Parameters
-    ----------
-    design : LADRCDesign
-    r, y : array_like
-        Reference and measurement as the controller sees them.
-    u_min, u_max : float, optional
-        The controller's limits.
-    source : str
-        Description kept in the result.
-
-    Returns
-    -------
-    SignalRanges
-
-    Raises
-    ------
-    ValueError
-        ``r`` and ``y`` differ in length, are empty or not finite, or the replay is not finite.
-    """
-    r = np.asarray(r, dtype=float)
-    y = np.asarray(y, dtype=float)
-    if r.ndim != 1 or r.shape != y.shape or r.size == 0:
-        raise ValueError(f"r and y must be 1-D of one nonzero length, got {r.shape} and {y.shape}")
-    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(y))):
-        raise ValueError("r and y must be finite")
-    n = design.order
-    probe = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * n, 1.0),
-                             u_min=u_min, u_max=u_max, headroom_bits=0, check=False)
-    _, mx = _replay_float(probe, r, y, "designed")
-    if not all(math.isfinite(v) for v in mx.values()):
-        raise ValueError("the controller's signals are not finite on these inputs")
-    N = n + 1
-    pos = max(mx[s] for s in ("r", "y", "e", "d", "x1", "z1"))
-    states = tuple(max(mx[f"x{i}"], mx[f"z{i}"]) for i in range(2, N + 1))
-    tiny = 1e-300
-    return SignalRanges(max(pos, tiny), tuple(max(v, tiny) for v in states),
-                        max(mx["v"], mx["u"], tiny), source=source)
-
-
-# ----------------------------------------------------------------------------- poles
-def _closed_loop_matrix(design, coef: dict) -> list[list[Fraction]]:
-    """Closed loop (plant chain + implemented controller), exact: every entry a Fraction."""
-    n = design.order
-    N = n + 1
-    dm = design.discrete_matrices()
-    phi_s, gam_s = _structure(n)
-    F = Fraction
-    Phi = [[F(float(dm.Phi[i, j])) for j in range(N)] for i in range(N)]
-    Gam = [F(float(dm.Gamma[i, 0])) for i in range(N)]
-    L = [F(coef[f"L{i + 1}"]) for i in range(N)]
-    KV = [F(coef[f"KV{i + 1}"]) for i in range(N)]
-    Phiq = [[(F(phi_s[i][j]) if phi_s[i][j] is not None else
-              F(coef[f"PHI{i + 1}{j + 1}" if N < 10 else f"PHI{i + 1}_{j + 1}"]))
-             for j in range(N)] for i in range(N)]
-    Gq = [F(0) if gam_s[i] is not None else F(coef[f"G{i + 1}"]) for i in range(N)]
-    # z = M x + L y,  M = I - L e1^T;  u = Kz z + Ky y (reference 0)
-    M = [[F(int(i == j)) - (L[i] if j == 0 else 0) for j in range(N)] for i in range(N)]
-    if design.p_on == "measured":
-        Kz = [F(0)] + KV[1:]
-        Ky = -KV[0]
-    else:
-        Kz = [-KV[0]] + KV[1:]
-        Ky = F(0)
-    Ux = [sum(Kz[i] * M[i][j] for i in range(N)) for j in range(N)]  # u = Ux x + Uy y
-    Uy = sum(Kz[i] * L[i] for i in range(N)) + Ky
-    dim = n + N
-    T = [[F(0)] * dim for _ in range(dim)]
-    # plant p (n states, y = p1): p+ = Phi_p p + Gamma_p u
-    for i in range(n):
-        for j in range(n):
-            T[i][j] = Phi[i][j]
-        T[i][0] += Gam[i] * Uy
-        for j in range(N):
-            T[i][n + j] += Gam[i] * Ux[j]
-    # controller prediction: x+ = Phiq z + Gq u
-    for i in range(N):
-        for j in range(N):
-            T[n + i][n + j] = sum(Phiq[i][a] * M[a][j] for a in range(N)) + Gq[i] * Ux[j]
-        T[n + i][0] = sum(Phiq[i][a] * L[a] for a in range(N)) + Gq[i] * Uy
-    return T
-
-
-def _charpoly(T: list[list[Fraction]]) -> list[Fraction]:
-    """Characteristic polynomial (highest power first), exact (sympy's DomainMatrix over QQ)."""
-    from sympy import QQ
-    from sympy.polys.matrices import DomainMatrix
-
-    n = len(T)
-    M = DomainMatrix([[QQ(v.numerator, v.denominator) for v in row] for row in T], (n, n), QQ)
-    return [Fraction(int(c.numerator), int(c.denominator)) for c in M.charpoly()]
-
-
-def closed_loop_poles(design: "LADRCDesign", coefficients: dict, dps: int | None = None) -> np.ndarray:
-    """Poles of the implemented update with the given coefficient values, in closed loop with the
-    ZOH chain model (``b = b0``).
-
-    The closed-loop matrix is formed exactly from the coefficients (rational arithmetic), its
-    characteristic polynomial exactly, and its roots with ``mpmath.polyroots`` at ``dps``
-    digits: no double rounding blurs the observer's ``n + 1``-fold pole.
-
-    Parameters
-    ----------
-    design : LADRCDesign
-        Discrete design (its ZOH model is the plant).
-    coefficients : dict of str to Fraction
-        ``L1..``, ``KV1..`` (the law's ``k_i / b0`` with signs as in
-        :func:`~adrc_design.export.fixed.fixed_point_plan`), ``PHIij`` (the non-structural
-        entries) and ``G1..G{n}``: the implemented values, exact.
-    dps : int, optional
-        Decimal digits of the root finding (default ``max(40, 8 (n + 1))``: a k-fold root
-        is found to about ``10^(-dps/k)``).
-
-    Returns
-    -------
-    ndarray of complex, shape (2n + 1,)
-    """
-    import mpmath
-
-    if dps is None:
-        dps = max(40, 8 * (design.order + 1))
-    c = _charpoly(_closed_loop_matrix(design, coefficients))
-    with mpmath.workdps(dps):
-        roots = mpmath.polyroots([mpmath.mpf(x.numerator) / x.denominator for x in c],
-                                 maxsteps=400, extraprec=4 * dps)
-        return np.array([complex(r) for r in roots])
-
-
-def quantized_closed_loop_poles(design: "LADRCDesign", plan: FixedPointPlan | None = None,
-                                dps: int | None = None) -> np.ndarray:
-    """Poles of the implemented update in closed loop with the ZOH chain model (``b = b0``).
-
-    :func:`closed_loop_poles` with the coefficient words of ``plan``.
-
-    Parameters
-    ----------
-    design : LADRCDesign
-        Discrete design.
-    plan : FixedPointPlan, optional
-        Quantized coefficients; ``None`` uses the designed (double) coefficients.
-    dps : int, optional
-        Decimal digits of the root finding.
-
-    Returns
-    -------
-    ndarray of complex, shape (2n + 1,)
-    """
-    if plan is None:
-        plan = fixed_point_plan(design, WORD_BITS_MAX, SignalRanges(1.0, (1.0,) * design.order, 1.0),
-                                check=False)
-        coef = {k: Fraction(c.value) for k, c in plan.coefficients.items()}
-    else:
-        coef = {k: c.exact for k, c in plan.coefficients.items()}
-    return closed_loop_poles(design, coef, dps)
-
-
-def designed_poles(design: "LADRCDesign") -> np.ndarray:
-    """Designed closed-loop poles: ``exp(-wo h)`` (n+1 times) and ``controller_poles_z``.
-
-    Parameters
-    ----------
-    design : LADRCDesign
-        Discrete design.
-
-    Returns
-    -------
-    ndarray of complex, shape (2n + 1,)
-    """
-    return np.concatenate([np.asarray(design.observer_poles_z, dtype=complex),
-                           np.asarray(design.controller_poles_z, dtype=complex)])
-
-
-def matched_pole_deviations(poles_q, poles_d, wc: float, h: float) -> np.ndarray:
-    """``|ln z_q - ln z_d| / (wc h)`` per designed pole, the poles matched one to one by least
-    total distance (in the order of ``poles_d``; ``inf`` everywhere when a logarithm is not
-    finite).
-
-    Parameters
-    ----------
-    poles_q, poles_d : array_like of complex
-        Implemented and designed z-plane poles (same count).
-    wc, h : float
-        Controller bandwidth and sample time.
-
-    Returns
-    -------
-    ndarray of float
-    """
-    from scipy.optimize import linear_sum_assignment
-
-    zq = np.asarray(poles_q, dtype=complex)
-    zd = np.asarray(poles_d, dtype=complex)
-    if zq.shape != zd.shape:
-        raise ValueError(f"pole counts differ: {zq.shape} and {zd.shape}")
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sq = np.log(zq)
-        sd = np.log(zd)
-    cost = np.abs(sq[:, None] - sd[None, :])
-    if not np.all(np.isfinite(cost)):
-        return np.full(zd.shape, math.inf)
-    i, j = linear_sum_assignment(cost)
-    out = np.empty(zd.shape)
-    out[j] = cost[i, j] / (wc * h)
-    return out
-
-
-def pole_deviation(poles_q, poles_d, wc: float, h: float) -> float:
-    """Largest ``|ln z_q - ln z_d| / (wc h)`` over poles matched one to one (least total distance).
-
-    Parameters
-    ----------
-    poles_q, poles_d : array_like of complex
-        Implemented and designed z-plane poles (same count).
-    wc, h : float
-        Controller bandwidth and sample time.
-
-    Returns
-    -------
-    float
-        ``inf`` if a pole is at 0 or on the negative real axis' branch cut with no match.
-    """
-    return float(np.max(matched_pole_deviations(poles_q, poles_d, wc, h)))
-
-
-def worst_pole(poles_q, design: "LADRCDesign") -> tuple[float, str]:
-    """The largest deviation from :func:`designed_poles` and whose pole it is.
-
-    Parameters
-    ----------
-    poles_q : array_like of complex
-        Implemented poles (``2n + 1``).
-    design : LADRCDesign
-
-    Returns
-    -------
-    (float, str)
-        The deviation and ``"observer"`` (one of the ``n + 1`` poles at ``exp(-wo h)``) or
-        ``"controller"``.
-    """
-    dev = matched_pole_deviations(poles_q, designed_poles(design), design.wc, design.h)
-    i = int(np.argmax(dev))
-    return float(dev[i]), ("observer" if i <= design.order else "controller")
 
 
 # ----------------------------------------------------------------------------- error figures
@@ -524,16 +279,6 @@ class WordLengthRow:
         })
 
 
-def _json_safe(x):
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
-    return x
-
-
 @dataclass(frozen=True)
 class WordLengthStudy:
     """The study's result; :meth:`to_dict` is the command's JSON.
@@ -557,6 +302,8 @@ class WordLengthStudy:
     scenario : dict
     runtime_s : float
     notes : tuple of str
+    case : str
+        The case's name.
     """
 
     design: dict
@@ -575,12 +322,13 @@ class WordLengthStudy:
     scenario: dict
     runtime_s: float
     notes: tuple = field(default=())
+    case: str = "case"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (``min_word_bits`` an int or null, beside ``min_word_bits_reason``)."""
         return _json_safe({
             "min_word_bits": self.min_word_bits,
-            "min_word_bits_reason": self.min_word_bits_reason,
+            "min_word_bits_reason": self.min_word_bits_reason, "case": self.case,
             "design": self.design, "u_limits": list(self.u_limits),
             "tolerance_poles": self.tolerance_poles, "tolerance_errors": self.tolerance_errors,
             "headroom_bits": self.headroom_bits, "ranges": self.ranges.to_dict(),
@@ -593,7 +341,7 @@ class WordLengthStudy:
     def table(self) -> str:
         """Plain-text table of the rows and the verdict."""
         lines = [
-            f"word length study: order {self.design['order']}, b0 {self.design['b0']:.6g}, "
+            f"word length study of the case {self.case!r}: order {self.design['order']}, b0 {self.design['b0']:.6g}, "
             f"wo {self.design['wo']:.6g}, wc {self.design['wc']:.6g}, h {self.design['h']:.3g} s; "
             f"headroom {self.headroom_bits} bits",
             f"double controller: errors vs ideal loop [%] " + ", ".join(
@@ -626,17 +374,221 @@ _METHOD = (
     "poles: roots (40 digits or more) of the exact characteristic polynomial of the implemented "
     "update with the quantized coefficient words in closed loop with the ZOH chain model "
     "(b = b0), matched to the designed poles; deviation max |ln zq - ln zd| / (wc h), the s-plane "
-    "distance in units of the controller bandwidth. Error figures: the compiled closed loop runs the "
-    "controller with the quantized coefficients in double arithmetic (it cannot run the integer "
-    "update); the state quantization is evaluated with the bit-exact integer model in an "
-    "open-loop replay of the recorded controller inputs, its control difference du filtered by "
-    "the linear loop's input sensitivity P S (design model, no saturation) and added to the "
-    "figures (a bound by the triangle inequality).")
+    "distance in units of the controller bandwidth. Error figures: the compiled closed loop of the "
+    "case (its model and scenario) runs the controller with the quantized coefficients in double "
+    "arithmetic (it cannot run the integer update); the state quantization is evaluated with the "
+    "bit-exact integer model in an open-loop replay of the recorded controller inputs, its "
+    "control difference du filtered by the linear loop's input sensitivity P S (design model, no "
+    "saturation) and added to the figures (a bound by the triangle inequality).")
 
 
-def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
+@dataclass(frozen=True)
+class _Figures:
+    """The error figures of one implementation on the case's loop (%, every window)."""
+
+    errors: dict | None          # compiled loop, implemented coefficients; None: it diverged
+    state_quantization: dict     # the arithmetic's rounding through P S
+    combined: dict | None        # their sum (a bound)
+    du_max: float
+    diverged: str | None
+
+
+class CaseLoop:
+    """A case's own closed loop, on which quantized controllers are judged.
+
+    The loop of the word-length study's error figures, and a
+    :class:`~adrc_design.export.precision.PrecisionLoop` for the export's check: the case's
+    time-domain model and scenario, the figures its error windows give against the ideal loop.
+    The double design's run is recorded once (the signal ranges of the Q formats come from it).
+    For a quantized controller the compiled loop (:mod:`sim`) runs its *implemented
+    coefficients* in double arithmetic, and the rounding of its arithmetic is bounded by a
+    bit-exact open-loop replay of the recorded inputs (:class:`Float32Controller`, or the
+    integer update of a :class:`FixedPointController`'s plan) against the same update in double
+    with the same coefficients, the difference filtered by the loop's input sensitivity ``P S``
+    and added to each figure (triangle inequality).
+
+    Parameters
+    ----------
+    case : Case
+        Design (discrete), scenario and time-domain model.
+    u_limits : (float or None, float or None), optional
+        The controller's output limits (``None``: no limit on that side); default: the
+        amplifier limits of the case's model.
+
+    Raises
+    ------
+    ValueError
+        The case has no time-domain model; the double design does not stabilize it; or the
+        given limits clip the double loop's control where the amplifier does not, or not where
+        it does (the compiled loop feeds the observer what the amplifier applied, so it shows a
+        controller whose own limits act as the amplifier's on that run, or never act).
+    """
+
+    def __init__(self, case: "Case", *, u_limits: tuple | None = None):
+        self.case = case
+        design, scenario = case.design, case.scenario
+        amp = amplifier_limits(case.require_model())
+        try:
+            rec = record_closed_loop(case)
+        except SimulationDivergedError as exc:
+            raise InvalidParameterError(f"the double design does not stabilize the case "
+                                        f"{case.name!r}: {exc}") from None
+        u_min, u_max = amp if u_limits is None else u_limits
+        lo = -math.inf if u_min is None else float(u_min)
+        hi = math.inf if u_max is None else float(u_max)
+        own = np.clip(np.asarray(rec.result.u), lo, hi)
+        differ = np.flatnonzero(own != np.asarray(rec.result.u_applied))
+        if differ.size:
+            k = int(differ[0])
+            raise InvalidParameterError(
+                f"u_limits {u_min}, {u_max} limit the control otherwise than the amplifier "
+                f"of the case {case.name!r} (limits {amp[0]}, {amp[1]}): at t = {rec.t[k]:.6g} s "
+                f"the double loop's control {float(rec.result.u[k]):.6g} is applied as "
+                f"{float(rec.result.u_applied[k]):.6g}; its closed loop shows a controller "
+                "whose limits act as the amplifier's (give those, or limits it never reaches)")
+        self.recorded = rec
+        self.u_min, self.u_max = u_min, u_max
+        m0 = compute_metrics(rec.result, scenario, float(design.wc), order=design.order)
+        #: the double controller's figures in every window (NaN where the scenario has none)
+        self.double_errors = {k: getattr(m0.errors_vs_ideal, k) for k in ERROR_WINDOWS}
+        masks = scenario.window_masks()
+        #: the windows the scenario has
+        self.windows = tuple(k for k in ERROR_WINDOWS if masks[k].any())
+        self._masks = masks
+        self._filter = input_sensitivity_filter(design)
+        self.description = (
+            f"the closed loop of the case {case.name!r} ({scenario.n_steps} samples of its "
+            "scenario on its time-domain model): the implemented coefficients in the compiled "
+            "loop, the arithmetic's rounding from a bit-exact replay through the loop's input "
+            "sensitivity; figures max |y - y_ideal| in % of the error scale, windows "
+            + ", ".join(self.windows))
+
+    def ranges(self, source: str | None = None) -> SignalRanges:
+        """The signal ranges of the double loop (the Q formats' basis).
+
+        Parameters
+        ----------
+        source : str, optional
+            Description kept in the result (default: the case and the scenario's duration).
+
+        Returns
+        -------
+        SignalRanges
+        """
+        rec = self.recorded
+        if source is None:
+            source = (f"closed loop of the case {self.case.name!r}, "
+                      f"{self.case.scenario.duration * 1e6:g} us")
+        return signal_ranges(self.case.design, rec.r, rec.y, u_min=self.u_min, u_max=self.u_max,
+                             source=source)
+
+    def fixed_point_figures(self, plans: Sequence[FixedPointPlan]) -> list[_Figures]:
+        """The figures of fixed-point implementations of the case's design (one compiled batch).
+
+        Parameters
+        ----------
+        plans : sequence of FixedPointPlan
+
+        Returns
+        -------
+        list
+            Per plan: the compiled loop's figures with its coefficients (``None`` when it
+            diverged), the state quantization's, their sum, the largest control difference of
+            the replay and the divergence message (or ``None``), every window.
+        """
+        rec = self.recorded
+        du = []
+        for plan in plans:
+            u_int = replay_fixed(plan, rec.r, rec.y).astype(float) * 2.0 ** (-plan.formats["u"].frac)
+            du.append(u_int - replay_double(plan, rec.r, rec.y, "quantized")[0])
+        return self._figures([{k: c.quantized for k, c in plan.coefficients.items()}
+                              for plan in plans], du)
+
+    def _figures(self, coefficients: Sequence[Mapping], du: Sequence[np.ndarray]) -> list[_Figures]:
+        from adrc_design.export import _kernels as K
+
+        design, scenario = self.case.design, self.case.scenario
+        ctrls = [_coefficient_controller(design, c) for c in coefficients]
+        batch = simulate_batch(ctrls, scenario=scenario, model=self.case.model,
+                               on_divergence="record")
+        metrics = compute_metrics_batch(batch, scenario, float(design.wc), order=design.order)
+        A, B, C = self._filter
+        scale = scenario.error_scale
+        out = []
+        for j, (m, d) in enumerate(zip(metrics, du)):
+            dy = np.empty_like(d)
+            K.lti_filter(A, B, C, np.ascontiguousarray(d), dy)
+            sq = {k: (float(100.0 * np.max(np.abs(dy[self._masks[k]])) / scale)
+                      if self._masks[k].any() else math.nan) for k in ERROR_WINDOWS}
+            if batch.diverged[j]:
+                err = comb = None
+            else:
+                err = {k: getattr(m.errors_vs_ideal, k) for k in ERROR_WINDOWS}
+                comb = {k: err[k] + sq[k] for k in ERROR_WINDOWS}
+            out.append(_Figures(errors=err, state_quantization=sq, combined=comb,
+                                du_max=float(np.max(np.abs(d))),
+                                diverged=None if not batch.diverged[j] else str(batch.divergence[j])))
+        return out
+
+    def run(self, controller) -> dict:
+        """Error figures of a controller of the case's design on this loop (``inf``: diverged).
+
+        Parameters
+        ----------
+        controller : LADRCController, Float32Controller or FixedPointController
+            The double runtime (its figures are the recorded loop's), the bit-exact float model
+            or the bit-exact fixed-point model (replayed by its plan's compiled twin, word for
+            word the same), for the case's design.
+
+        Returns
+        -------
+        dict of str to float
+            One figure per window of the scenario (:attr:`windows`).
+
+        Raises
+        ------
+        TypeError
+            Another kind of controller.
+        ValueError
+            A controller of another design.
+        """
+        design = self.case.design
+        if isinstance(controller, FixedPointController):
+            plan = controller.plan
+            if plan.design != design.to_dict():
+                raise InvalidParameterError("the controller's plan is of another design than the case's")
+            fig = self.fixed_point_figures([plan])[0]
+        elif isinstance(controller, (Float32Controller, LADRCController)):
+            if controller.design.to_dict() != design.to_dict():
+                raise InvalidParameterError("the controller is of another design than the case's")
+            if not isinstance(controller, Float32Controller):
+                return {k: self.double_errors[k] for k in self.windows}
+            fig = self._float_figures(controller)
+        else:
+            raise TypeError(f"controller must be an LADRCController, Float32Controller or "
+                            f"FixedPointController, got {type(controller).__name__}")
+        if fig.combined is None:
+            return {k: math.inf for k in self.windows}
+        return {k: fig.combined[k] for k in self.windows}
+
+    def _float_figures(self, controller: Float32Controller) -> _Figures:
+        """The float controller: its implemented coefficients in the compiled loop; the float
+        arithmetic's rounding from the bit-exact model against the update in double with the
+        same (float) coefficients."""
+        rec = self.recorded
+        design = self.case.design
+        values = {k: float(v) for k, v in implemented_coefficients(design, "float").items()}
+        # the double twin: the update's operation list (any ranges: no word is used)
+        twin = fixed_point_plan(design, WORD_BITS_MAX, self.ranges(), u_min=controller.u_min,
+                                u_max=controller.u_max, check=False)
+        controller.reset()
+        u_float = np.array([controller.step(r, y) for r, y in zip(rec.r.tolist(), rec.y.tolist())])
+        du = u_float - replay_double(twin, rec.r, rec.y, values)[0]
+        return self._figures([values], [du])[0]
+
+
+def wordlength_study(case: "Case", *,
                      word_bits: Sequence[int] = tuple(range(WORD_BITS_MIN, WORD_BITS_MAX + 1)),
-                     u_min: float | None = None, u_max: float | None = None,
                      headroom_bits: int = DEFAULT_HEADROOM_BITS,
                      tolerance_poles: float = 0.01, tolerance_errors: float = 2.0,
                      progress: Callable[[str], None] | None = None) -> WordLengthStudy:
@@ -644,14 +596,11 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
 
     Parameters
     ----------
-    design : LADRCDesign
-        Discrete design with ``h == scenario.h``.
-    scenario, actuator, hysteresis
-        The case (:func:`sim.closed_loop.simulate`'s arguments).
+    case : Case
+        Its design (discrete), scenario and time-domain model; the controller's output limits
+        are the model's amplifier limits.
     word_bits : sequence of int
         Word lengths in ``[16, 64]`` (default all), increasing.
-    u_min, u_max : float, optional
-        The controller's limits (default ``-actuator.u_max``, ``actuator.u_max``).
     headroom_bits : int
         Headroom of the Q formats above the recorded ranges.
     tolerance_poles : float
@@ -668,7 +617,8 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
     Raises
     ------
     ValueError
-        Invalid tolerances, word lengths or headroom; the double design diverges on the case.
+        Invalid tolerances, word lengths or headroom; the case has no time-domain model, or
+        the double design diverges on it.
     """
     t0 = time.perf_counter()
     say = progress or (lambda msg: None)
@@ -682,27 +632,13 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
     Ws = [check_word_bits(w, "word_bits") for w in word_bits]
     if not Ws or any(b <= a for a, b in zip(Ws, Ws[1:])):
         raise InvalidParameterError("word_bits must be a non-empty increasing sequence")
-    if design.h is None or abs(design.h - scenario.h) > 1e-12 * scenario.h:
-        raise InvalidParameterError(f"design.h = {design.h!r} must equal the scenario's h = "
-                                    f"{scenario.h!r}")
-    if u_min is None and u_max is None:
-        u_min, u_max = -float(actuator.u_max), float(actuator.u_max)
-
-    from sim.closed_loop import SimulationDivergedError, simulate_batch
-    from sim.controllers import DiscreteLADRC
-    from sim.metrics import compute_metrics, compute_metrics_batch
-
-    from . import _kernels as K
+    design, scenario = case.design, case.scenario
 
     say(f"closed loop with the double controller ({scenario.n_steps} steps)")
-    try:
-        rec = record_closed_loop(design, scenario=scenario, actuator=actuator, hysteresis=hysteresis)
-    except SimulationDivergedError as exc:
-        raise InvalidParameterError(f"the double design does not stabilize the case: {exc}") from None
-    m0 = compute_metrics(rec.result, scenario, float(design.wc), order=design.order)
-    double = {k: getattr(m0.errors_vs_ideal, k) for k in ERROR_WINDOWS}
-    ranges = signal_ranges(design, rec.r, rec.y, u_min=u_min, u_max=u_max,
-                           source=f"closed loop of the case, {scenario.duration * 1e6:g} us")
+    loop = CaseLoop(case)
+    u_min, u_max = loop.u_min, loop.u_max
+    double = loop.double_errors
+    ranges = loop.ranges(source=f"closed loop of the case, {scenario.duration * 1e6:g} us")
     plans = {W: fixed_point_plan(design, W, ranges, u_min=u_min, u_max=u_max, headroom_bits=hb)
              for W in Ws}
 
@@ -716,45 +652,15 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
         dev, who = worst_pole(zq, design)
         poles[W] = (dev, float(np.max(np.abs(zq))), who)
 
-    say(f"compiled closed loop with quantized coefficients ({len(Ws)} controllers)")
-    ctrls = {W: _quantized_controller(design, plans[W], DiscreteLADRC) for W in Ws}
-    errors: dict[int, dict | None] = {}
-    diverged: dict[int, str] = {}
-    todo = list(Ws)
-    while todo:
-        try:
-            batch = simulate_batch([ctrls[W] for W in todo], scenario=scenario, actuator=actuator,
-                                   hysteresis=hysteresis)
-        except SimulationDivergedError as exc:
-            W = todo.pop(exc.row)
-            diverged[W] = str(exc)
-            errors[W] = None
-            continue
-        for W, m in zip(todo, compute_metrics_batch(batch, scenario, float(design.wc),
-                                                    order=design.order)):
-            errors[W] = {k: getattr(m.errors_vs_ideal, k) for k in ERROR_WINDOWS}
-        break
+    say(f"compiled closed loop with quantized coefficients ({len(Ws)} controllers); state "
+        "quantization: bit-exact integer replay of the recorded inputs")
+    figures = dict(zip(Ws, loop.fixed_point_figures([plans[W] for W in Ws])))
 
-    say("state quantization: bit-exact integer replay of the recorded inputs")
-    A, B, C = input_sensitivity_filter(design)
-    masks = scenario.window_masks()
-    scale = scenario.error_scale
     rows = []
     for W in Ws:
-        plan = plans[W]
-        uq = _replay_fixed(plan, rec.r, rec.y)
-        u_int = uq.astype(float) * 2.0 ** (-plan.formats["u"].frac)
-        u_dbl, _ = _replay_float(plan, rec.r, rec.y, "quantized")
-        du = u_int - u_dbl
-        dy = np.empty_like(du)
-        K.lti_filter(A, B, C, np.ascontiguousarray(du), dy)
-        sq = {}
-        for k in ERROR_WINDOWS:
-            m = masks[k]
-            sq[k] = float(100.0 * np.max(np.abs(dy[m])) / scale) if m.any() else math.nan
+        fig = figures[W]
         dev, zmax, who = poles[W]
-        err = errors[W]
-        comb = None if err is None else {k: err[k] + sq[k] for k in ERROR_WINDOWS}
+        comb = fig.combined
         ratio = math.inf
         if comb is not None:
             ratios = [comb[k] / double[k] for k in ERROR_WINDOWS
@@ -766,17 +672,17 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
             failed.append(f"pole deviation {100 * dev:.3g} % > {100 * tol_p:g} %")
         if not zmax < 1.0:
             failed.append(f"unstable (|z| = {zmax:.6f})")
-        if W in diverged:
+        if fig.diverged is not None:
             failed.append("the compiled loop diverged")
         elif not ratio <= tol_e:
             failed.append(f"error figures {ratio:.3g}x double > {tol_e:g}x")
-        if not np.all(np.isfinite(du)):
+        if not math.isfinite(fig.du_max):
             failed.append("the integer replay is not finite")
         rows.append(WordLengthRow(
             word_bits=W, pole_deviation=dev, max_pole_modulus=zmax, stable=zmax < 1.0,
-            errors_pct=err, state_quantization_pct=sq, combined_pct=comb, error_ratio=ratio,
-            du_max=float(np.max(np.abs(du))), meets=not failed, failed=tuple(failed),
-            diverged=diverged.get(W), worst_pole=who))
+            errors_pct=fig.errors, state_quantization_pct=fig.state_quantization,
+            combined_pct=comb, error_ratio=ratio, du_max=fig.du_max, meets=not failed,
+            failed=tuple(failed), diverged=fig.diverged, worst_pole=who))
         say(f"W = {W}: pole deviation {100 * dev:.3g} %, error ratio {ratio:.3g}"
             + ("" if not failed else " (" + "; ".join(failed) + ")"))
 
@@ -792,14 +698,14 @@ def wordlength_study(design: "LADRCDesign", *, scenario, actuator, hysteresis,
         tolerance_errors=tol_e, headroom_bits=hb, ranges=ranges, min_word_bits=min_w,
         min_word_bits_reason=reason, method=_METHOD,
         scenario={"h": scenario.h, "duration": scenario.duration, "n_steps": scenario.n_steps},
-        runtime_s=time.perf_counter() - t0, notes=notes)
+        runtime_s=time.perf_counter() - t0, notes=notes, case=case.name)
 
 
-def _quantized_controller(design, plan: FixedPointPlan, DiscreteLADRC):
-    """The quantized coefficients as a double DiscreteLADRC (``u = KV . [d, z2, ...]``)."""
+def _coefficient_controller(design, values: Mapping) -> DiscreteLADRC:
+    """Implemented coefficient values (plan names) as a double DiscreteLADRC
+    (``u = KV . [d, z2, ...]``)."""
     n = design.order
     N = n + 1
-    c = plan.coefficients
     phi_s, gam_s = _structure(n)
     Phi = np.zeros((N, N))
     Gam = np.zeros(N)
@@ -807,13 +713,13 @@ def _quantized_controller(design, plan: FixedPointPlan, DiscreteLADRC):
         for j in range(N):
             s = phi_s[i][j]
             Phi[i, j] = float(s) if s is not None else \
-                c[f"PHI{i + 1}{j + 1}" if N < 10 else f"PHI{i + 1}_{j + 1}"].quantized
-        Gam[i] = 0.0 if gam_s[i] is not None else c[f"G{i + 1}"].quantized
-    b0 = -1.0 / c[f"KV{N}"].quantized
-    k = [c["KV1"].quantized * b0] + [-c[f"KV{i}"].quantized * b0 for i in range(2, N)]
+                values[f"PHI{i + 1}{j + 1}" if N < 10 else f"PHI{i + 1}_{j + 1}"]
+        Gam[i] = 0.0 if gam_s[i] is not None else values[f"G{i + 1}"]
+    b0 = -1.0 / values[f"KV{N}"]
+    k = [values["KV1"] * b0] + [-values[f"KV{i}"] * b0 for i in range(2, N)]
     H = np.zeros(N)
     H[0] = 1.0
-    L = [c[f"L{i + 1}"].quantized for i in range(N)]
+    L = [values[f"L{i + 1}"] for i in range(N)]
     return DiscreteLADRC(Phi=Phi, Gamma=Gam, H=H, L_c=L, k=k, b0=b0, h=design.h, p_on=design.p_on)
 
 

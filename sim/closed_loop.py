@@ -38,7 +38,6 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.linalg
 
-from .actuator import PiezoParameters
 from .controllers import DiscreteLADRC, InverseFeedforwardPID, PIDController
 from .hysteresis import PreisachModel
 from .metrics import ideal_closed_loop
@@ -326,33 +325,6 @@ def _broadcast(lists: dict[str, list]) -> int:
     return sizes.pop() if sizes else 1
 
 
-_UNSET = object()
-
-
-def _model_argument(model, actuator, hysteresis, substeps):
-    """``model``, or the transitional ``actuator=``/``hysteresis=``/``substeps=`` as a PiezoModel.
-
-    Transitional: callers that still pass ``actuator=PiezoParameters, hysteresis=...`` get
-    ``PiezoModel(actuator, hysteresis, substeps)`` (the same results); the keywords go once
-    every caller passes ``model=``.
-    """
-    legacy = actuator is not None or hysteresis is not _UNSET or substeps is not None
-    if model is not None:
-        if legacy:
-            raise TypeError("pass model= alone (actuator=, hysteresis= and substeps= are the "
-                            "transitional spelling of model=PiezoModel(actuator, hysteresis, "
-                            "substeps))")
-        return model
-    if actuator is None:
-        raise TypeError("model is required: an LTIModel or a PiezoModel (sim.models), or a "
-                        "sequence of them, one per row")
-    if not isinstance(actuator, PiezoParameters):
-        raise TypeError("actuator must be a sim.actuator.PiezoParameters")
-    if hysteresis is _UNSET:
-        raise TypeError("hysteresis is required with actuator= (None switches it off)")
-    return PiezoModel(actuator, hysteresis, 1 if substeps is None else substeps)
-
-
 def _zoh2(w: float, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact ZOH of ``w^2/(s+w)^2`` in states ``[y, y']`` over ``h``."""
     A = np.array([[0.0, 1.0], [-w * w, -2.0 * w]])
@@ -591,12 +563,11 @@ def _pack(ctrl: list, mlist: list, plist: list, is_ladrc: list, noise_idx: np.nd
 
 
 # ----------------------------------------------------------------------------- public API
-def simulate(controller, *, scenario: Scenario, model: LTIModel | PiezoModel | None = None,
+def simulate(controller, *, scenario: Scenario, model: LTIModel | PiezoModel,
              plant: PlantVariation | None = None, seed: int | None = None,
              x_bound: float = 1e3, u_bound: float = 1e9, ideal_wc: float | None = None,
-             ideal_order: int = 2, ideal_hold: str = "foh", on_divergence: str = "raise",
-             actuator: PiezoParameters | None = None, hysteresis: Any = _UNSET,
-             substeps: int | None = None) -> SimulationResult:
+             ideal_order: int = 2, ideal_hold: str = "foh",
+             on_divergence: str = "raise") -> SimulationResult:
     """Simulate one closed-loop trajectory.
 
     Parameters
@@ -628,14 +599,6 @@ def simulate(controller, *, scenario: Scenario, model: LTIModel | PiezoModel | N
     on_divergence : {'raise', 'record'}
         ``'raise'`` (default): a divergence raises :class:`SimulationDivergedError`.
         ``'record'``: the result says so (``diverged``, ``divergence``; NaN traces after it).
-    actuator : PiezoParameters, optional
-        Transitional: with ``hysteresis`` (and ``substeps``), the spelling of
-        ``model=PiezoModel(actuator, hysteresis, substeps)`` that callers used before plant
-        models; not together with ``model``.
-    hysteresis : PreisachModel, (PreisachModel, PreisachState) or None
-        Transitional, with ``actuator``.
-    substeps : int, optional
-        Transitional, with ``actuator`` (default 1).
 
     Returns
     -------
@@ -650,8 +613,7 @@ def simulate(controller, *, scenario: Scenario, model: LTIModel | PiezoModel | N
     """
     if isinstance(model, (list, tuple)):
         raise TypeError("simulate takes one model (simulate_batch takes one per row)")
-    res = simulate_batch([controller], scenario=scenario,
-                         model=_model_argument(model, actuator, hysteresis, substeps),
+    res = simulate_batch([controller], scenario=scenario, model=model,
                          plants=None if plant is None else [plant],
                          seeds=None if seed is None else [seed], x_bound=x_bound,
                          u_bound=u_bound, ideal_wc=ideal_wc, ideal_order=ideal_order,
@@ -659,13 +621,12 @@ def simulate(controller, *, scenario: Scenario, model: LTIModel | PiezoModel | N
     return res.trajectory(0)
 
 
-def simulate_batch(controllers, *, scenario: Scenario, model=None,
+def simulate_batch(controllers, *, scenario: Scenario, model,
                    plants: Sequence[PlantVariation] | PlantVariation | None = None,
                    seeds: Sequence[int] | int | None = None, x_bound: float = 1e3,
                    u_bound: float = 1e9, chunk: int | None = None, progress: bool = False,
                    ideal_wc=None, ideal_order: int = 2, ideal_hold: str = "foh",
-                   on_divergence: str = "raise", actuator: PiezoParameters | None = None,
-                   hysteresis: Any = _UNSET, substeps: int | None = None) -> BatchResult:
+                   on_divergence: str = "raise") -> BatchResult:
     """Simulate a batch of closed-loop trajectories in parallel.
 
     Parameters
@@ -700,13 +661,6 @@ def simulate_batch(controllers, *, scenario: Scenario, model=None,
         ``'raise'`` (default): the first diverging row raises :class:`SimulationDivergedError`
         (naming it). ``'record'``: every row runs; the result's ``diverged`` and
         ``divergence`` say which rows diverged, when and why, their traces NaN after it.
-    actuator : PiezoParameters, optional
-        Transitional (as in :func:`simulate`): with ``hysteresis`` and ``substeps``, one
-        ``PiezoModel`` for every row; not together with ``model``.
-    hysteresis : PreisachModel, (PreisachModel, PreisachState) or None
-        Transitional, with ``actuator``.
-    substeps : int, optional
-        Transitional, with ``actuator`` (default 1).
 
     Returns
     -------
@@ -715,8 +669,7 @@ def simulate_batch(controllers, *, scenario: Scenario, model=None,
     Raises
     ------
     TypeError
-        Wrong argument types, LADRC and PID-type controllers in one batch, or ``model``
-        together with the transitional keywords.
+        Wrong argument types, or LADRC and PID-type controllers in one batch.
     ValueError
         Out-of-range arguments, lengths other than 1 or ``B``, or a controller sample time
         other than ``scenario.h``.
@@ -726,7 +679,6 @@ def simulate_batch(controllers, *, scenario: Scenario, model=None,
     """
     if not isinstance(scenario, Scenario):
         raise TypeError("scenario must be a sim.scenario.Scenario")
-    model = _model_argument(model, actuator, hysteresis, substeps)
     for name, val in (("x_bound", x_bound), ("u_bound", u_bound)):
         if not (isinstance(val, (int, float)) and not isinstance(val, bool) and val > 0
                 and not math.isnan(val)):
@@ -763,7 +715,9 @@ def simulate_batch(controllers, *, scenario: Scenario, model=None,
         raise TypeError("a batch must hold only DiscreteLADRC or only PID-type controllers")
     h = scenario.h
     for c in ctrl:
-        if abs(c.h - h) > 1e-12 * h:
+        # exactly: the controller's matrices are built for its h, and one owner of the sample
+        # time (the design) hands the same float to the scenario; a "near" h is a second owner
+        if c.h != h:
             raise ValueError(f"controller sample time h = {c.h!r} differs from scenario.h = {h!r}")
     if is_ladrc[0]:
         kind = "ladrc"

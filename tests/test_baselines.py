@@ -14,6 +14,7 @@ from adrc_design.baselines import (
     tune_pi,
 )
 from adrc_design.paper import paper_actuator, paper_case, paper_scenario
+from sim.models import PiezoModel
 
 B, WN = 1.78e10, 4e5 / 3
 WC, H = 4e7 / 9, 1e-8
@@ -144,7 +145,7 @@ def test_pid_state_space_matches_the_kernel():
         p = pole_placed_pid(WC, b=B, wn=WN, h=H, prefilter_bandwidth=pre)
         res = simulate(PIDController(kp=p.kp, ki=p.ki, kd=p.kd, tf=p.tf, h=H,
                                      prefilter_bandwidth=pre),
-                       scenario=sc, actuator=act, hysteresis=None)
+                       scenario=sc, model=PiezoModel(act, None))
         # feed the recorded y back through the controller ss: u must agree
         C = pid_controller_ss(p.kp, p.ki, H, p.kd, p.tf, pre)
         resp = control.forced_response(C, T=res.t, U=np.vstack([res.r, res.y]))

@@ -26,6 +26,7 @@ from sim.controllers import DiscreteLADRC, PIDController
 from sim.hysteresis.reference import RelayGrid
 from sim.metrics import compute_metrics
 from sim.hysteresis import demagnetizing_history
+from sim.models import PiezoModel
 
 B_PAPER = 1.78e10
 WO, WC, H = 4e7 / 3, 4e7 / 9, 1e-8
@@ -78,12 +79,12 @@ def test_linear_loop_matches_independent_lti_simulation(order, p_on):
         g = ladrc_any_order(2, WO, WC, p_on=p_on)
         np.testing.assert_allclose(g.L_c, c.L_c, rtol=1e-9)
         np.testing.assert_allclose(g.Gamma, c.Gamma, rtol=1e-12)
-        res = simulate(c, scenario=sc, actuator=act, hysteresis=None, substeps=3)
+        res = simulate(c, scenario=sc, model=PiezoModel(act, None, 3))
     else:
         # orders 1 and 3 do not fit this relative-degree-2 plant: only very low gains keep the
         # loop stable (spectral radius checked below); the comparison is of implementations
         c = ladrc_any_order(order, 1e6, 3e5, b0=1e16)
-        res = simulate(c, scenario=sc, actuator=act, hysteresis=None, substeps=3)
+        res = simulate(c, scenario=sc, model=PiezoModel(act, None, 3))
     sig = sc.signals()
     lin = linearize(act)
     n = 4
@@ -144,8 +145,8 @@ def test_position_equals_identity_plus_preisach_of_v_along_a_run():
     sc = paper_scenario(duration=120e-6)
     model = paper_hysteresis()
     scale, shift = 1.2, 0.03
-    res = simulate(ladrc(), scenario=sc, hysteresis=model,
-                   plant=PlantVariation(hysteresis_scale=scale, hysteresis_shift=shift), actuator=paper_actuator())
+    res = simulate(ladrc(), scenario=sc, model=PiezoModel(paper_actuator(), model),
+                   plant=PlantVariation(hysteresis_scale=scale, hysteresis_shift=shift))
     u = res.v - shift
     thr = model.thresholds
     # inputs that sit on a threshold (up to the round-off of the shift) are snapped onto it
@@ -189,14 +190,14 @@ def test_constant_input_disturbance_leaves_no_steady_state_error():
     t = sc.time()
     late = t >= 300e-6
     # without the elastic harmonic the error vanishes to round-off
-    res = simulate(ladrc(), scenario=sc, hysteresis=hm, actuator=paper_actuator(elastic_harmonic=False))
+    res = simulate(ladrc(), scenario=sc, model=PiezoModel(paper_actuator(elastic_harmonic=False), hm))
     e = res.r - res.y
     peak = np.max(np.abs(e[(t >= 200e-6) & (t < 210e-6)]))
     assert peak > 1e-5
     assert np.max(np.abs(e[late])) < 1e-9 * peak
     # with it, the lightly damped harmonic mode (time constant 1/(0.01 wz) = 250 us) still rings
     # at a few 1e-6 but around zero: no offset
-    res = simulate(ladrc(), scenario=sc, hysteresis=hm, actuator=paper_actuator())
+    res = simulate(ladrc(), scenario=sc, model=PiezoModel(paper_actuator(), hm))
     e = res.r - res.y
     peak = np.max(np.abs(e[(t >= 200e-6) & (t < 210e-6)]))
     offset = abs(np.mean(e[late]))
@@ -204,7 +205,7 @@ def test_constant_input_disturbance_leaves_no_steady_state_error():
     # the same loop without the f estimate (L_c[2] = 0: a state observer + PD) keeps an offset
     c = ladrc()
     no_eso = DiscreteLADRC(c.Phi, c.Gamma, c.H, np.r_[c.L_c[:2], 0.0], c.k, c.b0, c.h)
-    e2 = (lambda r: r.r - r.y)(simulate(no_eso, scenario=sc, hysteresis=hm, actuator=paper_actuator()))
+    e2 = (lambda r: r.r - r.y)(simulate(no_eso, scenario=sc, model=PiezoModel(paper_actuator(), hm)))
     assert abs(np.mean(e2[late])) > 100 * offset
     assert np.ptp(e2[late]) < 0.2 * abs(np.mean(e2[late]))   # a steady offset, not a transient
 
@@ -216,17 +217,19 @@ def test_batch_equals_one_by_one_and_seeds():
     plants = [PlantVariation(), PlantVariation(hysteresis_scale=0.8), PlantVariation(b_scale=1.2),
               PlantVariation(hysteresis_shift=-0.05)]
     seeds = [0, 1, 2, 0]
-    batch = simulate_batch(ctrls, scenario=sc, hysteresis=hm, plants=plants, seeds=seeds, chunk=3, actuator=paper_actuator())
+    batch = simulate_batch(ctrls, scenario=sc, model=PiezoModel(paper_actuator(), hm), plants=plants,
+                           seeds=seeds, chunk=3)
     assert isinstance(batch, BatchResult) and len(batch) == 4
     for i in range(4):
-        one = simulate(ctrls[i], scenario=sc, hysteresis=hm, plant=plants[i], seed=seeds[i], actuator=paper_actuator())
+        one = simulate(ctrls[i], scenario=sc, model=PiezoModel(paper_actuator(), hm), plant=plants[i],
+                       seed=seeds[i])
         assert isinstance(one, SimulationResult)
         for name in ("y", "u", "u_applied", "x", "v", "aux"):
             assert np.array_equal(getattr(one, name), getattr(batch, name)[i]), name
     # same seed, same result; another seed changes the noisy part only
-    a = simulate(ctrls[0], scenario=sc, hysteresis=hm, seed=5, actuator=paper_actuator())
-    b = simulate(ctrls[0], scenario=sc, hysteresis=hm, seed=5, actuator=paper_actuator())
-    c = simulate(ctrls[0], scenario=sc, hysteresis=hm, seed=6, actuator=paper_actuator())
+    a = simulate(ctrls[0], scenario=sc, model=PiezoModel(paper_actuator(), hm), seed=5)
+    b = simulate(ctrls[0], scenario=sc, model=PiezoModel(paper_actuator(), hm), seed=5)
+    c = simulate(ctrls[0], scenario=sc, model=PiezoModel(paper_actuator(), hm), seed=6)
     assert np.array_equal(a.y, b.y) and np.array_equal(a.u, b.u)
     k0 = sc._index(100e-6)
     assert np.array_equal(a.y[:k0 + 1], c.y[:k0 + 1]) and not np.array_equal(a.y, c.y)
@@ -234,8 +237,8 @@ def test_batch_equals_one_by_one_and_seeds():
 
 def test_broadcasting_and_time_first_results():
     sc = paper_scenario(duration=20e-6)
-    res = simulate_batch(ladrc(), scenario=sc, hysteresis=None,
-                         plants=[PlantVariation(b_scale=s) for s in (0.9, 1.0, 1.1)], actuator=paper_actuator())
+    res = simulate_batch(ladrc(), scenario=sc, model=PiezoModel(paper_actuator(), None),
+                         plants=[PlantVariation(b_scale=s) for s in (0.9, 1.0, 1.1)])
     assert res.y.shape == (3, sc.n_steps) and res.t.shape == (sc.n_steps,)
     assert list(res.__dataclass_fields__)[0] == "t"
     assert not np.array_equal(res.y[0], res.y[2])
@@ -255,7 +258,8 @@ def test_paper_tuning_compensation_error_and_substep_convergence():
     substep (ratio 1.5-3). If substeps had no effect the error would be zero and this would fail.
     """
     sc = paper_scenario()
-    runs = {n: simulate(ladrc(), scenario=sc, substeps=n, actuator=paper_actuator(), hysteresis=paper_hysteresis()) for n in (1, 2, 4, 32)}
+    runs = {n: simulate(ladrc(), scenario=sc, model=PiezoModel(paper_actuator(), paper_hysteresis(), n))
+            for n in (1, 2, 4, 32)}
     ref = runs[32].x
     err = {n: float(np.max(np.abs(runs[n].x - ref))) for n in (1, 2, 4)}
     assert err[1] > 0.0
@@ -280,7 +284,7 @@ def test_observer_is_fed_the_applied_saturated_input():
     sc = paper_scenario(duration=30e-6, noise_amplitude=0.0)
     ctl = ladrc()
     act = paper_actuator(u_max=0.3)  # saturates during the transient and the +0.5 step
-    res = simulate(ctl, scenario=sc, actuator=act, hysteresis=None)
+    res = simulate(ctl, scenario=sc, model=PiezoModel(act, None))
     assert np.mean(res.u != res.u_applied) > 0.01
 
     def replay(feed_applied: bool) -> np.ndarray:
@@ -304,8 +308,8 @@ def test_divergence_is_reported_with_time_and_signal():
     # b0 ten times too small: the loop gain is far beyond the LADRC's upper gain margin; without
     # amplifier saturation the loop grows without bound
     with pytest.raises(SimulationDivergedError, match=r"t = .* us") as info:
-        simulate(ladrc(b0=B_PAPER / 10), scenario=paper_scenario(duration=100e-6), hysteresis=None,
-                 actuator=paper_actuator(u_max=math.inf))
+        simulate(ladrc(b0=B_PAPER / 10), scenario=paper_scenario(duration=100e-6),
+                 model=PiezoModel(paper_actuator(u_max=math.inf), None))
     err = info.value
     assert err.signal in ("position y", "control u", "controller state")
     assert 0 < err.time < 100e-6 and err.row == 0
@@ -314,15 +318,17 @@ def test_divergence_is_reported_with_time_and_signal():
 def test_bad_arguments():
     sc = paper_scenario(duration=10e-6)
     with pytest.raises(ValueError, match="sample time"):
-        simulate(ladrc(h=2e-8), scenario=sc, hysteresis=None, actuator=paper_actuator())
+        simulate(ladrc(h=2e-8), scenario=sc, model=PiezoModel(paper_actuator(), None))
     with pytest.raises(TypeError, match="only DiscreteLADRC or only PID"):
-        simulate_batch([ladrc(), PIDController(kp=1, ki=1, h=H)], scenario=sc, hysteresis=None, actuator=paper_actuator())
+        simulate_batch([ladrc(), PIDController(kp=1, ki=1, h=H)], scenario=sc,
+                       model=PiezoModel(paper_actuator(), None))
     with pytest.raises(ValueError, match="length 1 or a common length"):
-        simulate_batch([ladrc()] * 2, scenario=sc, hysteresis=None, seeds=[1, 2, 3], actuator=paper_actuator())
+        simulate_batch([ladrc()] * 2, scenario=sc, model=PiezoModel(paper_actuator(), None),
+                       seeds=[1, 2, 3])
     with pytest.raises(ValueError, match="substeps"):
-        simulate(ladrc(), scenario=sc, hysteresis=None, substeps=0, actuator=paper_actuator())
+        simulate(ladrc(), scenario=sc, model=PiezoModel(paper_actuator(), None, 0))
     with pytest.raises(TypeError, match="hysteresis"):
-        simulate(ladrc(), scenario=sc, hysteresis=42, actuator=paper_actuator())
+        simulate(ladrc(), scenario=sc, model=PiezoModel(paper_actuator(), 42))
     with pytest.raises(ValueError, match="hysteresis_scale"):
         PlantVariation(hysteresis_scale=0.0)
     with pytest.raises(ValueError, match="b0"):
@@ -337,7 +343,8 @@ def test_plot_returns_figure_and_uses_given_axes():
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    res = simulate(ladrc(), scenario=paper_scenario(duration=10e-6), hysteresis=None, actuator=paper_actuator())
+    res = simulate(ladrc(), scenario=paper_scenario(duration=10e-6),
+                   model=PiezoModel(paper_actuator(), None))
     fig = res.plot()
     assert isinstance(fig, Figure) and len(fig.axes) == 2
     fig2 = Figure()
@@ -354,8 +361,8 @@ def test_results_carry_the_ideal_loop_they_are_measured_against():
 
     sc = paper_scenario(duration=60e-6)
     wcs = [WC, 0.5 * WC]
-    res = simulate_batch([ladrc(), ladrc()], scenario=sc, actuator=paper_actuator(),
-                         hysteresis=None, ideal_wc=wcs)
+    res = simulate_batch([ladrc(), ladrc()], scenario=sc, model=PiezoModel(paper_actuator(), None),
+                         ideal_wc=wcs)
     for i, w in enumerate(wcs):
         np.testing.assert_array_equal(res.y_ideal[i], ideal_closed_loop(res.r, w, sc.h, 2))
         assert res.trajectory(i).ideal_wc == w and "y_ideal" in res.trajectory(i).arrays()
@@ -363,7 +370,7 @@ def test_results_carry_the_ideal_loop_they_are_measured_against():
     given = compute_metrics_batch(res, sc, np.array(wcs))
     assert repr(carried) == repr(given)  # repr: the 60 us run has no noise window (NaN figures)
     assert carried[0].errors_vs_ideal.nominal != carried[1].errors_vs_ideal.nominal
-    plain = simulate(ladrc(), scenario=sc, actuator=paper_actuator(), hysteresis=None)
+    plain = simulate(ladrc(), scenario=sc, model=PiezoModel(paper_actuator(), None))
     assert plain.y_ideal is None and "y_ideal" not in plain.arrays()
     with pytest.raises(ValueError, match="wc is needed"):
         compute_metrics(plain, sc)

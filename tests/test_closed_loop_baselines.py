@@ -26,6 +26,7 @@ from sim.actuator import linearize
 from sim.closed_loop import PlantVariation, simulate_batch
 from sim.controllers import DiscreteLADRC, InverseFeedforwardPID, PIDController
 from sim.metrics import compute_metrics_batch
+from sim.models import PiezoModel
 from adrc_design.paper import paper_actuator
 
 #: the nominal linear model the inverse feedforward inverts (the paper actuator: b, wn, the
@@ -74,11 +75,13 @@ def runs():
     sc = paper_scenario()
     hm = paper_hysteresis()
     nominal, drift = PlantVariation(), PlantVariation(hysteresis_scale=1.2)
-    lad = simulate_batch(ladrc(), scenario=sc, hysteresis=hm, plants=[nominal, drift], actuator=paper_actuator())
+    lad = simulate_batch(ladrc(), scenario=sc, model=PiezoModel(paper_actuator(), hm),
+                         plants=[nominal, drift])
     decay, pi = best_pi()
     pid = pole_placed_pid(WC, prefilter=WC)
     ctrls = [pi, InverseFeedforwardPID(pi, **PAPER_NOMINAL, hysteresis=hm), pid, InverseFeedforwardPID(pid, **PAPER_NOMINAL, hysteresis=hm)]
-    base = simulate_batch(ctrls * 2, scenario=sc, hysteresis=hm, plants=[nominal] * 4 + [drift] * 4, actuator=paper_actuator())
+    base = simulate_batch(ctrls * 2, scenario=sc, model=PiezoModel(paper_actuator(), hm),
+                          plants=[nominal] * 4 + [drift] * 4)
     m_lad = compute_metrics_batch(lad, sc, WC)
     m_base = compute_metrics_batch(base, sc, WC)
     names = ["pi", "inverse-pi", "pid", "inverse-pid"]

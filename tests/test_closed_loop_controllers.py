@@ -12,6 +12,7 @@ from sim.actuator import discretize
 from sim.closed_loop import simulate
 from sim.controllers import DiscreteLADRC, InverseFeedforwardPID, PIDController
 from sim.metrics import compute_metrics
+from sim.models import PiezoModel
 from adrc_design.paper import paper_design
 
 #: the nominal linear model the inverse feedforward inverts (the paper actuator: b, wn, the
@@ -29,7 +30,7 @@ def test_pid_loop_matches_independent_lti_simulation():
     wp = 1e6
     c = PIDController(kp=(3 * wp**2 - WN2) / B, ki=wp**3 / B, kd=3 * wp / B, tf=1 / (10 * wp), h=H)
     act = paper_actuator(u_max=math.inf)
-    res = simulate(c, scenario=sc, actuator=act, hysteresis=None)
+    res = simulate(c, scenario=sc, model=PiezoModel(act, None))
     sig = sc.signals()
     d = discretize(act, H)
     Ad, Bu = d.Ad, d.Bd[:, 0]
@@ -80,7 +81,8 @@ def test_inverse_feedforward_is_exact_for_an_exact_model():
     weak = PIDController(kp=(3 * wp**2 - WN2) / B, ki=wp**3 / B, kd=3 * wp / B, tf=1 / (10 * wp), h=H)
     errs = {}
     for name, model in (("exact", hm), ("none", None), ("wrong", paper_hysteresis(saturation=0.5))):
-        res = simulate(InverseFeedforwardPID(weak, **PAPER_NOMINAL, hysteresis=model), scenario=sc, hysteresis=hm, actuator=paper_actuator())
+        res = simulate(InverseFeedforwardPID(weak, **PAPER_NOMINAL, hysteresis=model), scenario=sc,
+                       model=PiezoModel(paper_actuator(), hm))
         errs[name] = compute_metrics(res, sc, WC).errors_vs_ideal.nominal
     assert errs["exact"] < 0.05
     assert errs["none"] > 1000 * errs["exact"]
@@ -94,7 +96,7 @@ def test_pid_prefilter_targets_the_ideal_loop():
     wp = WC
     c = PIDController(kp=(3 * wp**2 - WN2) / B, ki=wp**3 / B, kd=3 * wp / B, tf=1 / (10 * wp), h=H,
                       prefilter_bandwidth=WC)
-    m = compute_metrics(simulate(c, scenario=sc, hysteresis=None, actuator=paper_actuator()), sc, WC)
+    m = compute_metrics(simulate(c, scenario=sc, model=PiezoModel(paper_actuator(), None)), sc, WC)
     assert m.errors_vs_ideal.nominal < 0.01 < 1.0 < m.errors_vs_reference.nominal
 
 
@@ -129,8 +131,8 @@ def test_from_real_design_if_available():
     ref = DiscreteLADRC([[1, H, H * H / 2], [0, 1, H], [0, 0, 1]], [d.b0 * H * H / 2, d.b0 * H, 0],
                         [1, 0, 0], L_closed, [d.wc**2, 2 * d.wc], d.b0, H)
     sc = paper_scenario(duration=60e-6)
-    a = simulate(c, scenario=sc, actuator=paper_actuator(), hysteresis=paper_hysteresis())
-    b = simulate(ref, scenario=sc, actuator=paper_actuator(), hysteresis=paper_hysteresis())
+    a = simulate(c, scenario=sc, model=PiezoModel(paper_actuator(), paper_hysteresis()))
+    b = simulate(ref, scenario=sc, model=PiezoModel(paper_actuator(), paper_hysteresis()))
     np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-9)
 
 

@@ -25,6 +25,7 @@ from sim.actuator import linearize
 from sim.closed_loop import simulate
 from sim.controllers import DiscreteLADRC, ReferenceFeedforward
 from sim.metrics import compute_metrics, ideal_closed_loop
+from sim.models import PiezoModel
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 4])
@@ -259,7 +260,7 @@ def test_kernel_feedforward_equals_an_independent_loop(source):
     act = paper_actuator(u_max=math.inf)
     d = paper_design(h=1e-8)
     c = DiscreteLADRC.from_design(d, source, td_bandwidth=4e7)
-    res = simulate(c, scenario=sc, actuator=act, hysteresis=None)
+    res = simulate(c, scenario=sc, model=PiezoModel(act, None))
     if source == "td":
         ref = _independent_run(c, sc, act, td=d.tracking_differentiator(4e7))
     elif source == "exact":
@@ -325,7 +326,7 @@ def test_paper_scenario_errors_against_r_with_feedforward():
     out = {}
     for src in ("exact", "preview", "td", None):
         c = DiscreteLADRC.from_design(d, src, td_bandwidth=4e7)
-        res = simulate(c, scenario=sc, actuator=paper_actuator(), hysteresis=paper_hysteresis(),
+        res = simulate(c, scenario=sc, model=PiezoModel(paper_actuator(), paper_hysteresis()),
                        ideal_wc=d.wc)
         out[src] = compute_metrics(res, sc)
     for src in ("exact", "preview"):

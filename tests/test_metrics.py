@@ -15,6 +15,7 @@ from sim.metrics import (
     compute_metrics_batch,
     ideal_closed_loop,
 )
+from sim.models import PiezoModel
 
 WC, H = 4e7 / 9, 1e-8
 
@@ -52,7 +53,7 @@ def test_discrete_ladrc_on_its_nominal_plant_follows_the_foh_ideal():
                       [WC**2, 2 * WC], b0, H)
     sc = paper_scenario(reference_gaps=False, input_disturbance=(), noise_amplitude=0.0, duration=190e-6)
     act = paper_actuator(elastic_harmonic=False, wn=1e-3, b=b0)
-    res = simulate(c, scenario=sc, actuator=act, hysteresis=None)
+    res = simulate(c, scenario=sc, model=PiezoModel(act, None))
     foh = compute_metrics(res, sc, WC).errors_vs_ideal.nominal
     zoh = compute_metrics(res, sc, WC, hold="zoh").errors_vs_ideal.nominal
     assert foh < 1e-3

@@ -289,23 +289,20 @@ def test_record_divergence_keeps_the_other_rows_and_says_when_and_why():
     assert info.value.row == 1 and info.value.time == err.time
 
 
-def test_transitional_actuator_keywords_are_the_piezo_model():
-    from adrc_design.paper import paper_actuator, paper_hysteresis, paper_scenario
+def test_the_model_is_required_and_the_actuator_keywords_are_gone():
+    from adrc_design.paper import paper_actuator, paper_scenario
 
-    sc = paper_scenario(duration=40e-6)
+    sc = paper_scenario(duration=1e-6)
     ctrl = DiscreteLADRC.from_design(LADRCDesign(order=2, b0=1.78e10, wo=4e7 / 3, wc=4e7 / 9,
                                                  h=sc.h))
-    act, hyst = paper_actuator(), paper_hysteresis()
-    old = simulate(ctrl, scenario=sc, actuator=act, hysteresis=hyst, substeps=2)
-    new = simulate(ctrl, scenario=sc, model=PiezoModel(act, hyst, substeps=2))
-    for name in ("y", "u", "u_applied", "x", "v", "aux"):
-        assert np.array_equal(getattr(old, name), getattr(new, name)), name
-    with pytest.raises(TypeError, match="model= alone"):
-        simulate(ctrl, scenario=sc, model=PiezoModel(act, hyst), actuator=act)
-    with pytest.raises(TypeError, match="model is required"):
+    with pytest.raises(TypeError, match="model"):
         simulate(ctrl, scenario=sc)
-    with pytest.raises(TypeError, match="hysteresis is required"):
-        simulate(ctrl, scenario=sc, actuator=act)
+    with pytest.raises(TypeError, match="actuator"):
+        simulate(ctrl, scenario=sc, model=PiezoModel(paper_actuator(), None),
+                 actuator=paper_actuator())
+    with pytest.raises(TypeError, match="hysteresis"):
+        simulate_batch([ctrl], scenario=sc, model=PiezoModel(paper_actuator(), None),
+                       hysteresis=None)
 
 
 def test_threads_run_batches_side_by_side_with_the_same_results():

@@ -37,6 +37,7 @@ from adrc_design.studies.population.study import wilson_interval
 from sim.closed_loop import simulate
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics
+from sim.models import PiezoModel
 
 DURATION = 30e-6
 #: the paper's case every population here varies
@@ -222,7 +223,7 @@ def test_rows_equal_one_by_one_runs(varied_case):
     st = sample_stage(varied_case.spec, 4)
     design = varied_case.design
     res = simulate(DiscreteLADRC.from_design(design), scenario=varied_case.scenario,
-                   actuator=st.actuator(varied_case.actuator), hysteresis=varied_case.hysteresis,
+                   model=PiezoModel(st.actuator(varied_case.actuator), varied_case.hysteresis),
                    plant=st.plant_variation(), seed=st.noise_seed, ideal_wc=float(design.wc))
     m = compute_metrics(res, varied_case.scenario)
     row = int(np.nonzero(run.result.columns["stage"] == 4)[0][0])
@@ -230,7 +231,7 @@ def test_rows_equal_one_by_one_runs(varied_case):
     assert run.result.columns["max_vs_reference_pct"][row] == m.errors_vs_reference.max
     assert run.result.columns["u_max"][row] == m.u_max
     nominal = simulate(DiscreteLADRC.from_design(design), scenario=varied_case.scenario,
-                       actuator=varied_case.actuator, hysteresis=varied_case.hysteresis,
+                       model=PiezoModel(varied_case.actuator, varied_case.hysteresis),
                        seed=st.noise_seed, ideal_wc=float(design.wc))
     assert compute_metrics(nominal, varied_case.scenario).u_max != m.u_max  # the stage differs
 

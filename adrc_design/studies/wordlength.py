@@ -444,8 +444,9 @@ class CaseLoop:
                 f"u_limits {u_min}, {u_max} limit the control otherwise than the amplifier "
                 f"of the case {case.name!r} (limits {amp[0]}, {amp[1]}): at t = {rec.t[k]:.6g} s "
                 f"the double loop's control {float(rec.result.u[k]):.6g} is applied as "
-                f"{float(rec.result.u_applied[k]):.6g}; its closed loop shows a controller "
-                "whose limits act as the amplifier's (give those, or limits it never reaches)")
+                f"{float(rec.result.u_applied[k]):.6g}, those limits would apply "
+                f"{float(own[k]):.6g}; the case's closed loop shows a controller whose limits act "
+                "as the amplifier's (give those, or limits it never reaches)")
         self.recorded = rec
         self.u_min, self.u_max = u_min, u_max
         m0 = compute_metrics(rec.result, scenario, float(design.wc), order=design.order)

@@ -207,3 +207,14 @@ def test_cli_wordlength_config_runs_the_case(tmp_path, capsys):
     assert d["case"] == "stage" and d["design"]["h"] == 2e-8 and d["scenario"]["n_steps"] == 5000
     assert d["u_limits"] == [-1.0, 1.0] and "case" in d["ranges"]["source"]
     assert math.isfinite(d["rows"][0]["pole_deviation"])
+
+
+def test_cli_case_too_long_for_the_check_is_refused_before_any_work(tmp_path, capsys):
+    cfg = tmp_path / "long.toml"
+    cfg.write_text("[scenario]\nduration = 0.1\n")  # 10 million samples of 10 ns
+    for argv in (["export", "--lang", "c", "--config", str(cfg), "--precision", "fixed",
+                  "--out", str(tmp_path / "o")],
+                 ["wordlength", "--config", str(cfg)]):
+        assert _code(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "10000000 samples" in err, err

@@ -185,11 +185,8 @@ def _design_and_case(args, *, h, b0, wo, wc):
         return design, None
 
 
-def _case_loop(case, u_min, u_max, args, say):
-    """The check's loop on the case (its double run recorded once)."""
-    from ..errors import InvalidParameterError
-    from ..studies.wordlength import CaseLoop
-
+def _check_case(case, args) -> None:
+    """Before any work: the case can give the check its closed loop."""
     where = "--config" if args.config is not None else "the paper's case"
     if case.model is None:
         raise ValueError(f"{where}: the case {case.name!r} has no time-domain model: no closed "
@@ -198,11 +195,19 @@ def _case_loop(case, u_min, u_max, args, say):
     if n > _MAX_RANGE_STEPS:
         raise ValueError(f"{where}: the case's scenario has {n} samples, more than the check's "
                          f"{_MAX_RANGE_STEPS}")
-    say(f"recording the closed loop of the case {case.name!r} ({n} steps)")
+
+
+def _case_loop(case, u_min, u_max, args, say):
+    """The check's loop on the case (its double run recorded once)."""
+    from ..errors import InvalidParameterError
+    from ..studies.wordlength import CaseLoop
+
+    say(f"recording the closed loop of the case {case.name!r} ({case.scenario.n_steps} steps)")
     try:
         return CaseLoop(case, u_limits=(u_min, u_max))
     except InvalidParameterError as exc:
-        opt = "--u-min, --u-max" if str(exc).startswith("u_limits") else where
+        opt = ("--u-min, --u-max" if str(exc).startswith("u_limits") else
+               "--config" if args.config is not None else "the paper's case")
         raise InvalidParameterError(f"{opt}: {exc}") from None
 
 
@@ -318,6 +323,8 @@ def run(args: argparse.Namespace) -> int:
                                 names=_NAMES)
 
     plan = plan_for(given_ranges) if fixed and given_ranges is not None else None
+    if case is not None and args.precision != "double":
+        _check_case(case, args)
     if defaulted:
         say(f"output limits [{u_min}, {u_max}] (the amplifier's of the case {case.name!r} where "
             "--u-min/--u-max are not given)")

@@ -218,3 +218,49 @@ def test_cli_case_too_long_for_the_check_is_refused_before_any_work(tmp_path, ca
         assert _code(argv) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and "10000000 samples" in err, err
+
+
+SLOW_TOML = """
+[design]
+order = 1
+b0 = 1.0
+wo = 1500.0
+wc = 500.0
+h = 1e-3
+
+[plant]
+kind = "ideal"
+
+[scenario]
+kind = "sine"
+amplitude = 1.0
+frequency = 0.25
+ramp = 0.2
+duration = 2.0
+input_disturbance = [[1.0, 100.0]]
+disturbance_window = 0.2
+noise_amplitude = 0.0
+robustness = false
+"""
+
+
+def test_cli_export_refuses_on_the_case_what_the_numbers_alone_pass(tmp_path, capsys, small_loop):
+    """The case above as a file: export --config refuses 18 bits (exit 1, naming 20) and
+    wordlength --config agrees on 20; the same numbers and ranges without the case pass on
+    b0/s."""
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text(SLOW_TOML)
+    assert _code(["export", "--lang", "c", "--config", str(cfg), "--precision", "fixed",
+                  "--word-bits", "18", "--out", str(tmp_path / "a"), "--quiet"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "(--word-bits 20)" in err and "error figures 3.03x > 2x" in err
+    rg = small_loop.ranges()
+    ranges = ",".join(repr(v) for v in (rg.position, *rg.states, rg.u))
+    assert _code(["export", "--lang", "c", "--order", "1", "--b0", "1", "--wo", "1500", "--wc",
+                  "500", "--h", "1e-3", "--precision", "fixed", "--word-bits", "18", "--ranges",
+                  ranges, "--out", str(tmp_path / "b"), "--quiet", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["case"] is None and d["precision_check"]["adequate"]
+    assert _code(["wordlength", "--config", str(cfg), "--word-bits-min", "16", "--word-bits-max",
+                  "24", "--json", "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out)["min_word_bits"] == 20

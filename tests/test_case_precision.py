@@ -264,3 +264,26 @@ def test_cli_export_refuses_on_the_case_what_the_numbers_alone_pass(tmp_path, ca
     assert _code(["wordlength", "--config", str(cfg), "--word-bits-min", "16", "--word-bits-max",
                   "24", "--json", "--quiet"]) == 0
     assert json.loads(capsys.readouterr().out)["min_word_bits"] == 20
+
+
+def test_a_case_without_a_model_has_no_study_and_says_why(tmp_path, capsys):
+    """A tf plant of 9 states has no time-domain model: the report's section says why, the
+    verbs refuse (exit 2) naming --config; double needs no loop and exports."""
+    from adrc_design.config import parse_config
+    from adrc_design.report import build_report
+
+    table = {"plant": {"kind": "tf", "num": [1.0], "den": [1.0] * 10}}
+    res = build_report(parse_config(table), tmp_path / "r", sections=["wordlength"], quiet=True)
+    s = json.loads(res.summary_json.read_text())["wordlength"]
+    assert "9 states" in s["skipped"] and "No word-length study" in res.index_html.read_text()
+    cfg = tmp_path / "tf9.toml"
+    cfg.write_text('[plant]\nkind = "tf"\nnum = [1.0]\nden = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, '
+                   '1.0, 1.0, 1.0]\n')
+    for argv in (["wordlength", "--config", str(cfg)],
+                 ["export", "--lang", "c", "--config", str(cfg), "--precision", "fixed",
+                  "--out", str(tmp_path / "o")]):
+        assert _code(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "--config" in err and "9 states" in err, err
+    assert _code(["export", "--lang", "c", "--config", str(cfg), "--out", str(tmp_path / "d"),
+                  "--quiet"]) == 0

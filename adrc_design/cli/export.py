@@ -188,9 +188,11 @@ def _design_and_case(args, *, h, b0, wo, wc):
 def _check_case(case, args) -> None:
     """Before any work: the case can give the check its closed loop."""
     where = "--config" if args.config is not None else "the paper's case"
-    if case.model is None:
-        raise ValueError(f"{where}: the case {case.name!r} has no time-domain model: no closed "
-                         "loop to check the precision on")
+    try:
+        case.require_model()
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc} (the precision check runs its closed loop; "
+                         "--precision double needs none)") from None
     n = case.scenario.n_steps
     if n > _MAX_RANGE_STEPS:
         raise ValueError(f"{where}: the case's scenario has {n} samples, more than the check's "

@@ -74,8 +74,14 @@ def build(ctx) -> Section:
     -------
     adrc_design.report.Section
     """
+    case = ctx.case
+    if case.model is None:  # the error figures are the case's closed loop's
+        why = case.model_missing or "the plant has no time-domain model"
+        return Section(title="Fixed-point word length", html=f"<p class='bad'>No word-length "
+                       f"study: its error figures are the case's closed loop's, and {esc(why)}."
+                       "</p>", summary={"skipped": why})
     ctx.progress("word length: quantized poles and error figures for W = 16 ... 64")
-    study = wordlength_study(ctx.case, progress=ctx.progress)
+    study = wordlength_study(case, progress=ctx.progress)
     rows = [[str(r.word_bits), fmt(100 * r.pole_deviation, 3), r.worst_pole,
              "yes" if r.stable else "NO", fmt(r.error_ratio, 3),
              "yes" if r.meets else ", ".join(r.failed)]

@@ -365,10 +365,8 @@ def pole_deviation(poles_q, poles_d, wc: float, h: float) -> float:
 
     Parameters
     ----------
-    poles_q, poles_d : array_like of complex
-        Implemented and designed z-plane poles (same count).
-    wc, h : float
-        Controller bandwidth and sample time.
+    poles_q, poles_d, wc, h
+        As :func:`matched_pole_deviations`.
 
     Returns
     -------

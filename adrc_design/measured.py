@@ -122,6 +122,8 @@ class MeasuredDataError(InputFileError):
         One line, starting with the file's name (or the data's).
     path : str or os.PathLike, optional
         The file, when the data were read from one.
+    reason : str, optional
+        The message without the file's name, for a caller that says it its own way.
     """
 
 

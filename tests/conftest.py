@@ -1,8 +1,18 @@
-"""Shared fixtures and helpers for the adrc_design core tests (kept small)."""
+"""Shared fixtures and helpers for the adrc_design core tests (kept small).
+
+Expensive results several test files read are built once per session here: the paper case's
+report with its tuning section (:func:`paper_report`). A session fixture's result is shared:
+tests read it and never modify it.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
 import math
+from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -109,3 +119,39 @@ def ladrc_continuous():
 def ladrc_discrete():
     """``ladrc_discrete(n, b0, wo, wc, h, p_on="estimate")`` -> ``(controller, L_c)``."""
     return _ladrc_discrete
+
+
+# --- the paper case's report, built once ------------------------------------------------
+#: a coarse, quick tuning for the report's tuning section: a 3 x 3 grid check, no spread
+#: start, two Pareto points (the tuner's own targets on the paper case are guarded by
+#: tests/test_tuning_paper.py::test_cli_tune_meets_its_targets_on_the_paper_scenario)
+QUICK_TUNE_TOML = "[tune]\ngrid = 3\nstarts = 0\npareto = [0.3, 3.0]\n"
+
+
+class BuiltReport(NamedTuple):
+    """A report folder written by the CLI, with what the CLI returned and printed."""
+
+    code: int
+    stdout: str
+    config: Path
+    out: Path
+    summary: dict
+    html: str
+
+
+@pytest.fixture(scope="session")
+def paper_report(tmp_path_factory) -> BuiltReport:
+    """``adrc-design report --tune --config quick.toml --out rep``: the paper case's default
+    sections (frequency, time domain) and the tuning section, built once for the session."""
+    from adrc_design.cli import main
+
+    root = tmp_path_factory.mktemp("paper-report")
+    cfg = root / "quick.toml"
+    cfg.write_text(QUICK_TUNE_TOML)
+    out = root / "rep"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["report", "--tune", "--quiet", "--config", str(cfg), "--out", str(out)])
+    return BuiltReport(code, buf.getvalue(), cfg, out,
+                       json.loads((out / "summary.json").read_text(encoding="utf-8")),
+                       (out / "index.html").read_text(encoding="utf-8"))

@@ -9,6 +9,7 @@ from adrc_design import report as rep
 from adrc_design.config import parse_config
 from adrc_design.paper import paper_design
 from adrc_design.report import ReportFigure, Section, build_report
+from adrc_design.report.frequency import ROUNDOFF
 from adrc_design.paper import paper_actuator
 
 
@@ -46,15 +47,12 @@ def test_bad_arguments(tmp_path):
         build_report(42, tmp_path, quiet=True)
 
 
-@pytest.mark.slow
-def test_report_end_to_end(tmp_path):
+def test_report_end_to_end(paper_report):
+    """The paper case's report (the session's ``report --tune``, conftest.py)."""
     from analysis import loops, margins
     from sim.actuator import linearize_ss
 
-
-    res = build_report(None, tmp_path / "report", quiet=True)
-    assert res.index_html.exists() and res.summary_json.exists()
-    s = json.loads(res.summary_json.read_text())
+    s, html, out = paper_report.summary, paper_report.html, paper_report.out
     m = s["frequency"]["margins"]
     # the margins in the summary are those of the paper design on the default plant (the
     # piezo actuator's small-signal model), computed directly here
@@ -72,14 +70,13 @@ def test_report_end_to_end(tmp_path):
     mc = s["frequency"]["margins_continuous"]
     assert mc["discrete"] is False and abs(mc["phase_margin_deg"] - m["phase_margin_deg"]) < 1
     # self-contained: every image embedded, no external references
-    html = res.index_html.read_text()
     assert not re.search(r"(?:src|href)\s*=\s*\"(?!data:|#)", html)
     assert "http://" not in html and "https://" not in html and "<script" not in html
-    n_png = len(list((tmp_path / "report" / "figures").glob("*.png")))
+    n_png = len(list((out / "figures").glob("*.png")))
     assert n_png >= 6 and html.count("data:image/png;base64,") == n_png
     assert "UNSTABLE" not in html
-    # the time-domain section follows the frequency section
-    assert [k for k in s if k not in ("config", "alerts")] == ["frequency", "timedomain"]
+    # the sections in registry order: frequency, time domain, then the requested tuning
+    assert [k for k in s if k not in ("config", "alerts")] == ["frequency", "timedomain", "tuning"]
     assert s["alerts"] == []  # the paper design on its plant: nothing to flag
     assert s["timedomain"]["paper_comparison"]["nominal"]["ours"] < 0.1
 
@@ -93,9 +90,11 @@ def test_report_cli_with_config_file(tmp_path, capsys):
     from adrc_design.report.frequency import design_margins
 
     cfg = tmp_path / "c.toml"
-    # continuous design on a plant with 20 % more gain than b0 and a lightly damped mode
+    # continuous design on a plant with 20 % more gain than b0 and a lightly damped mode; a
+    # short scenario without the robustness study (this test reads the frequency section)
     cfg.write_text('[design]\nh = "continuous"\nwo = 1.2e7\n'
-                   '[plant]\nkind = "tf"\nnum = [2.136e10]\nden = [1.0, 2.0e3, 0.0]\n')
+                   '[plant]\nkind = "tf"\nnum = [2.136e10]\nden = [1.0, 2.0e3, 0.0]\n'
+                   '[scenario]\nduration = 100e-6\nrobustness = false\n')
     out = tmp_path / "rep"
     assert main(["report", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
     assert capsys.readouterr().out.strip() == str(out / "index.html")
@@ -159,13 +158,11 @@ def test_frequency_section_tracking_paragraph_from_the_numbers():
     assert fig is None and "measured plant" in html and "skipped" in summary
 
 
-@pytest.mark.slow
-def test_frequency_section_carries_the_tracking_maps(tmp_path):
-    res = build_report(parse_config({"design": {"h": "continuous"}}), tmp_path / "r",
-                       sections=["frequency"], quiet=True)
-    t = json.loads(res.summary_json.read_text())["frequency"]["tracking"]
+def test_frequency_section_carries_the_tracking_maps(paper_report):
+    """The tracking maps of the paper case's report (the sampled design on the actuator model:
+    the feedforward leaves a small residual, see the paragraph test above)."""
+    t = paper_report.summary["frequency"]["tracking"]
     assert set(t) >= {"frequency_hz", "none", "exact", "r_to_y_none", "r_to_y_exact"}
-    assert t["exact"] < t["none"] / 100
-    html = res.index_html.read_text()
-    assert "Reference tracking at 20000 Hz" in html
-    assert (tmp_path / "r" / "figures" / "frequency-tracking.png").exists()
+    assert ROUNDOFF < t["exact"] < t["none"] / 100
+    assert "Reference tracking at 20000 Hz" in paper_report.html
+    assert (paper_report.out / "figures" / "frequency-tracking.png").stat().st_size > 1000

@@ -6,17 +6,15 @@ import pytest
 
 from adrc_design.cli import main
 from adrc_design.config import ConfigError, parse_config
+from adrc_design.report import Section
 from adrc_design.studies.tuning import tuning_problem
 
 
-@pytest.mark.slow
-def test_report_with_tuning_section(tmp_path, capsys):
-    cfg = tmp_path / "quick.toml"
-    # a coarse, quick tuning: 3x3 grid check, one start, two Pareto points
-    cfg.write_text("[tune]\ngrid = 3\nstarts = 0\npareto = [0.3, 3.0]\n")
-    out = tmp_path / "rep"
-    assert main(["report", "--tune", "--quiet", "--config", str(cfg), "--out", str(out)]) == 0
-    summary = json.loads((out / "summary.json").read_text())
+def test_report_with_tuning_section(paper_report):
+    """``report --tune`` (the session's paper report, conftest.py: a 3 x 3 grid check, no
+    spread start, two Pareto points)."""
+    out, summary = paper_report.out, paper_report.summary
+    assert paper_report.code == 0 and paper_report.stdout.strip() == str(out / "index.html")
     res = summary["tuning"]["result"]
     assert res["success"] and res["improvement_ratio"] > 1.0
     assert all(c["satisfied"] for c in res["constraints"])
@@ -26,17 +24,36 @@ def test_report_with_tuning_section(tmp_path, capsys):
     assert cmp["tuned"]["errors_vs_ideal_pct"]["nominal"] < cmp["heuristic"]["errors_vs_ideal_pct"]["nominal"]
     assert summary["tuning"]["figure_factors"]["errors_vs_ideal_pct"]["nominal"] > 1.0
     assert cmp["tuned"]["u_max"] <= 4.0
-    assert len(summary["tuning"]["pareto"]["noise_weight"]) == 2
+    assert summary["tuning"]["pareto"]["noise_weight"] == [0.3, 3.0]  # the [tune] table's
     for name in ("landscape", "pareto", "time"):
         assert (out / "figures" / f"tuning-{name}.png").stat().st_size > 1000
-    assert "Automatic tuning" in (out / "index.html").read_text()
+    assert "Automatic tuning" in paper_report.html
 
 
-def test_report_without_tune_has_no_tuning_section(tmp_path):
-    from adrc_design.report import build_report
+def _fake(key):
+    def build(ctx):
+        return Section(title=f"fake {key}", html="<p>x</p>", summary={"built": key})
+    return build
 
-    res = build_report(out_dir=tmp_path / "r", sections=["frequency"], quiet=True)
-    assert "tuning" not in res.summary
+
+@pytest.mark.parametrize("flags, extra", [([], []), (["--tune"], ["tuning"]),
+                                          (["--wordlength", "--population"],
+                                           ["wordlength", "population"])])
+def test_optional_sections_only_on_request(tmp_path, monkeypatch, flags, extra):
+    """The library's default and the CLI's flags choose the sections (every builder replaced
+    by a stub here: what each real section computes is tested on its own)."""
+    from adrc_design import report as rep
+
+    for key in list(rep.SECTIONS):
+        monkeypatch.setitem(rep.SECTIONS, key, _fake(key))
+    default = [k for k in rep.SECTIONS if k not in rep.OPTIONAL_SECTIONS]
+    assert default == ["frequency", "timedomain"] and "tuning" in rep.OPTIONAL_SECTIONS
+    if not flags:
+        res = rep.build_report(out_dir=tmp_path / "lib", quiet=True)
+        assert [k for k in res.summary if k not in ("config", "alerts")] == default
+    assert main(["report", "--quiet", *flags, "--out", str(tmp_path / "cli")]) == 0
+    s = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    assert [k for k in s if k not in ("config", "alerts")] == default + extra
 
 
 @pytest.mark.parametrize(

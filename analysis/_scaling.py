@@ -343,18 +343,21 @@ class NormalizedSISO:
         chunk = max(1, int(SOLVE_CHUNK_BYTES // (16 * self.n * self.n)))
         eye = np.eye(self.n)
         Bc = self.B.astype(complex)
-        for i in range(0, s.size, chunk):
-            ss = s[i : i + chunk]
-            M = ss[:, None, None] * eye[None] - self.A[None]
-            try:
-                X = np.linalg.solve(M, np.broadcast_to(Bc, (ss.size, self.n, 1)))
-                out[i : i + ss.size] = (self.C[None] @ X)[:, 0, 0] + self.d
-            except np.linalg.LinAlgError:
-                for j, Mj in enumerate(M):  # find the exactly singular points
-                    try:
-                        out[i + j] = (self.C @ np.linalg.solve(Mj, Bc))[0, 0] + self.d
-                    except np.linalg.LinAlgError:
-                        out[i + j] = complex(np.inf, 0.0)
+        # a nearly singular sI - A overflows to inf/nan: returned as such (the callers decide
+        # "not evaluable reliably" from it), not announced as a RuntimeWarning on stderr
+        with np.errstate(over="ignore", invalid="ignore"):
+            for i in range(0, s.size, chunk):
+                ss = s[i : i + chunk]
+                M = ss[:, None, None] * eye[None] - self.A[None]
+                try:
+                    X = np.linalg.solve(M, np.broadcast_to(Bc, (ss.size, self.n, 1)))
+                    out[i : i + ss.size] = (self.C[None] @ X)[:, 0, 0] + self.d
+                except np.linalg.LinAlgError:
+                    for j, Mj in enumerate(M):  # find the exactly singular points
+                        try:
+                            out[i + j] = (self.C @ np.linalg.solve(Mj, Bc))[0, 0] + self.d
+                        except np.linalg.LinAlgError:
+                            out[i + j] = complex(np.inf, 0.0)
         return out
 
     def transposed(self) -> NormalizedSISO:

@@ -3,6 +3,10 @@
 Expensive results several test files read are built once per session here: the paper case's
 report with its tuning section (:func:`paper_report`). A session fixture's result is shared:
 tests read it and never modify it.
+
+The notebooks (run by nbmake, ``testpaths``) read ``ADRC_DESIGN_NOTEBOOK_QUICK``: set here, so
+the test command runs their studies at the quick size each documents; the kernel inherits this
+process's environment. ``pytest notebooks`` alone runs the full studies unless it is set.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ import contextlib
 import io
 import json
 import math
+import os
 from pathlib import Path
 from typing import NamedTuple
 
@@ -19,6 +24,8 @@ import pytest
 
 from adrc_design import LADRCDesign
 from adrc_design.paper import paper_design
+
+os.environ.setdefault("ADRC_DESIGN_NOTEBOOK_QUICK", "1")
 
 #: machine epsilon of float64
 EPS = float(np.finfo(float).eps)

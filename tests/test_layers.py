@@ -18,6 +18,7 @@ and see it fail.
 from __future__ import annotations
 
 import ast
+import functools
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,29 +66,37 @@ def import_edges(root: Path) -> list[Edge]:
     edges = []
     for pkg in PACKAGES:
         for path in sorted((root / pkg).rglob("*.py")):
-            module = _module_name(path, root)
-            is_pkg = path.name == "__init__.py"
-            tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-            lazy_nodes, typing_nodes = set(), set()
-            for node in ast.walk(tree):
-                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                    lazy_nodes.update(id(n) for n in ast.walk(node) if n is not node)
-                elif (isinstance(node, ast.If) and isinstance(node.test, ast.Name)
-                      and node.test.id == "TYPE_CHECKING"):
-                    typing_nodes.update(id(n) for n in ast.walk(node))
-            for node in ast.walk(tree):
-                if isinstance(node, ast.Import):
-                    targets = [a.name for a in node.names]
-                elif isinstance(node, ast.ImportFrom):
-                    targets = _resolve(module, is_pkg, node)
-                else:
-                    continue
-                if id(node) in typing_nodes:
-                    continue
-                for t in targets:
-                    if t.split(".")[0] in PACKAGES:
-                        edges.append(Edge(module, t, id(node) in lazy_nodes, node.lineno))
+            edges += _file_edges(_module_name(path, root), path.name == "__init__.py",
+                                 path.read_text(encoding="utf-8"))
     return edges
+
+
+@functools.lru_cache(maxsize=None)
+def _file_edges(module: str, is_pkg: bool, source: str) -> tuple[Edge, ...]:
+    """The imports of one module's source (cached: the planted-import tests re-read a copy of
+    the tree in which one file differs, and parse only that one again)."""
+    tree = ast.parse(source, filename=module)
+    lazy_nodes, typing_nodes = set(), set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            lazy_nodes.update(id(n) for n in ast.walk(node) if n is not node)
+        elif (isinstance(node, ast.If) and isinstance(node.test, ast.Name)
+              and node.test.id == "TYPE_CHECKING"):
+            typing_nodes.update(id(n) for n in ast.walk(node))
+    edges = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            targets = _resolve(module, is_pkg, node)
+        else:
+            continue
+        if id(node) in typing_nodes:
+            continue
+        for t in targets:
+            if t.split(".")[0] in PACKAGES:
+                edges.append(Edge(module, t, id(node) in lazy_nodes, node.lineno))
+    return tuple(edges)
 
 
 def layer(module: str) -> str:

@@ -162,3 +162,19 @@ def paper_report(tmp_path_factory) -> BuiltReport:
     return BuiltReport(code, buf.getvalue(), cfg, out,
                        json.loads((out / "summary.json").read_text(encoding="utf-8")),
                        (out / "index.html").read_text(encoding="utf-8"))
+
+
+def build_section(config, key: str = "frequency", out_dir: Path | None = None):
+    """One report section built on its own, as :func:`adrc_design.report.build_report` builds
+    it, without writing the report (no figure is drawn): ``(section, summary)`` with the summary
+    made JSON-safe as ``summary.json`` holds it. Writing and embedding the figures is tested once
+    on the session's paper report (tests/test_report.py::test_report_end_to_end)."""
+    from analysis import json_safe
+
+    from adrc_design.report import SECTIONS, ReportContext
+
+    ctx = ReportContext(config=config, design=config.design,
+                        plant=config.plant.lti(config.design), out_dir=Path(out_dir or "report"),
+                        case=config.case)
+    section = SECTIONS[key](ctx)
+    return section, json_safe(section.summary)

@@ -94,17 +94,18 @@ def test_make_data_reproduces_the_committed_files(tmp_path):
 
 @pytest.mark.slow
 def test_report_frequency_section_on_the_example(tmp_path):
-    from adrc_design.report import build_report
+    """The frequency section on the example's files (built on its own: conftest.build_section;
+    writing figures is tested on the paper report)."""
+    from conftest import build_section
 
-    res = build_report(load_config(TOML), tmp_path / "r", sections=["frequency"], quiet=True)
-    s = json.loads(res.summary_json.read_text())["frequency"]
+    section, s = build_section(load_config(TOML), "frequency", tmp_path / "r")
     assert s["plant_data"]["rows"] == 500
     assert s["plant_data"]["frequency_range_rad_s"][0] == pytest.approx(2 * math.pi * 100)
     assert s["margins"]["source"] == "measured"
     assert s["margins"]["phase_margin_deg"] == pytest.approx(45.0, abs=0.05)
-    html = res.index_html.read_text()
+    html = section.html
     assert "Where the plant comes from" in html and "frd.csv" in html and "500 measured" in html
-    assert (tmp_path / "r" / "figures" / "frequency-measured-bode.png").is_file()
+    assert "measured-bode" in [f.name for f in section.figures]
 
 
 # --------------------------------------------------------------------- the configuration

@@ -348,18 +348,19 @@ def test_report_exit_code_follows_the_verdict(monkeypatch, capsys, tmp_path, con
 
 # --- the report's frequency section ------------------------------------------------------
 def _frequency_section(tmp_path, tables):
+    """The section's summary and its text (html and captions); built on its own, no figure
+    drawn (conftest.build_section)."""
     import re
     from html import unescape
 
-    from adrc_design.config import parse_config
-    from adrc_design.report import build_report
+    from conftest import build_section
 
-    res = build_report(parse_config(tables), tmp_path / "r", sections=["frequency"],
-                       quiet=True)
-    (section,) = [sec for key, sec in res.sections if key == "frequency"]
+    from adrc_design.config import parse_config
+
+    section, summary = build_section(parse_config(tables), "frequency", tmp_path / "r")
     text = unescape(re.sub(r"<[^>]+>", " ", section.html))
     text += " ".join(f.caption for f in section.figures)
-    return json.loads(res.summary_json.read_text())["frequency"], re.sub(r"\s+", " ", text)
+    return summary, re.sub(r"\s+", " ", text)
 
 
 @pytest.mark.slow

@@ -187,11 +187,12 @@ def _scan(folder: Path, marker, ignore: str | None):
     files = set(marker.get("files", [])) if marker else set()
     later = list(marker.get("later", [])) if marker else []
     dirs = set(marker.get("folders", [])) if marker else set()
+    dir_patterns = set()  # folders the command creates later (a population's shards)
     for f in [*files, *later]:
         parts = f.split("/")[:-1]
         for i in range(1, len(parts) + 1):
-            if not any(c in "*?[" for c in "/".join(parts[:i])):
-                dirs.add("/".join(parts[:i]))
+            d = "/".join(parts[:i])
+            (dir_patterns if any(c in "*?[" for c in d) else dirs).add(d)
     first = None
     own = []
 
@@ -205,7 +206,7 @@ def _scan(folder: Path, marker, ignore: str | None):
                                 or e.name.startswith(_PROBE)):
                 continue  # another writer's check lasts a moment
             if e.is_dir(follow_symlinks=False):
-                if rel in dirs:
+                if rel in dirs or any(fnmatch.fnmatchcase(rel, p) for p in dir_patterns):
                     walk(rel + "/")
                     continue
                 rel += "/"

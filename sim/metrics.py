@@ -250,14 +250,29 @@ def _run_ss(Ad, Bd, Cd, Dd, r):
     return out.reshape(np.shape(r))
 
 
-def _figures(e: np.ndarray, masks: dict[str, np.ndarray], scale: float) -> np.ndarray:
-    # (B, 4) peak |e| per window in %, NaN for an empty window
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The ``[start, stop)`` sample ranges where ``mask`` is True."""
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.view(np.int8), [0]))))
+    return list(zip(edges[0::2].tolist(), edges[1::2].tolist()))
+
+
+def _figures(e: np.ndarray, runs: dict[str, list], scale: float) -> np.ndarray:
+    # (B, 4) peak |e| per window in %, NaN for an empty window. |e| once, then the maximum over
+    # each window's sample ranges (views, no copies): the same elements, so the same maxima
+    a = np.abs(e, out=e)  # e is the caller's temporary
     out = np.full((e.shape[0], len(WINDOW_NAMES)), np.nan)
     for j, name in enumerate(WINDOW_NAMES):
-        m = masks[name]
-        if m.any():
-            out[:, j] = 100.0 * np.max(np.abs(e[:, m]), axis=1) / scale
+        ranges = runs[name]
+        if ranges:
+            peak = np.max(a[:, ranges[0][0]:ranges[0][1]], axis=1)
+            for lo, hi in ranges[1:]:  # np.maximum propagates NaN as np.max does
+                np.maximum(peak, np.max(a[:, lo:hi], axis=1), out=peak)
+            out[:, j] = 100.0 * peak / scale
     return out
+
+
+#: rows whose errors are computed together (their temporaries stay in the cache)
+_ROW_BLOCK = 4
 
 
 def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarray | None = None,
@@ -295,10 +310,9 @@ def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarra
     B, T = y.shape
     if T != scenario.n_steps:
         raise ValueError(f"result has {T} samples but the scenario {scenario.n_steps}")
-    masks = scenario.window_masks()
+    runs = {name: _runs(m) for name, m in scenario.window_masks().items()}
     scale = scenario.error_scale
     r = np.asarray(result.r)
-    fig_r = _figures(r[None, :] - y, masks, scale)
     carried = getattr(result, "y_ideal", None)
     if wc is None:
         if carried is None:
@@ -310,20 +324,30 @@ def compute_metrics_batch(result: Any, scenario: Scenario, wc: float | np.ndarra
         y_id = np.empty_like(y)
         for val in np.unique(wcs):
             y_id[wcs == val] = ideal_closed_loop(r, float(val), scenario.h, order, hold)[None, :]
-    fig_i = _figures(y_id - y, masks, scale)
+    if y_id.shape[0] != B:
+        y_id = np.broadcast_to(y_id, (B, T))
     u = np.atleast_2d(result.u)
     ua = np.atleast_2d(result.u_applied)
-    sat = u != ua
     out = []
-    for i in range(B):
-        out.append(Metrics(
-            errors_vs_reference=ErrorFigures(*(float(v) for v in fig_r[i])),
-            errors_vs_ideal=ErrorFigures(*(float(v) for v in fig_i[i])),
-            u_max=float(np.max(np.abs(u[i]))),
-            u_rms=float(np.sqrt(np.mean(u[i] ** 2))),
-            saturated_fraction=float(np.mean(sat[i])),
-            saturated_time=float(np.sum(sat[i]) * scenario.h),
-            wc=float(wcs[i])))
+    for b in range(0, B, _ROW_BLOCK):
+        rows = slice(b, b + _ROW_BLOCK)
+        fig_r = _figures(r[None, :] - y[rows], runs, scale)
+        fig_i = _figures(y_id[rows] - y[rows], runs, scale)
+        ub = u[rows]
+        u_max = np.max(np.abs(ub), axis=1)  # a maximum is exact: row by row or together
+        sq = ub * ub
+        sat = ub != ua[rows]
+        for j in range(ub.shape[0]):
+            i = b + j
+            out.append(Metrics(
+                errors_vs_reference=ErrorFigures(*(float(v) for v in fig_r[j])),
+                errors_vs_ideal=ErrorFigures(*(float(v) for v in fig_i[j])),
+                u_max=float(u_max[j]),
+                # one row's contiguous mean, as np.mean(u[i] ** 2) sums it
+                u_rms=float(np.sqrt(np.mean(sq[j]))),
+                saturated_fraction=float(np.mean(sat[j])),
+                saturated_time=float(np.sum(sat[j]) * scenario.h),
+                wc=float(wcs[i])))
     return tuple(out)
 
 

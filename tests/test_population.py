@@ -17,6 +17,7 @@ from adrc_design.config import parse_config
 from adrc_design.paper import paper_case, paper_design
 from adrc_design.studies.population import (
     COLUMNS,
+    FIGURES,
     Distribution,
     PopulationResult,
     PopulationSpec,
@@ -34,9 +35,12 @@ from adrc_design.studies.population.engine import (
 )
 from adrc_design.studies.population.spec import stage_seed_sequence
 from adrc_design.studies.population.study import wilson_interval
+from adrc_design.case import Case
+from adrc_design.errors import ConfigError
+from adrc_design.studies.population import default_parameters, inapplicable_parameters
 from sim.closed_loop import simulate
-from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics
+from sim.models import LTIModel
 
 DURATION = 30e-6
 #: the paper's case every population here varies
@@ -65,12 +69,6 @@ def shared_case():
     spec = PopulationSpec(n=6, seed=3, duration=DURATION, designs=("ladrc", "pi"),
                           parameters={"wn_scale": 1.0, "harmonic_scale": 1.0,
                                       "harmonic_damping_scale": 1.0})
-    return population_case(CASE, spec=spec)
-
-
-@pytest.fixture(scope="module")
-def varied_case():
-    spec = PopulationSpec(n=6, seed=11, duration=DURATION, designs=("ladrc",))
     return population_case(CASE, spec=spec)
 
 
@@ -216,23 +214,85 @@ def test_plots_take_axes_and_return_the_figure():
 
 
 # ----------------------------------------------------------------------------- the engine
-def test_rows_equal_one_by_one_runs(varied_case):
-    """A table row is the plain simulate() of the stage's plant, actuator and noise seed."""
-    run = run_population(varied_case, chunk=4)
-    st = sample_stage(varied_case.spec, 4)
-    design = varied_case.design
-    res = simulate(DiscreteLADRC.from_design(design), scenario=varied_case.scenario,
-                   actuator=st.actuator(varied_case.actuator), hysteresis=varied_case.hysteresis,
-                   plant=st.plant_variation(), seed=st.noise_seed, ideal_wc=float(design.wc))
-    m = compute_metrics(res, varied_case.scenario)
-    row = int(np.nonzero(run.result.columns["stage"] == 4)[0][0])
-    assert run.result.columns["nominal_vs_ideal_pct"][row] == m.errors_vs_ideal.nominal
-    assert run.result.columns["max_vs_reference_pct"][row] == m.errors_vs_reference.max
-    assert run.result.columns["u_max"][row] == m.u_max
-    nominal = simulate(DiscreteLADRC.from_design(design), scenario=varied_case.scenario,
-                       actuator=varied_case.actuator, hysteresis=varied_case.hysteresis,
-                       seed=st.noise_seed, ideal_wc=float(design.wc))
-    assert compute_metrics(nominal, varied_case.scenario).u_max != m.u_max  # the stage differs
+def _one_by_one(case, stage: int, design: str) -> dict:
+    """The figures of one row from its own plain simulate() (no batch, no engine)."""
+    st = sample_stage(case.spec, stage)
+    res = simulate(case.controllers[design], scenario=case.scenario, model=st.model(case.model),
+                   plant=st.plant_variation(), seed=st.noise_seed,
+                   ideal_wc=case.ideal_wc[design], ideal_order=case.order)
+    m = compute_metrics(res, case.scenario)
+    out = {f"{w}_vs_{a}_pct": getattr(getattr(m, f"errors_vs_{a}"), w)
+           for a in ("ideal", "reference") for w in ("nominal", "disturbance", "max", "noise")}
+    out.update(u_max=m.u_max, u_rms=m.u_rms, saturated_fraction=m.saturated_fraction)
+    return out
+
+
+def _rows_are_one_by_one_runs(case, run) -> None:
+    cols = run.result.columns
+    assert len(cols["stage"]) == case.spec.n * len(case.spec.designs)
+    for i, (stage, design) in enumerate(zip(cols["stage"], cols["design"])):
+        alone = _one_by_one(case, int(stage), design)
+        for f in FIGURES:  # bit for bit: the batch over stages is the stage's own run
+            assert np.array_equal(cols[f][i], alone[f], equal_nan=True), (stage, design, f)
+
+
+def test_rows_equal_one_by_one_runs():
+    """Every row of a table, computed in batches over stages (each row its own actuator,
+    hysteresis drift, b and noise; LADRC and PI-type rows; two chunks on two threads), is the
+    plain simulate() of that stage alone, bit for bit."""
+    spec = PopulationSpec(n=5, seed=11, duration=DURATION, designs=("ladrc", "pi", "inverse-pi"))
+    case = population_case(CASE, spec=spec)
+    run = run_population(case, chunk=3, engine=LocalEngine(threads=2))
+    assert run.computed == 2
+    _rows_are_one_by_one_runs(case, run)
+    models = {id(sample_stage(spec, i).model(case.model).actuator) for i in range(5)}
+    assert len({sample_stage(spec, i).model(case.model).actuator.wn for i in range(5)}) == 5
+    assert len(models) == 5  # every stage its own plant
+
+
+def _lti_case(hysteresis=CASE.model.hysteresis) -> Case:
+    """A stage modelled as a damped second-order transfer function with the paper's Preisach
+    input hysteresis: a case whose model is a sim.models.LTIModel, built directly."""
+    a = CASE.model.actuator
+    model = LTIModel.from_tf([a.b], [1.0, 2 * 0.2 * a.wn, a.wn**2], hysteresis=hysteresis,
+                             u_min=-a.u_max, u_max=a.u_max)
+    return Case(design=CASE.design, scenario=CASE.scenario, model=model, name="lti stage")
+
+
+def test_population_of_an_lti_case():
+    """Any model kind: b and the hysteresis drift vary an LTI model; the resonance and the
+    harmonic, which it does not have, are refused by name."""
+    case = _lti_case()
+    assert set(inapplicable_parameters(case.model)) == {"wn_scale", "harmonic_scale",
+                                                        "harmonic_damping_scale"}
+    spec = PopulationSpec(n=4, seed=2, duration=DURATION, designs=("ladrc",),
+                          parameters=default_parameters(case.model))
+    assert set(spec.varied()) == {"hysteresis_scale", "hysteresis_shift", "b_scale"}
+    pc = population_case(case, spec=spec)
+    _rows_are_one_by_one_runs(pc, run_population(pc, chunk=2))
+    for name in ("wn_scale", "harmonic_scale", "harmonic_damping_scale"):
+        varied = spec.replace(parameters={**spec.parameters,
+                                          name: Distribution.uniform(0.9, 1.1)})
+        with pytest.raises(ValueError, match=rf"{name} varies but the model \(LTIModel\) has no"):
+            population_case(case, spec=varied, build_controllers=False)
+    with pytest.raises(ValueError, match="hysteresis_scale varies but the plant has no hysteresis"):
+        population_case(_lti_case(None), spec=spec, build_controllers=False)
+    # the fingerprint follows the model: another hysteresis is another population
+    other = _lti_case(CASE.model.hysteresis.__class__.uniform(n=20))
+    assert population_case(other, spec=spec, build_controllers=False).fingerprint \
+        != pc.fingerprint
+
+
+def test_config_refuses_a_parameter_the_model_does_not_have():
+    with pytest.raises(ConfigError, match="population.harmonic_scale does not apply: the "
+                                          "actuator has no elastic harmonic"):
+        parse_config({"plant": {"elastic_harmonic": False},
+                      "population": {"harmonic_scale": {"dist": "uniform", "low": 0.9,
+                                                        "high": 1.1}}})
+    # fixed at the nominal value is no variation: accepted
+    cfg = parse_config({"plant": {"elastic_harmonic": False},
+                        "population": {"harmonic_scale": 1.0}})
+    assert "harmonic_scale" not in cfg.case.population.varied()
 
 
 def test_chunk_size_does_not_change_the_table(shared_case):
@@ -247,7 +307,7 @@ def test_resume_after_a_lost_part(tmp_path, shared_case):
     out = tmp_path / "run"
     first = run_population(shared_case, out=out, chunk=2)
     assert first.computed == 3
-    parts = sorted((out / "parts").glob("part-*.parquet"))
+    parts = sorted((out / "parts").glob("*/part-*.parquet"))
     assert len(parts) == 3
     parts[1].unlink()
     again = run_population(shared_case, out=out, chunk=2, resume=True)
@@ -267,7 +327,7 @@ def test_interrupt_keeps_finished_chunks_and_resume_completes(tmp_path, shared_c
 
     with pytest.raises(KeyboardInterrupt):
         run_population(shared_case, out=out, chunk=1, on_chunk=stop_after_two)
-    assert len(list((out / "parts").glob("part-*.parquet"))) == 2
+    assert len(list((out / "parts").glob("*/part-*.parquet"))) == 2
     # the rest, in chunks of another size
     again = run_population(shared_case, out=out, chunk=3, resume=True)
     assert (again.reused, again.computed) == (2, 2)
@@ -316,7 +376,7 @@ def test_output_folder_rules(tmp_path, shared_case):
     again = run_population(shared_case, out=out, chunk=3, force=True)  # started over, whole
     assert again.computed == 2 and not (out / "summary.json").exists()
     _equal_tables(again.result.columns, first.result.columns)
-    assert len(list((out / "parts").glob("part-*.parquet"))) == 2
+    assert len(list((out / "parts").glob("*/part-*.parquet"))) == 2
     with pytest.raises(ValueError, match="output of 'adrc-design population'"):
         with atomic_dir(out, verb="simulate"):
             pass
@@ -324,7 +384,7 @@ def test_output_folder_rules(tmp_path, shared_case):
 
 def test_a_run_that_fails_before_its_first_part_leaves_nothing(tmp_path, shared_case):
     class Unreachable(LocalEngine):
-        def run(self, case, chunks, done):
+        def run(self, case, chunks, done, failed):
             raise ValueError("--dask tcp://127.0.0.1:1: no scheduler answered")
 
     with pytest.raises(ValueError, match="no scheduler"):
@@ -389,9 +449,15 @@ def _cli_error(capsys, argv, match):
 @pytest.mark.parametrize("argv, match", [
     (["--n", "0"], "--n must be an integer in [1,"),
     (["--n", "-5"], "--n must be an integer in [1,"),
-    (["--chunk", "0"], "--chunk must be an integer >= 1"),
-    (["--dask", "cluster"], "--dask must be 'local', 'local:W' or 'tcp://host:port'"),
-    (["--dask", "local:0"], "--dask local:W needs a worker count W >= 1"),
+    (["--chunk", "0"], "--chunk must be an integer in [1, 1000000]"),
+    (["--chunk", str(10**7)], "--chunk must be an integer in [1, 1000000]"),
+    (["--dask", "cluster"], "--dask must be 'local', 'local:W', 'local:WxT' or 'tcp://host:port'"),
+    (["--dask", "local:0"], "--dask local:W or local:WxT needs worker processes W >= 1"),
+    (["--dask", "local:2x0"], "--dask local:W or local:WxT needs worker processes W >= 1"),
+    (["--dask", "local:100x100"], "at most 4096 worker threads"),
+    (["--dask-timeout", "1e9"], "--dask-timeout must be in (0, 600] s"),
+    (["--dask-timeout", "nan"], "--dask-timeout must be in (0, 600] s"),
+    (["--n", "4", "--duration", "1e3"], "--duration 1000.0 s gives 100,000,000,000 samples"),
     (["--dask", "tcp://127.0.0.1:70000"], "port must be in 1-65535"),
     (["--resume"], "--resume needs --out"),
     (["--duration", "-1e-6"], "--duration must be finite and > 0"),

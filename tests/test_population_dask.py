@@ -62,7 +62,7 @@ def test_running_scheduler_on_loopback(tmp_path, capsys):
 
         with pytest.raises(KeyboardInterrupt):
             run_population(case, engine=engine, out=tmp_path / "run", chunk=1, on_chunk=stop)
-        kept = len(list((tmp_path / "run" / "parts").glob("part-*.parquet")))
+        kept = len(list((tmp_path / "run" / "parts").glob("*/part-*.parquet")))
         again = run_population(case, out=tmp_path / "run", chunk=2, resume=True)
     finally:
         cluster.close()

@@ -1,17 +1,21 @@
 """``adrc-design population``: every design on a population of differing stages, with the yield.
 
 Draws ``n`` stages from the ``[population]`` distributions (hysteresis density and shift, ``b``,
-resonance, elastic harmonic, noise seed), simulates every design of the comparison on each
-(controllers keep their tuning and model), and prints per design and figure the p50, p95, p99
-and maximum over the stages (a diverged stage counts as infinite) and the yield against
-``[population.spec]``. With ``--out DIR`` the per-trajectory table is written as Parquet parts
-``DIR/parts/part-<start>-<stop>.parquet`` (one per chunk, atomically), with ``manifest.json``
-and ``summary.json``; ``--resume`` completes an interrupted run. ``--dask local:W`` runs the
-chunks on a local cluster of W worker processes, ``--dask tcp://host:port`` on a running
-scheduler; the results are the same whatever the engine, the workers or ``--chunk``.
+for a piezo plant the resonance and the elastic harmonic; a noise seed), simulates every design
+of the comparison on each (controllers keep their tuning and model), and prints per design and
+figure the p50, p95, p99 and maximum over the stages (a diverged stage counts as infinite) and
+the yield against ``[population.spec]``. In process the chunks run on every core. With
+``--out DIR`` the per-trajectory table is written as Parquet parts
+``DIR/parts/<shard>/part-<start>-<stop>.parquet`` (one per chunk, atomically, listed in
+``DIR/index.csv``), with ``manifest.json`` and ``summary.json``; ``--resume`` completes an
+interrupted run, or extends it to a larger ``--n``. ``--dask local:W`` (or ``local:WxT``) runs
+the chunks on a local cluster of W worker processes (of T threads), ``--dask tcp://host:port``
+on a running scheduler; the results are the same whatever the engine, the workers or
+``--chunk``.
 
-Exit status: 0 on success (diverged stages are part of the result); 2 for invalid input,
-including an unusable ``--out``, an unreachable scheduler and a population whose table does not
+Exit status: 0 on success (diverged stages are part of the result); 1 when chunks failed twice
+(the others are reported and kept, ``--resume`` computes the failed ones again); 2 for invalid
+input, including an unusable ``--out``, an unreachable scheduler and a population that does not
 fit in memory; 130 after Ctrl-C (every finished chunk is kept in ``--out``).
 """
 
@@ -38,20 +42,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=None, metavar="SECONDS",
                         help="simulated time per trajectory (default: the paper's 500e-6)")
     parser.add_argument("--dask", metavar="ADDRESS", default=None,
-                        help="'local[:W]': a local cluster of W worker processes (default one "
-                             "per core); 'tcp://host:port': a running scheduler; default: in "
-                             "this process")
+                        help="'local[:W[xT]]': a local cluster of W worker processes of T "
+                             "threads (default one single-threaded process per core); "
+                             "'tcp://host:port': a running scheduler; default: in this process, "
+                             "on every core")
     parser.add_argument("--dask-timeout", type=float, default=10.0, metavar="SECONDS",
-                        help="wait this long for the scheduler (default 10)")
+                        help="wait this long for the scheduler, at most 600 (default 10)")
     parser.add_argument("--chunk", type=int, default=None, metavar="K",
-                        help="stages per chunk (overrides [population] chunk; default 16)")
+                        help="stages per chunk (overrides [population] chunk; default: about "
+                             "0.5 s of simulation each)")
     parser.add_argument("--out", metavar="DIR", default=None,
                         help="write the Parquet table, manifest.json and summary.json into DIR "
                              "(a folder holding a population run needs --resume, or --force to "
                              "start over)")
     parser.add_argument("--resume", action="store_true",
-                        help="complete the interrupted run in --out DIR (finished chunks are "
-                             "not recomputed)")
+                        help="complete the interrupted run in --out DIR, or extend it to a "
+                             "larger --n (finished chunks are not recomputed)")
     from adrc_design.outputs import FORCE_HELP
 
     parser.add_argument("--force", action="store_true", help=FORCE_HELP)
@@ -74,10 +80,16 @@ def _num(v) -> str:
 
 def _text(summary: dict) -> str:
     spec = summary["spec"]
+    run = summary["run"]
     lines = [(f"population: {spec['n']} stages, seed {spec['seed']}, designs "
-             f"{', '.join(spec['designs'])}; {summary['run']['engine']}, "
-             f"{summary['run']['seconds']:.1f} s ({summary['run']['computed']} chunk(s) computed, "
-             f"{summary['run']['reused']} reused)")]
+             f"{', '.join(spec['designs'])}; {run['engine']}, "
+             f"{run['seconds']:.1f} s ({run['computed']} chunk(s) of <= {run['chunk']} computed, "
+             f"{run['reused']} reused)")]
+    if run["failed"]:
+        missing = sum(b - a for a, b, _ in run["failed"])
+        lines.append(f"INCOMPLETE: {len(run['failed'])} chunk(s) failed twice, {missing} stage(s) "
+                     f"missing from the statistics (first: stages {run['failed'][0][0]}-"
+                     f"{run['failed'][0][1] - 1}: {run['failed'][0][2]})")
     varied = [f"{k} {v['dist']}" for k, v in spec["parameters"].items() if v["dist"] != "fixed"]
     lines.append("varied: " + (", ".join(varied) if varied else "nothing (every stage nominal)"))
     limits = ", ".join(f"{k} <= {v:g}" for k, v in spec["limits"].items()) or "none (not diverged)"
@@ -96,7 +108,8 @@ def _text(summary: dict) -> str:
                    "[scenario] error_scale); vs ideal: the compensation error against "
                    "wc^n/(s+wc)^n r; a diverged stage counts as inf.")]
     if summary.get("out"):
-        lines.append(f"table: {summary['out']}/parts/*.parquet; summary: {summary['out']}/summary.json")
+        lines.append(f"table: {summary['out']}/parts/*/*.parquet (index: index.csv); "
+                     f"summary: {summary['out']}/summary.json")
     return "\n".join(lines)
 
 
@@ -112,7 +125,12 @@ def run(args) -> int:
         population_case,
         run_population,
     )
-    from adrc_design.studies.population.engine import check_memory, check_output
+    from adrc_design.studies.population.engine import (
+        MAX_TIMEOUT,
+        check_memory,
+        check_output,
+        run_size,
+    )
     from adrc_design.studies.population.spec import MAX_N
     from analysis import json_safe
 
@@ -120,12 +138,13 @@ def run(args) -> int:
         raise ValueError(f"--n must be an integer in [1, {MAX_N}], got {args.n}")
     if args.seed is not None and args.seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
-    if args.chunk is not None and args.chunk < 1:
-        raise ValueError(f"--chunk must be an integer >= 1, got {args.chunk}")
+    if args.chunk is not None and not 1 <= args.chunk <= 10**6:
+        raise ValueError(f"--chunk must be an integer in [1, 1000000], got {args.chunk}")
     if args.duration is not None and not (args.duration > 0 and args.duration < float("inf")):
         raise ValueError(f"--duration must be finite and > 0 (s), got {args.duration}")
-    if not (args.dask_timeout > 0 and args.dask_timeout < float("inf")):
-        raise ValueError(f"--dask-timeout must be finite and > 0 (s), got {args.dask_timeout}")
+    if not (0 < args.dask_timeout <= MAX_TIMEOUT):
+        raise ValueError(f"--dask-timeout must be in (0, {MAX_TIMEOUT:g}] s, got "
+                         f"{args.dask_timeout}")
     if args.resume and args.out is None:
         raise ValueError("--resume needs --out DIR (the directory of the run to complete)")
     if args.force and args.out is None:
@@ -134,16 +153,21 @@ def run(args) -> int:
 
     cfg = default_config() if args.config is None else load_config(args.config)
     pc = cfg.table("population")
-    changes = {k: v for k, v in (("n", args.n), ("seed", args.seed),
+    n = args.n
+    if n is None and args.resume:  # complete the run as it was started
+        n = run_size(args.out)
+    changes = {k: v for k, v in (("n", n), ("seed", args.seed),
                                  ("duration", args.duration)) if v is not None}
     spec = cfg.case.population.replace(**changes)
     chunk = pc.chunk if args.chunk is None else args.chunk
     # every check before any work: inputs, memory bound, output directory, scheduler
     probe = population_case(cfg.case, spec=spec, tuned=pc.tuned, build_controllers=False)
-    check_memory(probe.spec, probe.scenario.n_steps)
+    check_memory(probe.spec, probe.scenario.n_steps, threads=engine.local_threads,
+                 duration_option="--duration" if args.duration is not None
+                 else "the scenario's duration")
     if args.out is not None:
         check_output(args.out, resume=args.resume, fingerprint=probe.fingerprint,
-                     force=args.force)
+                     force=args.force, n=spec.n)
     engine.check()
 
     def say(msg: str) -> None:
@@ -151,13 +175,14 @@ def run(args) -> int:
             print(f"population: {msg}", file=sys.stderr, flush=True)
 
     if any(d != "ladrc" and d != "tuned" for d in probe.spec.designs):
-        say("tuning the baselines on the piezo small-signal model")
+        say("building the baselines for the case's model")
     case = population_case(cfg.case, spec=spec, tuned=pc.tuned)
     res = run_population(case, engine=engine, out=args.out, resume=args.resume, chunk=chunk,
                          progress=say, force=args.force)
     summary = res.result.summary()
     summary["run"] = {"engine": res.engine, "seconds": res.seconds, "chunks": res.chunks,
-                      "computed": res.computed, "reused": res.reused, "chunk": chunk,
+                      "computed": res.computed, "reused": res.reused, "chunk": res.chunk,
+                      "failed": [list(f) for f in res.failed],
                       "fingerprint": case.fingerprint, "steps": case.scenario.n_steps}
     summary["out"] = None if args.out is None else str(args.out)
     summary = json_safe(summary)
@@ -170,4 +195,11 @@ def run(args) -> int:
         print(json.dumps(summary, allow_nan=False))
     else:
         print(_text(summary))
+    if res.failed:
+        a, b, msg = res.failed[0]
+        print(f"adrc-design population: error: {len(res.failed)} chunk(s) failed twice (first: "
+              f"stages {a}-{b - 1}: {msg}); "
+              + ("--resume computes them again" if args.out is not None
+                 else "run with --out DIR to keep the finished chunks"), file=sys.stderr)
+        return 1
     return 0

@@ -9,7 +9,8 @@
                                   # by default for a design of order other than 2
     noise_seed = "per-stage"      # or an integer >= 0: every stage the same noise
     duration = 500e-6             # s (default: [scenario] duration, the paper's 500 us)
-    chunk = 16                    # stages per chunk (a unit of work and of a Parquet part)
+    chunk = 100                   # stages per chunk (a unit of work and of a Parquet part;
+                                  # default: about 0.5 s of simulation each)
 
     [population.hysteresis_scale] # one table per parameter, or a number: a fixed value
     dist = "lognormal"            # "normal" (mean, std), "uniform" (low, high),
@@ -18,8 +19,8 @@
     low = 0.7                     # optional bounds of normal / lognormal: truncated by
     high = 1.4                    # resampling (draws outside are drawn again)
 
-    # the other parameters: hysteresis_shift, b_scale, wn_scale, harmonic_scale,
-    # harmonic_damping_scale (adrc_design.studies.population.spec.PARAMETERS)
+    # the other parameters: hysteresis_shift, b_scale, and for a piezo plant wn_scale,
+    # harmonic_scale, harmonic_damping_scale (adrc_design.studies.population.spec.PARAMETERS)
 
     [population.spec]             # the specification of the yield (upper limits)
     nominal_max_pct = 0.05        # keys: adrc_design.studies.population.spec.LIMIT_KEYS
@@ -29,12 +30,15 @@
     wc = 4.0e6                    # rad/s (default wo / 3)
     b0 = 1.78e10                  # default [design] b0
 
-Absent parameters take the defaults of :data:`adrc_design.studies.population.spec.DEFAULT_PARAMETERS`
-(the harmonic ones are fixed at 1 when ``[plant]`` has no elastic harmonic, the hysteresis ones
-at their nominal values when it has no hysteresis). The plant's time-domain model is
-``[plant]``'s (the piezo kind, or a measured plant's ``[plant.simulation]``), else the built-in
-case's. Bad values raise
-:class:`ConfigError` naming the key path, e.g. ``population.b_scale.std``.
+Absent parameters take the defaults of :func:`adrc_design.studies.population.spec.default_parameters`
+for the case's time-domain model: the spread of
+:data:`~adrc_design.studies.population.spec.DEFAULT_PARAMETERS` for the parameters that apply to
+it, the nominal value for the others (the resonance and harmonic ones apply to a piezo model
+only, the harmonic ones to one with an elastic harmonic, the hysteresis ones to a model with
+hysteresis). A given parameter that does not apply to the model is refused, naming its key path.
+The plant's time-domain model is ``[plant]``'s (the piezo kind, or a plant's
+``[plant.simulation]``), else the built-in case's. Bad values raise :class:`ConfigError` naming
+the key path, e.g. ``population.b_scale.std``.
 """
 
 from __future__ import annotations
@@ -46,7 +50,6 @@ from typing import Any
 from adrc_design.case import Case
 from adrc_design.errors import ConfigError
 from adrc_design.paper.baselines import baseline_rule
-from adrc_design.studies.population.engine import DEFAULT_CHUNK
 from adrc_design.studies.population.spec import (
     DEFAULT_DESIGNS,
     DEFAULT_N,
@@ -56,6 +59,8 @@ from adrc_design.studies.population.spec import (
     PARAMETERS,
     Distribution,
     PopulationSpec,
+    default_parameters,
+    inapplicable_parameters,
     population_case,
 )
 
@@ -65,8 +70,8 @@ from ._fields import check_keys, get_number
 __all__ = ["PopulationConfig", "parse_population"]
 
 _KEYS = ("n", "seed", "designs", "noise_seed", "duration", "chunk", "spec", "tuned", *PARAMETERS)
-_HARMONIC = ("harmonic_scale", "harmonic_damping_scale")
-_HYSTERESIS = {"hysteresis_scale": 1.0, "hysteresis_shift": 0.0}
+#: the largest chunk (stages; a unit of work held in memory while it runs)
+MAX_CHUNK = 10**6
 
 
 @dataclass(frozen=True)
@@ -77,14 +82,15 @@ class PopulationConfig:
     ----------
     spec : PopulationSpec
         The population.
-    chunk : int
-        Stages per chunk.
+    chunk : int or None
+        Stages per chunk (None: sized by work,
+        :func:`adrc_design.studies.population.engine.default_chunk`).
     tuned : LADRCDesign or None
         The ``"tuned"`` design.
     """
 
     spec: PopulationSpec
-    chunk: int = DEFAULT_CHUNK
+    chunk: int | None = None
     tuned: Any = None
 
     def to_dict(self) -> dict:
@@ -130,7 +136,9 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
     if n > MAX_N:
         raise ConfigError(f"{path}.n must be <= {MAX_N}, got {n}")
     seed = get_number(table, "seed", path, 0, integer=True, minimum=0)
-    chunk = get_number(table, "chunk", path, DEFAULT_CHUNK, integer=True, minimum=1)
+    chunk = get_number(table, "chunk", path, None, integer=True, minimum=1)
+    if chunk is not None and chunk > MAX_CHUNK:
+        raise ConfigError(f"{path}.chunk must be <= {MAX_CHUNK}, got {chunk}")
     # the baselines are built for the second-order actuator: a design of another order
     # compares its LADRC alone unless the table asks for more
     default_designs = list(DEFAULT_DESIGNS) if parsed["design"].order == 2 else ["ladrc"]
@@ -155,15 +163,15 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
     given = bool(table)
     design = case_design(parsed)
     model, _ = time_domain_model(parsed)
-    actuator, hysteresis = model.actuator, model.hysteresis
-    params = {}
+    skip = inapplicable_parameters(model)
+    params = default_parameters(model)  # nothing to vary where the model has nothing
     for name in PARAMETERS:
         if name in table:
             params[name] = _distribution(table[name], f"{path}.{name}")
-        elif name in _HARMONIC and not actuator.elastic_harmonic:
-            params[name] = Distribution.fixed(1.0)  # nothing to vary: the plant has no harmonic
-        elif name in _HYSTERESIS and hysteresis is None:
-            params[name] = Distribution.fixed(_HYSTERESIS[name])  # nor hysteresis
+            d, nominal = params[name], PARAMETERS[name].nominal
+            if name in skip and not (d.kind == "fixed" and d.loc == nominal):
+                raise ConfigError(f"{path}.{name} does not apply: {skip[name]} (leave it out or "
+                                  f"set {name} = {nominal:g})")
     spec_t = table.get("spec", {"nominal_max_pct": 0.05})
     check_keys(spec_t, tuple(LIMIT_KEYS), f"{path}.spec")
     limits = {k: get_number(spec_t, k, f"{path}.spec", positive=True) for k in spec_t}

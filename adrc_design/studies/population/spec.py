@@ -1,20 +1,27 @@
 """What a population is: parameter distributions, per-stage sampling and the simulated case.
 
 Parameters of a stage (:data:`PARAMETERS`; every one a factor on the nominal value except the
-loop shift, an offset):
+loop shift, an offset), and the models they apply to (:func:`inapplicable_parameters`):
 
 ``hysteresis_scale``
-    Preisach density scale (loop height), :class:`sim.closed_loop.PlantVariation`.
+    Hysteresis density scale (loop height: the Preisach density, or the Prandtl-Ishlinskii
+    play weights), :class:`sim.closed_loop.PlantVariation`; any model with hysteresis.
 ``hysteresis_shift``
-    Loop shift along the input (reference units), ``P_c[v] = P[v - c]``.
+    Loop shift along the input (reference units), ``P_c[v] = P[v - c]``; any model with
+    hysteresis.
 ``b_scale``
-    ``b / b_nominal`` (the controller keeps ``b0``).
+    ``b / b_nominal``, the plant's input gain (the controller keeps ``b0``); every model.
 ``wn_scale``
-    Primary resonance ``wn / wn_nominal``.
+    Primary resonance ``wn / wn_nominal``; the piezo model only.
 ``harmonic_scale``
-    Elastic harmonic frequencies: the anti-resonance and the resonance scaled together.
+    Elastic harmonic frequencies: the anti-resonance and the resonance scaled together; a
+    piezo model with an elastic harmonic only.
 ``harmonic_damping_scale``
-    Both damping ratios of the elastic harmonic scaled together (they must stay <= 1).
+    Both damping ratios of the elastic harmonic scaled together (they must stay <= 1); a
+    piezo model with an elastic harmonic only.
+
+A parameter that does not apply to the case's model is fixed at its nominal value (1, the
+shift 0): a distribution that varies it is refused, naming it.
 
 Distributions (:class:`Distribution`): ``fixed``, ``normal(mean, std)``, ``uniform(low,
 high)`` and ``lognormal(median, sigma)`` (``median * exp(sigma * N(0, 1))``), the normal and
@@ -50,7 +57,8 @@ import numpy as np
 from sim.actuator import PiezoParameters
 from sim.closed_loop import PlantVariation
 from sim.controllers import DiscreteLADRC
-from sim.models import PiezoModel
+from sim.hysteresis import PrandtlIshlinskii, PreisachModel
+from sim.models import LTIModel, PiezoModel
 from sim.scenario import Scenario
 
 from adrc_design.baselines import BASELINE_NAMES
@@ -77,6 +85,8 @@ __all__ = [
     "PopulationSpec",
     "StageParameters",
     "check_limits",
+    "default_parameters",
+    "inapplicable_parameters",
     "population_case",
     "sample_stage",
     "stage_seed_sequence",
@@ -474,12 +484,21 @@ class Parameter:
         ``+-`` :data:`MAX_SHIFT`.
     default : Distribution
         The default spread.
+    needs : {"any", "hysteresis", "piezo", "harmonic"}
+        What the model must have for the parameter to apply: nothing, a hysteresis, to be a
+        :class:`sim.models.PiezoModel`, a piezo actuator with an elastic harmonic.
     """
 
     name: str
     label: str
     positive: bool
     default: Distribution
+    needs: str = "any"
+
+    @property
+    def nominal(self) -> float:
+        """The value that leaves the model unchanged (1 for a factor, 0 for the shift)."""
+        return 1.0 if self.positive else 0.0
 
     def check(self, dist: Distribution) -> None:
         """Raise ValueError when ``dist`` can draw a value outside the parameter's domain.
@@ -513,21 +532,75 @@ class Parameter:
 #: the stage parameters, in the order they are drawn
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
     Parameter("hysteresis_scale", "hysteresis density scale", True,
-              Distribution.lognormal(1.0, 0.1, low=0.7, high=1.4)),
+              Distribution.lognormal(1.0, 0.1, low=0.7, high=1.4), "hysteresis"),
     Parameter("hysteresis_shift", "hysteresis shift (ref. units)", False,
-              Distribution.normal(0.0, 0.03, low=-0.1, high=0.1)),
+              Distribution.normal(0.0, 0.03, low=-0.1, high=0.1), "hysteresis"),
     Parameter("b_scale", "b / b_nominal", True,
               Distribution.lognormal(1.0, 0.1, low=0.7, high=1.3)),
     Parameter("wn_scale", "primary resonance / nominal", True,
-              Distribution.normal(1.0, 0.03, low=0.9, high=1.1)),
+              Distribution.normal(1.0, 0.03, low=0.9, high=1.1), "piezo"),
     Parameter("harmonic_scale", "harmonic frequencies / nominal", True,
-              Distribution.normal(1.0, 0.03, low=0.9, high=1.1)),
+              Distribution.normal(1.0, 0.03, low=0.9, high=1.1), "harmonic"),
     Parameter("harmonic_damping_scale", "harmonic damping / nominal", True,
-              Distribution.lognormal(1.0, 0.3, low=0.5, high=2.0)),
+              Distribution.lognormal(1.0, 0.3, low=0.5, high=2.0), "harmonic"),
 )}
 #: the default spread of every parameter (ours, see the module docstring)
 DEFAULT_PARAMETERS = {name: p.default for name, p in PARAMETERS.items()}
-_HARMONIC = ("harmonic_scale", "harmonic_damping_scale")
+
+
+def inapplicable_parameters(model) -> dict[str, str]:
+    """The parameters that do not apply to a time-domain model, each with the reason.
+
+    Parameters
+    ----------
+    model : sim.models.PiezoModel or sim.models.LTIModel
+        The case's model.
+
+    Returns
+    -------
+    dict of str to str
+        ``{name: why}`` (e.g. ``"the model (LTIModel) has no primary resonance"``); the
+        others apply.
+
+    Raises
+    ------
+    TypeError
+        ``model`` is not a :mod:`sim.models` model.
+    """
+    if not isinstance(model, (PiezoModel, LTIModel)):
+        raise TypeError("a population varies a sim.models model (PiezoModel or LTIModel), got "
+                        f"{type(model).__name__}")
+    kind = type(model).__name__
+    piezo = isinstance(model, PiezoModel)
+    out = {}
+    for name, p in PARAMETERS.items():
+        if p.needs == "hysteresis" and model.hysteresis is None:
+            out[name] = "the plant has no hysteresis"
+        elif p.needs == "piezo" and not piezo:
+            out[name] = f"the model ({kind}) has no primary resonance (a piezo model's)"
+        elif p.needs == "harmonic" and not piezo:
+            out[name] = f"the model ({kind}) has no elastic harmonic (a piezo model's)"
+        elif p.needs == "harmonic" and not model.actuator.elastic_harmonic:
+            out[name] = "the actuator has no elastic harmonic"
+    return out
+
+
+def default_parameters(model) -> dict[str, Distribution]:
+    """The default distributions for a model: :data:`DEFAULT_PARAMETERS` for the parameters
+    that apply to it, the nominal value fixed for the others.
+
+    Parameters
+    ----------
+    model : sim.models.PiezoModel or sim.models.LTIModel
+        The case's model.
+
+    Returns
+    -------
+    dict of str to Distribution
+    """
+    skip = inapplicable_parameters(model)
+    return {name: Distribution.fixed(p.nominal) if name in skip else p.default
+            for name, p in PARAMETERS.items()}
 
 
 def _check_int(name: str, value: Any, minimum: int, maximum: int | None = None) -> int:
@@ -691,17 +764,6 @@ class StageParameters:
         return PlantVariation(hysteresis_scale=self.hysteresis_scale,
                               hysteresis_shift=self.hysteresis_shift, b_scale=self.b_scale)
 
-    def actuator_key(self) -> tuple[float, float, float]:
-        """What the actuator depends on beyond :meth:`plant_variation` (stages with equal keys
-        share one :class:`sim.actuator.PiezoParameters`).
-
-        Returns
-        -------
-        tuple of float
-            ``(wn_scale, harmonic_scale, harmonic_damping_scale)``.
-        """
-        return (self.wn_scale, self.harmonic_scale, self.harmonic_damping_scale)
-
     def actuator(self, nominal: PiezoParameters) -> PiezoParameters:
         """The stage's actuator: ``nominal`` with the resonance and the harmonic scaled.
 
@@ -725,20 +787,24 @@ class StageParameters:
                 harmonic_pole_damping=nominal.harmonic_pole_damping * self.harmonic_damping_scale)
         return nominal.replace(**changes)
 
-    def model(self, nominal: PiezoModel) -> PiezoModel:
-        """The stage's time-domain model: ``nominal`` on the stage's :meth:`actuator` (the
-        hysteresis drift and ``b`` act through :meth:`plant_variation`).
+    def model(self, nominal):
+        """The stage's time-domain model (the hysteresis drift and ``b`` act through
+        :meth:`plant_variation`).
 
         Parameters
         ----------
-        nominal : sim.models.PiezoModel
+        nominal : sim.models.PiezoModel or sim.models.LTIModel
             The case's model.
 
         Returns
         -------
-        PiezoModel
+        PiezoModel or LTIModel
+            A piezo model on the stage's :meth:`actuator`; an LTI model is ``nominal`` itself
+            (nothing of it varies beyond :meth:`plant_variation`).
         """
-        return nominal.replace(actuator=self.actuator(nominal.actuator))
+        if isinstance(nominal, PiezoModel):
+            return nominal.replace(actuator=self.actuator(nominal.actuator))
+        return nominal
 
     def to_dict(self) -> dict:
         """Plain dict of the fields.
@@ -813,9 +879,9 @@ class PopulationCase:
         The case's discrete LADRC design (row ``"ladrc"``; the baselines are built for it).
     tuned : LADRCDesign or None
         The tuned design (row ``"tuned"``).
-    model : sim.models.PiezoModel
-        The nominal time-domain model (the stages scale its actuator and drift its hysteresis;
-        the inverse feedforward keeps it); its hysteresis None for a plant without.
+    model : sim.models.PiezoModel or sim.models.LTIModel
+        The nominal time-domain model (the stages vary it, :meth:`StageParameters.model` and
+        :meth:`StageParameters.plant_variation`; the inverse feedforward keeps it).
     scenario : sim.scenario.Scenario
         The scenario, with the population's duration.
     controllers : dict
@@ -826,14 +892,15 @@ class PopulationCase:
     order : int
         LADRC order (of the ideal loop).
     fingerprint : str
-        Hash of what the trajectories depend on (spec without limits, designs, plant,
-        scenario): a resumed run must match it.
+        Hash of what the trajectories depend on (spec without ``n`` and limits, designs,
+        model, scenario): a resumed run must match it (stage ``i`` does not depend on ``n``,
+        so a resumed run may extend ``n``).
     """
 
     spec: PopulationSpec
     design: Any
     tuned: Any
-    model: PiezoModel = field(repr=False)
+    model: Any = field(repr=False)
     scenario: Scenario
     controllers: dict = field(repr=False)
     ideal_wc: dict
@@ -842,7 +909,10 @@ class PopulationCase:
 
     @property
     def actuator(self) -> PiezoParameters:
-        """The nominal actuator (the model's)."""
+        """The nominal actuator of a piezo model (AttributeError for another kind)."""
+        if not isinstance(self.model, PiezoModel):
+            raise AttributeError(f"the case's model ({type(self.model).__name__}) has no "
+                                 "piezo actuator")
         return self.model.actuator
 
     @property
@@ -851,17 +921,45 @@ class PopulationCase:
         return self.model.hysteresis
 
 
-def _fingerprint(spec, design, tuned, actuator, hysteresis, scenario) -> str:
+def _digest(h, value) -> None:
+    """Feed what a model's trajectories depend on into the hash ``h`` (arrays by their bytes)."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        h.update(repr(value).encode())
+    elif isinstance(value, np.ndarray):
+        h.update(str(value.dtype).encode() + repr(value.shape).encode())
+        h.update(np.ascontiguousarray(value).tobytes())
+    elif isinstance(value, PreisachModel):
+        ka = value.kernel_arrays()
+        _digest(h, np.asarray(ka.thresholds))
+        _digest(h, np.asarray(ka.everett))
+    elif isinstance(value, PrandtlIshlinskii):
+        for a in (value.radii, value.weights, value.a0):
+            _digest(h, np.asarray(a, dtype=float))
+    elif isinstance(value, tuple):
+        for v in value:
+            _digest(h, v)
+    elif isinstance(value, PiezoParameters):
+        h.update(repr(value).encode())
+    elif hasattr(value, "__dataclass_fields__"):
+        h.update(type(value).__name__.encode())
+        for name in value.__dataclass_fields__:
+            _digest(h, getattr(value, name))
+    else:  # a hysteresis state and the like: its arrays
+        for name in sorted(vars(value)):
+            v = getattr(value, name)
+            if isinstance(v, np.ndarray):
+                _digest(h, v)
+
+
+def _fingerprint(spec, design, tuned, model, scenario) -> str:
     d = spec.to_dict()
     d.pop("limits")  # the specification changes the yield, not the trajectories
+    d.pop("n")  # stage i is a function of (seed, i): a resumed run may extend n
     h = hashlib.sha256()
-    if hysteresis is not None:
-        ka = hysteresis.kernel_arrays()
-        h.update(np.ascontiguousarray(ka.thresholds).tobytes())
-        h.update(np.ascontiguousarray(ka.everett).tobytes())
+    _digest(h, model)
     doc = {"spec": d, "design": design.to_dict(),
            "tuned": None if tuned is None else tuned.to_dict(),
-           "actuator": repr(actuator), "hysteresis": h.hexdigest(), "scenario": repr(scenario)}
+           "model": h.hexdigest(), "scenario": repr(scenario)}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
@@ -874,14 +972,16 @@ def population_case(case: Case, *, spec: PopulationSpec | None = None,
     ----------
     case : adrc_design.case.Case
         Its discrete design (row ``"ladrc"``; the baselines are built for it by the case's
-        rule), time-domain model (the stages vary it) and scenario.
+        rule), time-domain model (the stages vary it: any :mod:`sim.models` model) and
+        scenario.
     spec : PopulationSpec, optional
         The population (default the case's, ``case.population``).
     tuned : LADRCDesign, optional
         A tuned design (needed when ``spec.designs`` has ``"tuned"``); same ``h`` and order.
     build_controllers : bool
-        Build the controllers (tuning the baselines takes about a second); ``False`` only
-        checks the inputs and computes the fingerprint.
+        Build the controllers (tuning the baselines takes about a second, once per case:
+        :meth:`adrc_design.case.Case.build_baselines` caches them); ``False`` only checks the
+        inputs and computes the fingerprint.
 
     Returns
     -------
@@ -893,8 +993,10 @@ def population_case(case: Case, *, spec: PopulationSpec | None = None,
         No population spec, a case without a time-domain model, a tuned design missing or of
         another ``h``/order, baselines for a design of order other than 2 or for a case
         without a baseline rule, a duration that is not a whole number of samples, a
-        hysteresis spread on a model without hysteresis, a harmonic spread on an actuator
-        without harmonic, or a damping spread that can push a damping ratio above 1.
+        parameter varied that does not apply to the model (:func:`inapplicable_parameters`:
+        hysteresis spread without hysteresis, resonance or harmonic spread on a model that is
+        not a piezo or has no harmonic), or a damping spread that can push a damping ratio
+        above 1.
     """
     if not isinstance(case, Case):
         raise TypeError(f"case must be an adrc_design.case.Case, got {type(case).__name__}")
@@ -905,10 +1007,7 @@ def population_case(case: Case, *, spec: PopulationSpec | None = None,
         raise TypeError("spec must be a PopulationSpec")
     design, scenario = case.design, case.scenario
     model = case.require_model()
-    if not isinstance(model, PiezoModel):
-        raise TypeError("a population varies a PiezoModel (the case's time-domain model), got "
-                        f"{type(model).__name__}")
-    actuator, hysteresis = model.actuator, model.hysteresis
+    skip = inapplicable_parameters(model)
     if "tuned" in spec.designs and tuned is None:
         raise ValueError("designs has 'tuned' but no tuned design was given")
     if tuned is not None:
@@ -924,31 +1023,24 @@ def population_case(case: Case, *, spec: PopulationSpec | None = None,
     if baseline_rows and case.baselines is None:
         raise ValueError(f"the case {case.name!r} has no baselines for the rows "
                          f"{', '.join(baseline_rows)}")
-    if hysteresis is None:
-        for name, nominal in (("hysteresis_scale", 1.0), ("hysteresis_shift", 0.0)):
-            d = spec.parameters[name]
-            if not (d.kind == "fixed" and d.loc == nominal):
-                raise ValueError(f"{name} varies but the plant has no hysteresis: set "
-                                 f"{name} = {nominal:g}")
+    for name, why in skip.items():
+        d, nominal = spec.parameters[name], PARAMETERS[name].nominal
+        if not (d.kind == "fixed" and d.loc == nominal):
+            raise ValueError(f"{name} varies but {why}: set {name} = {nominal:g}")
     if spec.duration is not None:
         try:
             scenario = scenario.replace(duration=spec.duration)
         except ValueError:
             raise ValueError(f"duration must be a whole number (>= 2) of samples h = "
                              f"{scenario.h:g} s, got {spec.duration!r}") from None
-    if actuator.elastic_harmonic:
+    if "harmonic_damping_scale" not in skip:
+        actuator = model.actuator
         hi = spec.parameters["harmonic_damping_scale"].support()[1]
         zmax = max(actuator.harmonic_zero_damping, actuator.harmonic_pole_damping)
         if hi * zmax > 1:
             raise ValueError(f"harmonic_damping_scale can reach {hi:g}, which pushes the "
                              f"damping ratio {zmax:g} above 1: bound it by high <= {1 / zmax:g}")
-    else:
-        for name in _HARMONIC:
-            d = spec.parameters[name]
-            if not (d.kind == "fixed" and d.loc == 1.0):
-                raise ValueError(f"{name} varies but the actuator has no elastic harmonic: "
-                                 f"set {name} = 1")
-    fp = _fingerprint(spec, design, tuned, actuator, hysteresis, scenario)
+    fp = _fingerprint(spec, design, tuned, model, scenario)
     ctrls, wcs = {}, {}
     if build_controllers:
         bl = case.build_baselines() if baseline_rows else None

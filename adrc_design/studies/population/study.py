@@ -382,11 +382,18 @@ def _empty_columns() -> dict:
 
 
 def concat_columns(parts: list[Mapping], spec: PopulationSpec) -> dict:
-    """Concatenate column dicts and sort the rows by stage, then design order (internal)."""
+    """Concatenate column dicts and sort the rows by stage, then design order (internal).
+
+    Column by column, so that the peak holds the parts and the result, not a third copy."""
     if not parts:
         return _empty_columns()
-    cols = {name: np.concatenate([np.asarray(p[name]) for p in parts]) for name, _ in COLUMNS}
     rank = {d: i for i, d in enumerate(spec.designs)}
-    drank = np.array([rank[d] for d in cols["design"]], dtype=np.int64)
-    order = np.lexsort((drank, cols["stage"]))
-    return {k: v[order] for k, v in cols.items()}
+    design = np.concatenate([np.asarray(p["design"]) for p in parts])
+    drank = np.full(design.size, len(rank), dtype=np.int64)
+    for d, i in rank.items():
+        drank[design == d] = i
+    del design
+    order = np.lexsort((drank, np.concatenate([np.asarray(p["stage"]) for p in parts])))
+    del drank
+    return {name: np.concatenate([np.asarray(p[name]) for p in parts])[order]
+            for name, _ in COLUMNS}

@@ -317,6 +317,78 @@ def test_resume_after_a_lost_part(tmp_path, shared_case):
     assert sorted(ranges) == [(0, 2), (2, 4), (4, 6)]
 
 
+def test_resume_reads_the_index_not_the_parts(tmp_path, shared_case, monkeypatch):
+    """Resuming lists the finished parts from index.csv: a part there is not opened before the
+    computation; one the index misses (a crash between its rename and its index line) is
+    checked by its Parquet metadata and indexed."""
+    import pyarrow.parquet as pq
+
+    from adrc_design.studies.population import engine as E
+
+    out = tmp_path / "run"
+    run_population(shared_case, out=out, chunk=2)
+    index = (out / "index.csv").read_text().splitlines()
+    assert sorted(index) == ["0,2,4", "2,4,4", "4,6,4"]
+    assert {p.parent.name for p in (out / "parts").glob("*/part-*.parquet")} == {"00000000"}
+    (out / "index.csv").write_text("\n".join(index[:2]) + "\n4,6")  # last line cut short
+    seen = []
+    real = pq.read_metadata
+    monkeypatch.setattr(pq, "read_metadata", lambda p, *a, **k: seen.append(p) or real(p, *a, **k))
+    finished = E._finished(out, shared_case.spec, E._Parts(out))
+    assert sorted(finished) == [(0, 2), (2, 4), (4, 6)]
+    assert [p.name for p in seen] == [E._part_name(4, 6)]  # only the unindexed part
+    assert "4,6,4" in (out / "index.csv").read_text().splitlines()
+    again = run_population(shared_case, out=out, chunk=2, resume=True)
+    assert (again.reused, again.computed) == (3, 0)
+    _equal_tables(again.result.columns, run_population(shared_case, chunk=6).result.columns)
+
+
+def test_resume_extends_the_population(tmp_path, shared_case):
+    """Stage i depends on (seed, i) only: a run of 4 stages is the start of a run of 6, so
+    --resume with a larger n computes only the new stages."""
+    small = population_case(CASE, spec=shared_case.spec.replace(n=4))
+    out = tmp_path / "run"
+    run_population(small, out=out, chunk=2)
+    grown = run_population(shared_case, out=out, chunk=2, resume=True)
+    assert (grown.reused, grown.computed) == (2, 1)
+    _equal_tables(grown.result.columns, run_population(shared_case, chunk=6).result.columns)
+    assert json.loads((out / "manifest.json").read_text())["spec"]["n"] == 6
+    with pytest.raises(ValueError, match="--n 4 is smaller than the 6 stages of the run"):
+        run_population(small, out=out, resume=True)
+
+
+def test_a_failed_chunk_is_retried_once_then_reported(tmp_path, shared_case, monkeypatch):
+    from adrc_design.studies.population import engine as E
+
+    whole = run_population(shared_case, chunk=6).result.columns
+    real = E.simulate_stages
+    calls = []
+
+    def flaky(case, start, stop, **kw):
+        calls.append(start)
+        if start == 2 and (always or calls.count(2) == 1):
+            raise RuntimeError("worker lost\nsecond line")
+        return real(case, start, stop, **kw)
+
+    monkeypatch.setattr(E, "simulate_stages", flaky)
+    always = False  # fails once: the retry completes the table
+    for engine in (LocalEngine(threads=1), LocalEngine(threads=2)):
+        calls.clear()
+        run = run_population(shared_case, chunk=2, engine=engine)
+        assert run.failed == () and calls.count(2) == 2
+        _equal_tables(run.result.columns, whole)
+    always = True  # fails twice: reported, the others kept, the run not ended
+    calls.clear()
+    out = tmp_path / "run"
+    run = run_population(shared_case, chunk=2, out=out, engine=LocalEngine(threads=2))
+    assert run.failed == ((2, 4, "RuntimeError: worker lost"),) and calls.count(2) == 2
+    assert sorted(set(run.result.columns["stage"])) == [0, 1, 4, 5]
+    monkeypatch.setattr(E, "simulate_stages", real)
+    again = run_population(shared_case, chunk=2, out=out, resume=True)
+    assert (again.reused, again.computed) == (2, 1)
+    _equal_tables(again.result.columns, whole)
+
+
 def test_interrupt_keeps_finished_chunks_and_resume_completes(tmp_path, shared_case):
     whole = run_population(shared_case, chunk=6).result.columns
     out = tmp_path / "run"
@@ -396,6 +468,42 @@ def test_memory_bound_is_checked_first(shared_case):
     need = memory_estimate(shared_case.spec.n, 2, shared_case.scenario.n_steps)
     with pytest.raises(ValueError, match="GiB available"):
         run_population(shared_case, memory_limit=need - 1)
+
+
+def test_memory_estimate_is_measured(shared_case):
+    """The estimate's two constants, measured again with tracemalloc: the traces one
+    simulate_batch call and its figures hold per sample and row, and the bytes a table row
+    takes at the peak of collecting a run (the chunks' tables, their concatenation, the
+    statistics). Each bounds the measurement without exceeding it by more than half."""
+    import tracemalloc
+
+    from adrc_design.studies.population import engine as E
+    from adrc_design.studies.population.study import concat_columns
+
+    spec = shared_case.spec.replace(n=200, designs=("ladrc", "pi", "inverse-pi"))
+    case = population_case(CASE, spec=spec)
+    E.simulate_stages(case, 0, 1)  # compiled, caches filled
+    T = case.scenario.n_steps
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        tracemalloc.reset_peak()
+        chunk = E.simulate_stages(case, 0, 20)  # the largest call: 40 PI-type rows
+        per_sample = (tracemalloc.get_traced_memory()[1] - base) / (40 * T)
+        base = tracemalloc.get_traced_memory()[0]
+        tracemalloc.reset_peak()
+        parts = []
+        for i in range(10):
+            parts.append({k: v.copy() for k, v in chunk.items()})
+            parts[-1]["stage"] = parts[-1]["stage"] + 20 * i
+        res = PopulationResult(spec=spec, columns=concat_columns(parts, spec))
+        del parts
+        res.summary()
+        per_row = (tracemalloc.get_traced_memory()[1] - base) / len(res)
+    finally:
+        tracemalloc.stop()
+    assert per_sample <= E.TRACE_BYTES_PER_SAMPLE <= 1.5 * per_sample, per_sample
+    assert per_row <= E.ROW_BYTES <= 1.5 * per_row, per_row
 
 
 @pytest.mark.parametrize("address, expected", [
@@ -529,6 +637,37 @@ def test_cli_runs_and_writes_the_table(capsys, tmp_path):
     rc = main(["population", "--config", str(f), "--out", str(out), "--resume", "--json", "--quiet"])
     again = json.loads(capsys.readouterr().out)
     assert rc == 0 and again["run"]["computed"] == 0 and again["statistics"] == doc["statistics"]
+    # extended to 5 stages, then resumed without --n: the run's own n (5), not the table's (3)
+    rc = main(["population", "--config", str(f), "--out", str(out), "--resume", "--n", "5",
+               "--json", "--quiet"])
+    grown = json.loads(capsys.readouterr().out)
+    assert rc == 0 and grown["run"]["reused"] == 2 and grown["yield"]["ladrc"]["stages"] == 5
+    rc = main(["population", "--config", str(f), "--out", str(out), "--resume", "--json", "--quiet"])
+    assert rc == 0 and json.loads(capsys.readouterr().out)["spec"]["n"] == 5
+    _cli_error(capsys, ["population", "--config", str(f), "--out", str(out), "--resume", "--n",
+                        "4"], "--n 4 is smaller than the 5 stages of the run")
+
+
+def test_cli_failed_chunks_exit_1_in_one_line(capsys, tmp_path, monkeypatch):
+    from adrc_design.studies.population import engine as E
+
+    real = E.simulate_stages
+
+    def broken(case, start, stop, **kw):
+        if start == 2:
+            raise MemoryError("no room")
+        return real(case, start, stop, **kw)
+
+    monkeypatch.setattr(E, "simulate_stages", broken)
+    f = tmp_path / "c.toml"
+    f.write_text('[population]\nn = 4\ndesigns = ["ladrc"]\nduration = 3e-5\nchunk = 2\n')
+    rc = main(["population", "--config", str(f), "--quiet"])
+    cap = capsys.readouterr()
+    assert rc == 1
+    assert cap.err.strip().splitlines() == [
+        "adrc-design population: error: 1 chunk(s) failed twice (first: stages 2-3: "
+        "MemoryError: no room); run with --out DIR to keep the finished chunks"]
+    assert "INCOMPLETE: 1 chunk(s) failed twice, 2 stage(s) missing" in cap.out
 
 
 def test_report_section_is_optional_and_builds(tmp_path):

@@ -70,3 +70,35 @@ def test_running_scheduler_on_loopback(tmp_path, capsys):
     _same(again.result.columns, run_population(case).result.columns)
     assert rc == 0 and remote["run"]["engine"] == f"dask scheduler {cluster.scheduler_address}"
     assert remote["statistics"] == local["statistics"] and remote["yield"] == local["yield"]
+
+
+def test_ctrl_c_on_a_local_cluster_is_one_line(tmp_path):
+    """Ctrl-C at the terminal reaches the whole process group: the workers leave it to the
+    command, which answers in one line with exit 130 (no worker tracebacks)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "adrc_design.cli", "population", "--dask", "local:2",
+           "--n", "4000", "--duration", "1e-4"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         start_new_session=True, text=True)
+    try:
+        seen = []
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:  # until the chunks run on the workers
+            line = p.stderr.readline()
+            seen.append(line)
+            if "dask local cluster" in line or not line:
+                break
+        time.sleep(2.0)
+        os.killpg(p.pid, signal.SIGINT)  # as the terminal does
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    after = [ln for ln in err.splitlines() if not ln.startswith("population: chunk")]
+    assert p.returncode == 130, (seen, err)
+    assert after == ["adrc-design population: interrupted"], err

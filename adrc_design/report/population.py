@@ -12,7 +12,12 @@ from __future__ import annotations
 
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
-from adrc_design.studies.population import PARAMETERS, population_case, run_population
+from adrc_design.studies.population import (
+    PARAMETERS,
+    inapplicable_parameters,
+    population_case,
+    run_population,
+)
 from adrc_design.studies.population.spec import LIMIT_KEYS
 
 __all__ = ["build"]
@@ -41,17 +46,30 @@ def build(ctx) -> Section:
     res = run.result
     stats, yields = res.statistics(), res.yield_()
     n = str(case.order).translate(str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹"))
+    skip = inapplicable_parameters(case.model)
+    shown = [k for k in PARAMETERS if k not in skip]  # what the case's model has
+    inverse = [d for d in res.designs if d.startswith("inverse-")]
+    keeps = (f" ({', '.join(inverse)}: the inverse feedforward keeps the nominal hysteresis "
+             "model and plant)") if inverse else ""
     body = [
         (f"<p>{spec.n} stages drawn with seed {spec.seed} (stage i from "
-        "numpy.random.SeedSequence(seed).spawn(n)[i]); every design keeps its tuning and model "
-        "(the inverse feedforward its nominal Preisach model, b and ω_n) and runs on every stage "
-        f"with the stage's noise; scenario {case.scenario.duration * 1e6:g} µs "
-        f"({case.scenario.n_steps} samples); {run.seconds:.1f} s in process. Errors in % of "
+        "numpy.random.SeedSequence(seed).spawn(n)[i]) on the case's "
+        f"{esc(type(case.model).__name__)}; every design keeps its tuning and model{keeps} and "
+        "runs on every stage with the stage's noise; scenario "
+        f"{case.scenario.duration * 1e6:g} µs ({case.scenario.n_steps} samples); "
+        f"{run.seconds:.1f} s {esc(run.engine)}. Errors in % of "
         f"{case.scenario.error_scale:g} against the ideal loop "
         f"ω_c{n}/(s+ω_c){n} r; a diverged stage counts as infinite.</p>"),
         table(["parameter", "distribution (truncated by resampling)"],
-              [[PARAMETERS[k].label, d.describe()] for k, d in spec.parameters.items()]),
+              [[PARAMETERS[k].label, d.describe()] for k, d in spec.parameters.items()
+               if k in shown]),
     ]
+    if run.failed:  # the statistics below lack these stages: say so first
+        missing = sum(b - a for a, b, _ in run.failed)
+        body.insert(0, f"<p><b>Incomplete:</b> {len(run.failed)} chunk(s) of stages failed "
+                       f"twice ({missing} of {spec.n} stages missing from every figure below; "
+                       f"first: stages {run.failed[0][0]}-{run.failed[0][1] - 1}, "
+                       f"{esc(run.failed[0][2])}).</p>")
     limits = "; ".join(f"{LIMIT_KEYS[k]} ≤ {v:g}"
                        for k, v in spec.limits.items()) or "none (the yield counts stages that "\
         "did not diverge)"
@@ -72,10 +90,10 @@ def build(ctx) -> Section:
     wrows = []
     for d in res.designs:
         for w in res.worst(d, "nominal_vs_ideal_pct", 3):
-            wrows.append([d, str(w["stage"])] + [fmt(w[p], 4) for p in PARAMETERS]
+            wrows.append([d, str(w["stage"])] + [fmt(w[p], 4) for p in shown]
                          + ["diverged" if w["diverged"] else fmt(w["nominal_vs_ideal_pct"], 4)])
     body += ["<h3>The worst stages (nominal compensation error)</h3>",
-             table(["design", "stage", *PARAMETERS, "nominal [%]"], wrows)]
+             table(["design", "stage", *shown, "nominal [%]"], wrows)]
     first = res.designs[0]
     figs = (
         ReportFigure("ecdf", "Empirical CDF over the stages of each error figure (against the "
@@ -85,5 +103,6 @@ def build(ctx) -> Section:
                      "each varied parameter (red x: diverged).",
                      f"PopulationResult.plot_parameters({first!r})", res.plot_parameters(first)),
     )
-    summary = {**res.summary(), "seconds": run.seconds}
+    summary = {**res.summary(), "seconds": run.seconds,
+               "failed": [list(f) for f in run.failed]}
     return Section(title="Population", html="\n".join(body), figures=figs, summary=summary)

@@ -72,6 +72,7 @@ __all__ = [
     "available_memory",
     "check_memory",
     "check_output",
+    "dask_setup",
     "default_chunk",
     "memory_estimate",
     "parse_engine",
@@ -92,7 +93,7 @@ _ROW_SECONDS = 0.2e-3
 MAX_ROWS_BYTES = 128 * 2**20
 #: bytes one table row takes at the peak of collecting a run (measured: the chunks' tables and
 #: the concatenated, sorted table side by side; tests/test_population.py measures it again)
-ROW_BYTES = 400
+ROW_BYTES = 512
 #: bytes per sample and trajectory a simulate_batch call and its figures hold at their peak
 #: (measured with tracemalloc: the kernel's six traces, the ideal loop, the errors and masks)
 TRACE_BYTES_PER_SAMPLE = 96
@@ -510,13 +511,70 @@ def _one_blas_thread():
     return threadpool_limits(limits=1, user_api="blas")
 
 
-def _quiet_worker() -> None:
-    """Run in each Dask worker process of a local cluster: Ctrl-C at the terminal reaches the
-    whole process group, and the workers leave it to this process (which cancels the run and
-    closes the cluster) instead of printing their tracebacks."""
-    import signal
+#: a process in our process group that reports a Ctrl-C while we ignore it (exit 0), or ends
+#: when we close its stdin (exit 1)
+_SENTINEL = ("import os, signal, sys\n"
+             "signal.signal(signal.SIGINT, lambda *a: os._exit(0))\n"
+             "sys.stdout.write('r'); sys.stdout.flush()\n"
+             "sys.stdin.read(); os._exit(1)\n")
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+def _local_cluster(distributed, workers: int, threads: int):
+    """A ``distributed.LocalCluster`` whose worker processes ignore Ctrl-C.
+
+    Ctrl-C at the terminal reaches the whole process group; the interrupt is this process's to
+    handle (in one line), not the workers' to print tracebacks for. The workers are started
+    with SIGINT ignored, which they inherit for life (Python leaves an ignored SIGINT
+    ignored); a worker the cluster starts again later ignores it from :func:`dask_setup` on.
+    Meanwhile a sentinel process of the same group notices a Ctrl-C, which is raised here as
+    KeyboardInterrupt once the cluster is up (and closed): a Ctrl-C is never lost.
+    """
+    import signal
+    import subprocess
+    import threading
+
+    def start():
+        return distributed.LocalCluster(
+            n_workers=workers, threads_per_worker=threads, processes=True, host="127.0.0.1",
+            dashboard_address=None, silence_logs=50, preload=[__name__])
+
+    if threading.current_thread() is not threading.main_thread():
+        return start()  # no signal handling off the main thread
+    watch = subprocess.Popen([sys.executable, "-I", "-S", "-c", _SENTINEL], stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    try:
+        watch.stdout.read(1)  # its handler is in place
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            cluster = start()
+        finally:
+            signal.signal(signal.SIGINT, old)
+        if watch.poll() == 0:  # Ctrl-C while the cluster started
+            cluster.close()
+            raise KeyboardInterrupt
+        return cluster
+    finally:
+        watch.stdin.close()
+        watch.wait()
+
+
+def dask_setup(worker) -> None:
+    """Run by each worker process of a local cluster when it starts (Dask's preload hook).
+
+    Ctrl-C at the terminal reaches the whole process group: the workers ignore it and leave it
+    to this process, which cancels the run, closes the cluster and says so in one line,
+    instead of each worker printing its tracebacks.
+
+    Parameters
+    ----------
+    worker : distributed.Worker
+        The starting worker (unused).
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 #: the longest wait for a scheduler (s): a population needs one that answers
@@ -595,18 +653,7 @@ class DaskEngine:
         distributed = _require("distributed")
 
         if self.address is None:
-            import signal
-
-            # the worker processes start with Ctrl-C ignored (inherited): the interrupt is
-            # this process's to handle, in one line, not theirs to print tracebacks for
-            old = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
-            try:
-                cluster = distributed.LocalCluster(
-                    n_workers=int(self.workers), threads_per_worker=int(self.threads),
-                    processes=True, host="127.0.0.1", dashboard_address=None, silence_logs=50)
-            finally:
-                if old is not None:
-                    signal.signal(signal.SIGINT, old)
+            cluster = _local_cluster(distributed, int(self.workers), int(self.threads))
             try:
                 client = distributed.Client(cluster, timeout=self.timeout)
             except BaseException:
@@ -698,12 +745,6 @@ class DaskEngine:
             client.close()
             if cluster is not None:
                 cluster.close()
-
-
-def _main_thread() -> bool:
-    import threading
-
-    return threading.current_thread() is threading.main_thread()
 
 
 _TCP = re.compile(r"^tcp://(\[[0-9A-Fa-f:]+\]|[A-Za-z0-9.\-]+):(\d{1,5})$")
@@ -807,7 +848,11 @@ class _Parts:
         """Append one finished part to the index (a line lost in a crash is found again by
         :func:`_finished`: the part's file is there)."""
         if self._log is None:
-            self._log = open(self.index, "a", encoding="ascii")  # noqa: SIM115 - kept open
+            self._log = open(self.index, "a+", encoding="ascii")  # noqa: SIM115 - kept open
+            if self._log.tell() > 0:  # a line cut short by a crash ends before ours
+                self._log.seek(self._log.tell() - 1)
+                if self._log.read(1) != "\n":
+                    self._log.write("\n")
         self._log.write(f"{start},{stop},{rows}\n")
         self._log.flush()
 
@@ -1293,10 +1338,9 @@ def run_population(case: PopulationCase, *, engine=None, out: str | Path | None 
             _discard_output(p, existed)
         raise
     except KeyboardInterrupt:
-        where = (f"; {len(finished) + stored['n']}/{total} chunks are in {out} (--resume "
-                 "completes the run)") if out is not None else ""
-        print(f"population: interrupted after {stored['n']} new chunk(s){where}",
-              file=sys.stderr, flush=True)
+        if out is not None:  # what is kept, and how to go on (without --out nothing is kept)
+            print(f"population: interrupted; {len(finished) + stored['n']}/{total} chunks are "
+                  f"in {out} (--resume completes the run)", file=sys.stderr, flush=True)
         raise
     finally:
         if parts is not None:

@@ -87,7 +87,7 @@ _S_FLOOR = 1e-3
 
 
 # --------------------------------------------------------------------------------------
-def margins(lp: Loops | FRDLoops, *, points_per_decade: int = 200) -> Margins:
+def margins(lp: Loops | FRDLoops, *, points_per_decade: int = 200, extras: bool = True) -> Margins:
     """Compute every margin of a loop.
 
     Parameters
@@ -99,6 +99,13 @@ def margins(lp: Loops | FRDLoops, *, points_per_decade: int = 200) -> Margins:
         Density of the search grid before root refinement, an int in
         ``[MIN_POINTS_PER_DECADE, MAX_POINTS_PER_DECADE]`` (:mod:`analysis.reliability`);
         default 200.  Ignored for a measured plant, whose grid is the measured one.
+    extras : bool, optional
+        Model only: also compute Mt, the ``|P S|`` peak, the high-frequency ``|C S|``, the
+        delay margin and the stable plant-gain intervals (default). ``False`` leaves them out
+        (``mt``, ``ps_peak``, ``noise_gain_hf`` and their frequencies NaN, ``delay_margin_s``
+        and ``b_ratio_stable`` None, ``b_ratio_stable_intervals`` empty) at about half the cost:
+        for a tuner whose constraints read only stability, the phase and gain margins, Ms and
+        the ``|C S|`` peak, which are the same values either way.
 
     Returns
     -------
@@ -163,7 +170,7 @@ def margins(lp: Loops | FRDLoops, *, points_per_decade: int = 200) -> Margins:
             wrap_pi(np.angle(ev.d) + np.pi))))
     top = headline(crossings)
     pm_deg, wgc = (None, None) if top is None else (top.phase_margin_deg, top.rad_s)
-    dm = delay_margin(crossings, stable, lp.dt == 0 and abs(ev.d) >= 1.0)
+    dm = delay_margin(crossings, stable, lp.dt == 0 and abs(ev.d) >= 1.0) if extras else None
 
     # --- phase crossovers -> gain margins ----------------------------------------------
     if lp.dt > 0:  # the Nyquist frequency is an end point, not an interior crossing
@@ -193,15 +200,19 @@ def margins(lp: Loops | FRDLoops, *, points_per_decade: int = 200) -> Margins:
                      f"{s_error:.2g} (relative): the closed-loop realization and 1/(1 + L) "
                      "disagree")
     ms = _peak(lp, "S", x)
-    mt = _peak(lp, "T", x)
     cs = _peak(lp, "CS", x)
-    ps = _peak(lp, "PS", x)
-    cs_hf, roll, coeff = _hf(lp, x)
-
-    # --- plant-gain interval ------------------------------------------------------------
-    intervals, nominal, interval_note = _gain_intervals(lp, [g.factor for g in gms])
-    if interval_note:
-        notes.append(interval_note)
+    if extras:
+        mt = _peak(lp, "T", x)
+        ps = _peak(lp, "PS", x)
+        cs_hf, roll, coeff = _hf(lp, x)
+        # --- plant-gain interval --------------------------------------------------------
+        intervals, nominal, interval_note = _gain_intervals(lp, [g.factor for g in gms])
+        if interval_note:
+            notes.append(interval_note)
+    else:  # not computed: NaN (the fields are floats), no interval
+        mt = ps = Peak(value=math.nan, rad_s=math.nan)
+        cs_hf, roll, coeff, nominal = math.nan, None, None, None
+        intervals = ()
     warn_unreliable(notes)
 
     return Margins(

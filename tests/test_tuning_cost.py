@@ -193,3 +193,24 @@ def test_cli_reports_the_best_point_of_a_run_stopped_early(tmp_path, capsys):
     res = json.loads(capsys.readouterr().out)
     assert "exact discrete controller gains" in res["problem"]
     assert "ZOH of the samples" in res["comparison"]["yardstick"]
+
+
+@pytest.mark.parametrize("wo, wc", [(2.4e7, 4.4e6), (1e8, 4e6), (2.5e7, 1.3e7)])
+def test_constraint_margins_are_the_full_margins(wo, wc):
+    """The tuner's constraints come from margins(extras=False): the values it reads are those
+    of the full analysis (computed by the same code, the extras left out)."""
+    from analysis import loops, margins
+
+    from adrc_design.studies.tuning import margin_constraints
+
+    case = paper_case()
+    d = case.design.replace(wo=wo, wc=wc)
+    full = margins(loops(d.controller_ss(), case.plant, frequency_scale=wc), points_per_decade=100)
+    lean = margins(loops(d.controller_ss(), case.plant, frequency_scale=wc), points_per_decade=100,
+                   extras=False)
+    for k in ("closed_loop_stable", "phase_margin_deg", "gain_margin_decrease_db",
+              "gain_margin_increase_db", "ms", "noise_gain_peak", "reliable"):
+        assert getattr(lean, k) == getattr(full, k), k
+    assert math.isnan(lean.mt) and lean.b_ratio_stable is None and full.b_ratio_stable
+    values = margin_constraints(case.plant, order=2, h=d.h)(wo, wc, d.b0)
+    assert values["ms"] == full.ms and values["phase_margin_deg"] == full.phase_margin_deg

@@ -166,3 +166,24 @@ def test_weight_naming_an_unknown_term_raises():
     p = make_problem({"nope": 1.0})
     with pytest.raises(ValueError, match="nope"):
         p.reference_terms()
+
+
+def test_the_result_does_not_depend_on_the_workers():
+    """Starts and grid constraints in forked worker processes give the result of one process:
+    each start is a function of its starting point alone."""
+
+    w = {"track": 16.0, "soft": 1.0, "slow": 9.0, "noise": 1.0}
+    cons = [Constraint("k_ratio", "min", 3.0)]
+    one = tune(make_problem(w, cons), grid=4, n_spread=3, workers=1)
+    two = tune(make_problem(w, cons), grid=4, n_spread=3, workers=2)
+    assert (one.wo, one.wc, one.cost, one.solver_status) == (two.wo, two.wc, two.cost,
+                                                               two.solver_status)
+    assert [s.theta.tolist() for s in one.starts] == [s.theta.tolist() for s in two.starts]
+    assert np.array_equal(one.path, two.path)
+    assert np.array_equal(one.grid.feasible, two.grid.feasible) and not one.grid.feasible.all()
+    assert one.evaluations == two.evaluations  # every start's designs counted, in any process
+    with pytest.raises(ValueError, match="workers must be an integer >= 1"):
+        tune(make_problem(w), grid=None, workers=0)
+    import multiprocessing
+
+    assert not multiprocessing.active_children()  # the workers are gone

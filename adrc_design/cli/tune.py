@@ -178,6 +178,9 @@ def run(args) -> int:
                              f"simulation per design tried), got {args.population}")
     cfg = load_config(args.config) if args.config else default_config()
     case = cfg.case
+    if args.population is not None and case.population is None:
+        raise ValueError("--population needs a [population] table in --config (the "
+                         "distributions the stages are drawn from)")
     tcfg = case.tuning
     show = _progress(args.quiet)
     if args.controller_tuning is not None:

@@ -47,7 +47,8 @@ _COST = ("DEFAULT_WEIGHTS", "FEEDFORWARD_WEIGHTS", "FEEDFORWARD_CHOICES", "TERM_
          "TIME_DOMAIN_NAMES", "RobustnessLimits", "TuningSpec", "ScenarioCost", "tuning_problem",
          "compare_designs", "held_out_check", "reported_point", "TunedPoint", "HeldOutCheck",
          "DesignFigures", "TuningComparison", "margin_constraints", "nominal_ensemble",
-         "robust_ensemble", "held_out_ensemble", "ROBUST_ENSEMBLE", "HELD_OUT_ENSEMBLE")
+         "robust_ensemble", "held_out_ensemble", "population_members", "ROBUST_ENSEMBLE",
+         "HELD_OUT_ENSEMBLE")
 
 __all__ = [
     "Box",

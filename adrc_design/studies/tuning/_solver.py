@@ -415,7 +415,8 @@ def _log_axis(lo: float, hi: float, n: int) -> np.ndarray:
 
 
 def grid_search(problem: TuningProblem, n: int | tuple[int, int] = 9, *,
-                progress: Progress | None = None, _counter: _Counter | None = None) -> GridResult:
+                progress: Progress | None = None, _counter: _Counter | None = None,
+                _pool=None) -> GridResult:
     """Evaluate the cost on a log-spaced ω_o × ω_c grid as one batch simulation.
 
     Parameters
@@ -446,9 +447,13 @@ def grid_search(problem: TuningProblem, n: int | tuple[int, int] = 9, *,
     cost = counter.costs(theta).reshape(WO.shape)
     feasible = np.ones(WO.shape, dtype=bool)
     if problem.constraints:
-        for idx in np.ndindex(WO.shape):
-            cv = problem.evaluate_constraints(WO[idx], WC[idx], b0)
-            feasible[idx] = all(c.satisfied for c in cv)
+        points = [(float(WO[idx]), float(WC[idx]), float(b0)) for idx in np.ndindex(WO.shape)]
+        # the constraints of the grid points, in worker processes when there are some (they
+        # inherit the costs' simulations just run, the time-domain values among them)
+        pool = _pool() if _pool is not None else None
+        values = pool.map(_grid_point, points) if pool is not None else \
+            [_feasible(problem, p) for p in points]
+        feasible = np.array(values, dtype=bool).reshape(WO.shape)
     feasible &= np.isfinite(cost)
     if feasible.any():
         masked = np.where(feasible, cost, np.inf)
@@ -473,9 +478,174 @@ def _default_starts(problem: TuningProblem, n_spread: int, seed: int) -> list[np
     return starts
 
 
+def _feasible(problem: TuningProblem, point) -> bool:
+    return all(c.satisfied for c in problem.evaluate_constraints(*point))
+
+
+def _ipopt(problem: TuningProblem, counter: _Counter, fd_step: float, max_iter: int, tol: float):
+    """The IPOPT solver of the problem, its cost and slacks evaluated through ``counter``."""
+    import casadi as ca
+
+    cost_fn, slack_fn = _casadi_functions(problem, counter, fd_step)
+    theta = ca.MX.sym("theta", problem.n_vars)
+    nlp = {"x": theta, "f": cost_fn(theta)}
+    if slack_fn is not None:
+        nlp["g"] = slack_fn(theta)
+    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+            "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
+            "ipopt.tol": float(tol), "ipopt.acceptable_tol": 1e-4,
+            # the slacks are required >= _SLACK_MARGIN with a violation tolerance below it, so a
+            # converged point satisfies every constraint exactly, not only to IPOPT's tolerance
+            "ipopt.constr_viol_tol": _SLACK_MARGIN / 10, "ipopt.acceptable_constr_viol_tol": _SLACK_MARGIN / 10,
+            # the cost is a simulation: do not let IPOPT evaluate outside the box
+            "ipopt.bound_relax_factor": 0.0, "ipopt.honor_original_bounds": "yes"}
+    # the callbacks are kept with the solver: casadi does not own them
+    return ca.nlpsol("ladrc_tuner", "ipopt", nlp, opts), slack_fn is not None, (cost_fn, slack_fn)
+
+
+@dataclass
+class _Run:
+    """What every start of one tuning shares (in this process or a forked worker)."""
+
+    problem: TuningProblem
+    counter: _Counter
+    fd_step: float
+    max_iter: int
+    tol: float
+    total: int
+    progress: Progress
+    _solver: tuple | None = None
+
+    def start(self, i: int, th0: np.ndarray) -> tuple[StartResult, np.ndarray]:
+        """One IPOPT run from ``th0``: its result and the path of its cost evaluations."""
+        problem, counter = self.problem, self.counter
+        if self._solver is None:
+            self._solver = _ipopt(problem, counter, self.fd_step, self.max_iter, self.tol)
+        solver, has_g, _ = self._solver
+        lo, hi = problem.theta_bounds()
+        th0 = np.clip(th0, lo, hi)
+        self.progress(f"start {i + 1}/{self.total} from θ = {np.array2string(th0, precision=3)}")
+        counter.path = []
+        args = {"x0": th0, "lbx": lo, "ubx": hi}
+        if has_g:
+            args.update(lbg=_SLACK_MARGIN, ubg=np.inf)
+        try:
+            sol = solver(**args)
+        except RuntimeError:
+            if counter.interrupted:
+                raise KeyboardInterrupt from None
+            raise
+        if counter.interrupted:
+            raise KeyboardInterrupt
+        stats = solver.stats()
+        th = np.asarray(sol["x"], dtype=float).ravel()
+        c = float(counter.costs(th)[0])
+        wo, wc, b0 = (float(v[0]) for v in problem.designs(th))
+        feas = _feasible(problem, (wo, wc, b0))
+        status = str(stats.get("return_status", "unknown"))
+        ok = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
+        self.progress(f"start {i + 1}: {status}, cost {c:.4g} "
+                      f"({'feasible' if feas else 'infeasible'}), {counter.designs} designs "
+                      "simulated")
+        return (StartResult(th0, th, c, status, ok, feas, int(stats.get("iter_count", -1))),
+                np.array(counter.path))
+
+
+#: the run a forked worker continues (set in the parent just before it forks)
+_FORKED: list = []
+
+
+def _worker_init() -> None:
+    import signal
+
+    # Ctrl-C is the parent's to handle (it ends the workers); one core per worker
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except ImportError:  # pragma: no cover - numba is a dependency of the simulation
+        pass
+
+
+def _grid_point(point) -> bool:
+    return _feasible(_FORKED[0].problem, point)
+
+
+def _worker_start(task) -> tuple:
+    i, th0 = task
+    run = _FORKED[0]
+    designs, batches = run.counter.designs, run.counter.batches
+    result, path = run.start(i, th0)
+    return result, path, run.counter.designs - designs, run.counter.batches - batches
+
+
+class _Workers:
+    """Worker processes forked from this one on first use: they inherit the problem, its
+    caches and the simulations run so far, so a task is a point or a start, nothing more."""
+
+    def __init__(self, run: _Run, n: int):
+        self.run, self.n, self.pool = run, n, None
+
+    def __call__(self):
+        if self.pool is None and self.n > 1:
+            import multiprocessing
+            import warnings
+
+            _FORKED[:] = [self.run]
+            try:
+                with warnings.catch_warnings():
+                    # the parent's threads (BLAS, the compiled loop's pool) are idle while it
+                    # waits; the workers use neither pool
+                    warnings.simplefilter("ignore", DeprecationWarning)
+                    self.pool = multiprocessing.get_context("fork").Pool(
+                        self.n, initializer=_worker_init)
+            finally:
+                _FORKED.clear()
+        return self.pool
+
+    def close(self, ok: bool) -> None:
+        if self.pool is not None:
+            if ok:
+                self.pool.close()
+            else:
+                self.pool.terminate()
+            self.pool.join()
+            self.pool = None
+
+
+def _default_workers(workers: int | None, tasks: int) -> int:
+    import multiprocessing
+    import os
+
+    if workers is not None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+        n = workers
+    else:
+        n = os.cpu_count() or 1
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return 1  # the workers inherit the problem by forking
+    return max(1, min(n, tasks))
+
+
+def _single_blas_thread():
+    """One BLAS thread while the tuner runs (a no-op without threadpoolctl): its linear algebra
+    is on matrices of a few states, where a second OpenBLAS thread only waits (measured: the
+    default tune took twice as long with two)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - optional
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def tune(problem: TuningProblem, *, starts: Sequence[np.ndarray] | None = None, n_spread: int = 3,
          grid: int | tuple[int, int] | None = 9, seed: int = 0, fd_step: float = 1e-2,
-         max_iter: int = 60, tol: float = 1e-6, progress: Progress | None = None) -> TuningResult:
+         max_iter: int = 60, tol: float = 1e-6, progress: Progress | None = None,
+         workers: int | None = None) -> TuningResult:
     """Tune ω_o, ω_c (and optionally b0) with IPOPT, multi-started, checked on a grid.
 
     Parameters
@@ -496,6 +666,13 @@ def tune(problem: TuningProblem, *, starts: Sequence[np.ndarray] | None = None, 
         IPOPT iteration limit and tolerance.
     progress : callable, optional
         Receives one-line progress messages (the CLI prints them on stderr).
+    workers : int, optional
+        Processes the starts and the grid's constraints run in (default: one per core, at
+        most one per start; 1: all in this process). The grid's simulations run first, as one
+        batch in this process; the workers are forked from it after, so they inherit the
+        problem and every simulation so far. Each start is a function of its starting point
+        alone, so the result does not depend on the workers (``evaluations`` and ``batches``
+        count what each process simulated).
 
     Returns
     -------
@@ -504,77 +681,56 @@ def tune(problem: TuningProblem, *, starts: Sequence[np.ndarray] | None = None, 
     Raises
     ------
     KeyboardInterrupt
-        Re-raised after IPOPT has unwound when the user interrupts.
+        Re-raised after IPOPT has unwound (and the workers have ended) when the user
+        interrupts.
     """
-    import casadi as ca
-
     if not (math.isfinite(fd_step) and 0 < fd_step < 1):
         raise ValueError(f"fd_step must be in (0, 1), got {fd_step!r}")
     if int(max_iter) < 1:
         raise ValueError(f"max_iter must be >= 1, got {max_iter!r}")
+    with _single_blas_thread():
+        return _tune(problem, starts, n_spread, grid, seed, fd_step, max_iter, tol,
+                     progress or _silent, workers)
+
+
+def _tune(problem, starts, n_spread, grid, seed, fd_step, max_iter, tol, progress,
+          workers) -> TuningResult:
+    import casadi  # noqa: F401 - fail before any simulation when the solver is missing
+
     t0 = time.perf_counter()
-    progress = progress or _silent
     counter = _Counter(problem, progress)
     ref_terms = problem.reference_terms()
     ref_cons = problem.evaluate_constraints(*problem.reference)
-
-    grid_result = grid_search(problem, grid, progress=progress, _counter=counter) if grid else None
-
-    if starts is None:
-        starts = _default_starts(problem, n_spread, seed)
-        if grid_result is not None and grid_result.any_feasible:
-            starts.insert(1, problem.theta_of(grid_result.best_wo, grid_result.best_wc,
-                                              problem.reference[2]))
-    starts = [np.asarray(s, dtype=float).ravel() for s in starts]
-    lo, hi = problem.theta_bounds()
-
-    # -- decision variables and NLP ------------------------------------------------------
-    cost_fn, slack_fn = _casadi_functions(problem, counter, fd_step)
-    theta = ca.MX.sym("theta", problem.n_vars)
-    nlp = {"x": theta, "f": cost_fn(theta)}
-    if slack_fn is not None:
-        nlp["g"] = slack_fn(theta)
-
-    # -- solver ----------------------------------------------------------------------------
-    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-            "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
-            "ipopt.tol": float(tol), "ipopt.acceptable_tol": 1e-4,
-            # the slacks are required >= _SLACK_MARGIN with a violation tolerance below it, so a
-            # converged point satisfies every constraint exactly, not only to IPOPT's tolerance
-            "ipopt.constr_viol_tol": _SLACK_MARGIN / 10, "ipopt.acceptable_constr_viol_tol": _SLACK_MARGIN / 10,
-            # the cost is a simulation: do not let IPOPT evaluate outside the box
-            "ipopt.bound_relax_factor": 0.0, "ipopt.honor_original_bounds": "yes"}
-    solver = ca.nlpsol("ladrc_tuner", "ipopt", nlp, opts)
-
-    # -- multi-start -------------------------------------------------------------------------
-    results: list[StartResult] = []
-    paths: list[np.ndarray] = []
-    for i, th0 in enumerate(starts):
-        th0 = np.clip(th0, lo, hi)
-        progress(f"start {i + 1}/{len(starts)} from θ = {np.array2string(th0, precision=3)}")
-        counter.path = []
-        args = {"x0": th0, "lbx": lo, "ubx": hi}
-        if slack_fn is not None:
-            args.update(lbg=_SLACK_MARGIN, ubg=np.inf)
-        try:
-            sol = solver(**args)
-        except RuntimeError:
-            if counter.interrupted:
-                raise KeyboardInterrupt from None
-            raise
-        if counter.interrupted:
-            raise KeyboardInterrupt
-        stats = solver.stats()
-        th = np.asarray(sol["x"], dtype=float).ravel()
-        c = float(counter.costs(th)[0])
-        wo, wc, b0 = (float(v[0]) for v in problem.designs(th))
-        feas = all(cv.satisfied for cv in problem.evaluate_constraints(wo, wc, b0))
-        status = str(stats.get("return_status", "unknown"))
-        ok = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
-        results.append(StartResult(th0, th, c, status, ok, feas, int(stats.get("iter_count", -1))))
-        paths.append(np.array(counter.path))
-        progress(f"start {i + 1}: {status}, cost {c:.4g} ({'feasible' if feas else 'infeasible'}), "
-                 f"{counter.designs} designs simulated")
+    n_starts = len(starts) if starts is not None else n_spread + 1 + bool(grid)
+    run = _Run(problem, counter, fd_step, int(max_iter), tol, n_starts, progress)
+    pool = _Workers(run, _default_workers(workers, n_starts))
+    ok = False
+    try:
+        grid_result = (grid_search(problem, grid, progress=progress, _counter=counter, _pool=pool)
+                       if grid else None)
+        if starts is None:
+            starts = _default_starts(problem, n_spread, seed)
+            if grid_result is not None and grid_result.any_feasible:
+                starts.insert(1, problem.theta_of(grid_result.best_wo, grid_result.best_wc,
+                                                  problem.reference[2]))
+        starts = [np.asarray(s, dtype=float).ravel() for s in starts]
+        run.total = len(starts)
+        workers_pool = pool() if len(starts) > 1 else None
+        if workers_pool is not None:
+            done = workers_pool.map(_worker_start, list(enumerate(starts)), chunksize=1)
+            results = [r for r, *_ in done]
+            paths = [p for _, p, *_ in done]
+            counter.designs += sum(d for *_, d, _ in done)
+            counter.batches += sum(b for *_, b in done)
+        else:
+            results, paths = [], []
+            for i, th0 in enumerate(starts):
+                r, p = run.start(i, th0)
+                results.append(r)
+                paths.append(p)
+        ok = True
+    finally:
+        pool.close(ok)
 
     good = [i for i, r in enumerate(results) if r.success and r.feasible and math.isfinite(r.cost)]
     seconds = time.perf_counter() - t0
@@ -594,6 +750,7 @@ def tune(problem: TuningProblem, *, starts: Sequence[np.ndarray] | None = None, 
                             infeasible=infeasible, **common)
     best = min(good, key=lambda i: results[i].cost)
     r = results[best]
+    lo, hi = problem.theta_bounds()
     wo, wc, b0 = (float(v[0]) for v in problem.designs(r.theta))
     raw = problem.terms(np.array([wo]), np.array([wc]), np.array([b0]))
     terms = {k: float(np.asarray(v).ravel()[0]) for k, v in raw.items()}

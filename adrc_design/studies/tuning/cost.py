@@ -80,6 +80,7 @@ __all__ = [
     "robust_ensemble",
     "held_out_ensemble",
     "margin_constraints",
+    "population_members",
     "tuning_problem",
     "HeldOutCheck",
     "held_out_check",
@@ -231,8 +232,9 @@ def margin_constraints(plant, *, order: int, h: float, p_on: str = "estimate",
                 warnings.simplefilter("ignore")
                 m = plant_margins(d, plant, **(frd_options or {}))
         else:
+            # the values constrained only (no plant-gain interval, Mt, |P S|): half the cost
             m = margins(loops(d.controller_ss(), plant, frequency_scale=wc),
-                        points_per_decade=100)
+                        points_per_decade=100, extras=False)
         nan = math.nan
         if not m.closed_loop_stable:
             out = {"phase_margin_deg": -math.inf, "gain_margin_decrease_db": nan,
@@ -458,6 +460,9 @@ class ScenarioCost:
     models : tuple, optional
         One time-domain model per ensemble member (a sampled population: every stage's own
         resonance and harmonic); empty (default): every member runs on ``case.model``.
+    population : PopulationSpec, optional
+        The population whose first ``population.n`` stages the ensemble is (a population
+        tune): :func:`held_out_check` then re-evaluates on the stages that follow them.
     chunk : int
         Trajectories per simulated batch (bounds memory: 5 signals x the run's samples each).
     u_bound : float
@@ -476,6 +481,7 @@ class ScenarioCost:
     seeds: tuple = (0,)
     aggregate: str = "mean"
     models: tuple = ()
+    population: object = None
     chunk: int = 64
     u_bound: float = 1e9
     feedforward: str | None = None
@@ -703,6 +709,33 @@ def _design_key(wo, wc, b0) -> tuple:
     return tuple(float(f"{float(v):.13g}") for v in (wo, wc, b0))
 
 
+def population_members(case: Case, population, start: int, stop: int) -> tuple:
+    """Stages ``start .. stop-1`` of a population as an ensemble of the cost.
+
+    Parameters
+    ----------
+    case : adrc_design.case.Case
+        The case (its time-domain model is the nominal every stage varies).
+    population : PopulationSpec
+        The population (stage ``i`` depends on its seed and ``i`` only, not on its ``n``).
+    start, stop : int
+        The stages, ``0 <= start < stop``.
+
+    Returns
+    -------
+    tuple
+        ``(plants, seeds, models)``: each stage's drift, noise seed and model, as
+        :func:`adrc_design.studies.population.spec.sample_stage` draws them.
+    """
+    from ..population.spec import sample_stage
+
+    nominal = case.require_model()
+    spec = population if population.n >= stop else population.replace(n=stop)
+    stages = [sample_stage(spec, i) for i in range(start, stop)]
+    return (tuple(st.plant_variation() for st in stages), tuple(st.noise_seed for st in stages),
+            tuple(st.model(nominal) for st in stages))
+
+
 def tuning_problem(case: Case, *, robust: bool | None = None, feedforward: str | None = None,
                    population=None, plants: Sequence | None = None,
                    seeds: Sequence[int] | None = None) -> TuningProblem:
@@ -758,21 +791,15 @@ def tuning_problem(case: Case, *, robust: bool | None = None, feedforward: str |
     lookahead = spec.lookahead if ff == "preview" else None
     models = ()
     if population is not None:
-        from ..population.spec import sample_stage
-
-        nominal = case.require_model()
-        stages = [sample_stage(population, i) for i in range(population.n)]
-        plants = tuple(st.plant_variation() for st in stages)
-        seeds = tuple(st.noise_seed for st in stages)
-        models = tuple(st.model(nominal) for st in stages)
+        plants, seeds, models = population_members(case, population, 0, population.n)
     elif plants is None:
         use_robust = spec.robust if robust is None else robust
         plants, seeds = robust_ensemble(spec.seed) if use_robust else nominal_ensemble(spec.seed)
     elif seeds is None:
         seeds = (spec.seed,)
     cost = ScenarioCost(case=case, plants=tuple(plants), seeds=tuple(seeds),
-                        aggregate=spec.aggregate, models=models, feedforward=ff,
-                        td_bandwidth=td_bandwidth, lookahead=lookahead)
+                        aggregate=spec.aggregate, models=models, population=population,
+                        feedforward=ff, td_bandwidth=td_bandwidth, lookahead=lookahead)
     limits = spec.robustness_limits()
     scenario = case.scenario
     freq = margin_constraints(case.plant, order=order, h=case.h, p_on=p_on,
@@ -840,7 +867,8 @@ class HeldOutCheck:
 
 
 def held_out_check(problem: TuningProblem, result, *, plants: Sequence | None = None,
-                   seeds: Sequence[int] | None = None) -> HeldOutCheck:
+                   seeds: Sequence[int] | None = None,
+                   models: Sequence | None = None) -> HeldOutCheck:
     """Re-evaluate a tuning result on held-out plant variations and noise seeds.
 
     Parameters
@@ -850,7 +878,11 @@ def held_out_check(problem: TuningProblem, result, *, plants: Sequence | None = 
     result : TuningResult or TunedPoint
         A successful tuning of ``problem``, or the point :func:`reported_point` chose.
     plants, seeds : sequence, optional
-        The held-out ensemble (default :func:`held_out_ensemble`).
+        The held-out ensemble. Default: :func:`held_out_ensemble` on the case's model; for a
+        population tune (``problem.terms.population``) the next ``len(HELD_OUT_ENSEMBLE)``
+        stages of the population, each on its own model (stages the cost did not see).
+    models : sequence, optional
+        One model per held-out member (default: the case's model for every member).
 
     Returns
     -------
@@ -861,15 +893,22 @@ def held_out_check(problem: TuningProblem, result, *, plants: Sequence | None = 
     if not isinstance(result, TunedPoint) and not result.success:
         raise ValueError("held_out_check needs a successful tuning result or a TunedPoint "
                          f"(solver status {result.solver_status!r})")
+    terms = problem.terms
     if plants is None:
-        plants, seeds = held_out_ensemble()
+        if terms.population is not None:
+            n = terms.population.n
+            plants, seeds, models = population_members(terms.case, terms.population, n,
+                                                       n + len(HELD_OUT_ENSEMBLE))
+        else:
+            plants, seeds = held_out_ensemble()
     seeds = tuple(seeds) if seeds is not None else (0,)
-    used = set(zip(problem.terms.plants, problem.terms.seeds))
+    used = set(zip(terms.plants, terms.seeds))
     overlap = [(p, s) for p, s in zip(plants, seeds) if (p, s) in used]
     if overlap:
         raise ValueError(f"held-out ensemble repeats {len(overlap)} (plant, seed) pair(s) of the cost")
-    # the same cost (yardstick, tuning, feedforward), on the held-out ensemble
-    cost = dataclasses.replace(problem.terms, plants=tuple(plants), seeds=seeds)
+    # the same cost (yardstick, tuning, feedforward), on the held-out ensemble and its models
+    cost = dataclasses.replace(terms, plants=tuple(plants), seeds=seeds,
+                               models=() if models is None else tuple(models), population=None)
     wo0, wc0, b00 = problem.reference
     both = cost(np.array([wo0, result.wo]), np.array([wc0, result.wc]), np.array([b00, result.b0]))
     ref = {k: float(v[0]) for k, v in both.items()}

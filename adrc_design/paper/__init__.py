@@ -15,25 +15,29 @@ case from them:
   (:func:`paper_case`), what every study takes.
 
 The studies themselves are generic (:mod:`adrc_design.studies`). Only the application (config,
-report, command line) imports this package. Importing it loads the design, actuator and scenario
-modules; :func:`paper_case` loads on first use.
+report, command line) imports this package. Importing it loads :mod:`.constants` only (a verb's
+``--help`` reads its defaults there); the other names load on first use (PEP 562).
 """
 
 from importlib import import_module
 
 from . import constants
-from .design import paper_design
-from .plant import paper_actuator, paper_hysteresis
-from .scenario import PaperReference, paper_scenario
 
 __all__ = ["constants", "paper_case", "paper_design", "paper_actuator", "paper_hysteresis",
            "PaperReference", "paper_scenario"]
 
+#: name -> the submodule that defines it, imported on first use
+_LAZY = {"paper_case": "case", "paper_design": "design", "paper_actuator": "plant",
+         "paper_hysteresis": "plant", "PaperReference": "scenario", "paper_scenario": "scenario"}
+
 
 def __getattr__(name):
-    # paper_case imports the studies (the simulation, the tuner's spec): loaded on first use
-    if name == "paper_case":
-        value = import_module(f"{__name__}.case").paper_case
+    if name in _LAZY:
+        value = getattr(import_module(f"{__name__}.{_LAZY[name]}"), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -166,7 +166,8 @@ class Case:
         return dataclasses.replace(self, design=design, scenario=scenario)
 
     def build_baselines(self):
-        """The baselines of this case, built by its rule for :attr:`design`.
+        """The baselines of this case, built by its rule for :attr:`design` (once per case:
+        the rule tunes them, which takes about a second; a changed case is a new one).
 
         Returns
         -------
@@ -179,7 +180,11 @@ class Case:
         """
         if self.baselines is None:
             raise ValueError(f"the case {self.name!r} has no baselines")
-        return self.baselines(self)
+        built = self.__dict__.get("_built_baselines")
+        if built is None:
+            built = self.baselines(self)
+            object.__setattr__(self, "_built_baselines", built)
+        return built
 
     def require_model(self):
         """The time-domain model, or a clear error when the case has none.

@@ -711,3 +711,23 @@ def test_diverging_rows_are_recorded_and_the_others_kept(shared_case):
     st = res.statistics()["tuned"]
     assert st["diverged"] == 6 and st["nominal_vs_ideal_pct"]["p50"] == math.inf
     assert res.yield_()["tuned"]["passed"] == 0
+
+
+def test_baselines_are_built_once_per_case():
+    """The baselines' tuning (about a second) is done once per case, however many populations
+    (and report sections) ask for it; another case tunes its own."""
+    from adrc_design.paper.baselines import baseline_rule
+
+    calls = []
+
+    def rule(case):
+        calls.append(case)
+        return baseline_rule(case)
+
+    case = CASE.replace(baselines=rule)
+    spec = PopulationSpec(n=2, duration=DURATION)
+    a = population_case(case, spec=spec)
+    b = population_case(case, spec=spec.replace(seed=9))
+    assert len(calls) == 1 and a.controllers["pi"] == b.controllers["pi"]
+    population_case(case.replace(name="another"), spec=spec)
+    assert len(calls) == 2

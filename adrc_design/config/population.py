@@ -49,7 +49,6 @@ from typing import Any
 
 from adrc_design.case import Case
 from adrc_design.errors import ConfigError
-from adrc_design.paper.baselines import baseline_rule
 from adrc_design.studies.population.spec import (
     DEFAULT_DESIGNS,
     DEFAULT_N,
@@ -64,7 +63,7 @@ from adrc_design.studies.population.spec import (
     population_case,
 )
 
-from ._case import case_design, time_domain_model
+from ._case import baseline_rule_for, case_design, time_domain_model
 from ._fields import check_keys, get_number
 
 __all__ = ["PopulationConfig", "parse_population"]
@@ -163,8 +162,10 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
     given = bool(table)
     design = case_design(parsed)
     model, _ = time_domain_model(parsed)
-    skip = inapplicable_parameters(model)
-    params = default_parameters(model)  # nothing to vary where the model has nothing
+    # the model may be a piezo, an LTI model or None (no time-domain model: a population of
+    # it is refused when it runs, naming why); nothing is varied that the model does not have
+    skip = {} if model is None else inapplicable_parameters(model)
+    params = {} if model is None else default_parameters(model)
     for name in PARAMETERS:
         if name in table:
             params[name] = _distribution(table[name], f"{path}.{name}")
@@ -196,7 +197,7 @@ def parse_population(table: Mapping, path: str, parsed: dict) -> PopulationConfi
                               noise_seed=noise, duration=duration, limits=limits)
         if given:  # the checks that need the plant and the scenario (damping <= 1, samples)
             case = Case(design=design, scenario=parsed["scenario"].scenario(), model=model,
-                        baselines=baseline_rule)
+                        baselines=baseline_rule_for(model))
             population_case(case, spec=spec, tuned=tuned, build_controllers=False)
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"[{path}]: {exc}") from None

@@ -283,6 +283,36 @@ def test_population_of_an_lti_case():
         != pc.fingerprint
 
 
+#: a third-order tf stage simulated as its own LTI model with input Preisach hysteresis
+_TF_CASE = {
+    "design": {"order": 2, "b0": 2e7, "wo": 1.6e5, "wc": 4e4, "h": 1e-6},
+    "plant": {"kind": "tf", "num": [2e7, 1e12], "den": [1, 4000, 9.03e8, 9e11],
+              "simulation": {"u_min": -2.5, "u_max": 2.4,
+                             "hysteresis": {"n": 20, "u_min": -2.0, "u_max": 2.0,
+                                            "saturation": 3.0}}},
+    "scenario": {"kind": "sine", "amplitude": 0.3, "frequency": 500.0, "duration": 2e-3,
+                 "robustness": False},
+}
+
+
+def test_population_of_a_configured_tf_case():
+    """`[plant] kind = "tf"` with `[plant.simulation]`: the population varies its LTI model (b,
+    the hysteresis drift), not the paper's actuator; the resonance is refused by key path."""
+    cfg = parse_config({**_TF_CASE, "population": {"n": 3, "designs": ["ladrc"]}})
+    case = cfg.case
+    assert isinstance(case.model, LTIModel)
+    assert set(case.population.varied()) == {"hysteresis_scale", "hysteresis_shift", "b_scale"}
+    pc = population_case(case)
+    run = run_population(pc, chunk=2)
+    _rows_are_one_by_one_runs(pc, run)
+    assert len(set(run.result.columns["u_max"])) == 3  # every stage its own plant
+    with pytest.raises(ConfigError, match=r"population.wn_scale does not apply: the model "
+                                          r"\(LTIModel\) has no primary resonance"):
+        parse_config({**_TF_CASE, "population": {"wn_scale": {"dist": "normal", "mean": 1.0,
+                                                              "std": 0.01, "low": 0.9,
+                                                              "high": 1.1}}})
+
+
 def test_config_refuses_a_parameter_the_model_does_not_have():
     with pytest.raises(ConfigError, match="population.harmonic_scale does not apply: the "
                                           "actuator has no elastic harmonic"):

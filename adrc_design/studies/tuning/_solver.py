@@ -623,7 +623,10 @@ def _default_workers(workers: int | None, tasks: int) -> int:
             raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
         n = workers
     else:
-        n = os.cpu_count() or 1
+        # one per start on a machine of more than one core: the starts differ in length, and
+        # a process per start keeps every core busy until the last ends (the machine shares
+        # them); at most 32
+        n = 1 if (os.cpu_count() or 1) < 2 else min(tasks, 32)
     if "fork" not in multiprocessing.get_all_start_methods():
         return 1  # the workers inherit the problem by forking
     return max(1, min(n, tasks))
@@ -667,8 +670,8 @@ def tune(problem: TuningProblem, *, starts: Sequence[np.ndarray] | None = None, 
     progress : callable, optional
         Receives one-line progress messages (the CLI prints them on stderr).
     workers : int, optional
-        Processes the starts and the grid's constraints run in (default: one per core, at
-        most one per start; 1: all in this process). The grid's simulations run first, as one
+        Processes the starts and the grid's constraints run in (default: one per start on a
+        machine of two or more cores, at most 32; 1: all in this process). The grid's simulations run first, as one
         batch in this process; the workers are forked from it after, so they inherit the
         problem and every simulation so far. Each start is a function of its starting point
         alone, so the result does not depend on the workers (``evaluations`` and ``batches``

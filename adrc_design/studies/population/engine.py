@@ -125,8 +125,8 @@ def _rows_per_call(n_steps: int) -> int:
 
 
 def default_chunk(n: int, designs: int, n_steps: int, workers: int = 1) -> int:
-    """Stages per chunk by default: about :data:`CHUNK_SECONDS` of work, one chunk per worker
-    at least.
+    """Stages per chunk by default: at most about :data:`CHUNK_SECONDS` of work, and a number
+    of chunks that is a multiple of the workers (every worker busy to the end).
 
     Parameters
     ----------
@@ -147,7 +147,12 @@ def default_chunk(n: int, designs: int, n_steps: int, workers: int = 1) -> int:
     """
     per_stage = designs * (n_steps * _STEP_SECONDS + _ROW_SECONDS)
     by_work = max(1, math.ceil(CHUNK_SECONDS / per_stage))
-    return int(max(1, min(by_work, math.ceil(n / max(1, int(workers))))))
+    workers = max(1, int(workers))
+    # as many chunks as the work needs, rounded up to a multiple of the workers (so that the
+    # last round keeps every worker busy), then of equal size
+    chunks = math.ceil(max(1, int(n)) / by_work)
+    chunks = math.ceil(chunks / workers) * workers
+    return int(max(1, math.ceil(n / chunks)))
 
 
 def _record(stage, design, metrics=None, exc=None) -> dict:

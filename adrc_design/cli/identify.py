@@ -5,9 +5,11 @@ One of ``--frd FILE`` (frequency response), ``--step FILE`` (step or impulse res
 :mod:`adrc_design.measured`, the methods those of :mod:`adrc_design.identify`.
 
 Exit status: 0 with a trusted result; 1 when the identification cannot be trusted (one line on
-stderr says why; with ``--json`` the object on stdout has ``"trusted": false``, the reasons and
-``"b": null``, the fitted value under ``"b_fit"``); 2 for invalid input, a malformed file
-included (one line naming the file, the line and the column).
+stderr says why, and for a step response whose output stays at rest after the input changes
+names the ``--delay`` with which the fit holds; with ``--json`` the object on stdout has
+``"trusted": false``, the reasons and ``"b": null``, the fitted value under ``"b_fit"``); 2 for
+invalid input, a malformed file included (one line naming the option, the file, the line and
+the column).
 """
 
 from __future__ import annotations
@@ -58,8 +60,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _check(args) -> None:
     """Refuse bad options before any work (one-line ValueErrors)."""
-    if args.order is not None and not 1 <= args.order <= 8:
-        raise ValueError(f"--order must be an integer in [1, 8], got {args.order}")
+    from adrc_design.limits import MAX_ORDER, shown
+
+    if args.order is not None and not 1 <= args.order <= MAX_ORDER:
+        raise ValueError(f"--order must be an integer in [1, {MAX_ORDER}], got "
+                         f"{shown(args.order)}")
     if args.band is not None:
         if args.frd is None:
             raise ValueError("--band applies to --frd only")
@@ -164,7 +169,10 @@ def run(args) -> int:
     else:
         print(_text(res))
     if not res.trusted:
+        hint = ""
+        if getattr(res, "dead_time_s", None) is not None:
+            hint = f" (give --delay {res.dead_time_s:.3g})"
         print(f"adrc-design identify: error: {res.what} cannot be trusted: "
-              f"{'; '.join(res.reasons)}", file=sys.stderr)
+              f"{'; '.join(res.reasons)}{hint}", file=sys.stderr)
         return 1
     return 0

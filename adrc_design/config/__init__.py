@@ -83,6 +83,8 @@ from __future__ import annotations
 import contextvars
 import functools
 import math
+import os
+import stat
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -104,13 +106,29 @@ from sim.models import MAX_DELAY, MAX_STATES, LTIModel, PiezoModel
 from adrc_design.design import LADRCDesign
 from adrc_design.errors import ConfigError
 from adrc_design.identify import identify_forc, identify_frd
+from adrc_design.inputs import MAX_CONFIG_BYTES, InputFileError, file_kind, read_input_file
+from adrc_design.limits import (
+    MAX_ORDER,
+    MAX_PREISACH_THRESHOLDS,
+    MAX_TF_DEGREE,
+    check_tf_coefficients,
+    check_tf_degree,
+)
 from adrc_design.measured import load_forc, load_frd
 from adrc_design.paper import constants as paper_constants
 from adrc_design.paper.design import paper_design
 from adrc_design.paper.plant import paper_actuator
 
 from ._case import build_case
-from ._fields import DEFAULT_H, check_keys, get_bool, get_number, get_number_list, get_str
+from ._fields import (
+    DEFAULT_H,
+    check_integer_size,
+    check_keys,
+    get_bool,
+    get_number,
+    get_number_list,
+    get_str,
+)
 from .population import parse_population
 from .scenario import parse_scenario
 from .tune import parse_tune
@@ -406,8 +424,13 @@ def parse_plant_tf(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     ``[plant.simulation]`` (:func:`parse_lti_simulation`).
     """
     check_keys(table, ("kind", "num", "den", "simulation"), path)
-    num = get_number_list(table, "num", path)
-    den = get_number_list(table, "den", path)
+    try:  # the degree before any entry is read
+        check_tf_degree(*(len(v) if isinstance(v := table.get(k), list) else 1
+                          for k in ("num", "den")), f"{path}.num", f"{path}.den")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    num = get_number_list(table, "num", path, max_len=MAX_TF_DEGREE + 1)
+    den = get_number_list(table, "den", path, max_len=MAX_TF_DEGREE + 1)
     if den[0] == 0:
         raise ConfigError(f"{path}.den[0] (leading coefficient) must be non-zero")
     if all(c == 0 for c in num):
@@ -418,6 +441,10 @@ def parse_plant_tf(table: Mapping, path: str, parsed: dict) -> PlantConfig:
             f"{path}: the plant must be proper (len(num) without leading zeros = {nn} > "
             f"len(den) = {len(den)})"
         )
+    try:
+        check_tf_coefficients(num[len(num) - nn:], den, f"{path}.num", f"{path}.den")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
     params = {"num": list(num), "den": list(den)}
     sim = _lti_plant_model(table, path, params, len(den) - 1,
                            lambda **o: LTIModel.from_tf(num, den, **o))
@@ -524,15 +551,20 @@ def resolve_path(table: Mapping, key: str, path: str) -> Path:
     Raises
     ------
     ConfigError
-        Missing key, not a string, or no such file.
+        Missing key, not a string, no such file, or not a regular file (a FIFO, a device, a
+        directory).
     """
     name = get_str(table, key, path)
     p = Path(name).expanduser()
     if not p.is_absolute():
         base = _BASE_DIR.get()
         p = (Path(base) if base is not None else Path.cwd()) / p
-    if not p.is_file():
-        raise ConfigError(f"{path}.{key}: no such file {str(p)!r}")
+    try:
+        mode = os.stat(p).st_mode
+    except OSError:
+        raise ConfigError(f"{path}.{key}: no such file {str(p)!r}") from None
+    if not stat.S_ISREG(mode):  # a FIFO would block, a device never end
+        raise ConfigError(f"{path}.{key}: {str(p)!r} is {file_kind(mode)}, not a regular file")
     return p
 
 
@@ -593,8 +625,9 @@ def parse_hysteresis(table: Mapping, path: str, *, defaults: Mapping | None = No
     for k in allowed:
         if k == "n":
             vals[k] = get_number(table, k, path, int(d["n"]), integer=True, minimum=1)
-            if vals[k] > 400:
-                raise ConfigError(f"{path}.n must be at most 400 thresholds, got {vals[k]}")
+            if vals[k] > MAX_PREISACH_THRESHOLDS:
+                raise ConfigError(f"{path}.n must be at most {MAX_PREISACH_THRESHOLDS} "
+                                  f"thresholds, got {vals[k]}")
         else:
             vals[k] = get_number(table, k, path, float(d[k]))
     try:
@@ -946,8 +979,8 @@ def parse_plant_frd(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     upp = get_number(table, "unstable_plant_poles", path, 0, integer=True, minimum=0)
     pint = get_number(table, "plant_integrators", path, 0, integer=True, minimum=0)
     order = get_number(table, "order", path, None, integer=True, minimum=1)
-    if order is not None and order > 8:
-        raise ConfigError(f"{path}.order must be in [1, 8], got {order}")
+    if order is not None and order > MAX_ORDER:
+        raise ConfigError(f"{path}.order must be in [1, {MAX_ORDER}], got {order}")
     band = get_number_list(table, "band", path, None, min_len=2)
     if band is not None and (len(band) != 2 or not 0 < band[0] < band[1]):
         raise ConfigError(f"{path}.band must be [lo, hi] with 0 < lo < hi (rad/s), got "
@@ -1073,6 +1106,7 @@ def parse_config(data: Mapping, source: str | None = None, *, base_dir=None) -> 
     where = f" in {source}" if source else ""
     if not isinstance(data, Mapping):
         raise ConfigError(f"configuration must be a table of tables{where}")
+    _check_document(data, where)
     for name, val in data.items():
         if name not in TABLES:
             raise ConfigError(
@@ -1099,21 +1133,89 @@ def parse_config(data: Mapping, source: str | None = None, *, base_dir=None) -> 
 def load_config(path) -> Config:
     """Read and validate a TOML configuration file.
 
+    The file is read by :func:`adrc_design.inputs.read_input_file`: a regular file of at most
+    :data:`~adrc_design.inputs.MAX_CONFIG_BYTES` (a FIFO, a device or a directory is refused
+    at once). A number the file writes but a double cannot hold (``1e400``, ``1e-400``), an
+    integer beyond 64 bits and tables or arrays nested deeper than :data:`MAX_NESTING` are
+    refused naming their key path, before any table is parsed.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+
+    Returns
+    -------
+    Config
+
     Raises
     ------
     ConfigError
-        Missing or unreadable file, TOML syntax error, or invalid content.
+        Missing, unreadable, oversized or not a regular file (the message starts with the
+        file's name), TOML syntax error, or invalid content.
     """
-    p = Path(path)
+    name = os.fspath(path)
     try:
-        text = p.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"cannot read config file {str(p)!r}: {exc.strerror}") from None
+        text = read_input_file(name, max_bytes=MAX_CONFIG_BYTES, what="a case file")
+    except InputFileError as exc:
+        why = exc.reason.replace("cannot read the file", "cannot read config file", 1)
+        why = why if why.startswith("cannot") else f"cannot read config file: it {why}"
+        raise ConfigError(f"{name}: {why}") from None
     try:
-        data = tomllib.loads(text.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"config file {str(p)!r} is not valid TOML: {exc}") from None
-    return parse_config(data, source=str(p))
+        data = tomllib.loads(text.decode("utf-8"), parse_float=_toml_float)
+    except UnicodeDecodeError:
+        raise ConfigError(f"{name} is not valid TOML (not UTF-8 text)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{name} is not valid TOML ({exc})") from None
+    except RecursionError:
+        # the parser recurses per level: far deeper than MAX_NESTING, refused the same way
+        raise ConfigError(f"{name}: arrays or tables nested deeper than {MAX_NESTING} levels"
+                          ) from None
+    return parse_config(data, source=name)
+
+
+#: deepest nesting of tables and arrays in a case file (the format's own deepest values, the
+#: pairs of [scenario] events and [plant.simulation.hysteresis] keys, lie 3 levels down)
+MAX_NESTING = 16
+
+
+@dataclass(frozen=True)
+class _Unrepresentable:
+    """A TOML float literal a double cannot hold; refused with its key path."""
+
+    text: str
+    what: str
+
+
+def _toml_float(text: str):
+    v = float(text)
+    digits = text.lower().split("e")[0]
+    if math.isinf(v) and "inf" not in text:
+        return _Unrepresentable(text, "overflows a double (the largest is 1.8e308)")
+    if v == 0 and any(c in "123456789" for c in digits):
+        return _Unrepresentable(text, "underflows a double to 0 (the smallest is 4.9e-324)")
+    return v
+
+
+def _check_document(obj, where: str, path: str = "", depth: int = 0) -> None:
+    """Refuse what no table parser could hold, naming the key path: nesting deeper than
+    :data:`MAX_NESTING`, integers beyond 64 bits, floats a double cannot hold (in the
+    document's order; the recursion stops at :data:`MAX_NESTING`)."""
+    if depth > MAX_NESTING:
+        raise ConfigError(f"{path}: arrays or tables nested deeper than {MAX_NESTING} levels"
+                          f"{where}")
+    table = isinstance(obj, Mapping)
+    for k, v in (obj.items() if table else enumerate(obj)):
+        sub = (f"{path}.{k}" if path else str(k)) if table else f"{path}[{k}]"
+        if isinstance(v, (Mapping, list)):
+            _check_document(v, where, sub, depth + 1)
+        elif isinstance(v, _Unrepresentable):
+            raise ConfigError(f"{sub} = {v.text} {v.what}{where}")
+        elif isinstance(v, int) and not isinstance(v, bool):
+            try:
+                check_integer_size(sub, v)
+            except ConfigError as exc:
+                raise ConfigError(f"{exc}{where}") from None
 
 
 def default_config() -> Config:

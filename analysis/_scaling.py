@@ -338,17 +338,30 @@ class NormalizedSISO:
         s = np.atleast_1d(np.asarray(s, dtype=complex)).ravel()
         if self.n == 0:
             return np.full(s.shape, self.d, dtype=complex)
+        # the root and peak searches evaluate one point at a time, thousands of times per
+        # margins: the fixed operands are built once (the same operations on the same values,
+        # so the same result to the bit)
+        fixed = self.__dict__.get("_fixed")
+        if fixed is None:
+            fixed = self._fixed = (np.eye(self.n)[None], self.A[None],
+                                   self.B.astype(complex)[None], self.C[None])
+        eye, A, Bc, C = fixed
+        if s.size == 1:
+            try:
+                X = np.linalg.solve(s[:, None, None] * eye - A, Bc)
+                return (C @ X)[:, 0, 0] + self.d
+            except np.linalg.LinAlgError:
+                return np.array([complex(np.inf, 0.0)])
         out = np.empty(s.size, dtype=complex)
         # bounded memory: one chunk of (points, n, n) complex matrices at a time
         chunk = max(1, int(SOLVE_CHUNK_BYTES // (16 * self.n * self.n)))
-        eye = np.eye(self.n)
-        Bc = self.B.astype(complex)
+        Bc = Bc[0]
         for i in range(0, s.size, chunk):
             ss = s[i : i + chunk]
-            M = ss[:, None, None] * eye[None] - self.A[None]
+            M = ss[:, None, None] * eye - A
             try:
                 X = np.linalg.solve(M, np.broadcast_to(Bc, (ss.size, self.n, 1)))
-                out[i : i + ss.size] = (self.C[None] @ X)[:, 0, 0] + self.d
+                out[i : i + ss.size] = (C @ X)[:, 0, 0] + self.d
             except np.linalg.LinAlgError:
                 for j, Mj in enumerate(M):  # find the exactly singular points
                     try:

@@ -194,12 +194,12 @@ def margins(lp: Loops | FRDLoops, *, points_per_decade: int = 200, extras: bool 
     gms = tuple(gain_margin(w, mag) for w, mag in sorted(gms_raw))
 
     # --- peaks --------------------------------------------------------------------------
-    s_error = _sensitivity_error(lp, x, Lx)
+    s_error, Sx = _sensitivity_error(lp, x, Lx)
     if s_error > RESPONSE_RTOL:
         notes.append(f"the closed-loop responses (S, T, CS, PS) are uncertain by up to "
                      f"{s_error:.2g} (relative): the closed-loop realization and 1/(1 + L) "
                      "disagree")
-    ms = _peak(lp, "S", x)
+    ms = _peak(lp, "S", x, Sx)
     cs = _peak(lp, "CS", x)
     if extras:
         mt = _peak(lp, "T", x)
@@ -266,20 +266,21 @@ def _response_error(ev, x, Lx) -> float:
     return _relative_difference(Lx[keep], LT[keep], _ERROR_FLOOR)
 
 
-def _sensitivity_error(lp: Loops, x, Lx) -> float:
-    """Disagreement of ``S`` from the closed-loop realization with ``1/(1 + L)``."""
+def _sensitivity_error(lp: Loops, x, Lx) -> tuple:
+    """Disagreement of ``S`` from the closed-loop realization with ``1/(1 + L)``, and ``S``
+    on the grid (the peak search reads it again)."""
     Sx = lp.normalized("S").eval_x(x)
     with np.errstate(divide="ignore", invalid="ignore"):
         ref = 1.0 / (1.0 + Lx)
     if not np.all(np.isfinite(Sx)):
-        return math.inf
+        return math.inf, Sx
     keep = np.abs(ref) >= _S_FLOOR
-    return _relative_difference(ref[keep], Sx[keep], _S_FLOOR)
+    return _relative_difference(ref[keep], Sx[keep], _S_FLOOR), Sx
 
 
-def _peak(lp: Loops, name: str, x) -> Peak:
+def _peak(lp: Loops, name: str, x, on_grid=None) -> Peak:
     ev = lp.normalized(name)
-    _, best_u, best = refine_peak(np.log(x), np.abs(ev.eval_x(x)),
+    _, best_u, best = refine_peak(np.log(x), np.abs(ev.eval_x(x) if on_grid is None else on_grid),
                                   lambda uu: abs(ev.eval_x(np.exp(uu))[0]))
     best_x = math.exp(best_u)
     # limits beyond the grid

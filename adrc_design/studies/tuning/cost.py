@@ -665,7 +665,9 @@ class ScenarioCost:
         sc = self.scenario
         plants, seeds = self._members()
         E = len(plants)
-        r = sc.reference_samples()
+        if "r" not in self._ideal:  # the same for every design (computing it costs a few ms)
+            self._ideal["r"] = sc.reference_samples()
+        r = self._ideal["r"]
         amp2 = sc.amplitude ** 2
         y_ideal = self.yardstick()
         terms = {name: np.empty((m, E)) for name in TERM_NAMES + TIME_DOMAIN_NAMES}

@@ -360,11 +360,16 @@ def test_resume_reads_the_index_not_the_parts(tmp_path, shared_case, monkeypatch
     index = (out / "index.csv").read_text().splitlines()
     assert sorted(index) == ["0,2,4", "2,4,4", "4,6,4"]
     assert {p.parent.name for p in (out / "parts").glob("*/part-*.parquet")} == {"00000000"}
-    (out / "index.csv").write_text("\n".join(index[:2]) + "\n4,6")  # last line cut short
+    # the lines are in the order the chunks finished, which the worker threads decide: the
+    # line of stages 4-6 is replaced by one cut short wherever it was, the others reversed
+    kept = [line for line in index if line != "4,6,4"]
+    (out / "index.csv").write_text("\n".join(reversed(kept)) + "\n4,6")
     seen = []
     real = pq.read_metadata
     monkeypatch.setattr(pq, "read_metadata", lambda p, *a, **k: seen.append(p) or real(p, *a, **k))
-    finished = E._finished(out, shared_case.spec, E._Parts(out))
+    parts = E._Parts(out)
+    finished = E._finished(out, shared_case.spec, parts)
+    parts.close()
     assert sorted(finished) == [(0, 2), (2, 4), (4, 6)]
     assert [p.name for p in seen] == [E._part_name(4, 6)]  # only the unindexed part
     assert "4,6,4" in (out / "index.csv").read_text().splitlines()

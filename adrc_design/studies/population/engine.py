@@ -27,7 +27,9 @@ Output directory (``out``): ``manifest.json`` (the population and the fingerprin
 ``parts/<shard>/part-<start>-<stop>.parquet``, one per chunk, each written under a temporary
 name and renamed (atomic), with ``<shard>`` the first 8 of the 12 digits of ``start`` (at most
 :data:`SHARD_STAGES` stages per folder; ``pyarrow.parquet.read_table(DIR / "parts")`` reads
-the whole table), and ``index.csv``, one line ``start,stop,rows`` per finished part. ``resume=True`` reads the index (not the parts: one listed there is trusted,
+the whole table), and ``index.csv``, one line ``start,stop,rows`` per finished part, in the
+order the parts finished (which the workers decide). ``resume=True`` reads the index (not the
+parts: one listed there is trusted,
 one the index misses, e.g. after a crash between the rename and the index line, is checked by
 its Parquet metadata), checks the manifest's fingerprint and computes only the stages no part
 covers, in chunks of the current size; ``n`` may grow on resume (stage ``i`` depends on

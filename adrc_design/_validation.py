@@ -13,6 +13,10 @@ from collections.abc import Iterable
 from .errors import InvalidParameterError
 
 __all__ = [
+    "P_ON_VARIANTS",
+    "CONTROLLER_TUNINGS",
+    "WC_RULE_RATIO",
+    "TD_BANDWIDTH_RATIO",
     "check_int",
     "check_real",
     "check_positive",
@@ -20,6 +24,13 @@ __all__ = [
     "check_choice",
     "check_optional_positive",
 ]
+
+# A design's allowed values and default rules, here without numpy so that the command line's
+# options (every verb's --help) can name them; :mod:`adrc_design.design` documents them.
+P_ON_VARIANTS = ("estimate", "measured")
+CONTROLLER_TUNINGS = ("continuous", "discrete")
+WC_RULE_RATIO = 3.0
+TD_BANDWIDTH_RATIO = 3.0
 
 
 def _type_name(value) -> str:

@@ -19,7 +19,14 @@ import numpy as np
 
 from .errors import InvalidParameterError
 from .limits import check_design_numbers
-from ._validation import check_choice, check_int, check_nonzero, check_optional_positive, check_positive
+from . import _validation
+from ._validation import (
+    check_choice,
+    check_int,
+    check_nonzero,
+    check_optional_positive,
+    check_positive,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
@@ -45,18 +52,19 @@ __all__ = [
     "FilteredPID",
 ]
 
-#: allowed values of :attr:`LADRCDesign.p_on` (same tuple as ``symbolic.P_ON_VARIANTS``)
-P_ON_VARIANTS = ("estimate", "measured")
+#: allowed values of :attr:`LADRCDesign.p_on`: the P term on the estimate ``z1`` or on the
+#: measured ``y``
+P_ON_VARIANTS = _validation.P_ON_VARIANTS
 
 #: the common bandwidth rule wc = wo / 3 used when ``wc`` is not given (the paper's second
 #: heuristic rule, section IV.A; Gao 2003 recommends an observer 3 to 5 times faster than the
 #: controller)
-WC_RULE_RATIO = 3.0
+WC_RULE_RATIO = _validation.WC_RULE_RATIO
 
-#: allowed values of :attr:`LADRCDesign.controller_tuning` (same as
-#: ``symbolic.CONTROLLER_TUNINGS``): continuous gains (s + wc)^n, or exact discrete gains with
-#: every pole of the sampled ideal loop at exp(-wc h)
-CONTROLLER_TUNINGS = ("continuous", "discrete")
+#: allowed values of :attr:`LADRCDesign.controller_tuning`: continuous gains (s + wc)^n, or
+#: exact discrete gains with every pole of the sampled ideal loop at exp(-wc h)
+CONTROLLER_TUNINGS = _validation.CONTROLLER_TUNINGS
+
 
 #: sources of the reference derivatives of the feedforward (:func:`reference_maps`, the
 #: simulation): none, exact (analytic), preview (central differences of a trajectory known in
@@ -64,7 +72,7 @@ CONTROLLER_TUNINGS = ("continuous", "discrete")
 FEEDFORWARD_SOURCES = ("none", "exact", "preview", "td")
 #: default bandwidth of the tracking differentiator, in units of wo (fast enough to follow the
 #: reference's derivatives, slow enough to keep the ``|u|`` spike at a reference gap moderate)
-TD_BANDWIDTH_RATIO = 3.0
+TD_BANDWIDTH_RATIO = _validation.TD_BANDWIDTH_RATIO
 
 #: the fields of a design, in the order of :meth:`LADRCDesign.to_dict`
 _FIELDS = ("order", "b0", "wo", "wc", "h", "p_on", "controller_tuning")

@@ -57,6 +57,7 @@ from collections.abc import Callable
 
 import sympy as sp
 
+from . import _validation
 from ._validation import check_choice, check_int
 from .limits import MAX_LOOKAHEAD
 
@@ -113,7 +114,7 @@ __all__ = [
 ]
 
 #: allowed values of the P-term variant
-P_ON_VARIANTS = ("estimate", "measured")
+P_ON_VARIANTS = _validation.P_ON_VARIANTS
 
 # Laplace / z variables and design parameters (all positive reals except the variables)
 s = sp.Symbol("s")
@@ -134,7 +135,8 @@ wd = sp.Symbol("omega_d", positive=True)
 
 #: allowed values of the controller tuning: the continuous gains ``(s + wc)^n`` or the exact
 #: discrete ones ``(z - exp(-wc h))^n``
-CONTROLLER_TUNINGS = ("continuous", "discrete")
+CONTROLLER_TUNINGS = _validation.CONTROLLER_TUNINGS
+
 
 
 def _check_n(n) -> int:

@@ -59,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     -------
     None
     """
-    from ..design import P_ON_VARIANTS
+    from .._validation import P_ON_VARIANTS  # without numpy (every verb's --help)
     from ..paper import constants as paper
 
     parser.add_argument("--lang", choices=("c",), required=True, help="target language (c)")

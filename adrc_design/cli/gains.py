@@ -13,7 +13,8 @@ HELP = "print the observer and controller gains of an LADRC design (paper tuning
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the ``gains`` verb."""
-    from ..design import CONTROLLER_TUNINGS, P_ON_VARIANTS
+    # the allowed values without numpy: every verb's --help builds this parser
+    from .._validation import CONTROLLER_TUNINGS, P_ON_VARIANTS
     from ..paper import constants as paper
 
     parser.add_argument("--order", type=int, default=paper.ORDER, metavar="N",

@@ -7,8 +7,6 @@ import argparse
 import math
 import sys
 
-import numpy as np
-
 __all__ = ["HELP", "add_arguments", "run", "parse_coefficients", "tf_coefficients",
            "check_plant_counts", "check_extra_delay", "plant_text", "undecided_reason"]
 
@@ -154,6 +152,8 @@ def _check_loop_gain(num, den, design) -> None:
     """``--plant-tf`` within twelve decades of ``b0 / s^n`` about ``wc`` (the loop gain there):
     beyond, no margin means anything and the normalized analysis under- or overflows. The
     largest ratio at ``wc / 2, wc, 2 wc`` counts (a notch at ``wc`` alone is no mismatch)."""
+    import numpy as np  # not at import: every verb's --help imports this module
+
     s = 1j * design.wc * np.array([0.5, 1.0, 2.0])
     with np.errstate(all="ignore"):
         p = np.polyval(np.array(num) / den[0], s) / np.polyval(np.array(den) / den[0], s)
@@ -250,6 +250,8 @@ def _plant(args, design):
 
 def _notes(m, design, plant) -> list[str]:
     """Cautions a control engineer should read next to the numbers."""
+    import numpy as np  # not at import: every verb's --help imports this module
+
     notes = []
     if m.closed_loop_stable is None:
         notes.append(undecided_reason(m))

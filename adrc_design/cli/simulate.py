@@ -33,7 +33,9 @@ import sys
 # the tracking differentiator's default bandwidth, in units of wo: 3 wo (4e7 rad/s, wd h = 0.4,
 # for the paper) is about 100x below the error against r without feedforward; its u spike at
 # the one-sample gap grows as wd^2 (12 control units at 3 wo)
-from adrc_design.design import TD_BANDWIDTH_RATIO
+# (the design's constant, from where it is defined without numpy: every verb's --help imports
+# this module)
+from adrc_design._validation import TD_BANDWIDTH_RATIO
 
 __all__ = ["HELP", "add_arguments", "run", "EXIT_DIVERGED"]
 

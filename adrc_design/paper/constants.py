@@ -12,7 +12,7 @@ choice where the paper is silent (its actuator coefficients are in a thesis we d
 
 from __future__ import annotations
 
-from adrc_design.design import WC_RULE_RATIO
+from adrc_design._validation import WC_RULE_RATIO  # without numpy: every verb's --help reads these
 
 __all__ = [
     "ORDER", "B", "WN", "WO", "K_RATIO", "WC", "H", "P_ON",

@@ -79,10 +79,11 @@ _FIELDS = ("order", "b0", "wo", "wc", "h", "p_on", "controller_tuning")
 
 
 def _sym():
-    # sympy is imported only when a design first needs numbers
-    from . import symbolic
+    # symbolic's numeric functions: the common ones without sympy (kept sources), sympy imported
+    # only for the others
+    from . import _numeric
 
-    return symbolic
+    return _numeric
 
 
 def _ro(a) -> np.ndarray:

@@ -346,28 +346,31 @@ class NormalizedSISO:
             fixed = self._fixed = (np.eye(self.n)[None], self.A[None],
                                    self.B.astype(complex)[None], self.C[None])
         eye, A, Bc, C = fixed
-        if s.size == 1:
-            try:
-                X = np.linalg.solve(s[:, None, None] * eye - A, Bc)
-                return (C @ X)[:, 0, 0] + self.d
-            except np.linalg.LinAlgError:
-                return np.array([complex(np.inf, 0.0)])
-        out = np.empty(s.size, dtype=complex)
-        # bounded memory: one chunk of (points, n, n) complex matrices at a time
-        chunk = max(1, int(SOLVE_CHUNK_BYTES // (16 * self.n * self.n)))
-        Bc = Bc[0]
-        for i in range(0, s.size, chunk):
-            ss = s[i : i + chunk]
-            M = ss[:, None, None] * eye - A
-            try:
-                X = np.linalg.solve(M, np.broadcast_to(Bc, (ss.size, self.n, 1)))
-                out[i : i + ss.size] = (C @ X)[:, 0, 0] + self.d
-            except np.linalg.LinAlgError:
-                for j, Mj in enumerate(M):  # find the exactly singular points
-                    try:
-                        out[i + j] = (self.C @ np.linalg.solve(Mj, Bc))[0, 0] + self.d
-                    except np.linalg.LinAlgError:
-                        out[i + j] = complex(np.inf, 0.0)
+        # a nearly singular sI - A overflows to inf/nan: returned as such (the callers decide
+        # "not evaluable reliably" from it), not announced as a RuntimeWarning on stderr
+        with np.errstate(over="ignore", invalid="ignore"):
+            if s.size == 1:
+                try:
+                    X = np.linalg.solve(s[:, None, None] * eye - A, Bc)
+                    return (C @ X)[:, 0, 0] + self.d
+                except np.linalg.LinAlgError:
+                    return np.array([complex(np.inf, 0.0)])
+            out = np.empty(s.size, dtype=complex)
+            # bounded memory: one chunk of (points, n, n) complex matrices at a time
+            chunk = max(1, int(SOLVE_CHUNK_BYTES // (16 * self.n * self.n)))
+            Bc = Bc[0]
+            for i in range(0, s.size, chunk):
+                ss = s[i : i + chunk]
+                M = ss[:, None, None] * eye - A
+                try:
+                    X = np.linalg.solve(M, np.broadcast_to(Bc, (ss.size, self.n, 1)))
+                    out[i : i + ss.size] = (C @ X)[:, 0, 0] + self.d
+                except np.linalg.LinAlgError:
+                    for j, Mj in enumerate(M):  # find the exactly singular points
+                        try:
+                            out[i + j] = (self.C @ np.linalg.solve(Mj, Bc))[0, 0] + self.d
+                        except np.linalg.LinAlgError:
+                            out[i + j] = complex(np.inf, 0.0)
         return out
 
     def transposed(self) -> NormalizedSISO:

@@ -164,10 +164,19 @@ def test_bad_new_options_exit_2_with_one_line(capsys, argv, match):
 
 
 def test_default_frequency_out_of_range_is_a_note_and_frd_is_skipped(capsys, tmp_path):
-    # h = 1e-4: Nyquist 5 kHz, below the default 20 kHz; wo h = 0.1
+    # the user's own design: the paper's 20 kHz reference is not applied to it (the option asks)
     d = _json(capsys, "--wo", "1e3", "--b0", "1", "--h", "1e-4")
     assert d["tracking_error_gain"] is None
-    assert any("default --tracking-frequency 20000 Hz is outside" in n for n in d["notes"])
+    assert any("no reference frequency for this design and plant (--b0, --wo given" in n
+               and "give --tracking-frequency" in n for n in d["notes"])
+    # ... nor to the paper's design on the user's own plant, nor with another b0 alone
+    for argv in (["--plant-tf", "2e9,1e14", "1,4000,9.03e8,9e11"], ["--b0", "1e10"]):
+        d = _json(capsys, *argv)
+        assert d["tracking_error_gain"] is None, argv
+        assert any(f"({argv[0]} given" in n for n in d["notes"]), argv
+    # given, it is computed at that frequency for any design (h = 1e-4: Nyquist 5 kHz)
+    d = _json(capsys, "--wo", "1e3", "--b0", "1", "--h", "1e-4", "--tracking-frequency", "10")
+    assert d["tracking_error_gain"]["frequency_hz"] == 10.0
     # a measured plant: the maps need a model
     w = np.geomspace(1e5, 1e8, 60)
     P = paper.B / (1j * w) ** 2

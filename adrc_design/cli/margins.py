@@ -54,9 +54,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(analytic, default), preview (central differences, discrete designs), "
                         "td (tracking differentiator, bandwidth 3 wo); compared with none")
     t.add_argument("--tracking-frequency", type=float, default=None, metavar="HZ",
-                   help=f"frequency of the tracking error gain |e/r|, Hz (default "
-                        f"{paper.FREQUENCY:g}, the paper's reference; skipped with a note when "
-                        "the default is outside the design's range)")
+                   help=f"frequency of the tracking error gain |e/r|, Hz (default: the paper's "
+                        f"reference {paper.FREQUENCY:g} for the paper's design and plant only; "
+                        "with your own --order/--b0/--wo/--wc or plant the gain is computed "
+                        "only at the frequency you give here, else skipped with a note)")
     p = parser.add_argument_group("plant (default: b/s^n with b = b0)")
     x = p.add_mutually_exclusive_group()
     x.add_argument("--plant-tf", nargs=2, metavar=("NUM", "DEN"),
@@ -401,11 +402,14 @@ def run(args) -> int:
     notes) or ``b/s^n`` (``b = b0`` unless ``--b``). Margins from
     :func:`adrc_design.specdesign.plant_margins`.
 
-    The tracking error gain ``|e/r|`` at ``--tracking-frequency`` (default the paper's 20 kHz)
-    without and with ``--feedforward``
-    (:func:`adrc_design.report.frequency.tracking_error_gain`, a computation delay included)
-    is added as ``tracking_error_gain`` (``{"frequency_hz", "none", <feedforward>}``; null with
-    a note for a measured plant, or when the default frequency is outside the design's range).
+    The tracking error gain ``|e/r|`` at ``--tracking-frequency`` without and with
+    ``--feedforward`` (:func:`adrc_design.report.frequency.tracking_error_gain`, a computation
+    delay included) is added as ``tracking_error_gain`` (``{"frequency_hz", "none",
+    <feedforward>}``). Without ``--tracking-frequency`` the paper's 20 kHz reference is used
+    for the paper's design and plant only (``--order``, ``--b0``, ``--wo``, ``--wc``, ``--b``
+    at the paper's values, no ``--plant-tf``; ``--h`` and the implementation options may
+    differ); for any other design or plant the gain is null with a note asking for the
+    frequency, as it is for a measured plant or a default outside the design's range.
     Feedforward changes only the reference path: the margins are the same for every choice.
 
     Parameters
@@ -535,6 +539,25 @@ def _check_tracking_options(args) -> None:
         raise ValueError(f"--tracking-frequency must be finite and > 0 (Hz), got {f!r}")
 
 
+def _own_case_options(args) -> list:
+    """The design and plant options that make the case the user's own, not the paper's."""
+    from adrc_design.paper import constants as paper
+
+    own = []
+    for opt, value, ref in (("--order", args.order, paper.ORDER), ("--b0", args.b0, paper.B),
+                            ("--wo", args.wo, paper.WO)):
+        if value != ref:
+            own.append(opt)
+    # --wc: the paper's wc = wo/3 (the default) or its own 4e7/9
+    if args.wc is not None and not math.isclose(args.wc, paper.WC, rel_tol=1e-12):
+        own.append("--wc")
+    if getattr(args, "b", None) is not None and args.b != paper.B:
+        own.append("--b")
+    if getattr(args, "plant_tf", None) is not None:
+        own.append("--plant-tf")
+    return own
+
+
 def _tracking_frequency(args, design):
     """``(frequency_hz or None, note or None)``: checked option, or the paper's default."""
     from adrc_design.limits import MAX_WO_H
@@ -554,8 +577,14 @@ def _tracking_frequency(args, design):
     if args.tracking_frequency is not None:
         return check_tracking_frequency(design, args.tracking_frequency,
                                         "--tracking-frequency"), None
-    lo, hi = tracking_frequency_range(design)
     f = float(paper.FREQUENCY)
+    own = _own_case_options(args)
+    if own:
+        # the paper's reference frequency says nothing about the user's own reference
+        return None, (f"tracking error gain not computed: no reference frequency for this "
+                      f"design and plant ({', '.join(own)} given; the default {f:g} Hz is the "
+                      "paper's reference): give --tracking-frequency HZ")
+    lo, hi = tracking_frequency_range(design)
     if lo <= f < hi:
         return f, None
     return None, (f"tracking error gain not computed: the default --tracking-frequency "

@@ -55,6 +55,7 @@ _LAZY = {
     "compute_metrics": "sim.metrics",
     "compute_metrics_batch": "sim.metrics",
     "ideal_closed_loop": "sim.metrics",
+    "time_unit": "sim.scenario",
 }
 
 __all__ = sorted(_LAZY)

@@ -51,7 +51,7 @@ from .models import (
     _single_blas_thread,
     _Tables,
 )
-from .scenario import Scenario
+from .scenario import Scenario, time_unit
 
 __all__ = [
     "PlantVariation",
@@ -216,7 +216,9 @@ class _Traces:
         ----------
         ax : sequence of two matplotlib.axes.Axes, optional
             Axes for the output (reference units) and the control (control units), both
-            against time in µs; ``None`` (default) creates a new figure with two rows.
+            against time in the unit that suits the run's length (µs for 500 µs, ms for
+            100 ms: :func:`sim.scenario.time_unit`); ``None`` (default) creates a new figure
+            with two rows.
 
         Returns
         -------
@@ -231,7 +233,11 @@ class _Traces:
         else:
             axes = ax
             fig = axes[0].figure
-        t_us = self.t * 1e6
+        # the run's span: its last sample time plus one sample (the scenario's duration)
+        t = np.asarray(self.t, dtype=float)
+        span = float(t[-1] + (t[1] - t[0])) if t.size > 1 else 1.0
+        unit, factor = time_unit(span)
+        t_us = t * factor
         y, u, ua = (np.atleast_2d(a) for a in (self.y, self.u, self.u_applied))
         one = y.shape[0] == 1
         axes[0].plot(t_us, self.r, label="r", lw=0.8)
@@ -242,7 +248,7 @@ class _Traces:
         axes[0].set_ylabel("output (ref. units)")
         axes[0].legend(loc="upper right")
         axes[1].set_ylabel("control (units)")
-        axes[1].set_xlabel("t (us)")
+        axes[1].set_xlabel(f"t [{unit}]")
         axes[1].legend(loc="upper right")
         return fig
 

@@ -47,7 +47,44 @@ import numpy as np
 #: range of the error scale (and so of a reference amplitude used as one), reference units
 MIN_SCALE, MAX_SCALE = 1e-12, 1e12
 
-__all__ = ["Reference", "DifferentiableReference", "Scenario", "ScenarioSignals"]
+__all__ = ["Reference", "DifferentiableReference", "Scenario", "ScenarioSignals", "time_unit"]
+
+#: units of a time axis, largest first: (name, factor from seconds)
+_TIME_UNITS = (("s", 1.0), ("ms", 1e3), ("µs", 1e6), ("ns", 1e9))
+
+
+def time_unit(span: float) -> tuple[str, float]:
+    """The unit in which a time axis of ``span`` seconds reads best: ``(unit, factor)``.
+
+    The largest of s, ms, µs and ns in which ``span`` is at least 1 (ns for anything shorter
+    than 1 µs), so that a 500 µs run is drawn in µs and a 100 ms run in ms; a time ``t`` in s
+    reads ``t * factor`` in that unit.
+
+    Parameters
+    ----------
+    span : float
+        The length of the axis (a run's duration), s; finite and > 0.
+
+    Returns
+    -------
+    unit : str
+        ``"s"``, ``"ms"``, ``"µs"`` or ``"ns"``.
+    factor : float
+        ``1``, ``1e3``, ``1e6`` or ``1e9``.
+
+    Raises
+    ------
+    ValueError
+        ``span`` not finite or ``<= 0``.
+    """
+    if isinstance(span, bool) or not isinstance(span, (int, float, np.integer, np.floating)):
+        raise TypeError(f"span must be a real number of seconds, got {type(span).__name__}")
+    if not (math.isfinite(span) and span > 0):
+        raise ValueError(f"span must be finite and > 0 (s), got {span!r}")
+    for unit, factor in _TIME_UNITS:
+        if span * factor >= 1.0 - 1e-12:  # 1e-6 * 1e6 may round below 1
+            return unit, factor
+    return _TIME_UNITS[-1]
 
 
 @runtime_checkable

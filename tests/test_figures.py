@@ -135,3 +135,114 @@ def test_figures_speak_of_their_own_scenario(run):
     ax = plot_reference(sine).axes[0]
     assert list(ax.texts) == []
     assert "1 kHz" in ax.get_title() and "gaps" not in ax.get_title()
+
+
+# ----------------------------------------------------------------------------- time axes
+def _run_of(duration):
+    """A b/s^2 loop (b = b0) on a sine, 1000 samples whatever the duration: the bandwidths
+    scale with 1/duration (wc = 400/duration, wo h = 0.16), one input step at mid-run and a
+    feedback-noise window over the middle third."""
+    from adrc_design import LADRCDesign
+    from sim.closed_loop import simulate
+    from sim.models import LTIModel
+    from sim.references import SineReference
+    from sim.scenario import Scenario
+
+    h = duration / 1000
+    d = LADRCDesign(order=2, b0=1.0, wo=160 / duration, wc=40 / duration, h=h)
+    sc = Scenario(h=h, duration=duration, seed=1,
+                  reference=SineReference(amplitude=0.3, frequency=5 / duration),
+                  input_disturbance=((duration / 2, 1e-3 / duration**2),),
+                  noise_amplitude=1e-4,
+                  feedback_noise_windows=((duration / 3, 2 * duration / 3),))
+    res = simulate(make_controller("ladrc", d), scenario=sc, model=LTIModel.from_tf([1.0],
+                   [1.0, 0.0, 0.0]), ideal_wc=d.wc, ideal_order=2)
+    return d, sc, res
+
+
+def test_time_unit_follows_the_span():
+    from sim.scenario import time_unit
+
+    # the largest unit in which the span reads at least 1
+    for span, want in ((2.0, ("s", 1.0)), (1.0, ("s", 1.0)), (0.1, ("ms", 1e3)),
+                       (1e-3, ("ms", 1e3)), (500e-6, ("µs", 1e6)), (1e-6, ("µs", 1e6)),
+                       (2e-8, ("ns", 1e9)), (1e-12, ("ns", 1e9))):
+        assert time_unit(span) == want, span
+    for bad in (0.0, -1e-3, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="span must be finite and > 0"):
+            time_unit(bad)
+    for bad in ("1", True, None):
+        with pytest.raises(TypeError, match="span must be a real number"):
+            time_unit(bad)
+
+
+@pytest.mark.parametrize("duration, unit, factor", [(0.1, "ms", 1e3), (500e-6, "µs", 1e6),
+                                                    (2.0, "s", 1.0)])
+def test_every_time_axis_in_the_unit_of_the_run(duration, unit, factor):
+    """A 100 ms run is drawn in ms, a 500 µs run in µs, a 2 s run in s: the data, the event
+    marks and the limits in that unit, in every time-domain figure."""
+    d, sc, res = _run_of(duration)
+    label = f"t [{unit}]"
+    t_step, (w0, w1) = sc.input_disturbance[0][0], sc.feedback_noise_windows[0]
+
+    ref = plot_reference(sc).axes[0]
+    assert ref.get_xlabel() == label
+    assert ref.get_xlim() == pytest.approx((0.0, duration * factor))
+    np.testing.assert_allclose(ref.lines[0].get_xdata(), sc.time() * factor)
+
+    fig = plot_error_and_control(res, sc, d.wc, order=2)
+    a, b, c = fig.axes[:3]
+    assert c.get_xlabel() == label
+    for ax in (a, b, c):
+        np.testing.assert_allclose(ax.lines[0].get_xdata(), res.t * factor)
+        dashed = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
+        assert [float(ln.get_xdata()[0]) for ln in dashed] == pytest.approx([t_step * factor])
+        (patch,) = ax.patches
+        x0, x1 = patch.get_path().get_extents(patch.get_transform()).intervalx
+        lo, hi = ax.transData.inverted().transform([[x0, 0.0], [x1, 0.0]])[:, 0]
+        assert (lo, hi) == pytest.approx((w0 * factor, w1 * factor), rel=1e-6)
+
+    cmp = plot_error_comparison({"ladrc": res}, sc, d.wc, order=2, block=duration / 100)
+    ax = cmp.axes[0]
+    assert ax.get_xlabel() == label
+    assert ax.get_xlim() == pytest.approx((0.0, duration * factor))
+    step = next(ln for ln in ax.lines if ln.get_label() == "ladrc")
+    assert float(step.get_xdata()[-1]) == pytest.approx(0.99 * duration * factor)
+    # the block of the envelope in its own unit: 1/100 of the run (1 ms of 100 ms)
+    block_unit, block_factor = {0.1: ("ms", 1e3), 500e-6: ("µs", 1e6), 2.0: ("ms", 1e3)}[
+        duration]
+    assert f"peak per {duration / 100 * block_factor:g} {block_unit}" in ax.get_title()
+
+    sim_fig = res.plot()
+    assert sim_fig.axes[1].get_xlabel() == label
+    np.testing.assert_allclose(sim_fig.axes[0].lines[0].get_xdata(), res.t * factor)
+
+
+# ----------------------------------------------------------------------------- the r - y panel
+def test_tracking_panel_says_which_part_dominates_from_the_run():
+    """r - y = (r - y_ideal) + (y_ideal - y): the panel's title names the larger part from the
+    run's own peaks, never by assumption."""
+    from types import SimpleNamespace
+
+    from adrc_design.studies.figures import lag_verdict
+
+    d, sc, res = _run_of(0.1)
+    scale = 100 / sc.error_scale
+    lag = scale * float(np.max(np.abs(res.r - res.y_ideal)))
+    comp = scale * float(np.max(np.abs(res.y_ideal - res.y)))
+    assert lag > 2 * comp  # b = b0: the designed lag is the larger part here
+    title = plot_error_and_control(res, sc, d.wc, order=2).axes[1].get_title()
+    assert f"the designed lag r − y_ideal dominates: peak {lag:.3g} % against {comp:.3g} %" \
+        in title
+    # a run whose ideal loop is the reference itself (the lag gone) and whose output misses
+    # it: the compensation error is what the panel shows
+    miss = 0.01 * np.sin(2 * np.pi * 7 / 0.1 * res.t)
+    fake = SimpleNamespace(t=res.t, r=res.r, y_ideal=res.r.copy(), y=res.r - miss, u=res.u,
+                           u_applied=res.u_applied, controller="test")
+    title = plot_error_and_control(fake, sc, d.wc, order=2).axes[1].get_title()
+    assert "the compensation error y_ideal − y dominates" in title and "lag r − y_ideal " \
+        "dominates" not in title
+    assert f"peak {scale * float(np.max(np.abs(miss))):.3g} % against 0 %" in title
+    # alike: both quoted, neither called dominant
+    alike = lag_verdict(1.0, 0.8)
+    assert "dominates" not in alike and "1 %" in alike and "0.8 %" in alike

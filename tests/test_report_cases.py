@@ -219,3 +219,164 @@ def test_findings_say_what_the_nominal_figure_is_measured_on():
         assert word in f
         assert ("responses to the reference steps" in f) == (kind == "steps")
         assert "paper" not in f
+
+
+# ----------------------------------------------------------------------------- a drift that diverges
+def test_a_drifted_run_that_diverges_leaves_the_nominal_figures_standing(tmp_path, monkeypatch):
+    """An LADRC on b/s^2 (b = b0) is stable for b/b0 in about 0.22 ... 4.37 (`adrc-design
+    margins --b0 1e9 --wo 6e5 --wc 2e5 --h 2e-7`): at 5× b the drifted run diverges, the
+    nominal one does not. The table keeps the nominal figures (those of an independent run)
+    and says in the drift columns only when and why the drift diverged (the time of the
+    library's own divergence error); the section goes on."""
+    from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate
+    from sim.controllers import DiscreteLADRC
+    from sim.metrics import compute_metrics
+
+    import adrc_design.report.timedomain as td_mod
+
+    monkeypatch.setattr(td_mod, "B_DRIFT", 5.0)
+    cfg = parse_config({
+        "design": {"order": 2, "b0": 1e9, "wo": 6e5, "wc": 2e5, "h": 2e-7},
+        "plant": {"kind": "ideal", "b": 1e9},
+        "scenario": {"kind": "sine", "amplitude": 0.3, "frequency": 2e3, "duration": 1e-3,
+                     "input_disturbance": [[5e-4, 0.01]], "noise_amplitude": 1e-5,
+                     "feedback_noise_windows": [[3e-4, 6e-4]], "robustness": False}})
+    res = build_report(cfg, tmp_path / "r", sections=["timedomain"], quiet=True)
+    s = json.loads(res.summary_json.read_text())["timedomain"]
+    case = cfg.case
+    lad = DiscreteLADRC.from_design(case.design)
+    m = compute_metrics(simulate(lad, scenario=case.scenario, model=case.model, ideal_wc=2e5),
+                        case.scenario)
+    with pytest.raises(SimulationDivergedError) as exc:
+        simulate(lad, scenario=case.scenario, model=case.model, ideal_wc=2e5,
+                 plant=PlantVariation(b_scale=5.0))
+    when = f"diverged at t = {exc.value.time * 1e6:g} µs"
+    assert "ladrc_diverged" not in s
+    c = s["comparison"]["ladrc"]
+    assert c["nominal_plant"]["errors_vs_ideal_pct"]["nominal"] == pytest.approx(
+        m.errors_vs_ideal.nominal, rel=1e-12)
+    assert c["drifted_plant"] is None and c["drifted_diverged"].startswith(when)
+    assert "exceeded the simulation's bound" in c["drifted_diverged"]
+    # the PID (no drift divergence) keeps both columns
+    assert s["comparison"]["pid"]["drifted_plant"] is not None
+    text = _text(res.index_html.read_text(), "timedomain")
+    row = text[text.index(" ladrc ", text.index("controller nominal disturbance")):]
+    row = row[:row.index(" pid ")]
+    # the nominal columns hold numbers, the drift column the divergence, the ratio a dash
+    nominal = [f"{m.errors_vs_ideal.nominal:.3g}", f"{m.errors_vs_ideal.disturbance:.3g}"]
+    assert row.split()[1:3] == nominal, row
+    assert when in row and "—" in row and row.count("diverged") == 1
+    assert f"Under +400 % plant gain (b/b_nominal = 5) the LADRC run {when}" in s["findings"]
+    assert "Diverged: ladrc under +400 % plant gain" in text
+
+
+# ----------------------------------------------------------------------------- sentences
+def test_error_budget_sentences_say_what_each_run_is():
+    """A source is switched off; the finer sampling switches nothing off: each is said for
+    what it is, in the negligible-runs sentence and in the verdict."""
+    from adrc_design.report.timedomain import (
+        _SAMPLING,
+        _budget_sentence,
+        _negligible_sentence,
+    )
+
+    both = _negligible_sentence({"noise off": 0.5, _SAMPLING: 0.501})
+    assert both.startswith(" Switching off noise changes it by less than 1 % (0.5 %); "
+                           "sampling ten times faster (h / 10")
+    assert "less than 1 % too (0.501 %): not listed." in both
+    assert "Switching off sampled" not in both and "off sampled" not in both
+    alone = _negligible_sentence({_SAMPLING: 0.5})
+    assert alone.startswith(" Sampling ten times faster") and "off" not in alone
+    assert _negligible_sentence({}) == ""
+    # the verdict: the sampling's share is the sampling's, not "what 'sampled ...' removes"
+    s = _budget_sentence({"as simulated": 1.0, "hysteresis off": 0.9, _SAMPLING: 0.2})
+    assert "the largest share is the sampling's: sampling ten times faster (h / 10) lowers " \
+        "it ×0.2" in s and "removes" not in s
+    s = _budget_sentence({"as simulated": 1.0, "hysteresis off": 0.3, _SAMPLING: 0.9})
+    assert "the largest share comes from what 'hysteresis off' removes (×0.3)" in s
+    s = _budget_sentence({"as simulated": 1.0, "hysteresis off": 0.9, _SAMPLING: 0.95})
+    assert "no single source dominates (switching any one off, or sampling ten times faster," \
+        in s
+
+
+def test_findings_compare_the_pid_by_its_ratios_and_the_inverse_by_its_drift():
+    """The PID is "better" only below 0.95× LADRC's disturbance figure, "worse" above 1.05×,
+    else "about as well"; the nominal ratio is quoted. The model-based controller's advantage
+    is said to shrink only when its ratio to LADRC grows under the drift."""
+    from types import SimpleNamespace
+
+    from adrc_design.report.timedomain import _findings
+    from adrc_design.studies.simulation import ModelTraits
+
+    case = parse_config({"plant": {"kind": "ideal"}, "scenario": {
+        "kind": "sine", "amplitude": 0.1, "frequency": 1e4, "duration": 1e-5,
+        "input_disturbance": [[5e-6, 0.1]]}}).case
+    traits = ModelTraits("lti", 2, None, "", 0, -np.inf, np.inf)
+    bl = SimpleNamespace(pi=None, pid_model="the plant itself (b/s²)")
+    drift = {"text": "+30 % plant gain"}
+
+    def entry(nominal, disturbance, drifted=None):
+        m = {"errors_vs_ideal_pct": {"nominal": nominal, "disturbance": disturbance}}
+        d = {"errors_vs_ideal_pct": {"nominal": drifted or nominal, "disturbance": disturbance}}
+        return {"nominal_plant": m, "drifted_plant": d}
+
+    for rd, how in ((0.5, "better than"), (0.988, "about as well as"), (2.0, "worse than")):
+        comp = {"ladrc": entry(1.0, 1.0), "pid": entry(0.25, rd)}
+        f = _findings(comp, case, traits, bl, drift)
+        assert f"rejects the input steps {how} this case's LADRC" in f, f
+        assert f"{rd:.3g}× LADRC's disturbance figure; its nominal figure is 0.25× LADRC's" in f
+    # inverse-pid 0.1× LADRC nominal; drifted: LADRC 1 -> 1, inverse 0.1 -> 0.05 (it still
+    # gains): no "shrinks"
+    comp = {"ladrc": entry(1.0, 1.0), "inverse-pid": entry(0.1, 1.0, drifted=0.05)}
+    f = _findings(comp, case, traits, bl, drift)
+    assert "its advantage holds under this drift" in f and "shrinks" not in f
+    comp = {"ladrc": entry(1.0, 1.0), "inverse-pid": entry(0.1, 1.0, drifted=0.5)}
+    f = _findings(comp, case, traits, bl, drift)
+    assert "changes by 5× under the drift (then 0.5× LADRC's error): what it gains" in f
+
+
+def test_paper_noise_difference_quotes_the_share_above_wc():
+    """White noise spreads its power evenly up to π/h: the share above ω_c is 1 − ω_c h/π
+    (98.6 % for the paper's ω_c = 4e7/9 rad/s at h = 10 ns), computed, not asserted."""
+    import math
+
+    from adrc_design.paper import paper_scenario
+    from adrc_design.report.timedomain import _differences
+
+    sc = paper_scenario()
+    cmp = {"noise": {"ratio": 0.19}}
+    for wc in (4e7 / 9, 1e8):
+        share = 100 * (1 - wc * sc.h / math.pi)
+        assert f"{share:.3g} % of its power above ω_c" in _differences(cmp, sc, {}, wc)
+    assert "98.6 %" in _differences(cmp, sc, {}, 4e7 / 9)
+
+
+def test_tracking_sentence_compares_with_the_designed_lag(tmp_path):
+    """The frequency section names the designed lag as the cause of |e/r| only when |e/r| is
+    within 10 % of |1 − ω_c^n/(jω + ω_c)^n| (closed form written here); otherwise it says
+    the loop departs from its design, with the ratio."""
+    import math
+
+    from adrc_design.report.frequency import tracking_error_gain
+
+    def sentence(b, f):
+        cfg = parse_config({"design": {"order": 2, "b0": 1e9, "wo": 6e5, "wc": 2e5, "h": 2e-7},
+                            "plant": {"kind": "ideal", "b": b},
+                            "scenario": {"kind": "sine", "amplitude": 0.3, "frequency": f,
+                                         "duration": 1e-4, "robustness": False}})
+        res = build_report(cfg, tmp_path / f"{b:g}-{f:g}", sections=["frequency"], quiet=True)
+        text = _text(res.index_html.read_text(), "frequency")
+        start = text.index("Reference tracking at")
+        return cfg, text[start:text.index("Feedforward changes only", start)]
+
+    lag = abs(1 - (2e5 / (2j * math.pi * 2e3 + 2e5)) ** 2)
+    _, s = sentence(1e9, 2e3)
+    assert f"within 10 % of the |1 − ω_c^2/(jω + ω_c)^2| = {lag:.4g} of the designed closed " \
+        "loop alone: the designed lag sets it" in s
+    # near ω_c on a plant of 4× the gain, the loop is not its design there
+    cfg, s = sentence(4e9, 3e4)
+    g = tracking_error_gain(cfg.case.design, cfg.plant.lti(cfg.case.design), 3e4, "exact")
+    lag = abs(1 - (2e5 / (2j * math.pi * 3e4 + 2e5)) ** 2)
+    assert not 0.9 <= g.none / lag <= 1.1
+    assert f"{g.none / lag:.3g}× the |1 − ω_c^2/(jω + ω_c)^2| = {lag:.4g}" in s
+    assert "the loop departs from its design" in s

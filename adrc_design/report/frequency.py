@@ -731,9 +731,21 @@ def _tracking(ctx, d, plant, frd: bool, delay: int):
         cmp_ = (f"with exact feedforward {esc(fmt(e1, 4))} ({e0 / e1:.3g} times smaller), "
                 "the rest being the observer's estimation error of the total "
                 "disturbance")
+    # what the designed closed loop alone leaves, |1 - wc^n/(jw + wc)^n|: the lag is named
+    # as the cause only when the loop's own |e/r| is that size
+    s_ = 2j * math.pi * f_ref
+    lag = abs(1 - (float(d.wc) / (s_ + float(d.wc))) ** int(d.order))
+    ratio = e0 / lag if lag > 0 else math.inf
+    lag_text = (f"|1 − ω_c^{int(d.order)}/(jω + ω_c)^{int(d.order)}| = {fmt(lag, 4)} of the "
+                "designed closed loop alone")
+    if 0.9 <= ratio <= 1.1:
+        lag_is = f"within 10 % of the {lag_text}: the designed lag sets it"
+    else:
+        lag_is = (f"{ratio:.3g}× the {lag_text}: at this frequency the loop departs from its "
+                  "design")
     html = (f"<p>Reference tracking at {esc(fmt(f_ref, 5))} Hz ({why}): without feedforward "
             f"the tracking error gain |e/r| is {esc(fmt(e0, 4))} (|y/r| = "
-            f"{esc(fmt(g.r_to_y_none, 6))}), the lag of the designed closed loop; {cmp_}. "
+            f"{esc(fmt(g.r_to_y_none, 6))}), {esc(lag_is)}; {cmp_}. "
             "Feedforward changes only the reference path: the loop L and every margin above "
             "are the same with and without it.</p>")
     summary = {**g.to_dict(), "reason": why, "r_to_y_none": g.r_to_y_none,

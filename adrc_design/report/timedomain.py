@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate, simulate_batch
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics, compute_metrics_batch
@@ -41,6 +43,7 @@ from adrc_design.paper.results import PAPER_VALUES, paper_comparison
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
 from adrc_design.studies.figures import (
+    lag_verdict,
     plot_error_and_control,
     plot_error_comparison,
     plot_hysteresis_compensation,
@@ -98,17 +101,32 @@ def _events_text(events, what: str) -> str:
                                          if d != 0))
 
 
+def _diverged_text(exc) -> str:
+    """"diverged at t = 12.5 ms (|position y| exceeded the simulation's bound 1e+03)": when and why,
+    from a :class:`sim.closed_loop.SimulationDivergedError`."""
+    what = (f"{exc.signal} became non-finite" if not math.isfinite(exc.value) else
+            f"|{exc.signal}| exceeded the simulation's bound {exc.bound:.3g}")
+    return f"diverged at t = {_t(exc.time)} ({what})"
+
+
 def _simulate_all(names, ctrls, plants, scenario, model, wc, order):
-    """Per controller: (BatchResult or None, [Metrics], error message or None)."""
+    """Per controller: ``(BatchResult or None, (nominal Metrics, drifted Metrics or None) or
+    None, the nominal run's divergence text or None, the drifted run's or None)``.
+
+    The rows are the nominal plant and the drifted one; a drifted run that diverges leaves the
+    nominal figures standing (its own column says when and why it diverged)."""
     out = {}
     for name in names:
         res = simulate_batch([ctrls[name]] * len(plants), scenario=scenario, model=model,
                              plants=plants, ideal_wc=wc, ideal_order=order,
                              on_divergence="record")
-        if res.diverged.any():
-            out[name] = (None, None, str(next(e for e in res.divergence if e is not None)))
+        if res.diverged[0]:
+            out[name] = (None, None, _diverged_text(res.divergence[0]),
+                         _diverged_text(res.divergence[1]) if res.diverged[1] else None)
             continue
-        out[name] = (res, compute_metrics_batch(res, scenario), None)
+        m0, m1 = compute_metrics_batch(res, scenario)
+        drift_err = _diverged_text(res.divergence[1]) if res.diverged[1] else None
+        out[name] = (res, (m0, None if drift_err else m1), None, drift_err)
     return out
 
 
@@ -182,13 +200,53 @@ def _error_budget(design, scenario, model, traits, simulated=None) -> tuple[dict
 _SAMPLING = "sampled 10x faster (h / 10)"
 
 
-def _budget_sentence(budget: dict, order: int | None = None) -> str:
-    """What sets the nominal figure, read from :func:`_error_budget`."""
+def _negligible_sentence(negligible: dict) -> str:
+    """The runs of the error budget that change the nominal figure by less than
+    :data:`BUDGET_THRESHOLD`: the sources switched off, and the finer sampling (a run that
+    switches nothing off), each said for what it is."""
+    if not negligible:
+        return ""
+    below = f"by less than {100 * BUDGET_THRESHOLD:g} %"
+    off = {k: v for k, v in negligible.items() if k != _SAMPLING}
+    parts = []
+    if off:
+        parts.append("switching off " + " or ".join(k.removesuffix(" off") for k in off)
+                     + f" changes it {below} ("
+                     + ", ".join(f"{fmt(v, 4)} %" for v in off.values()) + ")")
+    if _SAMPLING in negligible:
+        parts.append("sampling ten times faster (h / 10, the same bandwidths and events) changes "
+                     f"it {below}" + (" too" if off else "")
+                     + f" ({fmt(negligible[_SAMPLING], 4)} %)")
+    text = "; ".join(parts)
+    return " " + text[0].upper() + text[1:] + ": not listed."
+
+
+def _budget_changes(budget: dict) -> tuple[float, dict]:
+    """``(as simulated, {run: figure / as simulated})`` of the runs with a finite figure."""
     base = budget.get("as simulated")
     if base is None or not math.isfinite(base) or base <= 0:
-        return ""
-    changes = {k: v / base for k, v in budget.items()
-               if k != "as simulated" and v is not None and math.isfinite(v)}
+        return math.nan, {}
+    return base, {k: v / base for k, v in budget.items()
+                  if k != "as simulated" and v is not None and math.isfinite(v)}
+
+
+def _budget_verdict(changes: dict) -> str:
+    """Which run of the error budget lowers the nominal figure most, said for what it is (a
+    source switched off, or the finer sampling)."""
+    lowest = min(changes, key=changes.get)
+    if changes[lowest] >= 0.8:
+        return ("no single source dominates (switching any one off"
+                + (", or sampling ten times faster," if _SAMPLING in changes else "")
+                + " lowers it by less than 20 %)")
+    if lowest == _SAMPLING:
+        return (f"the largest share is the sampling's: sampling ten times faster (h / 10) "
+                f"lowers it ×{fmt(changes[lowest], 3)}")
+    return f"the largest share comes from what '{lowest}' removes (×{fmt(changes[lowest], 3)})"
+
+
+def _budget_sentence(budget: dict, order: int | None = None) -> str:
+    """What sets the nominal figure, read from :func:`_error_budget`."""
+    base, changes = _budget_changes(budget)
     if not changes:
         return ""
     if order is not None and set(changes) == {_SAMPLING}:
@@ -197,25 +255,25 @@ def _budget_sentence(budget: dict, order: int | None = None) -> str:
                 f"{100 * BUDGET_THRESHOLD:g} % or more: it is the linear loop's own departure "
                 f"from the ideal loop, what the observer leaves of the plant's difference from "
                 f"b0/s^{order} (sampled ten times faster: {fmt(budget[_SAMPLING], 3)} %).")
-    lowest = min(changes, key=changes.get)
     parts = [f"{k}: {fmt(v * base, 3)} % (×{fmt(v, 3)})" for k, v in changes.items()]
-    verdict = (f"the largest share comes from what '{lowest}' removes"
-               if changes[lowest] < 0.8 else
-               "no single source dominates (switching any one off lowers it by less than 20 %)")
     return (f"Error budget of the nominal figure {fmt(base, 3)} %: " + "; ".join(parts)
-            + f". So {verdict}.")
+            + f". So {_budget_verdict(changes)}.")
 
 
-def _differences(cmp: dict, scenario, budget: dict) -> str:
+def _differences(cmp: dict, scenario, budget: dict, wc: float) -> str:
     """Which figures differ from the paper's by more than 30 %, and what the numbers say why
     (the paper's case only)."""
+    _, changes = _budget_changes(budget)
     steps = [abs(d) for _, d in _steps(scenario.input_disturbance)]
     why = {
-        "nominal": (_budget_sentence(budget) or "see the error budget")
-                   + " (the paper's measured Preisach weights are not available; ours are a "
-                   "smooth Gaussian density)",
+        "nominal": (("the error budget below: " + _budget_verdict(changes)) if changes
+                    else "see the error budget below")
+                   + "; the paper's measured Preisach weights are not available, ours are a "
+                   "smooth Gaussian density",
+        # white noise spreads its power evenly up to pi/h: the share above wc is 1 - wc h/pi
         "noise": f"our noise is white (±{scenario.noise_amplitude:g} per {scenario.h:g} s "
-                 "sample), most of its power above ω_c",
+                 f"sample), {100 * (1 - wc * scenario.h / math.pi):.3g} % of its power above "
+                 "ω_c",
         "disturbance": (f"the peak after a {max(steps):g}-unit input step is set by ω_o and ω_c "
                         "(the total-disturbance estimate lags the step by ~3/ω_o)")
                        if steps else "the scenario has no input-disturbance step",
@@ -267,7 +325,10 @@ def _window_note(scenario) -> str:
 def _findings(comp: dict, case, traits, baselines, drift: dict) -> str:
     """Sentences on the comparison, computed from its numbers and the case."""
     def nom(name, plant="nominal_plant", fig="nominal"):
-        return comp[name][plant]["errors_vs_ideal_pct"][fig]
+        # NaN where the run diverged (a drifted run may, the nominal one standing)
+        entry = comp[name].get(plant)
+        v = None if entry is None else entry["errors_vs_ideal_pct"][fig]
+        return math.nan if v is None else v
 
     ok = [n for n in comp if "diverged" not in comp[n]]
     if "ladrc" not in ok:
@@ -296,30 +357,53 @@ def _findings(comp: dict, case, traits, baselines, drift: dict) -> str:
                        f"margin of {fmt(pi.phase_margin_deg, 3)}°, against the LADRC's "
                        f"ω_c = {fmt(float(d.wc), 3)} rad/s")
             out.append(f"{head}: {why}.")
-    if math.isfinite(nom("ladrc")) and nom("ladrc") > 0:
+    if comp["ladrc"].get("drifted_diverged"):
+        out.append(f"Under {drift['text']} the LADRC run "
+                   f"{comp['ladrc']['drifted_diverged']}.")
+    elif math.isfinite(nom("ladrc")) and nom("ladrc") > 0:
         lad_drift = nom("ladrc", "drifted_plant") / nom("ladrc")
         out.append(f"Under {drift['text']} LADRC's nominal error changes by a factor "
                    f"{lad_drift:.3g} (no recalibration).")
-    if "inverse-pid" in ok:
+    if "inverse-pid" in ok and comp["inverse-pid"].get("drifted_diverged"):
+        out.append(f"The calibrated model-based controller (inverse-pid) is "
+                   f"{nom('inverse-pid') / nom('ladrc'):.3g}× LADRC's error on the nominal "
+                   f"plant; under the drift its run {comp['inverse-pid']['drifted_diverged']}.")
+    elif "inverse-pid" in ok:
         r0 = nom("inverse-pid") / nom("ladrc")
         r1 = nom("inverse-pid", "drifted_plant") / nom("inverse-pid")
         r2 = nom("inverse-pid", "drifted_plant") / nom("ladrc", "drifted_plant")
+        # what the ratios say: the model's advantage shrinks (or its lag grows) with the drift
+        # only when its ratio to LADRC grows
+        if r0 < 1 and r2 > r0:
+            tail = (": what it gains comes from the model being right, and shrinks as the "
+                    "model drifts away")
+        elif r0 < 1:
+            tail = ": its advantage holds under this drift"
+        elif r2 > r0:
+            tail = ": behind LADRC already, and further behind under the drift"
+        else:
+            tail = ""
         out.append(f"The calibrated model-based controller (inverse-pid) is "
                    f"{'better' if r0 < 1 else 'worse'} than LADRC on the nominal plant "
-                   f"({r0:.3g}× LADRC's error) and degrades by {r1:.3g}× under the drift "
-                   f"(then {r2:.3g}× LADRC's error): what it gains comes from the model being "
-                   "right, and shrinks as the model drifts away.")
+                   f"({r0:.3g}× LADRC's error) and its error changes by {r1:.3g}× under the "
+                   f"drift (then {r2:.3g}× LADRC's error){tail}.")
     if "pid" in ok:
         rd = nom("pid", fig="disturbance") / nom("ladrc", fig="disturbance")
-        if rd < 1:
+        rn = nom("pid") / nom("ladrc")
+        if math.isfinite(rd):
             knows = ("which knows b and ω_n" if traits.kind == "piezo" else
                      "placed on " + baselines.pid_model.split(" (")[0])
             which = ("input steps" if case.scenario.input_disturbance
                      and not case.scenario.output_disturbance else
                      "output steps" if not case.scenario.input_disturbance else
                      "disturbance steps")
-            out.append(f"The pole-placed PID, {knows}, rejects the {which} better than {lad} "
-                       f"({rd:.3g}× its disturbance figure).")
+            # within 5 % the two are not told apart in words (the ratio is quoted)
+            how = ("better than" if rd < 0.95 else "worse than" if rd > 1.05 else
+                   "about as well as")
+            nominal = (f"; its nominal figure is {rn:.3g}× LADRC's" if math.isfinite(rn)
+                       else "")
+            out.append(f"The pole-placed PID, {knows}, rejects the {which} {how} {lad}: "
+                       f"{rd:.3g}× LADRC's disturbance figure{nominal}.")
     return " ".join(out)
 
 
@@ -348,7 +432,7 @@ def _feedforward_runs(design, scenario, model, plain=None) -> dict:
     return out
 
 
-def _paper_comparison(summary, metrics, spike, scenario, awh, budget) -> list:
+def _paper_comparison(summary, metrics, spike, scenario, awh, budget, wc) -> list:
     """The paper's figures beside ours (the paper's case only): HTML parts."""
     cmp = paper_comparison(metrics, spike)
     summary["paper_comparison"] = cmp
@@ -373,7 +457,7 @@ def _paper_comparison(summary, metrics, spike, scenario, awh, budget) -> list:
         "here), which no feedback of this bandwidth removes. The paper's max is the one-sample "
         "spike of r − y at the reference gaps, largest where r moves at its peak slope "
         f"(a ω h = {fmt(awh, 3)} %). "
-        + esc(_differences(cmp, scenario, budget)) + "</p>",
+        + esc(_differences(cmp, scenario, budget, wc)) + "</p>",
     ]
 
 
@@ -533,7 +617,7 @@ def build(ctx) -> Section:
         f"{scenario.error_scale:g} ({scale_is}), against the ideal loop "
         f"ω_c^{order}/(s+ω_c)^{order} r (the compensation error) and against r.</p>")
 
-    lad_res, lad_m, lad_err = runs["ladrc"]
+    lad_res, lad_m, lad_err, _ = runs["ladrc"]
     if lad_res is None:
         body.append(f"<p class='bad'>The LADRC run diverged: {esc(lad_err)}</p>")
         return Section(title=_TITLE, html="\n".join(body),
@@ -555,7 +639,7 @@ def build(ctx) -> Section:
     spike = gap_spike_pct(lad, scenario)
     summary["ladrc"] = {**lad_m[0].to_dict(), "reference_gap_spike_pct": spike}
     if paper:
-        body += _paper_comparison(summary, lad_m[0], spike, scenario, awh, budget)
+        body += _paper_comparison(summary, lad_m[0], spike, scenario, awh, budget, wc)
     ctx.progress("time domain: the LADRC with reference feedforward")
     ff = _feedforward_runs(d, scenario, model, plain=lad_m[0])
     summary["feedforward"] = {k: (v.to_dict() if not isinstance(v, str) else {"failed": v})
@@ -572,8 +656,14 @@ def build(ctx) -> Section:
     plain = ff.get("none")
     ff_sentence = ""
     if best is not None and not isinstance(plain, str) and best[0] > 0:
+        # the ideal loop's own lag over the nominal window, against what the compensation
+        # leaves: which one the error against r is made of
+        mask = scenario.window_masks()["nominal"]
+        lag_pct = (100 * float(np.max(np.abs(lad.r - lad.y_ideal)[mask])) / scenario.error_scale
+                   if mask.any() and lad.y_ideal is not None else math.nan)
         ff_sentence = (f"Against r, the nominal error is {fmt(plain.errors_vs_reference.nominal, 3)} % "
-                       f"without feedforward (the designed lag of the ideal loop) and "
+                       f"without feedforward ("
+                       + lag_verdict(lag_pct, plain.errors_vs_ideal.nominal) + ") and "
                        f"{fmt(best[0], 3)} % with {best[1]} feedforward "
                        f"({fmt(plain.errors_vs_reference.nominal / best[0], 3)}× smaller).")
     body += [
@@ -585,11 +675,7 @@ def build(ctx) -> Section:
         table(["feedforward"] + [f"{k} vs r [%]" for k in _FIGS]
               + ["nominal vs ideal loop [%]", "max |u|"], ff_rows),
     ]
-    small = ""
-    if negligible:
-        small = (" Switching off " + " or ".join(k.removesuffix(" off") for k in negligible)
-                 + f" changes it by less than {100 * BUDGET_THRESHOLD:g} % ("
-                 + ", ".join(f"{fmt(v, 4)} %" for v in negligible.values()) + "): not listed.")
+    small = _negligible_sentence(negligible)
     body += [
         "<p>Error budget: the LADRC's nominal compensation figure with each error source this "
         "case has switched off in turn (same design, scenario and noise)." + esc(small)
@@ -642,21 +728,31 @@ def build(ctx) -> Section:
     # -------------------------------------------------------------- comparison
     comp_rows, comp = [], {}
     traj = {}
+    diverged_notes = []
     for name in names:
-        res, ms, err = runs[name]
+        res, ms, err, drift_err = runs[name]
         if res is None:
-            comp_rows.append([name, ("html", f"<span class='bad'>diverged</span>")] + [""] * 8)
-            comp[name] = {"diverged": err}
+            comp_rows.append([name, ("html", f"<span class='bad'>{esc(err)}</span>")] + [""] * 8)
+            comp[name] = {"diverged": err, "drifted_diverged": drift_err}
+            diverged_notes.append(f"{name} on the nominal plant: {err}.")
             continue
         m0, m1 = ms
         traj[name] = res.trajectory(0)
-        comp[name] = {"nominal_plant": m0.to_dict(), "drifted_plant": m1.to_dict(),
+        comp[name] = {"nominal_plant": m0.to_dict(),
+                      "drifted_plant": None if m1 is None else m1.to_dict(),
                       "drift": drift["value"]}
+        if m1 is None:
+            # the nominal run stands; only the drifted column says when the drift diverged
+            comp[name]["drifted_diverged"] = drift_err
+            diverged_notes.append(f"{name} under {drift['text']}: {drift_err}.")
+            drifted = [("html", f"<span class='bad'>{esc(drift_err.split(' (')[0])}</span>"),
+                       "—"]
+        else:
+            drifted = [fmt(m1.errors_vs_ideal.nominal, 3),
+                       fmt(m1.errors_vs_ideal.nominal / m0.errors_vs_ideal.nominal, 3)]
         comp_rows.append([name] + [fmt(getattr(m0.errors_vs_ideal, k), 3) for k in _FIGS]
-                         + [fmt(m1.errors_vs_ideal.nominal, 3),
-                            fmt(m1.errors_vs_ideal.nominal / m0.errors_vs_ideal.nominal, 3),
-                            fmt(m0.u_max, 3), fmt(m0.u_rms, 3),
-                            fmt(100 * m0.saturated_fraction, 2)])
+                         + drifted + [fmt(m0.u_max, 3), fmt(m0.u_rms, 3),
+                                      fmt(100 * m0.saturated_fraction, 2)])
     summary["comparison"] = comp
     ctx.cache["timedomain.comparison"] = comp
     findings = _findings(comp, case, traits, baselines, drift)
@@ -670,6 +766,8 @@ def build(ctx) -> Section:
         f"nominal figure under {drift['text']} over the nominal one (the controllers keep "
         "their tuning" + (", the feedforward its nominal model" if any(
             n.startswith("inverse-") for n in names) else "") + ").</p>",
+        ("<p class='bad'>Diverged: " + esc(" ".join(diverged_notes)) + "</p>"
+         if diverged_notes else ""),
         f"<p><b>Findings.</b> {esc(findings)}</p>",
     ]
     unmeasured = _unmeasured(scenario, lad_m[0])

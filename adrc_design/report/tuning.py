@@ -18,6 +18,8 @@ from dataclasses import replace
 
 import numpy as np
 
+from sim.scenario import time_unit
+
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
 from adrc_design.studies.tuning import (
@@ -49,7 +51,10 @@ def _time_figure(t, e_h, e_t, u_h, u_t, label, scale, heuristic):
 
     fig = Figure(figsize=(8, 5.2), layout="constrained")
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
-    us = t * 1e6
+    t = np.asarray(t, dtype=float)
+    # the axis unit from the run's span (µs for 500 µs, ms for 100 ms)
+    unit, factor = time_unit(float(t[-1] + (t[1] - t[0])) if t.size > 1 else 1.0)
+    us = t * factor
     ax1.plot(us, 100 * e_h / scale, lw=0.6, label=heuristic)
     ax1.plot(us, 100 * e_t / scale, lw=0.6, label="tuned")
     ax1.set_ylabel(label)
@@ -57,7 +62,7 @@ def _time_figure(t, e_h, e_t, u_h, u_t, label, scale, heuristic):
     ax2.plot(us, u_h, lw=0.5, label=heuristic)
     ax2.plot(us, u_t, lw=0.5, label="tuned")
     ax2.set_ylabel("u [control units]")
-    ax2.set_xlabel("t [µs]")
+    ax2.set_xlabel(f"t [{unit}]")
     # the control's own range (the plant's units), with room for the legend
     peak = max(float(np.max(np.abs(u_h), initial=0.0)), float(np.max(np.abs(u_t), initial=0.0)))
     if math.isfinite(peak) and peak > 0:

@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from sim.metrics import ideal_closed_loop
+from sim.scenario import time_unit
 
 __all__ = [
     "plot_reference",
@@ -28,6 +29,7 @@ __all__ = [
     "plot_error_and_control",
     "plot_error_comparison",
     "mark_events",
+    "lag_verdict",
 ]
 
 
@@ -55,8 +57,19 @@ def _run_boundaries(scenario) -> tuple:
     return tuple(t for t in scenario.boundaries if t <= scenario.duration)
 
 
-def mark_events(ax, scenario, *, label: bool = True) -> None:
-    """Mark a scenario's events on a time axis in µs.
+def _time_axis(scenario) -> tuple[str, float]:
+    """The unit of a figure's time axis, from the run's duration (µs for 500 µs, ms for 100 ms)."""
+    return time_unit(scenario.duration)
+
+
+def _span_text(seconds: float) -> str:
+    """A duration in its own unit: "0.5 µs", "100 µs", "2 ms"."""
+    unit, factor = time_unit(seconds)
+    return f"{seconds * factor:g} {unit}"
+
+
+def mark_events(ax, scenario, *, label: bool = True, factor: float | None = None) -> None:
+    """Mark a scenario's events on a time axis.
 
     Input-disturbance steps (red dashed lines), reference-noise windows (blue shading),
     feedback-noise windows (orange shading; both sources where they overlap) and the segment
@@ -65,20 +78,24 @@ def mark_events(ax, scenario, *, label: bool = True) -> None:
     Parameters
     ----------
     ax : matplotlib.axes.Axes
-        The axes to draw on; its time axis must be in µs.
+        The axes to draw on; its time axis is in s times ``factor``.
     scenario : sim.scenario.Scenario
         The scenario whose disturbance times, noise windows and segment boundaries (in s)
         are drawn. Noise windows are drawn only when ``scenario.noise_amplitude > 0``.
     label : bool, optional
         Give the first mark of each kind a legend label (default ``True``); ``False`` for
         further axes of the same figure.
+    factor : float, optional
+        Seconds to the axis unit (``1e6`` for µs); default the unit this module's figures
+        choose from the run's duration (:func:`sim.scenario.time_unit` of
+        ``scenario.duration``).
 
     Returns
     -------
     None
         The marks are added to ``ax`` in place.
     """
-    us = 1e6
+    us = _time_axis(scenario)[1] if factor is None else float(factor)
     first = {"d": True, "gap": True, "nr": True, "nf": True}
 
     def lab(key, text):
@@ -133,6 +150,41 @@ def _event_handles(ax, scenario):
     return handles, labels
 
 
+def lag_verdict(lag_pct: float, compensation_pct: float) -> str:
+    """Which part of the tracking error ``r - y`` is larger, from the two parts' figures.
+
+    ``r - y = (r - y_ideal) + (y_ideal - y)``: the designed lag of the ideal loop plus the
+    compensation error. One dominates when its figure is at least twice the other's; the
+    phrase always quotes both.
+
+    Parameters
+    ----------
+    lag_pct : float
+        A figure (peak ``|r - y_ideal|``, % of the error scale) of the designed lag.
+    compensation_pct : float
+        The same figure of the compensation error ``y_ideal - y`` over the same samples.
+
+    Returns
+    -------
+    str
+        E.g. ``"the designed lag r − y_ideal dominates: peak 5.5 % against 0.07 %"``; for
+        non-finite figures, ``"designed lag r − y_ideal: peak nan %, compensation error
+        y_ideal − y: peak 0.1 %"``.
+    """
+    lag, comp = float(lag_pct), float(compensation_pct)
+    both = f"peak {lag:.3g} % against {comp:.3g} %"
+    if math.isfinite(lag) and math.isfinite(comp):
+        if lag >= 2 * comp:
+            return f"the designed lag r − y_ideal dominates: {both}"
+        if comp >= 2 * lag:
+            return (f"the compensation error y_ideal − y dominates: peak {comp:.3g} % against "
+                    f"{lag:.3g} % of the designed lag")
+        return (f"designed lag r − y_ideal and compensation error alike: peak {lag:.3g} % and "
+                f"{comp:.3g} %")
+    return (f"designed lag r − y_ideal: peak {lag:.3g} %, compensation error y_ideal − y: peak "
+            f"{comp:.3g} %")
+
+
 _SUPERSCRIPT = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 
@@ -161,20 +213,21 @@ def plot_reference(scenario, ax=None):
     """
     sc = scenario
     fig, (a,) = _axes(ax, 1, figsize=(8.0, 3.2))
-    t = sc.time() * 1e6
+    unit, us = _time_axis(sc)
+    t = sc.time() * us
     r = sc.reference_samples()
     a.plot(t, r, lw=0.9, color="k")
     for tb in _run_boundaries(sc):
-        a.axvline(tb * 1e6, color="0.5", ls=":", lw=0.8)
+        a.axvline(tb * us, color="0.5", ls=":", lw=0.8)
     names = tuple(getattr(sc.reference, "segment_names", ()))
     bounds = list(_run_boundaries(sc)) + [sc.duration]
     for name, lo, hi in zip(names, bounds[:-1], bounds[1:]):
-        a.text(0.5 * (lo + hi) * 1e6, 0.95, name, ha="center", va="top", fontsize="small",
+        a.text(0.5 * (lo + hi) * us, 0.95, name, ha="center", va="top", fontsize="small",
                transform=a.get_xaxis_transform())
     peak = float(np.max(np.abs(r))) if r.size else 0.0
     a.set_ylim(*((-1.05, 1.05) if peak <= 1.0 else (-1.05 * peak, 1.05 * peak)))
-    a.set_xlim(0, sc.duration * 1e6)
-    a.set_xlabel("t [µs]")
+    a.set_xlim(0, sc.duration * us)
+    a.set_xlabel(f"t [{unit}]")
     a.set_ylabel("reference r [ref. units]")
     freq = getattr(sc.reference, "frequency", None)
     what = f"amplitude {sc.amplitude:g}" + (f", {freq / 1e3:g} kHz" if freq is not None else "")
@@ -280,7 +333,8 @@ def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int,
     """
 
     fig, (a, b, c) = _axes(ax, 3, nrows=3, figsize=(9.0, 7.2), sharex=True)
-    t = result.t * 1e6
+    unit, us = _time_axis(scenario)
+    t = result.t * us
     scale = 100.0 / scenario.error_scale
     y_id = (result.y_ideal if getattr(result, "y_ideal", None) is not None
             else ideal_closed_loop(result.r, wc, scenario.h, order))
@@ -291,20 +345,23 @@ def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int,
                 f"({result.controller})", fontsize="medium")
     b.plot(t, scale * (result.r - result.y), lw=0.5, color="tab:purple")
     b.set_ylabel(f"(r − y) / {es} [%]")
-    b.set_title("tracking error against the reference (the designed lag dominates)",
-                fontsize="medium")
+    # which part of r - y this run shows, from its own peaks (not assumed)
+    finite = np.isfinite(y_id) & np.isfinite(result.y)
+    peak = (lambda e: float(np.max(np.abs(e[finite]))) * scale if finite.any() else math.nan)
+    verdict = lag_verdict(peak(result.r - y_id), peak(y_id - result.y))
+    b.set_title(f"tracking error against the reference ({verdict})", fontsize="medium")
     c.plot(t, result.u, lw=0.5, color="k", label="controller output u")
     c.plot(t, result.u_applied, lw=0.5, color="tab:green", alpha=0.8,
            label=_applied_label(result))
     c.set_ylabel("control [units]")
-    c.set_xlabel("t [µs]")
+    c.set_xlabel(f"t [{unit}]")
     if isinstance(u_limits, str) and u_limits == "auto":
         peak = float(np.max(np.abs(result.u_applied))) if np.size(result.u_applied) else 0.0
         u_limits = (-1.6 * peak, 1.6 * peak) if math.isfinite(peak) and peak > 0 else None
     if u_limits is not None:
         c.set_ylim(*u_limits)
     for ax_ in (a, b, c):
-        mark_events(ax_, scenario, label=ax_ is c)
+        mark_events(ax_, scenario, label=ax_ is c, factor=us)
         ax_.grid(True, alpha=0.3)
         ax_.set_xlim(t[0], t[-1])
     handles, labels = _event_handles(c, scenario)
@@ -346,6 +403,7 @@ def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int,
     if not results:
         raise ValueError("results must not be empty")
     fig, (a,) = _axes(ax, 1, figsize=(9.0, 4.4))
+    unit, us = _time_axis(scenario)
     first = next(iter(results.values()))
     y_id = (first.y_ideal if getattr(first, "y_ideal", None) is not None
             else ideal_closed_loop(first.r, wc, scenario.h, order))
@@ -355,14 +413,14 @@ def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int,
         n = (e.size // nb) * nb
         env = e[:n].reshape(-1, nb).max(axis=1)
         tb = res.t[:n].reshape(-1, nb)[:, 0]
-        a.step(tb * 1e6, np.maximum(env, 1e-8), where="post", lw=0.8, label=name)
+        a.step(tb * us, np.maximum(env, 1e-8), where="post", lw=0.8, label=name)
     a.set_yscale("log")
     a.set_ylim(1e-6, None)
     n_ctrl = len(results)
-    mark_events(a, scenario, label=True)
-    a.set_xlabel("t [µs]")
+    mark_events(a, scenario, label=True, factor=us)
+    a.set_xlabel(f"t [{unit}]")
     a.set_ylabel(f"|y_ideal − y| / {scenario.error_scale:g} [%]")
-    a.set_xlim(0, scenario.duration * 1e6)
+    a.set_xlim(0, scenario.duration * us)
     handles, labels = _event_handles(a, scenario)
     # below the axes: inside, the key hid the low-error curves; the events are keyed too
     # (controllers on the first row, events after)
@@ -373,6 +431,6 @@ def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int,
         a.legend(handles, labels, fontsize="x-small", loc="upper center",
                  bbox_to_anchor=(0.5, -0.2), ncol=ncol)
     a.grid(True, which="both", alpha=0.3)
-    a.set_title(f"compensation error of each controller, peak per {block * 1e6:g} µs "
+    a.set_title(f"compensation error of each controller, peak per {_span_text(nb * scenario.h)} "
                 "(same scenario, noise and ideal loop)", fontsize="medium")
     return fig

@@ -351,23 +351,27 @@ def test_paper_noise_difference_quotes_the_share_above_wc():
     assert "98.6 %" in _differences(cmp, sc, {}, 4e7 / 9)
 
 
-def test_tracking_sentence_compares_with_the_designed_lag(tmp_path):
+def test_tracking_sentence_compares_with_the_designed_lag():
     """The frequency section names the designed lag as the cause of |e/r| only when |e/r| is
     within 10 % of |1 − ω_c^n/(jω + ω_c)^n| (closed form written here); otherwise it says
     the loop departs from its design, with the ratio."""
     import math
 
-    from adrc_design.report.frequency import tracking_error_gain
+    from types import SimpleNamespace
+
+    from adrc_design.report.frequency import _tracking, tracking_error_gain
 
     def sentence(b, f):
+        # the frequency section's tracking paragraph alone (the section's own function)
         cfg = parse_config({"design": {"order": 2, "b0": 1e9, "wo": 6e5, "wc": 2e5, "h": 2e-7},
                             "plant": {"kind": "ideal", "b": b},
                             "scenario": {"kind": "sine", "amplitude": 0.3, "frequency": f,
                                          "duration": 1e-4, "robustness": False}})
-        res = build_report(cfg, tmp_path / f"{b:g}-{f:g}", sections=["frequency"], quiet=True)
-        text = _text(res.index_html.read_text(), "frequency")
-        start = text.index("Reference tracking at")
-        return cfg, text[start:text.index("Feedforward changes only", start)]
+        d = cfg.case.design
+        ctx = SimpleNamespace(config=cfg, progress=lambda *a, **k: None)
+        _, html, _ = _tracking(ctx, d, cfg.plant.lti(d), False, 0)
+        text = _text(html)
+        return cfg, text[text.index("Reference tracking at"):]
 
     lag = abs(1 - (2e5 / (2j * math.pi * 2e3 + 2e5)) ** 2)
     _, s = sentence(1e9, 2e3)

@@ -202,6 +202,10 @@ def test_every_time_axis_in_the_unit_of_the_run(duration, unit, factor):
         lo, hi = ax.transData.inverted().transform([[x0, 0.0], [x1, 0.0]])[:, 0]
         assert (lo, hi) == pytest.approx((w0 * factor, w1 * factor), rel=1e-6)
 
+    # a sine's only boundary is t = 0, on the axis: it gets no legend entry
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "input disturbance step" in labels and "segment boundary" not in labels
+
     cmp = plot_error_comparison({"ladrc": res}, sc, d.wc, order=2, block=duration / 100)
     ax = cmp.axes[0]
     assert ax.get_xlabel() == label

@@ -267,7 +267,7 @@ def test_a_drifted_run_that_diverges_leaves_the_nominal_figures_standing(tmp_pat
     assert row.split()[1:3] == nominal, row
     assert when in row and "—" in row and row.count("diverged") == 1
     assert f"Under +400 % plant gain (b/b_nominal = 5) the LADRC run {when}" in s["findings"]
-    assert "Diverged: ladrc under +400 % plant gain" in text
+    assert f"ladrc {c['drifted_diverged']} under +400 % plant gain (b/b_nominal = 5)." in text
 
 
 # ----------------------------------------------------------------------------- sentences

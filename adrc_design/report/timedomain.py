@@ -721,7 +721,8 @@ def build(ctx) -> Section:
         "fig5-error-control", ("Paper Fig. 5: " if paper else "")
         + "compensation error (against the ideal loop), tracking error (against r) and control "
         "effort of the LADRC" + (f"; {marks}" if marks else "") + noise_marks
-        + ("; dotted: reference boundaries" if scenario.boundaries else "") + ".",
+        + ("; dotted: reference boundaries" if any(0 < t <= scenario.duration
+                                                   for t in scenario.boundaries) else "") + ".",
         "adrc_design.studies.figures.plot_error_and_control(result, scenario, wc, order=n)",
         plot_error_and_control(lad, scenario, wc, order=order)))
 
@@ -734,7 +735,7 @@ def build(ctx) -> Section:
         if res is None:
             comp_rows.append([name, ("html", f"<span class='bad'>{esc(err)}</span>")] + [""] * 8)
             comp[name] = {"diverged": err, "drifted_diverged": drift_err}
-            diverged_notes.append(f"{name} on the nominal plant: {err}.")
+            diverged_notes.append(f"{name} {err} on the nominal plant.")
             continue
         m0, m1 = ms
         traj[name] = res.trajectory(0)
@@ -744,7 +745,7 @@ def build(ctx) -> Section:
         if m1 is None:
             # the nominal run stands; only the drifted column says when the drift diverged
             comp[name]["drifted_diverged"] = drift_err
-            diverged_notes.append(f"{name} under {drift['text']}: {drift_err}.")
+            diverged_notes.append(f"{name} {drift_err} under {drift['text']}.")
             drifted = [("html", f"<span class='bad'>{esc(drift_err.split(' (')[0])}</span>"),
                        "—"]
         else:
@@ -758,7 +759,7 @@ def build(ctx) -> Section:
     findings = _findings(comp, case, traits, baselines, drift)
     summary["findings"] = findings
     body.append("<h3>LADRC against the baselines</h3>")
-    body.append("<p>" + esc(_baselines_text(baselines, traits)) + "</p>")
+    body.append("<p>" + esc(_baselines_text(baselines, traits, scenario)) + "</p>")
     body += [
         table(["controller", "nominal", "disturbance", "max", "noise", drift["column"],
                "drift ratio", "max |u|", "rms u", "saturated [%]"], comp_rows),
@@ -766,7 +767,7 @@ def build(ctx) -> Section:
         f"nominal figure under {drift['text']} over the nominal one (the controllers keep "
         "their tuning" + (", the feedforward its nominal model" if any(
             n.startswith("inverse-") for n in names) else "") + ").</p>",
-        ("<p class='bad'>Diverged: " + esc(" ".join(diverged_notes)) + "</p>"
+        ("<p class='bad'>" + esc(" ".join(diverged_notes)) + "</p>"
          if diverged_notes else ""),
         f"<p><b>Findings.</b> {esc(findings)}</p>",
     ]
@@ -823,16 +824,25 @@ def build(ctx) -> Section:
                    figures=tuple(figs), summary=summary, alerts=tuple(alerts))
 
 
-def _baselines_text(baselines, traits) -> str:
+def _baselines_text(baselines, traits, scenario) -> str:
     """Which baselines this case has, how each was tuned, and why the others are absent."""
     if baselines is None:
         return "No baselines: the LADRC alone."
-    parts = ["Baselines (every one sees the same noise, saturation and disturbances)."]
+    # what every controller meets in this case (and only what it has)
+    same = [w for w, on in (
+        ("noise", scenario.noise_amplitude > 0 and bool(scenario.reference_noise_windows
+                                                       or scenario.feedback_noise_windows)),
+        ("disturbances", any(v for _, v in scenario.input_disturbance + scenario.output_disturbance)),
+        ("amplifier limits", traits.limited)) if on]
+    parts = ["Baselines" + (f" (every one sees the same {', '.join(same)})" if same else "")
+             + "."]
     pi, pid = baselines.pi, baselines.pid
     on = "the piezo small-signal model" if traits.kind == "piezo" else (
         baselines.basis or "the plant's linear model")
     if pi is not None:
-        parts.append(f"pi: PI feedback with no hysteresis model, tuned on {on} by the rule of "
+        parts.append(f"pi: PI feedback"
+                     + (" with no hysteresis model" if traits.hysteresis is not None else "")
+                     + f", tuned on {on} by the rule of "
                      "adrc_design.baselines (largest bandwidth with phase margin ≥ 45°, else the "
                      f"most damped stable PI). {pi.describe()}")
         if "inverse-pi" in baselines.names:

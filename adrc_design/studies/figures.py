@@ -107,7 +107,10 @@ def mark_events(ax, scenario, *, label: bool = True, factor: float | None = None
     for t, level in scenario.input_disturbance:
         ax.axvline(t * us, color="tab:red", ls="--", lw=0.8,
                    label=lab("d", "input disturbance step"))
-    for t in _run_boundaries(scenario):
+    bounds = _run_boundaries(scenario)
+    # a boundary at t = 0 alone (a sine's start from rest) sits on the axis: no legend entry
+    first["gap"] = first["gap"] and any(t > 0 for t in bounds)
+    for t in bounds:
         ax.axvline(t * us, color="0.5", ls=":", lw=0.8,
                    label=lab("gap", "segment boundary / reference gap" if scenario.reference_gaps
                              else "segment boundary"))

@@ -22,6 +22,7 @@ import numpy as np
 from sim.controllers import DiscreteLADRC
 from sim.hysteresis import PrandtlIshlinskii
 from sim.models import LTIModel, PiezoModel
+from sim.scenario import time_unit
 
 from adrc_design.baselines import BASELINE_NAMES, Baselines
 
@@ -169,7 +170,11 @@ class ModelTraits:
             parts.append(f"{self.hysteresis_name} input hysteresis v = H[u] ahead of it "
                          "(Hammerstein)")
         if self.delay:
-            t = f" ({self.delay * h * 1e6:g} µs)" if h else ""
+            if h:
+                unit, factor = time_unit(self.delay * h)
+                t = f" ({self.delay * h * factor:g} {unit})"
+            else:
+                t = ""
             parts.append(f"an input delay of {self.delay} sample{'s' if self.delay > 1 else ''}{t}")
         parts.append(f"amplifier limits {self.limits_text()}" if self.limited
                      else "no amplifier limit")

@@ -384,3 +384,35 @@ def test_tracking_sentence_compares_with_the_designed_lag():
     assert not 0.9 <= g.none / lag <= 1.1
     assert f"{g.none / lag:.3g}× the |1 − ω_c^2/(jω + ω_c)^2| = {lag:.4g}" in s
     assert "the loop departs from its design" in s
+
+
+def test_findings_on_output_steps_do_not_rank_by_the_step_itself():
+    """An output step reaches y before any feedback acts: when both disturbance figures are
+    the step's height (% of the error scale, computed here) the findings say so instead of
+    ranking; on a steps reference the first nominal sentence says what the window holds."""
+    from types import SimpleNamespace
+
+    from adrc_design.report.timedomain import _findings
+    from adrc_design.studies.simulation import ModelTraits
+
+    case = parse_config({"plant": {"kind": "ideal"}, "scenario": {
+        "kind": "steps", "times": [0.0], "levels": [0.2], "duration": 1e-5,
+        "output_disturbance": [[5e-6, 0.01]]}}).case
+    step = 100 * 0.01 / 0.2  # 5 % of the error scale 0.2
+    traits = ModelTraits("lti", 2, None, "", 0, -np.inf, np.inf)
+    bl = SimpleNamespace(pi=None, pid_model="the plant itself (b/s²)")
+
+    def entry(nominal, disturbance):
+        m = {"errors_vs_ideal_pct": {"nominal": nominal, "disturbance": disturbance}}
+        return {"nominal_plant": m, "drifted_plant": m}
+
+    comp = {"ladrc": entry(1.0, step), "pid": entry(3.0, step * 1.001)}
+    f = _findings(comp, case, traits, bl, {"text": "+30 % plant gain"})
+    assert "is the output step itself (5 % of 0.2" in f and "ranks neither" in f
+    assert "rejects" not in f and "the PID's nominal figure is 3× LADRC's" in f
+    assert "LADRC's nominal error (measured in the nominal window, which for a steps " \
+        "reference holds the responses to the reference steps" in f
+    # a PID that really rejects the step (its peak below the step's height) is ranked
+    comp = {"ladrc": entry(1.0, step), "pid": entry(3.0, 0.5 * step)}
+    f = _findings(comp, case, traits, bl, {"text": "+30 % plant gain"})
+    assert "rejects the output steps better than this case's LADRC" in f

@@ -362,7 +362,9 @@ def _findings(comp: dict, case, traits, baselines, drift: dict) -> str:
                    f"{comp['ladrc']['drifted_diverged']}.")
     elif math.isfinite(nom("ladrc")) and nom("ladrc") > 0:
         lad_drift = nom("ladrc", "drifted_plant") / nom("ladrc")
-        out.append(f"Under {drift['text']} LADRC's nominal error changes by a factor "
+        # the first sentence on the nominal figure says what it is measured on
+        where = "" if out else _window_note(case.scenario)
+        out.append(f"Under {drift['text']} LADRC's nominal error{where} changes by a factor "
                    f"{lad_drift:.3g} (no recalibration).")
     if "inverse-pid" in ok and comp["inverse-pid"].get("drifted_diverged"):
         out.append(f"The calibrated model-based controller (inverse-pid) is "
@@ -402,8 +404,22 @@ def _findings(comp: dict, case, traits, baselines, drift: dict) -> str:
                    "about as well as")
             nominal = (f"; its nominal figure is {rn:.3g}× LADRC's" if math.isfinite(rn)
                        else "")
-            out.append(f"The pole-placed PID, {knows}, rejects the {which} {how} {lad}: "
-                       f"{rd:.3g}× LADRC's disturbance figure{nominal}.")
+            sc = case.scenario
+            # an output step reaches y before any feedback acts: a peak equal to the largest
+            # step (within 1 %) for both is the step itself and ranks neither
+            outs = [100 * abs(dv) / sc.error_scale for _, dv in _steps(sc.output_disturbance)
+                    if dv != 0]
+            step = max(outs, default=math.nan)
+            if which == "output steps" and all(
+                    abs(nom(n, fig="disturbance") / step - 1) < 0.01 for n in ("ladrc", "pid")):
+                out.append(f"The disturbance figure of LADRC and of the pole-placed PID is the "
+                           f"output step itself ({fmt(step, 3)} % of {sc.error_scale:g}: it "
+                           f"reaches y before any feedback acts), so it ranks neither"
+                           + (f"; the PID's nominal figure is {rn:.3g}× LADRC's"
+                              if math.isfinite(rn) else "") + ".")
+            else:
+                out.append(f"The pole-placed PID, {knows}, rejects the {which} {how} {lad}: "
+                           f"{rd:.3g}× LADRC's disturbance figure{nominal}.")
     return " ".join(out)
 
 
@@ -834,8 +850,8 @@ def _baselines_text(baselines, traits, scenario) -> str:
                                                        or scenario.feedback_noise_windows)),
         ("disturbances", any(v for _, v in scenario.input_disturbance + scenario.output_disturbance)),
         ("amplifier limits", traits.limited)) if on]
-    parts = ["Baselines" + (f" (every one sees the same {', '.join(same)})" if same else "")
-             + "."]
+    listed = (", ".join(same[:-1]) + " and " + same[-1]) if len(same) > 1 else "".join(same)
+    parts = ["Baselines" + (f" (every one sees the same {listed})" if same else "") + "."]
     pi, pid = baselines.pi, baselines.pid
     on = "the piezo small-signal model" if traits.kind == "piezo" else (
         baselines.basis or "the plant's linear model")

@@ -131,6 +131,8 @@ def test_section_short_scenario(tmp_path):
     html = res.index_html.read_text()
     assert "Findings." in html
     assert "Not measured: the noise figure (its window lies outside the run)" in html
+    # the piezo's hysteresis: segment B traces its minor loops
+    assert "B: decaying oscillation tracing nested minor loops" in html
 
 
 def test_section_without_robustness_continuous_design_ideal_plant(tmp_path):
@@ -149,6 +151,12 @@ def test_section_without_robustness_continuous_design_ideal_plant(tmp_path):
     assert "Routh" in s["baselines"]["absent"]["pi"]
     assert "no hysteresis to invert" in s["baselines"]["absent"]["inverse-pid"]
     assert s["baselines"]["pid_model"].startswith("the plant itself (b/s²")
+    # the paper's reference on a plant without hysteresis: no minor loops to trace, and the
+    # baselines meet what this case has (the paper's disturbances; its noise windows lie past
+    # this 100 µs run; no amplifier limit)
+    html = res.index_html.read_text()
+    assert "B: decaying oscillation, C:" in html and "minor loops" not in html
+    assert "Baselines (every one sees the same disturbances)." in html
     # b = b0 on b0/s^2: what is left of the compensation error is the sampling's (h / 10
     # removes most of it)
     budget = s["error_budget_nominal_pct"]

@@ -585,7 +585,8 @@ def build(ctx) -> Section:
                                "The reference (kind \"paper\")")
             + f" (amplitude {scenario.amplitude:g}, "
             f"{scenario.reference.frequency / 1e3:g} kHz; A: ramp-up from rest, B: decaying "
-            "oscillation tracing nested minor loops, C: sin⁴ excursion, then quiescent). Dotted: "
+            "oscillation" + (" tracing nested minor loops" if traits.hysteresis is not None
+                             else "") + ", C: sin⁴ excursion, then quiescent). Dotted: "
             "segment boundaries" + (", with one-sample gaps" if scenario.reference_gaps else "")
             + ".", "adrc_design.studies.figures.plot_reference(case.scenario)",
             plot_reference(scenario)))
@@ -846,8 +847,9 @@ def _baselines_text(baselines, traits, scenario) -> str:
         return "No baselines: the LADRC alone."
     # what every controller meets in this case (and only what it has)
     same = [w for w, on in (
-        ("noise", scenario.noise_amplitude > 0 and bool(scenario.reference_noise_windows
-                                                       or scenario.feedback_noise_windows)),
+        ("noise", scenario.noise_amplitude > 0 and any(
+            a < scenario.duration for a, _ in scenario.reference_noise_windows
+            + scenario.feedback_noise_windows)),
         ("disturbances", any(v for _, v in scenario.input_disturbance + scenario.output_disturbance)),
         ("amplifier limits", traits.limited)) if on]
     listed = (", ".join(same[:-1]) + " and " + same[-1]) if len(same) > 1 else "".join(same)

@@ -50,6 +50,35 @@ def _scaled_labels(section) -> list:
     return out
 
 
+def _short_studies(mp) -> None:
+    """The frequency section's study grids with their ends kept and 5-7 points instead of
+    23-41 (the design's own value is added to each as always): every sentence is the same
+    computation, the sweeps take a fifth of the time."""
+    import adrc_design.report.frequency as freq
+
+    mp.setattr(freq, "K_GRID", np.geomspace(freq.K_GRID[0], freq.K_GRID[-1], 5))
+    mp.setattr(freq, "B_RATIO_GRID", np.geomspace(freq.B_RATIO_GRID[0], freq.B_RATIO_GRID[-1], 7))
+    mp.setattr(freq, "WOH_GRID", np.geomspace(freq.WOH_GRID[0], freq.WOH_GRID[-1], 5))
+
+
+def _skip_png(mp) -> None:
+    """build_report without rasterizing its figures: every figure object, caption, sentence and
+    summary is built as always, only the PNG files are not drawn (half of a small case's
+    render; the PNGs are the paper report's tests'). The page embeds an empty image."""
+    import adrc_design.report as report_pkg
+
+    def save_nothing(built, out_dir, *, dpi=110):
+        return [], {(key, f.name): "" for key, sec in built for f in sec.figures}
+
+    mp.setattr(report_pkg, "save_figures", save_nothing)
+
+
+@pytest.fixture
+def quick_render(monkeypatch):
+    _skip_png(monkeypatch)
+    _short_studies(monkeypatch)
+
+
 def _errors_scaled_by(section, scale: float) -> None:
     labels = _scaled_labels(section)
     assert len(labels) >= 3, labels  # the error panels and the comparison at least
@@ -64,7 +93,10 @@ def tf_report(tmp_path_factory):
     f = write_case(tmp / "stage.toml", {"design": DESIGN, "plant": {
         "kind": "tf", "num": NUM, "den": DEN}, "scenario": {**SCENARIO, "robustness": True}})
     out = tmp / "report"
-    code = main(["report", "--config", str(f), "--out", str(out), "--quiet"])
+    with pytest.MonkeyPatch.context() as mp:
+        _skip_png(mp)
+        _short_studies(mp)
+        code = main(["report", "--config", str(f), "--out", str(out), "--quiet"])
     return (code, json.loads((out / "summary.json").read_text()),
             (out / "index.html").read_text(), load_config(f))
 
@@ -125,7 +157,7 @@ def _frd_case(tmp):
 
 
 @pytest.mark.slow
-def test_measured_and_ideal_cases_speak_of_themselves(tmp_path):
+def test_measured_and_ideal_cases_speak_of_themselves(tmp_path, quick_render):
     frd = load_config(_frd_case(tmp_path))
     ideal = parse_config({
         "design": {"order": 2, "b0": 1e9, "wo": 6e5, "wc": 2e5, "h": 2e-7},

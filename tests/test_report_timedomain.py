@@ -12,6 +12,8 @@ from adrc_design.paper import paper_actuator
 from adrc_design.paper import paper_hysteresis
 from sim.models import PiezoModel
 
+from test_report_cases import _skip_png
+
 SHORT = {"duration": 100e-6, "hysteresis_scales": [1.2], "hysteresis_shifts": [0.05],
          "b_scales": [1.3]}
 
@@ -99,7 +101,7 @@ def test_registered_between_frequency_and_tuning():
         assert keys.index("timedomain") < keys.index("tuning")
 
 
-def test_section_short_scenario(tmp_path):
+def test_section_short_scenario(tmp_path, monkeypatch):
     """A short run: the section's LADRC figures are those of a direct simulation; every
     controller is compared; the robustness grid of [scenario] is used."""
     from sim.closed_loop import simulate
@@ -107,6 +109,7 @@ def test_section_short_scenario(tmp_path):
     from sim.metrics import compute_metrics
 
     cfg = parse_config({"scenario": SHORT})
+    _skip_png(monkeypatch)  # the figures are built and named, not rasterized (half the time)
     res = build_report(cfg, tmp_path / "r", sections=["timedomain"], quiet=True)
     s = json.loads(res.summary_json.read_text())["timedomain"]
     sc = cfg.table("scenario").scenario()
@@ -124,10 +127,9 @@ def test_section_short_scenario(tmp_path):
     rob = s["robustness"]["sweeps"]
     assert rob["b_scale"]["values"] == [1.0, 1.3]
     assert rob["hysteresis_shift"]["values"] == [0.0, 0.05]
-    names = [p.name for p in res.figure_files]
-    assert names == ["timedomain-fig3-reference.png", "timedomain-fig4-hysteresis.png",
-                     "timedomain-fig5-error-control.png", "timedomain-comparison-errors.png",
-                     "timedomain-robustness.png"]
+    names = [f.name for f in dict(res.sections)["timedomain"].figures]
+    assert names == ["fig3-reference", "fig4-hysteresis", "fig5-error-control",
+                     "comparison-errors", "robustness"]
     html = res.index_html.read_text()
     assert "Findings." in html
     assert "Not measured: the noise figure (its window lies outside the run)" in html
@@ -168,9 +170,10 @@ def test_section_without_robustness_continuous_design_ideal_plant(tmp_path):
 
 
 @pytest.mark.slow
-def test_section_paper_scenario(tmp_path):
+def test_section_paper_scenario(tmp_path, monkeypatch):
     """The default report section on the full paper scenario: the paper comparison and the
     findings appear in the summary."""
+    _skip_png(monkeypatch)  # the summary is the test's: no PNG drawn
     res = build_report(None, tmp_path / "r", sections=["timedomain"], quiet=True)
     s = json.loads(res.summary_json.read_text())["timedomain"]
     cmp = s["paper_comparison"]

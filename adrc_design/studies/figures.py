@@ -202,7 +202,8 @@ def plot_reference(scenario, ax=None):
 
     Segments are named when the reference names them (a ``segment_names`` attribute, one name
     per boundary); the title gives the amplitude, the frequency of a periodic reference and
-    whether the boundaries hold one-sample gaps.
+    whether the boundaries hold one-sample gaps. Time in the unit the duration reads best in
+    (:func:`sim.scenario.time_unit`: µs for 500 µs, ms for 100 ms).
 
     Parameters
     ----------
@@ -312,8 +313,11 @@ def plot_error_and_control(result, scenario, wc: float, ax=None, *, order: int,
     """Fig. 5: errors and control effort over time, events marked.
 
     Three panels: the compensation error ``y_ideal - y`` and the tracking error ``r - y``
-    (both in % of the scenario's ``error_scale``) and the controller output
-    ``u`` with the applied (saturated) control.
+    (both in % of the scenario's ``error_scale``; the second's title names the larger of its
+    two parts, the designed lag ``r - y_ideal`` or the compensation error, from this run's
+    peaks: :func:`lag_verdict`) and the controller output ``u`` with the applied (saturated)
+    control, against time in the unit the run's duration reads best in
+    (:func:`sim.scenario.time_unit`).
 
     Parameters
     ----------
@@ -383,7 +387,8 @@ def plot_error_comparison(results, scenario, wc: float, ax=None, *, order: int,
     controllers.
 
     The envelope is the peak over consecutive blocks of ``block`` seconds (the error of the
-    baselines oscillates at the loop's resonance; its peaks are what the figures report).
+    baselines oscillates at the loop's resonance; its peaks are what the figures report),
+    against time in the unit of the run's duration (:func:`sim.scenario.time_unit`).
 
     Parameters
     ----------

@@ -448,3 +448,25 @@ def test_findings_on_output_steps_do_not_rank_by_the_step_itself():
     comp = {"ladrc": entry(1.0, step), "pid": entry(3.0, 0.5 * step)}
     f = _findings(comp, case, traits, bl, {"text": "+30 % plant gain"})
     assert "rejects the output steps better than this case's LADRC" in f
+
+
+def test_the_piezo_pid_is_placed_on_the_case_s_actuator_model():
+    """The PID of a piezo case is placed on its own actuator model's b and ω_n (a measured
+    stage's identified values, not a data sheet's): the sentence quotes the baselines' own
+    numbers, here those of the example stage's [plant.simulation]."""
+    from types import SimpleNamespace
+
+    from adrc_design.report.timedomain import _baselines_text
+    from adrc_design.studies.simulation import ModelTraits
+
+    cfg = load_config(EXAMPLE / "stage.toml")
+    pid = SimpleNamespace(phase_margin_deg=50.0, ms=1.4)
+    bl = SimpleNamespace(pi=None, pid=pid, names=("pid",), absent={}, basis="",
+                         b_nom=4.90272e9, wn_nom=43924.8, pid_model="")
+    traits = ModelTraits("piezo", 4, None, "", 0, -1.0, 1.0)
+    text = _baselines_text(bl, traits, cfg.case.scenario)
+    assert "data-sheet" not in text
+    assert "the actuator model's gain and primary resonance (b = 4.903e+09, ω_n = 4.392e+04 " \
+        "rad/s)" in text
+    assert text.startswith("Baselines (every one sees the same noise, disturbances and "
+                           "amplifier limits).")

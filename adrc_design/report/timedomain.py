@@ -868,7 +868,12 @@ def _baselines_text(baselines, traits, scenario) -> str:
                          "model (the model-based paradigm LADRC is compared with) plus the same "
                          "PI.")
     if pid is not None:
-        placed = ("b/(s² + ω_n²), the actuator's data-sheet gain and primary resonance"
+        # the piezo's PID knows the actuator model's b and ω_n (the case's, data sheet or
+        # identified): named with their values where the rule states them
+        known = (f" (b = {fmt(baselines.b_nom, 4)}, ω_n = {fmt(baselines.wn_nom, 4)} rad/s)"
+                 if getattr(baselines, "b_nom", None) is not None
+                 and getattr(baselines, "wn_nom", None) is not None else "")
+        placed = (f"b/(s² + ω_n²), the actuator model's gain and primary resonance{known}"
                   if traits.kind == "piezo" else baselines.pid_model)
         parts.append(f"pid: a 2-DOF PID placed at (s + ω_c)³ on {placed}, with a 1/(10 ω_c) "
                      "derivative filter and the prefilter ω_c²/(s + ω_c)² (phase margin "

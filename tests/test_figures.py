@@ -250,3 +250,17 @@ def test_tracking_panel_says_which_part_dominates_from_the_run():
     # alike: both quoted, neither called dominant
     alike = lag_verdict(1.0, 0.8)
     assert "dominates" not in alike and "1 %" in alike and "0.8 %" in alike
+
+
+def test_output_disturbance_steps_are_marked_dash_dot():
+    """An output step is drawn (red dash-dot, its own legend entry) where it happens, apart
+    from the input steps (red dashed), in every panel."""
+    d, sc, res = _run_of(0.1)
+    both = sc.replace(output_disturbance=((0.07, 0.01),))
+    fig = plot_error_and_control(res, both, d.wc, order=2)
+    for ax in fig.axes[:3]:
+        dashdot = [float(ln.get_xdata()[0]) for ln in ax.lines if ln.get_linestyle() == "-."]
+        dashed = [float(ln.get_xdata()[0]) for ln in ax.lines if ln.get_linestyle() == "--"]
+        assert dashdot == pytest.approx([70.0]) and dashed == pytest.approx([50.0])
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "output disturbance step" in labels and "input disturbance step" in labels

@@ -729,7 +729,7 @@ def build(ctx) -> Section:
             "simulate(DiscreteLADRC.from_design(design)))", fig4))
     marks = "; ".join(e for e in (
         _events_text(scenario.input_disturbance, "red dashed: input disturbance"),
-        _events_text(scenario.output_disturbance, "red dashed: output disturbance")) if e)
+        _events_text(scenario.output_disturbance, "red dash-dot: output disturbance")) if e)
     kinds = [k for k, w in (("reference (blue)", scenario.reference_noise_windows),
                             ("feedback (orange)", scenario.feedback_noise_windows)) if w]
     noise_marks = (f"; shaded: {' and '.join(kinds)} noise windows"

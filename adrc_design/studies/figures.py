@@ -71,7 +71,8 @@ def _span_text(seconds: float) -> str:
 def mark_events(ax, scenario, *, label: bool = True, factor: float | None = None) -> None:
     """Mark a scenario's events on a time axis.
 
-    Input-disturbance steps (red dashed lines), reference-noise windows (blue shading),
+    Input-disturbance steps (red dashed lines), output-disturbance steps (red dash-dot
+    lines), reference-noise windows (blue shading),
     feedback-noise windows (orange shading; both sources where they overlap) and the segment
     boundaries with the one-sample reference gaps (grey dotted lines).
 
@@ -96,7 +97,7 @@ def mark_events(ax, scenario, *, label: bool = True, factor: float | None = None
         The marks are added to ``ax`` in place.
     """
     us = _time_axis(scenario)[1] if factor is None else float(factor)
-    first = {"d": True, "gap": True, "nr": True, "nf": True}
+    first = {"d": True, "do": True, "gap": True, "nr": True, "nf": True}
 
     def lab(key, text):
         if label and first[key]:
@@ -107,6 +108,9 @@ def mark_events(ax, scenario, *, label: bool = True, factor: float | None = None
     for t, level in scenario.input_disturbance:
         ax.axvline(t * us, color="tab:red", ls="--", lw=0.8,
                    label=lab("d", "input disturbance step"))
+    for t, level in scenario.output_disturbance:
+        ax.axvline(t * us, color="tab:red", ls="-.", lw=0.8,
+                   label=lab("do", "output disturbance step"))
     bounds = _run_boundaries(scenario)
     # a boundary at t = 0 alone (a sine's start from rest) sits on the axis: no legend entry
     first["gap"] = first["gap"] and any(t > 0 for t in bounds)

@@ -40,7 +40,7 @@ def test_discrete_keys_with_h(capsys):
     g = run_json(capsys, "--h", str(h))
     b = math.exp(-g["wo"] * h)
     assert g["h"] == h
-    # closed form of Miklosovic, Radke & Gao 2006 for n = 2 (wo h = 0.133: no cancellation issue here)
+    # closed form of Miklosovic, Radke & Gao 2006 for n = 2 (wo h = 0.133: no cancellation problem here)
     ref = [1 - b**3, 1.5 / h * (1 - b) ** 2 * (1 + b), (1 - b) ** 3 / h**2]
     assert g["beta_current"] == pytest.approx(ref, rel=1e-12)
     assert g["observer_poles_z"] == pytest.approx([b] * 3, rel=1e-15)

@@ -30,7 +30,7 @@ from sim.models import MAX_DELAY, LTIModel, PiezoModel
 from sim.references import SineReference
 from sim.scenario import Scenario
 
-#: the issue's third-order plant: (s + 1000)(s^2 + 3000 s + 9e8) below, a zero at -5e4
+#: a third-order stage with a resonance near 3e4 rad/s: (s + 1000)(s^2 + 3000 s + 9e8) below, a zero at -5e4
 NUM, DEN, H = [2e9, 1e14], [1, 4000, 9.03e8, 9e11], 1e-6
 #: an LADRC for it: b0 the high-frequency gain, bandwidths above the resonance at 3e4 rad/s
 DESIGN = LADRCDesign(order=2, b0=2e9, wo=1.6e5, wc=4e4, h=H)

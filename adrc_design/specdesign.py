@@ -121,7 +121,7 @@ SCAN_PER_DECADE = 6
 #: bisections of an interval of the scan where the loop's structure changes
 REFINE_LEVELS = 2
 #: how near to the target a local extremum of the scan must come to be searched for a dip
-#: through it: degrees for the phase margin, |ln| of the ratio otherwise
+#: through it: degrees for the phase margin, the absolute logarithm of the ratio otherwise
 EXTREMUM_REACH = {"phase_margin": 10.0, "ms": 0.2, "crossover": 0.2, "noise_gain": 0.2}
 #: a root must meet its target to this: degrees for the phase margin, relative otherwise
 TARGET_TOLERANCE = {"phase_margin": 0.05, "ms": 1e-3, "crossover": 1e-3, "noise_gain": 1e-3}

@@ -32,6 +32,8 @@ from sphinx.util import logging
 
 logger = logging.getLogger("adrc_design.docs")
 _MISSING: set[tuple[str, str]] = set()
+#: ``(name, id(object))`` -> the module whose page documents it (see :func:`_owners`)
+_OWNERS: dict[tuple[str, int], str] = {}
 
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
@@ -113,10 +115,13 @@ API_GROUPS = [
                                 "closed-loop kernels and metrics (imports neither "
                                 "``adrc_design`` nor ``analysis``)."),
      ("sim",)),
+    ("The application", ("Case files (``config``), the report and its sections, the command "
+                         "line and its verbs: the only layer that imports the paper case. "
+                         "The verbs are described for users in the guide."),
+     ("adrc_design.config", "adrc_design.report", "adrc_design.cli")),
 ]
-#: module prefixes left out of the reference: the application layer (documented by
-#: ``adrc-design --help`` and the guide) and its command-line entry points
-API_EXCLUDED = ("adrc_design.cli", "adrc_design.report", "adrc_design.config")
+#: module prefixes left out of the reference (none: every public module has its page)
+API_EXCLUDED: tuple[str, ...] = ()
 
 
 def public_modules(package: str) -> list[str]:
@@ -255,6 +260,7 @@ def write_api_pages() -> None:
                 groups[g].append(modname)
     modules = [m for mods in groups for m in mods]
     owners = _owners(modules)
+    _OWNERS.update(owners)
     wanted = set()
     for modname in modules:
         _write_if_changed(out / f"{modname}.rst", _module_page(modname, owners))
@@ -286,6 +292,57 @@ def copy_notebooks() -> None:
     for stale in dst.glob("*.ipynb"):
         if stale.name not in names:
             stale.unlink()
+
+
+def _import_dotted(name: str):
+    """The object a dotted name denotes (the longest importable module, then attributes)."""
+    parts = name.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        try:
+            for attr in parts[i:]:
+                obj = getattr(obj, attr)
+        except AttributeError:
+            return None
+        return obj
+    return None
+
+
+def resolve_reexport(app, env, node, contnode):
+    """Resolve a Python reference to a name where it is re-exported (``adrc_design.paper.paper_case``,
+    ``sim.LTIModel``) to the page that documents it: names are documented once, where they
+    are defined, and a docstring may cite them through the package that exports them."""
+    if node.get("refdomain") != "py":
+        return None
+    target = node.get("reftarget", "")
+    module = node.get("py:module")
+    domain = env.get_domain("py")
+    for candidate in ([f"{module}.{target}"] if module else []) + [target]:
+        parts = candidate.split(".")
+        # the longest prefix that is a documented name; attributes after it follow its page
+        for i in range(len(parts), 1, -1):
+            obj = _import_dotted(".".join(parts[:i]))
+            owner = None if obj is None else _OWNERS.get((parts[i - 1], id(obj)))
+            if owner is None:
+                continue
+            full = ".".join([owner, *parts[i - 1:]])
+            if full == candidate:
+                break
+            found = domain.resolve_xref(env, node["refdoc"], app.builder, node["reftype"], full,
+                                        node, contnode)
+            if found is not None:
+                return found
+            break
+    return None
+
+
+def setup(app):
+    """Register :func:`resolve_reexport` (the reference of a re-exported name)."""
+    app.connect("missing-reference", resolve_reexport)
+    return {"parallel_read_safe": True}
 
 
 write_api_pages()

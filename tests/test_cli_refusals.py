@@ -14,14 +14,18 @@ from adrc_design.cli import main
 
 
 def _refused(capsys, argv, *fragments, seconds=2.0):
-    t0 = time.perf_counter()
+    """exit 2 with one line holding ``fragments``; the refusal itself (timed on a second call,
+    once the first has imported what the verb needs) within ``seconds``."""
     code = main(argv)
-    elapsed = time.perf_counter() - t0
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2, (argv, err)
     assert len(err) == 1, err
     for f in fragments:
         assert f in err[0], (f, err[0])
+    t0 = time.perf_counter()
+    assert main(argv) == 2
+    elapsed = time.perf_counter() - t0
+    assert capsys.readouterr().err.strip().splitlines() == err
     assert elapsed < seconds, f"{argv}: {elapsed:.1f} s"
     return err[0]
 
@@ -38,7 +42,8 @@ def _refused(capsys, argv, *fragments, seconds=2.0):
     (["gains", "--order", "8", "--h", "1e-8"], ["order must be an int in [1, 7]"]),
     (["margins", "--order", "30"], ["order must be an int in [1, 7]"]),
     (["margins", "--b", "1e300"], ["--b must be within 1e-6 ... 1e6 times b0"]),
-    (["margins", "--extra-delay", "1000", "--h", "1e-8"], ["extra_delay"]),
+    (["margins", "--extra-delay", "1000", "--h", "1e-8"], ["--extra-delay must be an integer in [0, 256]"]),
+    (["margins", "--extra-delay", "255", "--h", "1e-8"], ["--extra-delay must be an int in [0, 251]"]),
     (["simulate", "--wo", "1e300"], ["--wo = 1e+300"]),
     (["simulate", "--b-mismatch", "1e300"], ["--b-mismatch must be in (-1, 99]"]),
     (["gains", "--wo", "-inf"], ["wo must be a finite float > 0"]),
@@ -78,3 +83,35 @@ def test_gains_notes_fast_sampling_like_margins(capsys):
     assert any("wo*h = 1.5 > 1" in n for n in notes)
     assert main(["gains", "--h", "1e-8", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["notes"] == []
+
+
+def test_ctrl_c_in_a_callback_and_the_error_it_leaves_end_in_one_line(capsys, monkeypatch):
+    """A KeyboardInterrupt raised inside a weakref callback (where matplotlib's figure saving
+    met a Ctrl-C) is not printed as 'Exception ignored ... Traceback'; the error the library
+    raises after swallowing it ('Invalid bounding box') is not reported as invalid input: the
+    run ends with 130 and the one line 'interrupted'."""
+    import sys
+    import weakref
+
+    import adrc_design.cli.gains as gains
+
+    class Thing:
+        pass
+
+    def run(args):
+        def callback(_):
+            raise KeyboardInterrupt  # as the SIGINT handler does inside the callback
+
+        t = Thing()
+        ref = weakref.ref(t, callback)  # noqa: F841 - the callback runs when t dies
+        del t
+        raise ValueError("Invalid bounding box")
+
+    monkeypatch.setattr(gains, "run", run)
+    hook = sys.unraisablehook
+    assert main(["gains"]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["adrc-design gains: interrupted"], err
+    # the hook that dropped it stays for the process's shutdown; other unraisables still print
+    assert sys.unraisablehook is not hook
+    monkeypatch.setattr(sys, "unraisablehook", hook)

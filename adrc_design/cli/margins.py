@@ -9,8 +9,8 @@ import sys
 
 import numpy as np
 
-__all__ = ["HELP", "add_arguments", "run", "parse_coefficients", "check_plant_counts", "plant_text",
-           "undecided_reason"]
+__all__ = ["HELP", "add_arguments", "run", "parse_coefficients", "tf_coefficients",
+           "check_plant_counts", "check_extra_delay", "plant_text", "undecided_reason"]
 
 HELP = "Stability margins and noise gain of an LADRC design (the paper's tuning by default)."
 
@@ -109,7 +109,63 @@ def parse_coefficients(text: str, name: str) -> list[float]:
     return out
 
 
-def check_plant_counts(args) -> None:
+def tf_coefficients(num_text: str, den_text: str, name: str = "--plant-tf"):
+    """The checked coefficients of ``--plant-tf NUM DEN`` (leading zeros of NUM dropped).
+
+    The degree is bounded (:func:`adrc_design.limits.check_tf_degree`) before any number is
+    converted; the plant must be proper, with a non-zero leading denominator coefficient and a
+    numerator not all zeros, and pass :func:`adrc_design.limits.check_tf_coefficients`.
+
+    Parameters
+    ----------
+    num_text, den_text : str
+        Comma-separated coefficients, highest power first.
+    name : str, optional
+        The option, for messages.
+
+    Returns
+    -------
+    num, den : list of float
+
+    Raises
+    ------
+    ValueError
+        Naming ``name NUM`` or ``name DEN``.
+    """
+    from adrc_design.limits import check_tf_coefficients, check_tf_degree
+
+    check_tf_degree(str(num_text).count(",") + 1, str(den_text).count(",") + 1,
+                    f"{name} NUM", f"{name} DEN")
+    num = parse_coefficients(num_text, f"{name} NUM")
+    den = parse_coefficients(den_text, f"{name} DEN")
+    if den[0] == 0:
+        raise ValueError(f"{name} DEN: the leading coefficient must be non-zero")
+    if all(c == 0 for c in num):
+        raise ValueError(f"{name} NUM must not be all zeros")
+    while num and num[0] == 0:
+        num = num[1:]
+    if len(num) > len(den):
+        raise ValueError(f"{name}: the plant must be proper (len NUM <= len DEN)")
+    check_tf_coefficients(num, den, f"{name} NUM", f"{name} DEN")
+    return num, den
+
+
+def _check_loop_gain(num, den, design) -> None:
+    """``--plant-tf`` within twelve decades of ``b0 / s^n`` about ``wc`` (the loop gain there):
+    beyond, no margin means anything and the normalized analysis under- or overflows. The
+    largest ratio at ``wc / 2, wc, 2 wc`` counts (a notch at ``wc`` alone is no mismatch)."""
+    s = 1j * design.wc * np.array([0.5, 1.0, 2.0])
+    with np.errstate(all="ignore"):
+        p = np.polyval(np.array(num) / den[0], s) / np.polyval(np.array(den) / den[0], s)
+        ratio = float(np.max(np.abs(p) * np.abs(s) ** design.order)) / abs(design.b0)
+    if not (math.isfinite(ratio) and 1e-12 <= ratio <= 1e12):
+        shown = f"{ratio:.3g}" if math.isfinite(ratio) else "not a finite double"
+        raise ValueError(f"--plant-tf: the plant's gain about wc = {design.wc:.6g} rad/s must be "
+                         f"within 1e-12 ... 1e12 times b0 / s^{design.order} (the loop gain), "
+                         f"got {shown} times (--b0 = {design.b0:.6g})")
+
+
+def check_plant_counts(args, measured=None) -> None:
     """Refuse bad ``--unstable-plant-poles`` / ``--plant-integrators`` before any work.
 
     Both are bounded (:data:`analysis.reliability.MAX_UNSTABLE_PLANT_POLES`,
@@ -119,6 +175,9 @@ def check_plant_counts(args) -> None:
     ----------
     args : argparse.Namespace
         With ``unstable_plant_poles``, ``plant_integrators`` and ``plant_frd``.
+    measured : bool, optional
+        Whether the plant may be measured (default: ``--plant-frd`` given); a count given for
+        a plant that is not is refused.
 
     Returns
     -------
@@ -131,15 +190,36 @@ def check_plant_counts(args) -> None:
     """
     from analysis.reliability import MAX_PLANT_INTEGRATORS, MAX_UNSTABLE_PLANT_POLES
 
+    from adrc_design.limits import shown
+
+    if measured is None:
+        measured = getattr(args, "plant_frd", None) is not None
     for opt, v, top in (("--unstable-plant-poles", args.unstable_plant_poles,
                          MAX_UNSTABLE_PLANT_POLES),
                         ("--plant-integrators", args.plant_integrators, MAX_PLANT_INTEGRATORS)):
         if not 0 <= v <= top:
-            shown = str(v) if len(str(v)) <= 20 else f"{str(v)[:12]}... ({len(str(v))} digits)"
-            raise ValueError(f"{opt} must be an integer in [0, {top}], got {shown}")
-        if v and getattr(args, "plant_frd", None) is None:
+            raise ValueError(f"{opt} must be an integer in [0, {top}], got {shown(v)}")
+        if v and not measured:
             raise ValueError(f"{opt} applies to a measured plant (--plant-frd) only: a model's "
                              "poles are known")
+
+
+def check_extra_delay(value) -> None:
+    """``--extra-delay`` in ``[0, MAX_STATES]`` before any work (each sample is one state of
+    the analysed loop; the analysis refines the bound with the loop's own states).
+
+    Raises
+    ------
+    ValueError
+        Naming ``--extra-delay``.
+    """
+    from analysis.reliability import MAX_STATES
+
+    from adrc_design.limits import shown
+
+    if not 0 <= value <= MAX_STATES:
+        raise ValueError(f"--extra-delay must be an integer in [0, {MAX_STATES}] samples (each "
+                         f"is one state of the analysed loop), got {shown(value)}")
 
 
 def _plant(args, design):
@@ -153,16 +233,9 @@ def _plant(args, design):
         data = load_frd(args.plant_frd)
         return data, "measured " + data.describe()
     if args.plant_tf is not None:
-        num = parse_coefficients(args.plant_tf[0], "--plant-tf NUM")
-        den = parse_coefficients(args.plant_tf[1], "--plant-tf DEN")
-        if den[0] == 0:
-            raise ValueError("--plant-tf DEN: the leading coefficient must be non-zero")
-        if all(c == 0 for c in num):
-            raise ValueError("--plant-tf NUM must not be all zeros")
-        while num and num[0] == 0:
-            num = num[1:]
-        if len(num) > len(den):
-            raise ValueError("--plant-tf: the plant must be proper (len NUM <= len DEN)")
+        num, den = tf_coefficients(*args.plant_tf)
+        if design is not None:
+            _check_loop_gain(num, den, design)
         return control.tf(num, den), f"tf({num}, {den})"
     b = design.b0 if args.b is None else args.b
     if not (math.isfinite(b) and b != 0):
@@ -370,8 +443,7 @@ def run(args) -> int:
     _check_tracking_options(args)
     design = design_from_options(order=args.order, b0=args.b0, wo=args.wo, wc=args.wc, h=args.h,
                                  p_on=args.p_on, controller_tuning=args.controller_tuning)
-    if args.extra_delay < 0:
-        raise ValueError(f"--extra-delay must be an integer >= 0, got {args.extra_delay}")
+    check_extra_delay(args.extra_delay)
     if args.extra_delay and args.h is None:
         raise ValueError("--extra-delay needs a discrete design (give --h)")
     check_plant_counts(args)
@@ -380,9 +452,15 @@ def run(args) -> int:
     with warnings.catch_warnings():
         # the measured-range cautions are printed as notes, once
         warnings.simplefilter("ignore")
-        m = plant_margins(design, plant, extra_delay=args.extra_delay,
-                          unstable_plant_poles=args.unstable_plant_poles,
-                          plant_integrators=args.plant_integrators)
+        try:
+            m = plant_margins(design, plant, extra_delay=args.extra_delay,
+                              unstable_plant_poles=args.unstable_plant_poles,
+                              plant_integrators=args.plant_integrators)
+        except ValueError as exc:
+            # the loop's own bound of the delay: say it with the option
+            if str(exc).startswith("extra_delay "):
+                raise ValueError(f"--{str(exc).replace('_', '-', 1)}") from None
+            raise
     notes = _notes(m, design, plant)
     gain = None
     if getattr(args, "plant_frd", None) is not None:

@@ -62,6 +62,7 @@ from sim.models import LTIModel, PiezoModel
 
 from adrc_design._validation import check_int, check_real
 from adrc_design.errors import InvalidParameterError
+from adrc_design.limits import shown
 from adrc_design.export.fixed import (
     DEFAULT_HEADROOM_BITS,
     WORD_BITS_MAX,
@@ -670,13 +671,13 @@ def wordlength_study(case: "Case", *,
             ratio = max(ratios) if ratios and not bad else math.inf
         failed = []
         if not dev <= tol_p:
-            failed.append(f"pole deviation {100 * dev:.3g} % > {100 * tol_p:g} %")
+            failed.append(f"pole deviation {shown(100 * dev, 100 * tol_p)} % > {100 * tol_p:g} %")
         if not zmax < 1.0:
             failed.append(f"unstable (|z| = {zmax:.6f})")
         if fig.diverged is not None:
             failed.append("the compiled loop diverged")
         elif not ratio <= tol_e:
-            failed.append(f"error figures {ratio:.3g}x double > {tol_e:g}x")
+            failed.append(f"error figures {shown(ratio, tol_e)}x double > {tol_e:g}x")
         if not math.isfinite(fig.du_max):
             failed.append("the integer replay is not finite")
         rows.append(WordLengthRow(

@@ -11,7 +11,8 @@
   examples.
 * The hand-written pages (:data:`PAGES`): every verb of ``adrc-design`` has its section in the
   guide; every ``$ adrc-design ...`` command shown parses; the transcripts of the quick verbs
-  (:data:`TRANSCRIPT_VERBS`) print the output shown; the ``python`` blocks and ``pycon``
+  (:data:`TRANSCRIPT_VERBS`) print the output shown, and every refusal shown (one line
+  ``adrc-design VERB: error: ...``, no ``--out``) is printed as shown with exit 1 or 2; the ``python`` blocks and ``pycon``
   sessions run (in a subprocess, one namespace per page, in page order; a block after a line
   ``% not run: <why>`` is only compiled); the pages name no file outside the repository and
   speak of the product only.
@@ -210,25 +211,45 @@ def _in_order(shown: list[str], printed: list[str]) -> str | None:
     return None
 
 
+def _is_refusal(argv: list[str], shown: list[str]) -> bool:
+    """A transcript that shows only the verb's one-line error (``adrc-design VERB: error: ...``)."""
+    lines = [s for s in shown if s and s != "..."]
+    return bool(lines) and all(s.startswith(f"adrc-design {argv[0]}: error: ") for s in lines)
+
+
 @pytest.mark.parametrize("page", ["docs/guide.md", "examples/your-stage/README.md"])
 def test_transcripts_print_what_they_show(page, monkeypatch):
+    """The quick verbs' transcripts print their output (exit 0); a refusal shown for any verb
+    without ``--out`` (refused before any work) exits 1 or 2 with that line on stderr."""
     from adrc_design.cli import main
 
     monkeypatch.chdir(ROOT)  # the commands run from the repository's top folder
-    ran = 0
+    ran = refused = 0
     for argv, shown, line in _transcripts(page):
-        if not argv or argv[0] not in TRANSCRIPT_VERBS or not any(s and s != "..." for s in shown):
+        if not argv or not any(s and s != "..." for s in shown):
+            continue
+        refusal = _is_refusal(argv, shown)
+        if refusal and "--out" in argv:
+            continue  # a folder the transcript's reader made; the output-folder tests own that
+        if not refusal and argv[0] not in TRANSCRIPT_VERBS:
             continue
         assert "--out" not in argv, f"{page}:{line}: a transcript run here writes nothing"
         out, err = io.StringIO(), io.StringIO()
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             status = main(argv)
-        assert status == 0, f"{page}:{line}: exit {status}: {err.getvalue().strip()}"
-        missing = _in_order(shown, [ln.rstrip() for ln in out.getvalue().splitlines()])
+        stream = err if refusal else out
+        if refusal:
+            assert status in (1, 2), f"{page}:{line}: exit {status}, not a refusal: {out.getvalue()}"
+            refused += 1
+        else:
+            assert status == 0, f"{page}:{line}: exit {status}: {err.getvalue().strip()}"
+            ran += 1
+        missing = _in_order(shown, [ln.rstrip() for ln in stream.getvalue().splitlines()])
         assert missing is None, (f"{page}:{line}: 'adrc-design {' '.join(argv)}' no longer "
-                                 f"prints\n  {missing}\nIt prints:\n{out.getvalue()}")
-        ran += 1
+                                 f"prints\n  {missing}\nIt prints:\n{stream.getvalue()}")
     assert ran, f"{page} shows no transcript of {TRANSCRIPT_VERBS}"
+    if page == "docs/guide.md":
+        assert refused >= 5, f"{page}: only {refused} refusals checked"
 
 
 _RUNNER = r"""

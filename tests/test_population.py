@@ -17,6 +17,7 @@ from adrc_design.config import parse_config
 from adrc_design.paper import paper_case, paper_design
 from adrc_design.studies.population import (
     COLUMNS,
+    FIGURES,
     Distribution,
     PopulationResult,
     PopulationSpec,
@@ -34,10 +35,12 @@ from adrc_design.studies.population.engine import (
 )
 from adrc_design.studies.population.spec import stage_seed_sequence
 from adrc_design.studies.population.study import wilson_interval
+from adrc_design.case import Case
+from adrc_design.errors import ConfigError
+from adrc_design.studies.population import default_parameters, inapplicable_parameters
 from sim.closed_loop import simulate
-from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics
-from sim.models import PiezoModel
+from sim.models import LTIModel
 
 DURATION = 30e-6
 #: the paper's case every population here varies
@@ -66,12 +69,6 @@ def shared_case():
     spec = PopulationSpec(n=6, seed=3, duration=DURATION, designs=("ladrc", "pi"),
                           parameters={"wn_scale": 1.0, "harmonic_scale": 1.0,
                                       "harmonic_damping_scale": 1.0})
-    return population_case(CASE, spec=spec)
-
-
-@pytest.fixture(scope="module")
-def varied_case():
-    spec = PopulationSpec(n=6, seed=11, duration=DURATION, designs=("ladrc",))
     return population_case(CASE, spec=spec)
 
 
@@ -217,23 +214,115 @@ def test_plots_take_axes_and_return_the_figure():
 
 
 # ----------------------------------------------------------------------------- the engine
-def test_rows_equal_one_by_one_runs(varied_case):
-    """A table row is the plain simulate() of the stage's plant, actuator and noise seed."""
-    run = run_population(varied_case, chunk=4)
-    st = sample_stage(varied_case.spec, 4)
-    design = varied_case.design
-    res = simulate(DiscreteLADRC.from_design(design), scenario=varied_case.scenario,
-                   model=PiezoModel(st.actuator(varied_case.actuator), varied_case.hysteresis),
-                   plant=st.plant_variation(), seed=st.noise_seed, ideal_wc=float(design.wc))
-    m = compute_metrics(res, varied_case.scenario)
-    row = int(np.nonzero(run.result.columns["stage"] == 4)[0][0])
-    assert run.result.columns["nominal_vs_ideal_pct"][row] == m.errors_vs_ideal.nominal
-    assert run.result.columns["max_vs_reference_pct"][row] == m.errors_vs_reference.max
-    assert run.result.columns["u_max"][row] == m.u_max
-    nominal = simulate(DiscreteLADRC.from_design(design), scenario=varied_case.scenario,
-                       model=PiezoModel(varied_case.actuator, varied_case.hysteresis),
-                       seed=st.noise_seed, ideal_wc=float(design.wc))
-    assert compute_metrics(nominal, varied_case.scenario).u_max != m.u_max  # the stage differs
+def _one_by_one(case, stage: int, design: str) -> dict:
+    """The figures of one row from its own plain simulate() (no batch, no engine)."""
+    st = sample_stage(case.spec, stage)
+    res = simulate(case.controllers[design], scenario=case.scenario, model=st.model(case.model),
+                   plant=st.plant_variation(), seed=st.noise_seed,
+                   ideal_wc=case.ideal_wc[design], ideal_order=case.order)
+    m = compute_metrics(res, case.scenario)
+    out = {f"{w}_vs_{a}_pct": getattr(getattr(m, f"errors_vs_{a}"), w)
+           for a in ("ideal", "reference") for w in ("nominal", "disturbance", "max", "noise")}
+    out.update(u_max=m.u_max, u_rms=m.u_rms, saturated_fraction=m.saturated_fraction)
+    return out
+
+
+def _rows_are_one_by_one_runs(case, run) -> None:
+    cols = run.result.columns
+    assert len(cols["stage"]) == case.spec.n * len(case.spec.designs)
+    for i, (stage, design) in enumerate(zip(cols["stage"], cols["design"])):
+        alone = _one_by_one(case, int(stage), design)
+        for f in FIGURES:  # bit for bit: the batch over stages is the stage's own run
+            assert np.array_equal(cols[f][i], alone[f], equal_nan=True), (stage, design, f)
+
+
+def test_rows_equal_one_by_one_runs():
+    """Every row of a table, computed in batches over stages (each row its own actuator,
+    hysteresis drift, b and noise; LADRC and PI-type rows; two chunks on two threads), is the
+    plain simulate() of that stage alone, bit for bit."""
+    spec = PopulationSpec(n=5, seed=11, duration=DURATION, designs=("ladrc", "pi", "inverse-pi"))
+    case = population_case(CASE, spec=spec)
+    run = run_population(case, chunk=3, engine=LocalEngine(threads=2))
+    assert run.computed == 2
+    _rows_are_one_by_one_runs(case, run)
+    models = {id(sample_stage(spec, i).model(case.model).actuator) for i in range(5)}
+    assert len({sample_stage(spec, i).model(case.model).actuator.wn for i in range(5)}) == 5
+    assert len(models) == 5  # every stage its own plant
+
+
+def _lti_case(hysteresis=CASE.model.hysteresis) -> Case:
+    """A stage modelled as a damped second-order transfer function with the paper's Preisach
+    input hysteresis: a case whose model is a sim.models.LTIModel, built directly."""
+    a = CASE.model.actuator
+    model = LTIModel.from_tf([a.b], [1.0, 2 * 0.2 * a.wn, a.wn**2], hysteresis=hysteresis,
+                             u_min=-a.u_max, u_max=a.u_max)
+    return Case(design=CASE.design, scenario=CASE.scenario, model=model, name="lti stage")
+
+
+def test_population_of_an_lti_case():
+    """Any model kind: b and the hysteresis drift vary an LTI model; the resonance and the
+    harmonic, which it does not have, are refused by name."""
+    case = _lti_case()
+    assert set(inapplicable_parameters(case.model)) == {"wn_scale", "harmonic_scale",
+                                                        "harmonic_damping_scale"}
+    spec = PopulationSpec(n=4, seed=2, duration=DURATION, designs=("ladrc",),
+                          parameters=default_parameters(case.model))
+    assert set(spec.varied()) == {"hysteresis_scale", "hysteresis_shift", "b_scale"}
+    pc = population_case(case, spec=spec)
+    _rows_are_one_by_one_runs(pc, run_population(pc, chunk=2))
+    for name in ("wn_scale", "harmonic_scale", "harmonic_damping_scale"):
+        varied = spec.replace(parameters={**spec.parameters,
+                                          name: Distribution.uniform(0.9, 1.1)})
+        with pytest.raises(ValueError, match=rf"{name} varies but the model \(LTIModel\) has no"):
+            population_case(case, spec=varied, build_controllers=False)
+    with pytest.raises(ValueError, match="hysteresis_scale varies but the plant has no hysteresis"):
+        population_case(_lti_case(None), spec=spec, build_controllers=False)
+    # the fingerprint follows the model: another hysteresis is another population
+    other = _lti_case(CASE.model.hysteresis.__class__.uniform(n=20))
+    assert population_case(other, spec=spec, build_controllers=False).fingerprint \
+        != pc.fingerprint
+
+
+#: a third-order tf stage simulated as its own LTI model with input Preisach hysteresis
+_TF_CASE = {
+    "design": {"order": 2, "b0": 2e7, "wo": 1.6e5, "wc": 4e4, "h": 1e-6},
+    "plant": {"kind": "tf", "num": [2e7, 1e12], "den": [1, 4000, 9.03e8, 9e11],
+              "simulation": {"u_min": -2.5, "u_max": 2.4,
+                             "hysteresis": {"n": 20, "u_min": -2.0, "u_max": 2.0,
+                                            "saturation": 3.0}}},
+    "scenario": {"kind": "sine", "amplitude": 0.3, "frequency": 500.0, "duration": 2e-3,
+                 "robustness": False},
+}
+
+
+def test_population_of_a_configured_tf_case():
+    """`[plant] kind = "tf"` with `[plant.simulation]`: the population varies its LTI model (b,
+    the hysteresis drift), not the paper's actuator; the resonance is refused by key path."""
+    cfg = parse_config({**_TF_CASE, "population": {"n": 3, "designs": ["ladrc"]}})
+    case = cfg.case
+    assert isinstance(case.model, LTIModel)
+    assert set(case.population.varied()) == {"hysteresis_scale", "hysteresis_shift", "b_scale"}
+    pc = population_case(case)
+    run = run_population(pc, chunk=2)
+    _rows_are_one_by_one_runs(pc, run)
+    assert len(set(run.result.columns["u_max"])) == 3  # every stage its own plant
+    with pytest.raises(ConfigError, match=r"population.wn_scale does not apply: the model "
+                                          r"\(LTIModel\) has no primary resonance"):
+        parse_config({**_TF_CASE, "population": {"wn_scale": {"dist": "normal", "mean": 1.0,
+                                                              "std": 0.01, "low": 0.9,
+                                                              "high": 1.1}}})
+
+
+def test_config_refuses_a_parameter_the_model_does_not_have():
+    with pytest.raises(ConfigError, match="population.harmonic_scale does not apply: the "
+                                          "actuator has no elastic harmonic"):
+        parse_config({"plant": {"elastic_harmonic": False},
+                      "population": {"harmonic_scale": {"dist": "uniform", "low": 0.9,
+                                                        "high": 1.1}}})
+    # fixed at the nominal value is no variation: accepted
+    cfg = parse_config({"plant": {"elastic_harmonic": False},
+                        "population": {"harmonic_scale": 1.0}})
+    assert "harmonic_scale" not in cfg.case.population.varied()
 
 
 def test_chunk_size_does_not_change_the_table(shared_case):
@@ -248,7 +337,7 @@ def test_resume_after_a_lost_part(tmp_path, shared_case):
     out = tmp_path / "run"
     first = run_population(shared_case, out=out, chunk=2)
     assert first.computed == 3
-    parts = sorted((out / "parts").glob("part-*.parquet"))
+    parts = sorted((out / "parts").glob("*/part-*.parquet"))
     assert len(parts) == 3
     parts[1].unlink()
     again = run_population(shared_case, out=out, chunk=2, resume=True)
@@ -256,6 +345,83 @@ def test_resume_after_a_lost_part(tmp_path, shared_case):
     _equal_tables(again.result.columns, whole)
     ranges, _ = read_parts(out, shared_case.spec)
     assert sorted(ranges) == [(0, 2), (2, 4), (4, 6)]
+
+
+def test_resume_reads_the_index_not_the_parts(tmp_path, shared_case, monkeypatch):
+    """Resuming lists the finished parts from index.csv: a part there is not opened before the
+    computation; one the index misses (a crash between its rename and its index line) is
+    checked by its Parquet metadata and indexed."""
+    import pyarrow.parquet as pq
+
+    from adrc_design.studies.population import engine as E
+
+    out = tmp_path / "run"
+    run_population(shared_case, out=out, chunk=2)
+    index = (out / "index.csv").read_text().splitlines()
+    assert sorted(index) == ["0,2,4", "2,4,4", "4,6,4"]
+    assert {p.parent.name for p in (out / "parts").glob("*/part-*.parquet")} == {"00000000"}
+    # the lines are in the order the chunks finished, which the worker threads decide: the
+    # line of stages 4-6 is replaced by one cut short wherever it was, the others reversed
+    kept = [line for line in index if line != "4,6,4"]
+    (out / "index.csv").write_text("\n".join(reversed(kept)) + "\n4,6")
+    seen = []
+    real = pq.read_metadata
+    monkeypatch.setattr(pq, "read_metadata", lambda p, *a, **k: seen.append(p) or real(p, *a, **k))
+    parts = E._Parts(out)
+    finished = E._finished(out, shared_case.spec, parts)
+    parts.close()
+    assert sorted(finished) == [(0, 2), (2, 4), (4, 6)]
+    assert [p.name for p in seen] == [E._part_name(4, 6)]  # only the unindexed part
+    assert "4,6,4" in (out / "index.csv").read_text().splitlines()
+    again = run_population(shared_case, out=out, chunk=2, resume=True)
+    assert (again.reused, again.computed) == (3, 0)
+    _equal_tables(again.result.columns, run_population(shared_case, chunk=6).result.columns)
+
+
+def test_resume_extends_the_population(tmp_path, shared_case):
+    """Stage i depends on (seed, i) only: a run of 4 stages is the start of a run of 6, so
+    --resume with a larger n computes only the new stages."""
+    small = population_case(CASE, spec=shared_case.spec.replace(n=4))
+    out = tmp_path / "run"
+    run_population(small, out=out, chunk=2)
+    grown = run_population(shared_case, out=out, chunk=2, resume=True)
+    assert (grown.reused, grown.computed) == (2, 1)
+    _equal_tables(grown.result.columns, run_population(shared_case, chunk=6).result.columns)
+    assert json.loads((out / "manifest.json").read_text())["spec"]["n"] == 6
+    with pytest.raises(ValueError, match="--n 4 is smaller than the 6 stages of the run"):
+        run_population(small, out=out, resume=True)
+
+
+def test_a_failed_chunk_is_retried_once_then_reported(tmp_path, shared_case, monkeypatch):
+    from adrc_design.studies.population import engine as E
+
+    whole = run_population(shared_case, chunk=6).result.columns
+    real = E.simulate_stages
+    calls = []
+
+    def flaky(case, start, stop, **kw):
+        calls.append(start)
+        if start == 2 and (always or calls.count(2) == 1):
+            raise RuntimeError("worker lost\nsecond line")
+        return real(case, start, stop, **kw)
+
+    monkeypatch.setattr(E, "simulate_stages", flaky)
+    always = False  # fails once: the retry completes the table
+    for engine in (LocalEngine(threads=1), LocalEngine(threads=2)):
+        calls.clear()
+        run = run_population(shared_case, chunk=2, engine=engine)
+        assert run.failed == () and calls.count(2) == 2
+        _equal_tables(run.result.columns, whole)
+    always = True  # fails twice: reported, the others kept, the run not ended
+    calls.clear()
+    out = tmp_path / "run"
+    run = run_population(shared_case, chunk=2, out=out, engine=LocalEngine(threads=2))
+    assert run.failed == ((2, 4, "RuntimeError: worker lost"),) and calls.count(2) == 2
+    assert sorted(set(run.result.columns["stage"])) == [0, 1, 4, 5]
+    monkeypatch.setattr(E, "simulate_stages", real)
+    again = run_population(shared_case, chunk=2, out=out, resume=True)
+    assert (again.reused, again.computed) == (2, 1)
+    _equal_tables(again.result.columns, whole)
 
 
 def test_interrupt_keeps_finished_chunks_and_resume_completes(tmp_path, shared_case):
@@ -268,7 +434,7 @@ def test_interrupt_keeps_finished_chunks_and_resume_completes(tmp_path, shared_c
 
     with pytest.raises(KeyboardInterrupt):
         run_population(shared_case, out=out, chunk=1, on_chunk=stop_after_two)
-    assert len(list((out / "parts").glob("part-*.parquet"))) == 2
+    assert len(list((out / "parts").glob("*/part-*.parquet"))) == 2
     # the rest, in chunks of another size
     again = run_population(shared_case, out=out, chunk=3, resume=True)
     assert (again.reused, again.computed) == (2, 2)
@@ -317,7 +483,7 @@ def test_output_folder_rules(tmp_path, shared_case):
     again = run_population(shared_case, out=out, chunk=3, force=True)  # started over, whole
     assert again.computed == 2 and not (out / "summary.json").exists()
     _equal_tables(again.result.columns, first.result.columns)
-    assert len(list((out / "parts").glob("part-*.parquet"))) == 2
+    assert len(list((out / "parts").glob("*/part-*.parquet"))) == 2
     with pytest.raises(ValueError, match="output of 'adrc-design population'"):
         with atomic_dir(out, verb="simulate"):
             pass
@@ -325,7 +491,7 @@ def test_output_folder_rules(tmp_path, shared_case):
 
 def test_a_run_that_fails_before_its_first_part_leaves_nothing(tmp_path, shared_case):
     class Unreachable(LocalEngine):
-        def run(self, case, chunks, done):
+        def run(self, case, chunks, done, failed):
             raise ValueError("--dask tcp://127.0.0.1:1: no scheduler answered")
 
     with pytest.raises(ValueError, match="no scheduler"):
@@ -337,6 +503,42 @@ def test_memory_bound_is_checked_first(shared_case):
     need = memory_estimate(shared_case.spec.n, 2, shared_case.scenario.n_steps)
     with pytest.raises(ValueError, match="GiB available"):
         run_population(shared_case, memory_limit=need - 1)
+
+
+def test_memory_estimate_is_measured(shared_case):
+    """The estimate's two constants, measured again with tracemalloc: the traces one
+    simulate_batch call and its figures hold per sample and row, and the bytes a table row
+    takes at the peak of collecting a run (the chunks' tables, their concatenation, the
+    statistics). Each bounds the measurement without exceeding it by more than half."""
+    import tracemalloc
+
+    from adrc_design.studies.population import engine as E
+    from adrc_design.studies.population.study import concat_columns
+
+    spec = shared_case.spec.replace(n=200, designs=("ladrc", "pi", "inverse-pi"))
+    case = population_case(CASE, spec=spec)
+    E.simulate_stages(case, 0, 1)  # compiled, caches filled
+    T = case.scenario.n_steps
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        tracemalloc.reset_peak()
+        chunk = E.simulate_stages(case, 0, 20)  # the largest call: 40 PI-type rows
+        per_sample = (tracemalloc.get_traced_memory()[1] - base) / (40 * T)
+        base = tracemalloc.get_traced_memory()[0]
+        tracemalloc.reset_peak()
+        parts = []
+        for i in range(10):
+            parts.append({k: v.copy() for k, v in chunk.items()})
+            parts[-1]["stage"] = parts[-1]["stage"] + 20 * i
+        res = PopulationResult(spec=spec, columns=concat_columns(parts, spec))
+        del parts
+        res.summary()
+        per_row = (tracemalloc.get_traced_memory()[1] - base) / len(res)
+    finally:
+        tracemalloc.stop()
+    assert per_sample <= E.TRACE_BYTES_PER_SAMPLE <= 1.5 * per_sample, per_sample
+    assert per_row <= E.ROW_BYTES <= 1.5 * per_row, per_row
 
 
 @pytest.mark.parametrize("address, expected", [
@@ -390,9 +592,15 @@ def _cli_error(capsys, argv, match):
 @pytest.mark.parametrize("argv, match", [
     (["--n", "0"], "--n must be an integer in [1,"),
     (["--n", "-5"], "--n must be an integer in [1,"),
-    (["--chunk", "0"], "--chunk must be an integer >= 1"),
-    (["--dask", "cluster"], "--dask must be 'local', 'local:W' or 'tcp://host:port'"),
-    (["--dask", "local:0"], "--dask local:W needs a worker count W >= 1"),
+    (["--chunk", "0"], "--chunk must be an integer in [1, 1000000]"),
+    (["--chunk", str(10**7)], "--chunk must be an integer in [1, 1000000]"),
+    (["--dask", "cluster"], "--dask must be 'local', 'local:W', 'local:WxT' or 'tcp://host:port'"),
+    (["--dask", "local:0"], "--dask local:W or local:WxT needs worker processes W >= 1"),
+    (["--dask", "local:2x0"], "--dask local:W or local:WxT needs worker processes W >= 1"),
+    (["--dask", "local:100x100"], "at most 4096 worker threads"),
+    (["--dask-timeout", "1e9"], "--dask-timeout must be in (0, 600] s"),
+    (["--dask-timeout", "nan"], "--dask-timeout must be in (0, 600] s"),
+    (["--n", "4", "--duration", "1e3"], "--duration 1000.0 s gives 100,000,000,000 samples"),
     (["--dask", "tcp://127.0.0.1:70000"], "port must be in 1-65535"),
     (["--resume"], "--resume needs --out"),
     (["--duration", "-1e-6"], "--duration must be finite and > 0"),
@@ -464,6 +672,37 @@ def test_cli_runs_and_writes_the_table(capsys, tmp_path):
     rc = main(["population", "--config", str(f), "--out", str(out), "--resume", "--json", "--quiet"])
     again = json.loads(capsys.readouterr().out)
     assert rc == 0 and again["run"]["computed"] == 0 and again["statistics"] == doc["statistics"]
+    # extended to 5 stages, then resumed without --n: the run's own n (5), not the table's (3)
+    rc = main(["population", "--config", str(f), "--out", str(out), "--resume", "--n", "5",
+               "--json", "--quiet"])
+    grown = json.loads(capsys.readouterr().out)
+    assert rc == 0 and grown["run"]["reused"] == 2 and grown["yield"]["ladrc"]["stages"] == 5
+    rc = main(["population", "--config", str(f), "--out", str(out), "--resume", "--json", "--quiet"])
+    assert rc == 0 and json.loads(capsys.readouterr().out)["spec"]["n"] == 5
+    _cli_error(capsys, ["population", "--config", str(f), "--out", str(out), "--resume", "--n",
+                        "4"], "--n 4 is smaller than the 5 stages of the run")
+
+
+def test_cli_failed_chunks_exit_1_in_one_line(capsys, tmp_path, monkeypatch):
+    from adrc_design.studies.population import engine as E
+
+    real = E.simulate_stages
+
+    def broken(case, start, stop, **kw):
+        if start == 2:
+            raise MemoryError("no room")
+        return real(case, start, stop, **kw)
+
+    monkeypatch.setattr(E, "simulate_stages", broken)
+    f = tmp_path / "c.toml"
+    f.write_text('[population]\nn = 4\ndesigns = ["ladrc"]\nduration = 3e-5\nchunk = 2\n')
+    rc = main(["population", "--config", str(f), "--quiet"])
+    cap = capsys.readouterr()
+    assert rc == 1
+    assert cap.err.strip().splitlines() == [
+        "adrc-design population: error: 1 chunk(s) failed twice (first: stages 2-3: "
+        "MemoryError: no room); run with --out DIR to keep the finished chunks"]
+    assert "INCOMPLETE: 1 chunk(s) failed twice, 2 stage(s) missing" in cap.out
 
 
 def test_report_section_is_optional_and_builds(tmp_path):
@@ -507,3 +746,23 @@ def test_diverging_rows_are_recorded_and_the_others_kept(shared_case):
     st = res.statistics()["tuned"]
     assert st["diverged"] == 6 and st["nominal_vs_ideal_pct"]["p50"] == math.inf
     assert res.yield_()["tuned"]["passed"] == 0
+
+
+def test_baselines_are_built_once_per_case():
+    """The baselines' tuning (about a second) is done once per case, however many populations
+    (and report sections) ask for it; another case tunes its own."""
+    from adrc_design.paper.baselines import baseline_rule
+
+    calls = []
+
+    def rule(case):
+        calls.append(case)
+        return baseline_rule(case)
+
+    case = CASE.replace(baselines=rule)
+    spec = PopulationSpec(n=2, duration=DURATION)
+    a = population_case(case, spec=spec)
+    b = population_case(case, spec=spec.replace(seed=9))
+    assert len(calls) == 1 and a.controllers["pi"] == b.controllers["pi"]
+    population_case(case.replace(name="another"), spec=spec)
+    assert len(calls) == 2

@@ -50,6 +50,35 @@ def _scaled_labels(section) -> list:
     return out
 
 
+def _short_studies(mp) -> None:
+    """The frequency section's study grids with their ends kept and 5-7 points instead of
+    23-41 (the design's own value is added to each as always): every sentence is the same
+    computation, the sweeps take a fifth of the time."""
+    import adrc_design.report.frequency as freq
+
+    mp.setattr(freq, "K_GRID", np.geomspace(freq.K_GRID[0], freq.K_GRID[-1], 5))
+    mp.setattr(freq, "B_RATIO_GRID", np.geomspace(freq.B_RATIO_GRID[0], freq.B_RATIO_GRID[-1], 7))
+    mp.setattr(freq, "WOH_GRID", np.geomspace(freq.WOH_GRID[0], freq.WOH_GRID[-1], 5))
+
+
+def _skip_png(mp) -> None:
+    """build_report without rasterizing its figures: every figure object, caption, sentence and
+    summary is built as always, only the PNG files are not drawn (half of a small case's
+    render; the PNGs are the paper report's tests'). The page embeds an empty image."""
+    import adrc_design.report as report_pkg
+
+    def save_nothing(built, out_dir, *, dpi=110):
+        return [], {(key, f.name): "" for key, sec in built for f in sec.figures}
+
+    mp.setattr(report_pkg, "save_figures", save_nothing)
+
+
+@pytest.fixture
+def quick_render(monkeypatch):
+    _skip_png(monkeypatch)
+    _short_studies(monkeypatch)
+
+
 def _errors_scaled_by(section, scale: float) -> None:
     labels = _scaled_labels(section)
     assert len(labels) >= 3, labels  # the error panels and the comparison at least
@@ -64,7 +93,10 @@ def tf_report(tmp_path_factory):
     f = write_case(tmp / "stage.toml", {"design": DESIGN, "plant": {
         "kind": "tf", "num": NUM, "den": DEN}, "scenario": {**SCENARIO, "robustness": True}})
     out = tmp / "report"
-    code = main(["report", "--config", str(f), "--out", str(out), "--quiet"])
+    with pytest.MonkeyPatch.context() as mp:
+        _skip_png(mp)
+        _short_studies(mp)
+        code = main(["report", "--config", str(f), "--out", str(out), "--quiet"])
     return (code, json.loads((out / "summary.json").read_text()),
             (out / "index.html").read_text(), load_config(f))
 
@@ -125,7 +157,7 @@ def _frd_case(tmp):
 
 
 @pytest.mark.slow
-def test_measured_and_ideal_cases_speak_of_themselves(tmp_path):
+def test_measured_and_ideal_cases_speak_of_themselves(tmp_path, quick_render):
     frd = load_config(_frd_case(tmp_path))
     ideal = parse_config({
         "design": {"order": 2, "b0": 1e9, "wo": 6e5, "wc": 2e5, "h": 2e-7},
@@ -219,3 +251,222 @@ def test_findings_say_what_the_nominal_figure_is_measured_on():
         assert word in f
         assert ("responses to the reference steps" in f) == (kind == "steps")
         assert "paper" not in f
+
+
+# ----------------------------------------------------------------------------- a drift that diverges
+def test_a_drifted_run_that_diverges_leaves_the_nominal_figures_standing(tmp_path, monkeypatch):
+    """An LADRC on b/s^2 (b = b0) is stable for b/b0 in about 0.22 ... 4.37 (`adrc-design
+    margins --b0 1e9 --wo 6e5 --wc 2e5 --h 2e-7`): at 5× b the drifted run diverges, the
+    nominal one does not. The table keeps the nominal figures (those of an independent run)
+    and says in the drift columns only when and why the drift diverged (the time of the
+    library's own divergence error); the section goes on."""
+    from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate
+    from sim.controllers import DiscreteLADRC
+    from sim.metrics import compute_metrics
+
+    import adrc_design.report.timedomain as td_mod
+
+    monkeypatch.setattr(td_mod, "B_DRIFT", 5.0)
+    cfg = parse_config({
+        "design": {"order": 2, "b0": 1e9, "wo": 6e5, "wc": 2e5, "h": 2e-7},
+        "plant": {"kind": "ideal", "b": 1e9},
+        "scenario": {"kind": "sine", "amplitude": 0.3, "frequency": 2e3, "duration": 1e-3,
+                     "input_disturbance": [[5e-4, 0.01]], "noise_amplitude": 1e-5,
+                     "feedback_noise_windows": [[3e-4, 6e-4]], "robustness": False}})
+    res = build_report(cfg, tmp_path / "r", sections=["timedomain"], quiet=True)
+    s = json.loads(res.summary_json.read_text())["timedomain"]
+    case = cfg.case
+    lad = DiscreteLADRC.from_design(case.design)
+    m = compute_metrics(simulate(lad, scenario=case.scenario, model=case.model, ideal_wc=2e5),
+                        case.scenario)
+    with pytest.raises(SimulationDivergedError) as exc:
+        simulate(lad, scenario=case.scenario, model=case.model, ideal_wc=2e5,
+                 plant=PlantVariation(b_scale=5.0))
+    when = f"diverged at t = {exc.value.time * 1e6:g} µs"
+    assert "ladrc_diverged" not in s
+    c = s["comparison"]["ladrc"]
+    assert c["nominal_plant"]["errors_vs_ideal_pct"]["nominal"] == pytest.approx(
+        m.errors_vs_ideal.nominal, rel=1e-12)
+    assert c["drifted_plant"] is None and c["drifted_diverged"].startswith(when)
+    assert "exceeded the simulation's bound" in c["drifted_diverged"]
+    # the PID (no drift divergence) keeps both columns
+    assert s["comparison"]["pid"]["drifted_plant"] is not None
+    text = _text(res.index_html.read_text(), "timedomain")
+    row = text[text.index(" ladrc ", text.index("controller nominal disturbance")):]
+    row = row[:row.index(" pid ")]
+    # the nominal columns hold numbers, the drift column the divergence, the ratio a dash
+    nominal = [f"{m.errors_vs_ideal.nominal:.3g}", f"{m.errors_vs_ideal.disturbance:.3g}"]
+    assert row.split()[1:3] == nominal, row
+    assert when in row and "—" in row and row.count("diverged") == 1
+    assert f"Under +400 % plant gain (b/b_nominal = 5) the LADRC run {when}" in s["findings"]
+    assert f"ladrc {c['drifted_diverged']} under +400 % plant gain (b/b_nominal = 5)." in text
+
+
+# ----------------------------------------------------------------------------- sentences
+def test_error_budget_sentences_say_what_each_run_is():
+    """A source is switched off; the finer sampling switches nothing off: each is said for
+    what it is, in the negligible-runs sentence and in the verdict."""
+    from adrc_design.report.timedomain import (
+        _SAMPLING,
+        _budget_sentence,
+        _negligible_sentence,
+    )
+
+    both = _negligible_sentence({"noise off": 0.5, _SAMPLING: 0.501})
+    assert both.startswith(" Switching off noise changes it by less than 1 % (0.5 %); "
+                           "sampling ten times faster (h / 10")
+    assert "less than 1 % too (0.501 %): not listed." in both
+    assert "Switching off sampled" not in both and "off sampled" not in both
+    alone = _negligible_sentence({_SAMPLING: 0.5})
+    assert alone.startswith(" Sampling ten times faster") and "off" not in alone
+    assert _negligible_sentence({}) == ""
+    # the verdict: the sampling's share is the sampling's, not "what 'sampled ...' removes"
+    s = _budget_sentence({"as simulated": 1.0, "hysteresis off": 0.9, _SAMPLING: 0.2})
+    assert "the largest share is the sampling's: sampling ten times faster (h / 10) lowers " \
+        "it ×0.2" in s and "removes" not in s
+    s = _budget_sentence({"as simulated": 1.0, "hysteresis off": 0.3, _SAMPLING: 0.9})
+    assert "the largest share comes from what 'hysteresis off' removes (×0.3)" in s
+    s = _budget_sentence({"as simulated": 1.0, "hysteresis off": 0.9, _SAMPLING: 0.95})
+    assert "no single source dominates (switching any one off, or sampling ten times faster," \
+        in s
+
+
+def test_findings_compare_the_pid_by_its_ratios_and_the_inverse_by_its_drift():
+    """The PID is "better" only below 0.95× LADRC's disturbance figure, "worse" above 1.05×,
+    else "about as well"; the nominal ratio is quoted. The model-based controller's advantage
+    is said to shrink only when its ratio to LADRC grows under the drift."""
+    from types import SimpleNamespace
+
+    from adrc_design.report.timedomain import _findings
+    from adrc_design.studies.simulation import ModelTraits
+
+    case = parse_config({"plant": {"kind": "ideal"}, "scenario": {
+        "kind": "sine", "amplitude": 0.1, "frequency": 1e4, "duration": 1e-5,
+        "input_disturbance": [[5e-6, 0.1]]}}).case
+    traits = ModelTraits("lti", 2, None, "", 0, -np.inf, np.inf)
+    bl = SimpleNamespace(pi=None, pid_model="the plant itself (b/s²)")
+    drift = {"text": "+30 % plant gain"}
+
+    def entry(nominal, disturbance, drifted=None):
+        m = {"errors_vs_ideal_pct": {"nominal": nominal, "disturbance": disturbance}}
+        d = {"errors_vs_ideal_pct": {"nominal": drifted or nominal, "disturbance": disturbance}}
+        return {"nominal_plant": m, "drifted_plant": d}
+
+    for rd, how in ((0.5, "better than"), (0.988, "about as well as"), (2.0, "worse than")):
+        comp = {"ladrc": entry(1.0, 1.0), "pid": entry(0.25, rd)}
+        f = _findings(comp, case, traits, bl, drift)
+        assert f"rejects the input steps {how} this case's LADRC" in f, f
+        assert f"{rd:.3g}× LADRC's disturbance figure; its nominal figure is 0.25× LADRC's" in f
+    # inverse-pid 0.1× LADRC nominal; drifted: LADRC 1 -> 1, inverse 0.1 -> 0.05 (it still
+    # gains): no "shrinks"
+    comp = {"ladrc": entry(1.0, 1.0), "inverse-pid": entry(0.1, 1.0, drifted=0.05)}
+    f = _findings(comp, case, traits, bl, drift)
+    assert "its advantage holds under this drift" in f and "shrinks" not in f
+    comp = {"ladrc": entry(1.0, 1.0), "inverse-pid": entry(0.1, 1.0, drifted=0.5)}
+    f = _findings(comp, case, traits, bl, drift)
+    assert "changes by 5× under the drift (then 0.5× LADRC's error): what it gains" in f
+
+
+def test_paper_noise_difference_quotes_the_share_above_wc():
+    """White noise spreads its power evenly up to π/h: the share above ω_c is 1 − ω_c h/π
+    (98.6 % for the paper's ω_c = 4e7/9 rad/s at h = 10 ns), computed, not asserted."""
+    import math
+
+    from adrc_design.paper import paper_scenario
+    from adrc_design.report.timedomain import _differences
+
+    sc = paper_scenario()
+    cmp = {"noise": {"ratio": 0.19}}
+    for wc in (4e7 / 9, 1e8):
+        share = 100 * (1 - wc * sc.h / math.pi)
+        assert f"{share:.3g} % of its power above ω_c" in _differences(cmp, sc, {}, wc)
+    assert "98.6 %" in _differences(cmp, sc, {}, 4e7 / 9)
+
+
+def test_tracking_sentence_compares_with_the_designed_lag():
+    """The frequency section names the designed lag as the cause of |e/r| only when |e/r| is
+    within 10 % of |1 − ω_c^n/(jω + ω_c)^n| (closed form written here); otherwise it says
+    the loop departs from its design, with the ratio."""
+    import math
+
+    from types import SimpleNamespace
+
+    from adrc_design.report.frequency import _tracking, tracking_error_gain
+
+    def sentence(b, f):
+        # the frequency section's tracking paragraph alone (the section's own function)
+        cfg = parse_config({"design": {"order": 2, "b0": 1e9, "wo": 6e5, "wc": 2e5, "h": 2e-7},
+                            "plant": {"kind": "ideal", "b": b},
+                            "scenario": {"kind": "sine", "amplitude": 0.3, "frequency": f,
+                                         "duration": 1e-4, "robustness": False}})
+        d = cfg.case.design
+        ctx = SimpleNamespace(config=cfg, progress=lambda *a, **k: None)
+        _, html, _ = _tracking(ctx, d, cfg.plant.lti(d), False, 0)
+        text = _text(html)
+        return cfg, text[text.index("Reference tracking at"):]
+
+    lag = abs(1 - (2e5 / (2j * math.pi * 2e3 + 2e5)) ** 2)
+    _, s = sentence(1e9, 2e3)
+    assert f"within 10 % of the |1 − ω_c^2/(jω + ω_c)^2| = {lag:.4g} of the designed closed " \
+        "loop alone: the designed lag sets it" in s
+    # near ω_c on a plant of 4× the gain, the loop is not its design there
+    cfg, s = sentence(4e9, 3e4)
+    g = tracking_error_gain(cfg.case.design, cfg.plant.lti(cfg.case.design), 3e4, "exact")
+    lag = abs(1 - (2e5 / (2j * math.pi * 3e4 + 2e5)) ** 2)
+    assert not 0.9 <= g.none / lag <= 1.1
+    assert f"{g.none / lag:.3g}× the |1 − ω_c^2/(jω + ω_c)^2| = {lag:.4g}" in s
+    assert "the loop departs from its design" in s
+
+
+def test_findings_on_output_steps_do_not_rank_by_the_step_itself():
+    """An output step reaches y before any feedback acts: when both disturbance figures are
+    the step's height (% of the error scale, computed here) the findings say so instead of
+    ranking; on a steps reference the first nominal sentence says what the window holds."""
+    from types import SimpleNamespace
+
+    from adrc_design.report.timedomain import _findings
+    from adrc_design.studies.simulation import ModelTraits
+
+    case = parse_config({"plant": {"kind": "ideal"}, "scenario": {
+        "kind": "steps", "times": [0.0], "levels": [0.2], "duration": 1e-5,
+        "output_disturbance": [[5e-6, 0.01]]}}).case
+    step = 100 * 0.01 / 0.2  # 5 % of the error scale 0.2
+    traits = ModelTraits("lti", 2, None, "", 0, -np.inf, np.inf)
+    bl = SimpleNamespace(pi=None, pid_model="the plant itself (b/s²)")
+
+    def entry(nominal, disturbance):
+        m = {"errors_vs_ideal_pct": {"nominal": nominal, "disturbance": disturbance}}
+        return {"nominal_plant": m, "drifted_plant": m}
+
+    comp = {"ladrc": entry(1.0, step), "pid": entry(3.0, step * 1.001)}
+    f = _findings(comp, case, traits, bl, {"text": "+30 % plant gain"})
+    assert "is the output step itself (5 % of 0.2" in f and "ranks neither" in f
+    assert "rejects" not in f and "the PID's nominal figure is 3× LADRC's" in f
+    assert "LADRC's nominal error (measured in the nominal window, which for a steps " \
+        "reference holds the responses to the reference steps" in f
+    # a PID that really rejects the step (its peak below the step's height) is ranked
+    comp = {"ladrc": entry(1.0, step), "pid": entry(3.0, 0.5 * step)}
+    f = _findings(comp, case, traits, bl, {"text": "+30 % plant gain"})
+    assert "rejects the output steps better than this case's LADRC" in f
+
+
+def test_the_piezo_pid_is_placed_on_the_case_s_actuator_model():
+    """The PID of a piezo case is placed on its own actuator model's b and ω_n (a measured
+    stage's identified values, not a data sheet's): the sentence quotes the baselines' own
+    numbers, here those of the example stage's [plant.simulation]."""
+    from types import SimpleNamespace
+
+    from adrc_design.report.timedomain import _baselines_text
+    from adrc_design.studies.simulation import ModelTraits
+
+    cfg = load_config(EXAMPLE / "stage.toml")
+    pid = SimpleNamespace(phase_margin_deg=50.0, ms=1.4)
+    bl = SimpleNamespace(pi=None, pid=pid, names=("pid",), absent={}, basis="",
+                         b_nom=4.90272e9, wn_nom=43924.8, pid_model="")
+    traits = ModelTraits("piezo", 4, None, "", 0, -1.0, 1.0)
+    text = _baselines_text(bl, traits, cfg.case.scenario)
+    assert "data-sheet" not in text
+    assert "the actuator model's gain and primary resonance (b = 4.903e+09, ω_n = 4.392e+04 " \
+        "rad/s)" in text
+    assert text.startswith("Baselines (every one sees the same noise, disturbances and "
+                           "amplifier limits).")

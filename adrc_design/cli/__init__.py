@@ -4,12 +4,13 @@ Each verb module defines ``HELP`` (one line), ``add_arguments(parser)`` and
 ``run(args) -> int``. Verb modules keep heavy imports (casadi, matplotlib,
 numba kernels) inside ``run`` so that ``adrc-design --help`` stays fast.
 
-Errors are mapped to exit codes in one place, the dispatcher (first match wins): invalid input (``ValueError``/``TypeError``, the toolkit's
+Errors are mapped to exit codes in one place, the dispatcher (first match wins): invalid
+input (``ValueError``/``TypeError``, the toolkit's
 :class:`~adrc_design.errors.InvalidParameterError` and ``ConfigError`` among them) exits 2, the
 argparse convention for usage errors; a stated failure of the computation (a diverging
 simulation, a numerically unreliable result, an undecided verdict, a standard output that
-cannot be written) exits 1; Ctrl-C exits 130. Each is one line on
-stderr naming the parameter or the cause.
+cannot be written) exits 1; Ctrl-C exits 130. Each is one line on stderr naming the parameter
+or the cause.
 """
 
 from __future__ import annotations

@@ -115,3 +115,30 @@ def test_ctrl_c_in_a_callback_and_the_error_it_leaves_end_in_one_line(capsys, mo
     # the hook that dropped it stays for the process's shutdown; other unraisables still print
     assert sys.unraisablehook is not hook
     monkeypatch.setattr(sys, "unraisablehook", hook)
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["gains", "--h", "0"], "--h"),
+    (["gains", "--wo=-1"], "--wo"),
+    (["margins", "--b0", "0"], "--b0"),
+])
+def test_a_library_refusal_names_the_option_typed(capsys, argv, option):
+    """The design's own message names its parameter (``h must be ...``); the command line puts
+    the option the user typed in front of it."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"adrc-design {argv[0]}: error: {option}: {option.lstrip('-')} must")
+
+
+def test_a_parameter_the_user_did_not_type_gets_no_option():
+    """A message about ``wc`` when only ``--wo`` was given (ω_c derived from it) is left as the
+    library wrote it: the option would blame a value the user never wrote."""
+    from types import SimpleNamespace
+
+    from adrc_design.cli import _with_option
+
+    args = SimpleNamespace(_named_options={"wc": "--wc", "wo": "--wo"})
+    assert _with_option("wc must be < wo", args, ["gains", "--wo", "1"]) == "wc must be < wo"
+    assert _with_option("wo must be > 0", args, ["gains", "--wo", "1"]) == "--wo: wo must be > 0"
+    # a longer option sharing the prefix is not the option
+    assert _with_option("wo must be > 0", args, ["gains", "--wo-scale", "1"]) == "wo must be > 0"

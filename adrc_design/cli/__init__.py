@@ -157,7 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
         # the options naming input files: a refusal of the file names the option (main)
         files = tuple((a.dest, a.option_strings[0]) for a in p._actions
                       if a.metavar == "FILE" and a.option_strings)
-        p.set_defaults(_run=mod.run, _file_options=files)
+        # the options a library parameter of the same name comes from (``--h`` -> ``h``)
+        named = {a.dest: a.option_strings[0] for a in p._actions
+                 if a.option_strings and a.option_strings[0] == "--" + a.dest.replace("_", "-")}
+        p.set_defaults(_run=mod.run, _file_options=files, _named_options=named)
     return parser
 
 
@@ -214,7 +217,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         # one line, naming the parameter (the library's messages do)
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        msg = _with_file_option(msg, args)
+        msg = _with_option(_with_file_option(msg, args), args,
+                           sys.argv[1:] if argv is None else list(argv))
         print(f"{command}: error: {msg}", file=sys.stderr)
         return code
 
@@ -231,6 +235,17 @@ def _with_file_option(msg: str, args) -> str:
         for name in dict.fromkeys((value, os.path.normpath(value))):
             if msg.startswith(name) and msg[len(name):len(name) + 1] in (" ", ",", ":"):
                 return f"{option} {msg}"
+    return msg
+
+
+def _with_option(msg: str, args, argv: list) -> str:
+    """A library message that names a parameter the user gave as an option of the same name
+    (``h must be ... got 0.0`` after ``--h 0``), preceded by that option: the user reads the
+    option they typed."""
+    m = re.match(r"([A-Za-z_]\w*) ", msg)
+    option = getattr(args, "_named_options", {}).get(m.group(1)) if m else None
+    if option and any(a == option or a.startswith(option + "=") for a in argv):
+        return f"{option}: {msg}"
     return msg
 
 

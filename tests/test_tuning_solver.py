@@ -187,3 +187,29 @@ def test_the_result_does_not_depend_on_the_workers():
     import multiprocessing
 
     assert not multiprocessing.active_children()  # the workers are gone
+
+
+def test_cli_progress_is_one_write_per_line(monkeypatch):
+    """The starts report from forked processes sharing stderr: a line written in two pieces (the
+    text, then the newline, as print does) interleaves with the other processes' lines."""
+    import io
+    import sys
+
+    from adrc_design.cli.tune import _progress
+
+    writes = []
+
+    class Recorder(io.StringIO):
+        def write(self, s):
+            writes.append(s)
+            return len(s)
+
+    monkeypatch.setattr(sys, "stderr", Recorder())
+    show = _progress(False)
+    show("start 1/5 from θ = [0. 0.]")
+    show("start 2/5")
+    assert len(writes) == 2  # one write per line, the newline in it
+    assert writes[0].startswith("[tune") and writes[0].endswith("] start 1/5 from θ = [0. 0.]\n")
+    assert writes[1].endswith("] start 2/5\n")
+    _progress(True)("quiet")
+    assert len(writes) == 2

@@ -60,7 +60,10 @@ def _progress(quiet: bool):
 
     def show(msg: str) -> None:
         if not quiet:
-            print(f"[tune {time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+            # one write per line: the starts report from forked processes sharing stderr, and
+            # print's separate write of the newline would interleave their lines
+            sys.stderr.write(f"[tune {time.perf_counter() - t0:6.1f} s] {msg}\n")
+            sys.stderr.flush()
 
     return show
 

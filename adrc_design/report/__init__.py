@@ -132,7 +132,9 @@ def build_report(config=None, out_dir="report", *, sections=None, quiet: bool = 
 
     def progress(msg: str) -> None:
         if not quiet:
-            print(f"report: {msg}", file=sys.stderr, flush=True)
+            # one write per line: the tuning section's starts report from forked processes
+            sys.stderr.write(f"report: {msg}\n")
+            sys.stderr.flush()
 
     ctx = ReportContext(config=config, design=config.design, plant=config.plant.lti(config.design),
                         out_dir=out, progress=progress, case=config.case)

@@ -60,7 +60,10 @@ def _progress(quiet: bool):
 
     def show(msg: str) -> None:
         if not quiet:
-            print(f"[tune {time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+            # one write per line: the starts report from forked processes sharing stderr, and
+            # print's separate write of the newline would interleave their lines
+            sys.stderr.write(f"[tune {time.perf_counter() - t0:6.1f} s] {msg}\n")
+            sys.stderr.flush()
 
     return show
 
@@ -178,6 +181,9 @@ def run(args) -> int:
                              f"simulation per design tried), got {args.population}")
     cfg = load_config(args.config) if args.config else default_config()
     case = cfg.case
+    if args.population is not None and case.population is None:
+        raise ValueError("--population needs a [population] table in --config (the "
+                         "distributions the stages are drawn from)")
     tcfg = case.tuning
     show = _progress(args.quiet)
     if args.controller_tuning is not None:

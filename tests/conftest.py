@@ -1,14 +1,31 @@
-"""Shared fixtures and helpers for the adrc_design core tests (kept small)."""
+"""Shared fixtures and helpers for the adrc_design core tests (kept small).
+
+Expensive results several test files read are built once per session here: the paper case's
+report with its tuning section (:func:`paper_report`). A session fixture's result is shared:
+tests read it and never modify it.
+
+The notebooks (run by nbmake, ``testpaths``) read ``ADRC_DESIGN_NOTEBOOK_QUICK``: set here, so
+the test command runs their studies at the quick size each documents; the kernel inherits this
+process's environment. ``pytest notebooks`` alone runs the full studies unless it is set.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
 import math
+import os
+from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
 
 from adrc_design import LADRCDesign
 from adrc_design.paper import paper_design
+
+os.environ.setdefault("ADRC_DESIGN_NOTEBOOK_QUICK", "1")
 
 #: machine epsilon of float64
 EPS = float(np.finfo(float).eps)
@@ -109,3 +126,55 @@ def ladrc_continuous():
 def ladrc_discrete():
     """``ladrc_discrete(n, b0, wo, wc, h, p_on="estimate")`` -> ``(controller, L_c)``."""
     return _ladrc_discrete
+
+
+# --- the paper case's report, built once ------------------------------------------------
+#: a coarse, quick tuning for the report's tuning section: a 3 x 3 grid check, no spread
+#: start, two Pareto points (the tuner's own targets on the paper case are guarded by
+#: tests/test_tuning_paper.py::test_cli_tune_meets_its_targets_on_the_paper_scenario)
+QUICK_TUNE_TOML = "[tune]\ngrid = 3\nstarts = 0\npareto = [0.3, 3.0]\n"
+
+
+class BuiltReport(NamedTuple):
+    """A report folder written by the CLI, with what the CLI returned and printed."""
+
+    code: int
+    stdout: str
+    config: Path
+    out: Path
+    summary: dict
+    html: str
+
+
+@pytest.fixture(scope="session")
+def paper_report(tmp_path_factory) -> BuiltReport:
+    """``adrc-design report --tune --config quick.toml --out rep``: the paper case's default
+    sections (frequency, time domain) and the tuning section, built once for the session."""
+    from adrc_design.cli import main
+
+    root = tmp_path_factory.mktemp("paper-report")
+    cfg = root / "quick.toml"
+    cfg.write_text(QUICK_TUNE_TOML)
+    out = root / "rep"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["report", "--tune", "--quiet", "--config", str(cfg), "--out", str(out)])
+    return BuiltReport(code, buf.getvalue(), cfg, out,
+                       json.loads((out / "summary.json").read_text(encoding="utf-8")),
+                       (out / "index.html").read_text(encoding="utf-8"))
+
+
+def build_section(config, key: str = "frequency", out_dir: Path | None = None):
+    """One report section built on its own, as :func:`adrc_design.report.build_report` builds
+    it, without writing the report (no figure is drawn): ``(section, summary)`` with the summary
+    made JSON-safe as ``summary.json`` holds it. Writing and embedding the figures is tested once
+    on the session's paper report (tests/test_report.py::test_report_end_to_end)."""
+    from analysis import json_safe
+
+    from adrc_design.report import SECTIONS, ReportContext
+
+    ctx = ReportContext(config=config, design=config.design,
+                        plant=config.plant.lti(config.design), out_dir=Path(out_dir or "report"),
+                        case=config.case)
+    section = SECTIONS[key](ctx)
+    return section, json_safe(section.summary)

@@ -213,3 +213,19 @@ def test_cli_progress_is_one_write_per_line(monkeypatch):
     assert writes[1].endswith("] start 2/5\n")
     _progress(True)("quiet")
     assert len(writes) == 2
+
+
+def test_no_start_is_run_twice():
+    """Weights that put the optimum on the reference make the grid's best its centre, the
+    heuristic start itself: one IPOPT run from there, not two (closed form: all weights 1 give
+    wo* = WO_REF, wc* = WC_REF). The Pareto sweep's first point likewise starts once."""
+    w = {"track": 1.0, "soft": 1.0, "slow": 1.0, "noise": 1.0}
+    box = Box(wo=(WO_REF / 10, WO_REF * 10), wc=(WC_REF / 10, WC_REF * 10))  # centred
+    res = tune(make_problem(w, box=box), grid=3, n_spread=0)
+    assert res.grid.best_wo == pytest.approx(WO_REF, rel=1e-12)
+    assert res.grid.best_wc == pytest.approx(WC_REF, rel=1e-12)
+    assert len(res.starts) == 1
+    assert res.wo == pytest.approx(WO_REF, rel=1e-6) and res.wc == pytest.approx(WC_REF, rel=1e-6)
+    # the grid's best elsewhere: a start of its own
+    off = tune(make_problem({**w, "track": 1e4}, box=box), grid=3, n_spread=0)
+    assert len(off.starts) == 2

@@ -714,8 +714,12 @@ def _tune(problem, starts, n_spread, grid, seed, fd_step, max_iter, tol, progres
         if starts is None:
             starts = _default_starts(problem, n_spread, seed)
             if grid_result is not None and grid_result.any_feasible:
-                starts.insert(1, problem.theta_of(grid_result.best_wo, grid_result.best_wc,
-                                                  problem.reference[2]))
+                best = problem.theta_of(grid_result.best_wo, grid_result.best_wc,
+                                        problem.reference[2])
+                # the grid's best is often its centre, the heuristic start itself (up to
+                # round-off in θ): a second IPOPT run from there repeats the first
+                if not any(np.max(np.abs(best - s)) <= 1e-12 for s in starts):
+                    starts.insert(1, best)
         starts = [np.asarray(s, dtype=float).ravel() for s in starts]
         run.total = len(starts)
         workers_pool = pool() if len(starts) > 1 else None
@@ -852,7 +856,9 @@ def pareto_front(problem: TuningProblem, x_term: str, y_term: str, weights: Sequ
     for i, w in enumerate(ws):
         progress(f"pareto point {i + 1}/{ws.size}: weight of {y_term} = {w:g}")
         p = replace(problem, weights={**problem.weights, y_term: float(w)})
-        res = tune(p, starts=[start, np.zeros(problem.n_vars)], progress=None, **tune_kwargs)
+        # warm start and the heuristic; one of them when they are the same point
+        both = [start] if not np.any(start) else [start, np.zeros(problem.n_vars)]
+        res = tune(p, starts=both, progress=None, **tune_kwargs)
         if res.success:
             xs[i], ys[i] = res.terms[x_term], res.terms[y_term]
             wos[i], wcs[i] = res.wo, res.wc

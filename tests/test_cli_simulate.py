@@ -100,8 +100,12 @@ def test_diverging_run_exits_1_with_time_and_signal(capsys):
     code, d, err = _json(capsys, "--b0", "10")
     assert code == 1
     line = err.strip().splitlines()
-    assert len(line) == 1 and "diverged" in line[0] and "control u" in line[0] and " us" in line[0]
+    assert len(line) == 1 and "diverged" in line[0] and "control u" in line[0]
     assert d["diverged"]["signal"] == "control u" and 0 < d["diverged"]["time_s"] < 500e-6
+    # the time in the unit that reads best (ns below 1 µs), equal to the JSON's
+    t = d["diverged"]["time_s"]
+    unit, factor = ("ns", 1e9) if t < 1e-6 else ("us", 1e6)
+    assert f"at t = {t * factor:.6g} {unit} (" in line[0]
 
 
 @pytest.mark.parametrize("argv, match", [

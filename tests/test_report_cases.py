@@ -470,3 +470,25 @@ def test_the_piezo_pid_is_placed_on_the_case_s_actuator_model():
         "rad/s)" in text
     assert text.startswith("Baselines (every one sees the same noise, disturbances and "
                            "amplifier limits).")
+
+
+def test_a_diverged_robustness_run_says_when(tmp_path):
+    """The same loop's robustness grid with b/b0 = 5 beyond its stable range (0.22 ... 4.37): the
+    table cell says "diverged" and a line below names the run, when (the time of the library's
+    own divergence error) and which signal."""
+    from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate
+    from sim.controllers import DiscreteLADRC
+
+    cfg = parse_config({
+        "design": {"order": 2, "b0": 1e9, "wo": 6e5, "wc": 2e5, "h": 2e-7},
+        "plant": {"kind": "ideal", "b": 1e9},
+        "scenario": {"kind": "sine", "amplitude": 0.3, "frequency": 2e3, "duration": 1e-3,
+                     "robustness": True, "b_scales": [5.0]}})
+    res = build_report(cfg, tmp_path / "r", sections=["timedomain"], quiet=True)
+    case = cfg.case
+    with pytest.raises(SimulationDivergedError) as exc:
+        simulate(DiscreteLADRC.from_design(case.design), scenario=case.scenario,
+                 model=case.model, ideal_wc=2e5, plant=PlantVariation(b_scale=5.0))
+    text = _text(res.index_html.read_text(), "timedomain")
+    assert (f"Diverged runs: ladrc at b / b_nominal = 5 diverged at t = "
+            f"{exc.value.time * 1e6:.4g} µs ({exc.value.signal} =") in text

@@ -96,7 +96,14 @@ def test_divergence_is_recorded_not_fatal():
     st = robustness_study(case, controllers=("ladrc",), sweeps={"b_scale": (10.0,)})
     bad = st.run("ladrc", "b_scale", 10.0)
     good = st.run("ladrc", "b_scale", 1.0)
-    assert bad.metrics is None and "diverged" in bad.diverged and " us" in bad.diverged
+    assert bad.metrics is None and "diverged" in bad.diverged and " µs" in bad.diverged
+    # when: the time of the same run's own divergence error, in µs (a 30 µs run)
+    from sim.closed_loop import SimulationDivergedError, simulate
+
+    with pytest.raises(SimulationDivergedError) as exc:
+        simulate(make_controller("ladrc", case.design), scenario=case.scenario, model=case.model,
+                 plant=bad.plant, ideal_wc=float(case.design.wc))
+    assert f"at t = {exc.value.time * 1e6:.4g} µs ({exc.value.signal} =" in bad.diverged
     assert good.metrics is not None and math.isfinite(good.figure("nominal"))
     assert math.isnan(bad.figure("nominal"))
     assert st.table()[1][1][1:] == ["10", "diverged"]

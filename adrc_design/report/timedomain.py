@@ -831,6 +831,13 @@ def build(ctx) -> Section:
         if scenario.windows()["disturbance"]:
             body += [f"<p>Disturbance-window compensation error [% of "
                      f"{scenario.error_scale:g}]:</p>", table(hd, rd)]
+        lost = [r for r in study.runs if r.diverged is not None]
+        if lost:
+            # a "diverged" cell says that; here when and what, from the run's own error
+            body.append("<p>Diverged runs: " + "; ".join(
+                esc(f"{r.controller} at {SWEEP_LABELS.get(r.parameter, r.parameter)} = "
+                    f"{r.value:g} {r.diverged}")
+                for r in lost) + ".</p>")
         figs.append(ReportFigure(
             "robustness", "Each error figure against each drift parameter for every controller "
             "(log scale; dotted: the nominal plant).",

@@ -44,6 +44,7 @@ import numpy as np
 
 from sim.closed_loop import PlantVariation, simulate_batch
 from sim.metrics import compute_metrics_batch
+from sim.scenario import time_unit
 
 from adrc_design.case import Case
 
@@ -128,9 +129,16 @@ def run_controllers(controllers, plants, *, scenario, model, wc: float, order: i
                 out[(name, i)] = m
                 continue
             out[(name, i)] = exc
-            say(f"{name}: plant {plants[i]} diverged at t = {exc.time * 1e6:.3f} us "
-                f"({exc.signal})")
+            say(f"{name}: plant {plants[i]} {_diverged_text(exc)}")
     return out
+
+
+def _diverged_text(exc) -> str:
+    """``"diverged at t = 48.459 ms (control u = inf, bound 1e+06)"``: when, in the unit that
+    reads best, and which signal left its bound."""
+    unit, factor = time_unit(exc.time) if exc.time > 0 else ("µs", 1e6)
+    return (f"diverged at t = {exc.time * factor:.4g} {unit} ({exc.signal} = {exc.value:.3g}, "
+            f"bound {exc.bound:.3g})")
 
 
 # ----------------------------------------------------------------------------- results
@@ -148,7 +156,8 @@ class StudyRun:
     metrics : sim.metrics.Metrics or None
         None if the run diverged.
     diverged : str or None
-        The divergence message (time and signal) if it diverged.
+        When and how it diverged (``"diverged at t = 48.46 ms (control u = inf, bound
+        1e+06)"``), None if it did not.
     """
 
     controller: str
@@ -573,7 +582,7 @@ def robustness_study(case: Case, *, sweeps, controllers=None,
             i = index[_key(p, v, nominal)]
             r = res[(c, i)]
             if isinstance(r, Exception):
-                runs.append(StudyRun(c, p, v, plants[i], None, str(r)))
+                runs.append(StudyRun(c, p, v, plants[i], None, _diverged_text(r)))
             else:
                 runs.append(StudyRun(c, p, v, plants[i], r))
     return RobustnessStudy(controllers=controllers, sweeps=tuple(norm_sweeps), runs=tuple(runs),

@@ -245,9 +245,10 @@ def test_rows_equal_one_by_one_runs():
     run = run_population(case, chunk=3, engine=LocalEngine(threads=2))
     assert run.computed == 2
     _rows_are_one_by_one_runs(case, run)
-    models = {id(sample_stage(spec, i).model(case.model).actuator) for i in range(5)}
-    assert len({sample_stage(spec, i).model(case.model).actuator.wn for i in range(5)}) == 5
-    assert len(models) == 5  # every stage its own plant
+    # the actuators held while their ids are compared (a freed object's id is reused)
+    actuators = [sample_stage(spec, i).model(case.model).actuator for i in range(5)]
+    assert len({a.wn for a in actuators}) == 5
+    assert len({id(a) for a in actuators}) == 5  # every stage its own plant
 
 
 def _lti_case(hysteresis=CASE.model.hysteresis) -> Case:

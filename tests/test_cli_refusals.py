@@ -142,3 +142,12 @@ def test_a_parameter_the_user_did_not_type_gets_no_option():
     assert _with_option("wo must be > 0", args, ["gains", "--wo", "1"]) == "--wo: wo must be > 0"
     # a longer option sharing the prefix is not the option
     assert _with_option("wo must be > 0", args, ["gains", "--wo-scale", "1"]) == "wo must be > 0"
+
+
+def test_an_unknown_option_is_refused_by_its_verb(capsys):
+    """argparse reports leftovers from the top-level parser ("adrc-design: error: ..."); the
+    user reads which verb refused it and where its options are listed."""
+    assert main(["wordlength", "--u-min", "-1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["adrc-design wordlength: error: unrecognized arguments: --u-min -1 "
+                   "(adrc-design wordlength --help lists its options)"]

@@ -184,8 +184,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with interrupts, _GuardedStdout():
             # the verbs' imports run inside the handler too: a Ctrl-C there is an interrupt
-            args = build_parser().parse_args(argv)
+            args, unknown = build_parser().parse_known_args(argv)
             command = f"adrc-design {args.command}"
+            if unknown:
+                # argparse reports these from the top-level parser, without the verb
+                raise UsageError(f"unrecognized arguments: {' '.join(unknown)} (adrc-design "
+                                 f"{args.command} --help lists its options)")
             status = int(args._run(args) or 0)
             # a stdout that cannot take the output (a full disk, /dev/full) fails here at the
             # latest, while the error can still be reported

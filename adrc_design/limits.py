@@ -21,6 +21,10 @@ wrote: ``--wo``, ``design.wo``) instead of overflowing, hanging or returning wro
   one coefficient moves its roots into the complex plane), so the closed-loop verdict of such a
   plant cannot be decided; and the analysis' cost grows as the cube of the states. A plant of
   higher order is given as a measured frequency response instead.
+* **a plant in state space**: at most :data:`MAX_SS_STATES` (64) states. A balanced
+  realization determines its roots well, but the analysis' cost grows as the cube of the
+  loop's states and a report evaluates hundreds of loops: 120 states take about 7 minutes of
+  a report here, 64 about one. A larger model is reduced first, or measured.
 * **frequencies**: :data:`FREQUENCY_RANGE`, 1e-12 ... 1e15 rad/s, for a measured frequency
   response and the poles and zeros of a transfer function: from a period of 200,000 years to
   one of a femtosecond, so every power w^n the identification and the analysis form stays a
@@ -49,6 +53,7 @@ __all__ = [
     "MAX_WC_OVER_WO",
     "GAIN_EXPONENT_LIMIT",
     "MAX_TF_DEGREE",
+    "MAX_SS_STATES",
     "FREQUENCY_RANGE",
     "MAX_LOOKAHEAD",
     "MAX_PREISACH_THRESHOLDS",
@@ -70,6 +75,8 @@ MAX_WC_OVER_WO = 10.0
 GAIN_EXPONENT_LIMIT = 250.0
 #: highest denominator degree of a plant given as a transfer function
 MAX_TF_DEGREE = 20
+#: most states of a plant given in state space
+MAX_SS_STATES = 64
 #: the frequencies (rad/s) of a measured response and of a transfer function's roots
 FREQUENCY_RANGE = (1e-12, 1e15)
 #: longest preview (samples) of the central-difference feedforward

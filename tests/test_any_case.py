@@ -245,6 +245,9 @@ def test_lti_simulation_builds_the_model():
     ({"kind": "ss", "A": [[0.0]], "B": [1.0], "C": [0.0]}, r"B and C must not be all zeros"),
     ({"kind": "ss", "A": [[0.0, "x"], [0.0, 0.0]], "B": [0.0, 1.0], "C": [1.0, 0.0]},
      r"plant\.A\[0\]\[1\] must be a finite number"),
+    # 65 states: beyond the analysis' budget (limits.MAX_SS_STATES), refused before any work
+    ({"kind": "ss", "A": (-np.eye(65)).tolist(), "B": [1.0] * 65, "C": [1.0] * 65},
+     r"plant\.A must have at most 64 states .*got 65"),
     ({"kind": "tf", "num": [1.0], "den": [1.0] * 10, "simulation": {}},
      r"plant\.simulation: the plant has 9 states; the time-domain model takes 1 to 8"),
 ])

@@ -110,6 +110,7 @@ from adrc_design.inputs import MAX_CONFIG_BYTES, InputFileError, file_kind, read
 from adrc_design.limits import (
     MAX_ORDER,
     MAX_PREISACH_THRESHOLDS,
+    MAX_SS_STATES,
     MAX_TF_DEGREE,
     check_tf_coefficients,
     check_tf_degree,
@@ -477,7 +478,8 @@ def parse_plant_ss(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     """``kind = "ss"``: a continuous state space ``x' = A x + B u``, ``y = C x + D u``.
 
     Keys ``A`` (n rows of n numbers), ``B`` (n numbers, or n rows of one), ``C`` (n numbers,
-    or one row of n), ``D`` (a number, default 0); ``1 <= n <= 256`` (the analysis' bound). The
+    or one row of n), ``D`` (a number, default 0); ``1 <= n <=``
+    :data:`adrc_design.limits.MAX_SS_STATES` (64: the analysis' cost grows as n cubed). The
     time-domain model is the same system (:class:`sim.models.LTIModel`, exact ZOH; at most
     :data:`sim.models.MAX_STATES` states) with the options of ``[plant.simulation]``
     (:func:`parse_lti_simulation`).
@@ -488,8 +490,10 @@ def parse_plant_ss(table: Mapping, path: str, parsed: dict) -> PlantConfig:
     if len(A[0]) != n:
         raise ConfigError(f"{path}.A must be square (n rows of n numbers), got {n} rows of "
                           f"{len(A[0])}")
-    if n > MAX_ANALYSIS_STATES:
-        raise ConfigError(f"{path}.A must have at most {MAX_ANALYSIS_STATES} states, got {n}")
+    if n > MAX_SS_STATES:
+        raise ConfigError(f"{path}.A must have at most {MAX_SS_STATES} states (the analysis' cost "
+                          f"grows as their cube; reduce the model or give it as a measured "
+                          f"response), got {n}")
 
     def vector(key):
         v = table.get(key)

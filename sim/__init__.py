@@ -56,6 +56,7 @@ _LAZY = {
     "compute_metrics_batch": "sim.metrics",
     "ideal_closed_loop": "sim.metrics",
     "time_unit": "sim.scenario",
+    "format_time": "sim.scenario",
 }
 
 __all__ = sorted(_LAZY)

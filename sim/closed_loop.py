@@ -51,7 +51,7 @@ from .models import (
     _single_blas_thread,
     _Tables,
 )
-from .scenario import Scenario, time_unit
+from .scenario import Scenario, format_time, time_unit
 
 __all__ = [
     "PlantVariation",
@@ -87,13 +87,11 @@ class SimulationDivergedError(RuntimeError):
 
     def __init__(self, row: int, time: float, signal: str, value: float, bound: float):
         self.row, self.time, self.signal, self.value, self.bound = row, time, signal, value, bound
-        # the time in the unit the run's figures use (ms for a 48 ms divergence), ASCII "us"
-        unit, factor = time_unit(time) if time > 0 else ("us", 1e6)
-        unit = "us" if unit == "µs" else unit
+        # the time in the unit that reads best (ms for a 48 ms divergence), ASCII "us"
         super().__init__(
             f"simulation diverged (batch row {row}): {signal} = {value:.6g} at t = "
-            f"{time * factor:.6g} {unit} (non-finite or |.| > {bound:.3g}); the controller does "
-            f"not stabilize this plant")
+            f"{format_time(time, '.6g', ascii=True)} (non-finite or |.| > {bound:.3g}); the "
+            f"controller does not stabilize this plant")
 
 
 @dataclass(frozen=True)

@@ -47,7 +47,8 @@ import numpy as np
 #: range of the error scale (and so of a reference amplitude used as one), reference units
 MIN_SCALE, MAX_SCALE = 1e-12, 1e12
 
-__all__ = ["Reference", "DifferentiableReference", "Scenario", "ScenarioSignals", "time_unit"]
+__all__ = ["Reference", "DifferentiableReference", "Scenario", "ScenarioSignals", "time_unit",
+           "format_time"]
 
 #: units of a time axis, largest first: (name, factor from seconds)
 _TIME_UNITS = (("s", 1.0), ("ms", 1e3), ("µs", 1e6), ("ns", 1e9))
@@ -85,6 +86,30 @@ def time_unit(span: float) -> tuple[str, float]:
         if span * factor >= 1.0 - 1e-12:  # 1e-6 * 1e6 may round below 1
             return unit, factor
     return _TIME_UNITS[-1]
+
+
+def format_time(seconds: float, spec: str = "g", *, ascii: bool = False) -> str:
+    """A time in the unit that reads best (:func:`time_unit`): ``"48.459 ms"``.
+
+    Parameters
+    ----------
+    seconds : float
+        The time, s; finite (0 reads ``"0 s"``).
+    spec : str, optional
+        Format of the number (default ``"g"``).
+    ascii : bool, optional
+        ``"us"`` for microseconds (a terminal's line) instead of ``"µs"``.
+
+    Returns
+    -------
+    str
+    """
+    if seconds == 0:
+        return f"{0.0:{spec}} s"
+    unit, factor = time_unit(abs(float(seconds)))
+    if ascii and unit == "µs":
+        unit = "us"
+    return f"{seconds * factor:{spec}} {unit}"
 
 
 @runtime_checkable

@@ -264,3 +264,15 @@ def test_output_disturbance_steps_are_marked_dash_dot():
         assert dashdot == pytest.approx([70.0]) and dashed == pytest.approx([50.0])
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "output disturbance step" in labels and "input disturbance step" in labels
+
+
+def test_format_time_reads_in_the_unit_of_its_size():
+    from sim.scenario import format_time
+
+    assert format_time(0.048459) == "48.459 ms"
+    assert format_time(3.9e-7, ".4g") == "390 ns"
+    assert format_time(2.5e-5) == "25 µs" and format_time(2.5e-5, ascii=True) == "25 us"
+    assert format_time(-2e-3) == "-2 ms"  # the unit from the size
+    assert format_time(0.0) == "0 s" and format_time(12.0) == "12 s"
+    with pytest.raises(ValueError, match="span must be finite"):
+        format_time(float("nan"))

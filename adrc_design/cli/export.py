@@ -219,6 +219,8 @@ def _paper_ranges(design, u_min, u_max, say):
 
     from ..export.fixed import signal_ranges
     from ..paper import paper_case, paper_scenario
+    from sim.scenario import format_time
+
     from ..studies.wordlength import record_closed_loop
 
     why = (f"--precision fixed without --ranges records the signal ranges on the paper "
@@ -226,8 +228,9 @@ def _paper_ranges(design, u_min, u_max, say):
     try:
         case = paper_case().with_design(design)
     except ValueError:
+        lasts = format_time(paper_scenario().duration, ascii=True)
         raise ValueError(f"{why}, which that sample time does not fit (the scenario lasts "
-                         f"{paper_scenario().duration * 1e6:g} us): give --ranges") from None
+                         f"{lasts}): give --ranges") from None
     scenario = case.scenario
     if scenario.n_steps > _MAX_RANGE_STEPS or scenario.n_steps < 100:
         raise ValueError(f"{why}: {scenario.n_steps} samples, outside 100 ... {_MAX_RANGE_STEPS}: "
@@ -238,8 +241,9 @@ def _paper_ranges(design, u_min, u_max, say):
     except SimulationDivergedError as exc:
         raise ValueError(f"the design does not stabilize the paper's plant, so it gives no "
                          f"default ranges ({exc}): give --ranges") from None
+    lasts = format_time(scenario.duration, ascii=True)
     return signal_ranges(design, rec.r, rec.y, u_min=u_min, u_max=u_max,
-                         source=f"paper scenario, {scenario.duration * 1e6:g} us closed loop")
+                         source=f"paper scenario, {lasts} closed loop")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -10,6 +10,8 @@ against each varied parameter and the parameters of the worst stages.
 
 from __future__ import annotations
 
+from sim.scenario import format_time
+
 from adrc_design.report._base import ReportFigure, Section
 from adrc_design.report._html import esc, fmt, table
 from adrc_design.studies.population import (
@@ -56,7 +58,7 @@ def build(ctx) -> Section:
         "numpy.random.SeedSequence(seed).spawn(n)[i]) on the case's "
         f"{esc(type(case.model).__name__)}; every design keeps its tuning and model{keeps} and "
         "runs on every stage with the stage's noise; scenario "
-        f"{case.scenario.duration * 1e6:g} µs ({case.scenario.n_steps} samples); "
+        f"{format_time(case.scenario.duration)} ({case.scenario.n_steps} samples); "
         f"{run.seconds:.1f} s {esc(run.engine)}. Errors in % of "
         f"{case.scenario.error_scale:g} against the ideal loop "
         f"ω_c{n}/(s+ω_c){n} r; a diverged stage counts as infinite.</p>"),

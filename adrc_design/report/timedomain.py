@@ -37,6 +37,7 @@ from sim.closed_loop import PlantVariation, SimulationDivergedError, simulate, s
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics, compute_metrics_batch
 from sim.references import StepsReference
+from sim.scenario import format_time
 
 from adrc_design.design import TD_BANDWIDTH_RATIO
 from adrc_design.paper.results import PAPER_VALUES, paper_comparison
@@ -77,11 +78,7 @@ _TITLE = "Time-domain demonstration"
 
 def _t(seconds: float) -> str:
     """A time with a readable unit (ns, µs, ms, s)."""
-    a = abs(seconds)
-    for unit, f in (("s", 1.0), ("ms", 1e3), ("µs", 1e6), ("ns", 1e9)):
-        if a >= 1.0 / f or unit == "ns":
-            return f"{seconds * f:g} {unit}"
-    return f"{seconds:g} s"  # pragma: no cover
+    return format_time(seconds)
 
 
 def _steps(events) -> list:

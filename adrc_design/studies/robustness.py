@@ -44,7 +44,7 @@ import numpy as np
 
 from sim.closed_loop import PlantVariation, simulate_batch
 from sim.metrics import compute_metrics_batch
-from sim.scenario import time_unit
+from sim.scenario import format_time
 
 from adrc_design.case import Case
 
@@ -136,8 +136,7 @@ def run_controllers(controllers, plants, *, scenario, model, wc: float, order: i
 def _diverged_text(exc) -> str:
     """``"diverged at t = 48.459 ms (control u = inf, bound 1e+06)"``: when, in the unit that
     reads best, and which signal left its bound."""
-    unit, factor = time_unit(exc.time) if exc.time > 0 else ("µs", 1e6)
-    return (f"diverged at t = {exc.time * factor:.4g} {unit} ({exc.signal} = {exc.value:.3g}, "
+    return (f"diverged at t = {format_time(exc.time, '.4g')} ({exc.signal} = {exc.value:.3g}, "
             f"bound {exc.bound:.3g})")
 
 

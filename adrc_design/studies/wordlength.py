@@ -59,6 +59,7 @@ from sim.closed_loop import SimulationDivergedError, simulate, simulate_batch
 from sim.controllers import DiscreteLADRC
 from sim.metrics import compute_metrics, compute_metrics_batch
 from sim.models import LTIModel, PiezoModel
+from sim.scenario import format_time
 
 from adrc_design._validation import check_int, check_real
 from adrc_design.errors import InvalidParameterError
@@ -480,7 +481,7 @@ class CaseLoop:
         rec = self.recorded
         if source is None:
             source = (f"closed loop of the case {self.case.name!r}, "
-                      f"{self.case.scenario.duration * 1e6:g} us")
+                      f"{format_time(self.case.scenario.duration, ascii=True)}")
         return signal_ranges(self.case.design, rec.r, rec.y, u_min=self.u_min, u_max=self.u_max,
                              source=source)
 
@@ -640,7 +641,7 @@ def wordlength_study(case: "Case", *,
     loop = CaseLoop(case)
     u_min, u_max = loop.u_min, loop.u_max
     double = loop.double_errors
-    ranges = loop.ranges(source=f"closed loop of the case, {scenario.duration * 1e6:g} us")
+    ranges = loop.ranges(source=f"closed loop of the case, {format_time(scenario.duration, ascii=True)}")
     plans = {W: fixed_point_plan(design, W, ranges, u_min=u_min, u_max=u_max, headroom_bits=hb)
              for W in Ws}
 

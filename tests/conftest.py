@@ -7,6 +7,11 @@ tests read it and never modify it.
 The notebooks (run by nbmake, ``testpaths``) read ``ADRC_DESIGN_NOTEBOOK_QUICK``: set here, so
 the test command runs their studies at the quick size each documents; the kernel inherits this
 process's environment. ``pytest notebooks`` alone runs the full studies unless it is set.
+
+Child processes (the notebooks' kernels, the command-line runs) import the package from this
+checkout, as the tests do (``PYTHONPATH``): they test the same code, and numba's compiled
+kernels, cached beside the sources, are compiled once for all of them rather than once more
+for an installed copy.
 """
 
 from __future__ import annotations
@@ -26,6 +31,9 @@ from adrc_design import LADRCDesign
 from adrc_design.paper import paper_design
 
 os.environ.setdefault("ADRC_DESIGN_NOTEBOOK_QUICK", "1")
+_ROOT = str(Path(__file__).resolve().parents[1])
+os.environ["PYTHONPATH"] = os.pathsep.join(
+    p for p in (_ROOT, os.environ.get("PYTHONPATH", "")) if p)
 
 #: machine epsilon of float64
 EPS = float(np.finfo(float).eps)

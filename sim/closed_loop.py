@@ -94,6 +94,18 @@ class SimulationDivergedError(RuntimeError):
             f"controller does not stabilize this plant")
 
 
+    def summary(self) -> str:
+        """When and why, for a table or a sentence: ``"diverged at t = 12.5 ms (|position y|
+        exceeded the simulation's bound 1e+03)"`` (the time in the unit that reads best).
+
+        Returns
+        -------
+        str
+        """
+        what = (f"{self.signal} became non-finite" if not math.isfinite(self.value) else
+                f"|{self.signal}| exceeded the simulation's bound {self.bound:.3g}")
+        return f"diverged at t = {format_time(self.time)} ({what})"
+
 @dataclass(frozen=True)
 class PlantVariation:
     """Per-trajectory deviation of the true plant from its model.

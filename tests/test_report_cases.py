@@ -491,4 +491,4 @@ def test_a_diverged_robustness_run_says_when(tmp_path):
                  model=case.model, ideal_wc=2e5, plant=PlantVariation(b_scale=5.0))
     text = _text(res.index_html.read_text(), "timedomain")
     assert (f"Diverged runs: ladrc at b / b_nominal = 5 diverged at t = "
-            f"{exc.value.time * 1e6:.4g} µs ({exc.value.signal} =") in text
+            f"{exc.value.time * 1e6:g} µs (") in text and exc.value.signal in text

@@ -103,7 +103,8 @@ def test_divergence_is_recorded_not_fatal():
     with pytest.raises(SimulationDivergedError) as exc:
         simulate(make_controller("ladrc", case.design), scenario=case.scenario, model=case.model,
                  plant=bad.plant, ideal_wc=float(case.design.wc))
-    assert f"at t = {exc.value.time * 1e6:.4g} µs ({exc.value.signal} =" in bad.diverged
+    assert bad.diverged == exc.value.summary()
+    assert f"at t = {exc.value.time * 1e6:g} µs (" in bad.diverged and exc.value.signal in bad.diverged
     assert good.metrics is not None and math.isfinite(good.figure("nominal"))
     assert math.isnan(bad.figure("nominal"))
     assert st.table()[1][1][1:] == ["10", "diverged"]

@@ -76,11 +76,6 @@ _FIGS = ("nominal", "disturbance", "max", "noise")
 _TITLE = "Time-domain demonstration"
 
 
-def _t(seconds: float) -> str:
-    """A time with a readable unit (ns, µs, ms, s)."""
-    return format_time(seconds)
-
-
 def _steps(events) -> list:
     """``[(time, change)]`` of a piecewise-constant disturbance's events (level from 0)."""
     out, prev = [], 0.0
@@ -94,16 +89,8 @@ def _events_text(events, what: str) -> str:
     """"input disturbance: +0.5 at 20 µs, −0.5 at 40 µs" from the events (levels held)."""
     if not events:
         return ""
-    return (f"{what} steps " + ", ".join(f"{d:+g} at {_t(t)}" for t, d in _steps(events)
-                                         if d != 0))
-
-
-def _diverged_text(exc) -> str:
-    """"diverged at t = 12.5 ms (|position y| exceeded the simulation's bound 1e+03)": when and why,
-    from a :class:`sim.closed_loop.SimulationDivergedError`."""
-    what = (f"{exc.signal} became non-finite" if not math.isfinite(exc.value) else
-            f"|{exc.signal}| exceeded the simulation's bound {exc.bound:.3g}")
-    return f"diverged at t = {_t(exc.time)} ({what})"
+    return (f"{what} steps " + ", ".join(f"{d:+g} at {format_time(t)}"
+                                         for t, d in _steps(events) if d != 0))
 
 
 def _simulate_all(names, ctrls, plants, scenario, model, wc, order):
@@ -118,11 +105,11 @@ def _simulate_all(names, ctrls, plants, scenario, model, wc, order):
                              plants=plants, ideal_wc=wc, ideal_order=order,
                              on_divergence="record")
         if res.diverged[0]:
-            out[name] = (None, None, _diverged_text(res.divergence[0]),
-                         _diverged_text(res.divergence[1]) if res.diverged[1] else None)
+            out[name] = (None, None, res.divergence[0].summary(),
+                         res.divergence[1].summary() if res.diverged[1] else None)
             continue
         m0, m1 = compute_metrics_batch(res, scenario)
-        drift_err = _diverged_text(res.divergence[1]) if res.diverged[1] else None
+        drift_err = res.divergence[1].summary() if res.diverged[1] else None
         out[name] = (res, (m0, None if drift_err else m1), None, drift_err)
     return out
 
@@ -626,7 +613,8 @@ def build(ctx) -> Section:
         f"(ω_o = {esc(fmt(float(d.wo), 5))}, ω_c = {esc(fmt(wc, 5))} rad/s, "
         f"b0 = {esc(fmt(float(d.b0), 5))}, h = {esc(fmt(float(d.h), 3))} s)"
         f"{' and the baselines' if len(names) > 1 else ''}, on "
-        f"the {esc(scfg.kind)} scenario of {esc(_t(scenario.duration))} ({scenario.n_steps} "
+        f"the {esc(scfg.kind)} scenario of {esc(format_time(scenario.duration))} "
+        f"({scenario.n_steps} "
         f"samples; {esc(events)}; {esc(noise)}, seed {scenario.seed}). Errors are in % of "
         f"{scenario.error_scale:g} ({scale_is}), against the ideal loop "
         f"ω_c^{order}/(s+ω_c)^{order} r (the compensation error) and against r.</p>")
@@ -794,7 +782,7 @@ def build(ctx) -> Section:
         nb = max(1, int(round(block / scenario.h)))
         figs.append(ReportFigure(
             "comparison-errors", "Compensation error of each controller over time (peak per "
-            + (f"{_t(nb * scenario.h)}" if nb > 1 else f"sample of {_t(scenario.h)}")
+            + (format_time(nb * scenario.h) if nb > 1 else f"sample of {format_time(scenario.h)}")
             + ", log scale), nominal plant, same noise.",
             "adrc_design.studies.figures.plot_error_comparison({name: simulate(controller)}, "
             "scenario, wc, order=n, block=duration / 1000)",

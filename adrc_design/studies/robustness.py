@@ -44,7 +44,6 @@ import numpy as np
 
 from sim.closed_loop import PlantVariation, simulate_batch
 from sim.metrics import compute_metrics_batch
-from sim.scenario import format_time
 
 from adrc_design.case import Case
 
@@ -129,15 +128,8 @@ def run_controllers(controllers, plants, *, scenario, model, wc: float, order: i
                 out[(name, i)] = m
                 continue
             out[(name, i)] = exc
-            say(f"{name}: plant {plants[i]} {_diverged_text(exc)}")
+            say(f"{name}: plant {plants[i]} {exc.summary()}")
     return out
-
-
-def _diverged_text(exc) -> str:
-    """``"diverged at t = 48.459 ms (control u = inf, bound 1e+06)"``: when, in the unit that
-    reads best, and which signal left its bound."""
-    return (f"diverged at t = {format_time(exc.time, '.4g')} ({exc.signal} = {exc.value:.3g}, "
-            f"bound {exc.bound:.3g})")
 
 
 # ----------------------------------------------------------------------------- results
@@ -155,8 +147,8 @@ class StudyRun:
     metrics : sim.metrics.Metrics or None
         None if the run diverged.
     diverged : str or None
-        When and how it diverged (``"diverged at t = 48.46 ms (control u = inf, bound
-        1e+06)"``), None if it did not.
+        When and why it diverged
+        (:meth:`sim.closed_loop.SimulationDivergedError.summary`), None if it did not.
     """
 
     controller: str
@@ -581,7 +573,7 @@ def robustness_study(case: Case, *, sweeps, controllers=None,
             i = index[_key(p, v, nominal)]
             r = res[(c, i)]
             if isinstance(r, Exception):
-                runs.append(StudyRun(c, p, v, plants[i], None, _diverged_text(r)))
+                runs.append(StudyRun(c, p, v, plants[i], None, r.summary()))
             else:
                 runs.append(StudyRun(c, p, v, plants[i], r))
     return RobustnessStudy(controllers=controllers, sweeps=tuple(norm_sweeps), runs=tuple(runs),

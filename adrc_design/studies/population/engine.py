@@ -454,30 +454,14 @@ class LocalEngine:
         before = numba.get_num_threads()
         try:
             with _one_blas_thread():
-                if min(self.parallelism, len(chunks)) <= 1:
-                    self._inline(case, chunks, done, failed)
-                else:
-                    self._threads(case, chunks, done, failed)
+                self._threads(case, chunks, done, failed)
         finally:
             numba.set_num_threads(before)
-
-    @staticmethod
-    def _inline(case, chunks, done, failed) -> None:
-        for start, stop in chunks:
-            for attempt in range(_ATTEMPTS):
-                try:
-                    cols, sec = _timed_chunk(case, start, stop)
-                except Exception as exc:  # noqa: BLE001 - reported per chunk, the run goes on
-                    if attempt + 1 == _ATTEMPTS:
-                        failed(start, stop, _failure(exc))
-                    continue
-                done(start, stop, cols, sec)
-                break
 
     def _threads(self, case, chunks, done, failed) -> None:
         from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
-        n = min(self.parallelism, len(chunks))
+        n = max(1, min(self.parallelism, len(chunks)))
         pool = ThreadPoolExecutor(max_workers=n, thread_name_prefix="population")
         pending = collections.deque((int(a), int(b), 0) for a, b in chunks)
         running: dict = {}
